@@ -1,0 +1,155 @@
+"""Muro's terrain-wheel laws, pointwise, in NumPy: the single statement of each law in terrasim.
+
+Every function here is elementwise over NumPy arrays (or scalars) and SI. The grid kernels (``terrasim.kernels``)
+mirror these laws in a backend-neutral source, and ``tests/test_kernel_laws.py`` proves the two agree; the wheel
+integrals (``analytic.contact``) and the vehicle build on these functions only.
+
+References: T. Muro, J. Terramechanics 34(1) 37-55, 1997 (equation numbers below); Bekker's plate law; Janosi and
+Hanamoto's shear curve as Muro writes it; ``muro_model.md`` for the readings of the garbled equations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def pressure_loading(sinkage, modulus, exponent):
+    """Bekker's plate law on virgin soil: sigma = k z^n [Pa] (plate loading test of Table 1; muro_model 3.3.1).
+
+    Args:
+        sinkage: z, depth below the surface the soil had before this loading [m]; negative means no contact.
+        modulus: k = k_c/b + k_phi [N m^-(n+2)].
+        exponent: n [-].
+    """
+    return modulus * np.power(np.maximum(sinkage, 0.0), exponent)
+
+
+def recovery(pressure_max, unloading_modulus, unloading_exponent):
+    """Rebound u of the surface when the soil is unloaded from sigma_max to zero [m] (muro_model 3.3.2).
+
+    The unloading curve sigma = k_u z'^n_u, z' measured from the rebounded surface, must meet the loading curve at
+    the largest pressure carried: k_u u^n_u = sigma_max, hence u = (sigma_max / k_u)^(1/n_u).
+    """
+    return np.power(np.maximum(pressure_max, 0.0) / unloading_modulus, 1.0 / unloading_exponent)
+
+
+def pressure_unloading(gap, unloading_modulus, unloading_exponent):
+    """Unloading / reloading curve: sigma = k_u z'^n_u [Pa] (muro_model 3.3.2).
+
+    Args:
+        gap: z', depth below the rebounded surface, z - (z_max - u) [m]; negative means no contact.
+    """
+    return unloading_modulus * np.power(np.maximum(gap, 0.0), unloading_exponent)
+
+
+def pressure(sinkage, sinkage_max, modulus, exponent, unloading_modulus, unloading_exponent):
+    """Normal pressure of a soil column with memory: loading, unloading and reloading [Pa].
+
+    A column that has been pressed to z_max (and so carried sigma_max = k z_max^n) answers a new depth z
+    - on the virgin curve sigma = k z^n where z >= z_max (loading past the memory),
+    - on the unloading/reloading curve sigma = k_u (z - z_max + u)^n_u where z < z_max, with u = recovery(sigma_max),
+      which is continuous with the virgin curve at z = z_max and zero above the rebounded surface z_max - u.
+
+    Args:
+        sinkage: z, depth below the undisturbed surface [m].
+        sinkage_max: z_max, the deepest the column has been pressed so far [m] (0 for virgin soil).
+    """
+    pressure_memory = pressure_loading(sinkage_max, modulus, exponent)
+    rebound = recovery(pressure_memory, unloading_modulus, unloading_exponent)
+    reloading = pressure_unloading(sinkage - sinkage_max + rebound, unloading_modulus, unloading_exponent)
+    return np.where(sinkage >= sinkage_max, pressure_loading(sinkage, modulus, exponent), reloading)
+
+
+def travel_ratio(slip):
+    """kappa = V / (R omega) from the signed slip (eqs 3, 4, 20, 21, 27, 28).
+
+    Driving slip i = 1 - V/(R omega) >= 0 gives kappa = 1 - i; braking skid i_b = R omega / V - 1 <= 0 gives
+    kappa = 1 / (1 + i_b). Both definitions give kappa = 1 at zero slip, so one signed slip covers driving,
+    braking and the towed wheel.
+    """
+    slip = np.asarray(slip, dtype=float)
+    return np.where(slip >= 0.0, 1.0 - slip, 1.0 / (1.0 + np.minimum(slip, 0.0)))
+
+
+def slippage(angle, entry_angle, kappa, radius):
+    """Slippage j(theta) of the rim against the soil (eqs 10 and 13) [m].
+
+    j = R {(theta_f - theta) - kappa (sin theta_f - sin theta)}; eq 10 is kappa = 1 - i_d, eq 13 kappa = 1/(1 + i_b).
+    """
+    return radius * ((entry_angle - angle) - kappa * (np.sin(entry_angle) - np.sin(angle)))
+
+
+def peak_angle(kappa):
+    """theta_p where a braked wheel's slippage peaks: dj/dtheta = 0 <=> cos theta_p = 1/kappa = 1 + i_b (eq 13).
+
+    Returns -inf where kappa <= 1 (driving, zero slip): the slippage then rises all the way to the exit and the
+    whole contact is in traction.
+    """
+    kappa = np.asarray(kappa, dtype=float)
+    inverse = 1.0 / np.maximum(kappa, 1.0)
+    return np.where(kappa > 1.0, np.arccos(inverse), -np.inf)
+
+
+def shear_strength(pressure_normal, cohesion, friction):
+    """Mohr-Coulomb limit tau_max = m_c + m_f sigma [Pa] (eqs 11, 14-17)."""
+    return cohesion + friction * pressure_normal
+
+
+def reverse_onset_slippage(slippage_peak, shear_rate):
+    """j_q, the slippage at which the untraction branch reaches zero stress (eqs 15, 16; muro_model 3.5 U1).
+
+    Unloading from (j_p, tau_p) runs at the initial stiffness of the Janosi-Hanamoto curve, a tau_max, so it reaches
+    tau = 0 at j_q = j_p - tau_p / (a tau_max) = j_p - (1 - exp(-a j_p)) / a.
+    """
+    return slippage_peak - (1.0 - np.exp(-shear_rate * slippage_peak)) / shear_rate
+
+
+def shear_stress(slippage_now, slippage_peak, strength, shear_rate):
+    """Shear stress in Muro's three states (eqs 11, 14, 15, 16, 17) [Pa].
+
+    - traction (eq 11 driving, eq 14 braking), while the slippage is still rising, j >= j_p:
+      tau = tau_max (1 - exp(-a j));
+    - untraction (eq 15), after the peak while j_q < j < j_p: linear unloading at the initial stiffness of the
+      Janosi-Hanamoto curve, tau = a tau_max (j - j_q) (reading U1 of muro_model 3.5, with the stiffness of the
+      current normal stress so that |tau| < tau_max holds by construction);
+    - reciprocal reverse traction (eq 16), j <= j_q: tau = -tau_max (1 - exp(a (j - j_q))).
+    Eq 17 (skid below cos theta_f - 1, slippage negative from the entry) is the case j_p = 0, j_q = 0.
+
+    Args:
+        slippage_now: j [m].
+        slippage_peak: j_p, the largest slippage reached so far (>= 0; equal to j while it is rising) [m].
+        strength: tau_max = m_c + m_f sigma at this point [Pa].
+        shear_rate: a [1/m].
+    """
+    traction = strength * (1.0 - np.exp(-shear_rate * slippage_now))
+    onset = reverse_onset_slippage(slippage_peak, shear_rate)
+    untraction = shear_rate * strength * (slippage_now - onset)
+    reverse = -strength * (1.0 - np.exp(shear_rate * (slippage_now - onset)))
+    after_peak = np.where(slippage_now > onset, untraction, reverse)
+    return np.where(slippage_now >= slippage_peak, traction, after_peak)
+
+
+def slip_sinkage(pressure_max, slippage_max, coefficient, pressure_exponent, slippage_exponent):
+    """Sinkage added by slippage, s_s = c0 sigma_max^c1 |j|max^c2 [m] (plate slip-sinkage test; muro_model 3.10 SS1).
+
+    Args:
+        pressure_max: the largest normal pressure under the wheel [Pa].
+        slippage_max: the largest |j| the soil underwent [m].
+        coefficient: c0 in SI [m^(1-c2) Pa^-c1].
+    """
+    return (
+        coefficient
+        * np.power(np.maximum(pressure_max, 0.0), pressure_exponent)
+        * np.power(np.abs(slippage_max), slippage_exponent)
+    )
+
+
+def compaction_work(sinkage_to, sinkage_from, modulus, exponent):
+    """Work per unit area of pressing virgin soil from z_from to z_to: integral of k z^n dz [J/m^2] (eq 19).
+
+    Muro's compaction (land locomotion) resistance of a wheel of width b is b times this from 0 to its sinkage:
+    work done per unit distance travelled.
+    """
+    upper = np.power(np.maximum(sinkage_to, 0.0), exponent + 1.0)
+    lower = np.power(np.maximum(sinkage_from, 0.0), exponent + 1.0)
+    return modulus * np.maximum(upper - lower, 0.0) / (exponent + 1.0)

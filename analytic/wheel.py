@@ -1,0 +1,305 @@
+"""Muro's rigid wheel in equilibrium: driving, braking and towed (pure rolling), vectorised over operating points.
+
+One wheel carries a load W normal to the terrain (an axle is two of them side by side; ``terrasim.vehicle`` builds
+on that). For a signed slip (driving slip i >= 0, braking skid i_b <= 0) the solver finds the static sinkage s0 at
+which the vertical reaction balances W (muro_model 3.9), then reports
+
+- torque Q (eqs 12, 18), driving force Q/R, compaction resistance L (eq 19) and the effective force
+  T = (Q/R) cos(theta_e) - L (eq 5 without the slope term W tan(beta), which belongs to the vehicle);
+- the sinkage s = s0 + s_s with the slip sinkage s_s of the plate slip-sinkage test (muro_model 3.10, reading SS1),
+  the recovery u behind the wheel, and the entry and exit angles;
+- the stress distributions sigma(theta), tau(theta), j(theta) on request.
+
+The towed wheel runs at the skid where Q = 0 ("calculate repeatedly until the braking torque Qb in equation (18)
+becomes zero"), found with a bracketing root finder. All root finds are SciPy's vectorised Chandrupatla
+(``scipy.optimize.elementwise.find_root``), so one call solves a whole slip array.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal
+
+import numpy as np
+from scipy.optimize import elementwise
+
+from terrasim.analytic import contact, laws
+from terrasim.analytic.soil import Soil, Wheel
+from terrasim.errors import InputError
+
+STATUS_OK = "ok"
+STATUS_TOO_SOFT = "sinkage-exceeds-radius"
+STATUS_NO_CONVERGENCE = "no-convergence"
+STATUS_NO_TOWED_EQUILIBRIUM = "no-towed-equilibrium"
+
+# Skid bracket for the towed wheel: Q(0) > 0 (a wheel at zero slip still drives, eq 10), and at -0.6 every
+# soil of this model is deep in reverse traction, Q < 0.
+TOWED_SKID_BRACKET = (-0.6, 0.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class WheelOptions:
+    """Readings of the paper that are choices (muro_model 3.8-3.10 and section 6). Defaults = assumption set A.
+
+    Attributes:
+        force_angle: where the wheel's resultant acts in eqs 5-7 and in the normal reaction W - (Q/R) sin(theta_e):
+            ``"centroid"`` of the vertical normal pressure (default), ``"entry"`` angle (the literal text), or the
+            direction of the normal-stress ``"resultant"``.
+        vertical_balance: ``"paper"``: B R int(sigma cos) = W - (Q/R) sin(theta_e) (default); ``"exact"``:
+            B R int(sigma cos + tau sin) = W; ``"normal"``: B R int(sigma cos) = W.
+        slip_sinkage: add the slip sinkage s_s = c0 sigma_m^c1 |j|max^c2 to the reported sinkage (default True).
+    """
+
+    force_angle: Literal["centroid", "entry", "resultant"] = "centroid"
+    vertical_balance: Literal["paper", "exact", "normal"] = "paper"
+    slip_sinkage: bool = True
+
+    def __post_init__(self):
+        if self.force_angle not in ("centroid", "entry", "resultant"):
+            raise InputError("options.force_angle", self.force_angle, "one of centroid, entry, resultant")
+        if self.vertical_balance not in ("paper", "exact", "normal"):
+            raise InputError("options.vertical_balance", self.vertical_balance, "one of paper, exact, normal")
+
+
+DEFAULT_OPTIONS = WheelOptions()
+
+
+@dataclasses.dataclass(frozen=True)
+class WheelSolution:
+    """One wheel at each operating point of the batch, SI. Failed points carry NaN and a ``status`` saying why.
+
+    Attributes:
+        load: W, load normal to the terrain [N].
+        slip: signed slip: driving slip >= 0, braking skid <= 0 [-].
+        sinkage: s = s0 + s_s, sinkage at bottom dead centre [m].
+        sinkage_static: s0 [m].
+        sinkage_slip: s_s [m].
+        recovery: u [m].
+        entry_angle: theta_f [rad].
+        exit_angle: theta_r [rad].
+        force_angle: theta_e [rad].
+        pressure_max: sigma_m [Pa].
+        torque: Q [N m] (> 0 driving, < 0 braking).
+        driving_force: Q / R [N].
+        compaction_resistance: L [N].
+        effective_force: T = (Q/R) cos(theta_e) - L [N].
+        normal_reaction: W - (Q/R) sin(theta_e) under the paper's balance: vertical normal resultant [N].
+        vertical_residual: residual of the vertical balance at the solution [N].
+        status: ``"ok"`` or the reason the point failed.
+    """
+
+    load: np.ndarray
+    slip: np.ndarray
+    sinkage: np.ndarray
+    sinkage_static: np.ndarray
+    sinkage_slip: np.ndarray
+    recovery: np.ndarray
+    entry_angle: np.ndarray
+    exit_angle: np.ndarray
+    force_angle: np.ndarray
+    pressure_max: np.ndarray
+    torque: np.ndarray
+    driving_force: np.ndarray
+    compaction_resistance: np.ndarray
+    effective_force: np.ndarray
+    normal_reaction: np.ndarray
+    vertical_residual: np.ndarray
+    status: np.ndarray
+    soil: Soil
+    wheel: Wheel
+    options: WheelOptions
+
+    @property
+    def rut_depth(self) -> np.ndarray:
+        """s - u, depth of the rut left behind [m] (one wheel's term of eq 2)."""
+        return self.sinkage - self.recovery
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.status == STATUS_OK
+
+    def distribution(self, count: int = 181) -> contact.Stresses:
+        """sigma(theta), tau(theta), j(theta) on ``count`` angles from -theta_r to theta_f, per operating point."""
+        state = contact.contact_state(self.sinkage_static, laws.travel_ratio(self.slip), self.soil, self.wheel)
+        fraction = np.linspace(0.0, 1.0, count)
+        span = (state.entry_angle + state.exit_angle)[..., None]
+        angle = -state.exit_angle[..., None] + span * fraction
+        return contact.stresses_at(
+            angle,
+            state,
+            self.soil,
+            self.wheel,
+            distance_to_entry=span * (1.0 - fraction),
+            distance_from_exit=span * fraction,
+        )
+
+
+def validate_operating_point(load, slip) -> tuple[np.ndarray, np.ndarray]:
+    """Broadcast load and slip; reject a non-positive load or a slip outside (-1, 1) naming the value."""
+    load, slip = np.broadcast_arrays(np.asarray(load, dtype=float), np.asarray(slip, dtype=float))
+    bad_load = ~(np.isfinite(load) & (load > 0.0))
+    if np.any(bad_load):
+        raise InputError("load", float(load[bad_load].flat[0]), "a load per wheel > 0 N")
+    bad_slip = ~(np.isfinite(slip) & (slip > -1.0) & (slip < 1.0))
+    if np.any(bad_slip):
+        raise InputError("slip", float(slip[bad_slip].flat[0]), "a driving slip in [0, 1) or a braking skid in (-1, 0]")
+    return load, slip
+
+
+def _forces(sinkage_static, kappa, soil: Soil, wheel: Wheel, options: WheelOptions):
+    """Contact state, integrals, force angle and wheel forces at a static sinkage (no equilibrium imposed)."""
+    state = contact.contact_state(sinkage_static, kappa, soil, wheel)
+    totals = contact.integrate(state, soil, wheel)
+    if options.force_angle == "centroid":
+        ratio = np.divide(totals.normal_moment, totals.normal_vertical, out=np.zeros_like(totals.normal_moment),
+                          where=totals.normal_vertical > 0.0)
+        force_angle = np.arcsin(np.clip(ratio, -1.0, 1.0))
+    elif options.force_angle == "entry":
+        force_angle = state.entry_angle
+    else:
+        force_angle = np.arctan2(totals.normal_horizontal, totals.normal_vertical)
+    driving_force = totals.torque / wheel.radius
+    return state, totals, force_angle, driving_force
+
+
+def _vertical_residual(totals, force_angle, driving_force, load, options: WheelOptions):
+    """Vertical balance of muro_model 3.9: reaction minus load, per the chosen reading."""
+    if options.vertical_balance == "paper":
+        return totals.normal_vertical - (load - driving_force * np.sin(force_angle))
+    if options.vertical_balance == "exact":
+        return totals.normal_vertical + totals.shear_vertical - load
+    return totals.normal_vertical - load
+
+
+def vertical_residual(sinkage_static, kappa, load, soil: Soil, wheel: Wheel, options: WheelOptions = DEFAULT_OPTIONS):
+    """Residual of the vertical balance [N] at a static sinkage: the function whose root is the equilibrium."""
+    _, totals, force_angle, driving_force = _forces(sinkage_static, kappa, soil, wheel, options)
+    return _vertical_residual(totals, force_angle, driving_force, load, options)
+
+
+def solve_wheel(
+    soil: Soil, wheel: Wheel, load, slip, options: WheelOptions = DEFAULT_OPTIONS
+) -> WheelSolution:
+    """The wheel's equilibrium at each (load, slip) of the broadcast batch.
+
+    Args:
+        soil: terrain-wheel constants (front or rear column of Table 1).
+        wheel: radius and width.
+        load: W per wheel, normal to the terrain [N], > 0.
+        slip: driving slip in [0, 1) or braking skid in (-1, 0].
+        options: readings of the paper (``WheelOptions``).
+
+    Returns:
+        A ``WheelSolution``; a load the soil cannot carry within the wheel's radius gives status
+        ``"sinkage-exceeds-radius"`` and NaN numbers for that point.
+    """
+    load, slip = validate_operating_point(load, slip)
+    kappa = laws.travel_ratio(slip)
+    status = np.full(load.shape, STATUS_OK, dtype=object)
+    sinkage_static = np.full(load.shape, np.nan)
+
+    deepest = np.full(load.shape, wheel.radius)
+    carries = vertical_residual(deepest, kappa, load, soil, wheel, options) >= 0.0
+    status[~carries] = STATUS_TOO_SOFT
+    if np.any(carries):
+        index = carries
+        shallowest = np.full(np.count_nonzero(index), 1e-12 * wheel.radius)
+        root = elementwise.find_root(
+            lambda s, k, w: vertical_residual(s, k, w, soil, wheel, options),
+            (shallowest, deepest[index]),
+            args=(kappa[index], load[index]),
+        )
+        sinkage_static[index] = np.where(root.success, root.x, np.nan)
+        failed = status[index]
+        failed[~root.success] = STATUS_NO_CONVERGENCE
+        status[index] = failed
+    return _solution_at(sinkage_static, slip, load, status, soil, wheel, options)
+
+
+def _solution_at(sinkage_static, slip, load, status, soil, wheel, options) -> WheelSolution:
+    """Every reported quantity at the solved static sinkage (NaN where the solve failed)."""
+    good = status == STATUS_OK
+    safe_sinkage = np.where(good, sinkage_static, 0.5 * wheel.radius)
+    kappa = laws.travel_ratio(slip)
+    state, totals, force_angle, driving_force = _forces(safe_sinkage, kappa, soil, wheel, options)
+    modulus = soil.loading_modulus(wheel.width)
+
+    compaction_resistance = wheel.width * laws.compaction_work(safe_sinkage, 0.0, modulus, soil.n)  # eq 19
+    effective_force = driving_force * np.cos(force_angle) - compaction_resistance  # eq 5 without W tan(beta)
+    sinkage_slip = np.zeros_like(safe_sinkage)
+    if options.slip_sinkage:
+        exit_slippage = laws.slippage(-state.exit_angle, state.entry_angle, kappa, wheel.radius)
+        slippage_max = np.maximum(np.abs(exit_slippage), np.where(kappa > 1.0, state.slippage_peak, 0.0))
+        sinkage_slip = laws.slip_sinkage(
+            state.pressure_max,
+            slippage_max,
+            soil.slip_sinkage_coefficient,
+            soil.slip_sinkage_pressure_exponent,
+            soil.slip_sinkage_slippage_exponent,
+        )
+    residual = _vertical_residual(totals, force_angle, driving_force, load, options)
+    nan_where_failed = lambda a: np.where(good, a, np.nan)  # noqa: E731
+    return WheelSolution(
+        load=load,
+        slip=slip,
+        sinkage=nan_where_failed(safe_sinkage + sinkage_slip),
+        sinkage_static=nan_where_failed(safe_sinkage),
+        sinkage_slip=nan_where_failed(sinkage_slip),
+        recovery=nan_where_failed(state.recovery),
+        entry_angle=nan_where_failed(state.entry_angle),
+        exit_angle=nan_where_failed(state.exit_angle),
+        force_angle=nan_where_failed(force_angle),
+        pressure_max=nan_where_failed(state.pressure_max),
+        torque=nan_where_failed(totals.torque),
+        driving_force=nan_where_failed(driving_force),
+        compaction_resistance=nan_where_failed(compaction_resistance),
+        effective_force=nan_where_failed(effective_force),
+        normal_reaction=nan_where_failed(totals.normal_vertical),
+        vertical_residual=nan_where_failed(residual),
+        status=status,
+        soil=soil,
+        wheel=wheel,
+        options=options,
+    )
+
+
+def solve_towed_wheel(soil: Soil, wheel: Wheel, load, options: WheelOptions = DEFAULT_OPTIONS) -> WheelSolution:
+    """The towed (pure rolling) wheel: the skid at which Q = 0, for each load of the batch.
+
+    Without shear strength (m_c = m_f = 0) no torque develops at any skid; the towed wheel then rolls at zero skid.
+    """
+    load, _ = validate_operating_point(load, 0.0)
+    skid = np.zeros(load.shape)
+    status = np.full(load.shape, STATUS_OK, dtype=object)
+    if soil.cohesion > 0.0 or soil.friction > 0.0:
+        low, high = TOWED_SKID_BRACKET
+
+        def torque(skid_trial, load_trial):
+            solution = solve_wheel(soil, wheel, load_trial, skid_trial, options)
+            return solution.torque
+
+        at_low, at_high = torque(np.full(load.shape, low), load), torque(np.full(load.shape, high), load)
+        bracketed = np.isfinite(at_low) & np.isfinite(at_high) & (at_low < 0.0) & (at_high > 0.0)
+        status[~bracketed] = np.where(np.isnan(at_high[~bracketed]), STATUS_TOO_SOFT, STATUS_NO_TOWED_EQUILIBRIUM)
+        if np.any(bracketed):
+            index = bracketed
+            count = np.count_nonzero(index)
+            root = elementwise.find_root(torque, (np.full(count, low), np.full(count, high)), args=(load[index],))
+            skid[index] = root.x
+            failed = status[index]
+            failed[~root.success] = STATUS_NO_CONVERGENCE
+            status[index] = failed
+        skid = np.where(status == STATUS_OK, skid, 0.0)
+    solution = solve_wheel(soil, wheel, load, skid, options)
+    return with_status(solution, np.where(solution.status == STATUS_OK, status, solution.status))
+
+
+def with_status(solution: WheelSolution, status: np.ndarray) -> WheelSolution:
+    """The solution with a new status array; every number of a point whose status is not ``ok`` becomes NaN."""
+    good = status == STATUS_OK
+    changes = {"status": status}
+    for field in dataclasses.fields(solution):
+        value = getattr(solution, field.name)
+        if field.name not in ("load", "slip", "status") and isinstance(value, np.ndarray):
+            changes[field.name] = np.where(good, value, np.nan)
+    return dataclasses.replace(solution, **changes)

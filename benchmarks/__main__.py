@@ -1,0 +1,60 @@
+"""Run benchmark suites and print one table.
+
+Usage: python -m benchmarks [analytic ...] [--quick] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import platform
+import sys
+from pathlib import Path
+
+SUITES = {"analytic": "benchmarks.analytic_wheel"}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
+    parser.add_argument("suites", nargs="*", default=list(SUITES), choices=[[], *SUITES], help="suites to run")
+    parser.add_argument("--quick", action="store_true", help="fewer repeats and smaller problems")
+    parser.add_argument("--out", type=Path, help="also write results.csv and results.json here")
+    args = parser.parse_args(argv)
+    rows = []
+    for suite in args.suites or list(SUITES):
+        rows += importlib.import_module(SUITES[suite]).run(quick=args.quick)
+    print_table(rows)
+    if args.out:
+        import pandas as pd
+
+        args.out.mkdir(parents=True, exist_ok=True)
+        pd.DataFrame(rows).to_csv(args.out / "results.csv", index=False)
+        meta = {"python": sys.version.split()[0], "machine": platform.machine(), "processor": platform.processor()}
+        (args.out / "results.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=2))
+    return 0
+
+
+def print_table(rows: list[dict]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    columns = list(dict.fromkeys(key for row in rows for key in row))
+    table = Table(title="terrasim benchmarks")
+    for column in columns:
+        table.add_column(column, justify="right" if column not in ("suite", "case", "backend", "device") else "left")
+    for row in rows:
+        table.add_row(*[_format(row.get(column)) for column in columns])
+    Console(width=200).print(table)
+
+
+def _format(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,5 @@
+import sys
+
+from terrasim.cli import main
+
+sys.exit(main())

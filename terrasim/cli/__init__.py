@@ -1,0 +1,74 @@
+"""The ``terrasim`` command.
+
+Usage: terrasim <command> [options]; ``terrasim <command> --help`` for each. Exit codes: 0 success, 2 invalid input
+(the message on stderr names the field, the value and what is accepted), 1 a failure during the run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from terrasim import __version__
+from terrasim.errors import EXIT_FAILURE, EXIT_INVALID_INPUT, EXIT_OK, InputError, TerrasimError
+
+# command -> module under terrasim.cli; each module has ``add_arguments(parser)`` and ``run(args) -> int``.
+COMMANDS = {
+    "wheel": ("wheel", "one wheel: driving and braking curves, the towed wheel, stress distributions"),
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's own exit code 2 matches ours; keep its message
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_INVALID_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="terrasim", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"terrasim {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for name, (module_name, help_text) in COMMANDS.items():
+        module = importlib.import_module(f"terrasim.cli.{module_name}")
+        sub = commands.add_parser(name, help=help_text, description=module.__doc__)
+        module.add_arguments(sub)
+        sub.set_defaults(_run=module.run)
+    return parser
+
+
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """Let ``--skid -0.4:0:0.01`` mean ``--skid=-0.4:0:0.01``: argparse would read a leading '-' as an option."""
+    joined, index = [], 0
+    while index < len(argv):
+        token = argv[index]
+        following = argv[index + 1] if index + 1 < len(argv) else ""
+        if token.startswith("--") and "=" not in token and len(following) > 1 and following[0] == "-" and (
+            following[1].isdigit() or following[1] == "."
+        ):
+            joined.append(f"{token}={following}")
+            index += 2
+        else:
+            joined.append(token)
+            index += 1
+    return joined
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = _join_negative_values(sys.argv[1:] if argv is None else list(argv))
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args._run(args) or EXIT_OK)
+    except InputError as error:
+        print(f"terrasim {args.command}: invalid input: {error}", file=sys.stderr)
+        return EXIT_INVALID_INPUT
+    except TerrasimError as error:
+        print(f"terrasim {args.command}: failed: {error}", file=sys.stderr)
+        return EXIT_FAILURE
+    except KeyboardInterrupt:
+        print(f"terrasim {args.command}: interrupted", file=sys.stderr)
+        return EXIT_FAILURE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,62 @@
+"""One rigid wheel on a shipped soil: driving and braking curves, the towed wheel, and the stress distributions.
+
+Usage: terrasim wheel --soil front --load 1470 --slip 0:0.4:0.01 --skid -0.4:0:0.01 --out results/wheel
+Writes DIR/wheel.csv (one row per operating point, SI), DIR/wheel_curves.png and DIR/stress_distribution.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from terrasim import io
+from terrasim.analytic import Wheel, WheelOptions
+from terrasim.errors import check_range
+from terrasim.scene import load_soil, load_vehicle
+from terrasim.wheel_curves import parse_range, wheel_curves
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--soil", default="front", help="shipped soil name (front, rear, muro1997-loose, ...) or a soil .toml")
+    parser.add_argument("--load", type=float, default=1470.0, help="load per wheel, normal to the terrain [N]")
+    parser.add_argument("--slip", default="0:0.4:0.01", help="driving slips START:STOP:STEP in [0, 1)")
+    parser.add_argument("--skid", default="-0.4:0:0.01", help="braking skids START:STOP:STEP in (-1, 0]")
+    parser.add_argument("--radius", type=float, default=None, help="wheel radius [m] (default: Table 2 front wheel)")
+    parser.add_argument("--width", type=float, default=None, help="wheel width [m] (default: Table 2 front wheel)")
+    parser.add_argument("--force-angle", default="centroid", choices=["centroid", "entry", "resultant"],
+                        help="where the wheel force acts in eq 5 (muro_model 3.8)")
+    parser.add_argument("--vertical-balance", default="paper", choices=["paper", "exact", "normal"],
+                        help="vertical balance that fixes the sinkage (muro_model 3.9)")
+    parser.add_argument("--no-slip-sinkage", action="store_true", help="report the static sinkage only")
+    parser.add_argument("--out", required=True, type=Path, help="output folder")
+
+
+def run(args: argparse.Namespace) -> int:
+    soil = load_soil(args.soil, field="--soil")
+    default_wheel = load_vehicle("muro1997").front_wheel
+    wheel = Wheel(
+        radius=default_wheel.radius if args.radius is None else check_range("--radius", args.radius, low=0.0, low_open=True),
+        width=default_wheel.width if args.width is None else check_range("--width", args.width, low=0.0, low_open=True),
+    )
+    load = check_range("--load", args.load, low=0.0, low_open=True)
+    slips = parse_range(args.slip, "--slip", sign=+1)
+    skids = parse_range(args.skid, "--skid", sign=-1)
+    options = WheelOptions(
+        force_angle=args.force_angle, vertical_balance=args.vertical_balance, slip_sinkage=not args.no_slip_sinkage
+    )
+    table, solutions = wheel_curves(soil, wheel, load, slips, skids, options)
+    write_wheel_outputs(args.out, table, solutions, f"{soil.name}, W = {load:.0f} N, R = {wheel.radius:g} m, B = {wheel.width:g} m")
+    towed = table[table["mode"] == "towed"].iloc[0]
+    print(f"wrote {args.out}/wheel.csv ({len(table)} rows), wheel_curves.png, stress_distribution.png; "
+          f"towed skid {100 * towed['slip']:.2f} % ({towed['status']})")
+    return 0
+
+
+def write_wheel_outputs(folder: Path, table, solutions, title: str) -> None:
+    from terrasim.plots.wheel import stress_distribution_figure, wheel_curves_figure
+
+    folder.mkdir(parents=True, exist_ok=True)
+    io.write_csv(folder / "wheel.csv", table)
+    io.save_figure(folder / "wheel_curves.png", wheel_curves_figure(table, title))
+    if solutions:
+        io.save_figure(folder / "stress_distribution.png", stress_distribution_figure(solutions, title))

@@ -1,0 +1,1 @@
+"""Matplotlib figures (headless, Agg), drawn from results tables; nothing here runs a simulation."""

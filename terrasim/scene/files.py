@@ -1,0 +1,75 @@
+"""Reading data files: TOML in, validated models out, and errors that name the field, the value and what is accepted.
+
+Scene files are data: they are parsed by ``tomllib`` and validated by pydantic; nothing in them is evaluated or
+imported.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import TypeVar
+
+from pydantic import BaseModel, ValidationError
+
+from terrasim.errors import InputError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+Model = TypeVar("Model", bound=BaseModel)
+
+
+class SceneError(InputError):
+    """One or more invalid fields of a data file; the message lists each as ``field = value: accepted ...``."""
+
+    def __init__(self, source: str, problems: list[tuple[str, object, str]]):
+        self.source = source
+        self.problems = problems
+        field, value, accepted = problems[0]
+        super().__init__(field, value, accepted)
+        lines = [f"{source}: {len(problems)} invalid field(s)"]
+        lines += [f"  {field} = {value!r}: {accepted}" for field, value, accepted in problems]
+        self.args = ("\n".join(lines),)
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+
+def read_toml(path: str | Path) -> dict:
+    """Parse a TOML file; a missing file or broken TOML is an ``InputError`` that says where."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("scene", str(path), "an existing TOML file")
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as error:
+        raise InputError("scene", str(path), f"a UTF-8 text file ({error.reason})") from None
+    except tomllib.TOMLDecodeError as error:
+        raise InputError("scene", str(path), f"valid TOML ({error})") from None
+
+
+def validate(model: type[Model], data: object, *, source: str, prefix: str = "") -> Model:
+    """Validate ``data`` against ``model``; every problem is reported with its dotted field name."""
+    try:
+        return model.model_validate(data)
+    except ValidationError as error:
+        raise SceneError(source, [_problem(item, prefix) for item in error.errors()]) from None
+
+
+def _problem(item: dict, prefix: str) -> tuple[str, object, str]:
+    location = ".".join(str(part) for part in item["loc"])
+    field = f"{prefix}.{location}" if prefix and location else (prefix or location or "<root>")
+    value = item.get("input")
+    if item["type"] == "missing":
+        return field, "<missing>", "a required field"
+    if item["type"] == "extra_forbidden":
+        return field, value, "no such field (unknown key)"
+    message = item["msg"]
+    if message.startswith("Input should be "):
+        message = message[len("Input should be "):]
+    if isinstance(value, dict):
+        value = "{...}"
+    return field, value, message
