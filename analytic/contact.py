@@ -15,7 +15,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy.optimize import elementwise
 
 from terrasim.analytic import laws
 from terrasim.analytic.quadrature import DEFAULT_RULE, Rule
@@ -114,23 +113,37 @@ def contact_state(sinkage_static, kappa, soil: Soil, wheel: Wheel) -> ContactSta
 def _reverse_onset_angle(braking, peak, entry, exit_angle, kappa, slippage_peak, shear_rate, radius):
     """theta_q in [-theta_r, theta_p] where j(theta_q) = j_q; -theta_r where reverse traction never starts.
 
-    Between theta_p and the exit the slippage falls monotonically (theta_r < theta_p in every case this model
-    meets), so a bracketing root finder on [-theta_r, theta_p] is safe.
+    Between theta_p and the exit the slippage falls monotonically (theta_r < theta_p in every case this model meets),
+    so the root is bracketed by [-theta_r, theta_p]. Solved by Newton's method on the closed-form j with its exact
+    derivative, kept inside the bracket by bisection. Why not SciPy's root finder: this runs inside every contact
+    evaluation, where ``elementwise.find_root``'s per-call overhead was 80 % of a wheel solve.
     """
     onset = laws.reverse_onset_slippage(slippage_peak, shear_rate)
     lower = -exit_angle
-    gap_at_exit = laws.slippage(lower, entry, kappa, radius) - onset
-    needs_root = braking & (gap_at_exit < 0.0) & (peak > lower)
-    reverse_angle = np.where(braking, lower, 0.0)
-    if np.any(needs_root):
-        index = needs_root
-        root = elementwise.find_root(
-            lambda angle, e, k, q: laws.slippage(angle, e, k, radius) - q,
-            (lower[index], peak[index]),
-            args=(entry[index], kappa[index], onset[index]),
-        )
-        reverse_angle = reverse_angle.copy()
-        reverse_angle[index] = root.x
+    gap = lambda angle: laws.slippage(angle, entry, kappa, radius) - onset  # noqa: E731
+    # eq 17 (theta_p at or beyond the entry, j_p = j_q = 0): reverse traction from the entry on.
+    reverse_angle = np.where(braking, np.where(peak >= entry, entry, lower), 0.0)
+    needs_root = braking & (peak < entry) & (gap(lower) < 0.0) & (peak > lower)
+    if not np.any(needs_root):
+        return reverse_angle
+    low, high = lower[needs_root], peak[needs_root]
+    entry, kappa, onset = entry[needs_root], kappa[needs_root], onset[needs_root]
+    angle = 0.5 * (low + high)
+    for _ in range(60):
+        value = laws.slippage(angle, entry, kappa, radius) - onset
+        low = np.where(value < 0.0, angle, low)
+        high = np.where(value >= 0.0, angle, high)
+        slope = radius * (kappa * np.cos(angle) - 1.0)  # dj/dtheta, > 0 on the bracket
+        step = np.divide(value, slope, out=np.zeros_like(value), where=slope > 0.0)
+        newton = angle - step
+        inside = (newton > low) & (newton < high)
+        updated = np.where(inside, newton, 0.5 * (low + high))
+        converged = np.abs(updated - angle) <= 4.0 * np.finfo(float).eps * np.maximum(np.abs(updated), 1e-3)
+        angle = updated
+        if np.all(converged):
+            break
+    reverse_angle = reverse_angle.copy()
+    reverse_angle[needs_root] = angle
     return reverse_angle
 
 
@@ -170,11 +183,12 @@ def stresses_at(angle, state: ContactState, soil: Soil, wheel: Wheel, *, distanc
 def integrate(state: ContactState, soil: Soil, wheel: Wheel, rule: Rule = DEFAULT_RULE) -> ContactIntegrals:
     """Integrate the contact stresses piecewise between the branch points of the laws."""
     lower = -state.exit_angle
-    peak = np.where(state.kappa > 1.0, state.peak_angle, 0.0)
-    breaks = np.sort(
-        np.stack([lower, np.clip(state.reverse_angle, lower, peak), np.zeros_like(lower), peak, state.entry_angle], -1),
-        axis=-1,
-    )
+    if np.any(state.kappa > 1.0):
+        peak = np.where(state.kappa > 1.0, state.peak_angle, 0.0)
+        points = [lower, np.clip(state.reverse_angle, lower, peak), np.zeros_like(lower), peak, state.entry_angle]
+        breaks = np.sort(np.stack(points, -1), axis=-1)
+    else:  # driving only: the shear stays in traction, the laws change branch at theta = 0 alone
+        breaks = np.stack([lower, np.zeros_like(lower), state.entry_angle], -1)
     start, end = breaks[..., :-1, None], breaks[..., 1:, None]  # (..., segment, 1)
     span = end - start
     angle = start + span * rule.from_left

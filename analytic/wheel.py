@@ -21,6 +21,7 @@ import dataclasses
 from typing import Literal
 
 import numpy as np
+from scipy import special
 from scipy.optimize import elementwise
 
 from terrasim.analytic import contact, laws
@@ -31,6 +32,11 @@ STATUS_OK = "ok"
 STATUS_TOO_SOFT = "sinkage-exceeds-radius"
 STATUS_NO_CONVERGENCE = "no-convergence"
 STATUS_NO_TOWED_EQUILIBRIUM = "no-towed-equilibrium"
+
+# Convergence of the root finds: sinkage to 1e-12 relative (the vertical balance then holds to ~1e-10 of W), the
+# towed skid to 1e-12 absolute (|Q| ~ 1e-10 of the driven torque). Tighter only chases rounding noise.
+SINKAGE_TOLERANCES = {"xrtol": 1e-12, "xatol": 1e-16}
+SKID_TOLERANCES = {"xatol": 1e-12, "xrtol": 0.0}
 
 # Skid bracket for the towed wheel: Q(0) > 0 (a wheel at zero slip still drives, eq 10), and at -0.6 every
 # soil of this model is deep in reverse traction, Q < 0.
@@ -194,26 +200,49 @@ def solve_wheel(
         ``"sinkage-exceeds-radius"`` and NaN numbers for that point.
     """
     load, slip = validate_operating_point(load, slip)
-    kappa = laws.travel_ratio(slip)
+    sinkage_static, status = _solve_sinkage(laws.travel_ratio(slip), load, soil, wheel, options)
+    return _solution_at(sinkage_static, slip, load, status, soil, wheel, options)
+
+
+def bekker_sinkage_estimate(load, soil: Soil, wheel: Wheel):
+    """Static sinkage of a large rigid wheel on virgin soil, W = B k s^n sqrt(2 R s) B(1/2, n+1)/2 [m].
+
+    Bekker's small-angle closed form (front contact only, no shear): a starting bracket for the equilibrium.
+    """
+    shape = wheel.width * soil.loading_modulus(wheel.width) * np.sqrt(2.0 * wheel.radius) * 0.5 * special.beta(0.5, soil.n + 1.0)
+    return np.power(np.asarray(load, dtype=float) / shape, 1.0 / (soil.n + 0.5))
+
+
+def _solve_sinkage(kappa, load, soil, wheel, options):
+    """Static sinkage where the vertical balance holds, for each (kappa, load); status says where it cannot."""
     status = np.full(load.shape, STATUS_OK, dtype=object)
     sinkage_static = np.full(load.shape, np.nan)
+    residual = lambda s, k, w: vertical_residual(s, k, w, soil, wheel, options)  # noqa: E731
 
-    deepest = np.full(load.shape, wheel.radius)
-    carries = vertical_residual(deepest, kappa, load, soil, wheel, options) >= 0.0
-    status[~carries] = STATUS_TOO_SOFT
-    if np.any(carries):
-        index = carries
-        shallowest = np.full(np.count_nonzero(index), 1e-12 * wheel.radius)
+    # A bracket of [1/2, 2] x Bekker's estimate holds the root almost always and saves most iterations; where it
+    # does not, fall back to the whole physical range (0, R].
+    guess = bekker_sinkage_estimate(load, soil, wheel)
+    low, high = np.minimum(0.5 * guess, 0.5 * wheel.radius), np.minimum(2.0 * guess, wheel.radius)
+    both = residual(np.concatenate([low.ravel(), high.ravel()]), np.tile(kappa.ravel(), 2), np.tile(load.ravel(), 2))
+    at_low, at_high = both[: low.size].reshape(low.shape), both[low.size:].reshape(low.shape)
+    tight = (at_low < 0.0) & (at_high > 0.0)
+    low = np.where(tight, low, 1e-12 * wheel.radius)
+    high = np.where(tight, high, wheel.radius)
+    loose = ~tight
+    if np.any(loose):
+        carries = np.ones(load.shape, dtype=bool)
+        carries[loose] = residual(high[loose], kappa[loose], load[loose]) >= 0.0
+        status[~carries] = STATUS_TOO_SOFT
+    index = status == STATUS_OK
+    if np.any(index):
         root = elementwise.find_root(
-            lambda s, k, w: vertical_residual(s, k, w, soil, wheel, options),
-            (shallowest, deepest[index]),
-            args=(kappa[index], load[index]),
+            residual, (low[index], high[index]), args=(kappa[index], load[index]), tolerances=SINKAGE_TOLERANCES
         )
         sinkage_static[index] = np.where(root.success, root.x, np.nan)
         failed = status[index]
         failed[~root.success] = STATUS_NO_CONVERGENCE
         status[index] = failed
-    return _solution_at(sinkage_static, slip, load, status, soil, wheel, options)
+    return sinkage_static, status
 
 
 def _solution_at(sinkage_static, slip, load, status, soil, wheel, options) -> WheelSolution:
@@ -272,26 +301,86 @@ def solve_towed_wheel(soil: Soil, wheel: Wheel, load, options: WheelOptions = DE
     skid = np.zeros(load.shape)
     status = np.full(load.shape, STATUS_OK, dtype=object)
     if soil.cohesion > 0.0 or soil.friction > 0.0:
-        low, high = TOWED_SKID_BRACKET
-
-        def torque(skid_trial, load_trial):
-            solution = solve_wheel(soil, wheel, load_trial, skid_trial, options)
-            return solution.torque
-
-        at_low, at_high = torque(np.full(load.shape, low), load), torque(np.full(load.shape, high), load)
-        bracketed = np.isfinite(at_low) & np.isfinite(at_high) & (at_low < 0.0) & (at_high > 0.0)
-        status[~bracketed] = np.where(np.isnan(at_high[~bracketed]), STATUS_TOO_SOFT, STATUS_NO_TOWED_EQUILIBRIUM)
-        if np.any(bracketed):
-            index = bracketed
-            count = np.count_nonzero(index)
-            root = elementwise.find_root(torque, (np.full(count, low), np.full(count, high)), args=(load[index],))
-            skid[index] = root.x
-            failed = status[index]
-            failed[~root.success] = STATUS_NO_CONVERGENCE
-            status[index] = failed
+        sinkage_static, skid, converged = _towed_newton(load, soil, wheel, options)
+        if not np.all(converged):
+            rest = ~converged
+            skid_rest, status_rest = _towed_bracketed(load[rest], soil, wheel, options)
+            skid[rest], status[rest] = skid_rest, status_rest
         skid = np.where(status == STATUS_OK, skid, 0.0)
     solution = solve_wheel(soil, wheel, load, skid, options)
     return with_status(solution, np.where(solution.status == STATUS_OK, status, solution.status))
+
+
+def _towed_newton(load, soil, wheel, options, iterations: int = 30):
+    """Newton's method on the pair (vertical balance, Q = 0) in (s0, i_b), Jacobian by forward differences.
+
+    Why not two nested bracketing solves: the towed wheel is called inside the vehicle's own root find, and the
+    nested solve costs ~100 contact integrals a call against ~20 here. Points that do not converge (none seen on
+    Table 1 soils) go to the bracketed solver; the Newton result is never returned unconverged.
+    """
+    scale_force, scale_torque = load, load * wheel.radius
+
+    def residuals(sinkage, skid, weight):
+        kappa = laws.travel_ratio(skid)
+        _, totals, force_angle, driving_force = _forces(sinkage, kappa, soil, wheel, options)
+        vertical = _vertical_residual(totals, force_angle, driving_force, weight, options)
+        return vertical, totals.torque
+
+    sinkage = bekker_sinkage_estimate(load, soil, wheel)
+    skid = np.full(load.shape, -0.05)
+    converged = np.zeros(load.shape, dtype=bool)
+    step_skid = 1e-7
+    for _ in range(iterations):
+        step_sinkage = 1e-7 * sinkage  # relative: tiny loads sink tiny amounts
+        size = sinkage.size
+        batch_sinkage = np.concatenate([sinkage, sinkage + step_sinkage, sinkage])
+        batch_skid = np.concatenate([skid, skid, skid + step_skid])
+        vertical, torque = residuals(batch_sinkage, batch_skid, np.tile(load, 3))
+        f1, f2 = vertical[:size] / scale_force, torque[:size] / scale_torque
+        done = (np.abs(f1) < 1e-11) & (np.abs(f2) < 1e-11)
+        converged |= done
+        if np.all(converged):
+            break
+        a = (vertical[size:2 * size] / scale_force - f1) / step_sinkage
+        b = (vertical[2 * size:] / scale_force - f1) / step_skid
+        c = (torque[size:2 * size] / scale_torque - f2) / step_sinkage
+        d = (torque[2 * size:] / scale_torque - f2) / step_skid
+        determinant = a * d - b * c
+        valid = np.isfinite(determinant) & (np.abs(determinant) > 0.0)
+        safe = np.where(valid, determinant, 1.0)
+        delta_sinkage = np.where(valid, -(d * f1 - b * f2) / safe, 0.0)
+        delta_skid = np.where(valid, -(-c * f1 + a * f2) / safe, 0.0)
+        # Damping: at most half the sinkage and 5 % skid per step, and stay in the physical domain.
+        factor = np.minimum(1.0, np.minimum(0.5 * sinkage / np.maximum(np.abs(delta_sinkage), 1e-300),
+                                            0.05 / np.maximum(np.abs(delta_skid), 1e-300)))
+        update = ~converged
+        sinkage = np.where(update, np.clip(sinkage + factor * delta_sinkage, 1e-9 * wheel.radius, wheel.radius), sinkage)
+        skid = np.where(update, np.clip(skid + factor * delta_skid, -0.9, 0.5), skid)
+    converged &= np.isfinite(sinkage) & np.isfinite(skid) & (skid <= 0.0)
+    return sinkage, skid, converged
+
+
+def _towed_bracketed(load, soil, wheel, options):
+    """The towed skid by a bracketing root find on Q(i_b), each evaluation a full sinkage solve."""
+    skid = np.zeros(load.shape)
+    status = np.full(load.shape, STATUS_OK, dtype=object)
+    low, high = TOWED_SKID_BRACKET
+
+    def torque(skid_trial, load_trial):
+        return solve_wheel(soil, wheel, load_trial, skid_trial, options).torque
+
+    at_low, at_high = torque(np.full(load.shape, low), load), torque(np.full(load.shape, high), load)
+    bracketed = np.isfinite(at_low) & np.isfinite(at_high) & (at_low < 0.0) & (at_high > 0.0)
+    status[~bracketed] = np.where(np.isnan(at_high[~bracketed]), STATUS_TOO_SOFT, STATUS_NO_TOWED_EQUILIBRIUM)
+    if np.any(bracketed):
+        count = np.count_nonzero(bracketed)
+        root = elementwise.find_root(torque, (np.full(count, low), np.full(count, high)), args=(load[bracketed],),
+                                     tolerances=SKID_TOLERANCES)
+        skid[bracketed] = root.x
+        failed = status[bracketed]
+        failed[~root.success] = STATUS_NO_CONVERGENCE
+        status[bracketed] = failed
+    return skid, status
 
 
 def with_status(solution: WheelSolution, status: np.ndarray) -> WheelSolution:

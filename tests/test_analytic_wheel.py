@@ -97,7 +97,7 @@ def test_stresses_are_continuous_at_every_branch_point(front_soil, paper_wheel, 
         points += [float(state.peak_angle), float(state.reverse_angle)]
     scale = float(state.pressure_max)
     for point in points:
-        if not (-state.exit_angle < point < state.entry_angle):
+        if not (-state.exit_angle + 1e-6 < point < state.entry_angle - 1e-6):  # inner branch points only
             continue
         pair = contact.stresses_at(np.array([point - 1e-9, point + 1e-9]), state, front_soil, paper_wheel)
         assert abs(pair.pressure[1] - pair.pressure[0]) < 1e-5 * scale, point

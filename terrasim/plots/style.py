@@ -12,6 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 def new_figure(rows: int = 1, columns: int = 1, *, size=(8, 5), sharex: bool = False, squeeze: bool = True):
     """A figure and its axes, with the project's style applied."""
     figure, axes = plt.subplots(rows, columns, figsize=size, sharex=sharex, squeeze=squeeze, constrained_layout=True)
+    figure.get_layout_engine().set(rect=(0, 0, 1, 0.98))
     for axis in (axes.flat if hasattr(axes, "flat") else [axes]):
         axis.grid(True, color="0.9", lw=0.6)
     return figure, axes

@@ -1,0 +1,36 @@
+"""The whole of Muro (1997) regenerated: Figs 7-18, the study tables, and report.md checking every claim.
+
+Usage: terrasim paper --out results/paper [--quick] [--workers N]
+Writes DIR/fig07.png ... fig18.png, DIR/claims.csv, DIR/report.md, one CSV per study, and DIR/wheel/.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from terrasim.analytic import WheelOptions
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", required=True, type=Path, help="output folder")
+    parser.add_argument("--quick", action="store_true", help="coarse grids (a smoke run, not the paper's resolution)")
+    parser.add_argument("--workers", type=int, default=None, help="worker processes (default: CPU count, at most 4)")
+    parser.add_argument("--force-angle", default="centroid", choices=["centroid", "entry", "resultant"])
+    parser.add_argument("--vertical-balance", default="paper", choices=["paper", "exact", "normal"])
+    parser.add_argument("--no-slip-sinkage", action="store_true")
+
+
+def run(args: argparse.Namespace) -> int:
+    from terrasim.errors import check_range
+    from terrasim.paper.run import run_paper
+    from terrasim.paper.studies import Resolution
+
+    workers = None if args.workers is None else int(check_range("--workers", args.workers, low=1, high=64))
+    options = WheelOptions(force_angle=args.force_angle, vertical_balance=args.vertical_balance,
+                           slip_sinkage=not args.no_slip_sinkage)
+    resolution = Resolution.quick() if args.quick else Resolution.paper()
+    _, claims, seconds = run_paper(args.out, resolution=resolution, workers=workers, options=options)
+    print(f"wrote {args.out}: fig07..fig18.png, report.md, claims.csv; {int(claims['passed'].sum())}/{len(claims)} "
+          f"claims reproduce; {seconds:.1f} s")
+    return 0

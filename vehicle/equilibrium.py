@@ -1,0 +1,273 @@
+"""Quasi-static equilibrium of the two-axle vehicle on a slope (eqs 1-9, 20-26, 27-32), over any wheel model.
+
+Unknown: the front axle load W_f. Given W_f, the rear axle carries W_r = W cos(beta) - W_f (eqs 8, 25, 32); each
+axle is solved by the wheel model (driven or braked at the commanded slip, or towed at Q = 0), which gives the
+sinkages, recoveries and forces; the inclination theta_t follows from eq 1 and the effective efforts from eqs 5-7
+(22-24, 29-31). The moment balance about the rear axle (eq 9, or eq 26 for RWD/RWB) is then one residual in W_f,
+solved by a bracketing root finder on (0, W cos(beta)). No sign change there means an axle would need a negative
+load: the state is reported as ``lift-off``, with which axle, instead of a number.
+
+All inputs broadcast: one call solves a whole array of slopes, slips, eccentricities and pull heights.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy.optimize import elementwise
+
+from terrasim.errors import InputError
+from terrasim.vehicle.geometry import ECCENTRICITY_RANGE, STABLE_ECCENTRICITY, Layout, Vehicle
+from terrasim.vehicle.wheel_model import WheelModel
+
+STATUS_OK = "ok"
+STATUS_LIFT_OFF = "lift-off"
+STATUS_IMMOBILISED = "immobilised"
+STATUS_NO_EQUILIBRIUM = "no-equilibrium"
+STATUS_UNSTABLE = "unstable"
+
+# The bracket on W_f stays this fraction of W cos(beta) away from either axle carrying nothing; W_f is converged to
+# 1e-12 of W (the moment residual then sits near 1e-12 of W D, far below the 1e-8 asked for).
+LOAD_MARGIN = 1e-6
+LOAD_RELATIVE_TOLERANCE = 1e-12
+
+
+@dataclasses.dataclass(frozen=True)
+class VehicleState:
+    """The vehicle in equilibrium at each point of the batch, SI; axle quantities are per axle (N_w wheels).
+
+    Attributes:
+        slope: beta [rad] (> 0 uphill driving, < 0 downhill braking).
+        slip: commanded slip of the powered axles (driving > 0, braking skid < 0) [-].
+        eccentricity: e [-]; pull_height: H [m].
+        front_load, rear_load: W_f, W_r, axle loads normal to the terrain [N].
+        inclination: theta_t (eq 1) [rad].
+        sinkage_front, sinkage_rear: s_f, s_r [m]; recovery_front, recovery_rear: u_f, u_r [m].
+        total_sinkage: s = s_f - u_f + s_r - u_r (eq 2), the rut depth [m].
+        slip_front, slip_rear: the slip each axle runs at (the towed skid on a towed axle) [-].
+        torque_front, torque_rear: Q_f, Q_r per axle [N m].
+        driving_force_front, driving_force_rear: Q/R per axle [N].
+        resistance_front, resistance_rear: compaction resistance L per axle [N].
+        effort_front, effort_rear: T_f, T_r (eqs 5, 6 / 22, 23 / 29, 30) [N].
+        effort: T_D (driving) or T_B (braking), eqs 7, 24, 31 [N].
+        moment_residual: residual of eq 9 (26) over W D [-].
+        status: ``ok``, ``lift-off``, ``immobilised`` or ``no-equilibrium``; reason: words for a person.
+    """
+
+    layout: Layout
+    slope: np.ndarray
+    slip: np.ndarray
+    eccentricity: np.ndarray
+    pull_height: np.ndarray
+    front_load: np.ndarray
+    rear_load: np.ndarray
+    inclination: np.ndarray
+    sinkage_front: np.ndarray
+    sinkage_rear: np.ndarray
+    recovery_front: np.ndarray
+    recovery_rear: np.ndarray
+    total_sinkage: np.ndarray
+    slip_front: np.ndarray
+    slip_rear: np.ndarray
+    torque_front: np.ndarray
+    torque_rear: np.ndarray
+    driving_force_front: np.ndarray
+    driving_force_rear: np.ndarray
+    resistance_front: np.ndarray
+    resistance_rear: np.ndarray
+    effort_front: np.ndarray
+    effort_rear: np.ndarray
+    effort: np.ndarray
+    moment_residual: np.ndarray
+    status: np.ndarray
+    reason: np.ndarray
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.status == STATUS_OK
+
+    @property
+    def verdict(self) -> np.ndarray:
+        """Driving: ``climbs`` (T_D >= 0) or ``cannot-climb``; braking: ``holds`` (T_B <= 0) or ``slides`` (the brakes
+        cannot hold the vehicle's own weight on the slope); empty where there is no equilibrium."""
+        if self.layout.braking:
+            words = np.where(self.effort <= 0.0, "holds", "slides")
+        else:
+            words = np.where(self.effort >= 0.0, "climbs", "cannot-climb")
+        return np.where(self.ok, words, "")
+
+
+class _Evaluation:
+    """Everything eqs 1-9 give for trial front axle loads (arrays of the active batch points)."""
+
+    def __init__(self, solver: "VehicleSolver", front_load, slope, slip, eccentricity, pull_height):
+        vehicle, layout = solver.vehicle, solver.layout
+        wheels = vehicle.wheels_per_axle
+        self.front_load = front_load
+        self.rear_load = vehicle.weight * np.cos(slope) - front_load  # eqs 8, 25, 32
+        if layout.front_powered:
+            self.front = solver.front_model.solve(front_load / wheels, slip)
+        else:
+            self.front = solver.front_model.solve_towed(front_load / wheels)
+        if layout.rear_powered:
+            self.rear = solver.rear_model.solve(self.rear_load / wheels, slip, upstream=self.front)
+        else:
+            self.rear = solver.rear_model.solve_towed(self.rear_load / wheels, upstream=self.front)
+        front, rear = self.front, self.rear
+        radius_front, radius_rear = vehicle.front_wheel.radius, vehicle.rear_wheel.radius
+        wheelbase = vehicle.wheelbase
+
+        # eq 1: front axle at R_f - s_f above the original surface, rear at R_r - (s_f - u_f + s_r); see muro_model 4.2.
+        rise = (radius_front - front.recovery + rear.sinkage - radius_rear) / wheelbase
+        self.inclination = np.arcsin(np.clip(rise, -1.0, 1.0))
+        self.total_sinkage = front.sinkage - front.recovery + rear.sinkage - rear.recovery  # eq 2
+
+        self.effort_front = wheels * front.effective_force - front_load * np.tan(slope)  # eqs 5, 22, 29
+        self.effort_rear = wheels * rear.effective_force - self.rear_load * np.tan(slope)  # eqs 6, 23, 30
+        self.effort = self.effort_front + self.effort_rear  # eqs 7, 24, 31
+        # eq 9 (4WD, FWD) uses T_f in the moment of the front axle force; eq 26 (RWD) uses -L_fcb.
+        parallel_front = -wheels * front.compaction_resistance if solver.layout.value[0] == "R" else self.effort_front
+
+        theta = self.inclination
+        weight = vehicle.weight
+        lever = 0.5 * wheelbase - (eccentricity * wheelbase + vehicle.cg_height * np.tan(theta))
+        moment = (
+            front_load * wheelbase * np.cos(theta)
+            - parallel_front * wheelbase * np.sin(theta)
+            - weight * np.cos(slope) * lever * np.cos(theta)
+            + pull_height * self.effort * np.cos(theta)
+            - (vehicle.pull_offset - 0.5 * wheelbase) * self.effort * np.sin(theta)
+            + weight * np.sin(slope) * (vehicle.cg_height / np.cos(theta) + lever * np.sin(theta))
+        )  # eq 9 / eq 26
+        wheels_ok = (front.status == "ok") & (rear.status == "ok")
+        self.moment_residual = np.where(wheels_ok, moment, np.nan)
+        self.wheels_ok = wheels_ok
+
+
+class VehicleSolver:
+    """The vehicle of one layout over a front and a rear wheel model.
+
+    Args:
+        vehicle: dimensions (Table 2).
+        layout: 4WD/RWD/FWD or 4WB/RWB/FWB.
+        front_model, rear_model: wheel models of one front and one rear wheel (the rear on the rear soil).
+    """
+
+    def __init__(self, vehicle: Vehicle, layout: Layout, front_model: WheelModel, rear_model: WheelModel):
+        self.vehicle, self.layout = vehicle, Layout(layout)
+        self.front_model, self.rear_model = front_model, rear_model
+
+    def solve(self, slope, slip, eccentricity=None, pull_height=None, *, require_stable: bool = False) -> VehicleState:
+        """Equilibrium at each broadcast (slope [rad], slip, eccentricity, pull height [m]).
+
+        With ``require_stable`` an eccentricity outside the stability range [-1/6, 1/6] gives status ``unstable``.
+        """
+        vehicle = self.vehicle
+        eccentricity = vehicle.eccentricity if eccentricity is None else eccentricity
+        pull_height = vehicle.pull_height if pull_height is None else pull_height
+        slope, slip, eccentricity, pull_height = (
+            np.array(a, dtype=float) for a in np.broadcast_arrays(slope, slip, eccentricity, pull_height)
+        )
+        self._validate(slope, slip, eccentricity, pull_height)
+        shape = slope.shape
+        slope, slip, eccentricity, pull_height = (a.reshape(-1) for a in (slope, slip, eccentricity, pull_height))
+        axle_total = vehicle.weight * np.cos(slope)
+        low, high = LOAD_MARGIN * axle_total, (1.0 - LOAD_MARGIN) * axle_total
+
+        residual = lambda load, *params: _Evaluation(self, load, *params).moment_residual  # noqa: E731
+        params = (slope, slip, eccentricity, pull_height)
+        at_low, at_high = residual(low, *params), residual(high, *params)
+        status = np.full(slope.shape, STATUS_OK, dtype=object)
+        reason = np.full(slope.shape, "", dtype=object)
+        immobilised = ~np.isfinite(at_low) | ~np.isfinite(at_high)
+        front_lifts = ~immobilised & (at_low > 0.0)
+        rear_lifts = ~immobilised & (at_high < 0.0)
+        status[immobilised] = STATUS_IMMOBILISED
+        reason[immobilised] = "a wheel sinks beyond its radius"
+        status[front_lifts] = STATUS_LIFT_OFF
+        reason[front_lifts] = "front axle lifts off (W_f <= 0)"
+        status[rear_lifts] = STATUS_LIFT_OFF
+        reason[rear_lifts] = "rear axle lifts off (W_r <= 0)"
+        if require_stable:
+            unstable = np.abs(eccentricity) > STABLE_ECCENTRICITY + 1e-12
+            status[unstable] = STATUS_UNSTABLE
+            reason[unstable] = "eccentricity outside the stability range [-1/6, 1/6]"
+
+        front_load = np.full(slope.shape, np.nan)
+        bracketed = status == STATUS_OK
+        if np.any(bracketed):
+            root = elementwise.find_root(
+                residual,
+                (low[bracketed], high[bracketed]),
+                args=tuple(p[bracketed] for p in params),
+                tolerances={"xrtol": LOAD_RELATIVE_TOLERANCE, "xatol": LOAD_RELATIVE_TOLERANCE * vehicle.weight},
+            )
+            solved = np.where(root.success, root.x, np.nan)
+            front_load[bracketed] = solved
+            failed = status[bracketed]
+            failed[~root.success] = STATUS_NO_EQUILIBRIUM
+            status[bracketed] = failed
+            words = reason[bracketed]
+            words[~root.success] = "moment balance (eq 9) did not converge"
+            reason[bracketed] = words
+        good = status == STATUS_OK
+        trial = np.where(good, front_load, 0.5 * axle_total)
+        final = _Evaluation(self, trial, *params)
+        return self._state(final, good, params, status, reason, shape)
+
+    def _validate(self, slope, slip, eccentricity, pull_height) -> None:
+        """Reject inputs outside the model's domain, naming the first offending value."""
+        checks = [
+            ("slope", slope, np.abs(slope) < 0.5 * np.pi, "a slope angle in (-pi/2, pi/2) rad"),
+            ("eccentricity", eccentricity, (eccentricity >= ECCENTRICITY_RANGE[0]) & (eccentricity <= ECCENTRICITY_RANGE[1]),
+             "an eccentricity in [-0.3, 0.3] (Table 2)"),
+            ("pull_height", pull_height, (pull_height >= 0.0) & (pull_height <= 10.0 * self.vehicle.wheelbase),
+             "a height of application >= 0 m"),
+        ]
+        if self.layout.braking:
+            checks.append(("slip", slip, (slip <= 0.0) & (slip > -1.0), f"a braking skid in (-1, 0] for {self.layout.value}"))
+        else:
+            checks.append(("slip", slip, (slip >= 0.0) & (slip < 1.0), f"a driving slip in [0, 1) for {self.layout.value}"))
+        for field, values, ok, accepted in checks:
+            bad = ~(np.isfinite(values) & ok)
+            if np.any(bad):
+                raise InputError(field, float(values[bad].flat[0]), accepted)
+
+    def _state(self, final: _Evaluation, good, params, status, reason, shape) -> VehicleState:
+        vehicle, wheels = self.vehicle, self.vehicle.wheels_per_axle
+        slope, slip, eccentricity, pull_height = params
+        front, rear = final.front, final.rear
+
+        def out(values):
+            return np.where(good, values, np.nan).reshape(shape)
+
+        return VehicleState(
+            layout=self.layout,
+            slope=slope.reshape(shape),
+            slip=slip.reshape(shape),
+            eccentricity=eccentricity.reshape(shape),
+            pull_height=pull_height.reshape(shape),
+            front_load=out(final.front_load),
+            rear_load=out(final.rear_load),
+            inclination=out(final.inclination),
+            sinkage_front=out(front.sinkage),
+            sinkage_rear=out(rear.sinkage),
+            recovery_front=out(front.recovery),
+            recovery_rear=out(rear.recovery),
+            total_sinkage=out(final.total_sinkage),
+            slip_front=out(front.slip),
+            slip_rear=out(rear.slip),
+            torque_front=out(wheels * front.torque),
+            torque_rear=out(wheels * rear.torque),
+            driving_force_front=out(wheels * front.driving_force),
+            driving_force_rear=out(wheels * rear.driving_force),
+            resistance_front=out(wheels * front.compaction_resistance),
+            resistance_rear=out(wheels * rear.compaction_resistance),
+            effort_front=out(final.effort_front),
+            effort_rear=out(final.effort_rear),
+            effort=out(final.effort),
+            moment_residual=out(final.moment_residual / (vehicle.weight * vehicle.wheelbase)),
+            status=status.reshape(shape),
+            reason=reason.reshape(shape),
+        )
