@@ -34,10 +34,12 @@ def test_every_package_folder_is_listed_in_pyproject():
     assert not missing, f"add to [tool.setuptools] packages: {sorted(missing)}"
 
 
-def test_import_terrasim_loads_neither_warp_nor_taichi():
+def test_import_terrasim_loads_neither_warp_nor_taichi(tmp_path):
+    """Run outside the checkout (cwd = tmp) so the installed package is imported, as a user would."""
     code = "import sys, terrasim, terrasim.analytic, terrasim.vehicle, terrasim.scene; " \
            "print(any(m.split('.')[0] in ('warp', 'taichi') for m in sys.modules))"
-    output = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    output = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                            cwd=tmp_path).stdout
     assert output.strip() == "False"
 
 
