@@ -24,7 +24,7 @@ import numpy as np
 from scipy import special
 from scipy.optimize import elementwise
 
-from terrasim.analytic import contact, laws
+from terrasim.analytic import contact, laws, resultants
 from terrasim.analytic.soil import Soil, Wheel
 from terrasim.errors import InputError
 
@@ -156,25 +156,14 @@ def _forces(sinkage_static, kappa, soil: Soil, wheel: Wheel, options: WheelOptio
     """Contact state, integrals, force angle and wheel forces at a static sinkage (no equilibrium imposed)."""
     state = contact.contact_state(sinkage_static, kappa, soil, wheel)
     totals = contact.integrate(state, soil, wheel)
-    if options.force_angle == "centroid":
-        ratio = np.divide(totals.normal_moment, totals.normal_vertical, out=np.zeros_like(totals.normal_moment),
-                          where=totals.normal_vertical > 0.0)
-        force_angle = np.arcsin(np.clip(ratio, -1.0, 1.0))
-    elif options.force_angle == "entry":
-        force_angle = state.entry_angle
-    else:
-        force_angle = np.arctan2(totals.normal_horizontal, totals.normal_vertical)
-    driving_force = totals.torque / wheel.radius
-    return state, totals, force_angle, driving_force
+    angle = resultants.force_angle(options.force_angle, totals.normal_vertical, totals.normal_moment,
+                                   totals.normal_horizontal, state.entry_angle)
+    return state, totals, angle, totals.torque / wheel.radius
 
 
-def _vertical_residual(totals, force_angle, driving_force, load, options: WheelOptions):
-    """Vertical balance of muro_model 3.9: reaction minus load, per the chosen reading."""
-    if options.vertical_balance == "paper":
-        return totals.normal_vertical - (load - driving_force * np.sin(force_angle))
-    if options.vertical_balance == "exact":
-        return totals.normal_vertical + totals.shear_vertical - load
-    return totals.normal_vertical - load
+def _vertical_residual(totals, angle, driving_force, load, options: WheelOptions):
+    return resultants.vertical_residual(options.vertical_balance, totals.normal_vertical, totals.shear_vertical,
+                                        driving_force, angle, load)
 
 
 def vertical_residual(sinkage_static, kappa, load, soil: Soil, wheel: Wheel, options: WheelOptions = DEFAULT_OPTIONS):
@@ -254,7 +243,7 @@ def _solution_at(sinkage_static, slip, load, status, soil, wheel, options) -> Wh
     modulus = soil.loading_modulus(wheel.width)
 
     compaction_resistance = wheel.width * laws.compaction_work(safe_sinkage, 0.0, modulus, soil.n)  # eq 19
-    effective_force = driving_force * np.cos(force_angle) - compaction_resistance  # eq 5 without W tan(beta)
+    effective_force = resultants.effective_force(driving_force, force_angle, compaction_resistance)
     sinkage_slip = np.zeros_like(safe_sinkage)
     if options.slip_sinkage:
         exit_slippage = laws.slippage(-state.exit_angle, state.entry_angle, kappa, wheel.radius)

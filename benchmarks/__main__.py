@@ -12,7 +12,7 @@ import platform
 import sys
 from pathlib import Path
 
-SUITES = {"analytic": "benchmarks.analytic_wheel"}
+SUITES = {"analytic": "benchmarks.analytic_wheel", "grid": "benchmarks.grid_kernels"}
 
 
 def main(argv=None) -> int:

@@ -28,3 +28,43 @@ def paper_wheel() -> Wheel:
 @pytest.fixture(scope="session")
 def paper_vehicle():
     return load_vehicle("muro1997")
+
+
+# --- kernel backends ------------------------------------------------------------------------------------------------
+# CPU backends run everywhere. CUDA ones run only when asked, with --backend (repeatable) or TERRASIM_TEST_BACKENDS
+# (comma-separated, e.g. "warp-cuda,taichi-cuda"), and then must be present: a missing device fails, it is never
+# skipped silently. Taichi's runtime is process-global, so taichi-cpu and taichi-cuda cannot share a run.
+import os  # noqa: E402
+
+CPU_BACKENDS = ["numpy", "warp-cpu", "taichi-cpu"]
+
+
+def pytest_addoption(parser):
+    parser.addoption("--backend", action="append", default=[], help="kernel backends to test (numpy, warp-cpu, "
+                     "taichi-cpu, warp-cuda, taichi-cuda); default: the CPU ones")
+
+
+def selected_backends(config) -> list[str]:
+    chosen = list(config.getoption("--backend")) or [
+        b.strip() for b in os.environ.get("TERRASIM_TEST_BACKENDS", "").split(",") if b.strip()]
+    return chosen or CPU_BACKENDS
+
+
+def pytest_generate_tests(metafunc):
+    explicit = any("backend" in str(marker.args[0]) for marker in metafunc.definition.iter_markers("parametrize"))
+    if "backend" in metafunc.fixturenames and not explicit:
+        metafunc.parametrize("backend", selected_backends(metafunc.config), indirect=True)
+
+
+@pytest.fixture
+def backend(request):
+    from terrasim.kernels.registry import parse_backend
+
+    return parse_backend(request.param)
+
+
+def float_tolerance(backend) -> float:
+    """Relative tolerance of one backend's arithmetic: float64 NumPy vs float32 Warp/Taichi."""
+    import numpy as np
+
+    return 1e-10 if np.dtype(backend.dtype) == np.float64 else 2e-5

@@ -28,6 +28,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vertical-balance", default="paper", choices=["paper", "exact", "normal"],
                         help="vertical balance that fixes the sinkage (muro_model 3.9)")
     parser.add_argument("--no-slip-sinkage", action="store_true", help="report the static sinkage only")
+    parser.add_argument("--model", default="analytic", choices=["analytic", "grid"],
+                        help="the analytic wheel, or the wheel evaluated cell by cell on a soil grid")
+    parser.add_argument("--backend", default="warp", choices=["numpy", "warp", "taichi"], help="grid kernel backend")
+    parser.add_argument("--device", default="cpu", help="grid device: cpu, cuda or cuda:N")
+    parser.add_argument("--cell-size", type=float, default=None, help="grid cell size [m] (default R/50)")
     parser.add_argument("--out", required=True, type=Path, help="output folder")
 
 
@@ -44,10 +49,21 @@ def run(args: argparse.Namespace) -> int:
     options = WheelOptions(
         force_angle=args.force_angle, vertical_balance=args.vertical_balance, slip_sinkage=not args.no_slip_sinkage
     )
-    table, solutions = wheel_curves(soil, wheel, load, slips, skids, options)
-    write_wheel_outputs(args.out, table, solutions, f"{soil.name}, W = {load:.0f} N, R = {wheel.radius:g} m, B = {wheel.width:g} m")
+    grid = None
+    title = f"{soil.name}, W = {load:.0f} N, R = {wheel.radius:g} m, B = {wheel.width:g} m"
+    if args.model == "grid":
+        from terrasim.kernels import flat_patch_wheel, get_backend
+
+        backend = get_backend(args.backend, args.device)
+        cell_size = wheel.radius / 50 if args.cell_size is None else check_range(
+            "--cell-size", args.cell_size, low=0.0, low_open=True)
+        grid = flat_patch_wheel(backend, soil, wheel, cell_size, options)
+        title += f", grid {1e3 * cell_size:.2f} mm, {backend.describe()}"
+    table, solutions = wheel_curves(soil, wheel, load, slips, skids, options, wheel_model=grid)
+    write_wheel_outputs(args.out, table, solutions if grid is None else {}, title)
     towed = table[table["mode"] == "towed"].iloc[0]
-    print(f"wrote {args.out}/wheel.csv ({len(table)} rows), wheel_curves.png, stress_distribution.png; "
+    pictures = "wheel_curves.png" + (", stress_distribution.png" if grid is None else "")
+    print(f"wrote {args.out}/wheel.csv ({len(table)} rows), {pictures}; "
           f"towed skid {100 * towed['slip']:.2f} % ({towed['status']})")
     return 0
 

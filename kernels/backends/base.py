@@ -1,0 +1,117 @@
+"""What every kernel backend provides: the ``ops`` math namespace the physics is compiled with, allocation, and the
+launch shells. Backends are thin: they index, launch and reduce; the physics lives in ``terrasim.kernels.physics``.
+
+The ``ops`` contract (each backend binds these names):
+
+- ``func``: decorator that compiles a physics function (identity for NumPy, ``wp.func``, ``ti.func``);
+- math: ``where(cond, a, b)``, ``min``, ``max``, ``abs``, ``sqrt``, ``sin``, ``cos``, ``asin``, ``acos``, ``exp``,
+  ``pow``, and ``real(i)`` (an integer index as a float);
+- types: ``vector_type(n)`` (a fixed-size float vector: its constructor builds the value), and the array annotations
+  ``array2d_f``, ``array3d_f``, ``array2d_i``, ``array3d_i``.
+
+Physics written against it must be branch-free (``ops.where``), have one ``return`` at the end (a Taichi rule), loop
+only over small constant ranges, and use ``+=`` on locals only.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+import functools
+
+import numpy as np
+
+from terrasim.kernels import layout as L
+from terrasim.kernels.physics.laws import make_laws
+from terrasim.kernels.physics.wheel_contact import make_wheel_contact
+
+# Laws with a pointwise shell for the parity tests: name -> number of arguments.
+POINTWISE_LAWS = {
+    "pressure_loading": 3,
+    "recovery": 3,
+    "pressure_unloading": 3,
+    "pressure": 6,
+    "slippage": 4,
+    "peak_angle": 1,
+    "shear_strength": 3,
+    "reverse_onset_slippage": 2,
+    "shear_stress": 4,
+    "slip_sinkage": 5,
+    "compaction_work": 4,
+}
+
+
+@dataclasses.dataclass
+class LaunchArguments:
+    """The arrays one contact or rut launch reads and writes (backend arrays), and the window it covers."""
+
+    cell_size: float
+    height_initial: object
+    soil_index: object
+    soil_table: object
+    height: object
+    sinkage_max: object
+    pressure_max: object
+    recovery: object
+    sinkage_slip: object
+    wheel: object
+    window: object
+    window_shape: tuple  # (worlds, cells in y, cells in x)
+
+
+class Backend(abc.ABC):
+    """A kernel backend on one device."""
+
+    name: str
+    device: str
+    dtype: np.dtype  # floating type of every float array
+    ops: object
+
+    @functools.cached_property
+    def laws(self):
+        return make_laws(self.ops)
+
+    def bodies(self, samples: int):
+        """(cell_contact, cell_leave_rut) compiled for this backend with ``samples`` sub-cells, built once each."""
+        cache = self.__dict__.setdefault("_bodies", {})
+        if samples not in cache:
+            cache[samples] = make_wheel_contact(self.ops, self.laws, samples)
+        return cache[samples]
+
+    # --- allocation ---------------------------------------------------------------------------------------------
+    @abc.abstractmethod
+    def from_numpy(self, array: np.ndarray, integer: bool = False):
+        """A backend array holding a copy of ``array`` (as float ``dtype``, or int32)."""
+
+    @abc.abstractmethod
+    def to_numpy(self, array) -> np.ndarray:
+        """A host copy."""
+
+    def zeros(self, shape, integer: bool = False):
+        return self.from_numpy(np.zeros(shape, dtype=np.int32 if integer else self.dtype), integer)
+
+    def copy(self, array, integer: bool = False):
+        return self.from_numpy(self.to_numpy(array), integer)
+
+    def synchronize(self) -> None:
+        """Wait for queued work (a no-op on CPU backends)."""
+
+    # --- launches -----------------------------------------------------------------------------------------------
+    @abc.abstractmethod
+    def contact(self, arguments: LaunchArguments, samples: int) -> np.ndarray:
+        """Per-world resultants (worlds, CONTRIBUTION_COUNT), host float64: sums then maxima of ``cell_contact``."""
+
+    @abc.abstractmethod
+    def leave_rut(self, arguments: LaunchArguments, out: "LaunchArguments", samples: int) -> None:
+        """Run ``cell_leave_rut`` over the window, writing the state arrays of ``out``."""
+
+    @abc.abstractmethod
+    def pointwise(self, law: str, *arrays: np.ndarray) -> np.ndarray:
+        """Evaluate one law of ``laws`` elementwise on host arrays (parity tests)."""
+
+    def describe(self) -> str:
+        return f"{self.name} on {self.device} ({np.dtype(self.dtype).name})"
+
+
+def empty_contributions(worlds: int) -> np.ndarray:
+    return np.zeros((worlds, L.CONTRIBUTION_COUNT))

@@ -1,0 +1,79 @@
+"""The NumPy backend: the reference. The physics runs elementwise over whole index arrays, in float64."""
+
+from __future__ import annotations
+
+import types
+
+import numpy as np
+
+from terrasim.kernels import layout as L
+from terrasim.kernels.backends.base import Backend, LaunchArguments
+
+
+def _vector_type(count: int):
+    return lambda *components: components
+
+
+OPS = types.SimpleNamespace(
+    func=lambda function: function,
+    where=np.where,
+    min=np.minimum,
+    max=np.maximum,
+    abs=np.abs,
+    sqrt=np.sqrt,
+    sin=np.sin,
+    cos=np.cos,
+    asin=np.arcsin,
+    acos=np.arccos,
+    exp=np.exp,
+    pow=np.power,
+    real=lambda index: np.asarray(index, dtype=float),
+    vector_type=_vector_type,
+    array2d_f=object,
+    array3d_f=object,
+    array2d_i=object,
+    array3d_i=object,
+)
+
+
+class NumpyBackend(Backend):
+    name = "numpy"
+
+    def __init__(self, device: str = "cpu"):
+        self.device = device
+        self.dtype = np.float64
+        self.ops = OPS
+
+    def from_numpy(self, array, integer=False):
+        return np.array(array, dtype=np.int32 if integer else self.dtype)
+
+    def to_numpy(self, array):
+        return np.array(array)
+
+    def _indices(self, window_shape):
+        return np.meshgrid(*(np.arange(n) for n in window_shape), indexing="ij")
+
+    def contact(self, arguments: LaunchArguments, samples: int) -> np.ndarray:
+        cell_contact, _ = self.bodies(samples)
+        w, jj, ii = self._indices(arguments.window_shape)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            parts = cell_contact(w, jj, ii, arguments.cell_size, arguments.height_initial, arguments.soil_index,
+                                 arguments.soil_table, arguments.height, arguments.sinkage_max, arguments.sinkage_slip,
+                                 arguments.wheel, arguments.window)
+        parts = [np.broadcast_to(part, w.shape) for part in parts]
+        sums = [part.sum(axis=(1, 2)) for part in parts[: L.SUM_COUNT]]
+        maxima = [part.max(axis=(1, 2)) for part in parts[L.SUM_COUNT:]]
+        return np.stack(sums + maxima, axis=-1).astype(float)
+
+    def leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> None:
+        _, cell_leave_rut = self.bodies(samples)
+        w, jj, ii = self._indices(arguments.window_shape)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cell_leave_rut(w, jj, ii, arguments.cell_size, arguments.height_initial, arguments.soil_index,
+                           arguments.soil_table, arguments.height, arguments.sinkage_max, arguments.pressure_max,
+                           arguments.recovery, arguments.sinkage_slip, arguments.wheel, arguments.window, out.height,
+                           out.sinkage_max, out.pressure_max, out.recovery, out.sinkage_slip)
+
+    def pointwise(self, law, *arrays):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.asarray(getattr(self.laws, law)(*[np.asarray(a, dtype=float) for a in arrays]), dtype=float)

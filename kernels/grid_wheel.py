@@ -1,0 +1,318 @@
+"""The grid wheel: Muro's rigid wheel evaluated cell by cell on a ``TerrainModel``, behind the same wheel-model
+protocol as the analytic wheel (``terrasim.vehicle.wheel_model``).
+
+A solve finds, for each world, the axle height at which the summed vertical reaction balances the load: a bracketing
+root find (SciPy's vectorised Chandrupatla over all worlds) whose every evaluation is one kernel launch and one
+reduction. The resultants then go through the same wheel-level relations as the analytic wheel
+(``terrasim.analytic.resultants``), so both report the same quantities. ``leave_rut`` writes what the wheel in
+steady rolling leaves behind into a new ``TerrainState``: compaction memory, largest pressure, recovery, slip sinkage.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from scipy.optimize import elementwise
+
+from terrasim.analytic import laws as analytic_laws
+from terrasim.analytic import resultants
+from terrasim.analytic.soil import Wheel
+from terrasim.analytic.wheel import (
+    DEFAULT_OPTIONS,
+    SKID_TOLERANCES,
+    STATUS_NO_CONVERGENCE,
+    STATUS_NO_TOWED_EQUILIBRIUM,
+    STATUS_OK,
+    STATUS_TOO_SOFT,
+    TOWED_SKID_BRACKET,
+    WheelOptions,
+    WheelSolution,
+    bekker_sinkage_estimate,
+    validate_operating_point,
+    with_status,
+)
+from terrasim.errors import InputError
+from terrasim.kernels import layout as L
+from terrasim.kernels.backends.base import LaunchArguments
+from terrasim.kernels.terrain import TerrainModel, TerrainState, state_for_worlds
+
+MAX_CELL_FRACTION = 1.0 / 5.0  # cell size at most R/5: coarser grids cannot resolve the contact
+DEFAULT_SAMPLES = 2
+
+
+@dataclasses.dataclass(frozen=True)
+class GridWheelSolution(WheelSolution):
+    """A ``WheelSolution`` from the grid, with the axle heights and the terrain it stood on (for ``leave_rut``)."""
+
+    axle_height: np.ndarray = None
+    grid_wheel: "GridWheel" = None
+
+    def distribution(self, count: int = 181):  # noqa: D102 - the analytic profile would misrepresent the grid
+        raise NotImplementedError("the grid wheel has no analytic stress profile; read the state arrays instead")
+
+
+class GridWheel:
+    """One wheel on a soil grid: a ``WheelModel`` for the vehicle solver and the ``terrasim wheel`` job.
+
+    Args:
+        model, state: the terrain and its present state (1 or ``worlds`` worlds each).
+        wheel: radius and width.
+        position: (x, y) of the axle over the terrain [m].
+        options: the paper's readings (shared with the analytic wheel).
+        samples: sub-cells per cell along x.
+        use_upstream: run in the rut of the ``upstream`` wheel passed to ``solve`` (the vehicle's ``memory`` mode);
+            otherwise ``upstream`` is ignored (``paper`` mode).
+    """
+
+    def __init__(self, model: TerrainModel, state: TerrainState, wheel: Wheel, position: tuple[float, float] | None = None,
+                 options: WheelOptions = DEFAULT_OPTIONS, samples: int = DEFAULT_SAMPLES, use_upstream: bool = False):
+        self.model, self.state, self.wheel, self.options = model, state, wheel, options
+        self.backend = model.backend
+        self.samples = int(samples)
+        self.use_upstream = use_upstream
+        if position is None:
+            position = (model.origin[0] + 0.5 * model.length, model.origin[1] + 0.5 * model.width)
+        self.position = (float(position[0]), float(position[1]))
+        self._validate()
+        self.window, self.window_cells = self._window()
+        self.tolerance = 1e-10 if np.dtype(self.backend.dtype) == np.float64 else 4e-8  # axle height [m]
+
+    # --- geometry -----------------------------------------------------------------------------------------------
+    def _validate(self) -> None:
+        model, wheel = self.model, self.wheel
+        if model.cell_size > MAX_CELL_FRACTION * wheel.radius:
+            raise InputError("terrain.cell_size", model.cell_size,
+                             f"<= R/5 = {MAX_CELL_FRACTION * wheel.radius:g} m for a wheel of radius {wheel.radius:g} m")
+        if wheel.width > model.width:
+            raise InputError("wheel.width", wheel.width, f"<= the terrain width {model.width:g} m")
+        if self.samples < 1 or self.samples > 16:
+            raise InputError("samples", self.samples, "an integer in [1, 16]")
+
+    def _window(self):
+        model, wheel = self.model, self.wheel
+        x0, y0 = model.origin
+        dx = model.cell_size
+        i0 = math.floor((self.position[0] - wheel.radius - x0) / dx) - 1
+        j0 = math.floor((self.position[1] - 0.5 * wheel.width - y0) / dx) - 1
+        nx = math.ceil(2.0 * wheel.radius / dx) + 3
+        ny = math.ceil(wheel.width / dx) + 3
+        i0, j0 = max(i0, 0), max(j0, 0)
+        inside = (self.position[0] - wheel.radius >= x0 and self.position[0] + wheel.radius <= x0 + model.length
+                  and self.position[1] - 0.5 * wheel.width >= y0 and self.position[1] + 0.5 * wheel.width <= y0 + model.width)
+        if not inside:
+            raise InputError("wheel position", self.position, f"a wheel (R {wheel.radius:g} m, B {wheel.width:g} m) "
+                             f"inside the terrain x in [{x0:g}, {x0 + model.length:g}], y in [{y0:g}, {y0 + model.width:g}] m")
+        nx, ny = min(nx, model.cell_count_x - i0), min(ny, model.cell_count_y - j0)
+        return (i0, j0), (ny, nx)
+
+    def _wheel_table(self, axle_height, kappa, worlds: int) -> np.ndarray:
+        (i0, j0), dx = self.window, self.model.cell_size
+        table = np.zeros((worlds, L.WHEEL_COLUMNS))
+        table[:, L.WHEEL_OFFSET_X] = self.position[0] - (self.model.origin[0] + i0 * dx)
+        table[:, L.WHEEL_OFFSET_Y] = self.position[1] - (self.model.origin[1] + j0 * dx)
+        table[:, L.WHEEL_AXLE_HEIGHT] = axle_height
+        table[:, L.WHEEL_RADIUS] = self.wheel.radius
+        table[:, L.WHEEL_WIDTH] = self.wheel.width
+        table[:, L.WHEEL_KAPPA] = kappa
+        table[:, L.WHEEL_SLIP_SINKAGE] = 1.0 if self.options.slip_sinkage else 0.0
+        return table
+
+    def _arguments(self, state: TerrainState, table: np.ndarray, window=None, window_cells=None) -> LaunchArguments:
+        backend, model = self.backend, self.model
+        worlds = table.shape[0]
+        (i0, j0) = self.window if window is None else window
+        cells = self.window_cells if window_cells is None else window_cells
+        origin = np.tile(np.array([[i0, j0]], dtype=np.int32), (worlds, 1))
+        return LaunchArguments(
+            cell_size=model.cell_size, height_initial=model.height_initial, soil_index=model.soil_index,
+            soil_table=model.soil_table, height=state.height, sinkage_max=state.sinkage_max,
+            pressure_max=state.pressure_max, recovery=state.recovery, sinkage_slip=state.sinkage_slip,
+            wheel=backend.from_numpy(table), window=backend.from_numpy(origin, integer=True),
+            window_shape=(worlds, *cells))
+
+    # --- evaluation ---------------------------------------------------------------------------------------------
+    def resultants(self, axle_height, kappa, state: TerrainState | None = None) -> np.ndarray:
+        """Per-world contributions (worlds, CONTRIBUTION_COUNT) at given axle heights [m] and travel ratios."""
+        axle_height = np.atleast_1d(np.asarray(axle_height, dtype=float))
+        kappa = np.broadcast_to(np.asarray(kappa, dtype=float), axle_height.shape)
+        table = self._wheel_table(axle_height, kappa, axle_height.size)
+        return self.backend.contact(self._arguments(self.state if state is None else state, table), self.samples)
+
+    def _residual(self, axle_height, kappa, load, state: TerrainState):
+        sums = self.resultants(axle_height, kappa, state)
+        get = lambda name: sums[:, L.CONTRIBUTION_FIELDS.index(name)]  # noqa: E731
+        driving_force = get("torque") / self.wheel.radius
+        angle = resultants.force_angle(self.options.force_angle, get("normal_vertical"), get("normal_moment"),
+                                       get("normal_horizontal"), self._entry_angle(sums, axle_height))
+        return resultants.vertical_residual(self.options.vertical_balance, get("normal_vertical"),
+                                            get("shear_vertical"), driving_force, angle, load)
+
+    def _entry_angle(self, sums, axle_height):
+        area = sums[:, L.CONTRIBUTION_FIELDS.index("bdc_area")]
+        surface = np.divide(sums[:, L.CONTRIBUTION_FIELDS.index("bdc_height")], area, out=np.zeros_like(area),
+                            where=area > 0.0)
+        sinkage = np.clip(surface - (axle_height - self.wheel.radius), 0.0, self.wheel.radius)
+        return np.arccos(1.0 - sinkage / self.wheel.radius)
+
+    def _surface_range(self, state: TerrainState, worlds: int):
+        (i0, j0), (ny, nx) = self.window, self.window_cells
+        height = self.backend.to_numpy(state.height)[:, j0:j0 + ny, i0:i0 + nx]
+        low, high = height.min(axis=(1, 2)), height.max(axis=(1, 2))
+        return np.broadcast_to(low, (worlds,)).copy(), np.broadcast_to(high, (worlds,)).copy()
+
+    def _state_for(self, upstream, worlds: int) -> TerrainState:
+        if self.use_upstream and upstream is not None:
+            return upstream.grid_wheel.leave_rut(upstream, whole_length=True)
+        return self.state
+
+    # --- the protocol -------------------------------------------------------------------------------------------
+    def solve(self, load, slip, upstream=None) -> GridWheelSolution:
+        """The wheel in equilibrium at each (load [N], signed slip); one world per operating point."""
+        load, slip = validate_operating_point(load, slip)
+        shape = load.shape
+        load, slip = load.reshape(-1), slip.reshape(-1)
+        worlds = load.size
+        state = self._state_for(upstream, worlds)
+        if state.worlds not in (1, worlds):
+            raise InputError("worlds", worlds, f"1 or {state.worlds} operating points (the terrain's world count)")
+        kappa = analytic_laws.travel_ratio(slip)
+        status = np.full(worlds, STATUS_OK, dtype=object)
+        axle = np.full(worlds, np.nan)
+
+        low_surface, high_surface = self._surface_range(state, worlds)
+        radius = self.wheel.radius
+        # Every evaluation runs all worlds (one fixed-size launch); the root finder sees the worlds still active.
+        trial = high_surface + radius  # no contact anywhere
+
+        def residual(axle_active, which):
+            which = which.astype(int)
+            trial[which] = axle_active
+            return self._residual(trial, kappa, load, state)[which]
+
+        everyone = np.arange(worlds, dtype=float)
+        deepest = low_surface + 0.001 * radius  # the axle almost down at the lowest surface: sinkage ~ R
+        carries = residual(deepest, everyone) > 0.0
+        status[~carries] = STATUS_TOO_SOFT
+        if np.any(carries):
+            index = np.flatnonzero(carries)
+            soil = self.model.soils[self.model.soil_index_at(*self.position)]
+            guess = bekker_sinkage_estimate(load[index], soil, self.wheel)
+            low, high = deepest[index], high_surface[index] + radius
+            # Try [2, 1/2] x Bekker's sinkage below the highest surface first, as the analytic wheel does.
+            tight_low, tight_high = high[...] - 2.0 * guess, high - 0.5 * guess
+            tight = (tight_low > low) & (residual(tight_low, index.astype(float)) > 0.0) & (
+                residual(tight_high, index.astype(float)) < 0.0)
+            low, high = np.where(tight, tight_low, low), np.where(tight, tight_high, high)
+            root = elementwise.find_root(residual, (low, high), args=(index.astype(float),),
+                                         tolerances={"xatol": self.tolerance, "xrtol": 0.0})
+            axle[index] = np.where(root.success, root.x, np.nan)
+            failed = status[index]
+            failed[~root.success] = STATUS_NO_CONVERGENCE
+            status[index] = failed
+        solution = self._solution(axle, slip, load, status, state)
+        return _reshape(solution, shape)
+
+    def _solution(self, axle, slip, load, status, state) -> GridWheelSolution:
+        good = status == STATUS_OK
+        radius, width = self.wheel.radius, self.wheel.width
+        safe_axle = np.where(good, axle, radius)
+        kappa = analytic_laws.travel_ratio(slip)
+        sums = self.resultants(safe_axle, kappa, state)
+        get = lambda name: sums[:, L.CONTRIBUTION_FIELDS.index(name)]  # noqa: E731
+        entry = self._entry_angle(sums, safe_axle)
+        area = get("bdc_area")
+        surface = np.divide(get("bdc_height"), area, out=np.zeros_like(area), where=area > 0.0)
+        sinkage_static = surface - (safe_axle - radius)
+        soil = self.model.soils[self.model.soil_index_at(*self.position)]
+        pressure_max = get("pressure_max")
+        rebound = analytic_laws.recovery(pressure_max, soil.unloading_modulus(width), soil.n_unload)
+        exit_angle = np.arccos(np.clip(1.0 - rebound / radius, -1.0, 1.0))
+        driving_force = get("torque") / radius
+        angle = resultants.force_angle(self.options.force_angle, get("normal_vertical"), get("normal_moment"),
+                                       get("normal_horizontal"), entry)
+        compaction = get("compaction_resistance")
+        slip_sinkage = np.zeros_like(sinkage_static)
+        if self.options.slip_sinkage:
+            slip_sinkage = analytic_laws.slip_sinkage(pressure_max, get("slippage_max"), soil.slip_sinkage_coefficient,
+                                                      soil.slip_sinkage_pressure_exponent,
+                                                      soil.slip_sinkage_slippage_exponent)
+        residual = resultants.vertical_residual(self.options.vertical_balance, get("normal_vertical"),
+                                                get("shear_vertical"), driving_force, angle, load)
+        nan = lambda a: np.where(good, a, np.nan)  # noqa: E731
+        return GridWheelSolution(
+            load=load, slip=slip, sinkage=nan(sinkage_static + slip_sinkage), sinkage_static=nan(sinkage_static),
+            sinkage_slip=nan(slip_sinkage), recovery=nan(rebound), entry_angle=nan(entry), exit_angle=nan(exit_angle),
+            force_angle=nan(angle), pressure_max=nan(pressure_max), torque=nan(get("torque")),
+            driving_force=nan(driving_force), compaction_resistance=nan(compaction),
+            effective_force=nan(resultants.effective_force(driving_force, angle, compaction)),
+            normal_reaction=nan(get("normal_vertical")), vertical_residual=nan(residual), status=status,
+            soil=soil, wheel=self.wheel, options=self.options, axle_height=nan(axle), grid_wheel=self,
+        )
+
+    def solve_towed(self, load, upstream=None) -> GridWheelSolution:
+        """The towed wheel: the skid at which Q = 0, bracketed in [-0.6, 0] as the analytic wheel does."""
+        load, _ = validate_operating_point(load, 0.0)
+        shape = load.shape
+        load = load.reshape(-1)
+        low, high = TOWED_SKID_BRACKET
+        torque = lambda skid, weight: self.solve(weight, skid, upstream).torque  # noqa: E731
+        at_low, at_high = torque(np.full(load.shape, low), load), torque(np.full(load.shape, high), load)
+        status = np.full(load.shape, STATUS_OK, dtype=object)
+        skid = np.zeros(load.shape)
+        bracketed = np.isfinite(at_low) & np.isfinite(at_high) & (at_low < 0.0) & (at_high > 0.0)
+        status[~bracketed] = np.where(np.isnan(at_high[~bracketed]), STATUS_TOO_SOFT, STATUS_NO_TOWED_EQUILIBRIUM)
+        if np.any(bracketed):
+            count = int(bracketed.sum())
+            root = elementwise.find_root(torque, (np.full(count, low), np.full(count, high)), args=(load[bracketed],),
+                                         tolerances=dict(SKID_TOLERANCES, xatol=1e-6))
+            skid[bracketed] = root.x
+            failed = status[bracketed]
+            failed[~root.success] = STATUS_NO_CONVERGENCE
+            status[bracketed] = failed
+        solution = self.solve(load, np.where(status == STATUS_OK, skid, 0.0), upstream)
+        solution = with_status(solution, np.where(solution.status == STATUS_OK, status, solution.status))
+        return _reshape(solution, shape)
+
+    # --- soil update --------------------------------------------------------------------------------------------
+    def leave_rut(self, solution: GridWheelSolution, *, whole_length: bool = True) -> TerrainState:
+        """The state after the wheel rolled (steadily, at the solved axle heights) along its track: one world per
+        operating point of ``solution``. ``whole_length``: the rut runs the length of the terrain."""
+        axle = np.asarray(solution.axle_height, dtype=float).reshape(-1)
+        kappa = analytic_laws.travel_ratio(np.asarray(solution.slip, dtype=float).reshape(-1))
+        worlds = axle.size
+        # Points that did not solve leave nothing: their wheel is lifted above the terrain.
+        lifted = np.where(np.isfinite(axle), axle, 1e3)
+        state_in = self.state
+        state_out = state_for_worlds(self.backend, state_in, worlds)
+        window, cells = self.window, self.window_cells
+        if whole_length:
+            window, cells = (0, window[1]), (cells[0], self.model.cell_count_x)
+        table = self._wheel_table(lifted, kappa, worlds)
+        if whole_length:
+            table[:, L.WHEEL_OFFSET_X] = self.position[0] - self.model.origin[0]
+        arguments = self._arguments(state_in, table, window, cells)
+        outputs = self._arguments(state_out, table, window, cells)
+        self.backend.leave_rut(arguments, outputs, self.samples)
+        return state_out
+
+
+def _reshape(solution: GridWheelSolution, shape) -> GridWheelSolution:
+    if shape == np.shape(solution.load):
+        return solution
+    changes = {f.name: np.reshape(getattr(solution, f.name), shape) for f in dataclasses.fields(solution)
+               if isinstance(getattr(solution, f.name), np.ndarray) and np.size(getattr(solution, f.name)) == np.prod(shape)}
+    return dataclasses.replace(solution, **changes)
+
+
+def flat_patch_wheel(backend, soil, wheel: Wheel, cell_size: float, options: WheelOptions = DEFAULT_OPTIONS,
+                     samples: int = DEFAULT_SAMPLES, margin_cells: int = 6) -> GridWheel:
+    """A wheel at the centre of a fresh, flat patch of one soil just larger than its footprint: the grid twin of
+    the analytic wheel (``terrasim wheel --model grid``, the vehicle in ``paper`` mode)."""
+    from terrasim.kernels.terrain import build_terrain
+
+    margin = margin_cells * cell_size
+    model, state = build_terrain(backend, length=2.0 * wheel.radius + 2.0 * margin, width=wheel.width + 2.0 * margin,
+                                 cell_size=cell_size, soils=[soil])
+    return GridWheel(model, state, wheel, options=options, samples=samples)

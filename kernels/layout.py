@@ -1,0 +1,52 @@
+"""Column layouts of the small tables the kernels read and write, defined once for every backend.
+
+Kernels take a few 2-D/3-D float tables instead of long argument lists: the soil table (one row per soil type), the
+wheel table (one row per world) and the contribution vector each cell returns. The names here are the only place
+the column numbers live.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# Soil table: (model worlds or 1, soil count, SOIL_COLUMNS); SI values of terrasim.analytic.Soil.
+SOIL_FIELDS = (
+    "k_c", "k_phi", "n", "k_c_unload", "k_phi_unload", "n_unload", "cohesion", "friction", "shear_rate",
+    "slip_sinkage_coefficient", "slip_sinkage_pressure_exponent", "slip_sinkage_slippage_exponent",
+)
+SOIL_K_C, SOIL_K_PHI, SOIL_N, SOIL_K_C_UNLOAD, SOIL_K_PHI_UNLOAD, SOIL_N_UNLOAD, SOIL_COHESION, SOIL_FRICTION, \
+    SOIL_SHEAR_RATE, SOIL_C0, SOIL_C1, SOIL_C2 = range(len(SOIL_FIELDS))
+SOIL_COLUMNS = len(SOIL_FIELDS)
+
+# Wheel table: (worlds, WHEEL_COLUMNS). Positions are relative to the corner of the wheel's window (cell (j0, i0)),
+# so float32 keeps sub-micrometre precision however large the terrain.
+# slip_sinkage is 1 where the soil update applies the slip-sinkage law, 0 where the wheel model switches it off.
+WHEEL_FIELDS = ("offset_x", "offset_y", "axle_height", "radius", "width", "kappa", "travel", "slip_sinkage")
+WHEEL_OFFSET_X, WHEEL_OFFSET_Y, WHEEL_AXLE_HEIGHT, WHEEL_RADIUS, WHEEL_WIDTH, WHEEL_KAPPA, WHEEL_TRAVEL, \
+    WHEEL_SLIP_SINKAGE = range(len(WHEEL_FIELDS))
+WHEEL_COLUMNS = len(WHEEL_FIELDS)
+
+# Contribution of one cell to its wheel's resultants: first the sums, then the maxima.
+SUM_FIELDS = (
+    "normal_vertical",  # sum sigma dA                    [N]
+    "normal_moment",  # sum sigma sin(theta) dA            [N]
+    "normal_horizontal",  # sum sigma tan(theta) dA          [N]
+    "compaction_resistance",  # the same over theta >= 0      [N]
+    "torque",  # sum tau R dA / cos(theta)                 [N m]
+    "shear_vertical",  # sum tau tan(theta) dA               [N]
+    "bdc_area",  # area of the cells under the axle, weighted by linear interpolation to x_a   [m^2]
+    "bdc_height",  # their surface height times that weighted area                             [m^3]
+    "contact_area",  # area in contact                        [m^2]
+)
+MAX_FIELDS = (
+    "pressure_max",  # largest normal stress               [Pa]
+    "slippage_max",  # largest |j| in contact              [m]
+)
+CONTRIBUTION_FIELDS = SUM_FIELDS + MAX_FIELDS
+SUM_COUNT = len(SUM_FIELDS)
+CONTRIBUTION_COUNT = len(CONTRIBUTION_FIELDS)
+
+
+def soil_row(soil) -> np.ndarray:
+    """One row of the soil table from a ``terrasim.analytic.Soil``."""
+    return np.array([getattr(soil, name) for name in SOIL_FIELDS], dtype=float)

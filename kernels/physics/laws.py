@@ -1,0 +1,86 @@
+"""Muro's laws for the grid kernels: the mirror of ``terrasim.analytic.laws``, one function per law.
+
+``tests/test_kernel_laws.py`` evaluates each function on every backend against the analytic law it mirrors.
+"""
+
+
+import types
+
+
+def make_laws(ops) -> types.SimpleNamespace:
+    """The laws compiled for ``ops`` (a backend's math namespace)."""
+
+    @ops.func
+    def pressure_loading(sinkage: float, modulus: float, exponent: float) -> float:
+        """Bekker: sigma = k z^n on virgin soil (analytic.laws.pressure_loading)."""
+        return modulus * ops.pow(ops.max(sinkage, 0.0), exponent)
+
+    @ops.func
+    def recovery(pressure_max: float, unloading_modulus: float, unloading_exponent: float) -> float:
+        """u = (sigma_max / k_u)^(1/n_u) (analytic.laws.recovery)."""
+        return ops.pow(ops.max(pressure_max, 0.0) / unloading_modulus, 1.0 / unloading_exponent)
+
+    @ops.func
+    def pressure_unloading(gap: float, unloading_modulus: float, unloading_exponent: float) -> float:
+        """sigma = k_u z'^n_u from the rebounded surface (analytic.laws.pressure_unloading)."""
+        return unloading_modulus * ops.pow(ops.max(gap, 0.0), unloading_exponent)
+
+    @ops.func
+    def pressure(sinkage: float, sinkage_max: float, modulus: float, exponent: float, unloading_modulus: float,
+                 unloading_exponent: float) -> float:
+        """Loading past the memory, else the unloading/reloading curve anchored at it (analytic.laws.pressure)."""
+        rebound = recovery(pressure_loading(sinkage_max, modulus, exponent), unloading_modulus, unloading_exponent)
+        reloading = pressure_unloading(sinkage - sinkage_max + rebound, unloading_modulus, unloading_exponent)
+        return ops.where(sinkage >= sinkage_max, pressure_loading(sinkage, modulus, exponent), reloading)
+
+    @ops.func
+    def slippage(angle: float, entry_angle: float, kappa: float, radius: float) -> float:
+        """j = R {(theta_f - theta) - kappa (sin theta_f - sin theta)}, eqs 10, 13 (analytic.laws.slippage)."""
+        return radius * ((entry_angle - angle) - kappa * (ops.sin(entry_angle) - ops.sin(angle)))
+
+    @ops.func
+    def peak_angle(kappa: float) -> float:
+        """theta_p: cos theta_p = 1/kappa for a braked wheel; a large negative angle when kappa <= 1
+        (analytic.laws.peak_angle returns -inf there; any angle below the contact has the same effect)."""
+        return ops.where(kappa > 1.0, ops.acos(1.0 / ops.max(kappa, 1.0)), -10.0)
+
+    @ops.func
+    def shear_strength(pressure_normal: float, cohesion: float, friction: float) -> float:
+        """tau_max = m_c + m_f sigma (analytic.laws.shear_strength)."""
+        return cohesion + friction * pressure_normal
+
+    @ops.func
+    def reverse_onset_slippage(slippage_peak: float, shear_rate: float) -> float:
+        """j_q = j_p - (1 - exp(-a j_p)) / a (analytic.laws.reverse_onset_slippage)."""
+        return slippage_peak - (1.0 - ops.exp(-shear_rate * slippage_peak)) / shear_rate
+
+    @ops.func
+    def shear_stress(slippage_now: float, slippage_peak: float, strength: float, shear_rate: float) -> float:
+        """Traction, untraction, reverse traction: eqs 11, 14-17 (analytic.laws.shear_stress)."""
+        traction = strength * (1.0 - ops.exp(-shear_rate * slippage_now))
+        onset = reverse_onset_slippage(slippage_peak, shear_rate)
+        untraction = shear_rate * strength * (slippage_now - onset)
+        reverse = -strength * (1.0 - ops.exp(shear_rate * (slippage_now - onset)))
+        after_peak = ops.where(slippage_now > onset, untraction, reverse)
+        return ops.where(slippage_now >= slippage_peak, traction, after_peak)
+
+    @ops.func
+    def slip_sinkage(pressure_max: float, slippage_max: float, coefficient: float, pressure_exponent: float,
+                     slippage_exponent: float) -> float:
+        """s_s = c0 sigma^c1 |j|^c2 (analytic.laws.slip_sinkage)."""
+        return coefficient * ops.pow(ops.max(pressure_max, 0.0), pressure_exponent) * ops.pow(
+            ops.abs(slippage_max), slippage_exponent)
+
+    @ops.func
+    def compaction_work(sinkage_to: float, sinkage_from: float, modulus: float, exponent: float) -> float:
+        """int_{z_from}^{z_to} k z^n dz on virgin soil, eq 19 (analytic.laws.compaction_work)."""
+        upper = ops.pow(ops.max(sinkage_to, 0.0), exponent + 1.0)
+        lower = ops.pow(ops.max(sinkage_from, 0.0), exponent + 1.0)
+        return modulus * ops.max(upper - lower, 0.0) / (exponent + 1.0)
+
+    return types.SimpleNamespace(
+        pressure_loading=pressure_loading, recovery=recovery, pressure_unloading=pressure_unloading,
+        pressure=pressure, slippage=slippage, peak_angle=peak_angle, shear_strength=shear_strength,
+        reverse_onset_slippage=reverse_onset_slippage, shear_stress=shear_stress, slip_sinkage=slip_sinkage,
+        compaction_work=compaction_work,
+    )

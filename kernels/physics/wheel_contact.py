@@ -1,0 +1,206 @@
+"""Per-cell bodies of the grid wheel: a rigid cylinder over a soil grid, evaluated cell by cell.
+
+Frame (``TerrainModel``): x forward along the slope, y to the left, z normal to the undeformed mean surface. A wheel
+of radius R and width B has its axle at height z_a above the cell at (offset_x, offset_y) of its window. Over a point
+at distance d = x - x_a ahead of the axle the rim's lowest point is at z_a - sqrt(R^2 - d^2) (exact, no ray casting),
+at the central angle theta = asin(d / R) (positive towards travel, as in the analytic wheel).
+
+``cell_contact`` returns one cell's contribution to its wheel's resultants (the sums and maxima of
+``terrasim.kernels.layout``); the backend shells reduce them per world. ``cell_leave_rut`` writes the state a wheel
+in steady rolling leaves in the cell. Each cell samples the rim at ``samples`` points along x (composite midpoint):
+the exit contact is only a few millimetres long, and one sample per cell resolves it poorly (see ``README``).
+
+The steady-rolling assumption: every cell behind bottom dead centre was pressed to the depth the rim reaches at
+bottom dead centre as the wheel rolled over it, so its memory is max(state memory, that depth); cells ahead keep the
+memory the state holds (virgin soil, or the rut of a wheel that ran before).
+"""
+
+
+from terrasim.kernels import layout as L
+
+
+def make_wheel_contact(ops, laws, samples: int = 2):
+    """The bodies compiled for ``ops``; ``samples`` sub-cells per cell along x."""
+    Contribution = ops.vector_type(L.CONTRIBUTION_COUNT)
+    inverse_samples = 1.0 / float(samples)
+
+    @ops.func
+    def lateral_cover(offset_y: float, half_cell: float, half_width: float) -> float:
+        """Fraction of a cell's width (centre offset_y from the wheel's mid-plane) under a wheel of half-width."""
+        low = ops.max(offset_y - half_cell, -half_width)
+        high = ops.min(offset_y + half_cell, half_width)
+        return ops.max(high - low, 0.0) / (2.0 * half_cell)
+
+    @ops.func
+    def cell_contact(
+        w: int,
+        jj: int,
+        ii: int,
+        # Model:
+        cell_size: float,
+        height_initial: ops.array3d_f,
+        soil_index: ops.array3d_i,
+        soil_table: ops.array3d_f,
+        # State in:
+        height_in: ops.array3d_f,
+        sinkage_max_in: ops.array3d_f,
+        sinkage_slip_in: ops.array3d_f,
+        # Wheel:
+        wheel: ops.array2d_f,
+        window: ops.array2d_i,
+    ) -> Contribution:
+        count_y = height_initial.shape[1]
+        count_x = height_initial.shape[2]
+        i_raw = window[w, 0] + ii
+        j_raw = window[w, 1] + jj
+        i = ops.min(ops.max(i_raw, 0), count_x - 1)
+        j = ops.min(ops.max(j_raw, 0), count_y - 1)
+        in_grid = ops.where(i == i_raw, 1.0, 0.0) * ops.where(j == j_raw, 1.0, 0.0)
+        wm = w % height_initial.shape[0]
+        ws = w % height_in.shape[0]
+        sid = soil_index[w % soil_index.shape[0], j, i]
+        wt = w % soil_table.shape[0]
+
+        radius = wheel[w, L.WHEEL_RADIUS]
+        width = wheel[w, L.WHEEL_WIDTH]
+        axle = wheel[w, L.WHEEL_AXLE_HEIGHT]
+        kappa = wheel[w, L.WHEEL_KAPPA]
+        modulus = soil_table[wt, sid, L.SOIL_K_C] / width + soil_table[wt, sid, L.SOIL_K_PHI]
+        exponent = soil_table[wt, sid, L.SOIL_N]
+        unloading_modulus = soil_table[wt, sid, L.SOIL_K_C_UNLOAD] / width + soil_table[wt, sid, L.SOIL_K_PHI_UNLOAD]
+        unloading_exponent = soil_table[wt, sid, L.SOIL_N_UNLOAD]
+        cohesion = soil_table[wt, sid, L.SOIL_COHESION]
+        friction = soil_table[wt, sid, L.SOIL_FRICTION]
+        shear_rate = soil_table[wt, sid, L.SOIL_SHEAR_RATE]
+
+        cover = in_grid * lateral_cover((ops.real(jj) + 0.5) * cell_size - wheel[w, L.WHEEL_OFFSET_Y], 0.5 * cell_size,
+                                        0.5 * width)
+        centre_ahead = (ops.real(ii) + 0.5) * cell_size - wheel[w, L.WHEEL_OFFSET_X]
+        reference = height_initial[wm, j, i] - sinkage_slip_in[ws, j, i]  # the column's surface before compaction
+        memory = sinkage_max_in[ws, j, i]
+        surface = height_in[ws, j, i]
+        bottom_depth = reference - (axle - radius)  # depth the rim reaches at bottom dead centre
+        # The rim meets this column's present surface at the entry angle; the slippage counts from there (eq 10).
+        entry = ops.acos(ops.min(ops.max((axle - surface) / radius, -1.0), 1.0))
+        peak = ops.min(laws.peak_angle(kappa), entry)
+        slippage_peak = ops.where(kappa > 1.0, laws.slippage(ops.max(peak, 0.0), entry, kappa, radius), 0.0)
+        sample_area = cell_size * cell_size * inverse_samples * cover
+
+        normal_vertical = 0.0
+        normal_moment = 0.0
+        normal_horizontal = 0.0
+        compaction = 0.0
+        torque = 0.0
+        shear_vertical = 0.0
+        contact_area = 0.0
+        pressure_max = 0.0
+        slippage_max = 0.0
+        for s in range(samples):
+            ahead = centre_ahead + ((ops.real(s) + 0.5) * inverse_samples - 0.5) * cell_size
+            under = ops.where(ops.abs(ahead) < radius, 1.0, 0.0)
+            sine = ops.min(ops.max(ahead / radius, -1.0), 1.0)
+            angle = ops.asin(sine)
+            cosine = ops.max(ops.sqrt(ops.max(1.0 - sine * sine, 0.0)), 1e-6)
+            depth = reference - (axle - radius * cosine)
+            memory_here = ops.where(angle < 0.0, ops.max(memory, bottom_depth), memory)  # steady rolling
+            sigma = under * laws.pressure(depth, memory_here, modulus, exponent, unloading_modulus, unloading_exponent)
+            touching = ops.where(sigma > 0.0, 1.0, 0.0)
+            slip_now = laws.slippage(angle, entry, kappa, radius)
+            slip_peak = ops.where(angle >= peak, slip_now, slippage_peak)
+            tau = touching * laws.shear_stress(slip_now, slip_peak, laws.shear_strength(sigma, cohesion, friction),
+                                               shear_rate)
+            tangent = sine / cosine
+            normal_vertical += sigma * sample_area
+            normal_moment += sigma * sine * sample_area
+            normal_horizontal += sigma * tangent * sample_area
+            compaction += ops.where(angle >= 0.0, sigma * tangent * sample_area, 0.0)
+            torque += tau * radius * sample_area / cosine
+            shear_vertical += tau * tangent * sample_area
+            contact_area += touching * sample_area
+            pressure_max = ops.max(pressure_max, sigma * ops.where(cover > 0.0, 1.0, 0.0))
+            slippage_max = ops.max(slippage_max, touching * ops.where(cover > 0.0, ops.abs(slip_now), 0.0))
+
+        # Linear-interpolation weight of this cell for the point under the axle: the weights of a row sum to one
+        # wherever the axle sits, so the surface the wheel meets is read without a branch on cell boundaries.
+        at_bottom = ops.max(1.0 - ops.abs(centre_ahead) / cell_size, 0.0) * cell_size * cell_size * cover
+        return Contribution(normal_vertical, normal_moment, normal_horizontal, compaction, torque, shear_vertical,
+                            at_bottom, at_bottom * surface, contact_area, pressure_max, slippage_max)
+
+    @ops.func
+    def cell_leave_rut(
+        w: int,
+        jj: int,
+        ii: int,
+        # Model:
+        cell_size: float,
+        height_initial: ops.array3d_f,
+        soil_index: ops.array3d_i,
+        soil_table: ops.array3d_f,
+        # State in:
+        height_in: ops.array3d_f,
+        sinkage_max_in: ops.array3d_f,
+        pressure_max_in: ops.array3d_f,
+        recovery_in: ops.array3d_f,
+        sinkage_slip_in: ops.array3d_f,
+        # Wheel:
+        wheel: ops.array2d_f,
+        window: ops.array2d_i,
+        # State out:
+        height_out: ops.array3d_f,
+        sinkage_max_out: ops.array3d_f,
+        pressure_max_out: ops.array3d_f,
+        recovery_out: ops.array3d_f,
+        sinkage_slip_out: ops.array3d_f,
+    ) -> int:
+        """Write what a wheel in steady rolling leaves in a cell of its track: the memory of the bottom-dead-centre
+        depth, the largest pressure, the recovery (rebound) and the slip sinkage (a rut of depth s - u)."""
+        count_y = height_initial.shape[1]
+        count_x = height_initial.shape[2]
+        i_raw = window[w, 0] + ii
+        j_raw = window[w, 1] + jj
+        i = ops.min(ops.max(i_raw, 0), count_x - 1)
+        j = ops.min(ops.max(j_raw, 0), count_y - 1)
+        wm = w % height_initial.shape[0]
+        ws = w % height_in.shape[0]
+        sid = soil_index[w % soil_index.shape[0], j, i]
+        wt = w % soil_table.shape[0]
+        radius = wheel[w, L.WHEEL_RADIUS]
+        width = wheel[w, L.WHEEL_WIDTH]
+        axle = wheel[w, L.WHEEL_AXLE_HEIGHT]
+        kappa = wheel[w, L.WHEEL_KAPPA]
+        modulus = soil_table[wt, sid, L.SOIL_K_C] / width + soil_table[wt, sid, L.SOIL_K_PHI]
+        exponent = soil_table[wt, sid, L.SOIL_N]
+        unloading_modulus = soil_table[wt, sid, L.SOIL_K_C_UNLOAD] / width + soil_table[wt, sid, L.SOIL_K_PHI_UNLOAD]
+        unloading_exponent = soil_table[wt, sid, L.SOIL_N_UNLOAD]
+
+        lateral = (ops.real(jj) + 0.5) * cell_size - wheel[w, L.WHEEL_OFFSET_Y]
+        in_track = ops.where(i == i_raw, 1.0, 0.0) * ops.where(j == j_raw, 1.0, 0.0) * ops.where(
+            ops.abs(lateral) <= 0.5 * width, 1.0, 0.0)
+        reference = height_initial[wm, j, i] - sinkage_slip_in[ws, j, i]
+        memory = sinkage_max_in[ws, j, i]
+        surface = height_in[ws, j, i]
+        bottom_depth = reference - (axle - radius)
+        sigma = laws.pressure(bottom_depth, memory, modulus, exponent, unloading_modulus, unloading_exponent)
+        pressed = in_track * ops.where(sigma > 0.0, 1.0, 0.0)
+        memory_new = ops.max(memory, bottom_depth)
+        rebound = laws.recovery(laws.pressure_loading(memory_new, modulus, exponent), unloading_modulus,
+                                unloading_exponent)
+        # Slip sinkage from this column's largest |j|: at the exit, or at the braking peak (analytic wheel, SS1).
+        entry = ops.acos(ops.min(ops.max((axle - surface) / radius, -1.0), 1.0))
+        exit_angle = ops.acos(ops.min(ops.max(1.0 - rebound / radius, -1.0), 1.0))
+        peak = ops.min(laws.peak_angle(kappa), entry)
+        slippage_peak = ops.where(kappa > 1.0, laws.slippage(ops.max(peak, 0.0), entry, kappa, radius), 0.0)
+        slippage_most = ops.max(ops.abs(laws.slippage(-exit_angle, entry, kappa, radius)), slippage_peak)
+        slip_sinkage = laws.slip_sinkage(sigma, slippage_most, soil_table[wt, sid, L.SOIL_C0],
+                                         soil_table[wt, sid, L.SOIL_C1], soil_table[wt, sid, L.SOIL_C2])
+        slip_total = sinkage_slip_in[ws, j, i] + pressed * wheel[w, L.WHEEL_SLIP_SINKAGE] * slip_sinkage
+        new_height = height_initial[wm, j, i] - slip_total - memory_new + rebound
+        height_out[w, j, i] = ops.where(pressed > 0.0, new_height, surface)
+        sinkage_max_out[w, j, i] = ops.where(pressed > 0.0, memory_new, memory)
+        pressure_max_out[w, j, i] = ops.where(pressed > 0.0, ops.max(pressure_max_in[ws, j, i], sigma),
+                                              pressure_max_in[ws, j, i])
+        recovery_out[w, j, i] = ops.where(pressed > 0.0, rebound, recovery_in[ws, j, i])
+        sinkage_slip_out[w, j, i] = slip_total
+        return 0
+
+    return cell_contact, cell_leave_rut

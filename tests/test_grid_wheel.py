@@ -1,0 +1,166 @@
+"""The grid wheel against the analytic wheel, across cell sizes and backends, over its own rut, and on bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import integrate
+
+from terrasim.analytic import WheelOptions, laws, solve_towed_wheel, solve_wheel
+from terrasim.errors import BackendUnavailableError, InputError
+from terrasim.kernels.grid_wheel import GridWheel
+from terrasim.kernels.registry import get_backend
+from terrasim.kernels.terrain import build_terrain
+
+from .conftest import PAPER_WHEEL_LOAD, float_tolerance
+
+SLIPS = np.array([0.0, 0.1, 0.2, 0.3, 0.4, -0.1, -0.2, -0.3, -0.4])
+
+
+def grid_wheel(backend, soil, wheel, fraction=50, options=WheelOptions(), margin=6):
+    """A fresh flat patch just larger than the wheel, the axle at its centre."""
+    dx = wheel.radius / fraction
+    model, state = build_terrain(backend, length=2 * wheel.radius + 2 * margin * dx, width=wheel.width + 2 * margin * dx,
+                                 cell_size=dx, soils=[soil])
+    return GridWheel(model, state, wheel, options=options)
+
+
+def test_parity_with_the_analytic_wheel_at_r_over_50(backend, front_soil, paper_wheel):
+    """Issue 4: sinkage, Q and T within 2 % of the analytic wheel (T: 2 % or 0.5 % of W) at a cell size of R/50."""
+    analytic = solve_wheel(front_soil, paper_wheel, PAPER_WHEEL_LOAD, SLIPS)
+    grid = grid_wheel(backend, front_soil, paper_wheel).solve(np.full(SLIPS.shape, PAPER_WHEEL_LOAD), SLIPS)
+    assert np.all(grid.status == "ok")
+    np.testing.assert_allclose(grid.sinkage, analytic.sinkage, rtol=0.02)
+    np.testing.assert_allclose(grid.torque, analytic.torque, rtol=0.02)
+    tolerance = np.maximum(0.02 * np.abs(analytic.effective_force), 0.005 * PAPER_WHEEL_LOAD)
+    assert np.all(np.abs(grid.effective_force - analytic.effective_force) <= tolerance)
+
+
+def test_towed_skid_within_one_hundredth(backend, front_soil, paper_wheel):
+    """Issue 4: the grid's towed skid within 0.01 of the analytic one at R/50, and |Q| small there."""
+    analytic = solve_towed_wheel(front_soil, paper_wheel, np.array([PAPER_WHEEL_LOAD]))
+    grid = grid_wheel(backend, front_soil, paper_wheel).solve_towed(np.array([PAPER_WHEEL_LOAD]))
+    assert grid.status[0] == "ok"
+    assert abs(grid.slip[0] - analytic.slip[0]) < 0.01
+    assert abs(grid.torque[0]) < 1e-3 * PAPER_WHEEL_LOAD * paper_wheel.radius
+
+
+@pytest.mark.parametrize("backend", ["numpy"], indirect=True)
+def test_error_falls_with_cell_size(backend, front_soil, paper_wheel):
+    """The largest relative error in sinkage and Q over several slips falls from R/10 to R/100; the observed order
+    (least-squares slope of log error against log cell size) is positive. Measured: about 1."""
+    slips = np.array([0.0, 0.1, 0.3, -0.1, -0.3])
+    analytic = solve_wheel(front_soil, paper_wheel, PAPER_WHEEL_LOAD, slips)
+    fractions = np.array([10, 20, 50, 100])
+    errors = []
+    for fraction in fractions:
+        grid = grid_wheel(backend, front_soil, paper_wheel, fraction).solve(np.full(slips.shape, PAPER_WHEEL_LOAD), slips)
+        errors.append(max(np.max(np.abs(grid.sinkage / analytic.sinkage - 1)),
+                          np.max(np.abs(grid.torque / analytic.torque - 1))))
+    order = -np.polyfit(np.log(fractions), np.log(errors), 1)[0]
+    print("errors", errors, "observed order", order)
+    assert order > 0.5
+    assert errors[-1] < errors[0] / 5
+
+
+def test_backends_agree_to_float32_tolerance(front_soil, paper_wheel):
+    """numpy (float64), warp-cpu and taichi-cpu: the same resultants at a fixed axle height (1e-5 relative) and
+    the same solved sinkage (1e-5 relative) on the same grid."""
+    heights = paper_wheel.radius - np.array([0.015, 0.017, 0.02])
+    kappas = np.array([0.8, 1.0, 1.25])
+    results, sinkages = {}, {}
+    for name in ("numpy", "warp", "taichi"):
+        wheel = grid_wheel(get_backend(name), front_soil, paper_wheel, 25)
+        results[name] = wheel.resultants(heights, kappas)
+        sinkages[name] = wheel.solve(np.full(3, PAPER_WHEEL_LOAD), np.array([0.2, 0.0, -0.2])).sinkage
+    scale = np.max(np.abs(results["numpy"]), axis=0)
+    for name in ("warp", "taichi"):
+        difference = np.abs(results[name] - results["numpy"]) / np.maximum(scale, 1e-30)
+        assert difference.max() < 1e-5, (name, difference.max(axis=0))
+        np.testing.assert_allclose(sinkages[name], sinkages["numpy"], rtol=1e-5)
+
+
+def test_rut_left_behind_is_sinkage_minus_recovery(backend, front_soil, paper_wheel):
+    """After a pass the track is s0 + s_s - u below the original surface (one wheel's term of eq 2); beside the
+    track the soil is untouched; the memory holds s0."""
+    wheel = grid_wheel(backend, front_soil, paper_wheel, 25)
+    solution = wheel.solve(np.array([PAPER_WHEEL_LOAD]), np.array([0.2]))
+    state = backend_state(backend, wheel.leave_rut(solution))
+    j_mid, i_mid = state["height"].shape[1] // 2, state["height"].shape[2] // 2
+    rut = -state["height"][0, j_mid, i_mid]
+    expected = solution.sinkage[0] - solution.recovery[0]
+    # The rut's slip sinkage comes from each column's own closed-form j_max, the reported one from the cell maxima
+    # of the wheel's contact: both sample the same law, to within 0.1 mm of a 2 cm rut.
+    assert abs(rut - expected) < 1e-4
+    np.testing.assert_allclose(state["sinkage_max"][0, j_mid, i_mid], solution.sinkage_static[0], rtol=1e-4)
+    assert state["height"][0, 0, i_mid] == 0.0 and state["sinkage_max"][0, 0, i_mid] == 0.0
+
+
+def backend_state(backend, state):
+    return state.to_numpy(backend)
+
+
+def _second_pass_load(soil, wheel, axle_height, memory, surface_memory):
+    """Independent check with the analytic laws: the vertical load carried (normal stress only) by a rigid wheel
+    at axle height z_a over a steady rut whose cells remember z_max = ``memory`` (no slip sinkage)."""
+    radius, width = wheel.radius, wheel.width
+    k, k_u = soil.loading_modulus(width), soil.unloading_modulus(width)
+    bottom = -(axle_height - radius)
+
+    def sigma_cos(angle):
+        depth = -(axle_height - radius * np.cos(angle))
+        memory_here = max(memory, bottom) if angle < 0 else memory
+        return laws.pressure(depth, memory_here, k, soil.n, k_u, soil.n_unload) * np.cos(angle)
+
+    return width * radius * integrate.quad(sigma_cos, -0.5, 0.9, points=[0.0], limit=400, epsabs=0, epsrel=1e-10)[0]
+
+
+@pytest.mark.parametrize("backend", ["numpy", "warp-cpu"], indirect=True)
+def test_second_pass_follows_the_reloading_law(backend, front_soil, paper_wheel):
+    """Issue 4, multi-pass: over the first wheel's rut a wheel of the same load sinks less (from the surface it
+    meets) than the first did, a heavier one sinks further, past the memory; and the load each carries at its
+    solved axle height equals what the laws give (reloading up to z_max, virgin loading past it), within 1 %."""
+    options = WheelOptions(vertical_balance="normal", slip_sinkage=False)
+    soil = front_soil.replace(friction=0.0)  # pure pressure-sinkage: the reloading law alone sets the sinkage
+    first = grid_wheel(backend, soil, paper_wheel, 50, options)
+    pass_one = first.solve(np.array([PAPER_WHEEL_LOAD]), np.array([0.0]))
+    rutted = first.leave_rut(pass_one)
+    second = GridWheel(first.model, rutted, paper_wheel, options=options)
+    loads = np.array([PAPER_WHEEL_LOAD, 2 * PAPER_WHEEL_LOAD])
+    passes = second.solve(loads, np.array([0.0, 0.0]))
+    memory = pass_one.sinkage_static[0]
+    same, heavier = passes.sinkage_static
+    assert same < memory  # reloading is stiff: a smaller increment from the rut surface than the first pass
+    assert heavier > same
+    depth_same, depth_heavier = -(passes.axle_height - paper_wheel.radius)
+    assert memory < depth_same < depth_heavier  # both load past the memory at bottom dead centre
+    for axle_height, load in zip(passes.axle_height, loads):
+        carried = _second_pass_load(soil, paper_wheel, float(axle_height), memory, memory)
+        np.testing.assert_allclose(carried, load, rtol=0.01)
+
+
+def test_bad_grid_input_is_named(front_soil, paper_wheel):
+    backend = get_backend("numpy")
+    model, state = build_terrain(backend, length=0.6, width=0.2, cell_size=0.04, soils=[front_soil])
+    with pytest.raises(InputError, match="cell_size"):
+        GridWheel(model, state, paper_wheel)
+    model, state = build_terrain(backend, length=0.6, width=0.06, cell_size=0.003, soils=[front_soil])
+    with pytest.raises(InputError, match="wheel.width"):
+        GridWheel(model, state, paper_wheel)
+    model, state = build_terrain(backend, length=0.6, width=0.2, cell_size=0.003, soils=[front_soil])
+    with pytest.raises(InputError, match="wheel position"):
+        GridWheel(model, state, paper_wheel, position=(0.05, 0.1))
+    with pytest.raises(InputError, match="backend"):
+        get_backend("jax")
+    with pytest.raises(InputError, match="device"):
+        get_backend("numpy", "cuda:0")
+
+
+def test_absent_cuda_is_an_error_not_a_fallback():
+    """Asking for CUDA where there is none raises BackendUnavailableError (this machine has no GPU)."""
+    import warp as wp
+
+    if wp.is_cuda_available():
+        pytest.skip("this machine has CUDA; the error path is exercised on CPU-only machines")
+    with pytest.raises(BackendUnavailableError, match="CUDA"):
+        get_backend("warp", "cuda:0")

@@ -1,0 +1,61 @@
+"""Parity of every kernel law with the analytic law it mirrors, on every backend (float32 tolerance)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from terrasim.analytic import laws as analytic
+from terrasim.kernels.backends.base import POINTWISE_LAWS
+
+from .conftest import float_tolerance
+
+RNG = np.random.default_rng(1997)
+COUNT = 257
+
+
+def _uniform(low, high):
+    return RNG.uniform(low, high, COUNT)
+
+
+# Inputs over each law's documented domain (SI): sinkages to 10 cm, moduli of Table 1 magnitude, ...
+DOMAINS = {
+    "pressure_loading": lambda: (_uniform(-0.01, 0.1), _uniform(1e5, 3e6), _uniform(0.2, 1.5)),
+    "recovery": lambda: (_uniform(0.0, 5e5), _uniform(5e5, 5e6), _uniform(0.15, 1.0)),
+    "pressure_unloading": lambda: (_uniform(-1e-4, 2e-4), _uniform(5e5, 5e6), _uniform(0.15, 1.0)),
+    "pressure": lambda: (_uniform(0.0, 0.05), _uniform(0.0, 0.05), _uniform(1e6, 2e6), _uniform(0.4, 0.7),
+                         _uniform(1e6, 3e6), _uniform(0.15, 0.4)),
+    "slippage": lambda: (_uniform(-0.05, 0.5), _uniform(0.3, 0.6), _uniform(0.6, 1.6), _uniform(0.1, 0.5)),
+    "peak_angle": lambda: (_uniform(0.6, 1.8),),
+    "shear_strength": lambda: (_uniform(0.0, 5e5), _uniform(0.0, 5e3), _uniform(0.0, 1.0)),
+    "reverse_onset_slippage": lambda: (_uniform(0.0, 0.02), _uniform(100.0, 400.0)),
+    "shear_stress": lambda: (_uniform(-0.02, 0.02), _uniform(0.0, 0.02), _uniform(0.0, 2e5), _uniform(100.0, 400.0)),
+    "slip_sinkage": lambda: (_uniform(0.0, 4e5), _uniform(-0.03, 0.03), _uniform(1e-5, 2e-4), _uniform(0.5, 1.0),
+                             _uniform(1.0, 1.6)),
+    "compaction_work": lambda: (_uniform(0.0, 0.05), _uniform(0.0, 0.02), _uniform(1e6, 2e6), _uniform(0.4, 0.7)),
+}
+
+
+def _reference(law, arrays):
+    if law == "peak_angle":  # the kernel returns -10 rad for "no peak" where the analytic law says -inf
+        return np.where(arrays[0] > 1.0, analytic.peak_angle(arrays[0]), -10.0)
+    if law == "shear_stress":  # same order of arguments
+        return analytic.shear_stress(*arrays)
+    return getattr(analytic, law)(*arrays)
+
+
+def test_every_law_has_a_domain():
+    assert set(DOMAINS) == set(POINTWISE_LAWS)
+
+
+@pytest.mark.parametrize("law", sorted(POINTWISE_LAWS))
+def test_kernel_law_matches_analytic_law(backend, law):
+    """Same inputs (rounded to the backend's precision first), same outputs within float32 tolerance.
+
+    Tolerance: 2e-5 relative for float32 (a few ulps through exp/pow), plus an absolute floor of 2e-5 of the
+    output's scale, since a law that subtracts near-equal terms (slippage, j_q) loses relative precision."""
+    arrays = tuple(a.astype(backend.dtype).astype(float) for a in DOMAINS[law]())
+    expected = _reference(law, arrays)
+    got = backend.pointwise(law, *arrays)
+    tolerance = float_tolerance(backend)
+    np.testing.assert_allclose(got, expected, rtol=tolerance, atol=tolerance * np.max(np.abs(expected)))
