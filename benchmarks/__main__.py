@@ -12,7 +12,11 @@ import platform
 import sys
 from pathlib import Path
 
-SUITES = {"analytic": "benchmarks.analytic_wheel", "grid": "benchmarks.grid_kernels"}
+SUITES = {
+    "analytic": "benchmarks.analytic_wheel",
+    "grid": "benchmarks.grid_kernels",
+    "paper-vs-memory": "benchmarks.paper_vs_memory",
+}
 
 
 def main(argv=None) -> int:

@@ -78,6 +78,10 @@ class GridWheel:
         self._validate()
         self.window, self.window_cells = self._window()
         self.tolerance = 1e-10 if np.dtype(self.backend.dtype) == np.float64 else 4e-8  # axle height [m]
+        # Relative precision of this model's forces, for solvers built on it (float32 sums: ~1e-7).
+        self.precision = 1e-12 if np.dtype(self.backend.dtype) == np.float64 else 1e-7
+        self._device_tables = {}
+        self._last_axle = None  # axle heights of the last solve: a traverse or an outer root find starts there
 
     # --- geometry -----------------------------------------------------------------------------------------------
     def _validate(self) -> None:
@@ -117,6 +121,7 @@ class GridWheel:
         table[:, L.WHEEL_WIDTH] = self.wheel.width
         table[:, L.WHEEL_KAPPA] = kappa
         table[:, L.WHEEL_SLIP_SINKAGE] = 1.0 if self.options.slip_sinkage else 0.0
+        table[:, L.WHEEL_RUT_FROM], table[:, L.WHEEL_RUT_TO] = -1e9, 1e9
         return table
 
     def _arguments(self, state: TerrainState, table: np.ndarray, window=None, window_cells=None) -> LaunchArguments:
@@ -124,13 +129,18 @@ class GridWheel:
         worlds = table.shape[0]
         (i0, j0) = self.window if window is None else window
         cells = self.window_cells if window_cells is None else window_cells
-        origin = np.tile(np.array([[i0, j0]], dtype=np.int32), (worlds, 1))
+        # The small per-launch tables are uploaded into arrays kept between launches: a root find makes dozens.
+        key = (worlds, i0, j0)
+        if key not in self._device_tables:
+            origin = np.tile(np.array([[i0, j0]], dtype=np.int32), (worlds, 1))
+            self._device_tables[key] = (backend.from_numpy(table), backend.from_numpy(origin, integer=True))
+        wheel, window_array = self._device_tables[key]
+        backend.assign(wheel, table)
         return LaunchArguments(
             cell_size=model.cell_size, height_initial=model.height_initial, soil_index=model.soil_index,
             soil_table=model.soil_table, height=state.height, sinkage_max=state.sinkage_max,
-            pressure_max=state.pressure_max, recovery=state.recovery, sinkage_slip=state.sinkage_slip,
-            wheel=backend.from_numpy(table), window=backend.from_numpy(origin, integer=True),
-            window_shape=(worlds, *cells))
+            pressure_max=state.pressure_max, recovery=state.recovery, displaced=state.displaced,
+            wheel=wheel, window=window_array, window_shape=(worlds, *cells))
 
     # --- evaluation ---------------------------------------------------------------------------------------------
     def resultants(self, axle_height, kappa, state: TerrainState | None = None) -> np.ndarray:
@@ -149,12 +159,26 @@ class GridWheel:
         return resultants.vertical_residual(self.options.vertical_balance, get("normal_vertical"),
                                             get("shear_vertical"), driving_force, angle, load)
 
+    def _met_surface(self, sums, axle_height):
+        """The surface the wheel meets (the highest touching surface), or its axle-less bottom where none touches."""
+        surface = sums[:, L.CONTRIBUTION_FIELDS.index("entry_surface")]
+        return np.where(surface > 0.5 * L.NO_SURFACE, surface, axle_height - self.wheel.radius)
+
     def _entry_angle(self, sums, axle_height):
-        area = sums[:, L.CONTRIBUTION_FIELDS.index("bdc_area")]
-        surface = np.divide(sums[:, L.CONTRIBUTION_FIELDS.index("bdc_height")], area, out=np.zeros_like(area),
-                            where=area > 0.0)
-        sinkage = np.clip(surface - (axle_height - self.wheel.radius), 0.0, self.wheel.radius)
+        sinkage = np.clip(self._met_surface(sums, axle_height) - (axle_height - self.wheel.radius), 0.0, self.wheel.radius)
         return np.arccos(1.0 - sinkage / self.wheel.radius)
+
+    def surface_ahead(self, state: TerrainState | None = None) -> np.ndarray:
+        """The highest present surface in the wheel's track ahead of its axle, per world [m]: where a wheel set down
+        here would meet the soil."""
+        state = self.state if state is None else state
+        (i0, j0), (ny, nx) = self.window, self.window_cells
+        height = self.backend.to_numpy(state.height)[:, j0:j0 + ny, i0:i0 + nx]
+        x = self.model.origin[0] + (i0 + np.arange(nx) + 0.5) * self.model.cell_size
+        y = self.model.origin[1] + (j0 + np.arange(ny) + 0.5) * self.model.cell_size
+        track = np.abs(y - self.position[1]) <= 0.5 * self.wheel.width
+        ahead = (x >= self.position[0]) & (x <= self.position[0] + self.wheel.radius)
+        return height[:, track][:, :, ahead].max(axis=(1, 2))
 
     def _surface_range(self, state: TerrainState, worlds: int):
         (i0, j0), (ny, nx) = self.window, self.window_cells
@@ -200,8 +224,14 @@ class GridWheel:
             soil = self.model.soils[self.model.soil_index_at(*self.position)]
             guess = bekker_sinkage_estimate(load[index], soil, self.wheel)
             low, high = deepest[index], high_surface[index] + radius
-            # Try [2, 1/2] x Bekker's sinkage below the highest surface first, as the analytic wheel does.
-            tight_low, tight_high = high[...] - 2.0 * guess, high - 0.5 * guess
+            # Try a narrow bracket first: +-0.5 mm around the last solve's axle height when there is one (an outer
+            # root find or a traverse step moves it little), else [2, 1/2] x Bekker's sinkage, as the analytic wheel.
+            tight_low, tight_high = high - 2.0 * guess, high - 0.5 * guess
+            if self._last_axle is not None and self._last_axle.shape == load.shape:
+                last = self._last_axle[index]
+                usable = np.isfinite(last)
+                tight_low = np.where(usable, last - 5e-4, tight_low)
+                tight_high = np.where(usable, last + 5e-4, tight_high)
             tight = (tight_low > low) & (residual(tight_low, index.astype(float)) > 0.0) & (
                 residual(tight_high, index.astype(float)) < 0.0)
             low, high = np.where(tight, tight_low, low), np.where(tight, tight_high, high)
@@ -212,6 +242,7 @@ class GridWheel:
             failed[~root.success] = STATUS_NO_CONVERGENCE
             status[index] = failed
         solution = self._solution(axle, slip, load, status, state)
+        self._last_axle = axle.copy()
         return _reshape(solution, shape)
 
     def _solution(self, axle, slip, load, status, state) -> GridWheelSolution:
@@ -222,9 +253,7 @@ class GridWheel:
         sums = self.resultants(safe_axle, kappa, state)
         get = lambda name: sums[:, L.CONTRIBUTION_FIELDS.index(name)]  # noqa: E731
         entry = self._entry_angle(sums, safe_axle)
-        area = get("bdc_area")
-        surface = np.divide(get("bdc_height"), area, out=np.zeros_like(area), where=area > 0.0)
-        sinkage_static = surface - (safe_axle - radius)
+        sinkage_static = self._met_surface(sums, safe_axle) - (safe_axle - radius)
         soil = self.model.soils[self.model.soil_index_at(*self.position)]
         pressure_max = get("pressure_max")
         rebound = analytic_laws.recovery(pressure_max, soil.unloading_modulus(width), soil.n_unload)
@@ -235,7 +264,13 @@ class GridWheel:
         compaction = get("compaction_resistance")
         slip_sinkage = np.zeros_like(sinkage_static)
         if self.options.slip_sinkage:
-            slip_sinkage = analytic_laws.slip_sinkage(pressure_max, get("slippage_max"), soil.slip_sinkage_coefficient,
+            # |j|max in closed form (exit, or the braking peak), as the analytic wheel and the rut kernel take it;
+            # the sampled maximum of the cells would undershoot it by up to a quarter cell of rim travel.
+            exit_slippage = analytic_laws.slippage(-exit_angle, entry, kappa, radius)
+            peak = np.minimum(analytic_laws.peak_angle(kappa), entry)
+            peak_slippage = np.where(kappa > 1.0, analytic_laws.slippage(np.maximum(peak, 0.0), entry, kappa, radius), 0.0)
+            slippage_max = np.maximum(np.abs(exit_slippage), peak_slippage)
+            slip_sinkage = analytic_laws.slip_sinkage(pressure_max, slippage_max, soil.slip_sinkage_coefficient,
                                                       soil.slip_sinkage_pressure_exponent,
                                                       soil.slip_sinkage_slippage_exponent)
         residual = resultants.vertical_residual(self.options.vertical_balance, get("normal_vertical"),
@@ -276,25 +311,33 @@ class GridWheel:
         return _reshape(solution, shape)
 
     # --- soil update --------------------------------------------------------------------------------------------
-    def leave_rut(self, solution: GridWheelSolution, *, whole_length: bool = True) -> TerrainState:
-        """The state after the wheel rolled (steadily, at the solved axle heights) along its track: one world per
-        operating point of ``solution``. ``whole_length``: the rut runs the length of the terrain."""
+    def leave_rut(self, solution: GridWheelSolution, *, whole_length: bool = True, passed=None,
+                  state: TerrainState | None = None) -> TerrainState:
+        """The state after the wheel rolled steadily, at the solved axle heights, along its track; one world per
+        operating point of ``solution``.
+
+        Args:
+            whole_length: the rut runs the whole length of the terrain (a steady pass), else only the window.
+            passed: (x_from, x_to) [m]: write only the cells whose centre bottom dead centre passed over, for a
+                traverse step (overrides ``whole_length``).
+            state: the state to start from (default: the wheel's own).
+        """
         axle = np.asarray(solution.axle_height, dtype=float).reshape(-1)
         kappa = analytic_laws.travel_ratio(np.asarray(solution.slip, dtype=float).reshape(-1))
         worlds = axle.size
-        # Points that did not solve leave nothing: their wheel is lifted above the terrain.
-        lifted = np.where(np.isfinite(axle), axle, 1e3)
-        state_in = self.state
+        lifted = np.where(np.isfinite(axle), axle, 1e3)  # points that did not solve leave nothing
+        state_in = self.state if state is None else state
         state_out = state_for_worlds(self.backend, state_in, worlds)
         window, cells = self.window, self.window_cells
-        if whole_length:
-            window, cells = (0, window[1]), (cells[0], self.model.cell_count_x)
         table = self._wheel_table(lifted, kappa, worlds)
-        if whole_length:
+        if passed is not None:
+            corner = self.model.origin[0] + window[0] * self.model.cell_size
+            table[:, L.WHEEL_RUT_FROM], table[:, L.WHEEL_RUT_TO] = passed[0] - corner, passed[1] - corner
+        elif whole_length:
+            window, cells = (0, window[1]), (cells[0], self.model.cell_count_x)
             table[:, L.WHEEL_OFFSET_X] = self.position[0] - self.model.origin[0]
-        arguments = self._arguments(state_in, table, window, cells)
-        outputs = self._arguments(state_out, table, window, cells)
-        self.backend.leave_rut(arguments, outputs, self.samples)
+        self.backend.leave_rut(self._arguments(state_in, table, window, cells),
+                               self._arguments(state_out, table, window, cells), self.samples)
         return state_out
 
 

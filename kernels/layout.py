@@ -21,9 +21,11 @@ SOIL_COLUMNS = len(SOIL_FIELDS)
 # Wheel table: (worlds, WHEEL_COLUMNS). Positions are relative to the corner of the wheel's window (cell (j0, i0)),
 # so float32 keeps sub-micrometre precision however large the terrain.
 # slip_sinkage is 1 where the soil update applies the slip-sinkage law, 0 where the wheel model switches it off.
-WHEEL_FIELDS = ("offset_x", "offset_y", "axle_height", "radius", "width", "kappa", "travel", "slip_sinkage")
-WHEEL_OFFSET_X, WHEEL_OFFSET_Y, WHEEL_AXLE_HEIGHT, WHEEL_RADIUS, WHEEL_WIDTH, WHEEL_KAPPA, WHEEL_TRAVEL, \
-    WHEEL_SLIP_SINKAGE = range(len(WHEEL_FIELDS))
+# rut_from, rut_to: the soil update writes only cells whose centre lies in [rut_from, rut_to) along x (same origin
+# as offset_x): the stretch bottom dead centre passed over in this step.
+WHEEL_FIELDS = ("offset_x", "offset_y", "axle_height", "radius", "width", "kappa", "slip_sinkage", "rut_from", "rut_to")
+WHEEL_OFFSET_X, WHEEL_OFFSET_Y, WHEEL_AXLE_HEIGHT, WHEEL_RADIUS, WHEEL_WIDTH, WHEEL_KAPPA, WHEEL_SLIP_SINKAGE, \
+    WHEEL_RUT_FROM, WHEEL_RUT_TO = range(len(WHEEL_FIELDS))
 WHEEL_COLUMNS = len(WHEEL_FIELDS)
 
 # Contribution of one cell to its wheel's resultants: first the sums, then the maxima.
@@ -34,14 +36,16 @@ SUM_FIELDS = (
     "compaction_resistance",  # the same over theta >= 0      [N]
     "torque",  # sum tau R dA / cos(theta)                 [N m]
     "shear_vertical",  # sum tau tan(theta) dA               [N]
-    "bdc_area",  # area of the cells under the axle, weighted by linear interpolation to x_a   [m^2]
-    "bdc_height",  # their surface height times that weighted area                             [m^3]
     "contact_area",  # area in contact                        [m^2]
 )
 MAX_FIELDS = (
     "pressure_max",  # largest normal stress               [Pa]
     "slippage_max",  # largest |j| in contact              [m]
+    # the highest present surface among the cells in contact: the surface the wheel meets at its entry point, from
+    # which its sinkage counts (a rut's surface for a wheel in a rut; untouched by the wheel's own rut behind it)
+    "entry_surface",  # [m], NO_SURFACE where nothing touches
 )
+NO_SURFACE = -1e9
 CONTRIBUTION_FIELDS = SUM_FIELDS + MAX_FIELDS
 SUM_COUNT = len(SUM_FIELDS)
 CONTRIBUTION_COUNT = len(CONTRIBUTION_FIELDS)

@@ -17,7 +17,7 @@ from terrasim.analytic.soil import Soil
 from terrasim.errors import InputError, check_range
 from terrasim.kernels import layout as L
 
-STATE_FIELDS = ("height", "sinkage_max", "pressure_max", "recovery", "sinkage_slip")
+STATE_FIELDS = ("height", "sinkage_max", "pressure_max", "recovery", "displaced")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,15 +78,16 @@ class TerrainState:
             memory that unloading and reloading follow [m].
         pressure_max: the largest normal pressure the column has carried [Pa].
         recovery: u, the rebound of the surface after the last unloading [m].
-        sinkage_slip: accumulated slip sinkage, soil displaced by slippage [m]; the column's reference surface is
-            height_initial - sinkage_slip.
+        displaced: thickness of soil moved away from the column [m]: slip sinkage, and bulldozing (negative where
+            soil was deposited, on a berm). The column's reference surface is height_initial - displaced; its
+            compaction memory counts from there.
     """
 
     height: object
     sinkage_max: object
     pressure_max: object
     recovery: object
-    sinkage_slip: object
+    displaced: object
 
     def arrays(self) -> dict:
         return {name: getattr(self, name) for name in STATE_FIELDS}
@@ -143,7 +144,7 @@ def fresh_state(model: TerrainModel, heights: np.ndarray | None = None) -> Terra
     zeros = np.zeros_like(heights)
     return TerrainState(height=backend.from_numpy(heights), sinkage_max=backend.from_numpy(zeros),
                         pressure_max=backend.from_numpy(zeros), recovery=backend.from_numpy(zeros),
-                        sinkage_slip=backend.from_numpy(zeros))
+                        displaced=backend.from_numpy(zeros))
 
 
 def state_for_worlds(backend, state: TerrainState, worlds: int) -> TerrainState:

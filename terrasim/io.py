@@ -76,3 +76,63 @@ def _json_default(value):
     if isinstance(value, Path):
         return str(value)
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+class OutputLock:
+    """An exclusive lock on an output folder (a ``.lock`` file created with O_EXCL): two runs writing to the same
+    folder at once are refused, not interleaved. A lock left by a killed run names its process; it is taken over
+    when that process no longer exists."""
+
+    def __init__(self, folder: str | Path):
+        self.path = Path(folder) / ".terrasim.lock"
+
+    def __enter__(self) -> "OutputLock":
+        from terrasim.errors import TerrasimError
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        for _ in range(2):
+            try:
+                handle = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            except FileExistsError:
+                owner = _lock_owner(self.path)
+                if owner is not None and _process_alive(owner):
+                    raise TerrasimError(f"{self.path.parent} is in use by another terrasim run (process {owner}); "
+                                        "wait for it or choose another --out") from None
+                self.path.unlink(missing_ok=True)  # stale: its process is gone
+                continue
+            with os.fdopen(handle, "w") as stream:
+                stream.write(str(os.getpid()))
+            return self
+        raise TerrasimError(f"could not lock {self.path}")
+
+    def __exit__(self, *exc) -> None:
+        self.path.unlink(missing_ok=True)
+
+
+def _lock_owner(path: Path) -> int | None:
+    try:
+        return int(path.read_text().strip() or "0") or None
+    except (OSError, ValueError):
+        return None
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_partials(folder: str | Path) -> None:
+    """Delete temporary files a killed writer left (``.name.*.part*``)."""
+    for leftover in Path(folder).glob(".*.part*"):
+        leftover.unlink(missing_ok=True)
+
+
+def write_npz(path: str | Path, **arrays) -> Path:
+    import numpy as np
+
+    return write_atomic(path, lambda temporary: np.savez_compressed(open(temporary, "wb"), **arrays))

@@ -27,9 +27,10 @@ STATUS_IMMOBILISED = "immobilised"
 STATUS_NO_EQUILIBRIUM = "no-equilibrium"
 STATUS_UNSTABLE = "unstable"
 
-# The bracket on W_f stays this fraction of W cos(beta) away from either axle carrying nothing; W_f is converged to
-# 1e-12 of W (the moment residual then sits near 1e-12 of W D, far below the 1e-8 asked for).
-LOAD_MARGIN = 1e-6
+# The bracket on W_f stays this fraction of W cos(beta) away from either axle carrying nothing (an axle with less
+# than 0.1 % of W counts as lifted off: a grid wheel cannot resolve the millimetre-fraction sinkage of such a load);
+# W_f is converged to 1e-12 of W (the moment residual then sits near 1e-12 of W D, far below the 1e-8 asked for).
+LOAD_MARGIN = 1e-3
 LOAD_RELATIVE_TOLERANCE = 1e-12
 
 
@@ -52,7 +53,9 @@ class VehicleState:
         effort_front, effort_rear: T_f, T_r (eqs 5, 6 / 22, 23 / 29, 30) [N].
         effort: T_D (driving) or T_B (braking), eqs 7, 24, 31 [N].
         moment_residual: residual of eq 9 (26) over W D [-].
-        status: ``ok``, ``lift-off``, ``immobilised`` or ``no-equilibrium``; reason: words for a person.
+        status: ``ok``, ``lift-off``, ``immobilised``, ``unstable`` or ``no-equilibrium``; reason: words for a person.
+        wheel_front, wheel_rear: the wheel models' solutions at the equilibrium (per wheel), for callers that need
+            more than the table (the traverse writes the rut from them).
     """
 
     layout: Layout
@@ -82,6 +85,8 @@ class VehicleState:
     moment_residual: np.ndarray
     status: np.ndarray
     reason: np.ndarray
+    wheel_front: object = None
+    wheel_rear: object = None
 
     @property
     def ok(self) -> np.ndarray:
@@ -101,7 +106,7 @@ class VehicleState:
 class _Evaluation:
     """Everything eqs 1-9 give for trial front axle loads (arrays of the active batch points)."""
 
-    def __init__(self, solver: "VehicleSolver", front_load, slope, slip, eccentricity, pull_height):
+    def __init__(self, solver: "VehicleSolver", front_load, slope, slip, eccentricity, pull_height, terrain_rise):
         vehicle, layout = solver.vehicle, solver.layout
         wheels = vehicle.wheels_per_axle
         self.front_load = front_load
@@ -119,7 +124,9 @@ class _Evaluation:
         wheelbase = vehicle.wheelbase
 
         # eq 1: front axle at R_f - s_f above the original surface, rear at R_r - (s_f - u_f + s_r); see muro_model 4.2.
-        rise = (radius_front - front.recovery + rear.sinkage - radius_rear) / wheelbase
+        # terrain_rise (0 on a plane) is how much higher the undeformed surface is under the front wheel than under
+        # the rear: a bump or a change of slope pitches the vehicle too.
+        rise = (radius_front - front.recovery + rear.sinkage - radius_rear + terrain_rise) / wheelbase
         self.inclination = np.arcsin(np.clip(rise, -1.0, 1.0))
         self.total_sinkage = front.sinkage - front.recovery + rear.sinkage - rear.recovery  # eq 2
 
@@ -158,37 +165,55 @@ class VehicleSolver:
         self.vehicle, self.layout = vehicle, Layout(layout)
         self.front_model, self.rear_model = front_model, rear_model
 
-    def solve(self, slope, slip, eccentricity=None, pull_height=None, *, require_stable: bool = False) -> VehicleState:
-        """Equilibrium at each broadcast (slope [rad], slip, eccentricity, pull height [m]).
+    def solve(self, slope, slip, eccentricity=None, pull_height=None, *, require_stable: bool = False,
+              terrain_rise=0.0, front_load_hint=None) -> VehicleState:
+        """Equilibrium at each broadcast (slope [rad], slip, eccentricity, pull height [m], terrain rise [m]).
 
         With ``require_stable`` an eccentricity outside the stability range [-1/6, 1/6] gives status ``unstable``.
+        ``front_load_hint`` [N] (a traverse's previous step) narrows the first bracket to +-1 % around it; where that
+        bracket holds no sign change the solve falls back to the whole range, lift-off checks included.
         """
         vehicle = self.vehicle
         eccentricity = vehicle.eccentricity if eccentricity is None else eccentricity
         pull_height = vehicle.pull_height if pull_height is None else pull_height
-        slope, slip, eccentricity, pull_height = (
-            np.array(a, dtype=float) for a in np.broadcast_arrays(slope, slip, eccentricity, pull_height)
+        hint = np.nan if front_load_hint is None else front_load_hint
+        slope, slip, eccentricity, pull_height, terrain_rise, hint = (
+            np.array(a, dtype=float) for a in np.broadcast_arrays(slope, slip, eccentricity, pull_height, terrain_rise,
+                                                                  hint)
         )
         self._validate(slope, slip, eccentricity, pull_height)
         shape = slope.shape
-        slope, slip, eccentricity, pull_height = (a.reshape(-1) for a in (slope, slip, eccentricity, pull_height))
+        slope, slip, eccentricity, pull_height, terrain_rise, hint = (
+            a.reshape(-1) for a in (slope, slip, eccentricity, pull_height, terrain_rise, hint))
         axle_total = vehicle.weight * np.cos(slope)
         low, high = LOAD_MARGIN * axle_total, (1.0 - LOAD_MARGIN) * axle_total
-
         residual = lambda load, *params: _Evaluation(self, load, *params).moment_residual  # noqa: E731
-        params = (slope, slip, eccentricity, pull_height)
-        at_low, at_high = residual(low, *params), residual(high, *params)
+        params = (slope, slip, eccentricity, pull_height, terrain_rise)
         status = np.full(slope.shape, STATUS_OK, dtype=object)
         reason = np.full(slope.shape, "", dtype=object)
-        immobilised = ~np.isfinite(at_low) | ~np.isfinite(at_high)
-        front_lifts = ~immobilised & (at_low > 0.0)
-        rear_lifts = ~immobilised & (at_high < 0.0)
-        status[immobilised] = STATUS_IMMOBILISED
-        reason[immobilised] = "a wheel sinks beyond its radius"
-        status[front_lifts] = STATUS_LIFT_OFF
-        reason[front_lifts] = "front axle lifts off (W_f <= 0)"
-        status[rear_lifts] = STATUS_LIFT_OFF
-        reason[rear_lifts] = "rear axle lifts off (W_r <= 0)"
+
+        narrow = np.zeros(slope.shape, dtype=bool)
+        if np.any(np.isfinite(hint)):
+            near_low = np.clip(hint * 0.99, low, high)
+            near_high = np.clip(hint * 1.01, low, high)
+            hinted = np.isfinite(hint)
+            at_low, at_high = np.full(slope.shape, np.nan), np.full(slope.shape, np.nan)
+            at_low[hinted] = residual(near_low[hinted], *(p[hinted] for p in params))
+            at_high[hinted] = residual(near_high[hinted], *(p[hinted] for p in params))
+            narrow = hinted & (at_low < 0.0) & (at_high > 0.0)
+            low, high = np.where(narrow, near_low, low), np.where(narrow, near_high, high)
+        full = ~narrow
+        if np.any(full):
+            at_low, at_high = residual(low[full], *(p[full] for p in params)), residual(high[full], *(p[full] for p in params))
+            checks = status[full]
+            words = reason[full]
+            immobilised = ~np.isfinite(at_low) | ~np.isfinite(at_high)
+            front_lifts = ~immobilised & (at_low > 0.0)
+            rear_lifts = ~immobilised & (at_high < 0.0)
+            checks[immobilised], words[immobilised] = STATUS_IMMOBILISED, "a wheel sinks beyond its radius"
+            checks[front_lifts], words[front_lifts] = STATUS_LIFT_OFF, "front axle lifts off (W_f <= 0)"
+            checks[rear_lifts], words[rear_lifts] = STATUS_LIFT_OFF, "rear axle lifts off (W_r <= 0)"
+            status[full], reason[full] = checks, words
         if require_stable:
             unstable = np.abs(eccentricity) > STABLE_ECCENTRICITY + 1e-12
             status[unstable] = STATUS_UNSTABLE
@@ -197,11 +222,14 @@ class VehicleSolver:
         front_load = np.full(slope.shape, np.nan)
         bracketed = status == STATUS_OK
         if np.any(bracketed):
+            # No point converging W_f beyond what the wheel models resolve (float32 grids: ~1e-7).
+            precision = max(LOAD_RELATIVE_TOLERANCE, getattr(self.front_model, "precision", 0.0),
+                            getattr(self.rear_model, "precision", 0.0))
             root = elementwise.find_root(
                 residual,
                 (low[bracketed], high[bracketed]),
                 args=tuple(p[bracketed] for p in params),
-                tolerances={"xrtol": LOAD_RELATIVE_TOLERANCE, "xatol": LOAD_RELATIVE_TOLERANCE * vehicle.weight},
+                tolerances={"xrtol": precision, "xatol": precision * vehicle.weight},
             )
             solved = np.where(root.success, root.x, np.nan)
             front_load[bracketed] = solved
@@ -236,7 +264,7 @@ class VehicleSolver:
 
     def _state(self, final: _Evaluation, good, params, status, reason, shape) -> VehicleState:
         vehicle, wheels = self.vehicle, self.vehicle.wheels_per_axle
-        slope, slip, eccentricity, pull_height = params
+        slope, slip, eccentricity, pull_height, _ = params
         front, rear = final.front, final.rear
 
         def out(values):
@@ -270,4 +298,6 @@ class VehicleSolver:
             moment_residual=out(final.moment_residual / (vehicle.weight * vehicle.wheelbase)),
             status=status.reshape(shape),
             reason=reason.reshape(shape),
+            wheel_front=front,
+            wheel_rear=rear,
         )

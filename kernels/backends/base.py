@@ -53,7 +53,7 @@ class LaunchArguments:
     sinkage_max: object
     pressure_max: object
     recovery: object
-    sinkage_slip: object
+    displaced: object
     wheel: object
     window: object
     window_shape: tuple  # (worlds, cells in y, cells in x)
@@ -90,6 +90,10 @@ class Backend(abc.ABC):
     def zeros(self, shape, integer: bool = False):
         return self.from_numpy(np.zeros(shape, dtype=np.int32 if integer else self.dtype), integer)
 
+    def assign(self, array, values: np.ndarray) -> None:
+        """Overwrite a backend array in place with host ``values`` of the same shape."""
+        raise NotImplementedError
+
     def copy(self, array, integer: bool = False):
         return self.from_numpy(self.to_numpy(array), integer)
 
@@ -113,5 +117,9 @@ class Backend(abc.ABC):
         return f"{self.name} on {self.device} ({np.dtype(self.dtype).name})"
 
 
-def empty_contributions(worlds: int) -> np.ndarray:
-    return np.zeros((worlds, L.CONTRIBUTION_COUNT))
+def reduction_start(worlds: int) -> np.ndarray:
+    """Initial values of a contact reduction: zero for the sums, ``NO_SURFACE`` for the maxima (a maximum can be
+    negative: the entry surface of a wheel in a rut)."""
+    start = np.zeros((worlds, L.CONTRIBUTION_COUNT))
+    start[:, L.SUM_COUNT:] = L.NO_SURFACE
+    return start

@@ -50,6 +50,9 @@ class NumpyBackend(Backend):
     def to_numpy(self, array):
         return np.array(array)
 
+    def assign(self, array, values):
+        array[...] = values
+
     def _indices(self, window_shape):
         return np.meshgrid(*(np.arange(n) for n in window_shape), indexing="ij")
 
@@ -58,7 +61,7 @@ class NumpyBackend(Backend):
         w, jj, ii = self._indices(arguments.window_shape)
         with np.errstate(invalid="ignore", divide="ignore"):
             parts = cell_contact(w, jj, ii, arguments.cell_size, arguments.height_initial, arguments.soil_index,
-                                 arguments.soil_table, arguments.height, arguments.sinkage_max, arguments.sinkage_slip,
+                                 arguments.soil_table, arguments.height, arguments.sinkage_max, arguments.displaced,
                                  arguments.wheel, arguments.window)
         parts = [np.broadcast_to(part, w.shape) for part in parts]
         sums = [part.sum(axis=(1, 2)) for part in parts[: L.SUM_COUNT]]
@@ -71,8 +74,8 @@ class NumpyBackend(Backend):
         with np.errstate(invalid="ignore", divide="ignore"):
             cell_leave_rut(w, jj, ii, arguments.cell_size, arguments.height_initial, arguments.soil_index,
                            arguments.soil_table, arguments.height, arguments.sinkage_max, arguments.pressure_max,
-                           arguments.recovery, arguments.sinkage_slip, arguments.wheel, arguments.window, out.height,
-                           out.sinkage_max, out.pressure_max, out.recovery, out.sinkage_slip)
+                           arguments.recovery, arguments.displaced, arguments.wheel, arguments.window, out.height,
+                           out.sinkage_max, out.pressure_max, out.recovery, out.displaced)
 
     def pointwise(self, law, *arrays):
         with np.errstate(invalid="ignore", divide="ignore"):

@@ -8,7 +8,7 @@ import numpy as np
 
 from terrasim.errors import BackendUnavailableError
 from terrasim.kernels import layout as L
-from terrasim.kernels.backends.base import POINTWISE_LAWS, Backend, LaunchArguments
+from terrasim.kernels.backends.base import POINTWISE_LAWS, Backend, LaunchArguments, reduction_start as _reduction_start
 
 try:
     import taichi as ti
@@ -128,6 +128,9 @@ class TaichiBackend(Backend):
     def to_numpy(self, array):
         return array.to_numpy()
 
+    def assign(self, array, values):
+        array.from_numpy(np.ascontiguousarray(values, dtype=np.float32))
+
     def synchronize(self):
         ti.sync()
 
@@ -139,11 +142,11 @@ class TaichiBackend(Backend):
 
         @ti.kernel
         def contact_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
-                           sinkage_max: F3, sinkage_slip: F3, wheel: F2, window: I2, out: F2, count_y: ti.i32,
+                           sinkage_max: F3, displaced: F3, wheel: F2, window: I2, out: F2, count_y: ti.i32,
                            count_x: ti.i32):
             for w, jj, ii in ti.ndrange(out.shape[0], count_y, count_x):
                 c = cell_contact(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
-                                 sinkage_slip, wheel, window)
+                                 displaced, wheel, window)
                 for q in ti.static(range(sums)):
                     out[w, q] += c[q]
                 for q in ti.static(range(sums, count)):
@@ -151,13 +154,13 @@ class TaichiBackend(Backend):
 
         @ti.kernel
         def rut_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
-                       sinkage_max: F3, pressure_max: F3, recovery: F3, sinkage_slip: F3, wheel: F2, window: I2,
+                       sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
                        height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
-                       sinkage_slip_out: F3, worlds: ti.i32, count_y: ti.i32, count_x: ti.i32):
+                       displaced_out: F3, worlds: ti.i32, count_y: ti.i32, count_x: ti.i32):
             for w, jj, ii in ti.ndrange(worlds, count_y, count_x):
                 cell_leave_rut(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
-                               pressure_max, recovery, sinkage_slip, wheel, window, height_out, sinkage_max_out,
-                               pressure_max_out, recovery_out, sinkage_slip_out)
+                               pressure_max, recovery, displaced, wheel, window, height_out, sinkage_max_out,
+                               pressure_max_out, recovery_out, displaced_out)
 
         self._kernels[samples] = (contact_kernel, rut_kernel)
         return self._kernels[samples]
@@ -166,9 +169,9 @@ class TaichiBackend(Backend):
         contact_kernel, _ = self._build(samples)
         a = arguments
         worlds, count_y, count_x = a.window_shape
-        out = self.zeros((worlds, L.CONTRIBUTION_COUNT))
+        out = self.from_numpy(_reduction_start(worlds))
         contact_kernel(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max,
-                       a.sinkage_slip, a.wheel, a.window, out, count_y, count_x)
+                       a.displaced, a.wheel, a.window, out, count_y, count_x)
         return out.to_numpy().astype(float)
 
     def leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> None:
@@ -176,8 +179,8 @@ class TaichiBackend(Backend):
         a = arguments
         worlds, count_y, count_x = a.window_shape
         rut_kernel(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max,
-                   a.pressure_max, a.recovery, a.sinkage_slip, a.wheel, a.window, out.height, out.sinkage_max,
-                   out.pressure_max, out.recovery, out.sinkage_slip, worlds, count_y, count_x)
+                   a.pressure_max, a.recovery, a.displaced, a.wheel, a.window, out.height, out.sinkage_max,
+                   out.pressure_max, out.recovery, out.displaced, worlds, count_y, count_x)
 
     def pointwise(self, law, *arrays):
         arity = POINTWISE_LAWS[law]

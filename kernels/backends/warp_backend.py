@@ -7,7 +7,7 @@ import numpy as np
 
 from terrasim.errors import BackendUnavailableError
 from terrasim.kernels import layout as L
-from terrasim.kernels.backends.base import POINTWISE_LAWS, Backend, LaunchArguments
+from terrasim.kernels.backends.base import POINTWISE_LAWS, Backend, LaunchArguments, reduction_start as _reduction_start
 
 try:
     import warp as wp
@@ -72,6 +72,9 @@ class WarpBackend(Backend):
     def to_numpy(self, array):
         return array.numpy()
 
+    def assign(self, array, values):
+        array.assign(np.ascontiguousarray(values, dtype=array.numpy().dtype if array.device.is_cpu else np.float32))
+
     def synchronize(self):
         wp.synchronize_device(self._device)
 
@@ -83,10 +86,10 @@ class WarpBackend(Backend):
 
         @wp.kernel(module="unique", enable_backward=False)
         def contact_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
-                           sinkage_max: F3, sinkage_slip: F3, wheel: F2, window: I2, out: F2):
+                           sinkage_max: F3, displaced: F3, wheel: F2, window: I2, out: F2):
             w, jj, ii = wp.tid()
             c = cell_contact(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
-                             sinkage_slip, wheel, window)
+                             displaced, wheel, window)
             for q in range(sums):
                 wp.atomic_add(out, w, q, c[q])
             for q in range(sums, count):
@@ -94,13 +97,13 @@ class WarpBackend(Backend):
 
         @wp.kernel(module="unique", enable_backward=False)
         def rut_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
-                       sinkage_max: F3, pressure_max: F3, recovery: F3, sinkage_slip: F3, wheel: F2, window: I2,
+                       sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
                        height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
-                       sinkage_slip_out: F3):
+                       displaced_out: F3):
             w, jj, ii = wp.tid()
             cell_leave_rut(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
-                           pressure_max, recovery, sinkage_slip, wheel, window, height_out, sinkage_max_out,
-                           pressure_max_out, recovery_out, sinkage_slip_out)
+                           pressure_max, recovery, displaced, wheel, window, height_out, sinkage_max_out,
+                           pressure_max_out, recovery_out, displaced_out)
 
         self._kernels[samples] = (contact_kernel, rut_kernel)
         return self._kernels[samples]
@@ -108,10 +111,10 @@ class WarpBackend(Backend):
     def contact(self, arguments: LaunchArguments, samples: int) -> np.ndarray:
         contact_kernel, _ = self._build(samples)
         a = arguments
-        out = wp.zeros((a.window_shape[0], L.CONTRIBUTION_COUNT), dtype=wp.float32, device=self._device)
+        out = self.from_numpy(_reduction_start(a.window_shape[0]))
         wp.launch(contact_kernel, dim=a.window_shape, device=self._device,
                   inputs=[float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max,
-                          a.sinkage_slip, a.wheel, a.window], outputs=[out])
+                          a.displaced, a.wheel, a.window], outputs=[out])
         return out.numpy().astype(float)
 
     def leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> None:
@@ -119,8 +122,8 @@ class WarpBackend(Backend):
         a = arguments
         wp.launch(rut_kernel, dim=a.window_shape, device=self._device,
                   inputs=[float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max,
-                          a.pressure_max, a.recovery, a.sinkage_slip, a.wheel, a.window],
-                  outputs=[out.height, out.sinkage_max, out.pressure_max, out.recovery, out.sinkage_slip])
+                          a.pressure_max, a.recovery, a.displaced, a.wheel, a.window],
+                  outputs=[out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced])
 
     def pointwise(self, law, *arrays):
         if len(arrays) != POINTWISE_LAWS[law]:

@@ -44,7 +44,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         # State in:
         height_in: ops.array3d_f,
         sinkage_max_in: ops.array3d_f,
-        sinkage_slip_in: ops.array3d_f,
+        displaced_in: ops.array3d_f,
         # Wheel:
         wheel: ops.array2d_f,
         window: ops.array2d_i,
@@ -76,7 +76,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         cover = in_grid * lateral_cover((ops.real(jj) + 0.5) * cell_size - wheel[w, L.WHEEL_OFFSET_Y], 0.5 * cell_size,
                                         0.5 * width)
         centre_ahead = (ops.real(ii) + 0.5) * cell_size - wheel[w, L.WHEEL_OFFSET_X]
-        reference = height_initial[wm, j, i] - sinkage_slip_in[ws, j, i]  # the column's surface before compaction
+        reference = height_initial[wm, j, i] - displaced_in[ws, j, i]  # the column's surface before compaction
         memory = sinkage_max_in[ws, j, i]
         surface = height_in[ws, j, i]
         bottom_depth = reference - (axle - radius)  # depth the rim reaches at bottom dead centre
@@ -95,6 +95,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         contact_area = 0.0
         pressure_max = 0.0
         slippage_max = 0.0
+        entry_surface = L.NO_SURFACE
         for s in range(samples):
             ahead = centre_ahead + ((ops.real(s) + 0.5) * inverse_samples - 0.5) * cell_size
             under = ops.where(ops.abs(ahead) < radius, 1.0, 0.0)
@@ -119,12 +120,10 @@ def make_wheel_contact(ops, laws, samples: int = 2):
             contact_area += touching * sample_area
             pressure_max = ops.max(pressure_max, sigma * ops.where(cover > 0.0, 1.0, 0.0))
             slippage_max = ops.max(slippage_max, touching * ops.where(cover > 0.0, ops.abs(slip_now), 0.0))
+            entry_surface = ops.max(entry_surface, ops.where(sigma * cover > 0.0, surface, L.NO_SURFACE))
 
-        # Linear-interpolation weight of this cell for the point under the axle: the weights of a row sum to one
-        # wherever the axle sits, so the surface the wheel meets is read without a branch on cell boundaries.
-        at_bottom = ops.max(1.0 - ops.abs(centre_ahead) / cell_size, 0.0) * cell_size * cell_size * cover
         return Contribution(normal_vertical, normal_moment, normal_horizontal, compaction, torque, shear_vertical,
-                            at_bottom, at_bottom * surface, contact_area, pressure_max, slippage_max)
+                            contact_area, pressure_max, slippage_max, entry_surface)
 
     @ops.func
     def cell_leave_rut(
@@ -141,7 +140,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         sinkage_max_in: ops.array3d_f,
         pressure_max_in: ops.array3d_f,
         recovery_in: ops.array3d_f,
-        sinkage_slip_in: ops.array3d_f,
+        displaced_in: ops.array3d_f,
         # Wheel:
         wheel: ops.array2d_f,
         window: ops.array2d_i,
@@ -150,10 +149,11 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         sinkage_max_out: ops.array3d_f,
         pressure_max_out: ops.array3d_f,
         recovery_out: ops.array3d_f,
-        sinkage_slip_out: ops.array3d_f,
+        displaced_out: ops.array3d_f,
     ) -> int:
-        """Write what a wheel in steady rolling leaves in a cell of its track: the memory of the bottom-dead-centre
-        depth, the largest pressure, the recovery (rebound) and the slip sinkage (a rut of depth s - u)."""
+        """Write what a wheel in steady rolling leaves in a cell of its track that bottom dead centre passed over
+        (along x in [rut_from, rut_to)): the memory of the bottom-dead-centre depth, the largest pressure, the
+        recovery (rebound) and the slip sinkage (a rut of depth s - u). Other cells are copied unchanged."""
         count_y = height_initial.shape[1]
         count_x = height_initial.shape[2]
         i_raw = window[w, 0] + ii
@@ -173,10 +173,14 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         unloading_modulus = soil_table[wt, sid, L.SOIL_K_C_UNLOAD] / width + soil_table[wt, sid, L.SOIL_K_PHI_UNLOAD]
         unloading_exponent = soil_table[wt, sid, L.SOIL_N_UNLOAD]
 
-        lateral = (ops.real(jj) + 0.5) * cell_size - wheel[w, L.WHEEL_OFFSET_Y]
-        in_track = ops.where(i == i_raw, 1.0, 0.0) * ops.where(j == j_raw, 1.0, 0.0) * ops.where(
-            ops.abs(lateral) <= 0.5 * width, 1.0, 0.0)
-        reference = height_initial[wm, j, i] - sinkage_slip_in[ws, j, i]
+        # Every cell the wheel overlaps at all is pressed, as ``cell_contact`` counts it in contact: a partly covered
+        # edge cell left unrutted would stand as a ledge at the rut's edge.
+        cover = lateral_cover((ops.real(jj) + 0.5) * cell_size - wheel[w, L.WHEEL_OFFSET_Y], 0.5 * cell_size,
+                              0.5 * width)
+        along = (ops.real(ii) + 0.5) * cell_size
+        in_track = ops.where(i == i_raw, 1.0, 0.0) * ops.where(j == j_raw, 1.0, 0.0) * ops.where(cover > 0.0, 1.0, 0.0) \
+            * ops.where(along >= wheel[w, L.WHEEL_RUT_FROM], 1.0, 0.0) * ops.where(along < wheel[w, L.WHEEL_RUT_TO], 1.0, 0.0)
+        reference = height_initial[wm, j, i] - displaced_in[ws, j, i]
         memory = sinkage_max_in[ws, j, i]
         surface = height_in[ws, j, i]
         bottom_depth = reference - (axle - radius)
@@ -193,14 +197,14 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         slippage_most = ops.max(ops.abs(laws.slippage(-exit_angle, entry, kappa, radius)), slippage_peak)
         slip_sinkage = laws.slip_sinkage(sigma, slippage_most, soil_table[wt, sid, L.SOIL_C0],
                                          soil_table[wt, sid, L.SOIL_C1], soil_table[wt, sid, L.SOIL_C2])
-        slip_total = sinkage_slip_in[ws, j, i] + pressed * wheel[w, L.WHEEL_SLIP_SINKAGE] * slip_sinkage
+        slip_total = displaced_in[ws, j, i] + pressed * wheel[w, L.WHEEL_SLIP_SINKAGE] * slip_sinkage
         new_height = height_initial[wm, j, i] - slip_total - memory_new + rebound
         height_out[w, j, i] = ops.where(pressed > 0.0, new_height, surface)
         sinkage_max_out[w, j, i] = ops.where(pressed > 0.0, memory_new, memory)
         pressure_max_out[w, j, i] = ops.where(pressed > 0.0, ops.max(pressure_max_in[ws, j, i], sigma),
                                               pressure_max_in[ws, j, i])
         recovery_out[w, j, i] = ops.where(pressed > 0.0, rebound, recovery_in[ws, j, i])
-        sinkage_slip_out[w, j, i] = slip_total
+        displaced_out[w, j, i] = slip_total
         return 0
 
     return cell_contact, cell_leave_rut

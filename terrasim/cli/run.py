@@ -1,0 +1,35 @@
+"""Run a scene: the vehicle drives along the soil grid, the rear wheel in the rut the front wheel left.
+
+Usage: terrasim run SCENE --out DIR [--set KEY=VALUE ...] [--backend warp|taichi|numpy] [--device cpu|cuda:0]
+SCENE is a scene file or the name of a shipped one (muro1997-4wd, ...). DIR receives timeseries.parquet (and .csv),
+terrain_final.npz, frames.npz and summary.json. Exit code 0 on success, 2 on invalid input (the message names the
+field), 1 on a failure during the run.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scene", help="scene .toml file, or the name of a shipped scene")
+    parser.add_argument("--out", required=True, type=Path, help="output folder")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a scene value, e.g. --set vehicle.eccentricity=-0.1 (repeatable)")
+    parser.add_argument("--backend", default=None, choices=["numpy", "warp", "taichi"], help="kernel backend")
+    parser.add_argument("--device", default=None, help="cpu, cuda or cuda:N")
+    parser.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (smoke runs)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from terrasim.simulation.run import run_scene
+
+    summary = run_scene(args.scene, args.out, overrides=args.overrides, backend_name=args.backend, device=args.device,
+                        max_steps=args.max_steps, show_progress=not args.quiet)
+    results = summary["results"]
+    print(f"wrote {args.out}: {summary['status']}{' (' + summary['reason'] + ')' if summary['reason'] else ''}; "
+          f"{results.get('steps', 0)} steps, steady T = {results.get('steady_effective_effort_N', float('nan')):.0f} N, "
+          f"rut {1e3 * results.get('max_rut_depth_m', float('nan')):.1f} mm, {summary['timing']['seconds']:.1f} s")
+    return 0 if summary["complete"] else 1

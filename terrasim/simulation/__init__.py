@@ -1,0 +1,1 @@
+"""Runs over time: the vehicle's traverse of a scene, its outputs, bulldozing."""

@@ -1,0 +1,105 @@
+"""The output folder of ``terrasim run``: its files, their format version, and reading them back.
+
+``timeseries.parquet`` (and ``.csv``): one row per step. ``terrain_final.npz``: the final terrain (``height_m``,
+``rut_depth_m``, the state fields, ``cell_size_m``, ``origin_m``). ``frames.npz``: the surface height per saved frame
+with ``time_s``. ``summary.json``: status, key results, volume balance, timings, backend, versions, the scene. Every
+file is written atomically; ``summary.json`` last, so a folder with a summary is complete (or says it is not).
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from terrasim import __version__, io
+from terrasim.errors import InputError
+from terrasim.simulation.traverse import FORMAT_VERSION, TraverseResult
+
+RUN_FILES = ("timeseries.parquet", "timeseries.csv", "terrain_final.npz", "frames.npz", "summary.json")
+
+
+def write_run(folder: Path, scene, backend, result: TraverseResult, *, complete: bool) -> dict:
+    """Write every file of a run; returns the summary."""
+    folder = Path(folder)
+    io.write_parquet(folder / "timeseries.parquet", result.timeseries)
+    io.write_csv(folder / "timeseries.csv", result.timeseries)
+    final = result.final_state
+    io.write_npz(folder / "terrain_final.npz", format_version=FORMAT_VERSION, height_m=final["height"],
+                 height_initial_m=result.height_initial, rut_depth_m=result.height_initial - final["height"],
+                 sinkage_max_m=final["sinkage_max"], pressure_max_Pa=final["pressure_max"],
+                 recovery_m=final["recovery"], displaced_m=final["displaced"], soil_index=result.soil_index,
+                 cell_size_m=result.cell_size, origin_m=np.array(result.origin))
+    io.write_npz(folder / "frames.npz", format_version=FORMAT_VERSION, height_m=result.frames_height,
+                 height_initial_m=result.height_initial, time_s=result.frames_time, rear_x_m=result.frames_rear_x,
+                 front_x_m=result.frames_front_x, cell_size_m=result.cell_size, origin_m=np.array(result.origin))
+    summary = summarise(scene, backend, result, complete=complete)
+    io.write_json(folder / "summary.json", summary)
+    return summary
+
+
+def summarise(scene, backend, result: TraverseResult, *, complete: bool) -> dict:
+    series = result.timeseries
+    solved = series[series["status"] == "ok"]
+    steady = solved.iloc[len(solved) // 2:] if len(solved) > 4 else solved  # the second half: past the start-up
+    vehicle = scene.vehicle
+    key = {}
+    if len(steady):
+        key = {
+            "steps": int(len(series)),
+            "distance_m": float(series["distance_m"].iloc[-1]),
+            "time_s": float(series["time_s"].iloc[-1]),
+            "steady_effective_effort_N": float(steady["effective_effort_N"].mean()),
+            "steady_sinkage_front_m": float(steady["sinkage_front_m"].mean()),
+            "steady_sinkage_rear_m": float(steady["sinkage_rear_m"].mean()),
+            "steady_total_sinkage_m": float(steady["total_sinkage_m"].mean()),
+            "steady_front_load_N": float(steady["front_load_N"].mean()),
+            "max_rut_depth_m": float(np.max(result.height_initial - result.final_state["height"])),
+        }
+    import importlib.metadata as metadata
+
+    versions = {"terrasim": __version__, "python": sys.version.split()[0], "numpy": np.__version__}
+    for package in ("warp-lang", "taichi", "scipy", "pandas"):
+        try:
+            versions[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            versions[package] = None
+    return {
+        "format_version": FORMAT_VERSION,
+        "complete": bool(complete),
+        "status": result.status,
+        "reason": result.reason,
+        "scene": {"name": scene.name, "source": scene.source, "hash": scene.digest(), "content": scene.data},
+        "layout": scene.spec.drive.layout,
+        "soil_mode": scene.spec.drive.soil_mode,
+        "vehicle": {"eccentricity": vehicle.eccentricity, "pull_height_m": vehicle.pull_height,
+                    "weight_N": vehicle.weight, "wheelbase_m": vehicle.wheelbase},
+        "results": key,
+        "volume": result.volume,
+        "timing": {"seconds": result.seconds, "steps_per_second": result.steps_per_second},
+        "backend": {"name": backend.name, "device": backend.device},
+        "versions": versions,
+        "machine": {"platform": platform.platform(), "processor": platform.processor()},
+    }
+
+
+def read_run(folder: str | Path) -> dict:
+    """Read a run folder back; a missing file, an incomplete run or an unknown format version is an error that
+    says which."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError("run folder", str(folder), "an existing folder written by terrasim run")
+    missing = [name for name in RUN_FILES if not (folder / name).is_file()]
+    if missing:
+        raise InputError("run folder", str(folder), f"a complete run; missing: {', '.join(missing)}")
+    summary = json.loads((folder / "summary.json").read_text())
+    version = summary.get("format_version")
+    if version != FORMAT_VERSION:
+        raise InputError("run folder", str(folder), f"format version {FORMAT_VERSION} (this folder is version {version})")
+    with np.load(folder / "terrain_final.npz") as terrain, np.load(folder / "frames.npz") as frames:
+        return {"summary": summary, "timeseries": pd.read_parquet(folder / "timeseries.parquet"),
+                "terrain": {k: terrain[k] for k in terrain.files}, "frames": {k: frames[k] for k in frames.files}}

@@ -1,0 +1,92 @@
+"""The transient traverse: in steady state it reproduces the equilibrium solve and eq 2's rut; bulldozing conserves
+volume; a run can be stopped cleanly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from terrasim.kernels.registry import get_backend
+from terrasim.kernels.vehicle_models import grid_wheel_models
+from terrasim.scene.scene import load_scene
+from terrasim.simulation.traverse import run_traverse
+from terrasim.vehicle.equilibrium import VehicleSolver
+from terrasim.vehicle.geometry import Layout
+
+CELL = 0.0075  # m, R/20: a short, cheap traverse
+SAMPLES = 8  # sub-cells per cell: a traverse advancing whole cells locks onto one phase of the ~3 mm exit contact,
+# whose aliasing with 2 samples at R/20 moves T_D by ~5 %; with 8 it is ~0.3 % (kernels/README.md)
+OVERRIDES = [f"terrain.cell_size={CELL}", "terrain.length=1.7", "run.distance=0.85", f"run.samples={SAMPLES}"]
+
+
+@pytest.fixture(scope="module")
+def traverse():
+    scene = load_scene("muro1997-4wd", OVERRIDES)
+    return scene, run_traverse(scene, get_backend("warp"))
+
+
+def test_traverse_settles_to_the_equilibrium_solve(traverse):
+    """Issue 5: once the rear wheel runs in the front wheel's rut, T_D settles to the memory-mode equilibrium of the
+    same vehicle, grid and slip within 2 % (the rear wheel enters the rut after one wheelbase, 0.5 m)."""
+    scene, result = traverse
+    series = result.timeseries
+    steady = series[series["distance_m"] > 0.5 + 0.2]
+    assert len(steady) > 10 and (steady["status"] == "ok").all()
+    assert np.ptp(steady["effective_effort_N"]) < 0.02 * abs(steady["effective_effort_N"].mean())  # settled
+    vehicle = scene.vehicle
+    front, rear = grid_wheel_models(get_backend("warp"), vehicle, scene.soils[0], scene.soils[0], CELL, "memory",
+                                    samples=SAMPLES)
+    equilibrium = VehicleSolver(vehicle, Layout("4WD"), front, rear).solve(scene.spec.terrain.slope, scene.spec.drive.slip)
+    assert equilibrium.ok
+    np.testing.assert_allclose(steady["effective_effort_N"].mean(), equilibrium.effort, rtol=0.02)
+    np.testing.assert_allclose(steady["front_load_N"].mean(), equilibrium.front_load, rtol=0.02)
+
+
+def test_rut_behind_the_rear_wheel_is_eq_2(traverse):
+    """Issue 5: in steady state the rut depth behind the rear wheel equals s = s_f - u_f + s_r - u_r of eq 2 from the
+    recorded sinkages and recoveries (within 2 %)."""
+    scene, result = traverse
+    series = result.timeseries
+    steady = series[series["distance_m"] > 0.5 + 0.2]
+    eq2 = (steady["sinkage_front_m"] - steady["recovery_front_m"] + steady["sinkage_rear_m"] - steady["recovery_rear_m"])
+    np.testing.assert_allclose(eq2, steady["total_sinkage_m"], rtol=1e-9)
+    rut = result.height_initial - result.final_state["height"]
+    x = (np.arange(rut.shape[1]) + 0.5) * result.cell_size
+    behind = (x > steady["rear_x_m"].iloc[0] - 0.1) & (x < steady["rear_x_m"].iloc[-1] - 0.05)
+    centre = rut.shape[0] // 2
+    np.testing.assert_allclose(rut[centre, behind].mean(), eq2.mean(), rtol=0.02)
+
+
+def test_bulldozing_conserves_volume():
+    """With bulldozing on, the soil that is not compacted reappears on the berms: deposited = displaced (1e-6
+    relative: the heights are float32), and the net volume change of the terrain is minus the compacted share."""
+    scene = load_scene("muro1997-4wd", OVERRIDES + ["bulldozing.enabled=true", "bulldozing.compaction_fraction=0.6",
+                                                   "bulldozing.ahead_fraction=0.2", "run.distance=0.1"])
+    result = run_traverse(scene, get_backend("warp"))
+    volume = result.volume
+    assert volume["bulldozing"] and volume["displaced_volume_m3"] > 0.0
+    assert abs(volume["balance_error_m3"]) < 1e-6 * volume["displaced_volume_m3"]
+    np.testing.assert_allclose(volume["displaced_volume_m3"], 0.4 * volume["rut_volume_m3"], rtol=1e-6)
+    assert volume["volume_above_initial_m3"] > 0.0  # berms stand above the original surface
+
+
+def test_steepening_slope_stops_the_4wd():
+    """The 4WD on a slope that steepens from 0 to 0.35 rad stops, immobilised, once T_D < 0 (beyond beta_max)."""
+    scene = load_scene("4wd-steepening-slope", ["terrain.cell_size=0.0075", "run.step_length=0.05"])
+    result = run_traverse(scene, get_backend("warp"))
+    assert result.status == "immobilised" and "cannot climb" in result.reason
+    last = result.timeseries.iloc[-1]
+    assert last["effective_effort_N"] < 0.0 < result.timeseries.iloc[0]["effective_effort_N"]
+    assert 0.15 < last["slope_rad"] < 0.3  # the analytic beta_max of this 4WD is 0.2 rad
+
+
+def test_a_stop_request_ends_the_run_incomplete():
+    scene = load_scene("muro1997-4wd", OVERRIDES)
+    calls = {"n": 0}
+
+    def stop():
+        calls["n"] += 1
+        return calls["n"] >= 3
+
+    result = run_traverse(scene, get_backend("warp"), should_stop=stop)
+    assert result.status == "interrupted" and len(result.timeseries) == 3
