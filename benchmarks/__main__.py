@@ -16,6 +16,7 @@ SUITES = {
     "analytic": "benchmarks.analytic_wheel",
     "grid": "benchmarks.grid_kernels",
     "paper-vs-memory": "benchmarks.paper_vs_memory",
+    "render": "benchmarks.render_video",
 }
 
 

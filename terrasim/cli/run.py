@@ -21,10 +21,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", default=None, help="cpu, cuda or cuda:N")
     parser.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (smoke runs)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--render", default=None, metavar="WHAT",
+                        help="render after the run: image,profiles,video,mesh,view3d (or all) into DIR/render")
 
 
 def run(args: argparse.Namespace) -> int:
+    from terrasim.render.job import parse_products, render_run
     from terrasim.simulation.run import run_scene
+
+    products = parse_products(args.render) if args.render else None  # validated before the run
 
     summary = run_scene(args.scene, args.out, overrides=args.overrides, backend_name=args.backend, device=args.device,
                         max_steps=args.max_steps, show_progress=not args.quiet)
@@ -32,4 +37,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {args.out}: {summary['status']}{' (' + summary['reason'] + ')' if summary['reason'] else ''}; "
           f"{results.get('steps', 0)} steps, steady T = {results.get('steady_effective_effort_N', float('nan')):.0f} N, "
           f"rut {1e3 * results.get('max_rut_depth_m', float('nan')):.1f} mm, {summary['timing']['seconds']:.1f} s")
+    if products and summary["complete"]:
+        for kind, path in render_run(args.out, products=products, progress=not args.quiet).items():
+            if kind != "video_stats":
+                print(f"{kind}: {path}")
     return 0 if summary["complete"] else 1

@@ -77,7 +77,11 @@ def summarise(scene, backend, result: TraverseResult, *, complete: bool) -> dict
         "layout": scene.spec.drive.layout,
         "soil_mode": scene.spec.drive.soil_mode,
         "vehicle": {"eccentricity": vehicle.eccentricity, "pull_height_m": vehicle.pull_height,
-                    "weight_N": vehicle.weight, "wheelbase_m": vehicle.wheelbase},
+                    "weight_N": vehicle.weight, "wheelbase_m": vehicle.wheelbase,
+                    "front_wheel_radius_m": vehicle.front_wheel.radius, "front_wheel_width_m": vehicle.front_wheel.width,
+                    "rear_wheel_radius_m": vehicle.rear_wheel.radius, "rear_wheel_width_m": vehicle.rear_wheel.width},
+        "track_y_m": 0.5 * scene.spec.terrain.width,
+        "analytic": analytic_reference(scene),
         "results": key,
         "volume": result.volume,
         "timing": {"seconds": result.seconds, "steps_per_second": result.steps_per_second},
@@ -85,6 +89,24 @@ def summarise(scene, backend, result: TraverseResult, *, complete: bool) -> dict
         "versions": versions,
         "machine": {"platform": platform.platform(), "processor": platform.processor()},
     }
+
+
+def analytic_reference(scene) -> dict:
+    """The analytic vehicle (paper's readings, rear soil of Table 1) at the scene's first operating point: the eq 2
+    rut and T_D that images and profiles draw for comparison, so rendering needs no solver."""
+    from terrasim.vehicle.equilibrium import VehicleSolver
+    from terrasim.vehicle.geometry import Layout
+    from terrasim.vehicle.wheel_model import AnalyticWheelModel
+
+    vehicle, spec = scene.vehicle, scene.spec
+    slope = float(spec.terrain.slope_at(0.0))
+    slip = spec.drive.slip_at(0.0)
+    state = VehicleSolver(vehicle, Layout(spec.drive.layout), AnalyticWheelModel(scene.soils[0], vehicle.front_wheel),
+                          AnalyticWheelModel(scene.rear_soil, vehicle.rear_wheel)).solve(slope, slip)
+    value = lambda name: float(getattr(state, name)) if state.ok else None  # noqa: E731
+    return {"slope_rad": slope, "slip": slip, "status": str(state.status[()]), "total_sinkage_m": value("total_sinkage"),
+            "sinkage_front_m": value("sinkage_front"), "sinkage_rear_m": value("sinkage_rear"),
+            "effective_effort_N": value("effort")}
 
 
 def read_run(folder: str | Path) -> dict:

@@ -159,7 +159,14 @@ def _row(step, elapsed, travelled, rear_x, front_x, slope, solved) -> dict:
         "effort_front_N": value("effort_front"), "effort_rear_N": value("effort_rear"),
         "effective_effort_N": value("effort"), "status": str(solved.status[()]), "reason": str(solved.reason[()]),
         "verdict": str(solved.verdict[()]),
+        "axle_height_front_m": _axle(solved.wheel_front), "axle_height_rear_m": _axle(solved.wheel_rear),
     }
+
+
+def _axle(solution) -> float:
+    """The grid axle height of a wheel solution [m] (NaN for a model without one)."""
+    axle = getattr(solution, "axle_height", None)
+    return float(np.asarray(axle).reshape(-1)[0]) if axle is not None else float("nan")
 
 
 __all__ = ["run_traverse", "TraverseResult", "FORMAT_VERSION", "TerrainState"]

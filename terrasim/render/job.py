@@ -1,0 +1,76 @@
+"""``terrasim render``: pictures, profiles, videos and meshes from a saved run folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from terrasim import io
+from terrasim.errors import InputError
+from terrasim.render import fields
+from terrasim.render.image import write_png
+from terrasim.simulation.outputs import read_run
+
+PRODUCTS = ("image", "profiles", "video", "mesh", "view3d")
+
+
+def parse_products(text: str) -> list[str]:
+    chosen = [item.strip() for item in str(text).split(",") if item.strip()]
+    if "all" in chosen:
+        return list(PRODUCTS)
+    unknown = [item for item in chosen if item not in PRODUCTS]
+    if unknown or not chosen:
+        raise InputError("--render", text, "a comma-separated list of " + ", ".join(PRODUCTS) + " (or all)")
+    return chosen
+
+
+def render_run(folder, out=None, *, products=PRODUCTS, field: str | None = None, colormap: str | None = None,
+               vmin=None, vmax=None, fps: int | None = None, scale: int | None = None, gif: bool = False,
+               compare=None, progress: bool = True) -> dict:
+    """Render a run folder into ``out`` (default: FOLDER/render); returns what was written."""
+    run = read_run(folder)
+    defaults = run["summary"]["scene"]["content"].get("render", {})
+    field = field or defaults.get("field", "rut_depth")
+    colormap = colormap or defaults.get("colormap", "viridis")
+    fields.field(field), fields.colormap(colormap)  # validate before any work
+    scale = int(scale or defaults.get("scale", 3))
+    fps = int(fps or defaults.get("fps", 12))
+    vmin = defaults.get("vmin") if vmin is None else vmin
+    vmax = defaults.get("vmax") if vmax is None else vmax
+    out = Path(out) if out else Path(folder) / "render"
+    out.mkdir(parents=True, exist_ok=True)
+    written = {}
+    from terrasim.render import views
+
+    if "image" in products:
+        write_png(out / f"{field}.png", views.final_image(run, field, colormap, scale=scale, vmin=vmin, vmax=vmax))
+        written["image"] = str(out / f"{field}.png")
+    if "profiles" in products:
+        io.save_figure(out / "profiles.png", views.profiles_figure(run))
+        written["profiles"] = str(out / "profiles.png")
+    if "video" in products:
+        from terrasim.render.video import write_video
+
+        runs, labels = [run], None
+        if compare:
+            runs.append(read_run(compare))
+            labels = [run["summary"]["scene"]["name"] + f" ({run['summary']['soil_mode']})",
+                      runs[1]["summary"]["scene"]["name"] + f" ({runs[1]['summary']['soil_mode']})"]
+        name = ("compare_" if compare else "") + f"{field if fields.field(field).in_frames else 'rut_depth'}"
+        path = out / f"{name}.{'gif' if gif else 'mp4'}"
+        written["video"] = str(path)
+        written["video_stats"] = write_video(path, runs, field if fields.field(field).in_frames else "rut_depth",
+                                             colormap, scale=scale, fps=fps, vmin=vmin, vmax=vmax, labels=labels,
+                                             progress=progress)
+    if "mesh" in products or "view3d" in products:
+        from terrasim.render.mesh import terrain_mesh, wheel_meshes, write_meshes
+
+        if "mesh" in products:
+            written["mesh"] = [str(p) for p in write_meshes(out, run, colormap)]
+        if "view3d" in products:
+            from terrasim.render.raster import render
+
+            picture = render(terrain_mesh(run, colormap, vmin, vmax), wheel_meshes(run),
+                             title=f"{run['summary']['scene']['name']}: rut depth, relief x4")
+            write_png(out / "view3d.png", picture)
+            written["view3d"] = str(out / "view3d.png")
+    return written

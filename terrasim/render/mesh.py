@@ -1,0 +1,70 @@
+"""The deformed terrain as a triangle mesh (trimesh), coloured by rut depth, and the wheels as cylinders at their
+final positions: PLY, OBJ and GLB that any 3-D viewer opens."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import trimesh
+
+from terrasim import io
+from terrasim.render import fields
+
+
+def terrain_mesh(run: dict, colour: str = "viridis", vmin=None, vmax=None) -> trimesh.Trimesh:
+    """One vertex per cell centre at its final surface height; two triangles per quad; vertex colours by rut depth."""
+    terrain = run["terrain"]
+    height = terrain["height_m"]
+    cell = float(terrain["cell_size_m"])
+    ny, nx = height.shape
+    x = (np.arange(nx) + 0.5) * cell
+    y = (np.arange(ny) + 0.5) * cell
+    xx, yy = np.meshgrid(x, y)
+    vertices = np.column_stack([xx.ravel(), yy.ravel(), height.ravel()])
+    index = np.arange(ny * nx).reshape(ny, nx)
+    a, b, c, d = index[:-1, :-1], index[:-1, 1:], index[1:, :-1], index[1:, 1:]
+    faces = np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
+    low, high = fields.colour_range(run, "rut_depth", vmin, vmax)
+    rut = fields.final_values(run, "rut_depth").ravel()
+    levels = (255 * np.clip((rut - low) / (high - low), 0.0, 1.0)).astype(np.uint8)
+    bgr = cv2.applyColorMap(levels[:, None], fields.colormap(colour))[:, 0, :]
+    rgba = np.column_stack([bgr[:, ::-1], np.full(len(bgr), 255, np.uint8)])
+    mesh = trimesh.Trimesh(vertices=vertices, faces=faces, vertex_colors=rgba, process=False)
+    mesh.metadata["grid_shape"] = (ny, nx)  # vertices are the cell centres, row by row (the 3-D view draws quads)
+    return mesh
+
+
+def wheel_meshes(run: dict) -> list[trimesh.Trimesh]:
+    """The two wheels as grey cylinders (axis across the track) at their last recorded axle positions."""
+    summary, last = run["summary"], run["timeseries"].iloc[-1]
+    vehicle = summary["vehicle"]
+    wheels = []
+    for x, axle, radius, width in ((last["front_x_m"], last["axle_height_front_m"], vehicle["front_wheel_radius_m"],
+                                    vehicle["front_wheel_width_m"]),
+                                   (last["rear_x_m"], last["axle_height_rear_m"], vehicle["rear_wheel_radius_m"],
+                                    vehicle["rear_wheel_width_m"])):
+        if not np.isfinite(axle):
+            continue
+        cylinder = trimesh.creation.cylinder(radius=radius, height=width, sections=64)
+        cylinder.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
+        cylinder.apply_translation([x, summary["track_y_m"], axle])
+        cylinder.visual.vertex_colors = np.tile([150, 150, 150, 255], (len(cylinder.vertices), 1)).astype(np.uint8)
+        wheels.append(cylinder)
+    return wheels
+
+
+def write_meshes(folder: Path, run: dict, colour: str = "viridis", formats=("ply", "obj", "glb")) -> list[Path]:
+    """terrain.<fmt> (the terrain alone) and terrain_and_wheels.<fmt>, for each format."""
+    terrain = terrain_mesh(run, colour)
+    combined = trimesh.util.concatenate([terrain, *wheel_meshes(run)])
+    written = []
+    for fmt in formats:
+        for name, mesh in (("terrain", terrain), ("terrain_and_wheels", combined)):
+            path = Path(folder) / f"{name}.{fmt}"
+            data = mesh.export(file_type=fmt)
+            io.write_atomic(path, lambda temporary, data=data: temporary.write_bytes(
+                data if isinstance(data, bytes) else data.encode()))
+            written.append(path)
+    return written

@@ -1,0 +1,116 @@
+"""Off-screen rendering from a saved run: images, videos, meshes, determinism, and errors on bad runs."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import cv2
+import numpy as np
+import pytest
+import trimesh
+
+from terrasim.cli import main
+from terrasim.errors import InputError
+from terrasim.render.job import render_run
+from terrasim.simulation.outputs import read_run
+
+SHORT = ["--set", "terrain.cell_size=0.0075", "--set", "run.distance=0.3", "--set", "run.frame_every=5",
+         "--max-steps", "30", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("runs")
+    for mode in ("memory", "paper"):
+        assert main(["run", "muro1997-4wd", "--out", str(folder / mode), "--set", f'drive.soil_mode="{mode}"', *SHORT]) == 0
+    return folder
+
+
+@pytest.fixture(scope="module")
+def rendered(runs):
+    return render_run(runs / "memory", runs / "memory" / "render", progress=False)
+
+
+def test_image_has_the_field_a_colour_bar_and_the_rut(runs, rendered):
+    image = cv2.imread(rendered["image"])
+    run = read_run(runs / "memory")
+    ny, nx = run["terrain"]["height_m"].shape
+    height, width = image.shape[:2]
+    assert width > 3 * nx and height > 3 * ny  # the map at 3 px per cell, plus margins
+    bar = image[60:200, width - 130:width - 100]  # the colour bar: a vertical ramp, not white
+    assert (bar.std(axis=0).mean() > 20) and not np.all(bar == 255)
+    # A rut cell and an untouched cell (beside the track) are drawn in different colours.
+    rut = run["terrain"]["rut_depth_m"]
+    j, i = np.unravel_index(np.argmax(rut), rut.shape)
+    top = 44 + (max(3 * ny, 160) - 3 * ny) // 2
+    pixel = lambda jj, ii: image[top + 3 * (ny - 1 - jj) + 1, 16 + 3 * ii + 1].astype(int)  # noqa: E731
+    assert np.abs(pixel(j, i) - pixel(0, i)).sum() > 60
+
+
+def test_video_decodes_with_every_frame(runs, rendered):
+    run = read_run(runs / "memory")
+    capture = cv2.VideoCapture(rendered["video"])
+    count, size = 0, None
+    while True:
+        ok, frame = capture.read()
+        if not ok:
+            break
+        count, size = count + 1, frame.shape[:2]
+    assert count == len(run["frames"]["time_s"]) == rendered["video_stats"]["frames"]
+    assert size == (rendered["video_stats"]["height"], rendered["video_stats"]["width"])
+
+
+def test_gif_and_side_by_side(runs, tmp_path):
+    from PIL import Image
+
+    written = render_run(runs / "memory", tmp_path, products=["video"], gif=True, compare=runs / "paper", progress=False)
+    with Image.open(written["video"]) as gif:
+        assert gif.n_frames == len(read_run(runs / "memory")["frames"]["time_s"])
+        single = cv2.imread(render_run(runs / "memory", tmp_path / "one", products=["image"], progress=False)["image"])
+        assert gif.size[1] >= 2 * single.shape[0] - 2  # two runs stacked
+
+
+def test_mesh_loads_back_with_the_rut_at_its_lowest_vertex(runs, rendered):
+    run = read_run(runs / "memory")
+    height = run["terrain"]["height_m"]
+    cell = float(run["terrain"]["cell_size_m"])
+    for path in [p for p in rendered["mesh"] if "/terrain." in p]:
+        mesh = trimesh.load(path, force="mesh", process=False)
+        assert len(mesh.vertices) == height.size
+        np.testing.assert_allclose(mesh.bounds[0, :2], [0.5 * cell, 0.5 * cell], atol=1e-6)
+        np.testing.assert_allclose(mesh.bounds[1, :2], [(height.shape[1] - 0.5) * cell, (height.shape[0] - 0.5) * cell],
+                                   atol=1e-6)
+        lowest = mesh.vertices[np.argmin(mesh.vertices[:, 2])]
+        j, i = np.unravel_index(np.argmin(height), height.shape)
+        np.testing.assert_allclose(lowest, [(i + 0.5) * cell, (j + 0.5) * cell, height.min()], atol=1e-6)
+    with_wheels = trimesh.load([p for p in rendered["mesh"] if p.endswith("terrain_and_wheels.glb")][0], force="mesh")
+    assert len(with_wheels.vertices) > height.size  # the two cylinders are there
+
+
+def test_rendering_twice_gives_identical_images(runs, tmp_path):
+    first = render_run(runs / "memory", tmp_path / "a", products=["image", "view3d"], progress=False)
+    second = render_run(runs / "memory", tmp_path / "b", products=["image", "view3d"], progress=False)
+    for key in ("image", "view3d"):
+        assert open(first[key], "rb").read() == open(second[key], "rb").read()
+
+
+def test_bad_run_folders_and_options_are_named(runs, tmp_path, capsys):
+    with pytest.raises(InputError, match="existing folder"):
+        render_run(tmp_path / "absent")
+    broken = tmp_path / "broken"
+    shutil.copytree(runs / "memory", broken)
+    (broken / "frames.npz").unlink()
+    with pytest.raises(InputError, match="missing: frames.npz"):
+        render_run(broken)
+    old = tmp_path / "old"
+    shutil.copytree(runs / "memory", old)
+    summary = json.loads((old / "summary.json").read_text())
+    summary["format_version"] = 0
+    (old / "summary.json").write_text(json.dumps(summary))
+    with pytest.raises(InputError, match="version 0"):
+        render_run(old)
+    assert main(["render", str(runs / "memory"), "--field", "colour", "--out", str(tmp_path / "x")]) == 2
+    assert "rut_depth" in capsys.readouterr().err
+    assert main(["render", str(runs / "memory"), "--colormap", "jet", "--out", str(tmp_path / "x")]) == 2
+    assert "viridis" in capsys.readouterr().err
