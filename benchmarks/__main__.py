@@ -17,6 +17,7 @@ SUITES = {
     "grid": "benchmarks.grid_kernels",
     "paper-vs-memory": "benchmarks.paper_vs_memory",
     "render": "benchmarks.render_video",
+    "sweep": "benchmarks.sweep_batching",
 }
 
 

@@ -16,6 +16,7 @@ from terrasim.errors import EXIT_FAILURE, EXIT_INVALID_INPUT, EXIT_OK, InputErro
 # command -> module under terrasim.cli; each module has ``add_arguments(parser)`` and ``run(args) -> int``.
 COMMANDS = {
     "run": ("run", "run a scene: a vehicle traverse on the soil grid, tables and ruts out"),
+    "sweep": ("sweep", "a sweep of a scene: batched scenarios, resumable results, local or Ray"),
     "render": ("render", "render a saved run: rut images, profiles, videos, meshes (off-screen)"),
     "paper": ("paper", "regenerate Muro (1997): Figs 7-18, study tables, report.md claim by claim"),
     "wheel": ("wheel", "one wheel: driving and braking curves, the towed wheel, stress distributions"),

@@ -88,8 +88,14 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
 def load_scene(path: str | Path, overrides: list[str] | None = None) -> Scene:
     """Read, override, validate and resolve a scene; any problem is an ``InputError`` naming the field."""
     path = resolve_scene_path(path)
-    data = apply_overrides(read_toml(path), overrides or [])
-    spec = validate(SceneFile, data, source=str(path))
+    return resolve_scene(apply_overrides(read_toml(path), overrides or []), str(path), path.parent)
+
+
+def resolve_scene(data: dict, source: str, folder: Path) -> Scene:
+    """Validate and resolve scene data (a parsed TOML with its overrides applied); ``folder`` anchors relative
+    paths (height maps). A Ray worker rebuilds a scene this way from the data it was sent."""
+    path = Path(source)
+    spec = validate(SceneFile, data, source=source)
     vehicle = _vehicle(spec)
     front_soil = _soil(spec.terrain.soil, "terrain.soil")
     soils = [front_soil]
@@ -102,7 +108,7 @@ def load_scene(path: str | Path, overrides: list[str] | None = None) -> Scene:
         if index == len(soils):
             soils.append(soil)
         soil_index[_patch_mask(spec.terrain, patch, count_x, count_y)] = index
-    heights = _heights(spec.terrain, path.parent, count_x, count_y)
+    heights = _heights(spec.terrain, Path(folder), count_x, count_y)
     scene = Scene(spec=spec, source=str(path), data=data, vehicle=vehicle, soils=soils,
                   rear_soil=_soil(spec.drive.rear_soil, "drive.rear_soil"), heights=heights, soil_index=soil_index)
     _check_fits(scene)

@@ -1,0 +1,1 @@
+"""Parameter sweeps: many scenarios in batched launches, resumable results, local or Ray execution."""

@@ -1,0 +1,174 @@
+"""``terrasim sweep``: plan (expand, check, estimate), execute (locally or on Ray), store, derive, plot.
+
+Everything that can be wrong with a sweep (an unknown axis, an empty range, a scenario out of range, a sweep beyond
+memory, a Ray cluster that does not answer) is found before the first scenario is solved.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from pathlib import Path
+
+import pandas as pd
+
+from terrasim import io
+from terrasim.errors import InputError
+from terrasim.scene.files import validate
+from terrasim.scene.scene import load_scene
+from terrasim.sweep import derive as derived_outputs
+from terrasim.sweep.evaluate import estimate_bytes, evaluate_chunk
+from terrasim.sweep.spec import SweepSpec, chunks, digest, expand
+from terrasim.sweep.store import SweepStore, now
+
+
+@dataclasses.dataclass
+class SweepPlan:
+    scene: object
+    spec: SweepSpec
+    chunks: list
+    scenario_count: int
+    digest: str
+    device: str
+
+
+def plan(scene_path, overrides=None, *, device: str | None = None, chunk_size: int | None = None) -> SweepPlan:
+    scene = load_scene(scene_path, overrides)
+    if not scene.spec.sweep:
+        raise InputError("sweep", "<missing>", "a [sweep] table in the scene (axes, models, outputs)")
+    spec = validate(SweepSpec, scene.spec.sweep, source=scene.source, prefix="sweep")
+    if chunk_size is not None:
+        spec = spec.model_copy(update={"chunk_size": int(chunk_size)})
+    s = scene.spec
+    defaults = {
+        "layout": s.drive.layout, "eccentricity": scene.vehicle.eccentricity, "pull_height": scene.vehicle.pull_height,
+        "slope": float(s.terrain.slope_at(0.0)), "slip": s.drive.slip_at(0.0),
+        "load": scene.vehicle.weight / (2 * scene.vehicle.wheels_per_axle), "weight": scene.vehicle.weight,
+        "cell_size": s.terrain.cell_size, "backend": s.run.backend, "soil_mode": s.drive.soil_mode,
+        "samples": s.run.samples,
+    }
+    scenarios = expand(spec, defaults)
+    work = chunks(scenarios, spec.chunk_size)
+    device = device or s.run.device
+    plan = SweepPlan(scene, spec, work, len(scenarios), digest(spec, scene.digest()), device)
+    _check_memory(plan)
+    return plan
+
+
+def _check_memory(plan: SweepPlan) -> None:
+    if "grid" not in plan.spec.models:
+        return
+    peak = max(estimate_bytes(chunk, plan.scene.vehicle, plan.spec.kind) for chunk in plan.chunks)
+    limit = plan.spec.memory_limit_gb * 2**30 if plan.spec.memory_limit_gb else 0.8 * _physical_memory()
+    if peak > limit:
+        raise InputError("sweep.chunk_size", plan.spec.chunk_size, f"a chunk that fits in memory: it would need "
+                         f"{peak / 2**30:.1f} GiB at its peak, the limit is {limit / 2**30:.1f} GiB; use smaller chunks")
+
+
+def _physical_memory() -> float:
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - non-POSIX
+        return 8.0 * 2**30
+
+
+def run_sweep(scene_path, out: Path, *, overrides=None, executor: str = "local", resume: bool = False,
+              ray_address: str | None = None, device: str | None = None, chunk_size: int | None = None,
+              show_progress: bool = True, max_chunks: int | None = None) -> dict:
+    """Run (or resume) a sweep into ``out``; returns the manifest."""
+    if executor not in ("local", "ray"):
+        raise InputError("--executor", executor, "local or ray")
+    sweep = plan(scene_path, overrides, device=device, chunk_size=chunk_size)
+    store = SweepStore(out)
+    with io.OutputLock(out):
+        manifest = store.prepare(sweep.digest, resume)
+        manifest.update({
+            "digest": sweep.digest, "scene": {"name": sweep.scene.name, "source": sweep.scene.source,
+                                               "hash": sweep.scene.digest()},
+            "spec": sweep.spec.model_dump(mode="json"), "scenarios": sweep.scenario_count,
+            "chunks_total": len(sweep.chunks), "executor": executor, "device": sweep.device,
+            "backends": sorted({str(c.group["backend"]) for c in sweep.chunks}),
+        })
+        manifest.setdefault("started", now())
+        manifest.setdefault("chunks", {})
+        done = store.done()
+        pending = [chunk for chunk in sweep.chunks if chunk.key not in done]
+        if max_chunks is not None:
+            pending = pending[:max_chunks]
+        store.write_manifest(manifest)
+        arguments = (sweep.scene.data, sweep.scene.source, sweep.spec.kind, list(sweep.spec.models),
+                     list(sweep.spec.output_names()))
+
+        def finished(chunk, table, seconds):
+            store.write_part(chunk.key, table)
+            statuses = table.drop_duplicates(["scenario", "model"])["status"].value_counts().to_dict()
+            manifest["chunks"][chunk.key] = {"scenarios": len(chunk.scenarios), "seconds": seconds,
+                                             "status": {k: int(v) for k, v in statuses.items()}}
+            store.write_manifest(manifest)
+
+        execute = _execute_ray if executor == "ray" else _execute_local
+        execute(pending, arguments, sweep.device, finished, show_progress, ray_address,
+                total=sum(len(c.scenarios) for c in sweep.chunks), already=sum(
+                    len(c.scenarios) for c in sweep.chunks if c.key in done))
+        complete = store.done() >= {chunk.key for chunk in sweep.chunks}
+        if complete:
+            _finish(store, sweep, manifest)
+        manifest["complete"] = complete
+        store.write_manifest(manifest)
+    return manifest
+
+
+def _finish(store: SweepStore, sweep: SweepPlan, manifest: dict) -> None:
+    results = store.collect().sort_values(["scenario", "model", "output"], kind="stable").reset_index(drop=True)
+    io.write_parquet(store.folder / "results.parquet", results)
+    for name, table in derived_outputs.derive(results, sweep.spec.derived).items():
+        if not table.empty:
+            io.write_parquet(store.folder / f"{name}.parquet", table)
+    per_scenario = results.drop_duplicates(["scenario", "model"])
+    manifest["status"] = {k: int(v) for k, v in per_scenario["status"].value_counts().to_dict().items()}
+    manifest["finished"] = now()
+
+
+def _progress(show, total, already):
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    progress = Progress(TextColumn("[bold]sweep"), BarColumn(), TextColumn("{task.completed}/{task.total} scenarios"),
+                        TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), disable=not show)
+    task = progress.add_task("sweep", total=total, completed=already)
+    return progress, task
+
+
+def _execute_local(pending, arguments, device, finished, show, ray_address, total, already):
+    progress, task = _progress(show, total, already)
+    with progress:
+        for chunk in pending:
+            started = time.perf_counter()
+            table = evaluate_chunk(*arguments, chunk, device)
+            finished(chunk, table, time.perf_counter() - started)
+            progress.advance(task, len(chunk.scenarios))
+
+
+def _execute_ray(pending, arguments, device, finished, show, ray_address, total, already):
+    """Chunks as Ray tasks, each declaring what it needs (one GPU on CUDA, else one CPU); Ray schedules them."""
+    from terrasim.sweep.ray_executor import connect, submit
+
+    ray = connect(ray_address)
+    progress, task = _progress(show, total, already)
+    with progress:
+        futures = submit(ray, pending, arguments, device)
+        waiting = dict(futures)
+        while waiting:
+            ready, _ = ray.wait(list(waiting), num_returns=1)
+            for reference in ready:
+                chunk = waiting.pop(reference)
+                table, seconds = ray.get(reference)
+                finished(chunk, table, seconds)
+                progress.advance(task, len(chunk.scenarios))
+
+
+def read_results(folder) -> pd.DataFrame:
+    path = Path(folder) / "results.parquet"
+    if not path.is_file():
+        raise InputError("sweep folder", str(folder), "a finished sweep (results.parquet is missing; --resume it)")
+    return pd.read_parquet(path)

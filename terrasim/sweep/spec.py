@@ -1,0 +1,155 @@
+"""The sweep spec (a ``[sweep]`` table in a scene file) and its expansion into scenarios and chunks.
+
+Axes are named; each is a list or a range (``{start, stop, step}`` or ``{start, stop, count}``). Scenarios are the
+cartesian product of the axes, optionally times an explicit list of ``points`` (each point a table of axis values,
+e.g. a layout with its own eccentricity). Scenarios that differ only in *batch* axes (eccentricity, pull height,
+slope, slip, load) share a *group* and are solved together, as worlds of the same launches; the other axes (layout,
+soil constants, vehicle weight, cell size, backend, soil mode) make separate groups. Each group is cut into chunks of
+``chunk_size`` scenarios: the unit of work, of checkpointing and of a Ray task.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+from typing import Literal
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from terrasim.analytic.soil import Soil
+from terrasim.errors import InputError
+from terrasim.scene.schema import StrictModel
+from terrasim.vehicle.geometry import Layout
+
+BATCH_AXES = ("eccentricity", "pull_height", "slope", "slip", "load")
+GROUP_AXES = ("layout", "weight", "cell_size", "backend", "soil_mode", "samples")
+SOIL_AXES = tuple(f"soil.{f.name}" for f in dataclasses.fields(Soil) if f.name != "name")
+AXES = BATCH_AXES + GROUP_AXES + SOIL_AXES
+VEHICLE_OUTPUTS = ("effort", "effort_front", "effort_rear", "front_load", "rear_load", "sinkage_front", "sinkage_rear",
+                   "total_sinkage", "inclination", "slip_front", "slip_rear", "torque_front", "torque_rear")
+WHEEL_OUTPUTS = ("sinkage", "sinkage_static", "entry_angle", "torque", "driving_force", "compaction_resistance",
+                 "effective_force", "recovery")
+DERIVED = ("tdmax", "e_opt", "beta_max")
+
+
+class Range(StrictModel):
+    start: float
+    stop: float
+    step: float | None = None
+    count: int | None = Field(default=None, ge=1, le=100000)
+
+    @model_validator(mode="after")
+    def _one(self):
+        if (self.step is None) == (self.count is None):
+            raise ValueError("a range needs exactly one of step and count")
+        if self.step is not None and (self.step == 0 or (self.stop - self.start) * self.step < 0):
+            raise ValueError(f"step {self.step} does not lead from {self.start} to {self.stop}")
+        return self
+
+    def values(self) -> list[float]:
+        if self.count is not None:
+            return [float(v) for v in np.linspace(self.start, self.stop, self.count)]
+        count = int(math.floor((self.stop - self.start) / self.step + 1e-9)) + 1
+        return [float(np.round(self.start + k * self.step, 12)) for k in range(count)]
+
+
+AxisValues = list[float] | list[str] | Range
+
+
+class SweepSpec(StrictModel):
+    """``[sweep]`` of a scene file."""
+
+    kind: Literal["vehicle", "wheel"] = "vehicle"
+    models: list[Literal["grid", "analytic"]] = Field(default_factory=lambda: ["grid", "analytic"], min_length=1)
+    axes: dict[str, AxisValues] = Field(default_factory=dict)
+    points: list[dict[str, float | str]] = Field(default_factory=list)
+    outputs: list[str] | None = None
+    derived: list[Literal["tdmax", "e_opt", "beta_max"]] = Field(default_factory=list)
+    chunk_size: int = Field(default=256, ge=1, le=1_000_000)
+    memory_limit_gb: float | None = Field(default=None, gt=0.0)  # refuse a sweep estimated above this
+
+    @model_validator(mode="after")
+    def _names(self):
+        named = set(self.axes) | {key for point in self.points for key in point}
+        unknown = sorted(named - set(AXES))
+        if unknown:
+            raise ValueError(f"unknown sweep axis {unknown[0]!r}; axes are: {', '.join(AXES)}")
+        for name, values in self.axes.items():
+            if not isinstance(values, Range) and len(values) == 0:
+                raise ValueError(f"axis {name!r} is empty")
+            if isinstance(values, Range) and not values.values():
+                raise ValueError(f"axis {name!r}: the range holds no values")
+        allowed = VEHICLE_OUTPUTS if self.kind == "vehicle" else WHEEL_OUTPUTS
+        for output in self.outputs or []:
+            if output not in allowed:
+                raise ValueError(f"unknown output {output!r} for a {self.kind} sweep; outputs are: {', '.join(allowed)}")
+        if self.kind == "wheel" and self.derived:
+            raise ValueError("derived outputs (tdmax, e_opt, beta_max) need a vehicle sweep")
+        return self
+
+    def output_names(self) -> tuple[str, ...]:
+        return tuple(self.outputs) if self.outputs else (VEHICLE_OUTPUTS if self.kind == "vehicle" else WHEEL_OUTPUTS)
+
+
+@dataclasses.dataclass(frozen=True)
+class Chunk:
+    """A unit of work: scenarios of one group (all its group values equal), as plain data (it travels to Ray)."""
+
+    index: int
+    group: dict  # group axis values, soil overrides included
+    scenarios: list[dict]  # batch axis values + scenario id
+
+    @property
+    def key(self) -> str:
+        return f"{self.index:06d}"
+
+
+def expand(spec: SweepSpec, defaults: dict) -> list[dict]:
+    """Every scenario: a dict of every axis value (defaults filled in from the scene), plus a ``scenario`` id."""
+    names = list(spec.axes)
+    values = [spec.axes[n].values() if isinstance(spec.axes[n], Range) else list(spec.axes[n]) for n in names]
+    points = spec.points or [{}]
+    scenarios = []
+    for point in points:
+        for combination in itertools.product(*values):
+            scenario = dict(defaults)
+            scenario.update(point)
+            scenario.update(dict(zip(names, combination)))
+            scenarios.append(scenario)
+    for number, scenario in enumerate(scenarios):
+        scenario["scenario"] = number
+        _validate_scenario(scenario, number)
+    return scenarios
+
+
+def _validate_scenario(scenario: dict, number: int) -> None:
+    Layout.parse(scenario["layout"], f"sweep scenario {number}: layout")
+    braking = Layout.parse(scenario["layout"]).braking
+    slip = float(scenario["slip"])
+    if (braking and not -1.0 < slip <= 0.0) or (not braking and not 0.0 <= slip < 1.0):
+        raise InputError(f"sweep scenario {number}: slip", slip,
+                         f"{'a skid in (-1, 0]' if braking else 'a slip in [0, 1)'} for {scenario['layout']}")
+
+
+def chunks(scenarios: list[dict], chunk_size: int) -> list[Chunk]:
+    """Group scenarios by their group axes (order of first appearance), then cut each group into chunks."""
+    groups: dict[str, list[dict]] = {}
+    for scenario in scenarios:
+        group = {k: v for k, v in scenario.items() if k in GROUP_AXES or k.startswith("soil.")}
+        groups.setdefault(json.dumps(group, sort_keys=True), []).append(scenario)
+    out = []
+    for key, members in groups.items():
+        group = json.loads(key)
+        for start in range(0, len(members), chunk_size):
+            batch = [{k: v for k, v in s.items() if k in BATCH_AXES or k == "scenario"} for s in members[start:start + chunk_size]]
+            out.append(Chunk(index=len(out), group=group, scenarios=batch))
+    return out
+
+
+def digest(spec: SweepSpec, scene_hash: str) -> str:
+    """Identity of a sweep: the scene and its spec. A resume only continues a sweep with the same digest."""
+    return hashlib.sha256((scene_hash + spec.model_dump_json()).encode()).hexdigest()
