@@ -18,6 +18,7 @@ SUITES = {
     "paper-vs-memory": "benchmarks.paper_vs_memory",
     "render": "benchmarks.render_video",
     "sweep": "benchmarks.sweep_batching",
+    "roofline": "benchmarks.roofline",
 }
 
 
@@ -36,7 +37,8 @@ def main(argv=None) -> int:
 
         args.out.mkdir(parents=True, exist_ok=True)
         pd.DataFrame(rows).to_csv(args.out / "results.csv", index=False)
-        meta = {"python": sys.version.split()[0], "machine": platform.machine(), "processor": platform.processor()}
+        meta = {"python": sys.version.split()[0], "machine": platform.machine(), "processor": platform.processor(),
+                "devices": sorted({str(row.get("device")) for row in rows})}
         (args.out / "results.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=2))
     return 0
 

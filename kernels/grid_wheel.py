@@ -64,10 +64,13 @@ class GridWheel:
         samples: sub-cells per cell along x.
         use_upstream: run in the rut of the ``upstream`` wheel passed to ``solve`` (the vehicle's ``memory`` mode);
             otherwise ``upstream`` is ignored (``paper`` mode).
+        device_solve: solve the axle heights on the device (bisection, no host round trip per step; a CUDA graph
+            in Warp). Default: on CUDA devices; the host's bracketing root finder elsewhere.
     """
 
     def __init__(self, model: TerrainModel, state: TerrainState, wheel: Wheel, position: tuple[float, float] | None = None,
-                 options: WheelOptions = DEFAULT_OPTIONS, samples: int = DEFAULT_SAMPLES, use_upstream: bool = False):
+                 options: WheelOptions = DEFAULT_OPTIONS, samples: int = DEFAULT_SAMPLES, use_upstream: bool = False,
+                 device_solve: bool | None = None):
         self.model, self.state, self.wheel, self.options = model, state, wheel, options
         self.backend = model.backend
         self.samples = int(samples)
@@ -81,7 +84,10 @@ class GridWheel:
         # Relative precision of this model's forces, for solvers built on it (float32 sums: ~1e-7).
         self.precision = 1e-12 if np.dtype(self.backend.dtype) == np.float64 else 1e-7
         self._device_tables = {}
+        self._device_solvers = {}
         self._last_axle = None  # axle heights of the last solve: a traverse or an outer root find starts there
+        on_gpu = str(self.backend.device).startswith("cuda")
+        self.device_solve = (on_gpu if device_solve is None else device_solve) and self.backend.device_solver is not None
 
     # --- geometry -----------------------------------------------------------------------------------------------
     def _validate(self) -> None:
@@ -217,6 +223,8 @@ class GridWheel:
 
         everyone = np.arange(worlds, dtype=float)
         deepest = low_surface + 0.001 * radius  # the axle almost down at the lowest surface: sinkage ~ R
+        if self.device_solve:
+            return _reshape(self._solve_on_device(load, slip, kappa, deepest, trial.copy(), state), shape)
         carries = residual(deepest, everyone) > 0.0
         status[~carries] = STATUS_TOO_SOFT
         if np.any(carries):
@@ -244,6 +252,26 @@ class GridWheel:
         solution = self._solution(axle, slip, load, status, state)
         self._last_axle = axle.copy()
         return _reshape(solution, shape)
+
+    def _solve_on_device(self, load, slip, kappa, low, high, state):
+        """Bisection on the device over [low, high]; a point whose balance does not close at the end is reported
+        (too soft where the bracket's deep end could not carry it)."""
+        from terrasim.kernels.physics.resultants import BALANCE_CODES, FORCE_ANGLE_CODES
+
+        worlds = load.size
+        table = self._wheel_table(0.5 * (low + high), kappa, worlds)
+        key = (worlds, id(state.height))
+        if key not in self._device_solvers:
+            self._device_solvers = {key: self.backend.device_solver(
+                self.backend, self._arguments(state, table), self.samples,
+                FORCE_ANGLE_CODES[self.options.force_angle], BALANCE_CODES[self.options.vertical_balance])}
+        axle = self._device_solvers[key].solve(load, low, high, table)
+        status = np.full(worlds, STATUS_OK, dtype=object)
+        solution = self._solution(axle, slip, load, status, state)
+        unbalanced = ~(np.abs(solution.vertical_residual) <= 1e-3 * load)
+        status[unbalanced] = np.where(axle[unbalanced] - low[unbalanced] < 1e-6, STATUS_TOO_SOFT, STATUS_NO_CONVERGENCE)
+        self._last_axle = np.where(status == STATUS_OK, axle, np.nan)
+        return with_status(solution, status) if np.any(unbalanced) else solution
 
     def _solution(self, axle, slip, load, status, state) -> GridWheelSolution:
         good = status == STATUS_OK
@@ -311,6 +339,11 @@ class GridWheel:
         return _reshape(solution, shape)
 
     # --- soil update --------------------------------------------------------------------------------------------
+    def resultants_and_rut(self, solution: GridWheelSolution):
+        """The resultants at the solved axle heights and the rut the wheel leaves in its window, in one fused pass
+        (stress evaluation, reduction and soil update together): (sums, new state)."""
+        return _fused(self, solution)
+
     def leave_rut(self, solution: GridWheelSolution, *, whole_length: bool = True, passed=None,
                   state: TerrainState | None = None) -> TerrainState:
         """The state after the wheel rolled steadily, at the solved axle heights, along its track; one world per
@@ -339,6 +372,16 @@ class GridWheel:
         self.backend.leave_rut(self._arguments(state_in, table, window, cells),
                                self._arguments(state_out, table, window, cells), self.samples)
         return state_out
+
+
+def _fused(wheel: "GridWheel", solution: GridWheelSolution):
+    axle = np.asarray(solution.axle_height, dtype=float).reshape(-1)
+    kappa = analytic_laws.travel_ratio(np.asarray(solution.slip, dtype=float).reshape(-1))
+    state_out = state_for_worlds(wheel.backend, wheel.state, axle.size)
+    table = wheel._wheel_table(np.where(np.isfinite(axle), axle, 1e3), kappa, axle.size)
+    sums = wheel.backend.contact_and_leave_rut(wheel._arguments(wheel.state, table),
+                                               wheel._arguments(state_out, table), wheel.samples)
+    return sums, state_out
 
 
 def _reshape(solution: GridWheelSolution, shape) -> GridWheelSolution:

@@ -63,21 +63,26 @@ def test_error_falls_with_cell_size(backend, front_soil, paper_wheel):
     assert errors[-1] < errors[0] / 5
 
 
-def test_backends_agree_to_float32_tolerance(front_soil, paper_wheel):
-    """numpy (float64), warp-cpu and taichi-cpu: the same resultants at a fixed axle height (1e-5 relative) and
-    the same solved sinkage (1e-5 relative) on the same grid."""
+def test_backends_agree_to_float32_tolerance(request, front_soil, paper_wheel):
+    """numpy (float64) and every selected float32 backend (warp-cpu, taichi-cpu; warp-cuda, taichi-cuda on a GPU):
+    the same resultants at a fixed axle height (1e-5 relative) and the same solved sinkage (1e-5 relative)."""
+    from terrasim.kernels.registry import parse_backend
+
+    from .conftest import selected_backends
+
     heights = paper_wheel.radius - np.array([0.015, 0.017, 0.02])
     kappas = np.array([0.8, 1.0, 1.25])
+    names = ["numpy"] + [b for b in selected_backends(request.config) if b != "numpy"]
     results, sinkages = {}, {}
-    for name in ("numpy", "warp", "taichi"):
-        wheel = grid_wheel(get_backend(name), front_soil, paper_wheel, 25)
+    for name in names:
+        wheel = grid_wheel(parse_backend(name), front_soil, paper_wheel, 25)
         results[name] = wheel.resultants(heights, kappas)
         sinkages[name] = wheel.solve(np.full(3, PAPER_WHEEL_LOAD), np.array([0.2, 0.0, -0.2])).sinkage
     scale = np.max(np.abs(results["numpy"]), axis=0)
-    for name in ("warp", "taichi"):
+    for name in names[1:]:
         difference = np.abs(results[name] - results["numpy"]) / np.maximum(scale, 1e-30)
         assert difference.max() < 1e-5, (name, difference.max(axis=0))
-        np.testing.assert_allclose(sinkages[name], sinkages["numpy"], rtol=1e-5)
+        np.testing.assert_allclose(sinkages[name], sinkages["numpy"], rtol=1e-5, err_msg=name)
 
 
 def test_rut_left_behind_is_sinkage_minus_recovery(backend, front_soil, paper_wheel):
@@ -164,3 +169,33 @@ def test_absent_cuda_is_an_error_not_a_fallback():
         pytest.skip("this machine has CUDA; the error path is exercised on CPU-only machines")
     with pytest.raises(BackendUnavailableError, match="CUDA"):
         get_backend("warp", "cuda:0")
+
+
+def test_device_solve_matches_the_host_root_finder(backend, front_soil, paper_wheel):
+    """The on-device bisection (a CUDA graph in Warp, queued launches in Taichi) lands on the host's roots: sinkage
+    within float32 resolution of the axle height (1e-6 relative), torque within 1e-4."""
+    if backend.device_solver is None:
+        pytest.skip(f"{backend.name} solves on the host only")
+    slips = np.array([0.0, 0.2, -0.1, -0.3])
+    loads = np.full(slips.shape, PAPER_WHEEL_LOAD)
+    host = grid_wheel(backend, front_soil, paper_wheel, 25)
+    host.device_solve = False
+    device = grid_wheel(backend, front_soil, paper_wheel, 25)
+    device.device_solve = True
+    a, b = host.solve(loads, slips), device.solve(loads, slips)
+    assert np.all(b.status == "ok")
+    np.testing.assert_allclose(b.axle_height, a.axle_height, rtol=1e-6)
+    np.testing.assert_allclose(b.torque, a.torque, rtol=1e-4)
+
+
+def test_fused_contact_and_rut_equals_the_two_kernels(backend, front_soil, paper_wheel):
+    """One pass that evaluates the stresses, reduces them and writes the rut gives the separate kernels' numbers."""
+    wheel = grid_wheel(backend, front_soil, paper_wheel, 25)
+    solution = wheel.solve(np.array([PAPER_WHEEL_LOAD]), np.array([0.2]))
+    separate_state = wheel.leave_rut(solution, whole_length=False)
+    separate_sums = wheel.resultants(solution.axle_height, 0.8)
+    fused_sums, fused_state = wheel.resultants_and_rut(solution)
+    scale = np.maximum(np.abs(separate_sums), 1e-30)
+    assert np.max(np.abs(fused_sums - separate_sums) / scale) < 1e-5
+    for name, value in separate_state.to_numpy(backend).items():
+        np.testing.assert_allclose(fused_state.to_numpy(backend)[name], value, rtol=1e-6, atol=1e-9, err_msg=name)

@@ -33,10 +33,29 @@ DOMAINS = {
     "slip_sinkage": lambda: (_uniform(0.0, 4e5), _uniform(-0.03, 0.03), _uniform(1e-5, 2e-4), _uniform(0.5, 1.0),
                              _uniform(1.0, 1.6)),
     "compaction_work": lambda: (_uniform(0.0, 0.05), _uniform(0.0, 0.02), _uniform(1e6, 2e6), _uniform(0.4, 0.7)),
+    # wheel-level relations: (entry surface, axle height, R); (code, N, M, H, theta_f); (code, N, V, Q/R, theta_e, W)
+    "entry_angle": lambda: (_uniform(-0.03, 0.0), _uniform(0.10, 0.14), _uniform(0.15, 0.15)),
+    "force_angle": lambda: (RNG.integers(0, 3, COUNT).astype(float), _uniform(500, 2000), _uniform(50, 400),
+                            _uniform(50, 400), _uniform(0.2, 0.6)),
+    "vertical_residual": lambda: (RNG.integers(0, 3, COUNT).astype(float), _uniform(500, 2000), _uniform(-100, 100),
+                                  _uniform(-500, 500), _uniform(0.0, 0.3), _uniform(500, 2000)),
 }
 
 
 def _reference(law, arrays):
+    from terrasim.analytic import resultants
+
+    names = {0.0: "centroid", 1.0: "entry", 2.0: "resultant"}
+    balances = {0.0: "paper", 1.0: "exact", 2.0: "normal"}
+    if law == "entry_angle":
+        surface, axle, radius = arrays
+        return np.arccos(1.0 - np.clip(surface - (axle - radius), 0.0, radius) / radius)
+    if law == "force_angle":
+        code, *rest = arrays
+        return np.array([resultants.force_angle(names[c], *values) for c, *values in zip(code, *rest)], dtype=float)
+    if law == "vertical_residual":
+        code, *rest = arrays
+        return np.array([resultants.vertical_residual(balances[c], *values) for c, *values in zip(code, *rest)])
     if law == "peak_angle":  # the kernel returns -10 rad for "no peak" where the analytic law says -inf
         return np.where(arrays[0] > 1.0, analytic.peak_angle(arrays[0]), -10.0)
     if law == "shear_stress":  # same order of arguments

@@ -61,6 +61,7 @@ def test_one_launch_per_scenario_gives_the_batched_numbers(local, tmp_path):
 
 def test_ray_executor_gives_the_local_numbers(local, tmp_path):
     """Chunks as Ray tasks (a local cluster of 2 CPUs) give exactly the local numbers."""
+    pytest.importorskip("ray", reason="Ray is a test extra; the GPU machine runs without it")
     from terrasim.sweep.ray_executor import connect
 
     connect(None, num_cpus=2)
@@ -138,6 +139,7 @@ def test_bad_sweeps_fail_before_any_work(tmp_path, capsys, override, field):
 
 
 def test_an_unanswering_ray_address_fails_before_any_work(tmp_path, capsys):
+    pytest.importorskip("ray", reason="Ray is a test extra; the GPU machine runs without it")
     out = tmp_path / "ray"
     assert main(["sweep", "sweep-coarse", "--out", str(out), "--executor", "ray", "--ray-address", "127.0.0.1:9"]) == 2
     assert "ray-address" in capsys.readouterr().err

@@ -4,8 +4,8 @@ launch shells. Backends are thin: they index, launch and reduce; the physics liv
 The ``ops`` contract (each backend binds these names):
 
 - ``func``: decorator that compiles a physics function (identity for NumPy, ``wp.func``, ``ti.func``);
-- math: ``where(cond, a, b)``, ``min``, ``max``, ``abs``, ``sqrt``, ``sin``, ``cos``, ``asin``, ``acos``, ``exp``,
-  ``pow``, and ``real(i)`` (an integer index as a float);
+- math: ``where(cond, a, b)``, ``min``, ``max``, ``abs``, ``sqrt``, ``sin``, ``cos``, ``asin``, ``acos``, ``atan2``,
+  ``exp``, ``pow``, and ``real(i)`` (an integer index as a float);
 - types: ``vector_type(n)`` (a fixed-size float vector: its constructor builds the value), and the array annotations
   ``array2d_f``, ``array3d_f``, ``array2d_i``, ``array3d_i``.
 
@@ -23,6 +23,7 @@ import numpy as np
 
 from terrasim.kernels import layout as L
 from terrasim.kernels.physics.laws import make_laws
+from terrasim.kernels.physics.resultants import make_resultants
 from terrasim.kernels.physics.wheel_contact import make_wheel_contact
 
 # Laws with a pointwise shell for the parity tests: name -> number of arguments.
@@ -38,7 +39,12 @@ POINTWISE_LAWS = {
     "shear_stress": 4,
     "slip_sinkage": 5,
     "compaction_work": 4,
+    # wheel-level relations (physics/resultants.py); their integer reading codes travel as floats here
+    "entry_angle": 3,
+    "force_angle": 5,
+    "vertical_residual": 6,
 }
+RESULTANT_FUNCTIONS = ("entry_angle", "force_angle", "vertical_residual")
 
 
 @dataclasses.dataclass
@@ -70,6 +76,13 @@ class Backend(abc.ABC):
     @functools.cached_property
     def laws(self):
         return make_laws(self.ops)
+
+    @functools.cached_property
+    def resultants(self):
+        return make_resultants(self.ops)
+
+    # An on-device wheel solve: None where the backend has none (NumPy: the host root finder is the reference).
+    device_solver = None
 
     def bodies(self, samples: int):
         """(cell_contact, cell_leave_rut) compiled for this backend with ``samples`` sub-cells, built once each."""
@@ -108,6 +121,12 @@ class Backend(abc.ABC):
     @abc.abstractmethod
     def leave_rut(self, arguments: LaunchArguments, out: "LaunchArguments", samples: int) -> None:
         """Run ``cell_leave_rut`` over the window, writing the state arrays of ``out``."""
+
+    def contact_and_leave_rut(self, arguments: "LaunchArguments", out: "LaunchArguments", samples: int) -> np.ndarray:
+        """Both in one pass where the backend fuses them (Warp, Taichi); here, one after the other."""
+        sums = self.contact(arguments, samples)
+        self.leave_rut(arguments, out, samples)
+        return sums
 
     @abc.abstractmethod
     def pointwise(self, law: str, *arrays: np.ndarray) -> np.ndarray:

@@ -7,7 +7,7 @@ import types
 import numpy as np
 
 from terrasim.kernels import layout as L
-from terrasim.kernels.backends.base import Backend, LaunchArguments
+from terrasim.kernels.backends.base import RESULTANT_FUNCTIONS, Backend, LaunchArguments
 
 
 def _vector_type(count: int):
@@ -25,6 +25,7 @@ OPS = types.SimpleNamespace(
     cos=np.cos,
     asin=np.arcsin,
     acos=np.arccos,
+    atan2=np.arctan2,
     exp=np.exp,
     pow=np.power,
     real=lambda index: np.asarray(index, dtype=float),
@@ -78,5 +79,6 @@ class NumpyBackend(Backend):
                            out.sinkage_max, out.pressure_max, out.recovery, out.displaced)
 
     def pointwise(self, law, *arrays):
+        functions = self.resultants if law in RESULTANT_FUNCTIONS else self.laws
         with np.errstate(invalid="ignore", divide="ignore"):
-            return np.asarray(getattr(self.laws, law)(*[np.asarray(a, dtype=float) for a in arrays]), dtype=float)
+            return np.asarray(getattr(functions, law)(*[np.asarray(a) for a in arrays]), dtype=float)

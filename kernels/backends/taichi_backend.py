@@ -1,5 +1,9 @@
 """The Taichi backend: float32 ndarrays on ``cpu`` or ``cuda``. Taichi's runtime is process-global, so it is
-initialised once, explicitly, with float32 to match Warp; asking for another device afterwards is an error."""
+initialised once, explicitly, with float32 to match Warp; asking for another device afterwards is an error.
+
+Reductions go by rows: one thread per (world, window row) accumulates its row in registers and adds one value per
+row, not one atomic per cell. The on-device wheel solve is a loop of asynchronous launches (Taichi has no graphs).
+"""
 
 
 import types
@@ -8,7 +12,8 @@ import numpy as np
 
 from terrasim.errors import BackendUnavailableError
 from terrasim.kernels import layout as L
-from terrasim.kernels.backends.base import POINTWISE_LAWS, Backend, LaunchArguments, reduction_start as _reduction_start
+from terrasim.kernels.backends.base import POINTWISE_LAWS, RESULTANT_FUNCTIONS, Backend, LaunchArguments
+from terrasim.kernels.backends.base import reduction_start as _reduction_start
 
 try:
     import taichi as ti
@@ -53,6 +58,7 @@ OPS = types.SimpleNamespace(
     cos=ti.cos,
     asin=ti.asin,
     acos=ti.acos,
+    atan2=ti.atan2,
     exp=ti.exp,
     pow=ti.pow,
     real=_real,
@@ -109,6 +115,21 @@ def _map6(law: ti.template(), a: F1, b: F1, c: F1, d: F1, e: F1, f: F1, out: F1)
 _MAPS = {1: _map1, 2: _map2, 3: _map3, 4: _map4, 5: _map5, 6: _map6}
 
 
+@ti.kernel
+def _coded5(law: ti.template(), code: F1, a: F1, b: F1, c: F1, d: F1, out: F1):
+    for k in a:
+        out[k] = law(ti.cast(code[k], ti.i32), a[k], b[k], c[k], d[k])
+
+
+@ti.kernel
+def _coded6(law: ti.template(), code: F1, a: F1, b: F1, c: F1, d: F1, e: F1, out: F1):
+    for k in a:
+        out[k] = law(ti.cast(code[k], ti.i32), a[k], b[k], c[k], d[k], e[k])
+
+
+_CODED_MAPS = {5: _coded5, 6: _coded6}
+
+
 class TaichiBackend(Backend):
     name = "taichi"
 
@@ -134,23 +155,46 @@ class TaichiBackend(Backend):
     def synchronize(self):
         ti.sync()
 
-    def _build(self, samples: int):
+    @property
+    def device_solver(self):
+        return TaichiDeviceSolver
+
+    def device_name(self) -> str:
+        return "taichi " + self.device
+
+    def kernels(self, samples: int):
+        """The shells for ``samples`` sub-cells, built once: contact, rut, fused contact + rut, bisection step."""
         if samples in self._kernels:
             return self._kernels[samples]
         cell_contact, cell_leave_rut = self.bodies(samples)
+        resultants = self.resultants
         sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
+        index = {name: L.CONTRIBUTION_FIELDS.index(name) for name in L.CONTRIBUTION_FIELDS}
+        vertical, moment, horizontal = index["normal_vertical"], index["normal_moment"], index["normal_horizontal"]
+        torque, shear_vertical, entry_surface = index["torque"], index["shear_vertical"], index["entry_surface"]
+        start_values = [0.0] * sums + [L.NO_SURFACE] * (count - sums)
+
+        @ti.func
+        def add_row(acc, w, out: F2):
+            for q in ti.static(range(sums)):
+                out[w, q] += acc[q]
+            for q in ti.static(range(sums, count)):
+                ti.atomic_max(out[w, q], acc[q])
 
         @ti.kernel
         def contact_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                            sinkage_max: F3, displaced: F3, wheel: F2, window: I2, out: F2, count_y: ti.i32,
                            count_x: ti.i32):
-            for w, jj, ii in ti.ndrange(out.shape[0], count_y, count_x):
-                c = cell_contact(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
-                                 displaced, wheel, window)
-                for q in ti.static(range(sums)):
-                    out[w, q] += c[q]
-                for q in ti.static(range(sums, count)):
-                    ti.atomic_max(out[w, q], c[q])
+            for w, jj in ti.ndrange(out.shape[0], count_y):
+                acc = ti.Vector(start_values, dt=ti.f32)
+                for ii in range(count_x):
+                    c = cell_contact(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
+                                     displaced, wheel, window)
+                    for q in ti.static(range(sums)):
+                        acc[q] += c[q]
+                    for q in ti.static(range(sums, count)):
+                        acc[q] = ti.max(acc[q], c[q])
+                add_row(acc, w, out)
 
         @ti.kernel
         def rut_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
@@ -162,25 +206,76 @@ class TaichiBackend(Backend):
                                pressure_max, recovery, displaced, wheel, window, height_out, sinkage_max_out,
                                pressure_max_out, recovery_out, displaced_out)
 
-        self._kernels[samples] = (contact_kernel, rut_kernel)
+        @ti.kernel
+        def fused_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
+                         sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
+                         out: F2, height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
+                         displaced_out: F3, count_y: ti.i32, count_x: ti.i32):
+            # Stress evaluation, reduction and soil update in one pass over the cells.
+            for w, jj in ti.ndrange(out.shape[0], count_y):
+                acc = ti.Vector(start_values, dt=ti.f32)
+                for ii in range(count_x):
+                    c = cell_contact(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
+                                     displaced, wheel, window)
+                    for q in ti.static(range(sums)):
+                        acc[q] += c[q]
+                    for q in ti.static(range(sums, count)):
+                        acc[q] = ti.max(acc[q], c[q])
+                    cell_leave_rut(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
+                                   pressure_max, recovery, displaced, wheel, window, height_out, sinkage_max_out,
+                                   pressure_max_out, recovery_out, displaced_out)
+                add_row(acc, w, out)
+
+        @ti.kernel
+        def bisect_kernel(out: F2, wheel: F2, load: F1, low: F1, high: F1, angle_code: ti.i32, balance_code: ti.i32):
+            for w in range(out.shape[0]):
+                axle = wheel[w, L.WHEEL_AXLE_HEIGHT]
+                radius = wheel[w, L.WHEEL_RADIUS]
+                entry = resultants.entry_angle(out[w, entry_surface], axle, radius)
+                angle = resultants.force_angle(angle_code, out[w, vertical], out[w, moment], out[w, horizontal], entry)
+                residual = resultants.vertical_residual(balance_code, out[w, vertical], out[w, shear_vertical],
+                                                        out[w, torque] / radius, angle, load[w])
+                if residual > 0.0:  # the soil carries more than the load: the axle rises
+                    low[w] = axle
+                else:
+                    high[w] = axle
+                wheel[w, L.WHEEL_AXLE_HEIGHT] = 0.5 * (low[w] + high[w])
+                for q in ti.static(range(count)):
+                    out[w, q] = start_values[q]
+
+        self._kernels[samples] = types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel,
+                                                       bisect=bisect_kernel)
         return self._kernels[samples]
 
+    def launch_contact(self, a: LaunchArguments, samples: int, out) -> None:
+        _, count_y, count_x = a.window_shape
+        self.kernels(samples).contact(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height,
+                                      a.sinkage_max, a.displaced, a.wheel, a.window, out, count_y, count_x)
+
     def contact(self, arguments: LaunchArguments, samples: int) -> np.ndarray:
-        contact_kernel, _ = self._build(samples)
-        a = arguments
-        worlds, count_y, count_x = a.window_shape
-        out = self.from_numpy(_reduction_start(worlds))
-        contact_kernel(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max,
-                       a.displaced, a.wheel, a.window, out, count_y, count_x)
+        out = self.from_numpy(_reduction_start(arguments.window_shape[0]))
+        self.launch_contact(arguments, samples, out)
         return out.to_numpy().astype(float)
 
     def leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> None:
-        _, rut_kernel = self._build(samples)
         a = arguments
         worlds, count_y, count_x = a.window_shape
-        rut_kernel(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max,
-                   a.pressure_max, a.recovery, a.displaced, a.wheel, a.window, out.height, out.sinkage_max,
-                   out.pressure_max, out.recovery, out.displaced, worlds, count_y, count_x)
+        self.kernels(samples).rut(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height,
+                                  a.sinkage_max, a.pressure_max, a.recovery, a.displaced, a.wheel, a.window,
+                                  out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced,
+                                  worlds, count_y, count_x)
+
+    def contact_and_leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> np.ndarray:
+        sums = self.from_numpy(_reduction_start(arguments.window_shape[0]))
+        self.launch_fused(arguments, out, samples, sums)
+        return sums.to_numpy().astype(float)
+
+    def launch_fused(self, a: LaunchArguments, out: LaunchArguments, samples: int, sums) -> None:
+        _, count_y, count_x = a.window_shape
+        self.kernels(samples).fused(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height,
+                                    a.sinkage_max, a.pressure_max, a.recovery, a.displaced, a.wheel, a.window, sums,
+                                    out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced,
+                                    count_y, count_x)
 
     def pointwise(self, law, *arrays):
         arity = POINTWISE_LAWS[law]
@@ -188,5 +283,38 @@ class TaichiBackend(Backend):
             raise ValueError(f"{law} takes {arity} arrays")
         inputs = [self.from_numpy(np.asarray(a, dtype=np.float32).reshape(-1)) for a in arrays]
         out = self.zeros(inputs[0].shape)
-        _MAPS[arity](getattr(self.laws, law), *inputs, out)
+        function = getattr(self.resultants, law) if law in RESULTANT_FUNCTIONS else getattr(self.laws, law)
+        if law in ("force_angle", "vertical_residual"):  # the reading code arrives as a float
+            _CODED_MAPS[arity](function, *inputs, out)
+        else:
+            _MAPS[arity](function, *inputs, out)
         return out.to_numpy().astype(float).reshape(np.shape(arrays[0]))
+
+
+class TaichiDeviceSolver:
+    """The axle heights at which each world's vertical balance holds, solved on the device: ``steps`` bisections,
+    each one contact launch and one bracket update, queued without waiting on the host."""
+
+    def __init__(self, backend: TaichiBackend, arguments: LaunchArguments, samples: int, angle_code: int,
+                 balance_code: int, steps: int = 26):
+        self.backend, self.arguments, self.samples = backend, arguments, samples
+        self.codes, self.steps = (angle_code, balance_code), steps
+        worlds = arguments.window_shape[0]
+        self.load = backend.zeros(worlds)
+        self.low, self.high = backend.zeros(worlds), backend.zeros(worlds)
+        self.out = backend.from_numpy(_reduction_start(worlds))
+
+    def solve(self, load, low, high, table):
+        backend = self.backend
+        backend.assign(self.load, load)
+        backend.assign(self.low, low)
+        backend.assign(self.high, high)
+        table = table.copy()
+        table[:, L.WHEEL_AXLE_HEIGHT] = 0.5 * (low + high)
+        backend.assign(self.arguments.wheel, table)
+        backend.assign(self.out, _reduction_start(len(load)))
+        kernels = backend.kernels(self.samples)
+        for _ in range(self.steps):
+            backend.launch_contact(self.arguments, self.samples, self.out)
+            kernels.bisect(self.out, self.arguments.wheel, self.load, self.low, self.high, *self.codes)
+        return 0.5 * (self.low.to_numpy().astype(float) + self.high.to_numpy().astype(float))

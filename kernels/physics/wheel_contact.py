@@ -199,12 +199,14 @@ def make_wheel_contact(ops, laws, samples: int = 2):
                                          soil_table[wt, sid, L.SOIL_C1], soil_table[wt, sid, L.SOIL_C2])
         slip_total = displaced_in[ws, j, i] + pressed * wheel[w, L.WHEEL_SLIP_SINKAGE] * slip_sinkage
         new_height = height_initial[wm, j, i] - slip_total - memory_new + rebound
-        height_out[w, j, i] = ops.where(pressed > 0.0, new_height, surface)
-        sinkage_max_out[w, j, i] = ops.where(pressed > 0.0, memory_new, memory)
-        pressure_max_out[w, j, i] = ops.where(pressed > 0.0, ops.max(pressure_max_in[ws, j, i], sigma),
-                                              pressure_max_in[ws, j, i])
-        recovery_out[w, j, i] = ops.where(pressed > 0.0, rebound, recovery_in[ws, j, i])
-        displaced_out[w, j, i] = slip_total
+        # Worlds write their own state, or one shared terrain when their windows tile it (many wheels, one ground).
+        wo = w % height_out.shape[0]
+        height_out[wo, j, i] = ops.where(pressed > 0.0, new_height, surface)
+        sinkage_max_out[wo, j, i] = ops.where(pressed > 0.0, memory_new, memory)
+        pressure_max_out[wo, j, i] = ops.where(pressed > 0.0, ops.max(pressure_max_in[ws, j, i], sigma),
+                                               pressure_max_in[ws, j, i])
+        recovery_out[wo, j, i] = ops.where(pressed > 0.0, rebound, recovery_in[ws, j, i])
+        displaced_out[wo, j, i] = slip_total
         return 0
 
     return cell_contact, cell_leave_rut
