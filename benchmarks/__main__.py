@@ -27,10 +27,20 @@ def main(argv=None) -> int:
     parser.add_argument("suites", nargs="*", default=list(SUITES), choices=[[], *SUITES], help="suites to run")
     parser.add_argument("--quick", action="store_true", help="fewer repeats and smaller problems")
     parser.add_argument("--out", type=Path, help="also write results.csv and results.json here")
+    parser.add_argument("--backends", default=None, help="comma-separated subset of numpy,warp,taichi")
+    parser.add_argument("--devices", default=None, help="comma-separated devices, e.g. cpu or cuda:0 (Taichi holds one per"
+                        " process)")
     args = parser.parse_args(argv)
+    options = {}
+    if args.backends:
+        options["names"] = tuple(args.backends.split(","))
+    if args.devices:
+        options["devices"] = tuple(args.devices.split(","))
     rows = []
     for suite in args.suites or list(SUITES):
-        rows += importlib.import_module(SUITES[suite]).run(quick=args.quick)
+        module = importlib.import_module(SUITES[suite])
+        accepted = {k: v for k, v in options.items() if k in module.run.__code__.co_varnames}
+        rows += module.run(quick=args.quick, **accepted)
     print_table(rows)
     if args.out:
         import pandas as pd
