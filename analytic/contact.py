@@ -196,7 +196,8 @@ def integrate(state: ContactState, soil: Soil, wheel: Wheel, rule: Rule = DEFAUL
     distance_from_exit = (start - lower[..., None, None]) + span * rule.from_left
     weight = span * rule.weight
 
-    flat = lambda a: a.reshape(a.shape[:-2] + (-1,))  # noqa: E731 - merge (segment, node) into one angles axis
+    flat = lambda a: a.reshape(a.shape[:-2] + (a.shape[-2] * a.shape[-1],))  # noqa: E731 - (segment, node) -> angles
+    # (an explicit length, not -1: an empty batch must reshape too)
     angle, weight = flat(angle), flat(weight)
     stress = stresses_at(
         angle, state, soil, wheel, distance_to_entry=flat(distance_to_entry), distance_from_exit=flat(distance_from_exit)

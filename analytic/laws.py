@@ -121,10 +121,12 @@ def shear_stress(slippage_now, slippage_peak, strength, shear_rate):
         strength: tau_max = m_c + m_f sigma at this point [Pa].
         shear_rate: a [1/m].
     """
-    traction = strength * (1.0 - np.exp(-shear_rate * slippage_now))
+    # Each exponent is clipped at 0, where its branch is selected anyway: np.where evaluates every branch, and an
+    # unselected one must not overflow (0 strength times inf is a NaN; float32 kernels overflow already at 88).
+    traction = strength * (1.0 - np.exp(np.minimum(-shear_rate * slippage_now, 0.0)))
     onset = reverse_onset_slippage(slippage_peak, shear_rate)
     untraction = shear_rate * strength * (slippage_now - onset)
-    reverse = -strength * (1.0 - np.exp(shear_rate * (slippage_now - onset)))
+    reverse = -strength * (1.0 - np.exp(np.minimum(shear_rate * (slippage_now - onset), 0.0)))
     after_peak = np.where(slippage_now > onset, untraction, reverse)
     return np.where(slippage_now >= slippage_peak, traction, after_peak)
 

@@ -32,6 +32,10 @@ STATUS_OK = "ok"
 STATUS_TOO_SOFT = "sinkage-exceeds-radius"
 STATUS_NO_CONVERGENCE = "no-convergence"
 STATUS_NO_TOWED_EQUILIBRIUM = "no-towed-equilibrium"
+# The unloading curve meets the loading curve at sigma_m; for most soils it lies far above it, but at high enough
+# pressure a soft unloading curve (small n_u) rebounds more than the soil sank: the rut would stand above the surface.
+# That is outside the soil model, so the point is flagged rather than clamped.
+STATUS_REBOUND_EXCEEDS_SINKAGE = "rebound-exceeds-sinkage"
 
 # Convergence of the root finds: sinkage to 1e-12 relative (the vertical balance then holds to ~1e-10 of W), the
 # towed skid to 1e-12 absolute (|Q| ~ 1e-10 of the driven torque). Tighter only chases rounding noise.
@@ -40,7 +44,7 @@ SKID_TOLERANCES = {"xatol": 1e-12, "xrtol": 0.0}
 
 # Skid bracket for the towed wheel: Q(0) > 0 (a wheel at zero slip still drives, eq 10), and at -0.6 every
 # soil of this model is deep in reverse traction, Q < 0.
-TOWED_SKID_BRACKET = (-0.6, 0.0)
+TOWED_SKID_LOWS = (-0.6, -0.5, -0.4, -0.33, -0.25, -0.2, -0.15, -0.1, -0.05)  # deep ends tried in turn
 
 
 @dataclasses.dataclass(frozen=True)
@@ -185,8 +189,9 @@ def solve_wheel(
         options: readings of the paper (``WheelOptions``).
 
     Returns:
-        A ``WheelSolution``; a load the soil cannot carry within the wheel's radius gives status
-        ``"sinkage-exceeds-radius"`` and NaN numbers for that point.
+        A ``WheelSolution``; a load the soil cannot carry within the wheel's radius (statically or once the slip
+        sinkage is added) gives status ``"sinkage-exceeds-radius"``, a rebound larger than the sinkage (outside the
+        soil model) ``"rebound-exceeds-sinkage"``, both with NaN numbers for that point.
     """
     load, slip = validate_operating_point(load, slip)
     sinkage_static, status = _solve_sinkage(laws.travel_ratio(slip), load, soil, wheel, options)
@@ -256,11 +261,14 @@ def _solution_at(sinkage_static, slip, load, status, soil, wheel, options) -> Wh
             soil.slip_sinkage_slippage_exponent,
         )
     residual = _vertical_residual(totals, force_angle, driving_force, load, options)
+    sinkage = safe_sinkage + sinkage_slip
+    status = flag_outside_model(status, safe_sinkage, sinkage, state.recovery, wheel.radius)
+    good = status == STATUS_OK
     nan_where_failed = lambda a: np.where(good, a, np.nan)  # noqa: E731
     return WheelSolution(
         load=load,
         slip=slip,
-        sinkage=nan_where_failed(safe_sinkage + sinkage_slip),
+        sinkage=nan_where_failed(sinkage),
         sinkage_static=nan_where_failed(safe_sinkage),
         sinkage_slip=nan_where_failed(sinkage_slip),
         recovery=nan_where_failed(state.recovery),
@@ -281,12 +289,26 @@ def _solution_at(sinkage_static, slip, load, status, soil, wheel, options) -> Wh
     )
 
 
+def flag_outside_model(status, sinkage_static, sinkage, recovery, radius) -> np.ndarray:
+    """Flag solved points that lie outside the model (shared by the analytic and the grid wheel).
+
+    The slip sinkage can carry a wheel that the soil held statically past its radius (large skids), and the rebound
+    can exceed the sinkage (see ``STATUS_REBOUND_EXCEEDS_SINKAGE``; the contact arc of eqs 10-19 is drawn at s0, so
+    theta_r <= theta_f needs u <= s0). Both are flagged, never reported as numbers.
+    """
+    status = np.where((status == STATUS_OK) & (sinkage >= radius), STATUS_TOO_SOFT, status)
+    status = np.where((status == STATUS_OK) & (recovery > sinkage_static), STATUS_REBOUND_EXCEEDS_SINKAGE, status)
+    return np.asarray(status, dtype=object)
+
+
 def solve_towed_wheel(soil: Soil, wheel: Wheel, load, options: WheelOptions = DEFAULT_OPTIONS) -> WheelSolution:
     """The towed (pure rolling) wheel: the skid at which Q = 0, for each load of the batch.
 
     Without shear strength (m_c = m_f = 0) no torque develops at any skid; the towed wheel then rolls at zero skid.
     """
     load, _ = validate_operating_point(load, 0.0)
+    shape = load.shape
+    load = load.reshape(-1)  # the root finders work on a flat batch (a scalar load included)
     skid = np.zeros(load.shape)
     status = np.full(load.shape, STATUS_OK, dtype=object)
     if soil.cohesion > 0.0 or soil.friction > 0.0:
@@ -296,8 +318,8 @@ def solve_towed_wheel(soil: Soil, wheel: Wheel, load, options: WheelOptions = DE
             skid_rest, status_rest = _towed_bracketed(load[rest], soil, wheel, options)
             skid[rest], status[rest] = skid_rest, status_rest
         skid = np.where(status == STATUS_OK, skid, 0.0)
-    solution = solve_wheel(soil, wheel, load, skid, options)
-    return with_status(solution, np.where(solution.status == STATUS_OK, status, solution.status))
+    solution = solve_wheel(soil, wheel, load.reshape(shape), skid.reshape(shape), options)
+    return with_status(solution, np.where(solution.status == STATUS_OK, status.reshape(shape), solution.status))
 
 
 def _towed_newton(load, soil, wheel, options, iterations: int = 30):
@@ -349,21 +371,42 @@ def _towed_newton(load, soil, wheel, options, iterations: int = 30):
     return sinkage, skid, converged
 
 
+def towed_skid_bracket(torque, load):
+    """A bracket [low, 0] of the towed skid for each load, shared by the analytic and the grid wheel.
+
+    ``torque(skid, load)`` is Q over the whole batch. The bracket's deep end is the first skid of ``TOWED_SKID_LOWS``
+    where Q is finite and < 0: at the deepest ones a heavy wheel's slip sinkage can pass its radius (a flagged
+    point, Q NaN) although the towed skid itself, a few per cent, is far from there.
+    Returns (low, bracketed, status): status ``sinkage-exceeds-radius`` where even the rolling wheel (skid 0) sinks
+    beyond its radius, ``no-towed-equilibrium`` where no low end gives Q < 0 <= Q(0).
+    """
+    at_high = torque(np.zeros(load.shape), load)
+    low = np.full(load.shape, np.nan)
+    pending = np.isfinite(at_high) & (at_high > 0.0)
+    for candidate in TOWED_SKID_LOWS:
+        if not np.any(pending):
+            break
+        at_low = torque(np.full(load.shape, candidate), load)
+        found = pending & np.isfinite(at_low) & (at_low < 0.0)
+        low[found] = candidate
+        pending &= ~found
+    bracketed = np.isfinite(low)
+    status = np.full(load.shape, STATUS_OK, dtype=object)
+    status[~bracketed] = np.where(np.isnan(at_high[~bracketed]), STATUS_TOO_SOFT, STATUS_NO_TOWED_EQUILIBRIUM)
+    return low, bracketed, status
+
+
 def _towed_bracketed(load, soil, wheel, options):
     """The towed skid by a bracketing root find on Q(i_b), each evaluation a full sinkage solve."""
     skid = np.zeros(load.shape)
-    status = np.full(load.shape, STATUS_OK, dtype=object)
-    low, high = TOWED_SKID_BRACKET
 
     def torque(skid_trial, load_trial):
         return solve_wheel(soil, wheel, load_trial, skid_trial, options).torque
 
-    at_low, at_high = torque(np.full(load.shape, low), load), torque(np.full(load.shape, high), load)
-    bracketed = np.isfinite(at_low) & np.isfinite(at_high) & (at_low < 0.0) & (at_high > 0.0)
-    status[~bracketed] = np.where(np.isnan(at_high[~bracketed]), STATUS_TOO_SOFT, STATUS_NO_TOWED_EQUILIBRIUM)
+    low, bracketed, status = towed_skid_bracket(torque, load)
     if np.any(bracketed):
         count = np.count_nonzero(bracketed)
-        root = elementwise.find_root(torque, (np.full(count, low), np.full(count, high)), args=(load[bracketed],),
+        root = elementwise.find_root(torque, (low[bracketed], np.zeros(count)), args=(load[bracketed],),
                                      tolerances=SKID_TOLERANCES)
         skid[bracketed] = root.x
         failed = status[bracketed]

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import platform
 import sys
 from pathlib import Path
@@ -45,11 +44,13 @@ def main(argv=None) -> int:
     if args.out:
         import pandas as pd
 
+        from terrasim import io
+
         args.out.mkdir(parents=True, exist_ok=True)
-        pd.DataFrame(rows).to_csv(args.out / "results.csv", index=False)
+        io.write_csv(args.out / "results.csv", pd.DataFrame(rows))
         meta = {"python": sys.version.split()[0], "machine": platform.machine(), "processor": platform.processor(),
                 "devices": sorted({str(row.get("device")) for row in rows})}
-        (args.out / "results.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=2))
+        io.write_json(args.out / "results.json", {"meta": meta, "rows": rows})
     return 0
 
 

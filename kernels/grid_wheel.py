@@ -23,13 +23,13 @@ from terrasim.analytic.wheel import (
     DEFAULT_OPTIONS,
     SKID_TOLERANCES,
     STATUS_NO_CONVERGENCE,
-    STATUS_NO_TOWED_EQUILIBRIUM,
     STATUS_OK,
     STATUS_TOO_SOFT,
-    TOWED_SKID_BRACKET,
     WheelOptions,
     WheelSolution,
     bekker_sinkage_estimate,
+    flag_outside_model,
+    towed_skid_bracket,
     validate_operating_point,
     with_status,
 )
@@ -39,6 +39,14 @@ from terrasim.kernels.backends.base import LaunchArguments
 from terrasim.kernels.terrain import TerrainModel, TerrainState, state_for_worlds
 
 MAX_CELL_FRACTION = 1.0 / 5.0  # cell size at most R/5: coarser grids cannot resolve the contact
+# A solved point must close its vertical balance to this fraction of its load. On the grid the balance is a step
+# function of the axle height: a sample point leaving the rear contact takes its pressure with it, and the unloading
+# curve is so steep (sigma ~ gap^0.17 for Table 1's soils) that this pressure is far from zero, ~1 % of W per sample
+# at R/20 (measured; ~0.1 % at R/50). The root finder lands on a step; the rest of the balance is that step. A
+# contact spanning only a few samples (a light load on stiff soil: 0.1 mm of sinkage, a 10 mm patch, 15 mm cells)
+# makes steps of tens of per cent: such a point is flagged, with the advice to refine the grid, not reported.
+BALANCE_TOLERANCE = 0.02
+STATUS_UNRESOLVED = "contact-unresolved"
 DEFAULT_SAMPLES = 2
 
 
@@ -85,7 +93,6 @@ class GridWheel:
         self.precision = 1e-12 if np.dtype(self.backend.dtype) == np.float64 else 1e-7
         self._device_tables = {}
         self._device_solvers = {}
-        self._last_axle = None  # axle heights of the last solve: a traverse or an outer root find starts there
         on_gpu = str(self.backend.device).startswith("cuda")
         self.device_solve = (on_gpu if device_solve is None else device_solve) and self.backend.device_solver is not None
 
@@ -187,9 +194,14 @@ class GridWheel:
         return height[:, track][:, :, ahead].max(axis=(1, 2))
 
     def _surface_range(self, state: TerrainState, worlds: int):
-        (i0, j0), (ny, nx) = self.window, self.window_cells
-        height = self.backend.to_numpy(state.height)[:, j0:j0 + ny, i0:i0 + nx]
-        low, high = height.min(axis=(1, 2)), height.max(axis=(1, 2))
+        """Lowest and highest surface in the window, per world (read once per state: states are not mutated)."""
+        key = id(state.height)
+        if getattr(self, "_range_key", None) != key:
+            (i0, j0), (ny, nx) = self.window, self.window_cells
+            height = self.backend.to_numpy(state.height)[:, j0:j0 + ny, i0:i0 + nx]
+            self._range = (height.min(axis=(1, 2)), height.max(axis=(1, 2)))
+            self._range_key = key
+        low, high = self._range
         return np.broadcast_to(low, (worlds,)).copy(), np.broadcast_to(high, (worlds,)).copy()
 
     def _state_for(self, upstream, worlds: int) -> TerrainState:
@@ -232,14 +244,10 @@ class GridWheel:
             soil = self.model.soils[self.model.soil_index_at(*self.position)]
             guess = bekker_sinkage_estimate(load[index], soil, self.wheel)
             low, high = deepest[index], high_surface[index] + radius
-            # Try a narrow bracket first: +-0.5 mm around the last solve's axle height when there is one (an outer
-            # root find or a traverse step moves it little), else [2, 1/2] x Bekker's sinkage, as the analytic wheel.
+            # Try a narrow bracket first, [2, 1/2] x Bekker's sinkage, as the analytic wheel. It depends on the
+            # inputs only (no warm start from the last solve): the same inputs give the same outputs bit for bit,
+            # whatever was solved before (a warm start saved ~6 % of a vehicle solve and broke that).
             tight_low, tight_high = high - 2.0 * guess, high - 0.5 * guess
-            if self._last_axle is not None and self._last_axle.shape == load.shape:
-                last = self._last_axle[index]
-                usable = np.isfinite(last)
-                tight_low = np.where(usable, last - 5e-4, tight_low)
-                tight_high = np.where(usable, last + 5e-4, tight_high)
             tight = (tight_low > low) & (residual(tight_low, index.astype(float)) > 0.0) & (
                 residual(tight_high, index.astype(float)) < 0.0)
             low, high = np.where(tight, tight_low, low), np.where(tight, tight_high, high)
@@ -250,7 +258,9 @@ class GridWheel:
             failed[~root.success] = STATUS_NO_CONVERGENCE
             status[index] = failed
         solution = self._solution(axle, slip, load, status, state)
-        self._last_axle = axle.copy()
+        jumped = (solution.status == STATUS_OK) & ~(np.abs(solution.vertical_residual) <= BALANCE_TOLERANCE * load)
+        if np.any(jumped):
+            solution = with_status(solution, np.where(jumped, STATUS_UNRESOLVED, solution.status))
         return _reshape(solution, shape)
 
     def _solve_on_device(self, load, slip, kappa, low, high, state):
@@ -265,20 +275,37 @@ class GridWheel:
             self._device_solvers = {key: self.backend.device_solver(
                 self.backend, self._arguments(state, table), self.samples,
                 FORCE_ANGLE_CODES[self.options.force_angle], BALANCE_CODES[self.options.vertical_balance])}
-        axle = self._device_solvers[key].solve(load, low, high, table)
-        status = np.full(worlds, STATUS_OK, dtype=object)
-        solution = self._solution(axle, slip, load, status, state)
-        unbalanced = ~(np.abs(solution.vertical_residual) <= 1e-3 * load)
-        status[unbalanced] = np.where(axle[unbalanced] - low[unbalanced] < 1e-6, STATUS_TOO_SOFT, STATUS_NO_CONVERGENCE)
-        self._last_axle = np.where(status == STATUS_OK, axle, np.nan)
-        return with_status(solution, status) if np.any(unbalanced) else solution
+        solver = self._device_solvers[key]
+        # First a bracket of [2, 1/2] x Bekker's sinkage below the highest surface (21 steps to float32 precision);
+        # where the balance does not close there, the whole range.
+        soil = self.model.soils[self.model.soil_index_at(*self.position)]
+        guess = bekker_sinkage_estimate(load, soil, self.wheel)
+        near_low, near_high = np.maximum(high - 2.0 * guess, low), high - 0.5 * guess  # axle heights
+        axle, sums = solver.solve(load, near_low, near_high, table, steps=22)
+        solution = self._solution(axle, slip, load, np.full(worlds, STATUS_OK, dtype=object), state, sums)
+        # Retried on the whole range: points not balanced, or flagged outside the model (maybe at a bracket end).
+        retry = ~(np.abs(solution.vertical_residual) <= BALANCE_TOLERANCE * load)
+        if np.any(retry):
+            axle_wide, sums_wide = solver.solve(load, low, high, table)
+            axle, sums = np.where(retry, axle_wide, axle), np.where(retry[:, None], sums_wide, sums)
+            solution = self._solution(axle, slip, load, np.full(worlds, STATUS_OK, dtype=object), state, sums)
+        # (points flagged outside the model by _solution keep their flag: they are balanced, just not valid)
+        # (bisection always closes onto a sign change: an unbalanced end is the deep end or a jump)
+        failed = (solution.status == STATUS_OK) & ~(np.abs(solution.vertical_residual) <= BALANCE_TOLERANCE * load)
+        if not np.any(failed):
+            return solution
+        status = np.asarray(solution.status, dtype=object).copy()
+        status[failed] = np.where(axle[failed] - low[failed] < 1e-6, STATUS_TOO_SOFT, STATUS_UNRESOLVED)
+        return with_status(solution, status)
 
-    def _solution(self, axle, slip, load, status, state) -> GridWheelSolution:
+    def _solution(self, axle, slip, load, status, state, sums=None) -> GridWheelSolution:
+        """Every reported quantity at the solved axle heights (``sums``: their resultants, if already reduced)."""
         good = status == STATUS_OK
         radius, width = self.wheel.radius, self.wheel.width
         safe_axle = np.where(good, axle, radius)
         kappa = analytic_laws.travel_ratio(slip)
-        sums = self.resultants(safe_axle, kappa, state)
+        if sums is None:
+            sums = self.resultants(safe_axle, kappa, state)
         get = lambda name: sums[:, L.CONTRIBUTION_FIELDS.index(name)]  # noqa: E731
         entry = self._entry_angle(sums, safe_axle)
         sinkage_static = self._met_surface(sums, safe_axle) - (safe_axle - radius)
@@ -303,6 +330,8 @@ class GridWheel:
                                                       soil.slip_sinkage_slippage_exponent)
         residual = resultants.vertical_residual(self.options.vertical_balance, get("normal_vertical"),
                                                 get("shear_vertical"), driving_force, angle, load)
+        status = flag_outside_model(status, sinkage_static, sinkage_static + slip_sinkage, rebound, radius)
+        good = status == STATUS_OK
         nan = lambda a: np.where(good, a, np.nan)  # noqa: E731
         return GridWheelSolution(
             load=load, slip=slip, sinkage=nan(sinkage_static + slip_sinkage), sinkage_static=nan(sinkage_static),
@@ -319,16 +348,12 @@ class GridWheel:
         load, _ = validate_operating_point(load, 0.0)
         shape = load.shape
         load = load.reshape(-1)
-        low, high = TOWED_SKID_BRACKET
         torque = lambda skid, weight: self.solve(weight, skid, upstream).torque  # noqa: E731
-        at_low, at_high = torque(np.full(load.shape, low), load), torque(np.full(load.shape, high), load)
-        status = np.full(load.shape, STATUS_OK, dtype=object)
+        low, bracketed, status = towed_skid_bracket(torque, load)
         skid = np.zeros(load.shape)
-        bracketed = np.isfinite(at_low) & np.isfinite(at_high) & (at_low < 0.0) & (at_high > 0.0)
-        status[~bracketed] = np.where(np.isnan(at_high[~bracketed]), STATUS_TOO_SOFT, STATUS_NO_TOWED_EQUILIBRIUM)
         if np.any(bracketed):
             count = int(bracketed.sum())
-            root = elementwise.find_root(torque, (np.full(count, low), np.full(count, high)), args=(load[bracketed],),
+            root = elementwise.find_root(torque, (low[bracketed], np.zeros(count)), args=(load[bracketed],),
                                          tolerances=dict(SKID_TOLERANCES, xatol=1e-6))
             skid[bracketed] = root.x
             failed = status[bracketed]

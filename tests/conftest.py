@@ -68,3 +68,15 @@ def float_tolerance(backend) -> float:
     import numpy as np
 
     return 1e-10 if np.dtype(backend.dtype) == np.float64 else 2e-5
+
+
+# --- property and fuzz tests ----------------------------------------------------------------------------------------
+# CI runs a fixed, bounded set of examples (derandomized: the same examples every run). For a deeper search set
+# TERRASIM_HYPOTHESIS_RANDOM=1 (fresh random examples) and TERRASIM_HYPOTHESIS_SCALE=10 (ten times as many).
+def hypothesis_profile(max_examples: int):
+    from hypothesis import HealthCheck, settings
+
+    scale = float(os.environ.get("TERRASIM_HYPOTHESIS_SCALE", "1"))
+    return settings(max_examples=max(1, int(max_examples * scale)), deadline=None,
+                    derandomize=not os.environ.get("TERRASIM_HYPOTHESIS_RANDOM"), database=None,
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])

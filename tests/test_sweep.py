@@ -71,23 +71,32 @@ def test_ray_executor_gives_the_local_numbers(local, tmp_path):
     pd.testing.assert_frame_equal(a[KEY + ["value", "status"]], b[KEY + ["value", "status"]])
 
 
-def test_killed_sweep_resumes_to_the_same_table(local, tmp_path):
-    """SIGKILL part-way through; --resume computes only the missing chunks; the table equals the uninterrupted one,
-    with no duplicates."""
+@pytest.mark.parametrize("chunks_done", [0, 1, 2], ids=["before-any-chunk", "after-one-chunk", "after-two-chunks"])
+def test_killed_sweep_resumes_to_the_same_table(local, tmp_path, chunks_done):
+    """Issue 9: SIGKILL at three points (the manifest written but no chunk; one of three chunks; two); --resume
+    computes only the missing chunks; the table equals the uninterrupted one, with no duplicates."""
     folder = tmp_path / "killed"
     command = [sys.executable, "-m", "terrasim", "sweep", "sweep-coarse", "--out", str(folder), "--quiet",
                *sum((["--set", o] for o in COARSE), [])]
     process = subprocess.Popen(command, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     parts = folder / "parts"
     deadline = time.time() + 120
-    while time.time() < deadline and len(list(parts.glob("chunk-*.parquet"))) < 1:
-        time.sleep(0.02)
+
+    def reached():
+        if chunks_done == 0:
+            return (folder / "manifest.json").exists()
+        return len(list(parts.glob("chunk-*.parquet"))) >= chunks_done
+
+    while time.time() < deadline and process.poll() is None and not reached():
+        time.sleep(0.005)
+    assert process.poll() is None, "the sweep ended before it could be killed"
     os.kill(process.pid, signal.SIGKILL)
     process.wait()
     finished_before = len(list(parts.glob("chunk-*.parquet")))
-    assert 1 <= finished_before < 3 and not (folder / "results.parquet").exists()
+    assert chunks_done <= finished_before < 3 and not (folder / "results.parquet").exists()
     manifest = run_sweep("sweep-coarse", folder, overrides=COARSE, resume=True, show_progress=False)
     assert manifest["complete"]
+    assert not [p for p in folder.rglob("*") if ".part" in p.name]  # no half-written file survives
     resumed = _values(folder)
     assert not resumed.duplicated(KEY).any()
     reference = _values(local)

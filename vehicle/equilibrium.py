@@ -31,6 +31,14 @@ STATUS_UNSTABLE = "unstable"
 # than 0.1 % of W counts as lifted off: a grid wheel cannot resolve the millimetre-fraction sinkage of such a load);
 # W_f is converged to 1e-12 of W (the moment residual then sits near 1e-12 of W D, far below the 1e-8 asked for).
 LOAD_MARGIN = 1e-3
+RESOLVED_LOAD_MARGINS = (1e-2, 5e-2)  # inner bracket ends tried where a grid wheel cannot resolve LOAD_MARGIN
+WHEEL_REASONS = {  # a wheel model's status -> words for the vehicle's reason
+    "sinkage-exceeds-radius": "sinks beyond its radius",
+    "rebound-exceeds-sinkage": "the soil's unloading curve rebounds more than it sank (outside the soil model)",
+    "no-convergence": "its sinkage did not converge",
+    "no-towed-equilibrium": "no skid gives Q = 0 (towed)",
+    "contact-unresolved": "its contact is too short for the grid (refine terrain.cell_size)",
+}
 LOAD_RELATIVE_TOLERANCE = 1e-12
 
 
@@ -204,13 +212,30 @@ class VehicleSolver:
             low, high = np.where(narrow, near_low, low), np.where(narrow, near_high, high)
         full = ~narrow
         if np.any(full):
-            at_low, at_high = residual(low[full], *(p[full] for p in params)), residual(high[full], *(p[full] for p in params))
+            index = np.flatnonzero(full)
+            args = [p[index] for p in params]
+            low_full, high_full = low[index], high[index]
+            at_low, at_high = residual(low_full, *args), residual(high_full, *args)
+            # A grid wheel cannot resolve the sinkage of 0.1 % of W ("contact-unresolved"): the lift-off check then
+            # moves inward, to the lightest axle load it resolves (an axle lighter than that counts as lifting off).
+            for margin in RESOLVED_LOAD_MARGINS:
+                for ends, values, fraction in ((low_full, at_low, margin), (high_full, at_high, 1.0 - margin)):
+                    retry = ~np.isfinite(values)
+                    if np.any(retry):
+                        retry[retry] = self._unresolved(ends[retry], *(a[retry] for a in args))
+                    if np.any(retry):
+                        ends[retry] = fraction * axle_total[index][retry]
+                        values[retry] = residual(ends[retry], *(a[retry] for a in args))
+            low[index], high[index] = low_full, high_full
             checks = status[full]
             words = reason[full]
             immobilised = ~np.isfinite(at_low) | ~np.isfinite(at_high)
             front_lifts = ~immobilised & (at_low > 0.0)
             rear_lifts = ~immobilised & (at_high < 0.0)
-            checks[immobilised], words[immobilised] = STATUS_IMMOBILISED, "a wheel sinks beyond its radius"
+            checks[immobilised] = STATUS_IMMOBILISED
+            if np.any(immobilised):
+                words[immobilised] = self._why_no_wheel_solution(high_full[immobilised], low_full[immobilised],
+                                                                 *(a[immobilised] for a in args))
             checks[front_lifts], words[front_lifts] = STATUS_LIFT_OFF, "front axle lifts off (W_f <= 0)"
             checks[rear_lifts], words[rear_lifts] = STATUS_LIFT_OFF, "rear axle lifts off (W_r <= 0)"
             status[full], reason[full] = checks, words
@@ -243,6 +268,23 @@ class VehicleSolver:
         trial = np.where(good, front_load, 0.5 * axle_total)
         final = _Evaluation(self, trial, *params)
         return self._state(final, good, params, status, reason, shape)
+
+    def _unresolved(self, front_load, *params) -> np.ndarray:
+        """Where a wheel at this front axle load is too lightly loaded for its grid to resolve."""
+        trial = _Evaluation(self, front_load, *params)
+        return np.any([np.asarray(w.status, dtype=object).reshape(-1) == "contact-unresolved"
+                       for w in (trial.front, trial.rear)], axis=0)
+
+    def _why_no_wheel_solution(self, most_front, least_front, *params) -> np.ndarray:
+        """Words for points where a wheel has no solution at an end of the load bracket: which wheel, and why."""
+        words = np.full(np.shape(most_front), "a wheel cannot carry its load", dtype=object)
+        for front_load in (least_front, most_front):  # the front-heaviest case last: it names the usual culprit
+            trial = _Evaluation(self, front_load, *params)
+            for name, solution in (("front", trial.front), ("rear", trial.rear)):
+                status = np.asarray(solution.status, dtype=object).reshape(-1)
+                failed = status != "ok"
+                words[failed] = [f"{name} wheel: {WHEEL_REASONS.get(s, s)}" for s in status[failed]]
+        return words
 
     def _validate(self, slope, slip, eccentricity, pull_height) -> None:
         """Reject inputs outside the model's domain, naming the first offending value."""

@@ -304,7 +304,9 @@ class TaichiDeviceSolver:
         self.low, self.high = backend.zeros(worlds), backend.zeros(worlds)
         self.out = backend.from_numpy(_reduction_start(worlds))
 
-    def solve(self, load, low, high, table):
+    def solve(self, load, low, high, table, steps=None):
+        """(axle heights, their resultants) after ``steps`` bisections of [low, high]."""
+        steps = self.steps if steps is None else steps
         backend = self.backend
         backend.assign(self.load, load)
         backend.assign(self.low, low)
@@ -314,7 +316,9 @@ class TaichiDeviceSolver:
         backend.assign(self.arguments.wheel, table)
         backend.assign(self.out, _reduction_start(len(load)))
         kernels = backend.kernels(self.samples)
-        for _ in range(self.steps):
+        for _ in range(steps):
             backend.launch_contact(self.arguments, self.samples, self.out)
             kernels.bisect(self.out, self.arguments.wheel, self.load, self.low, self.high, *self.codes)
-        return 0.5 * (self.low.to_numpy().astype(float) + self.high.to_numpy().astype(float))
+        backend.launch_contact(self.arguments, self.samples, self.out)  # the resultants at the answer
+        axle = 0.5 * (self.low.to_numpy().astype(float) + self.high.to_numpy().astype(float))
+        return axle, self.out.to_numpy().astype(float)

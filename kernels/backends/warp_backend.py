@@ -289,40 +289,44 @@ class WarpDeviceSolver:
         self.load = backend.zeros(worlds)
         self.low, self.high = backend.zeros(worlds), backend.zeros(worlds)
         self.out = backend.from_numpy(_reduction_start(worlds))
-        self.graph = None
 
-    def _run(self):
+    def _run(self, steps: int):
         kernels = self.backend.kernels(self.samples)
         worlds = self.arguments.window_shape[0]
-        for _ in range(self.steps):
+        for _ in range(steps):
             self.backend.launch_contact(self.arguments, self.samples, self.out)
             wp.launch(kernels.bisect, dim=worlds, device=self.backend._device,
                       inputs=[self.out, self.arguments.wheel, self.load, self.low, self.high, *self.codes])
+        self.backend.launch_contact(self.arguments, self.samples, self.out)  # the resultants at the answer
 
-    def solve(self, load: np.ndarray, low: np.ndarray, high: np.ndarray, table: np.ndarray) -> np.ndarray:
+    def solve(self, load: np.ndarray, low: np.ndarray, high: np.ndarray, table: np.ndarray, steps: int | None = None):
+        """(axle heights, their resultants) after ``steps`` bisections of [low, high]."""
+        steps = self.steps if steps is None else steps
         backend = self.backend
-        backend.assign(self.load, load)
-        backend.assign(self.low, low)
-        backend.assign(self.high, high)
-        table = table.copy()
-        table[:, L.WHEEL_AXLE_HEIGHT] = 0.5 * (low + high)
-        backend.assign(self.arguments.wheel, table)
-        backend.assign(self.out, _reduction_start(len(load)))
+
+        def upload():
+            backend.assign(self.load, load)
+            backend.assign(self.low, low)
+            backend.assign(self.high, high)
+            start = table.copy()
+            start[:, L.WHEEL_AXLE_HEIGHT] = 0.5 * (low + high)
+            backend.assign(self.arguments.wheel, start)
+            backend.assign(self.out, _reduction_start(len(load)))
+
+        upload()
         device = backend._device
         if device.is_cuda:
-            if self.graph is None:
-                backend.kernels(self.samples)  # compile before capture
-                self._run()  # loads the modules (capture cannot) and warms up
-                backend.assign(self.low, low)
-                backend.assign(self.high, high)
-                backend.assign(self.arguments.wheel, table)
-                backend.assign(self.out, _reduction_start(len(load)))
+            graphs = self.__dict__.setdefault("graphs", {})
+            if steps not in graphs:
+                self._run(steps)  # loads the modules (capture cannot) and warms up
+                upload()
                 wp.capture_begin(device)
                 try:
-                    self._run()
+                    self._run(steps)
                 finally:
-                    self.graph = wp.capture_end(device)
-            wp.capture_launch(self.graph)
+                    graphs[steps] = wp.capture_end(device)
+            wp.capture_launch(graphs[steps])
         else:
-            self._run()
-        return 0.5 * (self.low.numpy().astype(float) + self.high.numpy().astype(float))
+            self._run(steps)
+        axle = 0.5 * (self.low.numpy().astype(float) + self.high.numpy().astype(float))
+        return axle, self.out.numpy().astype(float)

@@ -11,16 +11,22 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from terrasim.errors import InputError
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene", help="scene .toml file, or the name of a shipped scene")
-    parser.add_argument("--out", required=True, type=Path, help="output folder")
+    parser.add_argument("--out", type=Path, default=None, help="output folder (required unless --check)")
+    parser.add_argument("--check", action="store_true",
+                        help="validate the scene (and backend, device) as a run would, write nothing, and exit")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="override a scene value, e.g. --set vehicle.eccentricity=-0.1 (repeatable)")
     parser.add_argument("--backend", default=None, choices=["numpy", "warp", "taichi"], help="kernel backend")
     parser.add_argument("--device", default=None, help="cpu, cuda or cuda:N")
     parser.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (smoke runs)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--resume", action="store_true", help="continue an interrupted run from its checkpoint")
+    parser.add_argument("--checkpoint-every", type=int, default=25, help="steps between checkpoints")
     parser.add_argument("--render", default=None, metavar="WHAT",
                         help="render after the run: image,profiles,video,mesh,view3d (or all) into DIR/render")
 
@@ -30,9 +36,14 @@ def run(args: argparse.Namespace) -> int:
     from terrasim.simulation.run import run_scene
 
     products = parse_products(args.render) if args.render else None  # validated before the run
+    if args.check:
+        return _check(args)
+    if args.out is None:
+        raise InputError("--out", None, "an output folder (or --check to validate the scene only)")
 
     summary = run_scene(args.scene, args.out, overrides=args.overrides, backend_name=args.backend, device=args.device,
-                        max_steps=args.max_steps, show_progress=not args.quiet)
+                        max_steps=args.max_steps, show_progress=not args.quiet, resume=args.resume,
+                        checkpoint_every=max(1, args.checkpoint_every))
     results = summary["results"]
     print(f"wrote {args.out}: {summary['status']}{' (' + summary['reason'] + ')' if summary['reason'] else ''}; "
           f"{results.get('steps', 0)} steps, steady T = {results.get('steady_effective_effort_N', float('nan')):.0f} N, "
@@ -42,3 +53,15 @@ def run(args: argparse.Namespace) -> int:
             if kind != "video_stats":
                 print(f"{kind}: {path}")
     return 0 if summary["complete"] else 1
+
+
+def _check(args: argparse.Namespace) -> int:
+    from terrasim.simulation.run import prepare
+
+    scene, backend = prepare(args.scene, args.overrides, args.backend, args.device)
+    spec = scene.spec
+    cells = scene.heights.size
+    print(f"{scene.name}: valid; {spec.drive.layout} at slip {spec.drive.slip_at(0.0):+.3f}, "
+          f"{spec.run.distance:g} m over {spec.terrain.length:g} x {spec.terrain.width:g} m in {cells} cells of "
+          f"{1e3 * spec.terrain.cell_size:g} mm, on {backend.describe()}")
+    return 0

@@ -110,8 +110,8 @@ def write_png(path, image: np.ndarray) -> None:
     io.write_atomic(path, lambda temporary: _imwrite(temporary, image))
 
 
-def _imwrite(path, image):
+def _imwrite(temporary, image):
     ok, data = cv2.imencode(".png", image)
     if not ok:
         raise RuntimeError("PNG encoding failed")
-    path.write_bytes(data.tobytes())
+    temporary.write_bytes(data.tobytes())

@@ -8,25 +8,34 @@ from pathlib import Path
 from terrasim import io
 from terrasim.kernels.registry import get_backend
 from terrasim.scene.scene import load_scene
+from terrasim.errors import InputError
+from terrasim.simulation import checkpoints
 from terrasim.simulation.outputs import write_run
 from terrasim.simulation.traverse import run_traverse
 
 
-def run_scene(scene_path, out: Path, *, overrides=None, backend_name=None, device=None, max_steps=None,
-              show_progress: bool = True) -> dict:
-    """Load (and validate) the scene, run its traverse, write the folder; returns the summary.
-
-    All input errors surface before the output folder is touched. SIGTERM and Ctrl-C end the run cleanly with a
-    complete, readable partial output whose summary says ``complete: false``; a SIGKILL leaves the previous files or
-    none, never a half-written one (every file is written atomically).
-    """
+def prepare(scene_path, overrides=None, backend_name=None, device=None):
+    """Everything checked before a run starts: the scene (validated, overrides applied, terrain built from its
+    height map and patches) and its backend on its device. Raises ``InputError`` naming the field."""
     overrides = list(overrides or [])
     if backend_name:
         overrides.append(f'run.backend="{backend_name}"')
     if device:
         overrides.append(f'run.device="{device}"')
     scene = load_scene(scene_path, overrides)
-    backend = get_backend(scene.spec.run.backend, scene.spec.run.device)
+    return scene, get_backend(scene.spec.run.backend, scene.spec.run.device)
+
+
+def run_scene(scene_path, out: Path, *, overrides=None, backend_name=None, device=None, max_steps=None,
+              show_progress: bool = True, resume: bool = False, checkpoint_every: int = 25) -> dict:
+    """Load (and validate) the scene, run its traverse, write the folder; returns the summary.
+
+    All input errors surface before the output folder is touched. SIGTERM and Ctrl-C end the run cleanly with a
+    complete, readable partial output whose summary says ``complete: false``; a SIGKILL leaves the previous files or
+    none, never a half-written one (every file is written atomically). A checkpoint is written every
+    ``checkpoint_every`` steps; ``resume`` continues from it to the result an uninterrupted run gives.
+    """
+    scene, backend = prepare(scene_path, overrides, backend_name, device)
     out = Path(out)
     stop = {"requested": False}
 
@@ -37,14 +46,23 @@ def run_scene(scene_path, out: Path, *, overrides=None, backend_name=None, devic
     try:
         with io.OutputLock(out):
             io.remove_partials(out)
-            result = _run_with_progress(scene, backend, stop, max_steps, show_progress)
+            saved = checkpoints.load(out, scene.digest()) if resume else None
+            if resume and saved is None and checkpoints.finished(out, scene.digest()):
+                return checkpoints.finished(out, scene.digest())  # nothing left to do
+            if not resume and checkpoints.exists(out):
+                raise InputError("--out", str(out), "a folder without an unfinished run, or --resume to continue it")
+            save = lambda checkpoint: checkpoints.save(out, scene.digest(), checkpoint)  # noqa: E731
+            result = _run_with_progress(scene, backend, stop, max_steps, show_progress, saved, save, checkpoint_every)
             complete = result.status != "interrupted"
-            return write_run(out, scene, backend, result, complete=complete)
+            summary = write_run(out, scene, backend, result, complete=complete)
+            if complete:
+                checkpoints.remove(out)
+            return summary
     finally:
         signal.signal(signal.SIGTERM, previous)
 
 
-def _run_with_progress(scene, backend, stop, max_steps, show_progress):
+def _run_with_progress(scene, backend, stop, max_steps, show_progress, resume=None, save=None, every=25):
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     with Progress(TextColumn(f"[bold]{scene.name}"), BarColumn(), TextColumn("step {task.completed}/{task.total}"),
@@ -56,7 +74,7 @@ def _run_with_progress(scene, backend, stop, max_steps, show_progress):
 
         try:
             return run_traverse(scene, backend, progress=report, should_stop=lambda: stop["requested"],
-                                max_steps=max_steps)
+                                max_steps=max_steps, resume=resume, on_checkpoint=save, checkpoint_every=every)
         except KeyboardInterrupt:
             stop["requested"] = True
             raise

@@ -31,6 +31,22 @@ FORMAT_VERSION = 1
 
 
 @dataclasses.dataclass
+class Checkpoint:
+    """Everything a traverse needs to continue from ``step`` exactly as if it had not stopped (host data)."""
+
+    step: int
+    rear_x: float
+    front_x: float
+    inclination: float
+    elapsed: float
+    front_load_hint: float | None
+    rows: list
+    frames: list  # (time, rear x, front x, height (ny, nx))
+    state: dict  # state arrays (ny, nx)
+    volume: dict
+
+
+@dataclasses.dataclass
 class TraverseResult:
     """Everything a traverse produces (host arrays, SI)."""
 
@@ -51,9 +67,11 @@ class TraverseResult:
     steps_per_second: float
 
 
-def run_traverse(scene: Scene, backend, *, progress=None, should_stop=None, max_steps: int | None = None) -> TraverseResult:
+def run_traverse(scene: Scene, backend, *, progress=None, should_stop=None, max_steps: int | None = None,
+                 resume: Checkpoint | None = None, on_checkpoint=None, checkpoint_every: int = 25) -> TraverseResult:
     """Drive the scene's vehicle along its terrain. ``progress(step, count)`` after each step; ``should_stop()``
-    ends the run early (status ``interrupted``); ``max_steps`` shortens it (smoke tests)."""
+    ends the run early (status ``interrupted``); ``max_steps`` shortens it (smoke tests). ``on_checkpoint(c)``
+    receives a ``Checkpoint`` every ``checkpoint_every`` steps; ``resume`` continues from one, to the same result."""
     spec, vehicle = scene.spec, scene.vehicle
     terrain = spec.terrain
     cell = terrain.cell_size
@@ -80,7 +98,14 @@ def run_traverse(scene: Scene, backend, *, progress=None, should_stop=None, max_
     volume = bulldozing.VolumeLedger()
     started = time.perf_counter()
     front_load_hint = None
-    for step in range(count + 1):
+    first = 0
+    if resume is not None:
+        first, rear_x, front_x, inclination, elapsed = resume.step, resume.rear_x, resume.front_x, resume.inclination, \
+            resume.elapsed
+        front_load_hint, rows, frames = resume.front_load_hint, list(resume.rows), list(resume.frames)
+        state = TerrainState(**{name: backend.from_numpy(value[None]) for name, value in resume.state.items()})
+        volume = bulldozing.VolumeLedger(**resume.volume)
+    for step in range(first, count + 1):
         travelled = rear_x - start
         slip = spec.drive.slip_at(travelled)
         slope = float(terrain.slope_at(0.5 * (rear_x + front_x)))
@@ -93,6 +118,7 @@ def run_traverse(scene: Scene, backend, *, progress=None, should_stop=None, max_
         rows.append(row)
         if solved.status[()] != "ok":
             status, reason = str(solved.status[()]), str(solved.reason[()])
+            frames.append((elapsed, rear_x, front_x, backend.to_numpy(state.height)[0].copy()))  # where it stopped
             break
         front_load_hint = float(solved.front_load)
         verdict = str(solved.verdict[()])
@@ -133,6 +159,10 @@ def run_traverse(scene: Scene, backend, *, progress=None, should_stop=None, max_
         elapsed += step_length / speed
         rear_x += step_length
         front_x = rear_x + vehicle.wheelbase * np.cos(inclination)
+        if on_checkpoint and (step + 1) % checkpoint_every == 0 and step < count:
+            on_checkpoint(Checkpoint(step + 1, rear_x, front_x, inclination, elapsed, front_load_hint, list(rows),
+                                     list(frames), {k: v[0] for k, v in state.to_numpy(backend).items()},
+                                     dataclasses.asdict(volume)))
     seconds = time.perf_counter() - started
     final = {name: value[0] for name, value in state.to_numpy(backend).items()}
     volume.close(scene.heights, final["height"], cell)
@@ -169,4 +199,4 @@ def _axle(solution) -> float:
     return float(np.asarray(axle).reshape(-1)[0]) if axle is not None else float("nan")
 
 
-__all__ = ["run_traverse", "TraverseResult", "FORMAT_VERSION", "TerrainState"]
+__all__ = ["run_traverse", "TraverseResult", "Checkpoint", "FORMAT_VERSION", "TerrainState"]

@@ -1,0 +1,73 @@
+"""Check the install: versions, kernel backends and devices found, and a short self-check of the physics.
+
+Usage: terrasim doctor [--json]
+Solves one analytic wheel and one grid wheel on each installed backend and device (numpy, Warp and Taichi on the
+CPU, Warp and Taichi on each CUDA device), each in its own process, and compares the grid with the analytic wheel.
+Exit code 0 when every check passes, 1 when one fails (the table says which and why).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from terrasim import diagnostics
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", action="store_true", help="print the report as JSON")
+    parser.add_argument("--backend", action="append", choices=["numpy", "warp", "taichi"], default=None,
+                        help="check only this backend (repeatable)")
+
+
+def run(args: argparse.Namespace) -> int:
+    report = diagnostics.run_checks(tuple(args.backend or ("numpy", "warp", "taichi")))
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        _print(report)
+    return 0 if report["ok"] else 1
+
+
+def _print(report: dict) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console()
+    packages = Table(title="installed", title_justify="left")
+    for column in ("package", "version", "for"):
+        packages.add_column(column)
+    packages.add_row("python", report["versions"]["python"], "")
+    for name, purpose in diagnostics.PACKAGES.items():
+        version = report["versions"][name]
+        packages.add_row(name, version or "[yellow]not installed", purpose)
+    console.print(packages)
+    gpus = report["cuda_devices"]
+    console.print(f"CUDA devices: {', '.join(f'cuda:{k} {name}' for k, name in enumerate(gpus)) or 'none found'}")
+
+    checks = Table(title=f"self-check: wheel at W = {diagnostics.LOAD:.0f} N, slip {diagnostics.SLIP}, "
+                         f"grid R/{diagnostics.CELL_FRACTION} vs analytic", title_justify="left")
+    for column in ("check", "result", "sinkage", "torque", "solve", "total"):
+        checks.add_column(column)
+    analytic = report["analytic"]
+    checks.add_row("analytic wheel", _verdict(analytic), f"{1e3 * analytic['sinkage_m']:.2f} mm",
+                   f"{analytic['torque_Nm']:.1f} N m", "", f"{analytic['seconds']:.2f} s")
+    for check in report["grid"]:
+        if check.get("skipped") or not check["ok"]:
+            checks.add_row(check["check"], _verdict(check), "", "", "", f"{check.get('seconds', 0):.2f} s")
+            continue
+        checks.add_row(check["check"], _verdict(check), f"{100 * check['sinkage_error']:+.2f} %",
+                       f"{100 * check['torque_error']:+.2f} %", f"{1e3 * check['solve_seconds']:.1f} ms",
+                       f"{check['seconds']:.2f} s")
+    console.print(checks)
+    for check in [report["analytic"], *report["grid"]]:
+        for problem in check.get("problems", []):
+            console.print(f"[{'yellow' if check.get('skipped') else 'red'}]{check['check']}: {problem}")
+    console.print(("[green]all checks passed" if report["ok"] else "[red]a check failed: see above")
+                  + f" ({report['seconds']:.1f} s)")
+
+
+def _verdict(check: dict) -> str:
+    if check.get("skipped"):
+        return "[yellow]skipped"
+    return "[green]ok" if check["ok"] else "[red]FAILED"

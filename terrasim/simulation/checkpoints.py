@@ -1,0 +1,61 @@
+"""Checkpoints of a traverse: everything needed to continue it, in one atomically written file beside the outputs.
+
+A run killed at any moment leaves the last complete checkpoint (or none); ``terrasim run --resume`` continues from
+it and reaches the same final result as a run that was never stopped (the traverse is deterministic, and the one
+piece of solver state carried between steps, the front axle load it starts from, is in the checkpoint).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from terrasim import io
+from terrasim.errors import InputError
+from terrasim.simulation.traverse import Checkpoint
+
+NAME = "checkpoint.npz"
+
+
+def exists(folder) -> bool:
+    return (Path(folder) / NAME).is_file()
+
+
+def save(folder, digest: str, checkpoint: Checkpoint) -> None:
+    meta = {"digest": digest, "step": checkpoint.step, "rear_x": checkpoint.rear_x, "front_x": checkpoint.front_x,
+            "inclination": checkpoint.inclination, "elapsed": checkpoint.elapsed,
+            "front_load_hint": checkpoint.front_load_hint, "rows": checkpoint.rows, "volume": checkpoint.volume,
+            "frame_meta": [[t, r, f] for t, r, f, _ in checkpoint.frames]}
+    frames = np.stack([h for *_, h in checkpoint.frames]) if checkpoint.frames else np.zeros((0, 1, 1))
+    arrays = {f"state_{k}": v for k, v in checkpoint.state.items()}
+    io.write_npz(Path(folder) / NAME, meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8), frames=frames,
+                 **arrays)
+
+
+def load(folder, digest: str) -> Checkpoint | None:
+    path = Path(folder) / NAME
+    if not path.is_file():
+        return None
+    with np.load(path) as data:
+        meta = json.loads(bytes(data["meta"]).decode())
+        if meta["digest"] != digest:
+            raise InputError("--resume", str(folder), "a folder holding a run of the same scene and overrides")
+        frames = [(t, r, f, data["frames"][k]) for k, (t, r, f) in enumerate(meta["frame_meta"])]
+        state = {k.removeprefix("state_"): data[k] for k in data.files if k.startswith("state_")}
+    return Checkpoint(meta["step"], meta["rear_x"], meta["front_x"], meta["inclination"], meta["elapsed"],
+                      meta["front_load_hint"], meta["rows"], frames, state, meta["volume"])
+
+
+def finished(folder, digest: str) -> dict | None:
+    """The summary of a complete run of this scene in ``folder``, if there is one."""
+    path = Path(folder) / "summary.json"
+    if not path.is_file():
+        return None
+    summary = json.loads(path.read_text())
+    return summary if summary.get("complete") and summary.get("scene", {}).get("hash") == digest else None
+
+
+def remove(folder) -> None:
+    (Path(folder) / NAME).unlink(missing_ok=True)
