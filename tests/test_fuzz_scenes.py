@@ -14,7 +14,8 @@ import re
 from pathlib import Path
 
 import pytest
-import tomli_w
+
+tomli_w = pytest.importorskip("tomli_w", reason="tomli-w is a test extra (pip install '.[test]')")
 from hypothesis import event, given
 from hypothesis import strategies as st
 
