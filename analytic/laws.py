@@ -60,6 +60,47 @@ def pressure(sinkage, sinkage_max, modulus, exponent, unloading_modulus, unloadi
     return np.where(sinkage >= sinkage_max, pressure_loading(sinkage, modulus, exponent), reloading)
 
 
+def pressure_integral(sinkage, sinkage_max, modulus, exponent, unloading_modulus, unloading_exponent):
+    """The integral of ``pressure`` over depth, from above the column's rebounded surface to z [Pa m].
+
+    The reloading branch integrates to k_u z'^(n_u+1) / (n_u+1) up to z_max, the virgin branch beyond it to eq 19's
+    k (z^(n+1) - z_max^(n+1)) / (n+1) (``compaction_work``). The grid kernels average the pressure over each sample's
+    stretch of rim with it (``mean_pressure``).
+    """
+    rebound = recovery(pressure_loading(sinkage_max, modulus, exponent), unloading_modulus, unloading_exponent)
+    gap = np.minimum(sinkage, sinkage_max) - sinkage_max + rebound
+    reloading = unloading_modulus * np.power(np.maximum(gap, 0.0), unloading_exponent + 1.0) / (unloading_exponent + 1.0)
+    return reloading + compaction_work(sinkage, sinkage_max, modulus, exponent)
+
+
+# Below this span of depth, relative to the run's distance from the nearest point where the law rises from zero
+# (the surface z = 0, the rebounded surface z' = 0), mean_pressure takes the midpoint value: the difference of
+# integrals would lose float32 precision there, and the midpoint value is exact to ~(span/distance)^2 / 24.
+MEAN_PRESSURE_MIN_SPAN = 1e-2
+
+
+def mean_pressure(sinkage_a, sinkage_b, sinkage_max, modulus, exponent, unloading_modulus, unloading_exponent):
+    """Mean pressure over a stretch of rim along which the depth runs linearly from z_a to z_b [Pa].
+
+    Exact for the linear run: (P(z_b) - P(z_a)) / (z_b - z_a) with P = ``pressure_integral``. A point value would
+    make the contact force jump as a sample point crosses the exit of the contact, where the unloading curve
+    (sigma ~ z'^0.17 for Table 1's soils) rises from zero almost vertically; the mean is continuous there. A run far
+    from those points (span below ``MEAN_PRESSURE_MIN_SPAN`` of the distance) takes the midpoint value.
+    """
+    rebound = recovery(pressure_loading(sinkage_max, modulus, exponent), unloading_modulus, unloading_exponent)
+    span = sinkage_b - sinkage_a
+    # each end's distance from where its branch of the law rises from zero (negative: out of contact)
+    distance = lambda z: np.where(z >= sinkage_max, z, z - sinkage_max + rebound)  # noqa: E731
+    scale = np.minimum(distance(sinkage_a), distance(sinkage_b))
+    close = np.abs(span) <= MEAN_PRESSURE_MIN_SPAN * np.maximum(scale, 0.0)  # (a run of no length included)
+    integral = lambda z: pressure_integral(z, sinkage_max, modulus, exponent, unloading_modulus,  # noqa: E731
+                                           unloading_exponent)
+    mean = (integral(sinkage_b) - integral(sinkage_a)) / np.where(close, 1.0, span)
+    middle = pressure(0.5 * (sinkage_a + sinkage_b), sinkage_max, modulus, exponent, unloading_modulus,
+                      unloading_exponent)
+    return np.where(close, middle, mean)
+
+
 def travel_ratio(slip):
     """kappa = V / (R omega) from the signed slip (eqs 3, 4, 20, 21, 27, 28).
 

@@ -39,13 +39,12 @@ from terrasim.kernels.backends.base import LaunchArguments
 from terrasim.kernels.terrain import TerrainModel, TerrainState, state_for_worlds
 
 MAX_CELL_FRACTION = 1.0 / 5.0  # cell size at most R/5: coarser grids cannot resolve the contact
-# A solved point must close its vertical balance to this fraction of its load. On the grid the balance is a step
-# function of the axle height: a sample point leaving the rear contact takes its pressure with it, and the unloading
-# curve is so steep (sigma ~ gap^0.17 for Table 1's soils) that this pressure is far from zero, ~1 % of W per sample
-# at R/20 (measured; ~0.1 % at R/50). The root finder lands on a step; the rest of the balance is that step. A
-# contact spanning only a few samples (a light load on stiff soil: 0.1 mm of sinkage, a 10 mm patch, 15 mm cells)
-# makes steps of tens of per cent: such a point is flagged, with the advice to refine the grid, not reported.
-BALANCE_TOLERANCE = 0.02
+# A solved point must close its vertical balance to this fraction of its load. Each sample carries the mean pressure
+# over its stretch of rim, so the balance varies continuously with the axle height and the root finder closes it to
+# float32 precision (~1e-7 W). A contact spanning only a few samples (a light load on stiff soil: 0.1 mm of sinkage,
+# a 10 mm patch in 15 mm cells) can still leave a balance that steps across zero: such a point is flagged, with the
+# advice to refine the grid, instead of reported with a wrong sinkage.
+BALANCE_TOLERANCE = 1e-3
 STATUS_UNRESOLVED = "contact-unresolved"
 DEFAULT_SAMPLES = 2
 
@@ -258,10 +257,30 @@ class GridWheel:
             failed[~root.success] = STATUS_NO_CONVERGENCE
             status[index] = failed
         solution = self._solution(axle, slip, load, status, state)
-        jumped = (solution.status == STATUS_OK) & ~(np.abs(solution.vertical_residual) <= BALANCE_TOLERANCE * load)
-        if np.any(jumped):
-            solution = with_status(solution, np.where(jumped, STATUS_UNRESOLVED, solution.status))
-        return _reshape(solution, shape)
+        return _reshape(self._flag_steps(solution, axle, kappa, load, state), shape)
+
+    def _flag_steps(self, solution, axle, kappa, load, state):
+        """Flag solved points whose vertical balance steps across zero (``STATUS_UNRESOLVED``).
+
+        A point balanced within ``BALANCE_TOLERANCE`` passes. One that is not may still be resolved: a light wheel
+        on the steep reloading branch of a rut changes its balance by ~1e7 N/m, so a float32 axle height (7.5e-9 m
+        apart) cannot close it better. It passes where the balance is linear through the root at the root finder's
+        resolution (a small second difference over +-``4 tolerance``); a step across zero is not."""
+        open_points = (solution.status == STATUS_OK) & ~(np.abs(solution.vertical_residual) <= BALANCE_TOLERANCE * load)
+        if not np.any(open_points):
+            return solution
+        step = 4.0 * self.tolerance
+        safe = np.where(open_points, axle, solution.axle_height if solution.axle_height is not None else axle)
+        safe = np.where(np.isfinite(safe), safe, self.wheel.radius)
+        above, below = (self._residual(safe + sign * step, kappa, load, state) for sign in (1.0, -1.0))
+        here = solution.vertical_residual
+        curvature = np.abs(above + below - 2.0 * here)
+        linear = curvature <= 0.25 * np.abs(above - below)
+        within = np.abs(here) <= np.abs(above - below)  # no farther from zero than one resolution step moves it
+        stepped = open_points & ~(linear & within)
+        if not np.any(stepped):
+            return solution
+        return with_status(solution, np.where(stepped, STATUS_UNRESOLVED, solution.status))
 
     def _solve_on_device(self, load, slip, kappa, low, high, state):
         """Bisection on the device over [low, high]; a point whose balance does not close at the end is reported
@@ -292,11 +311,10 @@ class GridWheel:
         # (points flagged outside the model by _solution keep their flag: they are balanced, just not valid)
         # (bisection always closes onto a sign change: an unbalanced end is the deep end or a jump)
         failed = (solution.status == STATUS_OK) & ~(np.abs(solution.vertical_residual) <= BALANCE_TOLERANCE * load)
-        if not np.any(failed):
-            return solution
-        status = np.asarray(solution.status, dtype=object).copy()
-        status[failed] = np.where(axle[failed] - low[failed] < 1e-6, STATUS_TOO_SOFT, STATUS_UNRESOLVED)
-        return with_status(solution, status)
+        deep = failed & (axle - low < 1e-6)  # the bracket's deep end could not carry the load
+        if np.any(deep):
+            solution = with_status(solution, np.where(deep, STATUS_TOO_SOFT, solution.status))
+        return self._flag_steps(solution, axle, kappa, load, state)
 
     def _solution(self, axle, slip, load, status, state, sums=None) -> GridWheelSolution:
         """Every reported quantity at the solved axle heights (``sums``: their resultants, if already reduced)."""

@@ -33,6 +33,9 @@ DOMAINS = {
     "slip_sinkage": lambda: (_uniform(0.0, 4e5), _uniform(-0.03, 0.03), _uniform(1e-5, 2e-4), _uniform(0.5, 1.0),
                              _uniform(1.0, 1.6)),
     "compaction_work": lambda: (_uniform(0.0, 0.05), _uniform(0.0, 0.02), _uniform(1e6, 2e6), _uniform(0.4, 0.7)),
+    "pressure_integral": lambda: (_uniform(0.0, 0.05), _uniform(0.0, 0.05), _uniform(1e6, 2e6), _uniform(0.4, 0.7),
+                                  _uniform(1e6, 3e6), _uniform(0.15, 0.4)),
+    "mean_pressure": lambda: _spans(),
     # wheel-level relations: (entry surface, axle height, R); (code, N, M, H, theta_f); (code, N, V, Q/R, theta_e, W)
     "entry_angle": lambda: (_uniform(-0.03, 0.0), _uniform(0.10, 0.14), _uniform(0.15, 0.15)),
     "force_angle": lambda: (RNG.integers(0, 3, COUNT).astype(float), _uniform(500, 2000), _uniform(50, 400),
@@ -40,6 +43,15 @@ DOMAINS = {
     "vertical_residual": lambda: (RNG.integers(0, 3, COUNT).astype(float), _uniform(500, 2000), _uniform(-100, 100),
                                   _uniform(-500, 500), _uniform(0.0, 0.3), _uniform(500, 2000)),
 }
+
+
+def _spans():
+    """Depth runs of a sample: mostly short (the midpoint branch) and long (the integral branch), some across the
+    rebounded surface or the memory."""
+    start = _uniform(0.0, 0.05)
+    span = RNG.choice([-1.0, 1.0], COUNT) * np.exp(RNG.uniform(np.log(1e-6), np.log(2e-2), COUNT))
+    return (start, start + span, _uniform(0.0, 0.05), _uniform(1e6, 2e6), _uniform(0.4, 0.7), _uniform(1e6, 3e6),
+            _uniform(0.15, 0.4))
 
 
 def _reference(law, arrays):
@@ -78,3 +90,21 @@ def test_kernel_law_matches_analytic_law(backend, law):
     got = backend.pointwise(law, *arrays)
     tolerance = float_tolerance(backend)
     np.testing.assert_allclose(got, expected, rtol=tolerance, atol=tolerance * np.max(np.abs(expected)))
+
+
+def test_mean_pressure_is_the_average_of_the_pressure_law():
+    """mean_pressure over a linear run of depth equals the average of ``pressure`` over it (adaptive quadrature),
+    across the memory and the rebounded surface, short runs included (where it takes the midpoint value)."""
+    from scipy.integrate import quad
+
+    constants = (1.2e6, 0.55, 2.0e6, 0.17)  # k, n, k_u, n_u of Table 1's magnitude
+    for memory in (0.0, 0.02):
+        for start, end in ((0.0, 0.01), (0.015, 0.025), (0.0195, 0.0201), (0.0100, 0.0100001), (0.03, 0.02),
+                           (-0.005, 0.004)):
+            mean = analytic.mean_pressure(start, end, memory, *constants)
+            rebound = analytic.recovery(analytic.pressure_loading(memory, *constants[:2]), *constants[2:])
+            low, high = min(start, end), max(start, end)
+            kinks = [z for z in (memory, memory - rebound) if low < z < high]  # where the law's slope jumps
+            average = quad(lambda z: analytic.pressure(z, memory, *constants), low, high, points=kinks or None,
+                           limit=200, epsabs=0.0, epsrel=1e-10)[0] / (high - low)
+            np.testing.assert_allclose(mean, average, rtol=1e-6, err_msg=f"run {start}..{end}, memory {memory}")

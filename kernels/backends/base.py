@@ -39,6 +39,8 @@ POINTWISE_LAWS = {
     "shear_stress": 4,
     "slip_sinkage": 5,
     "compaction_work": 4,
+    "pressure_integral": 6,
+    "mean_pressure": 7,
     # wheel-level relations (physics/resultants.py); their integer reading codes travel as floats here
     "entry_angle": 3,
     "force_angle": 5,

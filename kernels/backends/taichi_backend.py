@@ -112,7 +112,13 @@ def _map6(law: ti.template(), a: F1, b: F1, c: F1, d: F1, e: F1, f: F1, out: F1)
         out[k] = law(a[k], b[k], c[k], d[k], e[k], f[k])
 
 
-_MAPS = {1: _map1, 2: _map2, 3: _map3, 4: _map4, 5: _map5, 6: _map6}
+@ti.kernel
+def _map7(law: ti.template(), a: F1, b: F1, c: F1, d: F1, e: F1, f: F1, g: F1, out: F1):
+    for k in a:
+        out[k] = law(a[k], b[k], c[k], d[k], e[k], f[k], g[k])
+
+
+_MAPS = {1: _map1, 2: _map2, 3: _map3, 4: _map4, 5: _map5, 6: _map6, 7: _map7}
 
 
 @ti.kernel

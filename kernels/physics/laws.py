@@ -6,24 +6,34 @@
 
 import types
 
+from terrasim.analytic.laws import MEAN_PRESSURE_MIN_SPAN
+
 
 def make_laws(ops) -> types.SimpleNamespace:
     """The laws compiled for ``ops`` (a backend's math namespace)."""
 
     @ops.func
+    def power(base: float, exponent: float) -> float:
+        """max(base, 0)^exponent (0^0 = 1) without evaluating pow at 0: Warp's adjoint of pow(0, y) is a NaN
+        (log 0 times 0), which would poison every gradient the tape takes through a cell out of contact."""
+        positive = ops.where(base > 0.0, 1.0, 0.0)
+        at_zero = ops.where(exponent == 0.0, 1.0, 0.0)
+        return positive * ops.pow(ops.max(base, 1e-30), exponent) + (1.0 - positive) * at_zero
+
+    @ops.func
     def pressure_loading(sinkage: float, modulus: float, exponent: float) -> float:
         """Bekker: sigma = k z^n on virgin soil (analytic.laws.pressure_loading)."""
-        return modulus * ops.pow(ops.max(sinkage, 0.0), exponent)
+        return modulus * power(sinkage, exponent)
 
     @ops.func
     def recovery(pressure_max: float, unloading_modulus: float, unloading_exponent: float) -> float:
         """u = (sigma_max / k_u)^(1/n_u) (analytic.laws.recovery)."""
-        return ops.pow(ops.max(pressure_max, 0.0) / unloading_modulus, 1.0 / unloading_exponent)
+        return power(pressure_max / unloading_modulus, 1.0 / unloading_exponent)
 
     @ops.func
     def pressure_unloading(gap: float, unloading_modulus: float, unloading_exponent: float) -> float:
         """sigma = k_u z'^n_u from the rebounded surface (analytic.laws.pressure_unloading)."""
-        return unloading_modulus * ops.pow(ops.max(gap, 0.0), unloading_exponent)
+        return unloading_modulus * power(gap, unloading_exponent)
 
     @ops.func
     def pressure(sinkage: float, sinkage_max: float, modulus: float, exponent: float, unloading_modulus: float,
@@ -70,19 +80,45 @@ def make_laws(ops) -> types.SimpleNamespace:
     def slip_sinkage(pressure_max: float, slippage_max: float, coefficient: float, pressure_exponent: float,
                      slippage_exponent: float) -> float:
         """s_s = c0 sigma^c1 |j|^c2 (analytic.laws.slip_sinkage)."""
-        return coefficient * ops.pow(ops.max(pressure_max, 0.0), pressure_exponent) * ops.pow(
-            ops.abs(slippage_max), slippage_exponent)
+        return coefficient * power(pressure_max, pressure_exponent) * power(ops.abs(slippage_max), slippage_exponent)
 
     @ops.func
     def compaction_work(sinkage_to: float, sinkage_from: float, modulus: float, exponent: float) -> float:
         """int_{z_from}^{z_to} k z^n dz on virgin soil, eq 19 (analytic.laws.compaction_work)."""
-        upper = ops.pow(ops.max(sinkage_to, 0.0), exponent + 1.0)
-        lower = ops.pow(ops.max(sinkage_from, 0.0), exponent + 1.0)
+        upper = power(sinkage_to, exponent + 1.0)
+        lower = power(sinkage_from, exponent + 1.0)
         return modulus * ops.max(upper - lower, 0.0) / (exponent + 1.0)
+
+    @ops.func
+    def pressure_integral(sinkage: float, sinkage_max: float, modulus: float, exponent: float,
+                          unloading_modulus: float, unloading_exponent: float) -> float:
+        """int sigma dz up to z: reloading branch, then virgin branch (analytic.laws.pressure_integral)."""
+        rebound = recovery(pressure_loading(sinkage_max, modulus, exponent), unloading_modulus, unloading_exponent)
+        gap = ops.min(sinkage, sinkage_max) - sinkage_max + rebound
+        reloading = unloading_modulus * power(gap, unloading_exponent + 1.0) / (unloading_exponent + 1.0)
+        return reloading + compaction_work(sinkage, sinkage_max, modulus, exponent)
+
+    @ops.func
+    def mean_pressure(sinkage_a: float, sinkage_b: float, sinkage_max: float, modulus: float, exponent: float,
+                      unloading_modulus: float, unloading_exponent: float) -> float:
+        """Mean pressure over a linear run of depth z_a..z_b (analytic.laws.mean_pressure)."""
+        rebound = recovery(pressure_loading(sinkage_max, modulus, exponent), unloading_modulus, unloading_exponent)
+        span = sinkage_b - sinkage_a
+        distance_a = ops.where(sinkage_a >= sinkage_max, sinkage_a, sinkage_a - sinkage_max + rebound)
+        distance_b = ops.where(sinkage_b >= sinkage_max, sinkage_b, sinkage_b - sinkage_max + rebound)
+        scale = ops.min(distance_a, distance_b)
+        close = ops.where(ops.abs(span) <= MEAN_PRESSURE_MIN_SPAN * ops.max(scale, 0.0), 1.0, 0.0)
+        difference = pressure_integral(sinkage_b, sinkage_max, modulus, exponent, unloading_modulus,
+                                       unloading_exponent) - pressure_integral(
+            sinkage_a, sinkage_max, modulus, exponent, unloading_modulus, unloading_exponent)
+        mean = difference / (close + (1.0 - close) * span)
+        middle = pressure(0.5 * (sinkage_a + sinkage_b), sinkage_max, modulus, exponent, unloading_modulus,
+                          unloading_exponent)
+        return close * middle + (1.0 - close) * mean
 
     return types.SimpleNamespace(
         pressure_loading=pressure_loading, recovery=recovery, pressure_unloading=pressure_unloading,
         pressure=pressure, slippage=slippage, peak_angle=peak_angle, shear_strength=shear_strength,
         reverse_onset_slippage=reverse_onset_slippage, shear_stress=shear_stress, slip_sinkage=slip_sinkage,
-        compaction_work=compaction_work,
+        compaction_work=compaction_work, pressure_integral=pressure_integral, mean_pressure=mean_pressure,
     )

@@ -96,15 +96,28 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         pressure_max = 0.0
         slippage_max = 0.0
         entry_surface = L.NO_SURFACE
+        half_sample = 0.5 * inverse_samples * cell_size
         for s in range(samples):
             ahead = centre_ahead + ((ops.real(s) + 0.5) * inverse_samples - 0.5) * cell_size
             under = ops.where(ops.abs(ahead) < radius, 1.0, 0.0)
             sine = ops.min(ops.max(ahead / radius, -1.0), 1.0)
             angle = ops.asin(sine)
             cosine = ops.max(ops.sqrt(ops.max(1.0 - sine * sine, 0.0)), 1e-6)
-            depth = reference - (axle - radius * cosine)
-            memory_here = ops.where(angle < 0.0, ops.max(memory, bottom_depth), memory)  # steady rolling
-            sigma = under * laws.pressure(depth, memory_here, modulus, exponent, unloading_modulus, unloading_exponent)
+            # The pressure is the mean over the sample's stretch of rim, not the value at its middle: the balance
+            # then varies continuously as the entry or the exit passes a sample, where the pressure rises from zero
+            # almost vertically. The stretch is split at bottom dead centre, where the depth peaks and the memory
+            # changes (behind it every column was pressed to the bottom depth: steady rolling); on each part the
+            # depth runs monotonically between its ends and mean_pressure treats it as linear.
+            behind, before = ahead - half_sample, ahead + half_sample
+            middle = ops.min(ops.max(behind, 0.0), before)
+            depth_behind = reference - axle + ops.sqrt(ops.max(radius * radius - behind * behind, 1e-30))
+            depth_middle = reference - axle + ops.sqrt(ops.max(radius * radius - middle * middle, 1e-30))
+            depth_before = reference - axle + ops.sqrt(ops.max(radius * radius - before * before, 1e-30))
+            rear_part = laws.mean_pressure(depth_behind, depth_middle, ops.max(memory, bottom_depth), modulus,
+                                           exponent, unloading_modulus, unloading_exponent)
+            front_part = laws.mean_pressure(depth_middle, depth_before, memory, modulus, exponent, unloading_modulus,
+                                            unloading_exponent)
+            sigma = under * ((middle - behind) * rear_part + (before - middle) * front_part) / (before - behind)
             touching = ops.where(sigma > 0.0, 1.0, 0.0)
             slip_now = laws.slippage(angle, entry, kappa, radius)
             slip_peak = ops.where(angle >= peak, slip_now, slippage_peak)
