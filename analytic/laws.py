@@ -79,8 +79,27 @@ def pressure_integral(sinkage, sinkage_max, modulus, exponent, unloading_modulus
 MEAN_PRESSURE_MIN_SPAN = 1e-2
 
 
-def mean_pressure(sinkage_a, sinkage_b, sinkage_max, modulus, exponent, unloading_modulus, unloading_exponent):
-    """Mean pressure over a stretch of rim along which the depth runs linearly from z_a to z_b [Pa].
+def virgin_work(sinkage_max, excess, modulus, exponent):
+    """Eq 19's work k int z^n dz from the memory z_max down to z_max + e (0 for e <= 0) [J/m^2].
+
+    For e << z_max the difference of eq 19's two powers cancels (in float32 entirely below e/z_max ~ 1e-6); there
+    the integral's series, k z_max^n e (1 + n r/2 + n (n-1) r^2/6) with r = e/z_max, exact to ~r^3 (1e-7 at 1e-2).
+    """
+    excess = np.maximum(excess, 0.0)
+    ratio = excess / np.maximum(sinkage_max, 1e-30)
+    small = np.minimum(ratio, 1e-2)
+    series = modulus * np.power(sinkage_max, exponent) * excess * (
+        1.0 + 0.5 * exponent * small + exponent * (exponent - 1.0) * small * small / 6.0)
+    direct = compaction_work(sinkage_max + excess, sinkage_max, modulus, exponent)
+    return np.where(ratio < 1e-2, series, direct)
+
+
+def mean_pressure(excess_a, excess_b, sinkage_max, modulus, exponent, unloading_modulus, unloading_exponent):
+    """Mean pressure over a stretch of rim along which the depth runs linearly between two ends [Pa].
+
+    The ends are given as their excess depth e = z - z_max below the column's memory (negative above it): the
+    reloading region behind a wheel is only a rebound u deep (tens of micrometres for Table 1's soils), and depths
+    measured from the surface would lose it to float32 rounding in the kernels.
 
     Exact for the linear run: (P(z_b) - P(z_a)) / (z_b - z_a) with P = ``pressure_integral``. A point value would
     make the contact force jump as a sample point crosses the exit of the contact, where the unloading curve
@@ -88,16 +107,21 @@ def mean_pressure(sinkage_a, sinkage_b, sinkage_max, modulus, exponent, unloadin
     from those points (span below ``MEAN_PRESSURE_MIN_SPAN`` of the distance) takes the midpoint value.
     """
     rebound = recovery(pressure_loading(sinkage_max, modulus, exponent), unloading_modulus, unloading_exponent)
-    span = sinkage_b - sinkage_a
+    span = excess_b - excess_a
     # each end's distance from where its branch of the law rises from zero (negative: out of contact)
-    distance = lambda z: np.where(z >= sinkage_max, z, z - sinkage_max + rebound)  # noqa: E731
-    scale = np.minimum(distance(sinkage_a), distance(sinkage_b))
+    distance = lambda e: np.where(e >= 0.0, sinkage_max + e, e + rebound)  # noqa: E731
+    scale = np.minimum(distance(excess_a), distance(excess_b))
     close = np.abs(span) <= MEAN_PRESSURE_MIN_SPAN * np.maximum(scale, 0.0)  # (a run of no length included)
-    integral = lambda z: pressure_integral(z, sinkage_max, modulus, exponent, unloading_modulus,  # noqa: E731
-                                           unloading_exponent)
-    mean = (integral(sinkage_b) - integral(sinkage_a)) / np.where(close, 1.0, span)
-    middle = pressure(0.5 * (sinkage_a + sinkage_b), sinkage_max, modulus, exponent, unloading_modulus,
-                      unloading_exponent)
+
+    def integral(e):  # pressure_integral in excess depth: reloading up to the memory, then the virgin curve
+        reloading = unloading_modulus * np.power(np.maximum(np.minimum(e, 0.0) + rebound, 0.0),
+                                                 unloading_exponent + 1.0) / (unloading_exponent + 1.0)
+        return reloading + virgin_work(sinkage_max, e, modulus, exponent)
+
+    mean = (integral(excess_b) - integral(excess_a)) / np.where(close, 1.0, span)
+    middle_excess = 0.5 * (excess_a + excess_b)
+    middle = np.where(middle_excess >= 0.0, pressure_loading(sinkage_max + middle_excess, modulus, exponent),
+                      pressure_unloading(middle_excess + rebound, unloading_modulus, unloading_exponent))
     return np.where(close, middle, mean)
 
 

@@ -60,6 +60,58 @@ class GridWheelSolution(WheelSolution):
         raise NotImplementedError("the grid wheel has no analytic stress profile; read the state arrays instead")
 
 
+QUANTITIES = ("sinkage", "sinkage_static", "sinkage_slip", "recovery", "entry_angle", "exit_angle", "force_angle",
+              "pressure_max", "torque", "driving_force", "compaction_resistance", "effective_force", "normal_reaction",
+              "vertical_residual")
+
+
+def met_surface(sums, axle_height, radius):
+    """The surface the wheel meets (the highest touching surface), or its axle-less bottom where none touches."""
+    surface = sums[:, L.CONTRIBUTION_FIELDS.index("entry_surface")]
+    return np.where(surface > 0.5 * L.NO_SURFACE, surface, axle_height - radius)
+
+
+def wheel_quantities(sums, axle_height, slip, load, soil, wheel: Wheel, options: WheelOptions) -> dict:
+    """The wheel-level quantities of one grid wheel per world, from its reduced resultants (host, float64, SI).
+
+    A pure function of its inputs, so that ``terrasim.kernels.gradients`` can differentiate it; the wheel-level
+    relations are the analytic module's (eqs 5, 19 and the readings of muro_model 3.8, 3.9).
+    """
+    radius, width = wheel.radius, wheel.width
+    kappa = analytic_laws.travel_ratio(slip)
+    get = lambda name: sums[:, L.CONTRIBUTION_FIELDS.index(name)]  # noqa: E731
+    surface = met_surface(sums, axle_height, radius)
+    sinkage_static = surface - (axle_height - radius)
+    entry = np.arccos(1.0 - np.clip(sinkage_static, 0.0, radius) / radius)
+    pressure_max = get("pressure_max")
+    rebound = analytic_laws.recovery(pressure_max, soil.unloading_modulus(width), soil.n_unload)
+    exit_angle = np.arccos(np.clip(1.0 - rebound / radius, -1.0, 1.0))
+    driving_force = get("torque") / radius
+    angle = resultants.force_angle(options.force_angle, get("normal_vertical"), get("normal_moment"),
+                                   get("normal_horizontal"), entry)
+    compaction = get("compaction_resistance")
+    slip_sinkage = np.zeros_like(sinkage_static)
+    if options.slip_sinkage:
+        # |j|max in closed form (exit, or the braking peak), as the analytic wheel and the rut kernel take it;
+        # the sampled maximum of the cells would undershoot it by up to a quarter cell of rim travel.
+        exit_slippage = analytic_laws.slippage(-exit_angle, entry, kappa, radius)
+        peak = np.minimum(analytic_laws.peak_angle(kappa), entry)
+        peak_slippage = np.where(kappa > 1.0, analytic_laws.slippage(np.maximum(peak, 0.0), entry, kappa, radius), 0.0)
+        slippage_max = np.maximum(np.abs(exit_slippage), peak_slippage)
+        slip_sinkage = analytic_laws.slip_sinkage(pressure_max, slippage_max, soil.slip_sinkage_coefficient,
+                                                  soil.slip_sinkage_pressure_exponent,
+                                                  soil.slip_sinkage_slippage_exponent)
+    residual = resultants.vertical_residual(options.vertical_balance, get("normal_vertical"), get("shear_vertical"),
+                                            driving_force, angle, load)
+    return {
+        "sinkage": sinkage_static + slip_sinkage, "sinkage_static": sinkage_static, "sinkage_slip": slip_sinkage,
+        "recovery": rebound, "entry_angle": entry, "exit_angle": exit_angle, "force_angle": angle,
+        "pressure_max": pressure_max, "torque": get("torque"), "driving_force": driving_force,
+        "compaction_resistance": compaction, "effective_force": resultants.effective_force(driving_force, angle, compaction),
+        "normal_reaction": get("normal_vertical"), "vertical_residual": residual,
+    }
+
+
 class GridWheel:
     """One wheel on a soil grid: a ``WheelModel`` for the vehicle solver and the ``terrasim wheel`` job.
 
@@ -171,13 +223,9 @@ class GridWheel:
         return resultants.vertical_residual(self.options.vertical_balance, get("normal_vertical"),
                                             get("shear_vertical"), driving_force, angle, load)
 
-    def _met_surface(self, sums, axle_height):
-        """The surface the wheel meets (the highest touching surface), or its axle-less bottom where none touches."""
-        surface = sums[:, L.CONTRIBUTION_FIELDS.index("entry_surface")]
-        return np.where(surface > 0.5 * L.NO_SURFACE, surface, axle_height - self.wheel.radius)
-
     def _entry_angle(self, sums, axle_height):
-        sinkage = np.clip(self._met_surface(sums, axle_height) - (axle_height - self.wheel.radius), 0.0, self.wheel.radius)
+        sinkage = np.clip(met_surface(sums, axle_height, self.wheel.radius) - (axle_height - self.wheel.radius), 0.0,
+                          self.wheel.radius)
         return np.arccos(1.0 - sinkage / self.wheel.radius)
 
     def surface_ahead(self, state: TerrainState | None = None) -> np.ndarray:
@@ -240,7 +288,7 @@ class GridWheel:
         status[~carries] = STATUS_TOO_SOFT
         if np.any(carries):
             index = np.flatnonzero(carries)
-            soil = self.model.soils[self.model.soil_index_at(*self.position)]
+            soil = self.soil
             guess = bekker_sinkage_estimate(load[index], soil, self.wheel)
             low, high = deepest[index], high_surface[index] + radius
             # Try a narrow bracket first, [2, 1/2] x Bekker's sinkage, as the analytic wheel. It depends on the
@@ -297,7 +345,7 @@ class GridWheel:
         solver = self._device_solvers[key]
         # First a bracket of [2, 1/2] x Bekker's sinkage below the highest surface (21 steps to float32 precision);
         # where the balance does not close there, the whole range.
-        soil = self.model.soils[self.model.soil_index_at(*self.position)]
+        soil = self.soil
         guess = bekker_sinkage_estimate(load, soil, self.wheel)
         near_low, near_high = np.maximum(high - 2.0 * guess, low), high - 0.5 * guess  # axle heights
         axle, sums = solver.solve(load, near_low, near_high, table, steps=22)
@@ -319,47 +367,30 @@ class GridWheel:
     def _solution(self, axle, slip, load, status, state, sums=None) -> GridWheelSolution:
         """Every reported quantity at the solved axle heights (``sums``: their resultants, if already reduced)."""
         good = status == STATUS_OK
-        radius, width = self.wheel.radius, self.wheel.width
-        safe_axle = np.where(good, axle, radius)
-        kappa = analytic_laws.travel_ratio(slip)
+        safe_axle = np.where(good, axle, self.wheel.radius)
         if sums is None:
-            sums = self.resultants(safe_axle, kappa, state)
-        get = lambda name: sums[:, L.CONTRIBUTION_FIELDS.index(name)]  # noqa: E731
-        entry = self._entry_angle(sums, safe_axle)
-        sinkage_static = self._met_surface(sums, safe_axle) - (safe_axle - radius)
-        soil = self.model.soils[self.model.soil_index_at(*self.position)]
-        pressure_max = get("pressure_max")
-        rebound = analytic_laws.recovery(pressure_max, soil.unloading_modulus(width), soil.n_unload)
-        exit_angle = np.arccos(np.clip(1.0 - rebound / radius, -1.0, 1.0))
-        driving_force = get("torque") / radius
-        angle = resultants.force_angle(self.options.force_angle, get("normal_vertical"), get("normal_moment"),
-                                       get("normal_horizontal"), entry)
-        compaction = get("compaction_resistance")
-        slip_sinkage = np.zeros_like(sinkage_static)
-        if self.options.slip_sinkage:
-            # |j|max in closed form (exit, or the braking peak), as the analytic wheel and the rut kernel take it;
-            # the sampled maximum of the cells would undershoot it by up to a quarter cell of rim travel.
-            exit_slippage = analytic_laws.slippage(-exit_angle, entry, kappa, radius)
-            peak = np.minimum(analytic_laws.peak_angle(kappa), entry)
-            peak_slippage = np.where(kappa > 1.0, analytic_laws.slippage(np.maximum(peak, 0.0), entry, kappa, radius), 0.0)
-            slippage_max = np.maximum(np.abs(exit_slippage), peak_slippage)
-            slip_sinkage = analytic_laws.slip_sinkage(pressure_max, slippage_max, soil.slip_sinkage_coefficient,
-                                                      soil.slip_sinkage_pressure_exponent,
-                                                      soil.slip_sinkage_slippage_exponent)
-        residual = resultants.vertical_residual(self.options.vertical_balance, get("normal_vertical"),
-                                                get("shear_vertical"), driving_force, angle, load)
-        status = flag_outside_model(status, sinkage_static, sinkage_static + slip_sinkage, rebound, radius)
+            sums = self.resultants(safe_axle, analytic_laws.travel_ratio(slip), state)
+        soil = self.soil
+        q = wheel_quantities(sums, safe_axle, slip, load, soil, self.wheel, self.options)
+        status = flag_outside_model(status, q["sinkage_static"], q["sinkage"], q["recovery"], self.wheel.radius)
         good = status == STATUS_OK
         nan = lambda a: np.where(good, a, np.nan)  # noqa: E731
         return GridWheelSolution(
-            load=load, slip=slip, sinkage=nan(sinkage_static + slip_sinkage), sinkage_static=nan(sinkage_static),
-            sinkage_slip=nan(slip_sinkage), recovery=nan(rebound), entry_angle=nan(entry), exit_angle=nan(exit_angle),
-            force_angle=nan(angle), pressure_max=nan(pressure_max), torque=nan(get("torque")),
-            driving_force=nan(driving_force), compaction_resistance=nan(compaction),
-            effective_force=nan(resultants.effective_force(driving_force, angle, compaction)),
-            normal_reaction=nan(get("normal_vertical")), vertical_residual=nan(residual), status=status,
+            load=load, slip=slip, **{name: nan(q[name]) for name in QUANTITIES}, status=status,
             soil=soil, wheel=self.wheel, options=self.options, axle_height=nan(axle), grid_wheel=self,
         )
+
+    def sensitivities(self, solution, parameters, outputs, towed: bool = False) -> dict:
+        """d(output)/d(parameter) at a solution of this wheel: Warp's tape and the implicit-function theorem
+        (``terrasim.kernels.gradients``)."""
+        from terrasim.kernels.gradients import grid_wheel_sensitivities
+
+        return grid_wheel_sensitivities(solution, parameters, outputs, towed=towed)
+
+    @property
+    def soil(self):
+        """The soil under the axle (its constants are the ones reported and differentiated)."""
+        return self.model.soils[self.model.soil_index_at(*self.position)]
 
     def solve_towed(self, load, upstream=None) -> GridWheelSolution:
         """The towed wheel: the skid at which Q = 0, bracketed in [-0.6, 0] as the analytic wheel does."""

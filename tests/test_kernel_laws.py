@@ -36,6 +36,8 @@ DOMAINS = {
     "pressure_integral": lambda: (_uniform(0.0, 0.05), _uniform(0.0, 0.05), _uniform(1e6, 2e6), _uniform(0.4, 0.7),
                                   _uniform(1e6, 3e6), _uniform(0.15, 0.4)),
     "mean_pressure": lambda: _spans(),
+    "virgin_work": lambda: (_uniform(0.0, 0.05), np.exp(RNG.uniform(np.log(1e-9), np.log(0.02), COUNT)),
+                            _uniform(1e6, 2e6), _uniform(0.4, 0.7)),
     # wheel-level relations: (entry surface, axle height, R); (code, N, M, H, theta_f); (code, N, V, Q/R, theta_e, W)
     "entry_angle": lambda: (_uniform(-0.03, 0.0), _uniform(0.10, 0.14), _uniform(0.15, 0.15)),
     "force_angle": lambda: (RNG.integers(0, 3, COUNT).astype(float), _uniform(500, 2000), _uniform(50, 400),
@@ -46,11 +48,12 @@ DOMAINS = {
 
 
 def _spans():
-    """Depth runs of a sample: mostly short (the midpoint branch) and long (the integral branch), some across the
-    rebounded surface or the memory."""
-    start = _uniform(0.0, 0.05)
-    span = RNG.choice([-1.0, 1.0], COUNT) * np.exp(RNG.uniform(np.log(1e-6), np.log(2e-2), COUNT))
-    return (start, start + span, _uniform(0.0, 0.05), _uniform(1e6, 2e6), _uniform(0.4, 0.7), _uniform(1e6, 3e6),
+    """Runs of a sample in excess depth below the memory: mostly short (the midpoint branch) and long (the integral
+    branch), many near the rebounded surface (a few micrometres above the memory) and across the memory."""
+    memory = _uniform(0.0, 0.05)
+    start = np.where(RNG.random(COUNT) < 0.5, _uniform(-5e-5, 5e-5), _uniform(-0.01, 0.02))
+    span = RNG.choice([-1.0, 1.0], COUNT) * np.exp(RNG.uniform(np.log(1e-7), np.log(2e-2), COUNT))
+    return (start, start + span, memory, _uniform(1e6, 2e6), _uniform(0.4, 0.7), _uniform(1e6, 3e6),
             _uniform(0.15, 0.4))
 
 
@@ -101,7 +104,7 @@ def test_mean_pressure_is_the_average_of_the_pressure_law():
     for memory in (0.0, 0.02):
         for start, end in ((0.0, 0.01), (0.015, 0.025), (0.0195, 0.0201), (0.0100, 0.0100001), (0.03, 0.02),
                            (-0.005, 0.004)):
-            mean = analytic.mean_pressure(start, end, memory, *constants)
+            mean = analytic.mean_pressure(start - memory, end - memory, memory, *constants)
             rebound = analytic.recovery(analytic.pressure_loading(memory, *constants[:2]), *constants[2:])
             low, high = min(start, end), max(start, end)
             kinks = [z for z in (memory, memory - rebound) if low < z < high]  # where the law's slope jumps

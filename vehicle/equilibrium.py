@@ -114,19 +114,31 @@ class VehicleState:
 class _Evaluation:
     """Everything eqs 1-9 give for trial front axle loads (arrays of the active batch points)."""
 
-    def __init__(self, solver: "VehicleSolver", front_load, slope, slip, eccentricity, pull_height, terrain_rise):
+    def __init__(self, solver: "VehicleSolver", front_load, slope, slip, eccentricity, pull_height, terrain_rise,
+                 wheels=None):
+        """``wheels``: (front, rear) wheel solutions to combine instead of solving them (the sensitivities vary
+        their fields one at a time)."""
         vehicle, layout = solver.vehicle, solver.layout
-        wheels = vehicle.wheels_per_axle
+        per_axle = vehicle.wheels_per_axle
         self.front_load = front_load
         self.rear_load = vehicle.weight * np.cos(slope) - front_load  # eqs 8, 25, 32
-        if layout.front_powered:
-            self.front = solver.front_model.solve(front_load / wheels, slip)
+        if wheels is not None:
+            self.front, self.rear = wheels
         else:
-            self.front = solver.front_model.solve_towed(front_load / wheels)
-        if layout.rear_powered:
-            self.rear = solver.rear_model.solve(self.rear_load / wheels, slip, upstream=self.front)
-        else:
-            self.rear = solver.rear_model.solve_towed(self.rear_load / wheels, upstream=self.front)
+            if layout.front_powered:
+                self.front = solver.front_model.solve(front_load / per_axle, slip)
+            else:
+                self.front = solver.front_model.solve_towed(front_load / per_axle)
+            if layout.rear_powered:
+                self.rear = solver.rear_model.solve(self.rear_load / per_axle, slip, upstream=self.front)
+            else:
+                self.rear = solver.rear_model.solve_towed(self.rear_load / per_axle, upstream=self.front)
+        self._combine(solver, front_load, slope, eccentricity, pull_height, terrain_rise)
+
+    def _combine(self, solver, front_load, slope, eccentricity, pull_height, terrain_rise):
+        """Eqs 1-9 (20-26, 27-32) from the two wheel solutions."""
+        vehicle = solver.vehicle
+        wheels = vehicle.wheels_per_axle
         front, rear = self.front, self.rear
         radius_front, radius_rear = vehicle.front_wheel.radius, vehicle.rear_wheel.radius
         wheelbase = vehicle.wheelbase

@@ -27,6 +27,9 @@ class WheelModel(Protocol):
     def solve_towed(self, load: np.ndarray, upstream=None):
         """The towed wheel (Q = 0) at each load [N]."""
 
+    def sensitivities(self, solution, parameters, outputs, towed: bool = False) -> dict:
+        """``{output: {parameter: d(output)/d(parameter)}}`` at a solution (optional: only for gradients)."""
+
 
 class AnalyticWheelModel:
     """Muro's analytic wheel on one soil. The rear wheel gets the rear (compacted) soil of Table 1 and loads the rut
@@ -40,6 +43,13 @@ class AnalyticWheelModel:
 
     def solve_towed(self, load, upstream=None):
         return solve_towed_wheel(self.soil, self.wheel, load, self.options)
+
+    def sensitivities(self, solution, parameters, outputs, towed: bool = False) -> dict:
+        """d(output)/d(parameter) at a solution of this model (``terrasim.analytic.sensitivity``)."""
+        from terrasim.analytic.sensitivity import wheel_sensitivities
+
+        return wheel_sensitivities(self.soil, self.wheel, solution.load, solution.slip, parameters, outputs,
+                                   self.options, towed=towed)
 
     def __repr__(self) -> str:
         return f"AnalyticWheelModel({self.soil.name}, R={self.wheel.radius:g} m, B={self.wheel.width:g} m)"

@@ -41,6 +41,7 @@ POINTWISE_LAWS = {
     "compaction_work": 4,
     "pressure_integral": 6,
     "mean_pressure": 7,
+    "virgin_work": 4,
     # wheel-level relations (physics/resultants.py); their integer reading codes travel as floats here
     "entry_angle": 3,
     "force_angle": 5,

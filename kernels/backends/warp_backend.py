@@ -236,6 +236,80 @@ class WarpBackend(Backend):
                         outputs=[sums, out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced],
                         block_dim=self.block_dim)
 
+    # --- gradients (Warp's tape) ---------------------------------------------------------------------------------
+    def _gradient_kernels(self, samples: int):
+        key = ("gradient", samples)
+        if key not in self._kernels:
+            cell_contact, _ = self.bodies(samples)
+            sums, top = L.SUM_COUNT, _INDEX["pressure_max"]
+
+            @wp.func
+            def at_top(value: float, top_value: float) -> float:
+                # 1 for a cell that carries the window's largest pressure (to float32 rounding), else 0
+                return wp.where(top_value > 0.0, wp.where(value >= top_value * (1.0 - 1e-6), 1.0, 0.0), 0.0)
+
+            @wp.kernel(module="unique", enable_backward=False)
+            def tie_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
+                           sinkage_max: F3, displaced: F3, wheel: F2, window: I2, count_x: int, top_value: F1,
+                           ties: F1):
+                w, k = wp.tid()
+                c = cell_contact(w, k // count_x, k % count_x, cell_size, height_initial, soil_index, soil_table,
+                                 height, sinkage_max, displaced, wheel, window)
+                wp.atomic_add(ties, w, at_top(c[top], top_value[w]))
+
+            @wp.kernel(module="unique")
+            def gradient_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
+                                sinkage_max: F3, displaced: F3, wheel: F2, window: I2, count_x: int, top_value: F1,
+                                ties: F1, out: F2):
+                # One thread per cell, plain atomic sums: differentiable by the tape. The largest pressure enters
+                # as the mean of the cells that carry it, so its adjoint flows to them (the max itself has none).
+                w, k = wp.tid()
+                c = cell_contact(w, k // count_x, k % count_x, cell_size, height_initial, soil_index, soil_table,
+                                 height, sinkage_max, displaced, wheel, window)
+                for q in range(sums):
+                    wp.atomic_add(out, w, q, c[q])
+                wp.atomic_add(out, w, sums, at_top(c[top], top_value[w]) * c[top] / wp.max(ties[w], 1.0))
+
+            self._kernels[key] = (tie_kernel, gradient_kernel)
+        return self._kernels[key]
+
+    def contact_jacobian(self, a: LaunchArguments, samples: int, pressure_max: np.ndarray):
+        """d(resultant)/d(wheel table column) and d(resultant)/d(soil constant) per world, by the tape.
+
+        Resultants: the sums of ``layout.SUM_FIELDS`` and then the largest pressure (``pressure_max``, the forward
+        pass's maxima). Returns (wheel (worlds, SUM_COUNT + 1, WHEEL_COLUMNS), soil (worlds, SUM_COUNT + 1, soils,
+        SOIL_COLUMNS)), float64.
+        """
+        tie_kernel, gradient_kernel = self._gradient_kernels(samples)
+        worlds, ny, nx = a.window_shape
+        fields = L.SUM_COUNT + 1
+        device = self._device
+        wheel = wp.array(a.wheel.numpy(), dtype=wp.float32, device=device, requires_grad=True)
+        table = a.soil_table.numpy()
+        soil = wp.array(np.ascontiguousarray(np.broadcast_to(table, (worlds, *table.shape[1:]))), dtype=wp.float32,
+                        device=device, requires_grad=True)  # one copy per world: per-world gradients
+        top = self.from_numpy(np.asarray(pressure_max, dtype=np.float32))
+        ties = wp.zeros(worlds, dtype=wp.float32, device=device)
+        head = [float(a.cell_size), a.height_initial, a.soil_index]
+        tail = [a.height, a.sinkage_max, a.displaced]
+        wp.launch(tie_kernel, dim=(worlds, ny * nx), device=device,
+                  inputs=head + [soil] + tail + [wheel, a.window, nx, top], outputs=[ties])
+        out = wp.zeros((worlds, fields), dtype=wp.float32, device=device, requires_grad=True)
+        tape = wp.Tape()
+        with tape:
+            wp.launch(gradient_kernel, dim=(worlds, ny * nx), device=device,
+                      inputs=head + [soil] + tail + [wheel, a.window, nx, top, ties], outputs=[out])
+        wheel_grads = np.zeros((worlds, fields, L.WHEEL_COLUMNS))
+        soil_grads = np.zeros((worlds, fields, *table.shape[1:]))
+        for q in range(fields):
+            seed = np.zeros((worlds, fields), dtype=np.float32)
+            seed[:, q] = 1.0
+            tape.backward(grads={out: wp.array(seed, device=device)})
+            wheel_grads[:, q] = wheel.grad.numpy()
+            soil_grads[:, q] = soil.grad.numpy()
+            tape.zero()
+        return wheel_grads, soil_grads
+
     def pointwise(self, law, *arrays):
         if len(arrays) != POINTWISE_LAWS[law]:
             raise ValueError(f"{law} takes {POINTWISE_LAWS[law]} arrays")

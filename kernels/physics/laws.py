@@ -99,21 +99,35 @@ def make_laws(ops) -> types.SimpleNamespace:
         return reloading + compaction_work(sinkage, sinkage_max, modulus, exponent)
 
     @ops.func
-    def mean_pressure(sinkage_a: float, sinkage_b: float, sinkage_max: float, modulus: float, exponent: float,
+    def virgin_work(sinkage_max: float, excess: float, modulus: float, exponent: float) -> float:
+        """k int z^n dz from z_max to z_max + e, by its series where e << z_max (analytic.laws.virgin_work)."""
+        e = ops.max(excess, 0.0)
+        ratio = e / ops.max(sinkage_max, 1e-30)
+        small = ops.min(ratio, 1e-2)
+        series = modulus * power(sinkage_max, exponent) * e * (
+            1.0 + 0.5 * exponent * small + exponent * (exponent - 1.0) * small * small / 6.0)
+        direct = compaction_work(sinkage_max + e, sinkage_max, modulus, exponent)
+        return ops.where(ratio < 1e-2, series, direct)
+
+    @ops.func
+    def mean_pressure(excess_a: float, excess_b: float, sinkage_max: float, modulus: float, exponent: float,
                       unloading_modulus: float, unloading_exponent: float) -> float:
-        """Mean pressure over a linear run of depth z_a..z_b (analytic.laws.mean_pressure)."""
+        """Mean pressure over a linear run between excess depths e = z - z_max (analytic.laws.mean_pressure)."""
         rebound = recovery(pressure_loading(sinkage_max, modulus, exponent), unloading_modulus, unloading_exponent)
-        span = sinkage_b - sinkage_a
-        distance_a = ops.where(sinkage_a >= sinkage_max, sinkage_a, sinkage_a - sinkage_max + rebound)
-        distance_b = ops.where(sinkage_b >= sinkage_max, sinkage_b, sinkage_b - sinkage_max + rebound)
-        scale = ops.min(distance_a, distance_b)
-        close = ops.where(ops.abs(span) <= MEAN_PRESSURE_MIN_SPAN * ops.max(scale, 0.0), 1.0, 0.0)
-        difference = pressure_integral(sinkage_b, sinkage_max, modulus, exponent, unloading_modulus,
-                                       unloading_exponent) - pressure_integral(
-            sinkage_a, sinkage_max, modulus, exponent, unloading_modulus, unloading_exponent)
-        mean = difference / (close + (1.0 - close) * span)
-        middle = pressure(0.5 * (sinkage_a + sinkage_b), sinkage_max, modulus, exponent, unloading_modulus,
-                          unloading_exponent)
+        span = excess_b - excess_a
+        distance_a = ops.where(excess_a >= 0.0, sinkage_max + excess_a, excess_a + rebound)
+        distance_b = ops.where(excess_b >= 0.0, sinkage_max + excess_b, excess_b + rebound)
+        close = ops.where(ops.abs(span) <= MEAN_PRESSURE_MIN_SPAN * ops.max(ops.min(distance_a, distance_b), 0.0),
+                          1.0, 0.0)
+        power_u = unloading_exponent + 1.0
+        integral_a = unloading_modulus * power(ops.min(excess_a, 0.0) + rebound, power_u) / power_u + virgin_work(
+            sinkage_max, excess_a, modulus, exponent)
+        integral_b = unloading_modulus * power(ops.min(excess_b, 0.0) + rebound, power_u) / power_u + virgin_work(
+            sinkage_max, excess_b, modulus, exponent)
+        mean = (integral_b - integral_a) / (close + (1.0 - close) * span)
+        middle_excess = 0.5 * (excess_a + excess_b)
+        middle = ops.where(middle_excess >= 0.0, pressure_loading(sinkage_max + middle_excess, modulus, exponent),
+                           pressure_unloading(middle_excess + rebound, unloading_modulus, unloading_exponent))
         return close * middle + (1.0 - close) * mean
 
     return types.SimpleNamespace(
@@ -121,4 +135,5 @@ def make_laws(ops) -> types.SimpleNamespace:
         pressure=pressure, slippage=slippage, peak_angle=peak_angle, shear_strength=shear_strength,
         reverse_onset_slippage=reverse_onset_slippage, shear_stress=shear_stress, slip_sinkage=slip_sinkage,
         compaction_work=compaction_work, pressure_integral=pressure_integral, mean_pressure=mean_pressure,
+        virgin_work=virgin_work,
     )

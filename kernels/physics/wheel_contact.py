@@ -110,13 +110,17 @@ def make_wheel_contact(ops, laws, samples: int = 2):
             # depth runs monotonically between its ends and mean_pressure treats it as linear.
             behind, before = ahead - half_sample, ahead + half_sample
             middle = ops.min(ops.max(behind, 0.0), before)
-            depth_behind = reference - axle + ops.sqrt(ops.max(radius * radius - behind * behind, 1e-30))
-            depth_middle = reference - axle + ops.sqrt(ops.max(radius * radius - middle * middle, 1e-30))
-            depth_before = reference - axle + ops.sqrt(ops.max(radius * radius - before * before, 1e-30))
-            rear_part = laws.mean_pressure(depth_behind, depth_middle, ops.max(memory, bottom_depth), modulus,
-                                           exponent, unloading_modulus, unloading_exponent)
-            front_part = laws.mean_pressure(depth_middle, depth_before, memory, modulus, exponent, unloading_modulus,
-                                            unloading_exponent)
+            # depths below each part's memory, from the rim's rise above bottom dead centre, R - sqrt(R^2 - x^2),
+            # written without the cancellation: the rebound behind the wheel is micrometres deep
+            rise_behind = behind * behind / (radius + ops.sqrt(ops.max(radius * radius - behind * behind, 1e-30)))
+            rise_middle = middle * middle / (radius + ops.sqrt(ops.max(radius * radius - middle * middle, 1e-30)))
+            rise_before = before * before / (radius + ops.sqrt(ops.max(radius * radius - before * before, 1e-30)))
+            memory_rear = ops.max(memory, bottom_depth)
+            rear_part = laws.mean_pressure(bottom_depth - memory_rear - rise_behind, bottom_depth - memory_rear
+                                           - rise_middle, memory_rear, modulus, exponent, unloading_modulus,
+                                           unloading_exponent)
+            front_part = laws.mean_pressure(bottom_depth - memory - rise_middle, bottom_depth - memory - rise_before,
+                                            memory, modulus, exponent, unloading_modulus, unloading_exponent)
             sigma = under * ((middle - behind) * rear_part + (before - middle) * front_part) / (before - behind)
             touching = ops.where(sigma > 0.0, 1.0, 0.0)
             slip_now = laws.slippage(angle, entry, kappa, radius)

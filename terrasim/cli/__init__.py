@@ -20,6 +20,7 @@ COMMANDS = {
     "render": ("render", "render a saved run: rut images, profiles, videos, meshes (off-screen)"),
     "paper": ("paper", "regenerate Muro (1997): Figs 7-18, study tables, report.md claim by claim"),
     "wheel": ("wheel", "one wheel: driving and braking curves, the towed wheel, stress distributions"),
+    "optimise": ("optimise", "the best design by gradients: e (H, wheel width) for the largest T_Dmax on a slope"),
     "doctor": ("doctor", "check the install: versions, backends, devices and a short physics self-check"),
 }
 
