@@ -27,7 +27,8 @@ def test_every_package_folder_is_listed_in_pyproject():
             relative = init.parent.relative_to(base)
             found.add(".".join([package, *relative.parts]) if relative.parts else package)
         for data_folder in base.rglob("*"):
-            if data_folder.is_dir() and any(data_folder.glob("*.toml")) and "__pycache__" not in data_folder.parts:
+            holds_data = any(data_folder.glob("*.toml")) or any(data_folder.glob("*.csv"))
+            if data_folder.is_dir() and holds_data and "__pycache__" not in data_folder.parts:
                 relative = data_folder.relative_to(base)
                 found.add(".".join([package, *relative.parts]) if relative.parts else package)
     missing = found - listed
@@ -50,3 +51,21 @@ def test_analytic_never_imports_kernels():
     banned = re.compile(r"^\s*(from|import)\s+(terrasim\.kernels|warp|taichi)\b", re.MULTILINE)
     for source in (ROOT / "analytic").rglob("*.py"):
         assert not banned.search(source.read_text()), source
+
+
+def test_the_checkout_root_does_not_shadow_the_installed_package():
+    """Child processes (``python -m terrasim``, Ray workers) start with the checkout root first on sys.path; a
+    ``terrasim/`` folder there would hide the installed package and its mapped sub-packages (the source lives under
+    ``src/`` for this reason)."""
+    assert not (ROOT / "terrasim").exists()
+    code = "import terrasim.analytic, terrasim.design, terrasim.cli; print(terrasim.analytic.__name__)"
+    output = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT).stdout
+    assert output.strip() == "terrasim.analytic"
+
+
+def test_shipped_data_files_are_in_the_installed_package():
+    from importlib import resources
+
+    scenes = resources.files("terrasim.scenes")
+    assert any(entry.name.endswith(".toml") for entry in scenes.iterdir())
+    assert any(entry.name.endswith(".csv") for entry in scenes.joinpath("curves").iterdir())

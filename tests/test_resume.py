@@ -140,9 +140,9 @@ def test_every_output_file_is_written_through_the_atomic_helpers():
     writer = re.compile(r"(?<!io)\.write_text\(|\.write_bytes\(|open\([^)]*[\"'][wa]b?[\"']|\.to_parquet\(|"
                         r"\.to_csv\(|savefig\(|np\.save[z]?\(|cv2\.imwrite\(|VideoWriter\(|images\[0\]\.save\(")
     offenders = []
-    for folder in ("terrasim", "analytic", "vehicle", "kernels", "benchmarks"):
+    for folder in ("src/terrasim", "analytic", "vehicle", "kernels", "benchmarks"):
         for path in (root / folder).rglob("*.py"):
-            if path.relative_to(root).as_posix() == "terrasim/io.py":
+            if path.relative_to(root).as_posix() == "src/terrasim/io.py":
                 continue
             for number, line in enumerate(path.read_text().splitlines(), 1):
                 if writer.search(line) and "temporary" not in line:

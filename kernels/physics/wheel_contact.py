@@ -25,11 +25,19 @@ def make_wheel_contact(ops, laws, samples: int = 2):
     inverse_samples = 1.0 / float(samples)
 
     @ops.func
-    def lateral_cover(offset_y: float, half_cell: float, half_width: float) -> float:
-        """Fraction of a cell's width (centre offset_y from the wheel's mid-plane) under a wheel of half-width."""
-        low = ops.max(offset_y - half_cell, -half_width)
-        high = ops.min(offset_y + half_cell, half_width)
-        return ops.max(high - low, 0.0) / (2.0 * half_cell)
+    def edge_share(t: float) -> float:
+        """clamp(t, 0, 1), with the derivative at t = 1 kept and at t = 0 dropped: where a wheel's edge lies on a
+        cell boundary (B a whole number of cells) exactly one of the two cells carries d(cover)/dB, not none."""
+        return ops.where(t > 1.0, 1.0, ops.where(t > 0.0, t, 0.0))
+
+    @ops.func
+    def lateral_cover(jj: int, cell_size: float, wheel_offset_y: float, half_width: float) -> float:
+        """Fraction of cell column jj's width under a wheel (mid-plane at wheel_offset_y, half-width half_width).
+        The edges are taken in cell units, once per wheel, so both cells beside an edge see the same number (the
+        subtraction of a cell index is exact) and the tape's derivative is consistent with the area."""
+        upper = edge_share((wheel_offset_y + half_width) / cell_size - ops.real(jj))
+        lower = edge_share(ops.real(jj) + 1.0 - (wheel_offset_y - half_width) / cell_size)
+        return ops.max(upper + lower - 1.0, 0.0)
 
     @ops.func
     def cell_contact(
@@ -73,8 +81,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         friction = soil_table[wt, sid, L.SOIL_FRICTION]
         shear_rate = soil_table[wt, sid, L.SOIL_SHEAR_RATE]
 
-        cover = in_grid * lateral_cover((ops.real(jj) + 0.5) * cell_size - wheel[w, L.WHEEL_OFFSET_Y], 0.5 * cell_size,
-                                        0.5 * width)
+        cover = in_grid * lateral_cover(jj, cell_size, wheel[w, L.WHEEL_OFFSET_Y], 0.5 * width)
         centre_ahead = (ops.real(ii) + 0.5) * cell_size - wheel[w, L.WHEEL_OFFSET_X]
         reference = height_initial[wm, j, i] - displaced_in[ws, j, i]  # the column's surface before compaction
         memory = sinkage_max_in[ws, j, i]
@@ -192,8 +199,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
 
         # Every cell the wheel overlaps at all is pressed, as ``cell_contact`` counts it in contact: a partly covered
         # edge cell left unrutted would stand as a ledge at the rut's edge.
-        cover = lateral_cover((ops.real(jj) + 0.5) * cell_size - wheel[w, L.WHEEL_OFFSET_Y], 0.5 * cell_size,
-                              0.5 * width)
+        cover = lateral_cover(jj, cell_size, wheel[w, L.WHEEL_OFFSET_Y], 0.5 * width)
         along = (ops.real(ii) + 0.5) * cell_size
         in_track = ops.where(i == i_raw, 1.0, 0.0) * ops.where(j == j_raw, 1.0, 0.0) * ops.where(cover > 0.0, 1.0, 0.0) \
             * ops.where(along >= wheel[w, L.WHEEL_RUT_FROM], 1.0, 0.0) * ops.where(along < wheel[w, L.WHEEL_RUT_TO], 1.0, 0.0)

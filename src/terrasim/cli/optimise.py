@@ -2,7 +2,7 @@
 T_Dmax (driving layouts) or braking capacity -T_B-20 (braking layouts) on the scene's slope.
 
 Usage: terrasim optimise SCENE --out DIR [--over eccentricity] [--over pull_height] [--over width]
-       [--bounds eccentricity=-0.1667:0.1667] [--model analytic|grid] [--compare-grid 0.01]
+       [--bounds eccentricity=-0.1667:0.1667] [--model analytic|grid] [--compare-grid 0.01] [--max-iterations 50]
 The wheels are the analytic wheel (default) or the grid wheel at the scene's cell size (Warp, gradients by the
 tape), both in the paper's soil mode: the front soil of the scene, the rear soil of drive.rear_soil. Writes
 DIR/optimise.json (the design, the objective, iterations, equilibria solved, the grid search beside it),
@@ -32,11 +32,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", default="analytic", choices=["analytic", "grid"], help="wheel model")
     parser.add_argument("--compare-grid", type=float, default=None, metavar="STEP",
                         help="also run the paper study's grid search over e with this step, and compare")
+    parser.add_argument("--max-iterations", type=int, default=50, help="the optimiser's budget of iterations")
 
 
 def run(args: argparse.Namespace) -> int:
     from terrasim import io
     from terrasim.design.optimise import VARIABLES, Problem, grid_search, optimise
+    from terrasim.errors import check_range
     from terrasim.scene.scene import load_scene
     from terrasim.vehicle.geometry import Layout
 
@@ -60,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     fixed = {"eccentricity": vehicle.eccentricity, "pull_height": vehicle.pull_height, "width": vehicle.front_wheel.width}
     problem = Problem(vehicle, _models(args.model, scene), Layout(spec.drive.layout), slope, variables, bounds,
                       {k: v for k, v in fixed.items() if k != "width" or "width" in variables})
-    result = optimise(problem)
+    result = optimise(problem, max_iterations=int(check_range("--max-iterations", args.max_iterations, low=1)))
     if args.compare_grid is not None:
         grid = Problem(vehicle, problem.models, problem.layout, slope, variables, bounds, dict(problem.fixed))
         result["grid_search"] = grid_search(grid, float(args.compare_grid))

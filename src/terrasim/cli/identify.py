@@ -1,0 +1,123 @@
+"""Fit soil constants to measured wheel curves by least squares with gradients.
+
+Usage: terrasim identify CURVES.csv --out DIR [--soil front] [--fit k_c,k_phi,n,friction,shear_rate]
+       [--load 1470] [--radius 0.15] [--width 0.10] [--model analytic|grid] [--max-evaluations 200]
+CURVES.csv: SI columns slip and at least one of effective_force [N], sinkage [m], torque [N m]; optional load [N],
+width and radius [m] per row (else the options). --soil gives the starting values and the constants not fitted.
+Writes DIR/identify.json (fitted constants, relative uncertainty, correlations, what the data cannot resolve),
+DIR/fitted_soil.toml (a soil file scenes can use), DIR/fit.csv and DIR/fit.png (measured against fitted curves and
+the residuals). Exit code 1 when the fit does not converge (the last iterate and the reason are written and printed).
+Try it: terrasim identify scenes/curves/muro1997-front-synthetic.csv --out results/identify
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from terrasim.errors import TerrasimError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("curves", type=Path, help="CSV of measured operating points (SI)")
+    parser.add_argument("--out", required=True, type=Path, help="output folder")
+    parser.add_argument("--soil", default="front", help="starting soil: a shipped soil name or a soil .toml")
+    parser.add_argument("--fit", default="k_c,k_phi,n,friction,shear_rate", help="comma-separated soil constants")
+    parser.add_argument("--load", type=float, default=None, help="load per wheel [N] for rows without a load column")
+    parser.add_argument("--radius", type=float, default=None, help="wheel radius [m] (default: Table 2's wheel)")
+    parser.add_argument("--width", type=float, default=None, help="wheel width [m] (default: Table 2's wheel)")
+    parser.add_argument("--model", default="analytic", choices=["analytic", "grid"],
+                        help="analytic wheel (finite-difference sensitivities) or grid wheel (Warp tape, R/25)")
+    parser.add_argument("--max-evaluations", type=int, default=200, help="the fit's budget of model evaluations")
+
+
+def run(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from terrasim import io
+    from terrasim.design.identify import WheelModelFactory, identify, read_curves, soil_toml
+    from terrasim.errors import check_range
+    from terrasim.scene import load_soil, load_vehicle
+
+    start = load_soil(args.soil, field="--soil")
+    wheel = load_vehicle("muro1997").front_wheel
+    if args.radius is not None:
+        wheel = dataclasses.replace(wheel, radius=check_range("--radius", args.radius, low=0.0, low_open=True))
+    if args.width is not None:
+        wheel = dataclasses.replace(wheel, width=check_range("--width", args.width, low=0.0, low_open=True))
+    load = None if args.load is None else check_range("--load", args.load, low=0.0, low_open=True)
+    curves = read_curves(args.curves, load, wheel)
+    parameters = tuple(name.strip() for name in args.fit.split(",") if name.strip())
+    model = WheelModelFactory(kind=args.model)
+    if args.model == "grid":
+        from terrasim.kernels.registry import get_backend
+
+        model.backend = get_backend("warp")
+    report = identify(curves, start, parameters, model,
+                      max_evaluations=int(check_range("--max-evaluations", args.max_evaluations, low=1)))
+    fitted = dataclasses.replace(report["soil"], name=f"{start.name}-fitted")
+    args.out.mkdir(parents=True, exist_ok=True)
+    io.write_csv(args.out / "fit.csv", report["predictions"])
+    summary = {key: value for key, value in report.items() if key not in ("predictions", "soil", "start")}
+    summary.update(curves=str(args.curves), start_soil=start.name,
+                   fitted_soil={name: getattr(fitted, name) for name in parameters})
+    io.write_json(args.out / "identify.json", summary)
+    io.write_text(args.out / "fitted_soil.toml",
+                  soil_toml(fitted, f"fitted by terrasim identify to {args.curves.name} ({args.model} wheel)"))
+    _figure(args.out / "fit.png", report, curves)
+    _print(report, start)
+    if not report["converged"]:
+        raise TerrasimError(f"the fit did not converge: {report['reason']}; last iterate "
+                            f"{ {k: round(v, 6) for k, v in report['values'].items()} }")
+    return 0
+
+
+def _print(report: dict, start) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"identify ({report['model']} wheel): rms residual {report['rms_residual']:.3g} of the "
+                        f"curves' rms, {report['evaluations']} evaluations + {report['jacobians']} Jacobians",
+                  title_justify="left")
+    for column in ("constant", "start", "fitted (SI)", "relative std", "identifiable"):
+        table.add_column(column)
+    for name in report["parameters"]:
+        std = report["relative_std"][name]
+        table.add_row(name, f"{getattr(start, name):.5g}", f"{report['values'][name]:.5g}",
+                      "-" if not np.isfinite(std) else f"{100 * std:.2f} %",
+                      "yes" if report["identifiable"][name] else "[yellow]no")
+    console = Console()
+    console.print(table)
+    for note in report["notes"]:
+        console.print(f"[yellow]note: {note}")
+    console.print(("[green]converged: " if report["converged"] else "[red]not converged: ") + report["reason"])
+
+
+def _figure(path: Path, report: dict, curves) -> None:
+    from terrasim import io
+    from terrasim.plots.style import new_figure
+
+    measured = curves.measured
+    fig, axes = new_figure(2, len(measured), size=(4.2 * len(measured), 6.0), squeeze=False)
+    table = report["predictions"]
+    units = {"effective_force": ("T [N]", 1.0), "sinkage": ("s [mm]", 1e3), "torque": ("Q [N m]", 1.0)}
+    groups = table.groupby(["load", "width", "radius"], sort=True)
+    for column, name in enumerate(measured):
+        label, factor = units[name]
+        top, bottom = axes[0, column], axes[1, column]
+        for k, ((load, width, radius), rows) in enumerate(groups):
+            rows = rows.sort_values("slip")
+            tag = f"W {load:.0f} N, B {1e3 * width:.0f} mm"
+            top.plot(rows["slip"], factor * rows[f"{name}_measured"], "o", ms=3, color=f"C{k}", label=tag)
+            top.plot(rows["slip"], factor * rows[f"{name}_fitted"], "-", color=f"C{k}")
+            bottom.plot(rows["slip"], factor * (rows[f"{name}_measured"] - rows[f"{name}_fitted"]), "o", ms=3,
+                        color=f"C{k}")
+        top.set_ylabel(label)
+        top.set_title(f"{name}: measured (dots), fitted (lines)", fontsize=9)
+        bottom.axhline(0.0, color="0.5", lw=0.8)
+        bottom.set_xlabel("slip")
+        bottom.set_ylabel("residual " + label)
+        top.legend(fontsize=7)
+    io.save_figure(path, fig)

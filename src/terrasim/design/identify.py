@@ -1,0 +1,288 @@
+"""Soil identification: fit soil constants to measured wheel curves by least squares with gradients.
+
+Measured curves: one row per operating point, SI columns ``slip`` and at least one of ``effective_force`` [N],
+``sinkage`` [m], ``torque`` [N m]; optional ``load`` [N], ``width`` and ``radius`` [m] per row (several loads or
+wheel widths in one file). The model is the analytic wheel (sensitivities by finite differences) or the grid wheel
+(Warp's tape and the implicit-function theorem); SciPy's ``least_squares`` fits the logarithms of the constants, so
+they stay positive and the covariance reads as relative uncertainty.
+
+Each kind of measurement is scaled by its own root-mean-square, so forces and sinkages weigh alike. The uncertainty
+is the Gauss-Newton covariance s^2 (J^T J)^-1 at the fit, s^2 the residual variance. Constants the data cannot tell
+apart are named: with one wheel width, for instance, k_c and k_phi enter only as k_c/b + k_phi.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import least_squares
+
+from terrasim.analytic import Soil, Wheel, WheelOptions
+from terrasim.analytic.sensitivity import SOIL_PARAMETERS
+from terrasim.errors import InputError
+
+MEASURED = ("effective_force", "sinkage", "torque")
+DEFAULT_FIT = ("k_c", "k_phi", "n", "friction", "shear_rate")
+IDENTIFIABLE_STD = 0.5  # a constant with a relative standard deviation above this is reported as not identifiable
+CORRELATED = 0.995
+
+
+@dataclasses.dataclass
+class Curves:
+    """Measured operating points, validated."""
+
+    table: pd.DataFrame
+    measured: tuple  # which of MEASURED the file has
+
+    @property
+    def count(self) -> int:
+        return int(sum(self.table[name].notna().sum() for name in self.measured))
+
+
+def read_curves(path, load=None, wheel: Wheel | None = None) -> Curves:
+    """Read and check a curve file; ``load`` and ``wheel`` fill the columns a file does not have."""
+    try:
+        table = pd.read_csv(path, comment="#")
+    except FileNotFoundError:
+        raise InputError("curves", str(path), "an existing CSV file") from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as error:
+        raise InputError("curves", str(path), f"a CSV file ({error})") from None
+    return check_curves(table, load, wheel, source=str(path))
+
+
+def check_curves(table: pd.DataFrame, load=None, wheel: Wheel | None = None, source: str = "curves") -> Curves:
+    table = table.copy()
+    table.columns = [str(c).strip() for c in table.columns]
+    if "slip" not in table.columns:
+        raise InputError(f"{source}: columns", list(table.columns), "a 'slip' column and one of " + ", ".join(MEASURED))
+    measured = tuple(name for name in MEASURED if name in table.columns)
+    if not measured:
+        raise InputError(f"{source}: columns", list(table.columns), "at least one of " + ", ".join(MEASURED))
+    defaults = {"load": load, "width": wheel.width if wheel else None, "radius": wheel.radius if wheel else None}
+    for name, value in defaults.items():
+        if name not in table.columns:
+            if value is None:
+                raise InputError(f"{source}: {name}", "missing", f"a '{name}' column or the --{name} option")
+            table[name] = value
+    for name in ("slip", "load", "width", "radius", *measured):
+        numbers = pd.to_numeric(table[name], errors="coerce")
+        bad = numbers.isna() & table[name].notna() | (numbers.isin([np.inf, -np.inf]))
+        if bad.any():
+            row = int(np.flatnonzero(bad.to_numpy())[0])
+            raise InputError(f"{source}: {name}[row {row + 1}]", table[name].iloc[row], "a finite number (SI)")
+        table[name] = numbers
+    for name in ("slip", "load", "width", "radius"):
+        if table[name].isna().any():
+            row = int(np.flatnonzero(table[name].isna().to_numpy())[0])
+            raise InputError(f"{source}: {name}[row {row + 1}]", "empty", "a number")
+    if ((table["slip"] <= -1.0) | (table["slip"] >= 1.0)).any():
+        raise InputError(f"{source}: slip", table["slip"].min(), "slips in (-1, 1)")
+    for name in ("load", "width", "radius"):
+        if (table[name] <= 0.0).any():
+            raise InputError(f"{source}: {name}", float(table[name].min()), "> 0")
+    return Curves(table.reset_index(drop=True), measured)
+
+
+@dataclasses.dataclass
+class WheelModelFactory:
+    """Builds the model's predictions: ``predict(soil, curves) -> {measured: array}`` and their sensitivities."""
+
+    kind: str = "analytic"
+    options: WheelOptions = dataclasses.field(default_factory=WheelOptions)
+    backend: object = None
+    cell_fraction: int = 25  # grid: cell size R / cell_fraction
+
+    def groups(self, curves: Curves):
+        keys = curves.table[["radius", "width"]].drop_duplicates().itertuples(index=False)
+        for radius, width in keys:
+            rows = np.flatnonzero(((curves.table["radius"] == radius) & (curves.table["width"] == width)).to_numpy())
+            yield Wheel(radius=float(radius), width=float(width)), rows
+
+    def evaluate(self, soil: Soil, curves: Curves, parameters, with_gradient: bool):
+        """(predictions {name: (rows,)}, sensitivities {name: {parameter: (rows,)}} or None, statuses)."""
+        count = len(curves.table)
+        predictions = {name: np.full(count, np.nan) for name in curves.measured}
+        gradients = {name: {p: np.full(count, np.nan) for p in parameters} for name in curves.measured}
+        status = np.full(count, "ok", dtype=object)
+        for wheel, rows in self.groups(curves):
+            load = curves.table["load"].to_numpy()[rows]
+            slip = curves.table["slip"].to_numpy()[rows]
+            solution, model = self._solve(soil, wheel, load, slip)
+            status[rows] = np.asarray(solution.status, dtype=object).reshape(-1)
+            for name in curves.measured:
+                predictions[name][rows] = np.asarray(getattr(solution, name), dtype=float).reshape(-1)
+            if with_gradient:
+                sens = model.sensitivities(solution, parameters, curves.measured)
+                for name in curves.measured:
+                    for p in parameters:
+                        gradients[name][p][rows] = np.asarray(sens[name][p], dtype=float).reshape(-1)
+        return predictions, (gradients if with_gradient else None), status
+
+    def _solve(self, soil, wheel, load, slip):
+        if self.kind == "analytic":
+            from terrasim.vehicle.wheel_model import AnalyticWheelModel
+
+            model = AnalyticWheelModel(soil, wheel, self.options)
+            return model.solve(load, slip), model
+        from terrasim.kernels.grid_wheel import flat_patch_wheel
+
+        model = flat_patch_wheel(self.backend, soil, wheel, wheel.radius / self.cell_fraction, self.options)
+        return model.solve(load, slip), model
+
+
+def identify(curves: Curves, start: Soil, parameters=DEFAULT_FIT, model: WheelModelFactory | None = None,
+             max_evaluations: int = 200) -> dict:
+    """Least-squares fit of ``parameters`` (names of ``Soil`` fields) from ``start``; returns the report."""
+    parameters = tuple(parameters)
+    for name in parameters:
+        if name not in SOIL_PARAMETERS:
+            raise InputError("--fit", name, "soil constants: " + ", ".join(SOIL_PARAMETERS))
+        if getattr(start, name) <= 0.0:
+            raise InputError(f"start.{name}", getattr(start, name), "> 0 (constants are fitted in log space)")
+    if curves.count <= len(parameters):
+        raise InputError("curves", f"{curves.count} measured values",
+                         f"more than the {len(parameters)} constants fitted ({', '.join(parameters)})")
+    model = model or WheelModelFactory()
+    measured = {name: curves.table[name].to_numpy(dtype=float) for name in curves.measured}
+    scale = {name: float(np.sqrt(np.nanmean(values ** 2))) or 1.0 for name, values in measured.items()}
+    present = {name: np.isfinite(values) for name, values in measured.items()}
+    counter = {"evaluations": 0, "jacobians": 0}
+    cache = {}
+
+    def soil_at(theta):
+        return start.replace(**{name: float(np.exp(t)) for name, t in zip(parameters, theta)})
+
+    def evaluate(theta, with_gradient):
+        key = (tuple(np.round(theta, 15)), with_gradient)
+        if key not in cache:
+            counter["jacobians" if with_gradient else "evaluations"] += 1
+            cache.clear()
+            cache[key] = model.evaluate(soil_at(theta), curves, parameters, with_gradient)
+        return cache[key]
+
+    def residuals(theta):
+        predictions, _, status = evaluate(theta, False)
+        parts = [np.where(status == "ok", (predictions[n] - measured[n]) / scale[n], 1e3)[present[n]]
+                 for n in curves.measured]
+        return np.concatenate(parts)
+
+    def jacobian(theta):
+        _, gradients, status = evaluate(theta, True)
+        values = np.exp(theta)
+        columns = []
+        for k, p in enumerate(parameters):
+            column = [np.where(status == "ok", gradients[n][p] * values[k] / scale[n], 0.0)[present[n]]
+                      for n in curves.measured]
+            columns.append(np.concatenate(column))
+        return np.stack(columns, axis=1)
+
+    theta0 = np.log([getattr(start, name) for name in parameters])
+    started = time.perf_counter()
+    try:
+        fit = least_squares(residuals, theta0, jac=jacobian, method="trf", x_scale=1.0, max_nfev=max_evaluations,
+                            bounds=(theta0 - np.log(100.0), theta0 + np.log(100.0)))
+        converged, reason, theta = bool(fit.success) and fit.status > 0, str(fit.message), fit.x
+    except InputError as error:  # a trial soil outside the domain of the laws
+        converged, reason, theta = False, f"a trial soil left the laws' domain: {error}", theta0
+        fit = None
+    final_soil = soil_at(theta)
+    predictions, _, status = model.evaluate(final_soil, curves, parameters, False)
+    r = residuals(theta)
+    J = jacobian(theta)
+    report = _uncertainty(J, r, parameters, theta, curves)
+    report.update(
+        converged=converged and bool(np.all(status == "ok")),
+        reason=reason if np.all(status == "ok") else f"{reason}; some points did not solve: {sorted(set(status))}",
+        soil=final_soil, start=start, parameters=parameters, model=model.kind,
+        rms_residual=float(np.sqrt(np.mean(r ** 2))), scale=scale, evaluations=counter["evaluations"],
+        jacobians=counter["jacobians"], seconds=time.perf_counter() - started,
+        predictions=pd.DataFrame({**{"slip": curves.table["slip"], "load": curves.table["load"],
+                                     "width": curves.table["width"], "radius": curves.table["radius"]},
+                                  **{f"{n}_measured": measured[n] for n in curves.measured},
+                                  **{f"{n}_fitted": predictions[n] for n in curves.measured}, "status": status}),
+    )
+    return report
+
+
+def _uncertainty(J, r, parameters, theta, curves) -> dict:
+    """Relative standard deviations and correlations from the Gauss-Newton covariance; the combinations the data
+    cannot resolve (near-null directions of J^T J)."""
+    dof = max(len(r) - len(parameters), 1)
+    variance = float(np.sum(r ** 2) / dof)
+    _, singular, vt = np.linalg.svd(J, full_matrices=False)
+    tolerance = singular[0] * 1e-8 if singular.size else 0.0
+    # the pseudo-inverse over the directions the data resolve; a constant with weight in a direction they do not
+    # resolve has no finite uncertainty
+    resolved = singular > tolerance
+    if variance > 0:
+        resolved &= np.sqrt(variance) / np.maximum(singular, 1e-300) <= IDENTIFIABLE_STD
+    inverse = np.where(resolved, 1.0 / np.maximum(singular, 1e-300) ** 2, 0.0)
+    covariance = (vt.T * inverse) @ vt * variance
+    std = np.sqrt(np.clip(np.diag(covariance), 0.0, np.inf))
+    unresolved = []
+    for k in np.flatnonzero(~resolved):
+        weights = vt[k]
+        involved = np.abs(weights) > 0.2
+        std = np.where(involved, np.inf, std)
+        names = [parameters[i] for i in np.argsort(-np.abs(weights)) if involved[i]]
+        unresolved.append({"combination": {parameters[i]: float(weights[i]) for i in range(len(parameters))
+                                           if involved[i]}, "names": names})
+    with np.errstate(invalid="ignore", divide="ignore"):
+        finite = np.where(np.isfinite(std) & (std > 0), std, np.nan)
+        correlation = covariance / np.outer(finite, finite)
+    widths = sorted(set(curves.table["width"]))
+    notes = []
+    for item in unresolved:
+        names = set(item["names"])
+        if {"k_c", "k_phi"} <= names and len(widths) == 1:
+            values = dict(zip(parameters, np.exp(theta)))
+            modulus = values["k_c"] / widths[0] + values["k_phi"]
+            notes.append(f"k_c and k_phi enter only as k_c/b + k_phi at the one wheel width b = {widths[0]:g} m "
+                         f"(fitted: {modulus:.4g} N m^-(n+2)): curves at a second width separate them")
+        else:
+            notes.append("the data constrain only a combination of " + ", ".join(item["names"]))
+    return {
+        "values": {name: float(np.exp(t)) for name, t in zip(parameters, theta)},
+        "relative_std": {name: float(s) for name, s in zip(parameters, std)},  # std of log(value)
+        "correlation": {a: {b: float(correlation[i, j]) if np.isfinite(correlation[i, j]) else None
+                            for j, b in enumerate(parameters)} for i, a in enumerate(parameters)},
+        "identifiable": {name: bool(np.isfinite(s) and s <= IDENTIFIABLE_STD) for name, s in zip(parameters, std)},
+        "unresolved": unresolved, "notes": notes, "residual_std": float(np.sqrt(variance)),
+    }
+
+
+def soil_toml(soil: Soil, description: str) -> str:
+    """A soil file (SI units) that scenes and ``terrasim wheel --soil`` read."""
+    return "\n".join([
+        f'name = "{soil.name}"', f'description = "{description}"', 'units = "SI"', "",
+        "[loading]", f"k_c = {soil.k_c!r}", f"k_phi = {soil.k_phi!r}", f"n = {soil.n!r}", "",
+        "[unloading]", f"k_c = {soil.k_c_unload!r}", f"k_phi = {soil.k_phi_unload!r}", f"n = {soil.n_unload!r}", "",
+        "[shear]", f"m_c = {soil.cohesion!r}", f"m_f = {soil.friction!r}", f"a = {soil.shear_rate!r}", "",
+        "[slip_sinkage]", f"c0 = {soil.slip_sinkage_coefficient!r}", f"c1 = {soil.slip_sinkage_pressure_exponent!r}",
+        f"c2 = {soil.slip_sinkage_slippage_exponent!r}", ""])
+
+
+def synthetic_curves(soil: Soil, wheel_widths=(0.10,), loads=(1470.0,), radius: float = 0.15,
+                     slips=np.round(np.arange(-0.30, 0.401, 0.05), 3), noise: float = 0.02, seed: int = 0,
+                     options: WheelOptions | None = None) -> pd.DataFrame:
+    """Curves made by the analytic wheel with multiplicative Gaussian noise (for tests and demonstrations)."""
+    from terrasim.analytic import solve_wheel
+
+    rng = np.random.default_rng(seed)
+    rows = []
+    for width in wheel_widths:
+        for load in loads:
+            solution = solve_wheel(soil, Wheel(radius=radius, width=width), load, np.asarray(slips, dtype=float),
+                                   options or WheelOptions())
+            for k, slip in enumerate(slips):
+                row = {"slip": float(slip), "load": load, "width": width, "radius": radius}
+                for name in MEASURED:
+                    row[name] = float(solution.__dict__[name][k]) * (1.0 + noise * rng.standard_normal())
+                rows.append(row)
+    return pd.DataFrame(rows)
+
+
+__all__ = ["identify", "read_curves", "check_curves", "synthetic_curves", "Curves", "WheelModelFactory"]
