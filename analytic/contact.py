@@ -35,6 +35,7 @@ class ContactState:
         peak_angle: theta_p clipped to [0, theta_f] for a braked wheel, -inf for driving [rad].
         slippage_peak: j_p, slippage at theta_p (0 when theta_p >= theta_f, unused when driving) [m].
         reverse_angle: theta_q, where the slippage has fallen to j_q (clipped to the contact) [rad].
+        speed: travel speed V [m/s], for the damping of an SCM soil (the rim sinks at V tan(theta)).
     """
 
     sinkage_static: np.ndarray
@@ -46,6 +47,7 @@ class ContactState:
     peak_angle: np.ndarray
     slippage_peak: np.ndarray
     reverse_angle: np.ndarray
+    speed: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,7 +79,7 @@ class ContactIntegrals:
     shear_vertical: np.ndarray
 
 
-def contact_state(sinkage_static, kappa, soil: Soil, wheel: Wheel) -> ContactState:
+def contact_state(sinkage_static, kappa, soil: Soil, wheel: Wheel, speed: float = 0.0) -> ContactState:
     """Entry, exit, peak and reverse-onset angles for each (s0, kappa) of the batch."""
     sinkage_static, kappa = np.broadcast_arrays(
         np.asarray(sinkage_static, dtype=float), np.asarray(kappa, dtype=float)
@@ -107,6 +109,7 @@ def contact_state(sinkage_static, kappa, soil: Soil, wheel: Wheel) -> ContactSta
         peak_angle=peak_angle,
         slippage_peak=slippage_peak,
         reverse_angle=reverse_angle,
+        speed=speed,
     )
 
 
@@ -169,13 +172,15 @@ def stresses_at(angle, state: ContactState, soil: Soil, wheel: Wheel, *, distanc
     pressure_front = laws.pressure_loading(depth_front, soil.loading_modulus(wheel.width), soil.n)
     pressure_rear = laws.pressure_unloading(gap_rear, soil.unloading_modulus(wheel.width), soil.n_unload)
     pressure = np.where(inside, np.where(front, pressure_front, pressure_rear), 0.0)
+    if soil.damping > 0.0:  # SCM's viscous term (eq S3): the rim sinks into the soil at V tan(theta)
+        pressure = laws.damped_pressure(pressure, soil.damping, state.speed * np.tan(angle))
 
     chord = 2.0 * np.cos(0.5 * (entry + angle)) * np.sin(0.5 * distance_to_entry)  # sin theta_f - sin theta
     slippage = radius * (distance_to_entry - kappa * chord)  # eq 10 / eq 13
     rising = angle >= expand(state.peak_angle)
     slippage_peak = np.where(rising, slippage, expand(state.slippage_peak))
     strength = laws.shear_strength(pressure, soil.cohesion, soil.friction)
-    shear = laws.shear_stress(slippage, slippage_peak, strength, soil.shear_rate)
+    shear = laws.shear_stress_for(soil.law)(slippage, slippage_peak, strength, soil.shear_rate)
     shear = np.where(inside, shear, 0.0)
     return Stresses(angle=angle, pressure=pressure, shear=shear, slippage=np.where(inside, slippage, 0.0))
 

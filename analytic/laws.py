@@ -196,6 +196,42 @@ def shear_stress(slippage_now, slippage_peak, strength, shear_rate):
     return np.where(slippage_now >= slippage_peak, traction, after_peak)
 
 
+def janosi_traction(slippage, strength, shear_rate):
+    """Janosi-Hanamoto: tau = tau_max (1 - exp(-a j)) (eq 11; SCM's eq S4 with J = 1/a) [Pa]."""
+    return strength * (1.0 - np.exp(np.minimum(-shear_rate * slippage, 0.0)))
+
+
+def scm_reverse_shear(slippage_now, slippage_peak, strength, shear_rate):
+    """SCM after the sliding reversed at j_p: opposing it, on the displacement accumulated along the path,
+    j_p + (j_p - j): tau = -tau_max (1 - exp(-a (2 j_p - j))) [Pa]."""
+    path = 2.0 * slippage_peak - slippage_now
+    return -strength * (1.0 - np.exp(np.minimum(-shear_rate * path, 0.0)))
+
+
+def shear_stress_scm(slippage_now, slippage_peak, strength, shear_rate):
+    """Shear stress of Chrono's SCM (Janosi-Hanamoto on the accumulated shear displacement, opposing the sliding;
+    ``terrasim.analytic.scm`` eq S4) [Pa].
+
+    While the rim slides forward over the soil (j rising, j >= j_p) it is Muro's traction (``janosi_traction``).
+    Once the sliding reverses (a braked wheel behind its peak angle) the stress turns to oppose the new sliding
+    direction at once (``scm_reverse_shear``); Muro's untraction branch unloads gradually instead (eq 15).
+    Same arguments as ``shear_stress``.
+    """
+    return np.where(slippage_now >= slippage_peak, janosi_traction(slippage_now, strength, shear_rate),
+                    scm_reverse_shear(slippage_now, slippage_peak, strength, shear_rate))
+
+
+def shear_stress_for(law: str):
+    """The shear law of a soil law (``Soil.law``)."""
+    return shear_stress_scm if law == "scm" else shear_stress
+
+
+def damped_pressure(pressure, damping, sinking_speed):
+    """SCM's viscous term: sigma + R v_n, unilateral (never a pull), where the soil already carries a pressure
+    (``terrasim.analytic.scm`` eq S3) [Pa]. v_n: the rim's speed into the soil, V tan(theta) in steady rolling."""
+    return np.where(pressure > 0.0, np.maximum(pressure + damping * sinking_speed, 0.0), 0.0)
+
+
 def slip_sinkage(pressure_max, slippage_max, coefficient, pressure_exponent, slippage_exponent):
     """Sinkage added by slippage, s_s = c0 sigma_max^c1 |j|max^c2 [m] (plate slip-sinkage test; muro_model 3.10 SS1).
 

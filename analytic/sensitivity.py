@@ -18,7 +18,7 @@ from terrasim.analytic.soil import Soil, Wheel
 from terrasim.analytic.wheel import DEFAULT_OPTIONS, WheelOptions, solve_wheel
 from terrasim.errors import InputError
 
-SOIL_PARAMETERS = tuple(field.name for field in dataclasses.fields(Soil) if field.name != "name")
+SOIL_PARAMETERS = tuple(field.name for field in dataclasses.fields(Soil) if field.name not in ("name", "law"))
 WHEEL_PARAMETERS = ("radius", "width")
 OPERATING_PARAMETERS = ("load", "slip")
 PARAMETERS = OPERATING_PARAMETERS + WHEEL_PARAMETERS + SOIL_PARAMETERS

@@ -10,7 +10,10 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from terrasim.errors import check_range
+from terrasim.errors import InputError, check_range
+
+
+LAWS = ("muro", "scm")  # soil laws; the index is the kernels' code for it (layout.SOIL_LAW)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,6 +40,10 @@ class Soil:
         slip_sinkage_coefficient: c0 of s_s = c0 p^c1 j^c2 with s, j in m and p in Pa [m^(1-c2) Pa^-c1].
         slip_sinkage_pressure_exponent: c1 [-].
         slip_sinkage_slippage_exponent: c2 [-].
+        law: ``"muro"`` (Muro's shear states) or ``"scm"`` (Chrono SCM's: the shear opposes the sliding, eq S4 of
+            ``terrasim.analytic.scm``); an SCM soil is a Muro soil with k_phi_unload = K, n_unload = 1, k_c_unload = 0
+            (elastic unloading) and no slip sinkage, made by ``ScmSoil.to_soil``.
+        damping: R, SCM's viscous term: sigma += R v_n, v_n the rim's speed into the soil [Pa s/m]; 0 for Muro.
     """
 
     name: str
@@ -52,9 +59,14 @@ class Soil:
     slip_sinkage_coefficient: float = 0.0
     slip_sinkage_pressure_exponent: float = 1.0
     slip_sinkage_slippage_exponent: float = 1.0
+    law: str = "muro"
+    damping: float = 0.0
 
     def __post_init__(self):
         field = f"soil[{self.name}]"
+        if self.law not in LAWS:
+            raise InputError(f"{field}.law", self.law, "one of " + ", ".join(LAWS))
+        check_range(f"{field}.damping", self.damping, low=0.0)
         check_range(f"{field}.k_c", self.k_c, low=0.0)
         check_range(f"{field}.k_phi", self.k_phi, low=0.0)
         check_range(f"{field}.n", self.n, low=0.0, high=2.0, low_open=True)

@@ -26,7 +26,7 @@ from scipy.optimize import elementwise
 
 from terrasim.analytic import contact, laws, resultants
 from terrasim.analytic.soil import Soil, Wheel
-from terrasim.errors import InputError
+from terrasim.errors import InputError, check_range
 
 STATUS_OK = "ok"
 STATUS_TOO_SOFT = "sinkage-exceeds-radius"
@@ -44,6 +44,7 @@ SKID_TOLERANCES = {"xatol": 1e-12, "xrtol": 0.0}
 
 # Skid bracket for the towed wheel: Q(0) > 0 (a wheel at zero slip still drives, eq 10), and at -0.6 every
 # soil of this model is deep in reverse traction, Q < 0.
+PAPER_SPEED = 0.0707  # m/s, Table 2's 7.07 cm/s
 TOWED_SKID_LOWS = (-0.6, -0.5, -0.4, -0.33, -0.25, -0.2, -0.15, -0.1, -0.05)  # deep ends tried in turn
 
 
@@ -58,13 +59,16 @@ class WheelOptions:
         vertical_balance: ``"paper"``: B R int(sigma cos) = W - (Q/R) sin(theta_e) (default); ``"exact"``:
             B R int(sigma cos + tau sin) = W; ``"normal"``: B R int(sigma cos) = W.
         slip_sinkage: add the slip sinkage s_s = c0 sigma_m^c1 |j|max^c2 to the reported sinkage (default True).
+        speed: travel speed V [m/s] (default Table 2's 7.07 cm/s); only an SCM soil's damping reads it.
     """
 
     force_angle: Literal["centroid", "entry", "resultant"] = "centroid"
     vertical_balance: Literal["paper", "exact", "normal"] = "paper"
     slip_sinkage: bool = True
+    speed: float = PAPER_SPEED
 
     def __post_init__(self):
+        check_range("options.speed", self.speed, low=0.0, high=100.0)
         if self.force_angle not in ("centroid", "entry", "resultant"):
             raise InputError("options.force_angle", self.force_angle, "one of centroid, entry, resultant")
         if self.vertical_balance not in ("paper", "exact", "normal"):
@@ -130,7 +134,8 @@ class WheelSolution:
 
     def distribution(self, count: int = 181) -> contact.Stresses:
         """sigma(theta), tau(theta), j(theta) on ``count`` angles from -theta_r to theta_f, per operating point."""
-        state = contact.contact_state(self.sinkage_static, laws.travel_ratio(self.slip), self.soil, self.wheel)
+        state = contact.contact_state(self.sinkage_static, laws.travel_ratio(self.slip), self.soil, self.wheel,
+                                      self.options.speed)
         fraction = np.linspace(0.0, 1.0, count)
         span = (state.entry_angle + state.exit_angle)[..., None]
         angle = -state.exit_angle[..., None] + span * fraction
@@ -158,7 +163,7 @@ def validate_operating_point(load, slip) -> tuple[np.ndarray, np.ndarray]:
 
 def _forces(sinkage_static, kappa, soil: Soil, wheel: Wheel, options: WheelOptions):
     """Contact state, integrals, force angle and wheel forces at a static sinkage (no equilibrium imposed)."""
-    state = contact.contact_state(sinkage_static, kappa, soil, wheel)
+    state = contact.contact_state(sinkage_static, kappa, soil, wheel, options.speed)
     totals = contact.integrate(state, soil, wheel)
     angle = resultants.force_angle(options.force_angle, totals.normal_vertical, totals.normal_moment,
                                    totals.normal_horizontal, state.entry_angle)

@@ -18,6 +18,7 @@ SUITES = {
     "render": "benchmarks.render_video",
     "sweep": "benchmarks.sweep_batching",
     "roofline": "benchmarks.roofline",
+    "scm-rig": "benchmarks.scm_rig",
 }
 
 

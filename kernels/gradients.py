@@ -53,6 +53,8 @@ def grid_wheel_sensitivities(solution: GridWheelSolution, parameters=PARAMETERS,
     backend = grid.backend
     if not hasattr(backend, "contact_jacobian"):
         raise InputError("backend", backend.name, "warp (gradients use Warp's tape)")
+    if grid.bekker_width != "fixed":
+        raise InputError("bekker_b", grid.bekker_width, "fixed: with SCM's patch b the modulus depends on the solution")
     if getattr(grid, "use_upstream", False):
         raise InputError("soil_mode", "memory", "paper: gradients of a wheel in the rut of another are not taken")
     inputs = tuple(dict.fromkeys(parameters + (("slip",) if towed else ())))
@@ -99,6 +101,8 @@ def _kernel_derivatives(grid, axle, kappa, sums, state) -> dict:
                    "slip": wheel_grads[:, :, L.WHEEL_KAPPA] * _travel_ratio_slope(kappa)[:, None]}
     for name, column in _KERNEL_COLUMN.items():
         derivatives[name] = wheel_grads[:, :, column]
+    # with a fixed Bekker b the width is also the b of k_c / b + k_phi (its own column of the wheel table)
+    derivatives["width"] = derivatives["width"] + wheel_grads[:, :, L.WHEEL_BEKKER_WIDTH]
     for name in SOIL_PARAMETERS:
         derivatives[name] = soil_grads[:, :, soil_row, L.SOIL_FIELDS.index(name)]
     derivatives["load"] = np.zeros_like(derivatives["axle"])

@@ -10,6 +10,7 @@ steady rolling leaves behind into a new ``TerrainState``: compaction memory, lar
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 
@@ -45,6 +46,8 @@ MAX_CELL_FRACTION = 1.0 / 5.0  # cell size at most R/5: coarser grids cannot res
 # a 10 mm patch in 15 mm cells) can still leave a balance that steps across zero: such a point is flagged, with the
 # advice to refine the grid, instead of reported with a wrong sinkage.
 BALANCE_TOLERANCE = 1e-3
+PATCH_ITERATIONS = 12  # SCM's patch b: fixed-point steps (b moves with l ~ sinkage^(1/2): a few suffice)
+PATCH_TOLERANCE = 1e-5  # of the wheel width (1 um for a 10 cm wheel: float32 sinkages move b by ~0.1 um)
 STATUS_UNRESOLVED = "contact-unresolved"
 DEFAULT_SAMPLES = 2
 
@@ -55,6 +58,7 @@ class GridWheelSolution(WheelSolution):
 
     axle_height: np.ndarray = None
     grid_wheel: "GridWheel" = None
+    bekker_width: np.ndarray = None  # Bekker's b the solve used per point: the width, or SCM's patch 2A/P [m]
 
     def distribution(self, count: int = 181):  # noqa: D102 - the analytic profile would misrepresent the grid
         raise NotImplementedError("the grid wheel has no analytic stress profile; read the state arrays instead")
@@ -71,7 +75,8 @@ def met_surface(sums, axle_height, radius):
     return np.where(surface > 0.5 * L.NO_SURFACE, surface, axle_height - radius)
 
 
-def wheel_quantities(sums, axle_height, slip, load, soil, wheel: Wheel, options: WheelOptions) -> dict:
+def wheel_quantities(sums, axle_height, slip, load, soil, wheel: Wheel, options: WheelOptions,
+                     bekker_width=None) -> dict:
     """The wheel-level quantities of one grid wheel per world, from its reduced resultants (host, float64, SI).
 
     A pure function of its inputs, so that ``terrasim.kernels.gradients`` can differentiate it; the wheel-level
@@ -84,7 +89,8 @@ def wheel_quantities(sums, axle_height, slip, load, soil, wheel: Wheel, options:
     sinkage_static = surface - (axle_height - radius)
     entry = np.arccos(1.0 - np.clip(sinkage_static, 0.0, radius) / radius)
     pressure_max = get("pressure_max")
-    rebound = analytic_laws.recovery(pressure_max, soil.unloading_modulus(width), soil.n_unload)
+    bekker_width = width if bekker_width is None else bekker_width
+    rebound = analytic_laws.recovery(pressure_max, soil.unloading_modulus(bekker_width), soil.n_unload)
     exit_angle = np.arccos(np.clip(1.0 - rebound / radius, -1.0, 1.0))
     driving_force = get("torque") / radius
     angle = resultants.force_angle(options.force_angle, get("normal_vertical"), get("normal_moment"),
@@ -125,12 +131,19 @@ class GridWheel:
             otherwise ``upstream`` is ignored (``paper`` mode).
         device_solve: solve the axle heights on the device (bisection, no host round trip per step; a CUDA graph
             in Warp). Default: on CUDA devices; the host's bracketing root finder elsewhere.
+        bekker_width: Bekker's b in k_c / b + k_phi: ``"fixed"``, the wheel width (Muro's model), or ``"patch"``,
+            SCM's 2A/P of the contact patch (eq S5 of ``terrasim.analytic.scm``), found with the solve by fixed-point
+            iteration: the patch is l x B with l = R (sin theta_f + sin theta_r), b = l B / (l + B).
     """
 
     def __init__(self, model: TerrainModel, state: TerrainState, wheel: Wheel, position: tuple[float, float] | None = None,
                  options: WheelOptions = DEFAULT_OPTIONS, samples: int = DEFAULT_SAMPLES, use_upstream: bool = False,
-                 device_solve: bool | None = None):
+                 device_solve: bool | None = None, bekker_width: str = "fixed"):
+        from terrasim.analytic.scm import check_bekker_width
+
         self.model, self.state, self.wheel, self.options = model, state, wheel, options
+        self.bekker_width = check_bekker_width(bekker_width)
+        self._patch_width = None  # per-world b while a patch solve iterates (None: the wheel width)
         self.backend = model.backend
         self.samples = int(samples)
         self.use_upstream = use_upstream
@@ -186,6 +199,8 @@ class GridWheel:
         table[:, L.WHEEL_KAPPA] = kappa
         table[:, L.WHEEL_SLIP_SINKAGE] = 1.0 if self.options.slip_sinkage else 0.0
         table[:, L.WHEEL_RUT_FROM], table[:, L.WHEEL_RUT_TO] = -1e9, 1e9
+        table[:, L.WHEEL_BEKKER_WIDTH] = self.wheel.width if self._patch_width is None else self._patch_width
+        table[:, L.WHEEL_SPEED] = self.options.speed
         return table
 
     def _arguments(self, state: TerrainState, table: np.ndarray, window=None, window_cells=None) -> LaunchArguments:
@@ -259,6 +274,49 @@ class GridWheel:
     # --- the protocol -------------------------------------------------------------------------------------------
     def solve(self, load, slip, upstream=None) -> GridWheelSolution:
         """The wheel in equilibrium at each (load [N], signed slip); one world per operating point."""
+        load, slip = validate_operating_point(load, slip)
+        return self._at_patch_width(lambda: self._solve_at_width(load, slip, upstream), load.size)
+
+    def _at_patch_width(self, solve_at_width, worlds: int) -> GridWheelSolution:
+        """``solve_at_width()`` at the wheel width, or for SCM's patch b (eq S5) at the fixed point b = b(patch of
+        the solution at b): each pass a whole solve at one b (smooth in its inputs), b then updated from the entry
+        and exit angles. It contracts by ~0.15 per pass."""
+        if self.bekker_width == "fixed":
+            return solve_at_width()
+        from terrasim.analytic.scm import rectangle_bekker_width
+
+        width = np.full(worlds, self.wheel.width)
+        try:
+            for _ in range(PATCH_ITERATIONS):
+                self._patch_width = width
+                solution = solve_at_width()
+                entry = np.asarray(solution.entry_angle, dtype=float).reshape(-1)
+                exit_angle = np.asarray(solution.exit_angle, dtype=float).reshape(-1)
+                length = self.wheel.radius * (np.sin(entry) + np.sin(exit_angle))
+                updated = np.where(np.isfinite(length), rectangle_bekker_width(length, self.wheel.width), width)
+                settled = np.max(np.abs(updated - width)) <= PATCH_TOLERANCE * self.wheel.width
+                width = updated
+                if settled:
+                    return solution  # it carries the b it was solved at
+            return with_status(solution, np.where(solution.status == STATUS_OK, STATUS_NO_CONVERGENCE,
+                                                  solution.status))
+        finally:
+            self._patch_width = None
+
+    @contextlib.contextmanager
+    def _width_of(self, solution):
+        """Evaluate at the Bekker width a solution was solved at (SCM's patch b; the wheel width otherwise)."""
+        if self.bekker_width == "fixed" or solution.bekker_width is None:
+            yield
+            return
+        self._patch_width = np.asarray(solution.bekker_width, dtype=float).reshape(-1)
+        try:
+            yield
+        finally:
+            self._patch_width = None
+
+    def _solve_at_width(self, load, slip, upstream=None) -> GridWheelSolution:
+        """``solve`` at the present Bekker width (``_patch_width``, or the wheel width)."""
         load, slip = validate_operating_point(load, slip)
         shape = load.shape
         load, slip = load.reshape(-1), slip.reshape(-1)
@@ -371,13 +429,16 @@ class GridWheel:
         if sums is None:
             sums = self.resultants(safe_axle, analytic_laws.travel_ratio(slip), state)
         soil = self.soil
-        q = wheel_quantities(sums, safe_axle, slip, load, soil, self.wheel, self.options)
+        q = wheel_quantities(sums, safe_axle, slip, load, soil, self.wheel, self.options,
+                             None if self._patch_width is None else self._patch_width)
         status = flag_outside_model(status, q["sinkage_static"], q["sinkage"], q["recovery"], self.wheel.radius)
         good = status == STATUS_OK
         nan = lambda a: np.where(good, a, np.nan)  # noqa: E731
         return GridWheelSolution(
             load=load, slip=slip, **{name: nan(q[name]) for name in QUANTITIES}, status=status,
             soil=soil, wheel=self.wheel, options=self.options, axle_height=nan(axle), grid_wheel=self,
+            bekker_width=np.broadcast_to(self.wheel.width if self._patch_width is None else self._patch_width,
+                                         np.shape(load)).copy(),
         )
 
     def sensitivities(self, solution, parameters, outputs, towed: bool = False) -> dict:
@@ -395,20 +456,32 @@ class GridWheel:
     def solve_towed(self, load, upstream=None) -> GridWheelSolution:
         """The towed wheel: the skid at which Q = 0, bracketed in [-0.6, 0] as the analytic wheel does."""
         load, _ = validate_operating_point(load, 0.0)
+        return self._at_patch_width(lambda: self._solve_towed_at_width(load, upstream), load.size)
+
+    def _solve_towed_at_width(self, load, upstream=None) -> GridWheelSolution:
         shape = load.shape
         load = load.reshape(-1)
-        torque = lambda skid, weight: self.solve(weight, skid, upstream).torque  # noqa: E731
+        patch = self._patch_width  # per world; the root finder evaluates subsets of the worlds, each at its own b
+
+        def torque(skid, weight, width=patch):
+            self._patch_width = width
+            try:
+                return self._solve_at_width(weight, skid, upstream).torque
+            finally:
+                self._patch_width = patch
+
         low, bracketed, status = towed_skid_bracket(torque, load)
         skid = np.zeros(load.shape)
         if np.any(bracketed):
             count = int(bracketed.sum())
-            root = elementwise.find_root(torque, (low[bracketed], np.zeros(count)), args=(load[bracketed],),
+            extra = () if patch is None else (np.asarray(patch)[bracketed],)
+            root = elementwise.find_root(torque, (low[bracketed], np.zeros(count)), args=(load[bracketed], *extra),
                                          tolerances=dict(SKID_TOLERANCES, xatol=1e-6))
             skid[bracketed] = root.x
             failed = status[bracketed]
             failed[~root.success] = STATUS_NO_CONVERGENCE
             status[bracketed] = failed
-        solution = self.solve(load, np.where(status == STATUS_OK, skid, 0.0), upstream)
+        solution = self._solve_at_width(load, np.where(status == STATUS_OK, skid, 0.0), upstream)
         solution = with_status(solution, np.where(solution.status == STATUS_OK, status, solution.status))
         return _reshape(solution, shape)
 
@@ -425,8 +498,8 @@ class GridWheel:
 
         Args:
             whole_length: the rut runs the whole length of the terrain (a steady pass), else only the window.
-            passed: (x_from, x_to) [m]: write only the cells whose centre bottom dead centre passed over, for a
-                traverse step (overrides ``whole_length``).
+            passed: (x_from, x_to) [m], scalars or one per world: write only the cells whose centre bottom dead
+                centre passed over, for a traverse step (overrides ``whole_length``).
             state: the state to start from (default: the wheel's own).
         """
         axle = np.asarray(solution.axle_height, dtype=float).reshape(-1)
@@ -436,7 +509,8 @@ class GridWheel:
         state_in = self.state if state is None else state
         state_out = state_for_worlds(self.backend, state_in, worlds)
         window, cells = self.window, self.window_cells
-        table = self._wheel_table(lifted, kappa, worlds)
+        with self._width_of(solution):
+            table = self._wheel_table(lifted, kappa, worlds)
         if passed is not None:
             corner = self.model.origin[0] + window[0] * self.model.cell_size
             table[:, L.WHEEL_RUT_FROM], table[:, L.WHEEL_RUT_TO] = passed[0] - corner, passed[1] - corner
@@ -452,7 +526,8 @@ def _fused(wheel: "GridWheel", solution: GridWheelSolution):
     axle = np.asarray(solution.axle_height, dtype=float).reshape(-1)
     kappa = analytic_laws.travel_ratio(np.asarray(solution.slip, dtype=float).reshape(-1))
     state_out = state_for_worlds(wheel.backend, wheel.state, axle.size)
-    table = wheel._wheel_table(np.where(np.isfinite(axle), axle, 1e3), kappa, axle.size)
+    with wheel._width_of(solution):
+        table = wheel._wheel_table(np.where(np.isfinite(axle), axle, 1e3), kappa, axle.size)
     sums = wheel.backend.contact_and_leave_rut(wheel._arguments(wheel.state, table),
                                                wheel._arguments(state_out, table), wheel.samples)
     return sums, state_out
@@ -467,7 +542,7 @@ def _reshape(solution: GridWheelSolution, shape) -> GridWheelSolution:
 
 
 def flat_patch_wheel(backend, soil, wheel: Wheel, cell_size: float, options: WheelOptions = DEFAULT_OPTIONS,
-                     samples: int = DEFAULT_SAMPLES, margin_cells: int = 6) -> GridWheel:
+                     samples: int = DEFAULT_SAMPLES, margin_cells: int = 6, bekker_width: str = "fixed") -> GridWheel:
     """A wheel at the centre of a fresh, flat patch of one soil just larger than its footprint: the grid twin of
     the analytic wheel (``terrasim wheel --model grid``, the vehicle in ``paper`` mode)."""
     from terrasim.kernels.terrain import build_terrain
@@ -475,4 +550,4 @@ def flat_patch_wheel(backend, soil, wheel: Wheel, cell_size: float, options: Whe
     margin = margin_cells * cell_size
     model, state = build_terrain(backend, length=2.0 * wheel.radius + 2.0 * margin, width=wheel.width + 2.0 * margin,
                                  cell_size=cell_size, soils=[soil])
-    return GridWheel(model, state, wheel, options=options, samples=samples)
+    return GridWheel(model, state, wheel, options=options, samples=samples, bekker_width=bekker_width)

@@ -13,9 +13,11 @@ import numpy as np
 SOIL_FIELDS = (
     "k_c", "k_phi", "n", "k_c_unload", "k_phi_unload", "n_unload", "cohesion", "friction", "shear_rate",
     "slip_sinkage_coefficient", "slip_sinkage_pressure_exponent", "slip_sinkage_slippage_exponent",
+    "law",  # 0 Muro, 1 SCM (the index in terrasim.analytic.soil.LAWS)
+    "damping",
 )
 SOIL_K_C, SOIL_K_PHI, SOIL_N, SOIL_K_C_UNLOAD, SOIL_K_PHI_UNLOAD, SOIL_N_UNLOAD, SOIL_COHESION, SOIL_FRICTION, \
-    SOIL_SHEAR_RATE, SOIL_C0, SOIL_C1, SOIL_C2 = range(len(SOIL_FIELDS))
+    SOIL_SHEAR_RATE, SOIL_C0, SOIL_C1, SOIL_C2, SOIL_LAW, SOIL_DAMPING = range(len(SOIL_FIELDS))
 SOIL_COLUMNS = len(SOIL_FIELDS)
 
 # Wheel table: (worlds, WHEEL_COLUMNS). Positions are relative to the corner of the wheel's window (cell (j0, i0)),
@@ -23,9 +25,12 @@ SOIL_COLUMNS = len(SOIL_FIELDS)
 # slip_sinkage is 1 where the soil update applies the slip-sinkage law, 0 where the wheel model switches it off.
 # rut_from, rut_to: the soil update writes only cells whose centre lies in [rut_from, rut_to) along x (same origin
 # as offset_x): the stretch bottom dead centre passed over in this step.
-WHEEL_FIELDS = ("offset_x", "offset_y", "axle_height", "radius", "width", "kappa", "slip_sinkage", "rut_from", "rut_to")
+# bekker_width: Bekker's b in k_c / b + k_phi, the wheel width (Muro, SCM "fixed") or the contact patch's 2A/P (SCM
+# "patch"); speed: the travel speed V [m/s], for SCM's damping (the rim sinks into a column at V tan(theta)).
+WHEEL_FIELDS = ("offset_x", "offset_y", "axle_height", "radius", "width", "kappa", "slip_sinkage", "rut_from", "rut_to",
+                "bekker_width", "speed")
 WHEEL_OFFSET_X, WHEEL_OFFSET_Y, WHEEL_AXLE_HEIGHT, WHEEL_RADIUS, WHEEL_WIDTH, WHEEL_KAPPA, WHEEL_SLIP_SINKAGE, \
-    WHEEL_RUT_FROM, WHEEL_RUT_TO = range(len(WHEEL_FIELDS))
+    WHEEL_RUT_FROM, WHEEL_RUT_TO, WHEEL_BEKKER_WIDTH, WHEEL_SPEED = range(len(WHEEL_FIELDS))
 WHEEL_COLUMNS = len(WHEEL_FIELDS)
 
 # Contribution of one cell to its wheel's resultants: first the sums, then the maxima.
@@ -53,4 +58,8 @@ CONTRIBUTION_COUNT = len(CONTRIBUTION_FIELDS)
 
 def soil_row(soil) -> np.ndarray:
     """One row of the soil table from a ``terrasim.analytic.Soil``."""
-    return np.array([getattr(soil, name) for name in SOIL_FIELDS], dtype=float)
+    from terrasim.analytic.soil import LAWS
+
+    values = {name: getattr(soil, name) for name in SOIL_FIELDS if name != "law"}
+    values["law"] = LAWS.index(soil.law)
+    return np.array([values[name] for name in SOIL_FIELDS], dtype=float)

@@ -19,6 +19,7 @@ import pytest
 from terrasim.analytic import solve_towed_wheel, solve_wheel
 from terrasim.analytic.sensitivity import SOIL_PARAMETERS, wheel_sensitivities
 from terrasim.cli import main
+from terrasim.errors import InputError
 from terrasim.kernels import flat_patch_wheel, get_backend
 from terrasim.kernels.gradients import grid_wheel_sensitivities
 
@@ -65,7 +66,10 @@ def _central(evaluate, name, soil, wheel, loads, slips, relative_step, floor):
     if name not in ("load", "slip"):
         step = float(np.max(step))
     above = evaluate(*_changed(name, value + step, soil, wheel, loads, slips))
-    below = evaluate(*_changed(name, value - step, soil, wheel, loads, slips))
+    try:
+        below = evaluate(*_changed(name, value - step, soil, wheel, loads, slips))
+    except InputError:  # at the edge of the input's domain (a damping of 0): one-sided
+        return above, evaluate(soil, wheel, loads, slips), step
     return above, below, 2.0 * step
 
 

@@ -77,6 +77,27 @@ def make_laws(ops) -> types.SimpleNamespace:
         return ops.where(slippage_now >= slippage_peak, traction, after_peak)
 
     @ops.func
+    def janosi_traction(slippage: float, strength: float, shear_rate: float) -> float:
+        """tau_max (1 - exp(-a j)) (analytic.laws.janosi_traction)."""
+        return strength * (1.0 - ops.exp(ops.min(-shear_rate * slippage, 0.0)))
+
+    @ops.func
+    def scm_reverse_shear(slippage_now: float, slippage_peak: float, strength: float, shear_rate: float) -> float:
+        """-tau_max (1 - exp(-a (2 j_p - j))) (analytic.laws.scm_reverse_shear)."""
+        return -strength * (1.0 - ops.exp(ops.min(-shear_rate * (2.0 * slippage_peak - slippage_now), 0.0)))
+
+    @ops.func
+    def shear_stress_scm(slippage_now: float, slippage_peak: float, strength: float, shear_rate: float) -> float:
+        """SCM: traction while sliding forward, then opposing the reversed sliding (analytic.laws.shear_stress_scm)."""
+        return ops.where(slippage_now >= slippage_peak, janosi_traction(slippage_now, strength, shear_rate),
+                         scm_reverse_shear(slippage_now, slippage_peak, strength, shear_rate))
+
+    @ops.func
+    def damped_pressure(pressure: float, damping: float, sinking_speed: float) -> float:
+        """sigma + R v_n where the soil carries a pressure, never below 0 (analytic.laws.damped_pressure)."""
+        return ops.where(pressure > 0.0, ops.max(pressure + damping * sinking_speed, 0.0), 0.0)
+
+    @ops.func
     def slip_sinkage(pressure_max: float, slippage_max: float, coefficient: float, pressure_exponent: float,
                      slippage_exponent: float) -> float:
         """s_s = c0 sigma^c1 |j|^c2 (analytic.laws.slip_sinkage)."""
@@ -134,6 +155,8 @@ def make_laws(ops) -> types.SimpleNamespace:
         pressure_loading=pressure_loading, recovery=recovery, pressure_unloading=pressure_unloading,
         pressure=pressure, slippage=slippage, peak_angle=peak_angle, shear_strength=shear_strength,
         reverse_onset_slippage=reverse_onset_slippage, shear_stress=shear_stress, slip_sinkage=slip_sinkage,
+        shear_stress_scm=shear_stress_scm, janosi_traction=janosi_traction, scm_reverse_shear=scm_reverse_shear,
+        damped_pressure=damped_pressure,
         compaction_work=compaction_work, pressure_integral=pressure_integral, mean_pressure=mean_pressure,
         virgin_work=virgin_work,
     )

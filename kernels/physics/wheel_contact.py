@@ -73,10 +73,15 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         width = wheel[w, L.WHEEL_WIDTH]
         axle = wheel[w, L.WHEEL_AXLE_HEIGHT]
         kappa = wheel[w, L.WHEEL_KAPPA]
-        modulus = soil_table[wt, sid, L.SOIL_K_C] / width + soil_table[wt, sid, L.SOIL_K_PHI]
+        bekker_width = wheel[w, L.WHEEL_BEKKER_WIDTH]  # b of k_c / b + k_phi: the width, or SCM's patch 2A/P
+        modulus = soil_table[wt, sid, L.SOIL_K_C] / bekker_width + soil_table[wt, sid, L.SOIL_K_PHI]
         exponent = soil_table[wt, sid, L.SOIL_N]
-        unloading_modulus = soil_table[wt, sid, L.SOIL_K_C_UNLOAD] / width + soil_table[wt, sid, L.SOIL_K_PHI_UNLOAD]
+        unloading_modulus = soil_table[wt, sid, L.SOIL_K_C_UNLOAD] / bekker_width \
+            + soil_table[wt, sid, L.SOIL_K_PHI_UNLOAD]
         unloading_exponent = soil_table[wt, sid, L.SOIL_N_UNLOAD]
+        law = soil_table[wt, sid, L.SOIL_LAW]
+        damping = soil_table[wt, sid, L.SOIL_DAMPING]
+        speed = wheel[w, L.WHEEL_SPEED]
         cohesion = soil_table[wt, sid, L.SOIL_COHESION]
         friction = soil_table[wt, sid, L.SOIL_FRICTION]
         shear_rate = soil_table[wt, sid, L.SOIL_SHEAR_RATE]
@@ -128,12 +133,22 @@ def make_wheel_contact(ops, laws, samples: int = 2):
                                            unloading_exponent)
             front_part = laws.mean_pressure(bottom_depth - memory - rise_middle, bottom_depth - memory - rise_before,
                                             memory, modulus, exponent, unloading_modulus, unloading_exponent)
-            sigma = under * ((middle - behind) * rear_part + (before - middle) * front_part) / (before - behind)
+            sigma_static = under * ((middle - behind) * rear_part + (before - middle) * front_part) / (before - behind)
+            # SCM's damping (eq S3): the rim sinks into this column at V tan(theta); 0 for a Muro soil
+            sigma = laws.damped_pressure(sigma_static, damping, speed * sine / cosine)
             touching = ops.where(sigma > 0.0, 1.0, 0.0)
             slip_now = laws.slippage(angle, entry, kappa, radius)
             slip_peak = ops.where(angle >= peak, slip_now, slippage_peak)
-            tau = touching * laws.shear_stress(slip_now, slip_peak, laws.shear_strength(sigma, cohesion, friction),
-                                               shear_rate)
+            strength = laws.shear_strength(sigma, cohesion, friction)
+            tau_muro = laws.shear_stress(slip_now, slip_peak, strength, shear_rate)
+            # SCM's stress turns at once where the sliding reverses (a braked wheel's peak angle): each part of the
+            # sample's stretch takes its own side's law, so the torque varies continuously as the peak moves
+            # across a sample (Muro's untraction branch is continuous there already)
+            ahead_of_peak = ops.where(kappa > 1.0, ops.min(ops.max(
+                (before - radius * ops.sin(peak)) / (before - behind), 0.0), 1.0), 1.0)
+            tau_scm = ahead_of_peak * laws.janosi_traction(slip_now, strength, shear_rate) + (
+                1.0 - ahead_of_peak) * laws.scm_reverse_shear(slip_now, slippage_peak, strength, shear_rate)
+            tau = touching * ops.where(law > 0.5, tau_scm, tau_muro)
             tangent = sine / cosine
             normal_vertical += sigma * sample_area
             normal_moment += sigma * sine * sample_area
@@ -142,7 +157,8 @@ def make_wheel_contact(ops, laws, samples: int = 2):
             torque += tau * radius * sample_area / cosine
             shear_vertical += tau * tangent * sample_area
             contact_area += touching * sample_area
-            pressure_max = ops.max(pressure_max, sigma * ops.where(cover > 0.0, 1.0, 0.0))
+            # the largest static pressure: the soil's memory (the damping adds to the stress, not to the yield)
+            pressure_max = ops.max(pressure_max, sigma_static * ops.where(cover > 0.0, 1.0, 0.0))
             slippage_max = ops.max(slippage_max, touching * ops.where(cover > 0.0, ops.abs(slip_now), 0.0))
             entry_surface = ops.max(entry_surface, ops.where(sigma * cover > 0.0, surface, L.NO_SURFACE))
 
@@ -192,9 +208,10 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         width = wheel[w, L.WHEEL_WIDTH]
         axle = wheel[w, L.WHEEL_AXLE_HEIGHT]
         kappa = wheel[w, L.WHEEL_KAPPA]
-        modulus = soil_table[wt, sid, L.SOIL_K_C] / width + soil_table[wt, sid, L.SOIL_K_PHI]
+        modulus = soil_table[wt, sid, L.SOIL_K_C] / wheel[w, L.WHEEL_BEKKER_WIDTH] + soil_table[wt, sid, L.SOIL_K_PHI]
         exponent = soil_table[wt, sid, L.SOIL_N]
-        unloading_modulus = soil_table[wt, sid, L.SOIL_K_C_UNLOAD] / width + soil_table[wt, sid, L.SOIL_K_PHI_UNLOAD]
+        unloading_modulus = soil_table[wt, sid, L.SOIL_K_C_UNLOAD] / wheel[w, L.WHEEL_BEKKER_WIDTH] \
+            + soil_table[wt, sid, L.SOIL_K_PHI_UNLOAD]
         unloading_exponent = soil_table[wt, sid, L.SOIL_N_UNLOAD]
 
         # Every cell the wheel overlaps at all is pressed, as ``cell_contact`` counts it in contact: a partly covered

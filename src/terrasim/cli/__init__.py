@@ -21,6 +21,7 @@ COMMANDS = {
     "paper": ("paper", "regenerate Muro (1997): Figs 7-18, study tables, report.md claim by claim"),
     "wheel": ("wheel", "one wheel: driving and braking curves, the towed wheel, stress distributions"),
     "optimise": ("optimise", "the best design by gradients: e (H, wheel width) for the largest T_Dmax on a slope"),
+    "rig": ("rig", "a single-wheel test rig on the grid: constant speed and slip, steady sinkage, pull, torque"),
     "identify": ("identify", "fit soil constants to measured wheel curves (least squares with gradients)"),
     "doctor": ("doctor", "check the install: versions, backends, devices and a short physics self-check"),
 }

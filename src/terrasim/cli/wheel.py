@@ -1,6 +1,7 @@
 """One rigid wheel on a shipped soil: driving and braking curves, the towed wheel, and the stress distributions.
 
 Usage: terrasim wheel --soil front --load 1470 --slip 0:0.4:0.01 --skid -0.4:0:0.01 --out results/wheel
+       [--model grid --cell-size 0.005] [--soil-law scm --elastic-K 5e8 --damping-R 3e4 --bekker-b fixed|patch]
 Writes DIR/wheel.csv (one row per operating point, SI), DIR/wheel_curves.png and DIR/stress_distribution.png.
 """
 
@@ -11,7 +12,8 @@ from pathlib import Path
 
 from terrasim import io
 from terrasim.analytic import Wheel, WheelOptions
-from terrasim.errors import check_range
+from terrasim.analytic.scm import soil_under_law
+from terrasim.errors import InputError, check_range
 from terrasim.scene import load_soil, load_vehicle
 from terrasim.wheel_curves import parse_range, wheel_curves
 
@@ -33,11 +35,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--backend", default="warp", choices=["numpy", "warp", "taichi"], help="grid kernel backend")
     parser.add_argument("--device", default="cpu", help="grid device: cpu, cuda or cuda:N")
     parser.add_argument("--cell-size", type=float, default=None, help="grid cell size [m] (default R/50)")
+    add_soil_law_arguments(parser)
+    parser.add_argument("--speed", type=float, default=0.0707, help="travel speed [m/s] (SCM damping reads it)")
     parser.add_argument("--out", required=True, type=Path, help="output folder")
 
 
+def add_soil_law_arguments(parser: argparse.ArgumentParser) -> None:
+    """--soil-law, --elastic-K, --damping-R, --bekker-b (shared by ``terrasim wheel`` and ``terrasim rig``)."""
+    parser.add_argument("--soil-law", default="auto", choices=["auto", "muro", "scm"],
+                        help="the soil's own law (auto), or SCM's (a Muro soil's loading and shear constants under "
+                             "SCM, with --elastic-K and --damping-R; terrasim/analytic/scm.py)")
+    parser.add_argument("--elastic-K", type=float, default=None,
+                        help="SCM elastic stiffness K [Pa/m] (default: the soil's, or 5e8 for a Muro soil)")
+    parser.add_argument("--damping-R", type=float, default=None,
+                        help="SCM damping R [Pa s/m] (default: the soil's, or 3e4 for a Muro soil)")
+    parser.add_argument("--bekker-b", default="fixed", choices=["fixed", "patch"],
+                        help="Bekker's b: the wheel width, or SCM's contact patch 2A/P (grid only)")
+
+
 def run(args: argparse.Namespace) -> int:
-    soil = load_soil(args.soil, field="--soil")
+    soil = soil_under_law(load_soil(args.soil, field="--soil"), args.soil_law, args.elastic_K, args.damping_R)
+    if args.bekker_b == "patch" and args.model != "grid":
+        raise InputError("--bekker-b", "patch", "fixed with --model analytic (the patch b is a grid feature)")
     default_wheel = load_vehicle("muro1997").front_wheel
     wheel = Wheel(
         radius=default_wheel.radius if args.radius is None else check_range("--radius", args.radius, low=0.0, low_open=True),
@@ -47,8 +66,8 @@ def run(args: argparse.Namespace) -> int:
     slips = parse_range(args.slip, "--slip", sign=+1)
     skids = parse_range(args.skid, "--skid", sign=-1)
     options = WheelOptions(
-        force_angle=args.force_angle, vertical_balance=args.vertical_balance, slip_sinkage=not args.no_slip_sinkage
-    )
+        force_angle=args.force_angle, vertical_balance=args.vertical_balance, slip_sinkage=not args.no_slip_sinkage,
+        speed=check_range("--speed", args.speed, low=0.0, high=100.0))
     grid = None
     title = f"{soil.name}, W = {load:.0f} N, R = {wheel.radius:g} m, B = {wheel.width:g} m"
     if args.model == "grid":
@@ -57,8 +76,9 @@ def run(args: argparse.Namespace) -> int:
         backend = get_backend(args.backend, args.device)
         cell_size = wheel.radius / 50 if args.cell_size is None else check_range(
             "--cell-size", args.cell_size, low=0.0, low_open=True)
-        grid = flat_patch_wheel(backend, soil, wheel, cell_size, options)
-        title += f", grid {1e3 * cell_size:.2f} mm, {backend.describe()}"
+        grid = flat_patch_wheel(backend, soil, wheel, cell_size, options, bekker_width=args.bekker_b)
+        title += f", grid {1e3 * cell_size:.2f} mm, {backend.describe()}" + (", patch b" if args.bekker_b == "patch"
+                                                                             else "")
     table, solutions = wheel_curves(soil, wheel, load, slips, skids, options, wheel_model=grid)
     write_wheel_outputs(args.out, table, solutions if grid is None else {}, title)
     towed = table[table["mode"] == "towed"].iloc[0]

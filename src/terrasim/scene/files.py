@@ -6,6 +6,8 @@ imported.
 
 from __future__ import annotations
 
+import re
+
 import sys
 from pathlib import Path
 from typing import TypeVar
@@ -59,8 +61,17 @@ def validate(model: type[Model], data: object, *, source: str, prefix: str = "")
         raise SceneError(source, [_problem(item, prefix) for item in error.errors()]) from None
 
 
+_VALIDATOR_TAG = re.compile(r"^function-(?:after|before|wrap|plain)\[.*, (\w+)\]$")
+
+
+def _location_part(part) -> str:
+    """A union member validated with a model validator is tagged 'function-after[check(), Model]': name it Model."""
+    match = _VALIDATOR_TAG.match(str(part))
+    return match.group(1) if match else str(part)
+
+
 def _problem(item: dict, prefix: str) -> tuple[str, object, str]:
-    location = ".".join(str(part) for part in item["loc"])
+    location = ".".join(_location_part(part) for part in item["loc"])
     field = f"{prefix}.{location}" if prefix and location else (prefix or location or "<root>")
     value = item.get("input")
     if item["type"] == "missing":
@@ -70,6 +81,8 @@ def _problem(item: dict, prefix: str) -> tuple[str, object, str]:
     message = item["msg"]
     if message.startswith("Input should be "):
         message = message[len("Input should be "):]
+    if message.startswith("Value error, "):  # a model validator's own message
+        message = message[len("Value error, "):]
     if isinstance(value, dict):
         value = "{...}"
     return field, value, message

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from terrasim import units
 from terrasim.analytic.soil import Soil, Wheel
@@ -56,22 +56,71 @@ class UnresolvedValues(StrictModel):
     values: list[float] = Field(default_factory=list)
 
 
+class ScmParameters(StrictModel):
+    """Chrono SCM's soil parameters under SCM's names, SI (``terrasim.analytic.scm``): Bekker Kphi [Pa/m^n],
+    Kc [Pa/m^(n-1)], n; Mohr cohesion [Pa] and friction angle [deg]; Janosi J [m]; elastic K [Pa/m] (> Kphi);
+    damping R [Pa s/m]."""
+
+    Bekker_Kphi: float = Field(ge=0.0)
+    Bekker_Kc: float = Field(ge=0.0)
+    Bekker_n: float = Field(gt=0.0, le=2.0)
+    Mohr_cohesion: float = Field(ge=0.0)
+    Mohr_friction: float = Field(gt=0.0, lt=90.0)
+    Janosi_shear: float = Field(gt=0.0)
+    elastic_K: float = Field(gt=0.0)
+    damping_R: float = Field(default=0.0, ge=0.0)
+
+    @model_validator(mode="after")
+    def _elastic_above_plastic(self):
+        if self.elastic_K <= self.Bekker_Kphi:
+            raise ValueError(f"elastic_K = {self.elastic_K:g} must exceed Bekker_Kphi = {self.Bekker_Kphi:g} Pa/m "
+                             "(SCM's elastic range lies above the plastic one)")
+        return self
+
+
 class SoilFile(StrictModel):
-    """A soil of the soil library (``scenes/soils/*.toml``) or an inline ``[soil]`` table of a scene."""
+    """A soil of the soil library (``scenes/soils/*.toml``) or an inline ``[soil]`` table of a scene: Muro's
+    constants (``[loading]``, ``[unloading]``, ``[shear]``, ``[slip_sinkage]``), or ``law = "scm"`` and an ``[scm]``
+    table under Chrono SCM's names (SI)."""
 
     name: str = Field(min_length=1)
     aliases: list[str] = Field(default_factory=list)
     description: str = ""
     source: str = ""
     units: UnitSystem
-    loading: PressureCurve
-    unloading: PressureCurve
-    shear: ShearCurve
+    law: Literal["muro", "scm"] = "muro"
+    loading: PressureCurve | None = None
+    unloading: PressureCurve | None = None
+    shear: ShearCurve | None = None
     slip_sinkage: SlipSinkageCurve | None = None
+    scm: ScmParameters | None = None
     unresolved: UnresolvedValues | None = None
+
+    @model_validator(mode="after")
+    def _tables_of_the_law(self):
+        if self.law == "scm":
+            if self.scm is None:
+                raise ValueError("law = 'scm' needs an [scm] table (Bekker_Kphi, Bekker_Kc, Bekker_n, Mohr_cohesion, "
+                                 "Mohr_friction, Janosi_shear, elastic_K, damping_R)")
+            if self.units != "SI":
+                raise ValueError("an SCM soil is written in SI units (units = 'SI'), as SCM takes them")
+            extra = [name for name in ("loading", "unloading", "shear", "slip_sinkage") if getattr(self, name)]
+            if extra:
+                raise ValueError(f"an SCM soil has no [{extra[0]}] table: its constants are in [scm]")
+        else:
+            missing = [name for name in ("loading", "unloading", "shear") if getattr(self, name) is None]
+            if missing:
+                raise ValueError(f"a Muro soil needs a [{missing[0]}] table (or law = 'scm' and an [scm] table)")
+            if self.scm is not None:
+                raise ValueError("an [scm] table needs law = 'scm'")
+        return self
 
     def to_soil(self) -> Soil:
         """The SI ``Soil`` the physics reads."""
+        if self.law == "scm":
+            from terrasim.analytic.scm import ScmSoil
+
+            return ScmSoil(name=self.name, **self.scm.model_dump()).to_soil()
         loading, unloading, shear = self.loading, self.unloading, self.shear
         slip = self.slip_sinkage or SlipSinkageCurve(c0=0.0, c1=1.0, c2=1.0)
         if self.units == "paper":

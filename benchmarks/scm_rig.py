@@ -1,0 +1,45 @@
+"""The paper's wheel (R 0.15 m, B 0.10 m, 1470 N, 0.0707 m/s) on Table 1's front soil under Chrono SCM's law
+(K = 5e8 Pa/m, R = 3e4 Pa s/m) in the single-wheel rig: steady sinkage, drawbar pull and torque at 10, 5 and 2.5 mm
+grids and slips 0, 0.1, 0.2, 0.3, with fixed b and patch b, beside the analytic SCM wheel (fixed b); and the wall
+time per rig step (the four slips are worlds of one launch). Prints a table of physics and timing."""
+
+from __future__ import annotations
+
+import numpy as np
+
+SLIPS = (0.0, 0.1, 0.2, 0.3)
+
+
+def run(quick: bool = False, names=("warp",), devices=("cpu",)) -> list[dict]:
+    from terrasim.analytic import WheelOptions, solve_wheel
+    from terrasim.analytic.scm import ScmSoil
+    from terrasim.kernels.registry import get_backend
+    from terrasim.scene import load_soil, load_vehicle
+    from terrasim.simulation.wheel_rig import run_wheel_rig
+
+    soil = ScmSoil.from_muro(load_soil("front"), 5e8, 3e4).to_soil()
+    wheel = load_vehicle().front_wheel
+    options = WheelOptions(speed=0.0707)
+    analytic = solve_wheel(soil, wheel, np.full(len(SLIPS), 1470.0), np.array(SLIPS), options)
+    rows = [{"suite": "scm-rig", "case": "analytic, fixed b", "backend": "analytic", "device": "cpu",
+             **{f"i={i:g} s [mm] / T [N] / Q [N m]": f"{1e3 * s:.3f} / {t:.1f} / {q:.2f}"
+                for i, s, t, q in zip(SLIPS, analytic.sinkage, analytic.effective_force, analytic.torque)}}]
+    cells = (0.01, 0.005) if quick else (0.01, 0.005, 0.0025)
+    for name in names:
+        for device in devices:
+            backend = get_backend(name, device)
+            for cell in cells:
+                for mode in ("fixed", "patch"):
+                    distance = max(0.12, 24 * cell) if not quick else 0.08
+                    result = run_wheel_rig(backend, soil, wheel, 1470.0, SLIPS, cell, distance=distance,
+                                           options=options, bekker_width=mode)
+                    steady = result.steady.set_index("slip")
+                    rows.append({"suite": "scm-rig", "case": f"grid {1e3 * cell:g} mm, {mode} b", "backend": name,
+                                 "device": device, **{
+                                     f"i={i:g} s [mm] / T [N] / Q [N m]":
+                                         f"{1e3 * steady.loc[i, 'sinkage_mean']:.3f} / "
+                                         f"{steady.loc[i, 'effective_force_mean']:.1f} / "
+                                         f"{steady.loc[i, 'torque_mean']:.2f}" for i in SLIPS},
+                                 "b at i=0.2 [mm]": 1e3 * float(steady.loc[0.2, "bekker_width_m_mean"]),
+                                 "steps": result.steps, "ms per step": 1e3 * result.seconds_per_step})
+    return rows

@@ -1,0 +1,128 @@
+"""A single-wheel test rig on the soil grid: the wheel driven along a soil bin at constant speed and slip (each slip a
+world of the same launches), its load carried by the soil, its rut left behind; steady sinkage, drawbar pull
+(effective force) and torque.
+
+Usage: terrasim rig --soil front --load 1470 --slip 0,0.1,0.2,0.3 --cell-size 0.005 --distance 0.3 --out DIR
+       [--soil-law scm --elastic-K 5e8 --damping-R 3e4 --bekker-b fixed|patch] [--speed 0.0707]
+       [--backend warp --device cpu|cuda:0]
+Writes DIR/rig.csv (every step and slip), DIR/steady.csv (the means over the last half of the travel),
+DIR/summary.json (with the wall time per step) and DIR/rig.png (sinkage, pull and torque along the travel).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from terrasim.cli.wheel import add_soil_law_arguments
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--soil", default="front", help="shipped soil name or a soil .toml")
+    add_soil_law_arguments(parser)
+    parser.add_argument("--load", type=float, default=1470.0, help="load on the wheel [N]")
+    parser.add_argument("--slip", default="0,0.1,0.2,0.3", help="comma-separated slips (skids negative), in (-1, 1)")
+    parser.add_argument("--radius", type=float, default=None, help="wheel radius [m] (default: Table 2's wheel)")
+    parser.add_argument("--width", type=float, default=None, help="wheel width [m] (default: Table 2's wheel)")
+    parser.add_argument("--cell-size", type=float, default=0.005, help="grid cell size [m]")
+    parser.add_argument("--distance", type=float, default=0.3, help="travel [m]")
+    parser.add_argument("--step", type=float, default=None, help="travel per step [m] (default: one cell)")
+    parser.add_argument("--speed", type=float, default=0.0707, help="travel speed [m/s] (Table 2's 7.07 cm/s)")
+    parser.add_argument("--backend", default="warp", choices=["numpy", "warp", "taichi"], help="kernel backend")
+    parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
+    parser.add_argument("--out", required=True, type=Path, help="output folder")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from terrasim import io
+    from terrasim.analytic import WheelOptions
+    from terrasim.analytic.scm import soil_under_law
+    from terrasim.errors import InputError, check_range
+    from terrasim.kernels import get_backend
+    from terrasim.scene import load_soil, load_vehicle
+    from terrasim.simulation.wheel_rig import run_wheel_rig
+
+    soil = soil_under_law(load_soil(args.soil, field="--soil"), args.soil_law, args.elastic_K, args.damping_R)
+    wheel = load_vehicle("muro1997").front_wheel
+    if args.radius is not None:
+        wheel = dataclasses.replace(wheel, radius=check_range("--radius", args.radius, low=0.0, low_open=True))
+    if args.width is not None:
+        wheel = dataclasses.replace(wheel, width=check_range("--width", args.width, low=0.0, low_open=True))
+    try:
+        slips = np.array([float(text) for text in args.slip.split(",") if text.strip()])
+    except ValueError:
+        raise InputError("--slip", args.slip, "comma-separated numbers in (-1, 1), e.g. 0,0.1,0.2") from None
+    if slips.size == 0:
+        raise InputError("--slip", args.slip, "at least one slip")
+    options = WheelOptions(speed=check_range("--speed", args.speed, low=0.0, high=100.0, low_open=True))
+    backend = get_backend(args.backend, args.device)
+    cell = check_range("--cell-size", args.cell_size, low=0.0, low_open=True)
+
+    with _progress(args.quiet) as progress:
+        result = run_wheel_rig(backend, soil, wheel, args.load, slips, cell, distance=args.distance,
+                               step_length=args.step, options=options, bekker_width=args.bekker_b, progress=progress)
+    args.out.mkdir(parents=True, exist_ok=True)
+    io.write_csv(args.out / "rig.csv", result.table)
+    io.write_csv(args.out / "steady.csv", result.steady)
+    io.write_json(args.out / "summary.json", {
+        "soil": soil.name, "law": soil.law, "bekker_b": args.bekker_b, "load_N": args.load, "cell_size_m": cell,
+        "distance_m": args.distance, "speed_m_s": options.speed, "backend": backend.describe(),
+        "steps": result.steps, "seconds": result.seconds, "seconds_per_step": result.seconds_per_step,
+        "steady": result.steady.to_dict(orient="records")})
+    _figure(args.out / "rig.png", result, f"{soil.name} ({soil.law}, b {args.bekker_b}), W {args.load:g} N, "
+                                          f"grid {1e3 * cell:g} mm")
+    _print(result, backend)
+    failed = result.steady[result.steady["status"] != "ok"]
+    return 1 if len(failed) else 0
+
+
+def _progress(quiet: bool):
+    import contextlib
+
+    if quiet:
+        return contextlib.nullcontext(None)
+    from rich.progress import Progress
+
+    @contextlib.contextmanager
+    def bar():
+        with Progress(transient=True) as progress:
+            task = progress.add_task("rig", total=None)
+            yield lambda done, total: progress.update(task, completed=done, total=total)
+
+    return bar()
+
+
+def _print(result, backend) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"steady state ({result.steps} steps, {1e3 * result.seconds_per_step:.1f} ms per step, "
+                        f"{backend.describe()})", title_justify="left")
+    for column in ("slip", "sinkage [mm]", "pull T [N]", "torque Q [N m]", "b [mm]", "status"):
+        table.add_column(column)
+    for row in result.steady.itertuples():
+        table.add_row(f"{row.slip:g}", f"{1e3 * row.sinkage_mean:.3f}", f"{row.effective_force_mean:.1f}",
+                      f"{row.torque_mean:.2f}", f"{1e3 * row.bekker_width_m_mean:.1f}", row.status)
+    Console().print(table)
+
+
+def _figure(path: Path, result, title: str) -> None:
+    from terrasim import io
+    from terrasim.plots.style import new_figure
+
+    fig, axes = new_figure(1, 3, size=(13.0, 3.8))
+    for k, (slip, rows) in enumerate(result.table.groupby("slip")):
+        travel = 1e2 * (rows["x_m"] - rows["x_m"].min())
+        for ax, (column, factor) in zip(axes, (("sinkage", 1e3), ("effective_force", 1.0), ("torque", 1.0))):
+            ax.plot(travel, factor * rows[column], color=f"C{k}", label=f"i = {slip:g}")
+    for ax, label in zip(axes, ("sinkage [mm]", "drawbar pull T [N]", "torque Q [N m]")):
+        ax.set_xlabel("travel [cm]")
+        ax.set_ylabel(label)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    io.save_figure(path, fig)
