@@ -19,6 +19,7 @@ SUITES = {
     "sweep": "benchmarks.sweep_batching",
     "roofline": "benchmarks.roofline",
     "scm-rig": "benchmarks.scm_rig",
+    "sweep-scaling": "benchmarks.sweep_scaling",
 }
 
 

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One GPU session on the lent device machine (see README "GPU"): install the carried wheels, then run the part named
-# by $1 (tests or bench) with its output under $OUT. Each step has its own time limit so a call returns its files.
+# by $1 (tests, bench or extra) with its output under $OUT. Each step has its own time limit so a call returns its files.
 set -u
 R=$PWD
 ls /tmp/site >/dev/null 2>&1 || (cd /tmp/gw && for f in *.part00; do cat "${f%.part00}".part* > "${f%.part00}"; done \
@@ -22,4 +22,10 @@ case "$1" in
         --out "$OUT/$backend" > "$OUT/bench_$backend.txt" 2>&1
       tail -40 "$OUT/bench_$backend.txt"
     done ;;
+  extra)
+    export PYTHONPATH=/tmp/site:$R
+    timeout "${2:-150}" python3 -m benchmarks scm-rig --devices cuda:0 --backends warp --out "$OUT/scm" \
+      > "$OUT/bench_scm.txt" 2>&1; tail -20 "$OUT/bench_scm.txt"
+    timeout "${3:-120}" python3 -m benchmarks sweep-scaling --devices cuda:0 --out "$OUT/scaling" \
+      > "$OUT/bench_scaling.txt" 2>&1; tail -12 "$OUT/bench_scaling.txt" ;;
 esac

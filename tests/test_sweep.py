@@ -160,3 +160,33 @@ def test_planning_counts_scenarios_and_groups():
     assert sweep.scenario_count == 45 and len(sweep.chunks) == 3 * 1  # one group per layout, 15 <= chunk_size 16
     with pytest.raises(InputError):
         plan("muro1997-4wd")  # no [sweep] table
+
+
+def test_ray_tasks_declare_one_gpu_each_on_cuda():
+    """Issue 11: on CUDA every chunk is a Ray task that asks for one GPU (Ray then runs one per GPU of the host, each
+    seeing its own as cuda:0); on CPU one CPU each. Checked on what the executor hands Ray, with a stand-in for it."""
+    from terrasim.sweep.ray_executor import submit
+
+    class FakeRay:
+        def __init__(self):
+            self.declared = []
+
+        def remote(self, **resources):
+            self.declared.append(resources)
+
+            def wrap(function):  # a reference per call: (which call, the device the task is told to use)
+                calls = iter(range(1000))
+                return type("Remote", (), {"remote": staticmethod(lambda *args: (next(calls), args[-1]))})
+
+            return wrap
+
+        def put(self, value):
+            return value
+
+    for device, expected, inside in (("cuda:1", {"num_gpus": 1, "num_cpus": 0}, "cuda:0"),
+                                     ("cpu", {"num_gpus": 0, "num_cpus": 1}, "cpu")):
+        fake = FakeRay()
+        futures = submit(fake, ["chunk-a", "chunk-b"], ("arguments",), device)
+        assert {k: fake.declared[0][k] for k in expected} == expected
+        assert sorted(futures.values()) == ["chunk-a", "chunk-b"]
+        assert all(device_inside == inside for _, device_inside in futures)

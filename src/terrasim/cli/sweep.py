@@ -17,6 +17,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, help="output folder")
     parser.add_argument("--executor", default="local", choices=["local", "ray"])
     parser.add_argument("--ray-address", default=None, help="address of a running Ray cluster (default: start one)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="--executor ray without an address: the local cluster's CPU workers (GPUs on CUDA)")
     parser.add_argument("--resume", action="store_true", help="continue a sweep in DIR, computing only what is missing")
     parser.add_argument("--device", default=None, help="cpu, cuda or cuda:N (default: the scene's)")
     parser.add_argument("--chunk-size", type=int, default=None, help="scenarios per batched chunk (default: the spec's)")
@@ -26,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from terrasim.errors import InputError
+    from terrasim.errors import InputError, check_range
 
     if args.plot:
         from terrasim.sweep.plot import plot_sweep
@@ -40,7 +42,8 @@ def run(args: argparse.Namespace) -> int:
 
     manifest = run_sweep(args.scene, args.out, overrides=args.overrides, executor=args.executor, resume=args.resume,
                          ray_address=args.ray_address, device=args.device, chunk_size=args.chunk_size,
-                         show_progress=not args.quiet)
+                         show_progress=not args.quiet,
+                         workers=None if args.workers is None else int(check_range("--workers", args.workers, low=1)))
     print(f"wrote {args.out}: {manifest['scenarios']} scenarios in {manifest['chunks_total']} chunks; "
           f"status {manifest.get('status', {})}")
     return 0 if manifest.get("complete") else 1

@@ -9,7 +9,9 @@ import time
 from terrasim.errors import BackendUnavailableError, InputError
 
 
-def connect(address: str | None, num_cpus: int | None = None):
+def connect(address: str | None, num_cpus: int | None = None, num_gpus: int | None = None):
+    """Ray at ``address``, or a local cluster of this machine (``num_cpus`` CPU workers, ``num_gpus`` GPUs: default
+    all it has). A GPU task declares one GPU, so a local cluster of N GPUs runs N chunks at once."""
     try:
         import ray
     except ImportError as error:
@@ -22,8 +24,8 @@ def connect(address: str | None, num_cpus: int | None = None):
         if address:
             ray.init(address=address, ignore_reinit_error=True, logging_level="ERROR", log_to_driver=False)
         else:
-            ray.init(num_cpus=num_cpus, ignore_reinit_error=True, logging_level="ERROR", log_to_driver=False,
-                     include_dashboard=False)
+            ray.init(num_cpus=num_cpus, num_gpus=num_gpus, ignore_reinit_error=True, logging_level="ERROR",
+                     log_to_driver=False, include_dashboard=False)
     except Exception as error:  # noqa: BLE001 - Ray raises many types (connection, authentication, ...)
         raise InputError("--ray-address", address or "local", f"a Ray cluster that answers ({error})") from None
     return ray

@@ -75,7 +75,7 @@ def _physical_memory() -> float:
 
 def run_sweep(scene_path, out: Path, *, overrides=None, executor: str = "local", resume: bool = False,
               ray_address: str | None = None, device: str | None = None, chunk_size: int | None = None,
-              show_progress: bool = True, max_chunks: int | None = None) -> dict:
+              show_progress: bool = True, max_chunks: int | None = None, workers: int | None = None) -> dict:
     """Run (or resume) a sweep into ``out``; returns the manifest."""
     if executor not in ("local", "ray"):
         raise InputError("--executor", executor, "local or ray")
@@ -108,7 +108,7 @@ def run_sweep(scene_path, out: Path, *, overrides=None, executor: str = "local",
             store.write_manifest(manifest)
 
         execute = _execute_ray if executor == "ray" else _execute_local
-        execute(pending, arguments, sweep.device, finished, show_progress, ray_address,
+        execute(pending, arguments, sweep.device, finished, show_progress, (ray_address, workers),
                 total=sum(len(c.scenarios) for c in sweep.chunks), already=sum(
                     len(c.scenarios) for c in sweep.chunks if c.key in done))
         complete = store.done() >= {chunk.key for chunk in sweep.chunks}
@@ -139,7 +139,7 @@ def _progress(show, total, already):
     return progress, task
 
 
-def _execute_local(pending, arguments, device, finished, show, ray_address, total, already):
+def _execute_local(pending, arguments, device, finished, show, cluster, total, already):
     progress, task = _progress(show, total, already)
     with progress:
         for chunk in pending:
@@ -149,11 +149,14 @@ def _execute_local(pending, arguments, device, finished, show, ray_address, tota
             progress.advance(task, len(chunk.scenarios))
 
 
-def _execute_ray(pending, arguments, device, finished, show, ray_address, total, already):
-    """Chunks as Ray tasks, each declaring what it needs (one GPU on CUDA, else one CPU); Ray schedules them."""
+def _execute_ray(pending, arguments, device, finished, show, cluster, total, already):
+    """Chunks as Ray tasks, each declaring what it needs (one GPU on CUDA, else one CPU); Ray schedules them.
+    ``cluster``: (address, workers): a running cluster, or a local one of ``workers`` CPUs (or GPUs on CUDA)."""
     from terrasim.sweep.ray_executor import connect, submit
 
-    ray = connect(ray_address)
+    address, workers = cluster
+    gpu = device.startswith("cuda")
+    ray = connect(address, num_cpus=None if gpu else workers, num_gpus=workers if gpu else None)
     progress, task = _progress(show, total, already)
     with progress:
         futures = submit(ray, pending, arguments, device)
