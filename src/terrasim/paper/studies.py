@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
+import multiprocessing
 import time
 
 import numpy as np
@@ -129,7 +130,10 @@ def _timed(task, *args):
 def _run(jobs: dict, workers: int, progress, results: dict, seconds: dict) -> None:
     """Run ``{name: (task, args)}``, in worker processes when ``workers > 1``."""
     if workers > 1 and len(jobs) > 1:
-        with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as pool:
+        # spawned, not forked: a fork of a process that already holds a CUDA context (Taichi or Warp on the GPU,
+        # e.g. in the test suite) crashes in the child when the inherited context is torn down
+        context = multiprocessing.get_context("spawn")
+        with concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
             futures = {pool.submit(_timed, task, *args): name for name, (task, args) in jobs.items()}
             for future in concurrent.futures.as_completed(futures):
                 name = futures[future]
