@@ -94,11 +94,15 @@ def test_grid_tape_matches_float64_differences_of_the_same_kernels(grid_case, pa
     def evaluate(s, w, q, i):  # the same grid: the cell size stays that of the original wheel
         return flat_patch_wheel(numpy_backend, s, w, cell).solve(q, i)
 
-    floor = 1e-6 if name in ("slip", "cohesion") else 1e-12
+    # absolute steps where the value may be 0 (a damping of 0 Pa s/m: one-sided, 1 Pa s/m)
+    floor = {"slip": 1e-6, "cohesion": 1e-6, "damping": 1.0}.get(name, 1e-12)
     above, below, span = _central(evaluate, name, soil, paper_wheel, LOADS, SLIPS, 1e-6, floor)
+    moved = False
     for out in GRID_OUTPUTS:
         reference = (getattr(above, out) - getattr(below, out)) / span
+        moved |= bool(np.any(reference != 0.0))
         assert _relative_error(sensitivities[out][name], reference) < RELATIVE, (out, name)
+    assert moved, f"the differences in {name} moved no output: the check would be empty"
 
 
 @pytest.mark.parametrize("name", ["load", "slip", "k_phi", "n", "friction", "width"])
