@@ -289,3 +289,29 @@ def test_bekker_b_must_be_fixed_or_patch(capsys, tmp_path, paper_wheel, scm_fron
 def test_an_scm_soil_has_no_muro_reading(capsys, tmp_path):
     assert main(["wheel", "--soil", "scm-soft", "--soil-law", "muro", "--out", str(tmp_path)]) == 2
     assert "scm or auto" in capsys.readouterr().err
+
+
+def test_the_shipped_scm_front_soil_is_table_1_under_scm(front_soil, scm_front):
+    from terrasim.scene import load_soil
+
+    shipped = load_soil("front-scm")
+    for name in ("k_c", "k_phi", "n", "cohesion", "friction", "shear_rate", "k_phi_unload", "n_unload", "damping"):
+        assert getattr(shipped, name) == pytest.approx(getattr(scm_front, name), rel=1e-12), name
+
+
+def test_one_scene_under_both_laws(tmp_path):
+    """The paper's 4WD traverse on Table 1's front soil and on the same soil under SCM: both run; SCM's elastic
+    rebound sigma/K (~0.5 mm) exceeds Muro's unloading-curve rebound (~0.03 mm) under the front wheel."""
+    import pandas as pd
+
+    from terrasim.simulation.run import run_scene
+
+    results = {}
+    for name, soil in (("muro", "muro1997-loose"), ("scm", "muro1997-loose-scm")):
+        summary = run_scene("muro1997-4wd", tmp_path / name, overrides=[f"terrain.soil={soil}", "run.distance=0.05",
+                                                                        "drive.soil_mode=paper"],
+                            backend_name="warp", show_progress=False)
+        assert summary["complete"], summary
+        results[name] = pd.read_parquet(tmp_path / name / "timeseries.parquet").iloc[-1]
+    assert results["scm"]["recovery_front_m"] > 5 * results["muro"]["recovery_front_m"]
+    assert np.isfinite(results["scm"]["effective_effort_N"]) and np.isfinite(results["muro"]["effective_effort_N"])
