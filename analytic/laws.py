@@ -169,6 +169,11 @@ def reverse_onset_slippage(slippage_peak, shear_rate):
     return slippage_peak - (1.0 - np.exp(-shear_rate * slippage_peak)) / shear_rate
 
 
+def janosi_traction(slippage, strength, shear_rate):
+    """Janosi-Hanamoto: tau = tau_max (1 - exp(-a j)) (eq 11; SCM's eq S4 with J = 1/a) [Pa]."""
+    return strength * (1.0 - np.exp(np.minimum(-shear_rate * slippage, 0.0)))
+
+
 def shear_stress(slippage_now, slippage_peak, strength, shear_rate):
     """Shear stress in Muro's three states (eqs 11, 14, 15, 16, 17) [Pa].
 
@@ -188,17 +193,12 @@ def shear_stress(slippage_now, slippage_peak, strength, shear_rate):
     """
     # Each exponent is clipped at 0, where its branch is selected anyway: np.where evaluates every branch, and an
     # unselected one must not overflow (0 strength times inf is a NaN; float32 kernels overflow already at 88).
-    traction = strength * (1.0 - np.exp(np.minimum(-shear_rate * slippage_now, 0.0)))
+    traction = janosi_traction(slippage_now, strength, shear_rate)
     onset = reverse_onset_slippage(slippage_peak, shear_rate)
     untraction = shear_rate * strength * (slippage_now - onset)
     reverse = -strength * (1.0 - np.exp(np.minimum(shear_rate * (slippage_now - onset), 0.0)))
     after_peak = np.where(slippage_now > onset, untraction, reverse)
     return np.where(slippage_now >= slippage_peak, traction, after_peak)
-
-
-def janosi_traction(slippage, strength, shear_rate):
-    """Janosi-Hanamoto: tau = tau_max (1 - exp(-a j)) (eq 11; SCM's eq S4 with J = 1/a) [Pa]."""
-    return strength * (1.0 - np.exp(np.minimum(-shear_rate * slippage, 0.0)))
 
 
 def scm_reverse_shear(slippage_now, slippage_peak, strength, shear_rate):

@@ -95,12 +95,9 @@ def soil_under_law(soil: Soil, law: str, elastic_K=None, damping_R=None) -> Soil
         return ScmSoil.from_muro(soil, DEFAULT_ELASTIC_K if elastic_K is None else elastic_K,
                                  DEFAULT_DAMPING_R if damping_R is None else damping_R).to_soil()
     if soil.law == "scm" and (elastic_K is not None or damping_R is not None):
-        scm = ScmSoil(name=soil.name, Bekker_Kphi=soil.k_phi, Bekker_Kc=soil.k_c, Bekker_n=soil.n,
-                      Mohr_cohesion=soil.cohesion, Mohr_friction=math.degrees(math.atan(soil.friction)),
-                      Janosi_shear=1.0 / soil.shear_rate,
-                      elastic_K=soil.k_phi_unload if elastic_K is None else elastic_K,
-                      damping_R=soil.damping if damping_R is None else damping_R)
-        return scm.to_soil()
+        # the loading and shear constants read back under SCM's names (from_muro's mapping), K and R replaced
+        return ScmSoil.from_muro(soil, soil.k_phi_unload if elastic_K is None else elastic_K,
+                                 soil.damping if damping_R is None else damping_R, name=soil.name).to_soil()
     return soil
 
 

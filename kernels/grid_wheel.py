@@ -199,7 +199,7 @@ class GridWheel:
         table[:, L.WHEEL_KAPPA] = kappa
         table[:, L.WHEEL_SLIP_SINKAGE] = 1.0 if self.options.slip_sinkage else 0.0
         table[:, L.WHEEL_RUT_FROM], table[:, L.WHEEL_RUT_TO] = -1e9, 1e9
-        table[:, L.WHEEL_BEKKER_WIDTH] = self.wheel.width if self._patch_width is None else self._patch_width
+        table[:, L.WHEEL_BEKKER_WIDTH] = self._bekker_width_now()
         table[:, L.WHEEL_SPEED] = self.options.speed
         return table
 
@@ -302,6 +302,10 @@ class GridWheel:
                                                   solution.status))
         finally:
             self._patch_width = None
+
+    def _bekker_width_now(self):
+        """Bekker's b of the present evaluation: the patch b being iterated or solved at, else the wheel width."""
+        return self.wheel.width if self._patch_width is None else self._patch_width
 
     @contextlib.contextmanager
     def _width_of(self, solution):
@@ -429,16 +433,14 @@ class GridWheel:
         if sums is None:
             sums = self.resultants(safe_axle, analytic_laws.travel_ratio(slip), state)
         soil = self.soil
-        q = wheel_quantities(sums, safe_axle, slip, load, soil, self.wheel, self.options,
-                             None if self._patch_width is None else self._patch_width)
+        q = wheel_quantities(sums, safe_axle, slip, load, soil, self.wheel, self.options, self._bekker_width_now())
         status = flag_outside_model(status, q["sinkage_static"], q["sinkage"], q["recovery"], self.wheel.radius)
         good = status == STATUS_OK
         nan = lambda a: np.where(good, a, np.nan)  # noqa: E731
         return GridWheelSolution(
             load=load, slip=slip, **{name: nan(q[name]) for name in QUANTITIES}, status=status,
             soil=soil, wheel=self.wheel, options=self.options, axle_height=nan(axle), grid_wheel=self,
-            bekker_width=np.broadcast_to(self.wheel.width if self._patch_width is None else self._patch_width,
-                                         np.shape(load)).copy(),
+            bekker_width=np.broadcast_to(self._bekker_width_now(), np.shape(load)).copy(),
         )
 
     def sensitivities(self, solution, parameters, outputs, towed: bool = False) -> dict:

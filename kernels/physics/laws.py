@@ -65,21 +65,21 @@ def make_laws(ops) -> types.SimpleNamespace:
         return slippage_peak - (1.0 - ops.exp(-shear_rate * slippage_peak)) / shear_rate
 
     @ops.func
+    def janosi_traction(slippage: float, strength: float, shear_rate: float) -> float:
+        """tau_max (1 - exp(-a j)) (analytic.laws.janosi_traction)."""
+        return strength * (1.0 - ops.exp(ops.min(-shear_rate * slippage, 0.0)))
+
+    @ops.func
     def shear_stress(slippage_now: float, slippage_peak: float, strength: float, shear_rate: float) -> float:
         """Traction, untraction, reverse traction: eqs 11, 14-17 (analytic.laws.shear_stress)."""
         # exponents clipped at 0, where their branch is selected anyway: the unselected branch must not overflow
         # (float32 exp overflows at 88; 0 strength times inf would be a NaN)
-        traction = strength * (1.0 - ops.exp(ops.min(-shear_rate * slippage_now, 0.0)))
+        traction = janosi_traction(slippage_now, strength, shear_rate)
         onset = reverse_onset_slippage(slippage_peak, shear_rate)
         untraction = shear_rate * strength * (slippage_now - onset)
         reverse = -strength * (1.0 - ops.exp(ops.min(shear_rate * (slippage_now - onset), 0.0)))
         after_peak = ops.where(slippage_now > onset, untraction, reverse)
         return ops.where(slippage_now >= slippage_peak, traction, after_peak)
-
-    @ops.func
-    def janosi_traction(slippage: float, strength: float, shear_rate: float) -> float:
-        """tau_max (1 - exp(-a j)) (analytic.laws.janosi_traction)."""
-        return strength * (1.0 - ops.exp(ops.min(-shear_rate * slippage, 0.0)))
 
     @ops.func
     def scm_reverse_shear(slippage_now: float, slippage_peak: float, strength: float, shear_rate: float) -> float:

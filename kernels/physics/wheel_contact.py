@@ -134,8 +134,9 @@ def make_wheel_contact(ops, laws, samples: int = 2):
             front_part = laws.mean_pressure(bottom_depth - memory - rise_middle, bottom_depth - memory - rise_before,
                                             memory, modulus, exponent, unloading_modulus, unloading_exponent)
             sigma_static = under * ((middle - behind) * rear_part + (before - middle) * front_part) / (before - behind)
+            tangent = sine / cosine
             # SCM's damping (eq S3): the rim sinks into this column at V tan(theta); 0 for a Muro soil
-            sigma = laws.damped_pressure(sigma_static, damping, speed * sine / cosine)
+            sigma = laws.damped_pressure(sigma_static, damping, speed * tangent)
             touching = ops.where(sigma > 0.0, 1.0, 0.0)
             slip_now = laws.slippage(angle, entry, kappa, radius)
             slip_peak = ops.where(angle >= peak, slip_now, slippage_peak)
@@ -149,7 +150,6 @@ def make_wheel_contact(ops, laws, samples: int = 2):
             tau_scm = ahead_of_peak * laws.janosi_traction(slip_now, strength, shear_rate) + (
                 1.0 - ahead_of_peak) * laws.scm_reverse_shear(slip_now, slippage_peak, strength, shear_rate)
             tau = touching * ops.where(law > 0.5, tau_scm, tau_muro)
-            tangent = sine / cosine
             normal_vertical += sigma * sample_area
             normal_moment += sigma * sine * sample_area
             normal_horizontal += sigma * tangent * sample_area

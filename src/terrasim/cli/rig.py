@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from terrasim.analytic.wheel import PAPER_SPEED
 from terrasim.cli.wheel import add_soil_law_arguments
 
 
@@ -29,7 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cell-size", type=float, default=0.005, help="grid cell size [m]")
     parser.add_argument("--distance", type=float, default=0.3, help="travel [m]")
     parser.add_argument("--step", type=float, default=None, help="travel per step [m] (default: one cell)")
-    parser.add_argument("--speed", type=float, default=0.0707, help="travel speed [m/s] (Table 2's 7.07 cm/s)")
+    parser.add_argument("--speed", type=float, default=PAPER_SPEED, help="travel speed [m/s] (Table 2's 7.07 cm/s)")
     parser.add_argument("--backend", default="warp", choices=["numpy", "warp", "taichi"], help="kernel backend")
     parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
     parser.add_argument("--out", required=True, type=Path, help="output folder")

@@ -13,6 +13,7 @@ from pathlib import Path
 from terrasim import io
 from terrasim.analytic import Wheel, WheelOptions
 from terrasim.analytic.scm import soil_under_law
+from terrasim.analytic.wheel import PAPER_SPEED
 from terrasim.errors import InputError, check_range
 from terrasim.scene import load_soil, load_vehicle
 from terrasim.wheel_curves import parse_range, wheel_curves
@@ -36,7 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", default="cpu", help="grid device: cpu, cuda or cuda:N")
     parser.add_argument("--cell-size", type=float, default=None, help="grid cell size [m] (default R/50)")
     add_soil_law_arguments(parser)
-    parser.add_argument("--speed", type=float, default=0.0707, help="travel speed [m/s] (SCM damping reads it)")
+    parser.add_argument("--speed", type=float, default=PAPER_SPEED, help="travel speed [m/s] (SCM damping reads it)")
     parser.add_argument("--out", required=True, type=Path, help="output folder")
 
 

@@ -7,7 +7,6 @@ imported.
 from __future__ import annotations
 
 import re
-
 import sys
 from pathlib import Path
 from typing import TypeVar
