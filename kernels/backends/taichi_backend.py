@@ -181,6 +181,14 @@ class TaichiBackend(Backend):
         start_values = [0.0] * sums + [L.NO_SURFACE] * (count - sums)
 
         @ti.func
+        def combine(acc: ti.template(), c):
+            """Fold one cell's contribution into a row's: sums add, maxima take the larger."""
+            for q in ti.static(range(sums)):
+                acc[q] += c[q]
+            for q in ti.static(range(sums, count)):
+                acc[q] = ti.max(acc[q], c[q])
+
+        @ti.func
         def add_row(acc, w, out: F2):
             for q in ti.static(range(sums)):
                 out[w, q] += acc[q]
@@ -196,10 +204,7 @@ class TaichiBackend(Backend):
                 for ii in range(count_x):
                     c = cell_contact(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
                                      displaced, wheel, window)
-                    for q in ti.static(range(sums)):
-                        acc[q] += c[q]
-                    for q in ti.static(range(sums, count)):
-                        acc[q] = ti.max(acc[q], c[q])
+                    combine(acc, c)
                 add_row(acc, w, out)
 
         @ti.kernel
@@ -223,10 +228,7 @@ class TaichiBackend(Backend):
                 for ii in range(count_x):
                     c = cell_contact(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
                                      displaced, wheel, window)
-                    for q in ti.static(range(sums)):
-                        acc[q] += c[q]
-                    for q in ti.static(range(sums, count)):
-                        acc[q] = ti.max(acc[q], c[q])
+                    combine(acc, c)
                     cell_leave_rut(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
                                    pressure_max, recovery, displaced, wheel, window, height_out, sinkage_max_out,
                                    pressure_max_out, recovery_out, displaced_out)
