@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # One GPU session on the lent device machine (see README "GPU"): install the carried wheels, then run the part named
-# by $1 (tests [limit] [path under the repo], bench [limit] or extra [limits]) with its output under $OUT. Each step has its own time limit so a call returns its files.
+# by $1 (tests [limit] [path under the repo], bench [limit], baseline DIR [limit], no-fast-math [limit],
+# profile [limit] or extra [limits]) with its output under $OUT. Each step has its own time limit so a call returns its files.
 set -u
 R=$PWD
 ls /tmp/site >/dev/null 2>&1 || (cd /tmp/gw && for f in *.part00; do cat "${f%.part00}".part* > "${f%.part00}"; done \
@@ -22,6 +23,27 @@ case "$1" in
         --out "$OUT/$backend" > "$OUT/bench_$backend.txt" 2>&1
       tail -40 "$OUT/bench_$backend.txt"
     done ;;
+  baseline)
+    # $2: a source tree of an older commit (git archive COMMIT | tar -x -C DIR), its roofline beside this one's
+    B=/tmp/base_site
+    ls $B >/dev/null 2>&1 || python3 -m pip install -q --no-index --no-deps --no-build-isolation --target $B \
+      "$R/$2" > /dev/null 2>&1
+    for backend in warp taichi; do
+      PYTHONPATH=$B:/tmp/site:$R/$2 timeout "${3:-150}" python3 -m benchmarks roofline --devices cuda:0 \
+        --backends $backend --out "$OUT/baseline_$backend" > "$OUT/baseline_$backend.txt" 2>&1
+      tail -14 "$OUT/baseline_$backend.txt"
+    done ;;
+  no-fast-math)
+    # the Warp roofline without CUDA's fast intrinsics, to show what they bring (same machine, same call)
+    export PYTHONPATH=/tmp/site:$R
+    TERRASIM_WARP_FAST_MATH=0 timeout "${2:-150}" python3 -m benchmarks roofline --devices cuda:0 --backends warp \
+      --out "$OUT/no_fast_math" > "$OUT/no_fast_math.txt" 2>&1; tail -14 "$OUT/no_fast_math.txt" ;;
+  profile)
+    # Nsight Compute's speed-of-light, occupancy and launch sections for the Warp cell kernels' second launches
+    export PYTHONPATH=/tmp/site:$R
+    timeout "${2:-200}" /usr/local/cuda/bin/ncu --section SpeedOfLight --section Occupancy --section LaunchStats \
+      --section ComputeWorkloadAnalysis -k regex:"contact|rut|fused" --launch-skip 3 --launch-count 3 \
+      python3 -m benchmarks.kernel_probe warp cuda:0 4096 > "$OUT/ncu.txt" 2>&1; tail -150 "$OUT/ncu.txt" | cut -c1-150 ;;
   extra)
     export PYTHONPATH=/tmp/site:$R
     timeout "${2:-150}" python3 -m benchmarks scm-rig --devices cuda:0 --backends warp --out "$OUT/scm" \

@@ -171,11 +171,17 @@ def test_absent_cuda_is_an_error_not_a_fallback():
         get_backend("warp", "cuda:0")
 
 
-def test_device_solve_matches_the_host_root_finder(backend, front_soil, paper_wheel):
-    """The on-device bisection (a CUDA graph in Warp, queued launches in Taichi) lands on the host's roots: sinkage
-    within float32 resolution of the axle height (1e-6 relative), torque within 1e-4."""
+@pytest.mark.parametrize("candidates", [None, 1, 7], ids=["auto", "bisection", "7-section"])
+def test_device_solve_matches_the_host_root_finder(backend, front_soil, paper_wheel, candidates, monkeypatch):
+    """The on-device multisection (a CUDA graph in Warp, queued launches in Taichi), with the candidates per round
+    it picks for this device, as bisection and with 7 candidates, lands on the host's roots: sinkage within float32
+    resolution of the axle height (1e-6 relative), torque within 1e-4."""
+    from terrasim.kernels.backends import multisection
+
     if backend.device_solver is None:
         pytest.skip(f"{backend.name} solves on the host only")
+    if candidates is not None:
+        monkeypatch.setattr(multisection, "candidate_count", lambda *_: candidates)
     slips = np.array([0.0, 0.2, -0.1, -0.3])
     loads = np.full(slips.shape, PAPER_WHEEL_LOAD)
     host = grid_wheel(backend, front_soil, paper_wheel, 25)

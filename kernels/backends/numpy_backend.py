@@ -58,7 +58,7 @@ class NumpyBackend(Backend):
         return np.meshgrid(*(np.arange(n) for n in window_shape), indexing="ij")
 
     def contact(self, arguments: LaunchArguments, samples: int) -> np.ndarray:
-        cell_contact, _ = self.bodies(samples)
+        cell_contact = self.bodies(samples).contact
         w, jj, ii = self._indices(arguments.window_shape)
         with np.errstate(invalid="ignore", divide="ignore"):
             parts = cell_contact(w, jj, ii, arguments.cell_size, arguments.height_initial, arguments.soil_index,
@@ -70,7 +70,7 @@ class NumpyBackend(Backend):
         return np.stack(sums + maxima, axis=-1).astype(float)
 
     def leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> None:
-        _, cell_leave_rut = self.bodies(samples)
+        cell_leave_rut = self.bodies(samples).leave_rut
         w, jj, ii = self._indices(arguments.window_shape)
         with np.errstate(invalid="ignore", divide="ignore"):
             cell_leave_rut(w, jj, ii, arguments.cell_size, arguments.height_initial, arguments.soil_index,

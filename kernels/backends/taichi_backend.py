@@ -1,8 +1,10 @@
 """The Taichi backend: float32 ndarrays on ``cpu`` or ``cuda``. Taichi's runtime is process-global, so it is
 initialised once, explicitly, with float32 to match Warp; asking for another device afterwards is an error.
 
-Reductions go by rows: one thread per (world, window row) accumulates its row in registers and adds one value per
-row, not one atomic per cell. The on-device wheel solve is a loop of asynchronous launches (Taichi has no graphs).
+Reductions go by rows: one thread per (world, window row) accumulates its row in registers and writes one value per
+row, folded in row order by a second launch (no atomics: the same solve gives the same bits); on CUDA a small
+problem's rows are split into stretches, one thread each. Cells
+``cell_may_touch`` rules out skip the stress evaluation. The on-device wheel solve (multisection) is a loop of asynchronous launches (Taichi has no graphs).
 """
 
 
@@ -14,12 +16,18 @@ from terrasim.errors import BackendUnavailableError
 from terrasim.kernels import layout as L
 from terrasim.kernels.backends.base import POINTWISE_LAWS, RESULTANT_FUNCTIONS, Backend, LaunchArguments
 from terrasim.kernels.backends.base import reduction_start as _reduction_start
+from terrasim.kernels.backends.multisection import DeviceSolver
 
 try:
     import taichi as ti
 except ImportError as error:  # pragma: no cover - taichi is a required dependency on Python <= 3.12
     raise BackendUnavailableError(f"backend 'taichi' is not installed ({error}); pip install taichi "
                                   "(wheels exist for Python 3.8-3.12)") from error
+
+# A small problem is spread over about this many CUDA threads (a row split into stretches of at least
+# ROW_PART_MIN cells); a large batch runs one thread per window row.
+ROW_THREADS = 32768
+ROW_PART_MIN = 4
 
 _initialised_arch = None  # "cpu" or "cuda" once ti.init has run
 
@@ -145,6 +153,7 @@ class TaichiBackend(Backend):
         self.dtype = np.float32
         self.ops = OPS
         self._kernels = {}
+        self._partials = {}  # shape -> the slots of a reduction's shares
 
     def from_numpy(self, array, integer=False):
         array = np.ascontiguousarray(array, dtype=np.int32 if integer else np.float32)
@@ -172,12 +181,10 @@ class TaichiBackend(Backend):
         """The shells for ``samples`` sub-cells, built once: contact, rut, fused contact + rut, bisection step."""
         if samples in self._kernels:
             return self._kernels[samples]
-        cell_contact, cell_leave_rut = self.bodies(samples)
-        resultants = self.resultants
+        bodies = self.bodies(samples)
+        cell_contact, cell_leave_rut = bodies.contact, bodies.leave_rut
+        cell_may_touch, no_contact = bodies.may_touch, bodies.no_contact
         sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
-        index = {name: L.CONTRIBUTION_FIELDS.index(name) for name in L.CONTRIBUTION_FIELDS}
-        vertical, moment, horizontal = index["normal_vertical"], index["normal_moment"], index["normal_horizontal"]
-        torque, shear_vertical, entry_surface = index["torque"], index["shear_vertical"], index["entry_surface"]
         start_values = [0.0] * sums + [L.NO_SURFACE] * (count - sums)
 
         @ti.func
@@ -189,23 +196,46 @@ class TaichiBackend(Backend):
                 acc[q] = ti.max(acc[q], c[q])
 
         @ti.func
-        def add_row(acc, w, out: F2):
-            for q in ti.static(range(sums)):
-                out[w, q] += acc[q]
-            for q in ti.static(range(sums, count)):
-                ti.atomic_max(out[w, q], acc[q])
+        def store_part(acc, w, slot, partial: F3):
+            # the stretch's share in a slot of its own: ``finish_kernel`` folds the slots in a fixed order, so a
+            # solve gives the same bits every time (float atomics would add in whatever order the threads finish)
+            for q in ti.static(range(count)):
+                partial[w, slot, q] = acc[q]
+
+        @ti.kernel
+        def finish_kernel(partial: F3, out: F2):
+            for w, q in ti.ndrange(out.shape[0], count):
+                value = out[w, q]
+                for slot in range(partial.shape[1]):
+                    if q < sums:
+                        value += partial[w, slot, q]
+                    else:
+                        value = ti.max(value, partial[w, slot, q])
+                out[w, q] = value
+
+        @ti.func
+        def contribution(w: ti.i32, jj: ti.i32, ii: ti.i32, cell_size: ti.f32, height_initial: F3, soil_index: I3,
+                         soil_table: F3, height: F3, sinkage_max: F3, displaced: F3, wheel: F2, window: I2):
+            # the stress evaluation only where the rim may press the cell (no_contact() is its value elsewhere)
+            c = no_contact()
+            if cell_may_touch(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
+                              displaced, wheel, window) > 0.0:
+                c = cell_contact(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
+                                 displaced, wheel, window)
+            return c
 
         @ti.kernel
         def contact_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
-                           sinkage_max: F3, displaced: F3, wheel: F2, window: I2, out: F2, count_y: ti.i32,
-                           count_x: ti.i32):
-            for w, jj in ti.ndrange(out.shape[0], count_y):
+                           sinkage_max: F3, displaced: F3, wheel: F2, window: I2, partial: F3, count_y: ti.i32,
+                           count_x: ti.i32, row_part: ti.i32):
+            # one thread per (world, stretch of row_part cells of a window row)
+            parts = (count_x + row_part - 1) // row_part
+            for w, jj, part in ti.ndrange(partial.shape[0], count_y, parts):
                 acc = ti.Vector(start_values, dt=ti.f32)
-                for ii in range(count_x):
-                    c = cell_contact(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
-                                     displaced, wheel, window)
-                    combine(acc, c)
-                add_row(acc, w, out)
+                for ii in range(part * row_part, ti.min(part * row_part + row_part, count_x)):
+                    combine(acc, contribution(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
+                                              sinkage_max, displaced, wheel, window))
+                store_part(acc, w, jj * parts + part, partial)
 
         @ti.kernel
         def rut_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
@@ -220,45 +250,98 @@ class TaichiBackend(Backend):
         @ti.kernel
         def fused_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                          sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
-                         out: F2, height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
-                         displaced_out: F3, count_y: ti.i32, count_x: ti.i32):
+                         partial: F3, height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
+                         displaced_out: F3, count_y: ti.i32, count_x: ti.i32, row_part: ti.i32):
             # Stress evaluation, reduction and soil update in one pass over the cells.
-            for w, jj in ti.ndrange(out.shape[0], count_y):
+            parts = (count_x + row_part - 1) // row_part
+            for w, jj, part in ti.ndrange(partial.shape[0], count_y, parts):
                 acc = ti.Vector(start_values, dt=ti.f32)
-                for ii in range(count_x):
-                    c = cell_contact(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
-                                     displaced, wheel, window)
-                    combine(acc, c)
+                for ii in range(part * row_part, ti.min(part * row_part + row_part, count_x)):
+                    combine(acc, contribution(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
+                                              sinkage_max, displaced, wheel, window))
                     cell_leave_rut(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
                                    pressure_max, recovery, displaced, wheel, window, height_out, sinkage_max_out,
                                    pressure_max_out, recovery_out, displaced_out)
-                add_row(acc, w, out)
-
-        @ti.kernel
-        def bisect_kernel(out: F2, wheel: F2, load: F1, low: F1, high: F1, angle_code: ti.i32, balance_code: ti.i32):
-            for w in range(out.shape[0]):
-                axle = wheel[w, L.WHEEL_AXLE_HEIGHT]
-                radius = wheel[w, L.WHEEL_RADIUS]
-                entry = resultants.entry_angle(out[w, entry_surface], axle, radius)
-                angle = resultants.force_angle(angle_code, out[w, vertical], out[w, moment], out[w, horizontal], entry)
-                residual = resultants.vertical_residual(balance_code, out[w, vertical], out[w, shear_vertical],
-                                                        out[w, torque] / radius, angle, load[w])
-                if residual > 0.0:  # the soil carries more than the load: the axle rises
-                    low[w] = axle
-                else:
-                    high[w] = axle
-                wheel[w, L.WHEEL_AXLE_HEIGHT] = 0.5 * (low[w] + high[w])
-                for q in ti.static(range(count)):
-                    out[w, q] = start_values[q]
+                store_part(acc, w, jj * parts + part, partial)
 
         self._kernels[samples] = types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel,
-                                                       bisect=bisect_kernel)
+                                                       finish=finish_kernel)
         return self._kernels[samples]
+
+    def section_kernel(self, candidates: int):
+        """One multisection round per world (``multisection``): the bracket moves to the first pair of candidates
+        whose balance changes sign, the next candidates are spread in it (all at its middle after the last round),
+        and the reduction is reset for the next launch."""
+        key = ("section", candidates)
+        if key in self._kernels:
+            return self._kernels[key]
+        resultants = self.resultants
+        sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
+        index = {name: L.CONTRIBUTION_FIELDS.index(name) for name in L.CONTRIBUTION_FIELDS}
+        vertical, moment, horizontal = index["normal_vertical"], index["normal_moment"], index["normal_horizontal"]
+        torque, shear_vertical, entry_surface = index["torque"], index["shear_vertical"], index["entry_surface"]
+        start_values = [0.0] * sums + [L.NO_SURFACE] * (count - sums)
+
+        @ti.kernel
+        def section_kernel(out: F2, wheel: F2, load: F1, low: F1, high: F1, angle_code: ti.i32, balance_code: ti.i32,
+                           last: ti.i32):
+            worlds = load.shape[0]
+            for w in range(worlds):
+                new_low = low[w]
+                new_high = high[w]
+                found = 0
+                for k in ti.static(range(candidates)):  # from the deep end up
+                    v = k * worlds + w
+                    axle = wheel[v, L.WHEEL_AXLE_HEIGHT]
+                    radius = wheel[v, L.WHEEL_RADIUS]
+                    entry = resultants.entry_angle(out[v, entry_surface], axle, radius)
+                    angle = resultants.force_angle(angle_code, out[v, vertical], out[v, moment], out[v, horizontal],
+                                                   entry)
+                    residual = resultants.vertical_residual(balance_code, out[v, vertical], out[v, shear_vertical],
+                                                            out[v, torque] / radius, angle, load[w])
+                    if found == 0:
+                        if residual > 0.0:  # the soil carries more than the load: the root lies above
+                            new_low = axle
+                        else:
+                            new_high = axle
+                            found = 1
+                low[w] = new_low
+                high[w] = new_high
+                for k in ti.static(range(candidates)):
+                    v = k * worlds + w
+                    spread = new_low + (new_high - new_low) * ((k + 1.0) / (candidates + 1.0))
+                    wheel[v, L.WHEEL_AXLE_HEIGHT] = ti.select(last != 0, 0.5 * (new_low + new_high), spread)
+                    for q in ti.static(range(count)):
+                        out[v, q] = start_values[q]
+
+        self._kernels[key] = section_kernel
+        return section_kernel
+
+    def _row_part(self, a: LaunchArguments) -> int:
+        """Cells of a window row one thread reduces: the whole row, or on CUDA a stretch short enough that a small
+        problem (one wheel: ~40 rows) still runs on ROW_THREADS threads, down to ROW_PART_MIN cells."""
+        worlds, count_y, count_x = a.window_shape
+        if self.device != "cuda":
+            return count_x
+        parts = -(-ROW_THREADS // (worlds * count_y))
+        return min(max(-(-count_x // parts), ROW_PART_MIN), count_x)
+
+    def _partial(self, a: LaunchArguments, row_part: int):
+        """The slots of a reduction's shares: (worlds, rows x stretches per row, fields), kept per shape."""
+        worlds, count_y, count_x = a.window_shape
+        shape = (worlds, count_y * -(-count_x // row_part), L.CONTRIBUTION_COUNT)
+        partial = self._partials.get(shape)
+        if partial is None:
+            partial = self._partials[shape] = ti.ndarray(dtype=ti.f32, shape=shape)
+        return partial
 
     def launch_contact(self, a: LaunchArguments, samples: int, out) -> None:
         _, count_y, count_x = a.window_shape
-        self.kernels(samples).contact(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height,
-                                      a.sinkage_max, a.displaced, a.wheel, a.window, out, count_y, count_x)
+        kernels, row_part = self.kernels(samples), self._row_part(a)
+        partial = self._partial(a, row_part)
+        kernels.contact(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max,
+                        a.displaced, a.wheel, a.window, partial, count_y, count_x, row_part)
+        kernels.finish(partial, out)
 
     def contact(self, arguments: LaunchArguments, samples: int) -> np.ndarray:
         out = self.from_numpy(_reduction_start(arguments.window_shape[0]))
@@ -280,10 +363,12 @@ class TaichiBackend(Backend):
 
     def launch_fused(self, a: LaunchArguments, out: LaunchArguments, samples: int, sums) -> None:
         _, count_y, count_x = a.window_shape
-        self.kernels(samples).fused(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height,
-                                    a.sinkage_max, a.pressure_max, a.recovery, a.displaced, a.wheel, a.window, sums,
-                                    out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced,
-                                    count_y, count_x)
+        kernels, row_part = self.kernels(samples), self._row_part(a)
+        partial = self._partial(a, row_part)
+        kernels.fused(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max,
+                      a.pressure_max, a.recovery, a.displaced, a.wheel, a.window, partial, out.height, out.sinkage_max,
+                      out.pressure_max, out.recovery, out.displaced, count_y, count_x, row_part)
+        kernels.finish(partial, sums)
 
     def pointwise(self, law, *arrays):
         arity = POINTWISE_LAWS[law]
@@ -299,34 +384,10 @@ class TaichiBackend(Backend):
         return out.to_numpy().astype(float).reshape(np.shape(arrays[0]))
 
 
-class TaichiDeviceSolver:
-    """The axle heights at which each world's vertical balance holds, solved on the device: ``steps`` bisections,
-    each one contact launch and one bracket update, queued without waiting on the host."""
+class TaichiDeviceSolver(DeviceSolver):
+    """The multisection solve (``multisection``) as launches queued without waiting on the host (Taichi has no
+    graphs)."""
 
-    def __init__(self, backend: TaichiBackend, arguments: LaunchArguments, samples: int, angle_code: int,
-                 balance_code: int, steps: int = 26):
-        self.backend, self.arguments, self.samples = backend, arguments, samples
-        self.codes, self.steps = (angle_code, balance_code), steps
-        worlds = arguments.window_shape[0]
-        self.load = backend.zeros(worlds)
-        self.low, self.high = backend.zeros(worlds), backend.zeros(worlds)
-        self.out = backend.from_numpy(_reduction_start(worlds))
-
-    def solve(self, load, low, high, table, steps=None):
-        """(axle heights, their resultants) after ``steps`` bisections of [low, high]."""
-        steps = self.steps if steps is None else steps
-        backend = self.backend
-        backend.assign(self.load, load)
-        backend.assign(self.low, low)
-        backend.assign(self.high, high)
-        table = table.copy()
-        table[:, L.WHEEL_AXLE_HEIGHT] = 0.5 * (low + high)
-        backend.assign(self.arguments.wheel, table)
-        backend.assign(self.out, _reduction_start(len(load)))
-        kernels = backend.kernels(self.samples)
-        for _ in range(steps):
-            backend.launch_contact(self.arguments, self.samples, self.out)
-            kernels.bisect(self.out, self.arguments.wheel, self.load, self.low, self.high, *self.codes)
-        backend.launch_contact(self.arguments, self.samples, self.out)  # the resultants at the answer
-        axle = 0.5 * (self.low.to_numpy().astype(float) + self.high.to_numpy().astype(float))
-        return axle, self.out.to_numpy().astype(float)
+    def _launch_section(self, kernels, last: int) -> None:
+        self.backend.section_kernel(self.candidates)(self.out, self.arguments.wheel, self.load, self.low, self.high,
+                                                     *self.codes, last)

@@ -1,11 +1,13 @@
 """The NVIDIA Warp backend (the default): float32 arrays on ``cpu`` or ``cuda:N``; shells of a few lines each.
 
 Reductions are block-level: each block of threads reduces its share of a world's window with ``tile_sum`` /
-``tile_reduce`` and adds one value per block, not one atomic per cell (on the CPU a block is one thread looping over
-its cells). A wheel solve can run entirely on the device (``WarpDeviceSolver``): a fixed number of bisection steps,
-each a contact launch and a bracket update, captured once as a CUDA graph.
+``tile_reduce`` and writes one value per block, folded in block order by a second launch (no atomics: the same
+solve gives the same bits). On the CPU a block is one thread looping over its cells; on CUDA a small problem takes
+small shares, so that it still spreads over the SMs. Cells ``cell_may_touch`` rules out skip the stress evaluation.
+A wheel solve runs entirely on the device (``WarpDeviceSolver``, multisection), captured once as a CUDA graph.
 """
 
+import os
 import types
 
 import numpy as np
@@ -14,6 +16,7 @@ from terrasim.errors import BackendUnavailableError
 from terrasim.kernels import layout as L
 from terrasim.kernels.backends.base import POINTWISE_LAWS, RESULTANT_FUNCTIONS, Backend, LaunchArguments
 from terrasim.kernels.backends.base import reduction_start as _reduction_start
+from terrasim.kernels.backends.multisection import DeviceSolver
 
 try:
     import warp as wp
@@ -22,8 +25,15 @@ except ImportError as error:  # pragma: no cover - warp-lang is a required depen
 
 wp.config.log_level = wp.LOG_WARNING  # no start-up banner or module-load lines in the user's output
 
-CELLS_PER_BLOCK = 2048  # window cells one block reduces (8 per thread at 256 threads)
-BLOCK_DIM = 256
+CELLS_PER_BLOCK = 2048  # the most window cells one block reduces (16 per thread at 128 threads)
+BLOCK_DIM = 128
+# A small problem (one wheel: ~4000 cells) is spread to about this many blocks per SM, down to one cell per thread,
+# instead of 2048 cells a block on two SMs; a large batch fills the GPU with whole blocks either way.
+BLOCKS_PER_SM = 8
+# CUDA's fast intrinsics (__powf, __expf, __sinf, approximate division and sqrt: a few ulp) in the cell kernels, as
+# Taichi compiles by default; TERRASIM_WARP_FAST_MATH=0 turns them off (the CPU is never affected).
+FAST_MATH = os.environ.get("TERRASIM_WARP_FAST_MATH", "1") != "0"
+KERNEL_OPTIONS = {"fast_math": FAST_MATH}
 _INDEX = {name: L.CONTRIBUTION_FIELDS.index(name) for name in L.CONTRIBUTION_FIELDS}
 
 
@@ -77,6 +87,7 @@ class WarpBackend(Backend):
         self.dtype = np.float32
         self.ops = OPS
         self._kernels = {}
+        self._partials = {}  # (worlds, blocks) -> the per-block shares of a reduction
         self.block_dim = BLOCK_DIM if self._device.is_cuda else 1
 
     @property
@@ -102,23 +113,36 @@ class WarpBackend(Backend):
         """The shells for ``samples`` sub-cells, built once: contact, rut, fused contact + rut, bisection step."""
         if samples in self._kernels:
             return self._kernels[samples]
-        cell_contact, cell_leave_rut = self.bodies(samples)
+        bodies = self.bodies(samples)
+        cell_contact, cell_leave_rut = bodies.contact, bodies.leave_rut
+        cell_may_touch, no_contact = bodies.may_touch, bodies.no_contact
         resultants = self.resultants
         sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
         Contribution = OPS.vector_type(count)
-        vertical, moment, horizontal = _INDEX["normal_vertical"], _INDEX["normal_moment"], _INDEX["normal_horizontal"]
-        torque, shear_vertical, entry_surface = _INDEX["torque"], _INDEX["shear_vertical"], _INDEX["entry_surface"]
 
         @wp.func
-        def reduce_block(acc: Contribution, w: int, lane: int, out: F2):
+        def reduce_block(acc: Contribution, w: int, block: int, lane: int, partial: F3):
+            # the block's share, written to its own slot: ``finish_kernel`` folds the blocks in a fixed order, so a
+            # solve gives the same bits every time (float atomics would add in whatever order the blocks finish)
             tile = wp.tile(acc)
             total = wp.tile_sum(tile, axis=1)
             most = wp.tile_reduce(wp.max, tile, axis=1)
             if lane == 0:
                 for q in range(sums):
-                    wp.atomic_add(out, w, q, total[q])
+                    partial[w, block, q] = total[q]
                 for q in range(sums, count):
-                    wp.atomic_max(out, w, q, most[q])
+                    partial[w, block, q] = most[q]
+
+        @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
+        def finish_kernel(partial: F3, out: F2):
+            w, q = wp.tid()
+            value = out[w, q]
+            for block in range(partial.shape[1]):
+                if q < sums:
+                    value = value + partial[w, block, q]
+                else:
+                    value = wp.max(value, partial[w, block, q])
+            out[w, q] = value
 
         @wp.func
         def start() -> Contribution:
@@ -135,21 +159,32 @@ class WarpBackend(Backend):
                 acc[q] = wp.max(acc[q], c[q])
             return acc
 
-        @wp.kernel(module="unique", enable_backward=False)
+        @wp.func
+        def contribution(w: int, jj: int, ii: int, cell_size: float, height_initial: F3, soil_index: I3,
+                         soil_table: F3, height: F3, sinkage_max: F3, displaced: F3, wheel: F2,
+                         window: I2) -> Contribution:
+            # the stress evaluation only where the rim may press the cell (no_contact() is its value elsewhere)
+            c = no_contact()
+            if cell_may_touch(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
+                              displaced, wheel, window) > 0.0:
+                c = cell_contact(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
+                                 displaced, wheel, window)
+            return c
+
+        @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
         def contact_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                            sinkage_max: F3, displaced: F3, wheel: F2, window: I2, count_y: int, count_x: int,
-                           out: F2):
+                           cells_per_block: int, partial: F3):
             w, block, lane = wp.tid()
-            first = block * CELLS_PER_BLOCK
-            last = wp.min(first + CELLS_PER_BLOCK, count_y * count_x)
+            first = block * cells_per_block
+            last = wp.min(first + cells_per_block, count_y * count_x)
             acc = start()
             for k in range(first + lane, last, wp.block_dim()):
-                c = cell_contact(w, k // count_x, k % count_x, cell_size, height_initial, soil_index, soil_table,
-                                 height, sinkage_max, displaced, wheel, window)
-                acc = combine(acc, c)
-            reduce_block(acc, w, lane, out)
+                acc = combine(acc, contribution(w, k // count_x, k % count_x, cell_size, height_initial, soil_index,
+                                                soil_table, height, sinkage_max, displaced, wheel, window))
+            reduce_block(acc, w, block, lane, partial)
 
-        @wp.kernel(module="unique", enable_backward=False)
+        @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
         def rut_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                        sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
                        height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
@@ -159,61 +194,111 @@ class WarpBackend(Backend):
                            pressure_max, recovery, displaced, wheel, window, height_out, sinkage_max_out,
                            pressure_max_out, recovery_out, displaced_out)
 
-        @wp.kernel(module="unique", enable_backward=False)
+        @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
         def fused_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                          sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
-                         count_y: int, count_x: int, out: F2, height_out: F3, sinkage_max_out: F3,
-                         pressure_max_out: F3, recovery_out: F3, displaced_out: F3):
+                         count_y: int, count_x: int, cells_per_block: int, partial: F3, height_out: F3,
+                         sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3, displaced_out: F3):
             # Stress evaluation, reduction and soil update in one pass over the cells.
             w, block, lane = wp.tid()
-            first = block * CELLS_PER_BLOCK
-            last = wp.min(first + CELLS_PER_BLOCK, count_y * count_x)
+            first = block * cells_per_block
+            last = wp.min(first + cells_per_block, count_y * count_x)
             acc = start()
             for k in range(first + lane, last, wp.block_dim()):
                 jj, ii = k // count_x, k % count_x
-                c = cell_contact(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
-                                 displaced, wheel, window)
-                acc = combine(acc, c)
+                acc = combine(acc, contribution(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
+                                                sinkage_max, displaced, wheel, window))
                 cell_leave_rut(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
                                pressure_max, recovery, displaced, wheel, window, height_out, sinkage_max_out,
                                pressure_max_out, recovery_out, displaced_out)
-            reduce_block(acc, w, lane, out)
-
-        @wp.kernel(module="unique", enable_backward=False)
-        def bisect_kernel(out: F2, wheel: F2, load: F1, low: F1, high: F1, angle_code: int, balance_code: int):
-            # One bisection step per world on its own reduced contributions; resets the reduction for the next.
-            w = wp.tid()
-            axle = wheel[w, L.WHEEL_AXLE_HEIGHT]
-            radius = wheel[w, L.WHEEL_RADIUS]
-            entry = resultants.entry_angle(out[w, entry_surface], axle, radius)
-            angle = resultants.force_angle(angle_code, out[w, vertical], out[w, moment], out[w, horizontal], entry)
-            residual = resultants.vertical_residual(balance_code, out[w, vertical], out[w, shear_vertical],
-                                                    out[w, torque] / radius, angle, load[w])
-            if residual > 0.0:  # the soil carries more than the load: the axle rises
-                low[w] = axle
-            else:
-                high[w] = axle
-            wheel[w, L.WHEEL_AXLE_HEIGHT] = 0.5 * (low[w] + high[w])
-            for q in range(sums):
-                out[w, q] = 0.0
-            for q in range(sums, count):
-                out[w, q] = L.NO_SURFACE
+            reduce_block(acc, w, block, lane, partial)
 
         self._kernels[samples] = types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel,
-                                                       bisect=bisect_kernel)
+                                                       finish=finish_kernel)
         return self._kernels[samples]
 
-    def _blocks(self, a: LaunchArguments) -> int:
-        return -(-a.window_shape[1] * a.window_shape[2] // CELLS_PER_BLOCK)
+    def section_kernel(self, candidates: int):
+        """One multisection round per world (``multisection``): the bracket moves to the first pair of candidates
+        whose balance changes sign, the next candidates are spread in it (all at its middle after the last round),
+        and the reduction is reset for the next launch."""
+        key = ("section", candidates)
+        if key in self._kernels:
+            return self._kernels[key]
+        resultants = self.resultants
+        sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
+        vertical, moment, horizontal = _INDEX["normal_vertical"], _INDEX["normal_moment"], _INDEX["normal_horizontal"]
+        torque, shear_vertical, entry_surface = _INDEX["torque"], _INDEX["shear_vertical"], _INDEX["entry_surface"]
+
+        @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
+        def section_kernel(out: F2, wheel: F2, load: F1, low: F1, high: F1, angle_code: int, balance_code: int,
+                           last: int):
+            w = wp.tid()
+            worlds = load.shape[0]
+            new_low = low[w]
+            new_high = high[w]
+            found = int(0)
+            for k in range(candidates):  # from the deep end up
+                v = k * worlds + w
+                axle = wheel[v, L.WHEEL_AXLE_HEIGHT]
+                radius = wheel[v, L.WHEEL_RADIUS]
+                entry = resultants.entry_angle(out[v, entry_surface], axle, radius)
+                angle = resultants.force_angle(angle_code, out[v, vertical], out[v, moment], out[v, horizontal],
+                                               entry)
+                residual = resultants.vertical_residual(balance_code, out[v, vertical], out[v, shear_vertical],
+                                                        out[v, torque] / radius, angle, load[w])
+                if found == 0:
+                    if residual > 0.0:  # the soil carries more than the load: the root lies above
+                        new_low = axle
+                    else:
+                        new_high = axle
+                        found = 1
+            low[w] = new_low
+            high[w] = new_high
+            for k in range(candidates):
+                v = k * worlds + w
+                spread = new_low + (new_high - new_low) * (float(k + 1) / float(candidates + 1))
+                wheel[v, L.WHEEL_AXLE_HEIGHT] = wp.where(last != 0, 0.5 * (new_low + new_high), spread)
+                for q in range(sums):
+                    out[v, q] = 0.0
+                for q in range(sums, count):
+                    out[v, q] = L.NO_SURFACE
+
+        self._kernels[key] = section_kernel
+        return section_kernel
+
+    def _cells_per_block(self, a: LaunchArguments) -> int:
+        """Window cells per block: up to CELLS_PER_BLOCK, fewer (down to one per thread) where the worlds alone
+        would leave the GPU's SMs idle. On the CPU a block is one thread: the largest share."""
+        worlds, count_y, count_x = a.window_shape
+        cells = count_y * count_x
+        if not self._device.is_cuda:
+            return CELLS_PER_BLOCK
+        blocks_per_world = -(-BLOCKS_PER_SM * self._device.sm_count // worlds)
+        return min(max(-(-cells // blocks_per_world), self.block_dim), CELLS_PER_BLOCK)
+
+    def _tiled_launch(self, kernels, kernel, a: LaunchArguments, inputs: list, sums, outputs: list) -> None:
+        """A block-reduced launch over each world's window, (worlds, blocks per world) blocks of block_dim, each
+        block's share into a slot of its own, then folded into ``sums`` in block order."""
+        worlds = a.window_shape[0]
+        cells_per_block = self._cells_per_block(a)
+        blocks = -(-a.window_shape[1] * a.window_shape[2] // cells_per_block)
+        partial = self._partials.get((worlds, blocks))
+        if partial is None:  # kept: a captured graph reuses it, and allocation cannot happen inside a capture
+            partial = self._partials[(worlds, blocks)] = wp.zeros((worlds, blocks, L.CONTRIBUTION_COUNT),
+                                                                  dtype=wp.float32, device=self._device)
+        wp.launch_tiled(kernel, dim=(worlds, blocks), device=self._device,
+                        inputs=inputs + [a.window_shape[1], a.window_shape[2], cells_per_block],
+                        outputs=[partial] + outputs, block_dim=self.block_dim)
+        wp.launch(kernels.finish, dim=(worlds, L.CONTRIBUTION_COUNT), device=self._device, inputs=[partial],
+                  outputs=[sums])
 
     def _state_inputs(self, a: LaunchArguments, *, rut: bool):
         head = [float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max]
         return head + ([a.pressure_max, a.recovery] if rut else []) + [a.displaced, a.wheel, a.window]
 
     def launch_contact(self, a: LaunchArguments, samples: int, out) -> None:
-        wp.launch_tiled(self.kernels(samples).contact, dim=(a.window_shape[0], self._blocks(a)), device=self._device,
-                        inputs=self._state_inputs(a, rut=False) + [a.window_shape[1], a.window_shape[2]],
-                        outputs=[out], block_dim=self.block_dim)
+        kernels = self.kernels(samples)
+        self._tiled_launch(kernels, kernels.contact, a, self._state_inputs(a, rut=False), out, [])
 
     def contact(self, arguments: LaunchArguments, samples: int) -> np.ndarray:
         out = self.from_numpy(_reduction_start(arguments.window_shape[0]))
@@ -231,16 +316,15 @@ class WarpBackend(Backend):
         return sums.numpy().astype(float)
 
     def launch_fused(self, a: LaunchArguments, out: LaunchArguments, samples: int, sums) -> None:
-        wp.launch_tiled(self.kernels(samples).fused, dim=(a.window_shape[0], self._blocks(a)), device=self._device,
-                        inputs=self._state_inputs(a, rut=True) + [a.window_shape[1], a.window_shape[2]],
-                        outputs=[sums, out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced],
-                        block_dim=self.block_dim)
+        kernels = self.kernels(samples)
+        self._tiled_launch(kernels, kernels.fused, a, self._state_inputs(a, rut=True), sums,
+                           [out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced])
 
     # --- gradients (Warp's tape) ---------------------------------------------------------------------------------
     def _gradient_kernels(self, samples: int):
         key = ("gradient", samples)
         if key not in self._kernels:
-            cell_contact, _ = self.bodies(samples)
+            cell_contact = self.bodies(samples).contact
             sums, top = L.SUM_COUNT, _INDEX["pressure_max"]
 
             @wp.func
@@ -350,57 +434,26 @@ def _resultant_map(backend: WarpBackend, law: str, arrays):
     return out.numpy().astype(float).reshape(np.shape(arrays[0]))
 
 
-class WarpDeviceSolver:
-    """The axle heights at which each world's vertical balance holds, solved on the device: ``steps`` bisections,
-    each one contact launch and one bracket update, captured once as a CUDA graph (a plain launch loop on the CPU).
-    Arrays are kept between solves; ``solve`` copies the loads and brackets in, runs, and copies the result out."""
+class WarpDeviceSolver(DeviceSolver):
+    """The multisection solve (``multisection``) with its rounds captured once as a CUDA graph (a plain launch loop
+    on the CPU)."""
 
-    def __init__(self, backend: WarpBackend, arguments: LaunchArguments, samples: int, angle_code: int,
-                 balance_code: int, steps: int = 26):
-        self.backend, self.arguments, self.samples = backend, arguments, samples
-        self.codes, self.steps = (angle_code, balance_code), steps
-        worlds = arguments.window_shape[0]
-        self.load = backend.zeros(worlds)
-        self.low, self.high = backend.zeros(worlds), backend.zeros(worlds)
-        self.out = backend.from_numpy(_reduction_start(worlds))
+    def _launch_section(self, kernels, last: int) -> None:
+        wp.launch(self.backend.section_kernel(self.candidates), dim=self.worlds, device=self.backend._device,
+                  inputs=[self.out, self.arguments.wheel, self.load, self.low, self.high, *self.codes, last])
 
-    def _run(self, steps: int):
-        kernels = self.backend.kernels(self.samples)
-        worlds = self.arguments.window_shape[0]
-        for _ in range(steps):
-            self.backend.launch_contact(self.arguments, self.samples, self.out)
-            wp.launch(kernels.bisect, dim=worlds, device=self.backend._device,
-                      inputs=[self.out, self.arguments.wheel, self.load, self.low, self.high, *self.codes])
-        self.backend.launch_contact(self.arguments, self.samples, self.out)  # the resultants at the answer
-
-    def solve(self, load: np.ndarray, low: np.ndarray, high: np.ndarray, table: np.ndarray, steps: int | None = None):
-        """(axle heights, their resultants) after ``steps`` bisections of [low, high]."""
-        steps = self.steps if steps is None else steps
-        backend = self.backend
-
-        def upload():
-            backend.assign(self.load, load)
-            backend.assign(self.low, low)
-            backend.assign(self.high, high)
-            start = table.copy()
-            start[:, L.WHEEL_AXLE_HEIGHT] = 0.5 * (low + high)
-            backend.assign(self.arguments.wheel, start)
-            backend.assign(self.out, _reduction_start(len(load)))
-
-        upload()
-        device = backend._device
-        if device.is_cuda:
-            graphs = self.__dict__.setdefault("graphs", {})
-            if steps not in graphs:
-                self._run(steps)  # loads the modules (capture cannot) and warms up
-                upload()
-                wp.capture_begin(device)
-                try:
-                    self._run(steps)
-                finally:
-                    graphs[steps] = wp.capture_end(device)
-            wp.capture_launch(graphs[steps])
-        else:
-            self._run(steps)
-        axle = 0.5 * (self.low.numpy().astype(float) + self.high.numpy().astype(float))
-        return axle, self.out.numpy().astype(float)
+    def _run(self, rounds: int, upload) -> None:
+        device = self.backend._device
+        if not device.is_cuda:
+            self._round_launches(rounds)
+            return
+        graphs = self.__dict__.setdefault("graphs", {})
+        if rounds not in graphs:
+            self._round_launches(rounds)  # loads the modules and allocates the reductions (capture cannot)
+            upload()
+            wp.capture_begin(device)
+            try:
+                self._round_launches(rounds)
+            finally:
+                graphs[rounds] = wp.capture_end(device)
+        wp.capture_launch(graphs[rounds])

@@ -36,12 +36,22 @@ def make_laws(ops) -> types.SimpleNamespace:
         return unloading_modulus * power(gap, unloading_exponent)
 
     @ops.func
+    def excess_pressure(excess: float, sinkage_max: float, rebound: float, modulus: float, exponent: float,
+                        unloading_modulus: float, unloading_exponent: float) -> float:
+        """``pressure`` at z = z_max + e, given the memory's rebound u: one power, of the branch that applies
+        (k (z_max + e)^n past the memory, k_u (e + u)^n_u on the reloading curve)."""
+        virgin = excess >= 0.0
+        base = ops.where(virgin, sinkage_max + excess, excess + rebound)
+        return ops.where(virgin, modulus, unloading_modulus) * power(base, ops.where(virgin, exponent,
+                                                                                      unloading_exponent))
+
+    @ops.func
     def pressure(sinkage: float, sinkage_max: float, modulus: float, exponent: float, unloading_modulus: float,
                  unloading_exponent: float) -> float:
         """Loading past the memory, else the unloading/reloading curve anchored at it (analytic.laws.pressure)."""
         rebound = recovery(pressure_loading(sinkage_max, modulus, exponent), unloading_modulus, unloading_exponent)
-        reloading = pressure_unloading(sinkage - sinkage_max + rebound, unloading_modulus, unloading_exponent)
-        return ops.where(sinkage >= sinkage_max, pressure_loading(sinkage, modulus, exponent), reloading)
+        return excess_pressure(sinkage - sinkage_max, sinkage_max, rebound, modulus, exponent, unloading_modulus,
+                               unloading_exponent)
 
     @ops.func
     def slippage(angle: float, entry_angle: float, kappa: float, radius: float) -> float:
@@ -131,25 +141,57 @@ def make_laws(ops) -> types.SimpleNamespace:
         return ops.where(ratio < 1e-2, series, direct)
 
     @ops.func
-    def mean_pressure(excess_a: float, excess_b: float, sinkage_max: float, modulus: float, exponent: float,
-                      unloading_modulus: float, unloading_exponent: float) -> float:
-        """Mean pressure over a linear run between excess depths e = z - z_max (analytic.laws.mean_pressure)."""
-        rebound = recovery(pressure_loading(sinkage_max, modulus, exponent), unloading_modulus, unloading_exponent)
+    def rebound_work(rebound: float, unloading_modulus: float, unloading_exponent: float) -> float:
+        """k_u u^(n_u+1) / (n_u+1): the reloading curve's integral from the rebounded surface to the memory."""
+        return unloading_modulus * power(rebound, unloading_exponent + 1.0) / (unloading_exponent + 1.0)
+
+    @ops.func
+    def excess_integral(excess: float, sinkage_max: float, pressure_yield: float, rebound: float,
+                        reloading_work: float, modulus: float, exponent: float, unloading_modulus: float,
+                        unloading_exponent: float) -> float:
+        """``pressure_integral`` at z = z_max + e, given the memory's yield pressure k z_max^n, rebound u and
+        ``rebound_work``: one power, of the branch that applies. Past the memory, eq 19's work by its series where
+        e << z_max, as ``virgin_work`` (k z_max^(n+1) is z_max times the yield pressure)."""
+        virgin = excess >= 0.0
+        base = ops.where(virgin, sinkage_max + excess, excess + rebound)
+        value = power(base, ops.where(virgin, exponent, unloading_exponent) + 1.0)
+        reloading = unloading_modulus * value / (unloading_exponent + 1.0)
+        ratio = excess / ops.max(sinkage_max, 1e-30)
+        small = ops.min(ops.max(ratio, 0.0), 1e-2)
+        series = pressure_yield * excess * (1.0 + 0.5 * exponent * small + exponent * (exponent - 1.0) * small * small
+                                            / 6.0)
+        direct = ops.max(modulus * value - sinkage_max * pressure_yield, 0.0) / (exponent + 1.0)
+        return ops.where(virgin, reloading_work + ops.where(ratio < 1e-2, series, direct), reloading)
+
+    @ops.func
+    def mean_pressure_at_memory(excess_a: float, excess_b: float, sinkage_max: float, pressure_yield: float,
+                                rebound: float, reloading_work: float, modulus: float, exponent: float,
+                                unloading_modulus: float, unloading_exponent: float) -> float:
+        """``mean_pressure`` given the memory's yield pressure, rebound and ``rebound_work`` (a cell computes them
+        once for all its samples): three powers."""
         span = excess_b - excess_a
         distance_a = ops.where(excess_a >= 0.0, sinkage_max + excess_a, excess_a + rebound)
         distance_b = ops.where(excess_b >= 0.0, sinkage_max + excess_b, excess_b + rebound)
         close = ops.where(ops.abs(span) <= MEAN_PRESSURE_MIN_SPAN * ops.max(ops.min(distance_a, distance_b), 0.0),
                           1.0, 0.0)
-        power_u = unloading_exponent + 1.0
-        integral_a = unloading_modulus * power(ops.min(excess_a, 0.0) + rebound, power_u) / power_u + virgin_work(
-            sinkage_max, excess_a, modulus, exponent)
-        integral_b = unloading_modulus * power(ops.min(excess_b, 0.0) + rebound, power_u) / power_u + virgin_work(
-            sinkage_max, excess_b, modulus, exponent)
+        integral_a = excess_integral(excess_a, sinkage_max, pressure_yield, rebound, reloading_work, modulus,
+                                     exponent, unloading_modulus, unloading_exponent)
+        integral_b = excess_integral(excess_b, sinkage_max, pressure_yield, rebound, reloading_work, modulus,
+                                     exponent, unloading_modulus, unloading_exponent)
         mean = (integral_b - integral_a) / (close + (1.0 - close) * span)
-        middle_excess = 0.5 * (excess_a + excess_b)
-        middle = ops.where(middle_excess >= 0.0, pressure_loading(sinkage_max + middle_excess, modulus, exponent),
-                           pressure_unloading(middle_excess + rebound, unloading_modulus, unloading_exponent))
+        middle = excess_pressure(0.5 * (excess_a + excess_b), sinkage_max, rebound, modulus, exponent,
+                                 unloading_modulus, unloading_exponent)
         return close * middle + (1.0 - close) * mean
+
+    @ops.func
+    def mean_pressure(excess_a: float, excess_b: float, sinkage_max: float, modulus: float, exponent: float,
+                      unloading_modulus: float, unloading_exponent: float) -> float:
+        """Mean pressure over a linear run between excess depths e = z - z_max (analytic.laws.mean_pressure)."""
+        pressure_yield = pressure_loading(sinkage_max, modulus, exponent)
+        rebound = recovery(pressure_yield, unloading_modulus, unloading_exponent)
+        return mean_pressure_at_memory(excess_a, excess_b, sinkage_max, pressure_yield, rebound,
+                                       rebound_work(rebound, unloading_modulus, unloading_exponent), modulus,
+                                       exponent, unloading_modulus, unloading_exponent)
 
     return types.SimpleNamespace(
         pressure_loading=pressure_loading, recovery=recovery, pressure_unloading=pressure_unloading,
@@ -158,5 +200,6 @@ def make_laws(ops) -> types.SimpleNamespace:
         shear_stress_scm=shear_stress_scm, janosi_traction=janosi_traction, scm_reverse_shear=scm_reverse_shear,
         damped_pressure=damped_pressure,
         compaction_work=compaction_work, pressure_integral=pressure_integral, mean_pressure=mean_pressure,
-        virgin_work=virgin_work,
+        virgin_work=virgin_work, excess_pressure=excess_pressure, rebound_work=rebound_work,
+        excess_integral=excess_integral, mean_pressure_at_memory=mean_pressure_at_memory,
     )

@@ -6,7 +6,8 @@ at distance d = x - x_a ahead of the axle the rim's lowest point is at z_a - sqr
 at the central angle theta = asin(d / R) (positive towards travel, as in the analytic wheel).
 
 ``cell_contact`` returns one cell's contribution to its wheel's resultants (the sums and maxima of
-``terrasim.kernels.layout``); the backend shells reduce them per world. ``cell_leave_rut`` writes the state a wheel
+``terrasim.kernels.layout``); the backend shells reduce them per world, skipping the cells ``cell_may_touch`` rules
+out (their contribution is ``no_contact()``). ``cell_leave_rut`` writes the state a wheel
 in steady rolling leaves in the cell. Each cell samples the rim at ``samples`` points along x (composite midpoint):
 the exit contact is only a few millimetres long, and one sample per cell resolves it poorly (see ``README``).
 
@@ -15,6 +16,8 @@ bottom dead centre as the wheel rolled over it, so its memory is max(state memor
 memory the state holds (virgin soil, or the rut of a wheel that ran before).
 """
 
+
+import types
 
 from terrasim.kernels import layout as L
 
@@ -38,6 +41,71 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         upper = edge_share((wheel_offset_y + half_width) / cell_size - ops.real(jj))
         lower = edge_share(ops.real(jj) + 1.0 - (wheel_offset_y - half_width) / cell_size)
         return ops.max(upper + lower - 1.0, 0.0)
+
+    @ops.func
+    def no_contact() -> Contribution:
+        """The contribution of a cell the rim does not press: ``cell_contact``'s value there."""
+        return Contribution(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, L.NO_SURFACE)
+
+    @ops.func
+    def cell_may_touch(
+        w: int,
+        jj: int,
+        ii: int,
+        cell_size: float,
+        height_initial: ops.array3d_f,
+        soil_index: ops.array3d_i,
+        soil_table: ops.array3d_f,
+        height_in: ops.array3d_f,
+        sinkage_max_in: ops.array3d_f,
+        displaced_in: ops.array3d_f,
+        wheel: ops.array2d_f,
+        window: ops.array2d_i,
+    ) -> float:
+        """1 where the rim may press the cell somewhere along it, else 0 (same arguments as ``cell_contact``).
+
+        Where it is 0 no sample reaches either memory's rebounded surface (the rim's deepest point over the cell is
+        above both), so ``cell_contact`` returns ``no_contact()`` exactly; the device shells test it first and skip
+        the stress evaluation there: about three quarters of a wheel's window lie ahead of the entry or behind the
+        exit. Cheap: two of the cell's six powers, none of its per-sample work."""
+        count_y = height_initial.shape[1]
+        count_x = height_initial.shape[2]
+        i_raw = window[w, 0] + ii
+        j_raw = window[w, 1] + jj
+        i = ops.min(ops.max(i_raw, 0), count_x - 1)
+        j = ops.min(ops.max(j_raw, 0), count_y - 1)
+        in_grid = ops.where(i == i_raw, 1.0, 0.0) * ops.where(j == j_raw, 1.0, 0.0)
+        ws = w % height_in.shape[0]
+        sid = soil_index[w % soil_index.shape[0], j, i]
+        wt = w % soil_table.shape[0]
+        radius = wheel[w, L.WHEEL_RADIUS]
+        bekker_width = wheel[w, L.WHEEL_BEKKER_WIDTH]
+        modulus = soil_table[wt, sid, L.SOIL_K_C] / bekker_width + soil_table[wt, sid, L.SOIL_K_PHI]
+        unloading_modulus = soil_table[wt, sid, L.SOIL_K_C_UNLOAD] / bekker_width \
+            + soil_table[wt, sid, L.SOIL_K_PHI_UNLOAD]
+        cover = in_grid * lateral_cover(jj, cell_size, wheel[w, L.WHEEL_OFFSET_Y], 0.5 * wheel[w, L.WHEEL_WIDTH])
+        centre_ahead = (ops.real(ii) + 0.5) * cell_size - wheel[w, L.WHEEL_OFFSET_X]
+        nearest = ops.min(ops.max(centre_ahead - 0.5 * cell_size, 0.0), centre_ahead + 0.5 * cell_size)
+        rise = nearest * nearest / (radius + ops.sqrt(ops.max(radius * radius - nearest * nearest, 1e-30)))
+        reference = height_initial[w % height_initial.shape[0], j, i] - displaced_in[ws, j, i]
+        memory = sinkage_max_in[ws, j, i]
+        bottom_depth = reference - (wheel[w, L.WHEEL_AXLE_HEIGHT] - radius)
+        reach = bottom_depth - rise  # the deepest the rim gets over the cell, below the reference
+        memory_rear = ops.max(memory, bottom_depth)
+        exponent = soil_table[wt, sid, L.SOIL_N]
+        unloading_exponent = soil_table[wt, sid, L.SOIL_N_UNLOAD]
+        rebound_front = laws.recovery(laws.pressure_loading(memory, modulus, exponent), unloading_modulus,
+                                      unloading_exponent)
+        rebound_rear = laws.recovery(laws.pressure_loading(memory_rear, modulus, exponent), unloading_modulus,
+                                     unloading_exponent)
+        margin = 1e-6 * radius  # far above the rounding of the depths (~1e-9 m), far below a rebound
+        # a sample's stretch ahead of bottom dead centre meets the column's memory, the stretch behind it the bottom
+        # depth's: each part exists only where the cell reaches that side
+        ahead_part = ops.where(centre_ahead + 0.5 * cell_size > -margin, 1.0, 0.0)
+        behind_part = ops.where(centre_ahead - 0.5 * cell_size < margin, 1.0, 0.0)
+        front = ahead_part * ops.where(reach - memory + rebound_front > -margin, 1.0, 0.0)
+        rear = behind_part * ops.where(reach - memory_rear + rebound_rear > -margin, 1.0, 0.0)
+        return ops.where(cover > 0.0, 1.0, 0.0) * ops.where(ops.abs(nearest) < radius, 1.0, 0.0) * ops.max(front, rear)
 
     @ops.func
     def cell_contact(
@@ -97,6 +165,15 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         peak = ops.min(laws.peak_angle(kappa), entry)
         slippage_peak = ops.where(kappa > 1.0, laws.slippage(ops.max(peak, 0.0), entry, kappa, radius), 0.0)
         sample_area = cell_size * cell_size * inverse_samples * cover
+        # The two memories a sample's stretch of rim meets, with their yield pressure, rebound and reloading work,
+        # once per cell: ahead of bottom dead centre the column's own, behind it the bottom depth (steady rolling).
+        memory_rear = ops.max(memory, bottom_depth)
+        yield_front = laws.pressure_loading(memory, modulus, exponent)
+        yield_rear = laws.pressure_loading(memory_rear, modulus, exponent)
+        rebound_front = laws.recovery(yield_front, unloading_modulus, unloading_exponent)
+        rebound_rear = laws.recovery(yield_rear, unloading_modulus, unloading_exponent)
+        work_front = laws.rebound_work(rebound_front, unloading_modulus, unloading_exponent)
+        work_rear = laws.rebound_work(rebound_rear, unloading_modulus, unloading_exponent)
 
         normal_vertical = 0.0
         normal_moment = 0.0
@@ -127,12 +204,12 @@ def make_wheel_contact(ops, laws, samples: int = 2):
             rise_behind = behind * behind / (radius + ops.sqrt(ops.max(radius * radius - behind * behind, 1e-30)))
             rise_middle = middle * middle / (radius + ops.sqrt(ops.max(radius * radius - middle * middle, 1e-30)))
             rise_before = before * before / (radius + ops.sqrt(ops.max(radius * radius - before * before, 1e-30)))
-            memory_rear = ops.max(memory, bottom_depth)
-            rear_part = laws.mean_pressure(bottom_depth - memory_rear - rise_behind, bottom_depth - memory_rear
-                                           - rise_middle, memory_rear, modulus, exponent, unloading_modulus,
-                                           unloading_exponent)
-            front_part = laws.mean_pressure(bottom_depth - memory - rise_middle, bottom_depth - memory - rise_before,
-                                            memory, modulus, exponent, unloading_modulus, unloading_exponent)
+            rear_part = laws.mean_pressure_at_memory(
+                bottom_depth - memory_rear - rise_behind, bottom_depth - memory_rear - rise_middle, memory_rear,
+                yield_rear, rebound_rear, work_rear, modulus, exponent, unloading_modulus, unloading_exponent)
+            front_part = laws.mean_pressure_at_memory(
+                bottom_depth - memory - rise_middle, bottom_depth - memory - rise_before, memory, yield_front,
+                rebound_front, work_front, modulus, exponent, unloading_modulus, unloading_exponent)
             sigma_static = under * ((middle - behind) * rear_part + (before - middle) * front_part) / (before - behind)
             tangent = sine / cosine
             # SCM's damping (eq S3): the rim sinks into this column at V tan(theta); 0 for a Muro soil
@@ -249,4 +326,5 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         displaced_out[wo, j, i] = slip_total
         return 0
 
-    return cell_contact, cell_leave_rut
+    return types.SimpleNamespace(contact=cell_contact, leave_rut=cell_leave_rut, may_touch=cell_may_touch,
+                                 no_contact=no_contact)

@@ -1,0 +1,34 @@
+"""One launch of each cell kernel (stress + reduction, soil update, fused) on one device, for a profiler to watch:
+``ncu -k regex:kernel python -m benchmarks.kernel_probe warp cuda:0 4096`` (``gpu_session.sh profile``)."""
+
+import dataclasses
+import sys
+
+import numpy as np
+
+
+def main(backend_name: str = "warp", device: str = "cuda:0", worlds: int = 4096) -> None:
+    from terrasim.kernels.backends.base import reduction_start
+    from terrasim.kernels.grid_wheel import flat_patch_wheel
+    from terrasim.kernels.registry import get_backend
+    from terrasim.kernels.terrain import state_for_worlds
+    from terrasim.scene import load_soil, load_vehicle
+
+    backend = get_backend(backend_name, device)
+    soil, wheel = load_soil("front"), load_vehicle().front_wheel
+    probe = flat_patch_wheel(backend, soil, wheel, wheel.radius / 50)
+    table = probe._wheel_table(np.full(worlds, wheel.radius - 0.017), np.full(worlds, 0.8), worlds)
+    arguments = probe._arguments(probe.state, table)
+    state = state_for_worlds(backend, probe.state, worlds)
+    out = dataclasses.replace(arguments, height=state.height, sinkage_max=state.sinkage_max,
+                              pressure_max=state.pressure_max, recovery=state.recovery, displaced=state.displaced)
+    sums = backend.from_numpy(reduction_start(worlds))
+    for _ in range(2):  # the first compiles and loads
+        backend.launch_contact(arguments, 2, sums)
+        backend.leave_rut(arguments, out, 2)
+        backend.launch_fused(arguments, out, 2, sums)
+        backend.synchronize()
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], sys.argv[2], int(sys.argv[3]))

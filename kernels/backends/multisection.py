@@ -1,0 +1,94 @@
+"""The on-device wheel solve: each world's axle height bracketed and narrowed by multisection, never leaving the GPU.
+
+Each round evaluates K candidate heights per world, evenly spaced inside its bracket, in one contact launch, and a
+section kernel moves the bracket to the first pair of neighbours whose vertical balance changes sign: the bracket
+shrinks K + 1 times a round, where bisection (K = 1) halves it. A small batch (one wheel: ~4000 cells) leaves most
+of a GPU idle, so it takes K up to ``MAX_CANDIDATES`` at no extra wall time per round: 6 rounds instead of 22
+bisections to float32 resolution. A large batch fills the GPU with its worlds and runs K = 1.
+
+Candidates are laid out candidate-major (virtual world k W + w for candidate k of world w), so the kernels' rule of
+reading per-world inputs at ``w % shape[0]`` finds world w's terrain, soil and state for every candidate.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from terrasim.kernels import layout as L
+from terrasim.kernels.backends.base import LaunchArguments, reduction_start
+
+MAX_CANDIDATES = 16
+SECTION_CELLS = 2**17  # candidates are added while a round's launch stays below this many cells
+
+
+def candidate_count(worlds: int, cells_per_world: int, device: str) -> int:
+    """K for a batch: on a GPU as many candidates as keep one round's launch small (1 to MAX_CANDIDATES); on a CPU
+    1 (bisection: its cores are busy with one candidate already)."""
+    if not str(device).startswith("cuda"):
+        return 1
+    return max(1, min(MAX_CANDIDATES, SECTION_CELLS // max(worlds * cells_per_world, 1)))
+
+
+def rounds_for(steps: int, candidates: int) -> int:
+    """Rounds that narrow a bracket at least as far as ``steps`` bisections: (K + 1)^rounds >= 2^steps."""
+    return max(1, math.ceil(steps / math.log2(candidates + 1)))
+
+
+class DeviceSolver:
+    """The axle heights at which each world's vertical balance holds, after ``rounds_for(steps, K)`` rounds of
+    multisection on the device. Arrays are kept between solves; ``solve`` copies the loads, brackets and wheel table
+    in, runs the rounds (``_run``, per backend) and copies the result out."""
+
+    def __init__(self, backend, arguments: LaunchArguments, samples: int, angle_code: int, balance_code: int,
+                 steps: int = 26, candidates: int | None = None):
+        worlds, count_y, count_x = arguments.window_shape
+        self.backend, self.samples, self.steps = backend, samples, steps
+        self.codes = (angle_code, balance_code)
+        self.worlds = worlds
+        self.candidates = candidates or candidate_count(worlds, count_y * count_x, backend.device)
+        window = np.tile(backend.to_numpy(arguments.window), (self.candidates, 1))
+        self.arguments = dataclasses.replace(
+            arguments, wheel=backend.zeros((worlds * self.candidates, L.WHEEL_COLUMNS)),
+            window=backend.from_numpy(window, integer=True),
+            window_shape=(worlds * self.candidates, count_y, count_x))
+        self.load = backend.zeros(worlds)
+        self.low, self.high = backend.zeros(worlds), backend.zeros(worlds)
+        self.out = backend.from_numpy(reduction_start(worlds * self.candidates))
+
+    def _upload(self, load, low, high, table) -> None:
+        backend, count = self.backend, self.candidates
+        backend.assign(self.load, load)
+        backend.assign(self.low, low)
+        backend.assign(self.high, high)
+        fractions = np.arange(1, count + 1) / (count + 1)  # candidate k at low + (k+1)/(K+1) of the bracket
+        start = np.tile(table, (count, 1))
+        start[:, L.WHEEL_AXLE_HEIGHT] = (low[None, :] + fractions[:, None] * (high - low)[None, :]).reshape(-1)
+        backend.assign(self.arguments.wheel, start)
+        backend.assign(self.out, reduction_start(self.worlds * count))
+
+    def _round_launches(self, rounds: int):
+        """(contact, section with last flag) for each round, then the contact at the answer."""
+        kernels = self.backend.kernels(self.samples)
+        for index in range(rounds):
+            self.backend.launch_contact(self.arguments, self.samples, self.out)
+            self._launch_section(kernels, last=int(index == rounds - 1))
+        self.backend.launch_contact(self.arguments, self.samples, self.out)
+
+    def _launch_section(self, kernels, last: int) -> None:
+        raise NotImplementedError
+
+    def _run(self, rounds: int, upload) -> None:
+        """Run the rounds (``upload`` puts the inputs back, for a backend that must run once before capturing)."""
+        self._round_launches(rounds)
+
+    def solve(self, load: np.ndarray, low: np.ndarray, high: np.ndarray, table: np.ndarray, steps: int | None = None):
+        """(axle heights, their resultants) after narrowing [low, high] as far as ``steps`` bisections would."""
+        rounds = rounds_for(self.steps if steps is None else steps, self.candidates)
+        upload = lambda: self._upload(load, low, high, table)  # noqa: E731
+        upload()
+        self._run(rounds, upload)
+        axle = 0.5 * (self.backend.to_numpy(self.low).astype(float) + self.backend.to_numpy(self.high).astype(float))
+        return axle, self.backend.to_numpy(self.out)[: self.worlds].astype(float)

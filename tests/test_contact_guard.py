@@ -1,0 +1,67 @@
+"""The device shells skip the stress evaluation where ``cell_may_touch`` rules a cell out. That is only a speed-up if
+the skipped cells' contribution is exactly ``no_contact()``: checked cell by cell on the float64 reference, over
+virgin soil, a rut left by a wheel before, braking and driving, a Muro soil and an SCM soil; then each backend's
+guarded resultants against the unguarded reference on the same states."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from terrasim.analytic.scm import soil_under_law
+from terrasim.kernels import layout as L
+from terrasim.kernels.backends.numpy_backend import NumpyBackend
+from terrasim.kernels.grid_wheel import flat_patch_wheel
+
+from .conftest import float_tolerance
+
+SINKAGES = (0.004, 0.017, 0.04)  # light, the paper's load, deep [m]
+KAPPAS = (0.6, 1.0, 1.4)  # driving 40 %, rolling, braking -29 %
+
+
+def _cases(soil, wheel, backend, rutted: bool):
+    """(grid wheel, launch arguments) for each sinkage x travel ratio, on a fresh patch or on a rut."""
+    probe = flat_patch_wheel(backend, soil, wheel, wheel.radius / 20)
+    state = probe.state
+    if rutted:  # a wheel at 12 mm sinkage rolled along the patch before: memory, rebound and slip sinkage
+        solution = probe.solve(np.array([900.0]), np.array([0.2]))
+        state = probe.leave_rut(solution)
+    for sinkage in SINKAGES:
+        for kappa in KAPPAS:
+            table = probe._wheel_table(np.array([wheel.radius - sinkage]), np.array([kappa]), 1)
+            yield probe, probe._arguments(state, table)
+
+
+def _soils(front_soil):
+    return {"muro": front_soil, "scm": soil_under_law(front_soil, "scm")}
+
+
+@pytest.mark.parametrize("law", ["muro", "scm"])
+@pytest.mark.parametrize("rutted", [False, True], ids=["virgin", "rutted"])
+def test_cells_ruled_out_contribute_nothing(front_soil, paper_wheel, law, rutted):
+    reference = NumpyBackend()
+    bodies = reference.bodies(2)
+    empty = np.array(bodies.no_contact())
+    for probe, a in _cases(_soils(front_soil)[law], paper_wheel, reference, rutted):
+        w, jj, ii = reference._indices(a.window_shape)
+        inputs = (a.cell_size, a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max, a.displaced,
+                  a.wheel, a.window)
+        may_touch = np.broadcast_to(bodies.may_touch(w, jj, ii, *inputs), w.shape)
+        parts = np.stack([np.broadcast_to(p, w.shape) for p in bodies.contact(w, jj, ii, *inputs)], axis=-1)
+        ruled_out = may_touch == 0.0
+        assert np.array_equal(parts[ruled_out], np.broadcast_to(empty, parts[ruled_out].shape))
+        # and it is a guard worth having: it passes few cells the rim does not press
+        touching = parts[..., L.CONTRIBUTION_FIELDS.index("contact_area")] > 0.0
+        assert may_touch.sum() <= 1.2 * touching.sum() + 2 * a.window_shape[1]
+
+
+@pytest.mark.parametrize("rutted", [False, True], ids=["virgin", "rutted"])
+def test_guarded_resultants_match_the_reference(backend, front_soil, paper_wheel, rutted):
+    reference = NumpyBackend()
+    expected = [reference.contact(a, 2) for _, a in _cases(front_soil, paper_wheel, reference, rutted)]
+    got = [backend.contact(a, 2) for _, a in _cases(front_soil, paper_wheel, backend, rutted)]
+    sums = slice(0, L.SUM_COUNT)
+    for want, have in zip(expected, got):
+        scale = np.max(np.abs(want[:, sums]), axis=1, keepdims=True)  # per world: fields of one magnitude
+        # float32 states (the rut) and sums: a few 1e-5 of the largest resultant
+        assert np.allclose(have[:, sums], want[:, sums], rtol=0.0, atol=50 * float_tolerance(backend) * scale)
