@@ -30,6 +30,7 @@ OPS = types.SimpleNamespace(
     pow=np.power,
     real=lambda index: np.asarray(index, dtype=float),
     vector_type=_vector_type,
+    array1d_f=object,
     array2d_f=object,
     array3d_f=object,
     array2d_i=object,

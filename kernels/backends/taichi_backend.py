@@ -17,6 +17,7 @@ from terrasim.kernels import layout as L
 from terrasim.kernels.backends.base import POINTWISE_LAWS, RESULTANT_FUNCTIONS, Backend, LaunchArguments
 from terrasim.kernels.backends.base import reduction_start as _reduction_start
 from terrasim.kernels.backends.multisection import DeviceSolver
+from terrasim.kernels.physics.section import make_section_round
 
 try:
     import taichi as ti
@@ -71,6 +72,7 @@ OPS = types.SimpleNamespace(
     pow=ti.pow,
     real=_real,
     vector_type=lambda count: ti.types.vector(count, ti.f32),
+    array1d_f=ti.types.ndarray(dtype=ti.f32, ndim=1),
     array2d_f=ti.types.ndarray(dtype=ti.f32, ndim=2),
     array3d_f=ti.types.ndarray(dtype=ti.f32, ndim=3),
     array2d_i=ti.types.ndarray(dtype=ti.i32, ndim=2),
@@ -269,53 +271,19 @@ class TaichiBackend(Backend):
         return self._kernels[samples]
 
     def section_kernel(self, candidates: int):
-        """One multisection round per world (``multisection``): the bracket moves to the first pair of candidates
-        whose balance changes sign, the next candidates are spread in it (all at its middle after the last round),
-        and the reduction is reset for the next launch."""
+        """One multisection round per world (``physics/section.py``), built once per candidate count."""
         key = ("section", candidates)
-        if key in self._kernels:
-            return self._kernels[key]
-        resultants = self.resultants
-        sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
-        index = {name: L.CONTRIBUTION_FIELDS.index(name) for name in L.CONTRIBUTION_FIELDS}
-        vertical, moment, horizontal = index["normal_vertical"], index["normal_moment"], index["normal_horizontal"]
-        torque, shear_vertical, entry_surface = index["torque"], index["shear_vertical"], index["entry_surface"]
-        start_values = [0.0] * sums + [L.NO_SURFACE] * (count - sums)
+        if key not in self._kernels:
+            section_round = make_section_round(self.ops, self.resultants, candidates)
 
-        @ti.kernel
-        def section_kernel(out: F2, wheel: F2, load: F1, low: F1, high: F1, angle_code: ti.i32, balance_code: ti.i32,
-                           last: ti.i32):
-            worlds = load.shape[0]
-            for w in range(worlds):
-                new_low = low[w]
-                new_high = high[w]
-                found = 0
-                for k in ti.static(range(candidates)):  # from the deep end up
-                    v = k * worlds + w
-                    axle = wheel[v, L.WHEEL_AXLE_HEIGHT]
-                    radius = wheel[v, L.WHEEL_RADIUS]
-                    entry = resultants.entry_angle(out[v, entry_surface], axle, radius)
-                    angle = resultants.force_angle(angle_code, out[v, vertical], out[v, moment], out[v, horizontal],
-                                                   entry)
-                    residual = resultants.vertical_residual(balance_code, out[v, vertical], out[v, shear_vertical],
-                                                            out[v, torque] / radius, angle, load[w])
-                    if found == 0:
-                        if residual > 0.0:  # the soil carries more than the load: the root lies above
-                            new_low = axle
-                        else:
-                            new_high = axle
-                            found = 1
-                low[w] = new_low
-                high[w] = new_high
-                for k in ti.static(range(candidates)):
-                    v = k * worlds + w
-                    spread = new_low + (new_high - new_low) * ((k + 1.0) / (candidates + 1.0))
-                    wheel[v, L.WHEEL_AXLE_HEIGHT] = ti.select(last != 0, 0.5 * (new_low + new_high), spread)
-                    for q in ti.static(range(count)):
-                        out[v, q] = start_values[q]
+            @ti.kernel
+            def section_kernel(out: F2, wheel: F2, load: F1, low: F1, high: F1, angle_code: ti.i32,
+                               balance_code: ti.i32, last: ti.i32):
+                for w in range(load.shape[0]):
+                    section_round(w, out, wheel, load, low, high, angle_code, balance_code, last)
 
-        self._kernels[key] = section_kernel
-        return section_kernel
+            self._kernels[key] = section_kernel
+        return self._kernels[key]
 
     def _row_part(self, a: LaunchArguments) -> int:
         """Cells of a window row one thread reduces: the whole row, or on CUDA a stretch short enough that a small

@@ -17,6 +17,7 @@ from terrasim.kernels import layout as L
 from terrasim.kernels.backends.base import POINTWISE_LAWS, RESULTANT_FUNCTIONS, Backend, LaunchArguments
 from terrasim.kernels.backends.base import reduction_start as _reduction_start
 from terrasim.kernels.backends.multisection import DeviceSolver
+from terrasim.kernels.physics.section import make_section_round
 
 try:
     import warp as wp
@@ -58,6 +59,7 @@ OPS = types.SimpleNamespace(
     pow=wp.pow,
     real=_real,
     vector_type=lambda count: wp.types.vector(length=count, dtype=wp.float32),
+    array1d_f=wp.array(dtype=wp.float32),
     array2d_f=wp.array2d(dtype=wp.float32),
     array3d_f=wp.array3d(dtype=wp.float32),
     array2d_i=wp.array2d(dtype=wp.int32),
@@ -218,53 +220,18 @@ class WarpBackend(Backend):
         return self._kernels[samples]
 
     def section_kernel(self, candidates: int):
-        """One multisection round per world (``multisection``): the bracket moves to the first pair of candidates
-        whose balance changes sign, the next candidates are spread in it (all at its middle after the last round),
-        and the reduction is reset for the next launch."""
+        """One multisection round per world (``physics/section.py``), built once per candidate count."""
         key = ("section", candidates)
-        if key in self._kernels:
-            return self._kernels[key]
-        resultants = self.resultants
-        sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
-        vertical, moment, horizontal = _INDEX["normal_vertical"], _INDEX["normal_moment"], _INDEX["normal_horizontal"]
-        torque, shear_vertical, entry_surface = _INDEX["torque"], _INDEX["shear_vertical"], _INDEX["entry_surface"]
+        if key not in self._kernels:
+            section_round = make_section_round(self.ops, self.resultants, candidates)
 
-        @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
-        def section_kernel(out: F2, wheel: F2, load: F1, low: F1, high: F1, angle_code: int, balance_code: int,
-                           last: int):
-            w = wp.tid()
-            worlds = load.shape[0]
-            new_low = low[w]
-            new_high = high[w]
-            found = int(0)
-            for k in range(candidates):  # from the deep end up
-                v = k * worlds + w
-                axle = wheel[v, L.WHEEL_AXLE_HEIGHT]
-                radius = wheel[v, L.WHEEL_RADIUS]
-                entry = resultants.entry_angle(out[v, entry_surface], axle, radius)
-                angle = resultants.force_angle(angle_code, out[v, vertical], out[v, moment], out[v, horizontal],
-                                               entry)
-                residual = resultants.vertical_residual(balance_code, out[v, vertical], out[v, shear_vertical],
-                                                        out[v, torque] / radius, angle, load[w])
-                if found == 0:
-                    if residual > 0.0:  # the soil carries more than the load: the root lies above
-                        new_low = axle
-                    else:
-                        new_high = axle
-                        found = 1
-            low[w] = new_low
-            high[w] = new_high
-            for k in range(candidates):
-                v = k * worlds + w
-                spread = new_low + (new_high - new_low) * (float(k + 1) / float(candidates + 1))
-                wheel[v, L.WHEEL_AXLE_HEIGHT] = wp.where(last != 0, 0.5 * (new_low + new_high), spread)
-                for q in range(sums):
-                    out[v, q] = 0.0
-                for q in range(sums, count):
-                    out[v, q] = L.NO_SURFACE
+            @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
+            def section_kernel(out: F2, wheel: F2, load: F1, low: F1, high: F1, angle_code: int, balance_code: int,
+                               last: int):
+                section_round(wp.tid(), out, wheel, load, low, high, angle_code, balance_code, last)
 
-        self._kernels[key] = section_kernel
-        return section_kernel
+            self._kernels[key] = section_kernel
+        return self._kernels[key]
 
     def _cells_per_block(self, a: LaunchArguments) -> int:
         """Window cells per block: up to CELLS_PER_BLOCK, fewer (down to one per thread) where the worlds alone
