@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One GPU session on the lent device machine (see README "GPU"): install the carried wheels, then run the part named
-# by $1 (tests [limit] [path under the repo], bench [limit], baseline DIR [limit], no-fast-math [limit],
+# by $1 (tests [limit] [paths under the repo], bench [limit], baseline DIR [limit], no-fast-math [limit],
 # profile [limit] or extra [limits]) with its output under $OUT. Each step has its own time limit so a call returns its files.
 set -u
 R=$PWD
@@ -13,8 +13,9 @@ cd /tmp
 case "$1" in
   tests)
     timeout 120 python3 -m terrasim doctor > "$OUT/doctor.txt" 2>&1
+    paths=("$R/tests"); [ $# -ge 3 ] && paths=("${@:3}") && paths=("${paths[@]/#/$R/}")
     TERRASIM_TEST_BACKENDS=numpy,warp-cpu,warp-cuda,taichi-cuda timeout "${2:-380}" python3 -m pytest -q -n 12 \
-      -p no:cacheprovider --rootdir="$R" -c "$R/pyproject.toml" "$R/${3:-tests}" > "$OUT/tests.txt" 2>&1
+      -p no:cacheprovider --rootdir="$R" -c "$R/pyproject.toml" "${paths[@]}" > "$OUT/tests.txt" 2>&1
     tail -5 "$OUT/tests.txt"; cat "$OUT/doctor.txt" | tail -12 ;;
   bench)
     export PYTHONPATH=/tmp/site:$R
