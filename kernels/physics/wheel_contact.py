@@ -43,6 +43,16 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         return ops.max(upper + lower - 1.0, 0.0)
 
     @ops.func
+    def loading_modulus(soil_table: ops.array3d_f, wt: int, sid: int, bekker_width: float) -> float:
+        """k = k_c / b + k_phi (analytic.soil.Soil.loading_modulus), b the width or SCM's patch 2A/P."""
+        return soil_table[wt, sid, L.SOIL_K_C] / bekker_width + soil_table[wt, sid, L.SOIL_K_PHI]
+
+    @ops.func
+    def unloading_modulus_of(soil_table: ops.array3d_f, wt: int, sid: int, bekker_width: float) -> float:
+        """k_u = k_c_unload / b + k_phi_unload (analytic.soil.Soil.unloading_modulus)."""
+        return soil_table[wt, sid, L.SOIL_K_C_UNLOAD] / bekker_width + soil_table[wt, sid, L.SOIL_K_PHI_UNLOAD]
+
+    @ops.func
     def no_contact() -> Contribution:
         """The contribution of a cell the rim does not press: ``cell_contact``'s value there."""
         return Contribution(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, L.NO_SURFACE)
@@ -79,10 +89,8 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         sid = soil_index[w % soil_index.shape[0], j, i]
         wt = w % soil_table.shape[0]
         radius = wheel[w, L.WHEEL_RADIUS]
-        bekker_width = wheel[w, L.WHEEL_BEKKER_WIDTH]
-        modulus = soil_table[wt, sid, L.SOIL_K_C] / bekker_width + soil_table[wt, sid, L.SOIL_K_PHI]
-        unloading_modulus = soil_table[wt, sid, L.SOIL_K_C_UNLOAD] / bekker_width \
-            + soil_table[wt, sid, L.SOIL_K_PHI_UNLOAD]
+        modulus = loading_modulus(soil_table, wt, sid, wheel[w, L.WHEEL_BEKKER_WIDTH])
+        unloading_modulus = unloading_modulus_of(soil_table, wt, sid, wheel[w, L.WHEEL_BEKKER_WIDTH])
         cover = in_grid * lateral_cover(jj, cell_size, wheel[w, L.WHEEL_OFFSET_Y], 0.5 * wheel[w, L.WHEEL_WIDTH])
         centre_ahead = (ops.real(ii) + 0.5) * cell_size - wheel[w, L.WHEEL_OFFSET_X]
         nearest = ops.min(ops.max(centre_ahead - 0.5 * cell_size, 0.0), centre_ahead + 0.5 * cell_size)
@@ -141,11 +149,9 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         width = wheel[w, L.WHEEL_WIDTH]
         axle = wheel[w, L.WHEEL_AXLE_HEIGHT]
         kappa = wheel[w, L.WHEEL_KAPPA]
-        bekker_width = wheel[w, L.WHEEL_BEKKER_WIDTH]  # b of k_c / b + k_phi: the width, or SCM's patch 2A/P
-        modulus = soil_table[wt, sid, L.SOIL_K_C] / bekker_width + soil_table[wt, sid, L.SOIL_K_PHI]
+        modulus = loading_modulus(soil_table, wt, sid, wheel[w, L.WHEEL_BEKKER_WIDTH])
         exponent = soil_table[wt, sid, L.SOIL_N]
-        unloading_modulus = soil_table[wt, sid, L.SOIL_K_C_UNLOAD] / bekker_width \
-            + soil_table[wt, sid, L.SOIL_K_PHI_UNLOAD]
+        unloading_modulus = unloading_modulus_of(soil_table, wt, sid, wheel[w, L.WHEEL_BEKKER_WIDTH])
         unloading_exponent = soil_table[wt, sid, L.SOIL_N_UNLOAD]
         law = soil_table[wt, sid, L.SOIL_LAW]
         damping = soil_table[wt, sid, L.SOIL_DAMPING]
@@ -285,10 +291,9 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         width = wheel[w, L.WHEEL_WIDTH]
         axle = wheel[w, L.WHEEL_AXLE_HEIGHT]
         kappa = wheel[w, L.WHEEL_KAPPA]
-        modulus = soil_table[wt, sid, L.SOIL_K_C] / wheel[w, L.WHEEL_BEKKER_WIDTH] + soil_table[wt, sid, L.SOIL_K_PHI]
+        modulus = loading_modulus(soil_table, wt, sid, wheel[w, L.WHEEL_BEKKER_WIDTH])
         exponent = soil_table[wt, sid, L.SOIL_N]
-        unloading_modulus = soil_table[wt, sid, L.SOIL_K_C_UNLOAD] / wheel[w, L.WHEEL_BEKKER_WIDTH] \
-            + soil_table[wt, sid, L.SOIL_K_PHI_UNLOAD]
+        unloading_modulus = unloading_modulus_of(soil_table, wt, sid, wheel[w, L.WHEEL_BEKKER_WIDTH])
         unloading_exponent = soil_table[wt, sid, L.SOIL_N_UNLOAD]
 
         # Every cell the wheel overlaps at all is pressed, as ``cell_contact`` counts it in contact: a partly covered
