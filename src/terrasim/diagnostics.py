@@ -14,6 +14,8 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from importlib import metadata
 
+from terrasim.gc_guard import collections_on_this_thread
+
 # distribution name -> what it is for (the versions table)
 PACKAGES = {
     "terrasim": "this package", "numpy": "arrays", "scipy": "analytic root finders", "pydantic": "scene validation",
@@ -143,7 +145,7 @@ def run_checks(backends=("numpy", "warp", "taichi")) -> dict:
     targets = [(name, "cpu") for name in backends]
     targets += [(name, f"cuda:{k}") for name in backends if name != "numpy" for k in range(len(gpus))]
     installed = [(name, device) for name, device in targets if name == "numpy" or found.get(DISTRIBUTION[name])]
-    with ThreadPoolExecutor(max_workers=max(1, len(installed))) as pool:
+    with collections_on_this_thread(), ThreadPoolExecutor(max_workers=max(1, len(installed))) as pool:
         grid = list(pool.map(lambda target: _child(*target), installed))
     grid += [{"check": f"grid wheel {name} {device}", "backend": name, "device": device, "ok": True, "skipped": True,
               "problems": [f"{DISTRIBUTION[name]} is not installed"]} for name, device in targets

@@ -14,6 +14,7 @@ import time
 import numpy as np
 import pandas as pd
 
+from terrasim.gc_guard import collections_on_this_thread
 from terrasim.vehicle import studies
 from terrasim.vehicle.geometry import BRAKING_LAYOUTS, DRIVING_LAYOUTS, STABLE_ECCENTRICITY, Layout
 from terrasim.vehicle.studies import BRAKING_SKID, PAPER_OPTIMUM, PAPER_PULL_HEIGHT, PAPER_SLOPE, Study
@@ -133,7 +134,8 @@ def _run(jobs: dict, workers: int, progress, results: dict, seconds: dict) -> No
         # spawned, not forked: a fork of a process that already holds a CUDA context (Taichi or Warp on the GPU,
         # e.g. in the test suite) crashes in the child when the inherited context is torn down
         context = multiprocessing.get_context("spawn")
-        with concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        with collections_on_this_thread(), \
+                concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
             futures = {pool.submit(_timed, task, *args): name for name, (task, args) in jobs.items()}
             for future in concurrent.futures.as_completed(futures):
                 name = futures[future]
