@@ -139,8 +139,9 @@ def run(quick: bool = False, names=("numpy", "warp", "taichi"), devices=("cpu", 
                 loads, slips = np.full(worlds, 1470.0), np.linspace(-0.3, 0.4, worlds)
                 seconds = median_time(lambda: solver_wheel.solve(loads, slips), repeats=3 if quick or not gpu else 10,
                                       sync=backend.synchronize)
-                rows.append({"suite": "roofline", "case": f"wheel solve ({'device' if solver_wheel.device_solve else 'host'}"
-                             f" bisection), {label}", "backend": backend.name, "device": device_name,
+                method = "device multisection" if solver_wheel.device_solve else "host root finder"
+                rows.append({"suite": "roofline", "case": f"wheel solve ({method}), {label}", "backend": backend.name,
+                             "device": device_name,
                              "cells": worlds * solver_wheel.window_cells[0] * solver_wheel.window_cells[1],
                              "seconds": seconds, "solves_per_second": worlds / seconds})
     return rows

@@ -129,7 +129,7 @@ class GridWheel:
         samples: sub-cells per cell along x.
         use_upstream: run in the rut of the ``upstream`` wheel passed to ``solve`` (the vehicle's ``memory`` mode);
             otherwise ``upstream`` is ignored (``paper`` mode).
-        device_solve: solve the axle heights on the device (bisection, no host round trip per step; a CUDA graph
+        device_solve: solve the axle heights on the device (multisection, no host round trip per round; a CUDA graph
             in Warp). Default: on CUDA devices; the host's bracketing root finder elsewhere.
         bekker_width: Bekker's b in k_c / b + k_phi: ``"fixed"``, the wheel width (Muro's model), or ``"patch"``,
             SCM's 2A/P of the contact patch (eq S5 of ``terrasim.analytic.scm``), found with the solve by fixed-point
@@ -393,7 +393,7 @@ class GridWheel:
         return with_status(solution, np.where(stepped, STATUS_UNRESOLVED, solution.status))
 
     def _solve_on_device(self, load, slip, kappa, low, high, state):
-        """Bisection on the device over [low, high]; a point whose balance does not close at the end is reported
+        """Multisection on the device over [low, high]; a point whose balance does not close at the end is reported
         (too soft where the bracket's deep end could not carry it)."""
         from terrasim.kernels.physics.resultants import BALANCE_CODES, FORCE_ANGLE_CODES
 
@@ -419,7 +419,7 @@ class GridWheel:
             axle, sums = np.where(retry, axle_wide, axle), np.where(retry[:, None], sums_wide, sums)
             solution = self._solution(axle, slip, load, np.full(worlds, STATUS_OK, dtype=object), state, sums)
         # (points flagged outside the model by _solution keep their flag: they are balanced, just not valid)
-        # (bisection always closes onto a sign change: an unbalanced end is the deep end or a jump)
+        # (multisection always closes onto a sign change: an unbalanced end is the deep end or a jump)
         failed = (solution.status == STATUS_OK) & ~(np.abs(solution.vertical_residual) <= BALANCE_TOLERANCE * load)
         deep = failed & (axle - low < 1e-6)  # the bracket's deep end could not carry the load
         if np.any(deep):
