@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -450,9 +451,10 @@ class GridWheel:
 
         return grid_wheel_sensitivities(solution, parameters, outputs, towed=towed)
 
-    @property
+    @functools.cached_property
     def soil(self):
-        """The soil under the axle (its constants are the ones reported and differentiated)."""
+        """The soil under the axle (its constants are the ones reported and differentiated). Looked up once: the
+        model and the position are fixed for the wheel's life, and the lookup copies the soil map to the host."""
         return self.model.soils[self.model.soil_index_at(*self.position)]
 
     def solve_towed(self, load, upstream=None) -> GridWheelSolution:
