@@ -118,7 +118,6 @@ class WarpBackend(Backend):
         bodies = self.bodies(samples)
         cell_contact, cell_leave_rut = bodies.contact, bodies.leave_rut
         cell_may_touch, no_contact = bodies.may_touch, bodies.no_contact
-        resultants = self.resultants
         sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
         Contribution = OPS.vector_type(count)
 
