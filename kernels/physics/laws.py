@@ -130,13 +130,19 @@ def make_laws(ops) -> types.SimpleNamespace:
         return reloading + compaction_work(sinkage, sinkage_max, modulus, exponent)
 
     @ops.func
+    def virgin_series(pressure_yield: float, excess: float, sinkage_max: float, exponent: float) -> float:
+        """Eq 19's work past the memory by its series, k z_max^n e (1 + n r/2 + n (n-1) r^2/6) with r = e/z_max
+        (clipped to [0, 1e-2], where the series is used; analytic.laws.virgin_work)."""
+        small = ops.min(ops.max(excess / ops.max(sinkage_max, 1e-30), 0.0), 1e-2)
+        return pressure_yield * excess * (1.0 + 0.5 * exponent * small + exponent * (exponent - 1.0) * small * small
+                                          / 6.0)
+
+    @ops.func
     def virgin_work(sinkage_max: float, excess: float, modulus: float, exponent: float) -> float:
         """k int z^n dz from z_max to z_max + e, by its series where e << z_max (analytic.laws.virgin_work)."""
         e = ops.max(excess, 0.0)
         ratio = e / ops.max(sinkage_max, 1e-30)
-        small = ops.min(ratio, 1e-2)
-        series = modulus * power(sinkage_max, exponent) * e * (
-            1.0 + 0.5 * exponent * small + exponent * (exponent - 1.0) * small * small / 6.0)
+        series = virgin_series(pressure_loading(sinkage_max, modulus, exponent), e, sinkage_max, exponent)
         direct = compaction_work(sinkage_max + e, sinkage_max, modulus, exponent)
         return ops.where(ratio < 1e-2, series, direct)
 
@@ -157,9 +163,7 @@ def make_laws(ops) -> types.SimpleNamespace:
         value = power(base, ops.where(virgin, exponent, unloading_exponent) + 1.0)
         reloading = unloading_modulus * value / (unloading_exponent + 1.0)
         ratio = excess / ops.max(sinkage_max, 1e-30)
-        small = ops.min(ops.max(ratio, 0.0), 1e-2)
-        series = pressure_yield * excess * (1.0 + 0.5 * exponent * small + exponent * (exponent - 1.0) * small * small
-                                            / 6.0)
+        series = virgin_series(pressure_yield, excess, sinkage_max, exponent)
         direct = ops.max(modulus * value - sinkage_max * pressure_yield, 0.0) / (exponent + 1.0)
         return ops.where(virgin, reloading_work + ops.where(ratio < 1e-2, series, direct), reloading)
 
@@ -200,6 +204,6 @@ def make_laws(ops) -> types.SimpleNamespace:
         shear_stress_scm=shear_stress_scm, janosi_traction=janosi_traction, scm_reverse_shear=scm_reverse_shear,
         damped_pressure=damped_pressure,
         compaction_work=compaction_work, pressure_integral=pressure_integral, mean_pressure=mean_pressure,
-        virgin_work=virgin_work, excess_pressure=excess_pressure, rebound_work=rebound_work,
+        virgin_work=virgin_work, virgin_series=virgin_series, excess_pressure=excess_pressure, rebound_work=rebound_work,
         excess_integral=excess_integral, mean_pressure_at_memory=mean_pressure_at_memory,
     )
