@@ -71,13 +71,13 @@ class DeviceSolver:
 
     def _round_launches(self, rounds: int):
         """(contact, section with last flag) for each round, then the contact at the answer."""
-        kernels = self.backend.kernels(self.samples)
         for index in range(rounds):
             self.backend.launch_contact(self.arguments, self.samples, self.out)
-            self._launch_section(kernels, last=int(index == rounds - 1))
+            self._launch_section(last=int(index == rounds - 1))
         self.backend.launch_contact(self.arguments, self.samples, self.out)
 
-    def _launch_section(self, kernels, last: int) -> None:
+    def _launch_section(self, last: int) -> None:
+        """One section round (the backend's ``section_kernel``) over the worlds."""
         raise NotImplementedError
 
     def _run(self, rounds: int, upload) -> None:

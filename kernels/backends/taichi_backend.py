@@ -3,8 +3,8 @@ initialised once, explicitly, with float32 to match Warp; asking for another dev
 
 Reductions go by rows: one thread per (world, window row) accumulates its row in registers and writes one value per
 row, folded in row order by a second launch (no atomics: the same solve gives the same bits); on CUDA a small
-problem's rows are split into stretches, one thread each. Cells
-``cell_may_touch`` rules out skip the stress evaluation. The on-device wheel solve (multisection) is a loop of asynchronous launches (Taichi has no graphs).
+problem's rows are split into stretches, one thread each. Cells ``cell_may_touch`` rules out skip the stress
+evaluation. The on-device wheel solve (multisection) is a loop of asynchronous launches (Taichi has no graphs).
 """
 
 
@@ -356,6 +356,6 @@ class TaichiDeviceSolver(DeviceSolver):
     """The multisection solve (``multisection``) as launches queued without waiting on the host (Taichi has no
     graphs)."""
 
-    def _launch_section(self, kernels, last: int) -> None:
+    def _launch_section(self, last: int) -> None:
         self.backend.section_kernel(self.candidates)(self.out, self.arguments.wheel, self.load, self.low, self.high,
                                                      *self.codes, last)

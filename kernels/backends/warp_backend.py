@@ -404,7 +404,7 @@ class WarpDeviceSolver(DeviceSolver):
     """The multisection solve (``multisection``) with its rounds captured once as a CUDA graph (a plain launch loop
     on the CPU)."""
 
-    def _launch_section(self, kernels, last: int) -> None:
+    def _launch_section(self, last: int) -> None:
         wp.launch(self.backend.section_kernel(self.candidates), dim=self.worlds, device=self.backend._device,
                   inputs=[self.out, self.arguments.wheel, self.load, self.low, self.high, *self.codes, last])
 
