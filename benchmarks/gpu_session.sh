@@ -26,7 +26,7 @@ case "$1" in
     done ;;
   baseline)
     # $2: a source tree of an older commit (git archive COMMIT | tar -x -C DIR), its roofline beside this one's
-    B=/tmp/base_site
+    B=/tmp/site_$(basename "$2")
     ls $B >/dev/null 2>&1 || python3 -m pip install -q --no-index --no-deps --no-build-isolation --target $B \
       "$R/$2" > /dev/null 2>&1
     for backend in warp taichi; do
@@ -40,11 +40,16 @@ case "$1" in
     TERRASIM_WARP_FAST_MATH=0 timeout "${2:-150}" python3 -m benchmarks roofline --devices cuda:0 --backends warp \
       --out "$OUT/no_fast_math" > "$OUT/no_fast_math.txt" 2>&1; tail -14 "$OUT/no_fast_math.txt" ;;
   profile)
-    # Nsight Compute's speed-of-light, occupancy and launch sections for the Warp cell kernels' second launches
+    # Nsight Compute on the cell kernels' second launches: speed of light, occupancy, launch, compute and warp-stall
+    # sections, Warp first, then Taichi (its kernels are named after the Python functions)
     export PYTHONPATH=/tmp/site:$R
-    timeout "${2:-200}" /usr/local/cuda/bin/ncu --section SpeedOfLight --section Occupancy --section LaunchStats \
-      --section ComputeWorkloadAnalysis -k regex:"contact|rut|fused" --launch-skip 3 --launch-count 3 \
-      python3 -m benchmarks.kernel_probe warp cuda:0 4096 > "$OUT/ncu.txt" 2>&1; tail -150 "$OUT/ncu.txt" | cut -c1-150 ;;
+    for backend in warp taichi; do
+      timeout "${2:-150}" /usr/local/cuda/bin/ncu --section SpeedOfLight --section Occupancy --section LaunchStats \
+        --section ComputeWorkloadAnalysis --section WarpStateStats --section MemoryWorkloadAnalysis \
+        -k regex:"contact|rut|fused" --launch-skip 3 --launch-count 3 \
+        python3 -m benchmarks.kernel_probe $backend cuda:0 4096 > "$OUT/ncu_$backend.txt" 2>&1
+      grep -E "^  [a-z_]|Duration|Throughput|Registers|Achieved Occ|Theoretical Occ|Warp Cycles|Issued Ipc|Block Size|Grid Size|Executed Ipc|Stall|Local" "$OUT/ncu_$backend.txt" | cut -c1-140 | head -90
+    done ;;
   extra)
     export PYTHONPATH=/tmp/site:$R
     timeout "${2:-150}" python3 -m benchmarks scm-rig --devices cuda:0 --backends warp --out "$OUT/scm" \

@@ -134,17 +134,26 @@ def run(quick: bool = False, names=("numpy", "warp", "taichi"), devices=("cpu", 
                              "bytes_per_cell": BYTES[kind], "GB_per_s": achieved / 1e9,
                              "fraction_of_copy": achieved / bandwidth})
             if worlds is not None:
-                solver_wheel = flat_patch_wheel(backend, soil, wheel, cell)
-                solver_wheel.device_solve = backend.device_solver is not None
-                loads, slips = np.full(worlds, 1470.0), np.linspace(-0.3, 0.4, worlds)
-                seconds = median_time(lambda: solver_wheel.solve(loads, slips), repeats=3 if quick or not gpu else 10,
-                                      sync=backend.synchronize)
-                method = "device multisection" if solver_wheel.device_solve else "host root finder"
-                rows.append({"suite": "roofline", "case": f"wheel solve ({method}), {label}", "backend": backend.name,
-                             "device": device_name,
-                             "cells": worlds * solver_wheel.window_cells[0] * solver_wheel.window_cells[1],
-                             "seconds": seconds, "solves_per_second": worlds / seconds})
+                rows.append(_solve_row(backend, device_name, soil, wheel, cell, worlds, label, quick, gpu))
+            if worlds == 1:  # the issue's single solve: a footprint of at least 100 x 50 cells (B / 50 across)
+                rows.append(_solve_row(backend, device_name, soil, wheel, wheel.width / 50, 1, "one wheel", quick, gpu))
     return rows
+
+
+def _solve_row(backend, device_name, soil, wheel, cell, worlds, label, quick, gpu) -> dict:
+    """The wall time of one batched wheel solve of ``worlds`` slips (median of repeats, synchronised)."""
+    from terrasim.kernels.grid_wheel import flat_patch_wheel
+
+    solver_wheel = flat_patch_wheel(backend, soil, wheel, cell)
+    solver_wheel.device_solve = backend.device_solver is not None
+    loads, slips = np.full(worlds, 1470.0), np.linspace(-0.3, 0.4, worlds)
+    seconds = median_time(lambda: solver_wheel.solve(loads, slips), repeats=3 if quick or not gpu else 10,
+                          sync=backend.synchronize)
+    method = "device multisection" if solver_wheel.device_solve else "host root finder"
+    rows_y, rows_x = solver_wheel.window_cells
+    return {"suite": "roofline", "case": f"wheel solve ({method}), {label}, {rows_x} x {rows_y} cell window",
+            "backend": backend.name, "device": device_name, "cells": worlds * rows_y * rows_x, "seconds": seconds,
+            "solves_per_second": worlds / seconds}
 
 
 def _contact(backend, arguments, sums):

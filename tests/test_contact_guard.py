@@ -5,6 +5,8 @@ guarded resultants against the unguarded reference on the same states."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -12,6 +14,7 @@ from terrasim.analytic.scm import soil_under_law
 from terrasim.kernels import layout as L
 from terrasim.kernels.backends.numpy_backend import NumpyBackend
 from terrasim.kernels.grid_wheel import flat_patch_wheel
+from terrasim.kernels.terrain import state_for_worlds
 
 from .conftest import float_tolerance
 
@@ -65,3 +68,36 @@ def test_guarded_resultants_match_the_reference(backend, front_soil, paper_wheel
         scale = np.max(np.abs(want[:, sums]), axis=1, keepdims=True)  # per world: fields of one magnitude
         # float32 states (the rut) and sums: a few 1e-5 of the largest resultant
         assert np.allclose(have[:, sums], want[:, sums], rtol=0.0, atol=50 * float_tolerance(backend) * scale)
+
+
+
+def test_either_walk_of_the_window_gives_the_same_resultants_and_rut(backend, front_soil, paper_wheel):
+    """Warp's blocks walk a window along x (the CPU) or down its columns (CUDA's default, ``CELL_ORDER``). Only the
+    order of the float32 sums may differ between the walks: the maxima and the soil update must not move a bit."""
+    if not hasattr(backend, "columns"):
+        pytest.skip("only the Warp shell has two walks")
+    reference = NumpyBackend()
+    default = backend.columns
+    try:
+        for (_, want_arguments), (probe, a) in zip(_cases(front_soil, paper_wheel, reference, True),
+                                                   _cases(front_soil, paper_wheel, backend, True)):
+            want = reference.contact(want_arguments, 2)
+            scale = np.max(np.abs(want[:, :L.SUM_COUNT]), axis=1, keepdims=True)
+            walks = []
+            for columns in (0, 1):
+                backend.columns = columns
+                out_state = state_for_worlds(backend, probe.state, 1)
+                out = dataclasses.replace(a, height=out_state.height, sinkage_max=out_state.sinkage_max,
+                                          pressure_max=out_state.pressure_max, recovery=out_state.recovery,
+                                          displaced=out_state.displaced)
+                have = backend.contact_and_leave_rut(a, out, 2)
+                assert np.allclose(have[:, :L.SUM_COUNT], want[:, :L.SUM_COUNT], rtol=0.0,
+                                   atol=50 * float_tolerance(backend) * scale)
+                walks.append((have[:, L.SUM_COUNT:], [backend.to_numpy(x) for x in (
+                    out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced)]))
+            (maxima_rows, rut_rows), (maxima_columns, rut_columns) = walks
+            assert np.array_equal(maxima_rows, maxima_columns)
+            for by_rows, by_columns in zip(rut_rows, rut_columns):
+                assert np.array_equal(by_rows, by_columns)
+    finally:
+        backend.columns = default

@@ -35,6 +35,11 @@ BLOCKS_PER_SM = 8
 # Taichi compiles by default; TERRASIM_WARP_FAST_MATH=0 turns them off (the CPU is never affected).
 FAST_MATH = os.environ.get("TERRASIM_WARP_FAST_MATH", "1") != "0"
 KERNEL_OPTIONS = {"fast_math": FAST_MATH}
+# How a block's threads walk a window on CUDA. "columns": consecutive threads go down a column (along y), so the 32
+# lanes of a warp sit at one or two x positions and enter or skip the stress evaluation together (the cells in
+# contact are a band across the window, ~1/4 of its length). "rows": along x, coalesced, but a warp straddling the
+# band's edges runs the stress evaluation for all its lanes. TERRASIM_WARP_CELL_ORDER=rows picks the other.
+CELL_ORDER = os.environ.get("TERRASIM_WARP_CELL_ORDER", "columns")
 _INDEX = {name: L.CONTRIBUTION_FIELDS.index(name) for name in L.CONTRIBUTION_FIELDS}
 
 
@@ -91,6 +96,8 @@ class WarpBackend(Backend):
         self._kernels = {}
         self._partials = {}  # (worlds, blocks) -> the per-block shares of a reduction
         self.block_dim = BLOCK_DIM if self._device.is_cuda else 1
+        # the CPU's one thread per block walks along x (its cache lines); CUDA takes CELL_ORDER
+        self.columns = int(self._device.is_cuda and CELL_ORDER == "columns")
 
     @property
     def device_solver(self):
@@ -146,6 +153,19 @@ class WarpBackend(Backend):
             out[w, q] = value
 
         @wp.func
+        def cell_row(k: int, count_y: int, count_x: int, columns: int) -> int:
+            # window row jj of a window's k-th cell, in the walk ``columns`` picks (see CELL_ORDER)
+            if columns != 0:
+                return k % count_y
+            return k // count_x
+
+        @wp.func
+        def cell_column(k: int, count_y: int, count_x: int, columns: int) -> int:
+            if columns != 0:
+                return k // count_y
+            return k % count_x
+
+        @wp.func
         def start() -> Contribution:
             acc = Contribution()
             for q in range(sums, count):
@@ -175,22 +195,30 @@ class WarpBackend(Backend):
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
         def contact_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                            sinkage_max: F3, displaced: F3, wheel: F2, window: I2, count_y: int, count_x: int,
-                           cells_per_block: int, partial: F3):
+                           cells_per_block: int, columns: int, partial: F3):
             w, block, lane = wp.tid()
             first = block * cells_per_block
             last = wp.min(first + cells_per_block, count_y * count_x)
             acc = start()
             for k in range(first + lane, last, wp.block_dim()):
-                acc = combine(acc, contribution(w, k // count_x, k % count_x, cell_size, height_initial, soil_index,
-                                                soil_table, height, sinkage_max, displaced, wheel, window))
+                acc = combine(acc, contribution(w, cell_row(k, count_y, count_x, columns),
+                                                cell_column(k, count_y, count_x, columns), cell_size, height_initial,
+                                                soil_index, soil_table, height, sinkage_max, displaced, wheel, window))
             reduce_block(acc, w, block, lane, partial)
 
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
         def rut_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                        sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
                        height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
-                       displaced_out: F3):
-            w, jj, ii = wp.tid()
+                       displaced_out: F3, count_y: int, count_x: int):
+            # one thread per cell along x, launched flat: the index is split in 32 bits here (a 3-d launch splits
+            # it in 64 bits, a third of this kernel's instructions)
+            cell = wp.tid()
+            cells = count_y * count_x
+            w = cell // cells
+            k = cell - w * cells
+            jj = k // count_x
+            ii = k - jj * count_x
             cell_leave_rut(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
                            pressure_max, recovery, displaced, wheel, window, height_out, sinkage_max_out,
                            pressure_max_out, recovery_out, displaced_out)
@@ -198,15 +226,17 @@ class WarpBackend(Backend):
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
         def fused_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                          sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
-                         count_y: int, count_x: int, cells_per_block: int, partial: F3, height_out: F3,
-                         sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3, displaced_out: F3):
+                         count_y: int, count_x: int, cells_per_block: int, columns: int, partial: F3,
+                         height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
+                         displaced_out: F3):
             # Stress evaluation, reduction and soil update in one pass over the cells.
             w, block, lane = wp.tid()
             first = block * cells_per_block
             last = wp.min(first + cells_per_block, count_y * count_x)
             acc = start()
             for k in range(first + lane, last, wp.block_dim()):
-                jj, ii = k // count_x, k % count_x
+                jj = cell_row(k, count_y, count_x, columns)
+                ii = cell_column(k, count_y, count_x, columns)
                 acc = combine(acc, contribution(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
                                                 sinkage_max, displaced, wheel, window))
                 cell_leave_rut(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
@@ -253,7 +283,7 @@ class WarpBackend(Backend):
             partial = self._partials[(worlds, blocks)] = wp.zeros((worlds, blocks, L.CONTRIBUTION_COUNT),
                                                                   dtype=wp.float32, device=self._device)
         wp.launch_tiled(kernel, dim=(worlds, blocks), device=self._device,
-                        inputs=inputs + [a.window_shape[1], a.window_shape[2], cells_per_block],
+                        inputs=inputs + [a.window_shape[1], a.window_shape[2], cells_per_block, self.columns],
                         outputs=[partial] + outputs, block_dim=self.block_dim)
         wp.launch(kernels.finish, dim=(worlds, L.CONTRIBUTION_COUNT), device=self._device, inputs=[partial],
                   outputs=[sums])
@@ -272,9 +302,10 @@ class WarpBackend(Backend):
         return out.numpy().astype(float)
 
     def leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> None:
-        wp.launch(self.kernels(samples).rut, dim=arguments.window_shape, device=self._device,
-                  inputs=self._state_inputs(arguments, rut=True),
-                  outputs=[out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced])
+        worlds, count_y, count_x = arguments.window_shape
+        wp.launch(self.kernels(samples).rut, dim=worlds * count_y * count_x, device=self._device,
+                  inputs=self._state_inputs(arguments, rut=True) + [out.height, out.sinkage_max, out.pressure_max,
+                                                                     out.recovery, out.displaced, count_y, count_x])
 
     def contact_and_leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> np.ndarray:
         sums = self.from_numpy(_reduction_start(arguments.window_shape[0]))
