@@ -14,14 +14,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 
 import numpy as np
 
 from terrasim.kernels import layout as L
 from terrasim.kernels.backends.base import LaunchArguments, reduction_start
 
-MAX_CANDIDATES = 16
-SECTION_CELLS = 2**17  # candidates are added while a round's launch stays below this many cells
+# Candidates are added, up to MAX_CANDIDATES, while a round's launch stays below SECTION_CELLS cells.
+# TERRASIM_SECTION_CANDIDATES and TERRASIM_SECTION_CELLS override them (to compare in ``benchmarks``).
+MAX_CANDIDATES = int(os.environ.get("TERRASIM_SECTION_CANDIDATES", 16))
+SECTION_CELLS = int(os.environ.get("TERRASIM_SECTION_CELLS", 2**17))
 
 
 def candidate_count(worlds: int, cells_per_world: int, device: str) -> int:
