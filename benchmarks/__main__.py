@@ -20,6 +20,7 @@ SUITES = {
     "roofline": "benchmarks.roofline",
     "scm-rig": "benchmarks.scm_rig",
     "sweep-scaling": "benchmarks.sweep_scaling",
+    "ptx": "benchmarks.ptx_census",
 }
 
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One GPU session on the lent device machine (see README "GPU"): install the carried wheels, then run the part named
 # by $1 (tests [limit] [paths under the repo], bench [limit], baseline DIR [limit], no-fast-math [limit],
-# profile [limit] or extra [limits]) with its output under $OUT. Each step has its own time limit so a call returns its files.
+# walks [limit], profile [limit] or extra [limits]) with its output under $OUT. Each step has its own time limit so a call returns its files.
 set -u
 R=$PWD
 ls /tmp/site >/dev/null 2>&1 || (cd /tmp/gw && for f in *.part00; do cat "${f%.part00}".part* > "${f%.part00}"; done \
@@ -39,6 +39,17 @@ case "$1" in
     export PYTHONPATH=/tmp/site:$R
     TERRASIM_WARP_FAST_MATH=0 timeout "${2:-150}" python3 -m benchmarks roofline --devices cuda:0 --backends warp \
       --out "$OUT/no_fast_math" > "$OUT/no_fast_math.txt" 2>&1; tail -14 "$OUT/no_fast_math.txt" ;;
+  walks)
+    # the choices not yet measured on a GPU, beside the defaults in one call: Warp's two walks of a window
+    # (TERRASIM_WARP_CELL_ORDER), then 64 multisection candidates (TERRASIM_SECTION_*) for the single solve
+    export PYTHONPATH=/tmp/site:$R
+    for order in rows columns; do
+      TERRASIM_WARP_CELL_ORDER=$order timeout "${2:-90}" python3 -m benchmarks roofline --devices cuda:0 \
+        --backends warp --out "$OUT/walk_$order" > "$OUT/walk_$order.txt" 2>&1; tail -14 "$OUT/walk_$order.txt"
+    done
+    TERRASIM_SECTION_CANDIDATES=64 TERRASIM_SECTION_CELLS=262144 timeout "${2:-90}" python3 -m benchmarks roofline \
+      --devices cuda:0 --backends warp,taichi --out "$OUT/section64" > "$OUT/section64.txt" 2>&1
+    grep "wheel solve" "$OUT/section64.txt" ;;
   profile)
     # Nsight Compute on the cell kernels' second launches: speed of light, occupancy, launch, compute and warp-stall
     # sections, Warp first, then Taichi (its kernels are named after the Python functions)

@@ -16,7 +16,7 @@ import json
 import numpy as np
 import pytest
 
-from terrasim.analytic import solve_towed_wheel, solve_wheel
+from terrasim.analytic import solve_towed_wheel
 from terrasim.analytic.sensitivity import SOIL_PARAMETERS, wheel_sensitivities
 from terrasim.cli import main
 from terrasim.errors import InputError

@@ -12,7 +12,7 @@ from terrasim.kernels.grid_wheel import GridWheel
 from terrasim.kernels.registry import get_backend
 from terrasim.kernels.terrain import build_terrain
 
-from .conftest import PAPER_WHEEL_LOAD, float_tolerance
+from .conftest import PAPER_WHEEL_LOAD
 
 SLIPS = np.array([0.0, 0.1, 0.2, 0.3, 0.4, -0.1, -0.2, -0.3, -0.4])
 

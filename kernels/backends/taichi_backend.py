@@ -8,7 +8,6 @@ evaluation. The on-device wheel solve (multisection) is a loop of asynchronous l
 """
 
 
-import os
 import types
 
 import numpy as np
@@ -26,10 +25,9 @@ except ImportError as error:  # pragma: no cover - taichi is a required dependen
     raise BackendUnavailableError(f"backend 'taichi' is not installed ({error}); pip install taichi "
                                   "(wheels exist for Python 3.8-3.12)") from error
 
-# On CUDA the window rows are split into stretches (of at least ROW_PART_MIN cells) for about this many threads: a
-# small problem (one wheel: ~40 rows) still spreads over the GPU, and a large batch still fills Taichi's grid (about
-# a million threads; one thread per row would leave most of them idle).
-ROW_THREADS = int(os.environ.get("TERRASIM_TAICHI_ROW_THREADS", 2 ** 20))
+# A small problem is spread over about this many CUDA threads (a row split into stretches of at least
+# ROW_PART_MIN cells); a large batch runs one thread per window row.
+ROW_THREADS = 32768
 ROW_PART_MIN = 4
 
 _initialised_arch = None  # "cpu" or "cuda" once ti.init has run
@@ -232,16 +230,14 @@ class TaichiBackend(Backend):
         def contact_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                            sinkage_max: F3, displaced: F3, wheel: F2, window: I2, partial: F3, count_y: ti.i32,
                            count_x: ti.i32, row_part: ti.i32):
-            # one thread per (world, stretch of row_part cells of a window row); consecutive threads take consecutive
-            # rows of one stretch, so a warp's lanes sit at the same x and enter or skip the stress evaluation
-            # together (the cells in contact are a band across the window)
+            # one thread per (world, stretch of row_part cells of a window row)
             parts = (count_x + row_part - 1) // row_part
-            for w, part, jj in ti.ndrange(partial.shape[0], parts, count_y):
+            for w, jj, part in ti.ndrange(partial.shape[0], count_y, parts):
                 acc = ti.Vector(start_values, dt=ti.f32)
                 for ii in range(part * row_part, ti.min(part * row_part + row_part, count_x)):
                     combine(acc, contribution(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
                                               sinkage_max, displaced, wheel, window))
-                store_part(acc, w, part * count_y + jj, partial)
+                store_part(acc, w, jj * parts + part, partial)
 
         @ti.kernel
         def rut_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
@@ -260,7 +256,7 @@ class TaichiBackend(Backend):
                          displaced_out: F3, count_y: ti.i32, count_x: ti.i32, row_part: ti.i32):
             # Stress evaluation, reduction and soil update in one pass over the cells.
             parts = (count_x + row_part - 1) // row_part
-            for w, part, jj in ti.ndrange(partial.shape[0], parts, count_y):
+            for w, jj, part in ti.ndrange(partial.shape[0], count_y, parts):
                 acc = ti.Vector(start_values, dt=ti.f32)
                 for ii in range(part * row_part, ti.min(part * row_part + row_part, count_x)):
                     combine(acc, contribution(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
@@ -268,7 +264,7 @@ class TaichiBackend(Backend):
                     cell_leave_rut(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
                                    pressure_max, recovery, displaced, wheel, window, height_out, sinkage_max_out,
                                    pressure_max_out, recovery_out, displaced_out)
-                store_part(acc, w, part * count_y + jj, partial)
+                store_part(acc, w, jj * parts + part, partial)
 
         self._kernels[samples] = types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel,
                                                        finish=finish_kernel)

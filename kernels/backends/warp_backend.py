@@ -35,11 +35,13 @@ BLOCKS_PER_SM = 8
 # Taichi compiles by default; TERRASIM_WARP_FAST_MATH=0 turns them off (the CPU is never affected).
 FAST_MATH = os.environ.get("TERRASIM_WARP_FAST_MATH", "1") != "0"
 KERNEL_OPTIONS = {"fast_math": FAST_MATH}
-# How a block's threads walk a window on CUDA. "columns": consecutive threads go down a column (along y), so the 32
-# lanes of a warp sit at one or two x positions and enter or skip the stress evaluation together (the cells in
-# contact are a band across the window, ~1/4 of its length). "rows": along x, coalesced, but a warp straddling the
-# band's edges runs the stress evaluation for all its lanes. TERRASIM_WARP_CELL_ORDER=rows picks the other.
-CELL_ORDER = os.environ.get("TERRASIM_WARP_CELL_ORDER", "columns")
+# How a block's threads walk a window on CUDA. "rows" (the default, measured): consecutive threads take consecutive
+# cells along x, so a warp's loads are coalesced, but a warp straddling an edge of the band of cells in contact (~1/4
+# of the window's length) runs the stress evaluation for all 32 lanes: 52 % of the warps at R/50 for 24 % of the
+# cells. "columns": consecutive threads go down a column (along y), so a warp's lanes sit at one or two x positions
+# and agree (26 % of the warps), but each load touches up to 32 cache lines. Not yet measured on a GPU
+# (TERRASIM_WARP_CELL_ORDER=columns, ``gpu_session.sh walks``); both walks give the same results (tests).
+CELL_ORDER = os.environ.get("TERRASIM_WARP_CELL_ORDER", "rows")
 _INDEX = {name: L.CONTRIBUTION_FIELDS.index(name) for name in L.CONTRIBUTION_FIELDS}
 
 
@@ -303,6 +305,9 @@ class WarpBackend(Backend):
 
     def leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> None:
         worlds, count_y, count_x = arguments.window_shape
+        if worlds * count_y * count_x >= 2**31:  # the flat launch's index is a 32-bit int
+            raise ValueError(f"soil update of {worlds} worlds x {count_y} x {count_x} cells: "
+                             f"{worlds * count_y * count_x} cells, one launch takes fewer than 2^31")
         wp.launch(self.kernels(samples).rut, dim=worlds * count_y * count_x, device=self._device,
                   inputs=self._state_inputs(arguments, rut=True) + [out.height, out.sinkage_max, out.pressure_max,
                                                                      out.recovery, out.displaced, count_y, count_x])
