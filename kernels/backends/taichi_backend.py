@@ -184,8 +184,7 @@ class TaichiBackend(Backend):
         if samples in self._kernels:
             return self._kernels[samples]
         bodies = self.bodies(samples)
-        cell_contact, cell_leave_rut = bodies.contact, bodies.leave_rut
-        cell_may_touch, no_contact = bodies.may_touch, bodies.no_contact
+        contribution, cell_leave_rut = bodies.contribution, bodies.leave_rut
         sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
         start_values = [0.0] * sums + [L.NO_SURFACE] * (count - sums)
 
@@ -214,17 +213,6 @@ class TaichiBackend(Backend):
                     else:
                         value = ti.max(value, partial[w, slot, q])
                 out[w, q] = value
-
-        @ti.func
-        def contribution(w: ti.i32, jj: ti.i32, ii: ti.i32, cell_size: ti.f32, height_initial: F3, soil_index: I3,
-                         soil_table: F3, height: F3, sinkage_max: F3, displaced: F3, wheel: F2, window: I2):
-            # the stress evaluation only where the rim may press the cell (no_contact() is its value elsewhere)
-            c = no_contact()
-            if cell_may_touch(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
-                              displaced, wheel, window) > 0.0:
-                c = cell_contact(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
-                                 displaced, wheel, window)
-            return c
 
         @ti.kernel
         def contact_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,

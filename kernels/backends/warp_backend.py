@@ -125,8 +125,7 @@ class WarpBackend(Backend):
         if samples in self._kernels:
             return self._kernels[samples]
         bodies = self.bodies(samples)
-        cell_contact, cell_leave_rut = bodies.contact, bodies.leave_rut
-        cell_may_touch, no_contact = bodies.may_touch, bodies.no_contact
+        contribution, cell_leave_rut = bodies.contribution, bodies.leave_rut
         sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
         Contribution = OPS.vector_type(count)
 
@@ -181,18 +180,6 @@ class WarpBackend(Backend):
             for q in range(sums, count):
                 acc[q] = wp.max(acc[q], c[q])
             return acc
-
-        @wp.func
-        def contribution(w: int, jj: int, ii: int, cell_size: float, height_initial: F3, soil_index: I3,
-                         soil_table: F3, height: F3, sinkage_max: F3, displaced: F3, wheel: F2,
-                         window: I2) -> Contribution:
-            # the stress evaluation only where the rim may press the cell (no_contact() is its value elsewhere)
-            c = no_contact()
-            if cell_may_touch(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
-                              displaced, wheel, window) > 0.0:
-                c = cell_contact(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
-                                 displaced, wheel, window)
-            return c
 
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
         def contact_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,

@@ -6,10 +6,11 @@ at distance d = x - x_a ahead of the axle the rim's lowest point is at z_a - sqr
 at the central angle theta = asin(d / R) (positive towards travel, as in the analytic wheel).
 
 ``cell_contact`` returns one cell's contribution to its wheel's resultants (the sums and maxima of
-``terrasim.kernels.layout``); the backend shells reduce them per world, skipping the cells ``cell_may_touch`` rules
-out (their contribution is ``no_contact()``). ``cell_leave_rut`` writes the state a wheel
-in steady rolling leaves in the cell. Each cell samples the rim at ``samples`` points along x (composite midpoint):
-the exit contact is only a few millimetres long, and one sample per cell resolves it poorly (see ``README``).
+``terrasim.kernels.layout``); the device shells reduce them per world through ``cell_contribution``, which skips
+the cells ``cell_may_touch`` rules out (their contribution is ``no_contact()``). ``cell_leave_rut`` writes the state
+a wheel in steady rolling leaves in the cell. Each cell samples the rim at ``samples`` points along x (composite
+midpoint): the exit contact is only a few millimetres long, and one sample per cell resolves it poorly (see
+``README``).
 
 The steady-rolling assumption: every cell behind bottom dead centre was pressed to the depth the rim reaches at
 bottom dead centre as the wheel rolled over it, so its memory is max(state memory, that depth); cells ahead keep the
@@ -53,6 +54,12 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         return soil_table[wt, sid, L.SOIL_K_C_UNLOAD] / bekker_width + soil_table[wt, sid, L.SOIL_K_PHI_UNLOAD]
 
     @ops.func
+    def rim_rise(ahead: float, radius: float) -> float:
+        """R - sqrt(R^2 - x^2): how far the rim at x ahead of bottom dead centre stands above its lowest point,
+        written without the cancellation (the rebound behind the wheel is micrometres deep)."""
+        return ahead * ahead / (radius + ops.sqrt(ops.max(radius * radius - ahead * ahead, 1e-30)))
+
+    @ops.func
     def no_contact() -> Contribution:
         """The contribution of a cell the rim does not press: ``cell_contact``'s value there."""
         return Contribution(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, L.NO_SURFACE)
@@ -94,7 +101,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         cover = in_grid * lateral_cover(jj, cell_size, wheel[w, L.WHEEL_OFFSET_Y], 0.5 * wheel[w, L.WHEEL_WIDTH])
         centre_ahead = (ops.real(ii) + 0.5) * cell_size - wheel[w, L.WHEEL_OFFSET_X]
         nearest = ops.min(ops.max(centre_ahead - 0.5 * cell_size, 0.0), centre_ahead + 0.5 * cell_size)
-        rise = nearest * nearest / (radius + ops.sqrt(ops.max(radius * radius - nearest * nearest, 1e-30)))
+        rise = rim_rise(nearest, radius)
         reference = height_initial[w % height_initial.shape[0], j, i] - displaced_in[ws, j, i]
         memory = sinkage_max_in[ws, j, i]
         bottom_depth = reference - (wheel[w, L.WHEEL_AXLE_HEIGHT] - radius)
@@ -205,11 +212,10 @@ def make_wheel_contact(ops, laws, samples: int = 2):
             # depth runs monotonically between its ends and mean_pressure treats it as linear.
             behind, before = ahead - half_sample, ahead + half_sample
             middle = ops.min(ops.max(behind, 0.0), before)
-            # depths below each part's memory, from the rim's rise above bottom dead centre, R - sqrt(R^2 - x^2),
-            # written without the cancellation: the rebound behind the wheel is micrometres deep
-            rise_behind = behind * behind / (radius + ops.sqrt(ops.max(radius * radius - behind * behind, 1e-30)))
-            rise_middle = middle * middle / (radius + ops.sqrt(ops.max(radius * radius - middle * middle, 1e-30)))
-            rise_before = before * before / (radius + ops.sqrt(ops.max(radius * radius - before * before, 1e-30)))
+            # depths below each part's memory, from the rim's rise above bottom dead centre
+            rise_behind = rim_rise(behind, radius)
+            rise_middle = rim_rise(middle, radius)
+            rise_before = rim_rise(before, radius)
             rear_part = laws.mean_pressure_at_memory(
                 bottom_depth - memory_rear - rise_behind, bottom_depth - memory_rear - rise_middle, memory_rear,
                 yield_rear, rebound_rear, work_rear, modulus, exponent, unloading_modulus, unloading_exponent)
@@ -247,6 +253,31 @@ def make_wheel_contact(ops, laws, samples: int = 2):
 
         return Contribution(normal_vertical, normal_moment, normal_horizontal, compaction, torque, shear_vertical,
                             contact_area, pressure_max, slippage_max, entry_surface)
+
+    @ops.func
+    def cell_contribution(
+        w: int,
+        jj: int,
+        ii: int,
+        cell_size: float,
+        height_initial: ops.array3d_f,
+        soil_index: ops.array3d_i,
+        soil_table: ops.array3d_f,
+        height_in: ops.array3d_f,
+        sinkage_max_in: ops.array3d_f,
+        displaced_in: ops.array3d_f,
+        wheel: ops.array2d_f,
+        window: ops.array2d_i,
+    ) -> Contribution:
+        """What the device shells reduce: ``cell_contact`` where ``cell_may_touch`` lets the cell through, else
+        ``no_contact()`` (its value there). It branches, the skip being the point, so it is for the Warp and Taichi
+        shells only; NumPy evaluates ``cell_contact`` on every cell."""
+        c = no_contact()
+        if cell_may_touch(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height_in, sinkage_max_in,
+                          displaced_in, wheel, window) > 0.0:
+            c = cell_contact(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height_in, sinkage_max_in,
+                             displaced_in, wheel, window)
+        return c
 
     @ops.func
     def cell_leave_rut(
@@ -331,5 +362,5 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         displaced_out[wo, j, i] = slip_total
         return 0
 
-    return types.SimpleNamespace(contact=cell_contact, leave_rut=cell_leave_rut, may_touch=cell_may_touch,
-                                 no_contact=no_contact)
+    return types.SimpleNamespace(contact=cell_contact, contribution=cell_contribution, leave_rut=cell_leave_rut,
+                                 may_touch=cell_may_touch, no_contact=no_contact)
