@@ -1,7 +1,6 @@
 """One launch of each cell kernel (stress + reduction, soil update, fused) on one device, for a profiler to watch:
 ``ncu -k regex:kernel python -m benchmarks.kernel_probe warp cuda:0 4096`` (``gpu_session.sh profile``)."""
 
-import dataclasses
 import sys
 
 import numpy as np
@@ -19,9 +18,7 @@ def main(backend_name: str = "warp", device: str = "cuda:0", worlds: int = 4096)
     probe = flat_patch_wheel(backend, soil, wheel, wheel.radius / 50)
     table = probe._wheel_table(np.full(worlds, wheel.radius - 0.017), np.full(worlds, 0.8), worlds)
     arguments = probe._arguments(probe.state, table)
-    state = state_for_worlds(backend, probe.state, worlds)
-    out = dataclasses.replace(arguments, height=state.height, sinkage_max=state.sinkage_max,
-                              pressure_max=state.pressure_max, recovery=state.recovery, displaced=state.displaced)
+    out = arguments.with_state(state_for_worlds(backend, probe.state, worlds))
     sums = backend.from_numpy(reduction_start(worlds))
     for _ in range(2):  # the first compiles and loads
         backend.launch_contact(arguments, 2, sums)

@@ -11,7 +11,6 @@ the rut and fused kernels read 7 and write 5.
 # (no "from __future__ import annotations" here: Taichi reads the copy kernel's annotations as objects)
 
 
-import dataclasses
 
 import numpy as np
 
@@ -114,9 +113,7 @@ def run(quick: bool = False, names=("numpy", "warp", "taichi"), devices=("cpu", 
                 table = probe._wheel_table(np.full(worlds, axle), np.full(worlds, kappa), worlds)
                 arguments = probe._arguments(probe.state, table)
                 out_state = state_for_worlds(backend, probe.state, worlds)
-            out_arguments = dataclasses.replace(arguments, height=out_state.height, sinkage_max=out_state.sinkage_max,
-                                                pressure_max=out_state.pressure_max, recovery=out_state.recovery,
-                                                displaced=out_state.displaced)
+            out_arguments = arguments.with_state(out_state)
             cells = arguments.window_shape[0] * arguments.window_shape[1] * arguments.window_shape[2]
             sums = backend.from_numpy(reduction_start(arguments.window_shape[0]))
             launches = {

@@ -521,8 +521,8 @@ class GridWheel:
         elif whole_length:
             window, cells = (0, window[1]), (cells[0], self.model.cell_count_x)
             table[:, L.WHEEL_OFFSET_X] = self.position[0] - self.model.origin[0]
-        self.backend.leave_rut(self._arguments(state_in, table, window, cells),
-                               self._arguments(state_out, table, window, cells), self.samples)
+        arguments = self._arguments(state_in, table, window, cells)
+        self.backend.leave_rut(arguments, arguments.with_state(state_out), self.samples)
         return state_out
 
 
@@ -532,8 +532,8 @@ def _fused(wheel: "GridWheel", solution: GridWheelSolution):
     state_out = state_for_worlds(wheel.backend, wheel.state, axle.size)
     with wheel._width_of(solution):
         table = wheel._wheel_table(np.where(np.isfinite(axle), axle, 1e3), kappa, axle.size)
-    sums = wheel.backend.contact_and_leave_rut(wheel._arguments(wheel.state, table),
-                                               wheel._arguments(state_out, table), wheel.samples)
+    arguments = wheel._arguments(wheel.state, table)
+    sums = wheel.backend.contact_and_leave_rut(arguments, arguments.with_state(state_out), wheel.samples)
     return sums, state_out
 
 

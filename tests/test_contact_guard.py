@@ -5,8 +5,6 @@ guarded resultants against the unguarded reference on the same states."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -70,10 +68,10 @@ def test_guarded_resultants_match_the_reference(backend, front_soil, paper_wheel
         assert np.allclose(have[:, sums], want[:, sums], rtol=0.0, atol=50 * float_tolerance(backend) * scale)
 
 
-
 def test_either_walk_of_the_window_gives_the_same_resultants_and_rut(backend, front_soil, paper_wheel):
-    """Warp's blocks walk a window along x (the CPU) or down its columns (CUDA's default, ``CELL_ORDER``). Only the
-    order of the float32 sums may differ between the walks: the maxima and the soil update must not move a bit."""
+    """Warp's blocks walk a window along x (the default) or down its columns (``CELL_ORDER``, opt-in on CUDA). Only
+    the order of the float32 sums may differ between the walks: the maxima and the soil update must not move a
+    bit."""
     if not hasattr(backend, "columns"):
         pytest.skip("only the Warp shell has two walks")
     reference = NumpyBackend()
@@ -86,10 +84,7 @@ def test_either_walk_of_the_window_gives_the_same_resultants_and_rut(backend, fr
             walks = []
             for columns in (0, 1):
                 backend.columns = columns
-                out_state = state_for_worlds(backend, probe.state, 1)
-                out = dataclasses.replace(a, height=out_state.height, sinkage_max=out_state.sinkage_max,
-                                          pressure_max=out_state.pressure_max, recovery=out_state.recovery,
-                                          displaced=out_state.displaced)
+                out = a.with_state(state_for_worlds(backend, probe.state, 1))
                 have = backend.contact_and_leave_rut(a, out, 2)
                 assert np.allclose(have[:, :L.SUM_COUNT], want[:, :L.SUM_COUNT], rtol=0.0,
                                    atol=50 * float_tolerance(backend) * scale)

@@ -71,6 +71,12 @@ class LaunchArguments:
     window: object
     window_shape: tuple  # (worlds, cells in y, cells in x)
 
+    def with_state(self, state) -> "LaunchArguments":
+        """The same launch reading or writing another ``TerrainState``'s arrays (a soil update's output)."""
+        return dataclasses.replace(self, height=state.height, sinkage_max=state.sinkage_max,
+                                   pressure_max=state.pressure_max, recovery=state.recovery,
+                                   displaced=state.displaced)
+
 
 class Backend(abc.ABC):
     """A kernel backend on one device."""
