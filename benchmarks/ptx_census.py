@@ -26,7 +26,7 @@ def _opcodes(ptx: str) -> list[str]:
     ops = []
     for line in lines:
         line = line.strip()
-        if not line or line.startswith(("//", ".", "{", "}", ")", "$")) or line.endswith(":") or "param" == line[:5]:
+        if not line or line.startswith(("//", ".", "{", "}", ")", "$")) or line.endswith(":"):
             continue
         words = line.split()
         ops.append(words[1] if words[0].startswith("@") and len(words) > 1 else words[0].rstrip(";"))

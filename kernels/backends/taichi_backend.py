@@ -180,7 +180,8 @@ class TaichiBackend(Backend):
         return "taichi " + self.device
 
     def kernels(self, samples: int):
-        """The shells for ``samples`` sub-cells, built once: contact, rut, fused contact + rut, bisection step."""
+        """The shells for ``samples`` sub-cells, built once: contact, rut, fused contact + rut, and the fold of the
+        reductions' shares (``finish``)."""
         if samples in self._kernels:
             return self._kernels[samples]
         bodies = self.bodies(samples)

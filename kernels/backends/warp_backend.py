@@ -121,7 +121,8 @@ class WarpBackend(Backend):
         wp.synchronize_device(self._device)
 
     def kernels(self, samples: int):
-        """The shells for ``samples`` sub-cells, built once: contact, rut, fused contact + rut, bisection step."""
+        """The shells for ``samples`` sub-cells, built once: contact, rut, fused contact + rut, and the fold of the
+        reductions' shares (``finish``)."""
         if samples in self._kernels:
             return self._kernels[samples]
         bodies = self.bodies(samples)
