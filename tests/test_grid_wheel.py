@@ -171,10 +171,10 @@ def test_absent_cuda_is_an_error_not_a_fallback():
         get_backend("warp", "cuda:0")
 
 
-@pytest.mark.parametrize("candidates", [None, 1, 7], ids=["auto", "bisection", "7-section"])
+@pytest.mark.parametrize("candidates", [None, 1, 7, 17], ids=["auto", "bisection", "7-section", "17-section"])
 def test_device_solve_matches_the_host_root_finder(backend, front_soil, paper_wheel, candidates, monkeypatch):
     """The on-device multisection (a CUDA graph in Warp, queued launches in Taichi), with the candidates per round
-    it picks for this device, as bisection and with 7 candidates, lands on the host's roots: sinkage within float32
+    it picks for this device, as bisection, with 7 candidates and with 17 (more than Warp unrolls), lands on the host's roots: sinkage within float32
     resolution of the axle height (1e-6 relative), torque within 1e-4."""
     from terrasim.kernels.backends import multisection
 

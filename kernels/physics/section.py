@@ -35,7 +35,9 @@ def make_section_round(ops, resultants, candidates: int):
         worlds = load.shape[0]
         new_low = low[w]
         new_high = high[w]
-        found = 0.0  # 1 once a candidate that does not carry the load was met
+        # 1 once a candidate that does not carry the load was met; a variable, not a literal: Warp rejects a
+        # literal reassigned in a loop it does not unroll (more than 16 candidates)
+        found = ops.real(0)
         for k in range(candidates):
             v = k * worlds + w
             axle = wheel[v, L.WHEEL_AXLE_HEIGHT]
