@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One GPU session on the lent device machine (see README "GPU"): install the carried wheels, then run the part named
 # by $1 (tests [limit] [paths under the repo], bench [limit], baseline DIR [limit], no-fast-math [limit],
-# walks [limit], profile [limit] or extra [limits]) with its output under $OUT. Each step has its own time limit so a call returns its files.
+# walks, profile [limit] or extra [limits]) with its output under $OUT. Each step has its own time limit so a call returns its files.
 set -u
 R=$PWD
 ls /tmp/site >/dev/null 2>&1 || (cd /tmp/gw && for f in *.part00; do cat "${f%.part00}".part* > "${f%.part00}"; done \
@@ -40,16 +40,24 @@ case "$1" in
     TERRASIM_WARP_FAST_MATH=0 timeout "${2:-150}" python3 -m benchmarks roofline --devices cuda:0 --backends warp \
       --out "$OUT/no_fast_math" > "$OUT/no_fast_math.txt" 2>&1; tail -14 "$OUT/no_fast_math.txt" ;;
   walks)
-    # the choices not yet measured on a GPU, beside the defaults in one call: Warp's two walks of a window
-    # (TERRASIM_WARP_CELL_ORDER), then 64 multisection candidates (TERRASIM_SECTION_*) for the single solve
+    # the walks of a window beside the defaults, in one call: Warp's strip widths for the stress and fused kernels
+    # (TERRASIM_WARP_STRIP_CONTACT / _FUSED, 0 = whole rows), Taichi's lanes per row (TERRASIM_TAICHI_LANES_*), then
+    # 64 multisection candidates (TERRASIM_SECTION_*) for the single solve; one summary line per row
     export PYTHONPATH=/tmp/site:$R
-    for order in rows columns; do
-      TERRASIM_WARP_CELL_ORDER=$order timeout "${2:-90}" python3 -m benchmarks roofline --devices cuda:0 \
-        --backends warp --out "$OUT/walk_$order" > "$OUT/walk_$order.txt" 2>&1; tail -14 "$OUT/walk_$order.txt"
+    for pair in "0 0" "1 0" "1 8" "1 4" "8 8"; do
+      set -- $pair
+      TERRASIM_WARP_STRIP_CONTACT=$1 TERRASIM_WARP_STRIP_FUSED=$2 timeout 55 python3 -m benchmarks roofline \
+        --devices cuda:0 --backends warp --out "$OUT/w/strip_$1_$2" > /dev/null 2>&1
     done
-    TERRASIM_SECTION_CANDIDATES=64 TERRASIM_SECTION_CELLS=262144 timeout "${2:-90}" python3 -m benchmarks roofline \
-      --devices cuda:0 --backends warp,taichi --out "$OUT/section64" > "$OUT/section64.txt" 2>&1
-    grep "wheel solve" "$OUT/section64.txt" ;;
+    for pair in "1 1" "1 8" "8 8" "1 32"; do
+      set -- $pair
+      TERRASIM_TAICHI_LANES_CONTACT=$1 TERRASIM_TAICHI_LANES_FUSED=$2 timeout 55 python3 -m benchmarks roofline \
+        --devices cuda:0 --backends taichi --out "$OUT/w/lanes_$1_$2" > /dev/null 2>&1
+    done
+    TERRASIM_SECTION_CANDIDATES=64 TERRASIM_SECTION_CELLS=262144 timeout 55 python3 -m benchmarks roofline \
+      --devices cuda:0 --backends warp,taichi --out "$OUT/w/section64" > /dev/null 2>&1
+    (cd "$R" && python3 -m benchmarks.summarise "$OUT"/w/*) > "$OUT/walks.txt" 2>&1
+    rm -rf "$OUT/w"; grep -v "one wheel |\|device copy" "$OUT/walks.txt" ;;
   profile)
     # Nsight Compute on the cell kernels' second launches: speed of light, occupancy, launch, compute and warp-stall
     # sections, Warp first, then Taichi (its kernels are named after the Python functions)

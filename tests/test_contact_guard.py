@@ -68,31 +68,48 @@ def test_guarded_resultants_match_the_reference(backend, front_soil, paper_wheel
         assert np.allclose(have[:, sums], want[:, sums], rtol=0.0, atol=50 * float_tolerance(backend) * scale)
 
 
-def test_either_walk_of_the_window_gives_the_same_resultants_and_rut(backend, front_soil, paper_wheel):
-    """Warp's blocks walk a window along x (the default) or down its columns (``CELL_ORDER``, opt-in on CUDA). Only
-    the order of the float32 sums may differ between the walks: the maxima and the soil update must not move a
-    bit."""
-    if not hasattr(backend, "columns"):
-        pytest.skip("only the Warp shell has two walks")
+# Warp: strips of whole rows (0), of 1, 3 and 8 columns; Taichi: 1, 2, 3 and 8 lanes per row. 3 and 8 leave a
+# shorter last strip, or lanes with fewer cells, on these windows.
+WALKS = {"warp": (0, 1, 3, 8), "taichi": (1, 2, 3, 8)}
+
+
+def _set_walk(backend, monkeypatch, walk: int) -> None:
+    """Both kernels of ``backend`` walk the window the ``walk``-th way: Warp's strips of columns (``STRIP_*``), or
+    Taichi's interleaved lanes per row (``LANES_*``; forced here, the CPU otherwise runs one lane per row)."""
+    if hasattr(backend, "strips"):
+        backend.strips = {"contact": walk, "fused": walk}
+    else:
+        monkeypatch.setattr(backend, "_lanes", lambda a, fewest: walk)
+
+
+def test_every_walk_of_the_window_gives_the_same_resultants_and_rut(backend, front_soil, paper_wheel, monkeypatch):
+    """A window is walked several ways: Warp's blocks in strips of columns, each strip row by row (``STRIP_CONTACT``,
+    ``STRIP_FUSED``), Taichi's threads as interleaved lanes of a row (``LANES_CONTACT``, ``LANES_FUSED``); whole rows
+    on the CPU, per kernel on CUDA. Every walk must visit each cell once: the stress evaluation and the fused pass
+    match the float64 reference, and only the order of the float32 sums may differ between walks, so the maxima and
+    the soil update must not move a bit."""
+    if not (hasattr(backend, "strips") or hasattr(backend, "lanes")):
+        pytest.skip("the NumPy reference evaluates every cell at once")
     reference = NumpyBackend()
-    default = backend.columns
-    try:
-        for (_, want_arguments), (probe, a) in zip(_cases(front_soil, paper_wheel, reference, True),
-                                                   _cases(front_soil, paper_wheel, backend, True)):
-            want = reference.contact(want_arguments, 2)
-            scale = np.max(np.abs(want[:, :L.SUM_COUNT]), axis=1, keepdims=True)
-            walks = []
-            for columns in (0, 1):
-                backend.columns = columns
-                out = a.with_state(state_for_worlds(backend, probe.state, 1))
-                have = backend.contact_and_leave_rut(a, out, 2)
-                assert np.allclose(have[:, :L.SUM_COUNT], want[:, :L.SUM_COUNT], rtol=0.0,
-                                   atol=50 * float_tolerance(backend) * scale)
-                walks.append((have[:, L.SUM_COUNT:], [backend.to_numpy(x) for x in (
-                    out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced)]))
-            (maxima_rows, rut_rows), (maxima_columns, rut_columns) = walks
-            assert np.array_equal(maxima_rows, maxima_columns)
-            for by_rows, by_columns in zip(rut_rows, rut_columns):
-                assert np.array_equal(by_rows, by_columns)
-    finally:
-        backend.columns = default
+    if hasattr(backend, "strips"):
+        monkeypatch.setattr(backend, "strips", dict(backend.strips))  # put back after the test
+    for (_, want_arguments), (probe, a) in zip(_cases(front_soil, paper_wheel, reference, True),
+                                               _cases(front_soil, paper_wheel, backend, True)):
+        want = reference.contact(want_arguments, 2)
+        scale = np.max(np.abs(want[:, :L.SUM_COUNT]), axis=1, keepdims=True)
+        tolerance = 50 * float_tolerance(backend) * scale
+        walks = []
+        for walk in WALKS[backend.name]:
+            _set_walk(backend, monkeypatch, walk)
+            stress = backend.contact(a, 2)
+            out = a.with_state(state_for_worlds(backend, probe.state, 1))
+            fused = backend.contact_and_leave_rut(a, out, 2)
+            for have in (stress, fused):
+                assert np.allclose(have[:, :L.SUM_COUNT], want[:, :L.SUM_COUNT], rtol=0.0, atol=tolerance), walk
+            walks.append((stress[:, L.SUM_COUNT:], fused[:, L.SUM_COUNT:], [backend.to_numpy(x) for x in (
+                out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced)]))
+        first = walks[0]
+        for walk, other in zip(WALKS[backend.name][1:], walks[1:]):
+            assert np.array_equal(other[0], first[0]) and np.array_equal(other[1], first[1]), walk
+            for by_first, by_other in zip(first[2], other[2]):
+                assert np.array_equal(by_first, by_other), walk

@@ -1,13 +1,14 @@
 """The Taichi backend: float32 ndarrays on ``cpu`` or ``cuda``. Taichi's runtime is process-global, so it is
 initialised once, explicitly, with float32 to match Warp; asking for another device afterwards is an error.
 
-Reductions go by rows: one thread per (world, window row) accumulates its row in registers and writes one value per
-row, folded in row order by a second launch (no atomics: the same solve gives the same bits); on CUDA a small
-problem's rows are split into stretches, one thread each. Cells ``cell_may_touch`` rules out skip the stress
+Reductions go by rows: each (world, window row) is shared by a few threads, its lanes, lane t taking the row's
+cells t, t + lanes, ...; each accumulates its share in registers and writes it to a slot of its own, folded in slot
+order by a second launch (no atomics: the same solve gives the same bits). The CPU runs one lane per row. Cells ``cell_may_touch`` rules out skip the stress
 evaluation. The on-device wheel solve (multisection) is a loop of asynchronous launches (Taichi has no graphs).
 """
 
 
+import os
 import types
 
 import numpy as np
@@ -25,10 +26,16 @@ except ImportError as error:  # pragma: no cover - taichi is a required dependen
     raise BackendUnavailableError(f"backend 'taichi' is not installed ({error}); pip install taichi "
                                   "(wheels exist for Python 3.8-3.12)") from error
 
-# A small problem is spread over about this many CUDA threads (a row split into stretches of at least
-# ROW_PART_MIN cells); a large batch runs one thread per window row.
+# A small problem is spread over about this many CUDA threads, a row's lanes taking at least ROW_PART_MIN cells
+# each; a large batch runs LANES_CONTACT lanes per row in the stress evaluation and LANES_FUSED in the fused pass.
+# With one lane per row a warp's 32 threads read 32 rows (32 cache lines a load) but agree on which cells the rim
+# presses (the band in contact runs across the rows); interleaved lanes read neighbouring cells of a row, and 8 of
+# them fill a 32-byte sector. The fused pass also stores 5 fields a cell, and its loads and stores are what the
+# profile shows it waiting on (issue 8). TERRASIM_TAICHI_LANES_CONTACT / _FUSED override them.
 ROW_THREADS = 32768
 ROW_PART_MIN = 4
+LANES_CONTACT = int(os.environ.get("TERRASIM_TAICHI_LANES_CONTACT", 1))
+LANES_FUSED = int(os.environ.get("TERRASIM_TAICHI_LANES_FUSED", 8))
 
 _initialised_arch = None  # "cpu" or "cuda" once ti.init has run
 
@@ -156,6 +163,7 @@ class TaichiBackend(Backend):
         self.ops = OPS
         self._kernels = {}
         self._partials = {}  # shape -> the slots of a reduction's shares
+        self.lanes = {"contact": LANES_CONTACT, "fused": LANES_FUSED}  # per row, on CUDA (``_lanes``)
 
     def from_numpy(self, array, integer=False):
         array = np.ascontiguousarray(array, dtype=np.int32 if integer else np.float32)
@@ -218,15 +226,15 @@ class TaichiBackend(Backend):
         @ti.kernel
         def contact_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                            sinkage_max: F3, displaced: F3, wheel: F2, window: I2, partial: F3, count_y: ti.i32,
-                           count_x: ti.i32, row_part: ti.i32):
-            # one thread per (world, stretch of row_part cells of a window row)
-            parts = (count_x + row_part - 1) // row_part
-            for w, jj, part in ti.ndrange(partial.shape[0], count_y, parts):
+                           count_x: ti.i32, lanes: ti.i32):
+            # one thread per (world, window row, lane): the lane's cells of the row, interleaved
+            for w, jj, lane in ti.ndrange(partial.shape[0], count_y, lanes):
                 acc = ti.Vector(start_values, dt=ti.f32)
-                for ii in range(part * row_part, ti.min(part * row_part + row_part, count_x)):
+                for step in range((count_x - lane + lanes - 1) // lanes):  # Taichi's range takes no step
+                    ii = lane + step * lanes
                     combine(acc, contribution(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
                                               sinkage_max, displaced, wheel, window))
-                store_part(acc, w, jj * parts + part, partial)
+                store_part(acc, w, jj * lanes + lane, partial)
 
         @ti.kernel
         def rut_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
@@ -242,18 +250,18 @@ class TaichiBackend(Backend):
         def fused_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                          sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
                          partial: F3, height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
-                         displaced_out: F3, count_y: ti.i32, count_x: ti.i32, row_part: ti.i32):
+                         displaced_out: F3, count_y: ti.i32, count_x: ti.i32, lanes: ti.i32):
             # Stress evaluation, reduction and soil update in one pass over the cells.
-            parts = (count_x + row_part - 1) // row_part
-            for w, jj, part in ti.ndrange(partial.shape[0], count_y, parts):
+            for w, jj, lane in ti.ndrange(partial.shape[0], count_y, lanes):
                 acc = ti.Vector(start_values, dt=ti.f32)
-                for ii in range(part * row_part, ti.min(part * row_part + row_part, count_x)):
+                for step in range((count_x - lane + lanes - 1) // lanes):  # Taichi's range takes no step
+                    ii = lane + step * lanes
                     combine(acc, contribution(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
                                               sinkage_max, displaced, wheel, window))
                     cell_leave_rut(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
                                    pressure_max, recovery, displaced, wheel, window, height_out, sinkage_max_out,
                                    pressure_max_out, recovery_out, displaced_out)
-                store_part(acc, w, jj * parts + part, partial)
+                store_part(acc, w, jj * lanes + lane, partial)
 
         self._kernels[samples] = types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel,
                                                        finish=finish_kernel)
@@ -274,19 +282,20 @@ class TaichiBackend(Backend):
             self._kernels[key] = section_kernel
         return self._kernels[key]
 
-    def _row_part(self, a: LaunchArguments) -> int:
-        """Cells of a window row one thread reduces: the whole row, or on CUDA a stretch short enough that a small
-        problem (one wheel: ~40 rows) still runs on ROW_THREADS threads, down to ROW_PART_MIN cells."""
+    def _lanes(self, a: LaunchArguments, fewest: int) -> int:
+        """Threads that share a window row: on the CPU one; on CUDA ``fewest`` (the kernel's LANES_*), more where a
+        small problem (one wheel: ~40 rows) would leave the GPU idle, up to about ROW_THREADS threads in all while
+        each lane keeps ROW_PART_MIN cells or more."""
         worlds, count_y, count_x = a.window_shape
         if self.device != "cuda":
-            return count_x
-        parts = -(-ROW_THREADS // (worlds * count_y))
-        return min(max(-(-count_x // parts), ROW_PART_MIN), count_x)
+            return 1
+        most = max(-(-count_x // ROW_PART_MIN), 1)
+        return max(min(max(-(-ROW_THREADS // (worlds * count_y)), fewest), most, count_x), 1)
 
-    def _partial(self, a: LaunchArguments, row_part: int):
-        """The slots of a reduction's shares: (worlds, rows x stretches per row, fields), kept per shape."""
-        worlds, count_y, count_x = a.window_shape
-        shape = (worlds, count_y * -(-count_x // row_part), L.CONTRIBUTION_COUNT)
+    def _partial(self, a: LaunchArguments, lanes: int):
+        """The slots of a reduction's shares: (worlds, rows x lanes, fields), kept per shape."""
+        worlds, count_y, _ = a.window_shape
+        shape = (worlds, count_y * lanes, L.CONTRIBUTION_COUNT)
         partial = self._partials.get(shape)
         if partial is None:
             partial = self._partials[shape] = ti.ndarray(dtype=ti.f32, shape=shape)
@@ -294,10 +303,10 @@ class TaichiBackend(Backend):
 
     def launch_contact(self, a: LaunchArguments, samples: int, out) -> None:
         _, count_y, count_x = a.window_shape
-        kernels, row_part = self.kernels(samples), self._row_part(a)
-        partial = self._partial(a, row_part)
+        kernels, lanes = self.kernels(samples), self._lanes(a, self.lanes["contact"])
+        partial = self._partial(a, lanes)
         kernels.contact(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max,
-                        a.displaced, a.wheel, a.window, partial, count_y, count_x, row_part)
+                        a.displaced, a.wheel, a.window, partial, count_y, count_x, lanes)
         kernels.finish(partial, out)
 
     def contact(self, arguments: LaunchArguments, samples: int) -> np.ndarray:
@@ -320,11 +329,11 @@ class TaichiBackend(Backend):
 
     def launch_fused(self, a: LaunchArguments, out: LaunchArguments, samples: int, sums) -> None:
         _, count_y, count_x = a.window_shape
-        kernels, row_part = self.kernels(samples), self._row_part(a)
-        partial = self._partial(a, row_part)
+        kernels, lanes = self.kernels(samples), self._lanes(a, self.lanes["fused"])
+        partial = self._partial(a, lanes)
         kernels.fused(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max,
                       a.pressure_max, a.recovery, a.displaced, a.wheel, a.window, partial, out.height, out.sinkage_max,
-                      out.pressure_max, out.recovery, out.displaced, count_y, count_x, row_part)
+                      out.pressure_max, out.recovery, out.displaced, count_y, count_x, lanes)
         kernels.finish(partial, sums)
 
     def pointwise(self, law, *arrays):

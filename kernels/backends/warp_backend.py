@@ -35,13 +35,16 @@ BLOCKS_PER_SM = 8
 # Taichi compiles by default; TERRASIM_WARP_FAST_MATH=0 turns them off (the CPU is never affected).
 FAST_MATH = os.environ.get("TERRASIM_WARP_FAST_MATH", "1") != "0"
 KERNEL_OPTIONS = {"fast_math": FAST_MATH}
-# How a block's threads walk a window on CUDA. "rows" (the default, measured): consecutive threads take consecutive
-# cells along x, so a warp's loads are coalesced, but a warp straddling an edge of the band of cells in contact (~1/4
-# of the window's length) runs the stress evaluation for all 32 lanes: 52 % of the warps at R/50 for 24 % of the
-# cells. "columns": consecutive threads go down a column (along y), so a warp's lanes sit at one or two x positions
-# and agree (26 % of the warps), but each load touches up to 32 cache lines. Not yet measured on a GPU
-# (TERRASIM_WARP_CELL_ORDER=columns, ``gpu_session.sh walks``); both walks give the same results (tests).
-CELL_ORDER = os.environ.get("TERRASIM_WARP_CELL_ORDER", "rows")
+# How a block's threads walk a window on CUDA: in strips of ``strip`` window columns, each strip row by row
+# (``cell_at``); strips as long as the window are the row walk, strips of 1 the column walk. The cells in contact are
+# a band across the window (~1/4 of its length): a warp whose 32 lanes run along x straddles its edges and runs the
+# stress evaluation for all lanes (52 % of the warps at R/50, for 24 % of the cells), lanes down a column agree
+# (26 %) but load from up to 32 cache lines, and narrow strips sit between (a warp of strips of 8 spans 8 cells along
+# x and 4 rows: one 32-byte sector per row). Measured on an H100: the column walk speeds the stress evaluation up
+# 1.2-1.3x and slows the fused pass (its soil update stores 5 fields a cell) 1.4-1.7x, so each kernel has its own.
+# 0 means whole rows. TERRASIM_WARP_STRIP_CONTACT / _FUSED override them (``gpu_session.sh walks`` compares).
+STRIP_CONTACT = int(os.environ.get("TERRASIM_WARP_STRIP_CONTACT", 1))
+STRIP_FUSED = int(os.environ.get("TERRASIM_WARP_STRIP_FUSED", 0))
 _INDEX = {name: L.CONTRIBUTION_FIELDS.index(name) for name in L.CONTRIBUTION_FIELDS}
 
 
@@ -98,8 +101,9 @@ class WarpBackend(Backend):
         self._kernels = {}
         self._partials = {}  # (worlds, blocks) -> the per-block shares of a reduction
         self.block_dim = BLOCK_DIM if self._device.is_cuda else 1
-        # the CPU's one thread per block walks along x (its cache lines); CUDA takes CELL_ORDER
-        self.columns = int(self._device.is_cuda and CELL_ORDER == "columns")
+        # the CPU's one thread per block walks along x (its cache lines); CUDA takes STRIP_CONTACT and STRIP_FUSED
+        self.strips = {"contact": STRIP_CONTACT, "fused": STRIP_FUSED} if self._device.is_cuda else \
+            {"contact": 0, "fused": 0}
 
     @property
     def device_solver(self):
@@ -155,17 +159,20 @@ class WarpBackend(Backend):
             out[w, q] = value
 
         @wp.func
-        def cell_row(k: int, count_y: int, count_x: int, columns: int) -> int:
-            # window row jj of a window's k-th cell, in the walk ``columns`` picks (see CELL_ORDER)
-            if columns != 0:
-                return k % count_y
-            return k // count_x
-
-        @wp.func
-        def cell_column(k: int, count_y: int, count_x: int, columns: int) -> int:
-            if columns != 0:
-                return k // count_y
-            return k % count_x
+        def cell_at(k: int, count_y: int, count_x: int, strip: int):
+            # (row jj, column ii) of a window's k-th cell when the window is walked in strips of ``strip`` columns,
+            # each row by row (see STRIP_CONTACT); the last strip holds what is left of the window's length
+            jj = k // count_x
+            ii = k - jj * count_x
+            if strip < count_x:
+                band = strip * count_y
+                strips_full = count_x // strip
+                s = k // band
+                width = wp.where(s < strips_full, strip, count_x - strips_full * strip)
+                r = k - s * band
+                jj = r // width
+                ii = s * strip + r - jj * width
+            return jj, ii
 
         @wp.func
         def start() -> Contribution:
@@ -185,15 +192,15 @@ class WarpBackend(Backend):
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
         def contact_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                            sinkage_max: F3, displaced: F3, wheel: F2, window: I2, count_y: int, count_x: int,
-                           cells_per_block: int, columns: int, partial: F3):
+                           cells_per_block: int, strip: int, partial: F3):
             w, block, lane = wp.tid()
             first = block * cells_per_block
             last = wp.min(first + cells_per_block, count_y * count_x)
             acc = start()
             for k in range(first + lane, last, wp.block_dim()):
-                acc = combine(acc, contribution(w, cell_row(k, count_y, count_x, columns),
-                                                cell_column(k, count_y, count_x, columns), cell_size, height_initial,
-                                                soil_index, soil_table, height, sinkage_max, displaced, wheel, window))
+                jj, ii = cell_at(k, count_y, count_x, strip)
+                acc = combine(acc, contribution(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
+                                                sinkage_max, displaced, wheel, window))
             reduce_block(acc, w, block, lane, partial)
 
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
@@ -216,7 +223,7 @@ class WarpBackend(Backend):
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
         def fused_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                          sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
-                         count_y: int, count_x: int, cells_per_block: int, columns: int, partial: F3,
+                         count_y: int, count_x: int, cells_per_block: int, strip: int, partial: F3,
                          height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
                          displaced_out: F3):
             # Stress evaluation, reduction and soil update in one pass over the cells.
@@ -225,8 +232,7 @@ class WarpBackend(Backend):
             last = wp.min(first + cells_per_block, count_y * count_x)
             acc = start()
             for k in range(first + lane, last, wp.block_dim()):
-                jj = cell_row(k, count_y, count_x, columns)
-                ii = cell_column(k, count_y, count_x, columns)
+                jj, ii = cell_at(k, count_y, count_x, strip)
                 acc = combine(acc, contribution(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
                                                 sinkage_max, displaced, wheel, window))
                 cell_leave_rut(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
@@ -262,10 +268,14 @@ class WarpBackend(Backend):
         blocks_per_world = -(-BLOCKS_PER_SM * self._device.sm_count // worlds)
         return min(max(-(-cells // blocks_per_world), self.block_dim), CELLS_PER_BLOCK)
 
-    def _tiled_launch(self, kernels, kernel, a: LaunchArguments, inputs: list, sums, outputs: list) -> None:
+    def _tiled_launch(self, kernels, kernel, a: LaunchArguments, inputs: list, sums, outputs: list,
+                      walk: str) -> None:
         """A block-reduced launch over each world's window, (worlds, blocks per world) blocks of block_dim, each
-        block's share into a slot of its own, then folded into ``sums`` in block order."""
-        worlds = a.window_shape[0]
+        block's share into a slot of its own, then folded into ``sums`` in block order. ``walk`` names the kernel's
+        strip width in ``self.strips``."""
+        worlds, count_y, count_x = a.window_shape
+        strip = self.strips[walk]
+        strip = count_x if strip <= 0 else min(strip, count_x)
         cells_per_block = self._cells_per_block(a)
         blocks = -(-a.window_shape[1] * a.window_shape[2] // cells_per_block)
         partial = self._partials.get((worlds, blocks))
@@ -273,7 +283,7 @@ class WarpBackend(Backend):
             partial = self._partials[(worlds, blocks)] = wp.zeros((worlds, blocks, L.CONTRIBUTION_COUNT),
                                                                   dtype=wp.float32, device=self._device)
         wp.launch_tiled(kernel, dim=(worlds, blocks), device=self._device,
-                        inputs=inputs + [a.window_shape[1], a.window_shape[2], cells_per_block, self.columns],
+                        inputs=inputs + [count_y, count_x, cells_per_block, strip],
                         outputs=[partial] + outputs, block_dim=self.block_dim)
         wp.launch(kernels.finish, dim=(worlds, L.CONTRIBUTION_COUNT), device=self._device, inputs=[partial],
                   outputs=[sums])
@@ -284,7 +294,7 @@ class WarpBackend(Backend):
 
     def launch_contact(self, a: LaunchArguments, samples: int, out) -> None:
         kernels = self.kernels(samples)
-        self._tiled_launch(kernels, kernels.contact, a, self._state_inputs(a, rut=False), out, [])
+        self._tiled_launch(kernels, kernels.contact, a, self._state_inputs(a, rut=False), out, [], "contact")
 
     def contact(self, arguments: LaunchArguments, samples: int) -> np.ndarray:
         out = self.from_numpy(_reduction_start(arguments.window_shape[0]))
@@ -308,7 +318,7 @@ class WarpBackend(Backend):
     def launch_fused(self, a: LaunchArguments, out: LaunchArguments, samples: int, sums) -> None:
         kernels = self.kernels(samples)
         self._tiled_launch(kernels, kernels.fused, a, self._state_inputs(a, rut=True), sums,
-                           [out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced])
+                           [out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced], "fused")
 
     # --- gradients (Warp's tape) ---------------------------------------------------------------------------------
     def _gradient_kernels(self, samples: int):

@@ -1,0 +1,27 @@
+"""One line per row of ``benchmarks --out`` result folders: what a GPU call prints back when it ran many variants
+(``gpu_session.sh walks``): ``python -m benchmarks.summarise DIR...``."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+
+def lines(folder: Path) -> list[str]:
+    """The folder's name, then case, backend, seconds, cells/s and fraction of copy of each row."""
+    rows = json.loads((folder / "results.json").read_text())["rows"]
+    out = [f"== {folder.name}"]
+    for row in rows:
+        numbers = [f"{row[key]:.4g}" if isinstance(row.get(key), (int, float)) else "" for key in
+                   ("seconds", "cells_per_second", "fraction_of_copy", "solves_per_second")]
+        out.append(" | ".join([row.get("case", ""), row.get("backend", ""), *numbers]))
+    return out
+
+
+if __name__ == "__main__":
+    for name in sys.argv[1:]:
+        try:
+            print("\n".join(lines(Path(name))))
+        except (OSError, ValueError, KeyError) as error:  # a variant that did not finish: say so, go on
+            print(f"== {name}: no results ({error})")
