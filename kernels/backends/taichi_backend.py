@@ -36,6 +36,9 @@ ROW_THREADS = 32768
 ROW_PART_MIN = 4
 LANES_CONTACT = int(os.environ.get("TERRASIM_TAICHI_LANES_CONTACT", 1))
 LANES_FUSED = int(os.environ.get("TERRASIM_TAICHI_LANES_FUSED", 8))
+# A wheel solve of up to this many multisection rounds (a GPU's small batch: 7) is one kernel, its passes queued by
+# Taichi's runtime; a longer one (bisection) launches a kernel per round, compiled once for any number of rounds.
+UNROLLED_ROUNDS = 8
 
 _initialised_arch = None  # "cpu" or "cuda" once ti.init has run
 
@@ -188,8 +191,8 @@ class TaichiBackend(Backend):
         return "taichi " + self.device
 
     def kernels(self, samples: int):
-        """The shells for ``samples`` sub-cells, built once: contact, rut, fused contact + rut, and the fold of the
-        reductions' shares (``finish``)."""
+        """The shells for ``samples`` sub-cells, built once: contact and fused contact + rut (each folding its
+        reduction's shares in the same call), rut, and the passes ``solve_kernel`` strings together."""
         if samples in self._kernels:
             return self._kernels[samples]
         bodies = self.bodies(samples)
@@ -212,8 +215,11 @@ class TaichiBackend(Backend):
             for q in ti.static(range(count)):
                 partial[w, slot, q] = acc[q]
 
-        @ti.kernel
-        def finish_kernel(partial: F3, out: F2):
+        # The passes are ti.funcs whose loop is the kernel's outermost: a kernel that calls several runs them as
+        # parallel tasks one after the other, queued by Taichi's runtime in one call from Python (~70 us each).
+        @ti.func
+        def finish_pass(partial: F3, out: F2):
+            """Fold the shares into ``out`` in slot order."""
             for w, q in ti.ndrange(out.shape[0], count):
                 value = out[w, q]
                 for slot in range(partial.shape[1]):
@@ -223,10 +229,10 @@ class TaichiBackend(Backend):
                         value = ti.max(value, partial[w, slot, q])
                 out[w, q] = value
 
-        @ti.kernel
-        def contact_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
-                           sinkage_max: F3, displaced: F3, wheel: F2, window: I2, partial: F3, count_y: ti.i32,
-                           count_x: ti.i32, lanes: ti.i32):
+        @ti.func
+        def contact_pass(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
+                         sinkage_max: F3, displaced: F3, wheel: F2, window: I2, partial: F3, count_y: ti.i32,
+                         count_x: ti.i32, lanes: ti.i32):
             # one thread per (world, window row, lane): the lane's cells of the row, interleaved
             for w, jj, lane in ti.ndrange(partial.shape[0], count_y, lanes):
                 acc = ti.Vector(start_values, dt=ti.f32)
@@ -235,6 +241,14 @@ class TaichiBackend(Backend):
                     combine(acc, contribution(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
                                               sinkage_max, displaced, wheel, window))
                 store_part(acc, w, jj * lanes + lane, partial)
+
+        @ti.kernel
+        def contact_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
+                           sinkage_max: F3, displaced: F3, wheel: F2, window: I2, partial: F3, count_y: ti.i32,
+                           count_x: ti.i32, lanes: ti.i32, out: F2):
+            contact_pass(cell_size, height_initial, soil_index, soil_table, height, sinkage_max, displaced, wheel,
+                         window, partial, count_y, count_x, lanes)
+            finish_pass(partial, out)
 
         @ti.kernel
         def rut_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
@@ -250,11 +264,11 @@ class TaichiBackend(Backend):
         def fused_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                          sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
                          partial: F3, height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
-                         displaced_out: F3, count_y: ti.i32, count_x: ti.i32, lanes: ti.i32):
+                         displaced_out: F3, count_y: ti.i32, count_x: ti.i32, lanes: ti.i32, out: F2):
             # Stress evaluation, reduction and soil update in one pass over the cells.
             for w, jj, lane in ti.ndrange(partial.shape[0], count_y, lanes):
                 acc = ti.Vector(start_values, dt=ti.f32)
-                for step in range((count_x - lane + lanes - 1) // lanes):  # Taichi's range takes no step
+                for step in range((count_x - lane + lanes - 1) // lanes):
                     ii = lane + step * lanes
                     combine(acc, contribution(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
                                               sinkage_max, displaced, wheel, window))
@@ -262,25 +276,64 @@ class TaichiBackend(Backend):
                                    pressure_max, recovery, displaced, wheel, window, height_out, sinkage_max_out,
                                    pressure_max_out, recovery_out, displaced_out)
                 store_part(acc, w, jj * lanes + lane, partial)
+            finish_pass(partial, out)
 
         self._kernels[samples] = types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel,
-                                                       finish=finish_kernel)
+                                                       contact_pass=contact_pass, finish_pass=finish_pass)
         return self._kernels[samples]
 
-    def section_kernel(self, candidates: int):
-        """One multisection round per world (``physics/section.py``), built once per candidate count."""
-        key = ("section", candidates)
-        if key not in self._kernels:
-            section_round = make_section_round(self.ops, self.resultants, candidates)
+    def solve(self, samples: int, candidates: int, rounds: int):
+        """The multisection solve (``multisection``) as few kernel calls: ``rounds`` of (stress evaluation, fold,
+        section round), then the stress evaluation at the answer. Up to UNROLLED_ROUNDS rounds (a GPU's many
+        candidates) are one call; more (bisection) are one call per round. Returns a function of
+        ``_solve_kernel``'s arguments less ``last``."""
+        unrolled = rounds if rounds <= UNROLLED_ROUNDS else 0
+        kernel = self._solve_kernel(samples, candidates, unrolled)
+        contact = self.kernels(samples).contact
 
-            @ti.kernel
-            def section_kernel(out: F2, wheel: F2, load: F1, low: F1, high: F1, angle_code: ti.i32,
-                               balance_code: ti.i32, last: ti.i32):
-                for w in range(load.shape[0]):
-                    section_round(w, out, wheel, load, low, high, angle_code, balance_code, last)
+        def solve(*arguments):
+            if unrolled:
+                kernel(*arguments, 0)
+                return
+            for index in range(rounds):
+                kernel(*arguments, int(index == rounds - 1))
+            contact(*arguments[:14])  # the contact kernel's arguments, then ``out``
 
-            self._kernels[key] = section_kernel
-        return self._kernels[key]
+        return solve
+
+    def _solve_kernel(self, samples: int, candidates: int, unrolled: int):
+        """``unrolled`` rounds and the final stress evaluation in one kernel, or (0) one round, ``last`` flagging
+        the final one; built once per (samples, K, unrolled)."""
+        key = ("solve", samples, candidates, unrolled)
+        if key in self._kernels:
+            return self._kernels[key]
+        passes = self.kernels(samples)
+        contact_pass, finish_pass = passes.contact_pass, passes.finish_pass
+        section_round = make_section_round(self.ops, self.resultants, candidates)
+
+        @ti.func
+        def section_pass(out: F2, wheel: F2, load: F1, low: F1, high: F1, angle_code: ti.i32, balance_code: ti.i32,
+                         last: ti.i32):
+            for w in range(load.shape[0]):
+                section_round(w, out, wheel, load, low, high, angle_code, balance_code, last)
+
+        @ti.kernel
+        def solve_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
+                         sinkage_max: F3, displaced: F3, wheel: F2, window: I2, partial: F3, count_y: ti.i32,
+                         count_x: ti.i32, lanes: ti.i32, out: F2, load: F1, low: F1, high: F1, angle_code: ti.i32,
+                         balance_code: ti.i32, last: ti.i32):
+            for r in ti.static(range(unrolled + 1 if unrolled else 1)):
+                contact_pass(cell_size, height_initial, soil_index, soil_table, height, sinkage_max, displaced,
+                             wheel, window, partial, count_y, count_x, lanes)
+                finish_pass(partial, out)
+                if ti.static(not unrolled):
+                    section_pass(out, wheel, load, low, high, angle_code, balance_code, last)
+                elif ti.static(r < unrolled):
+                    section_pass(out, wheel, load, low, high, angle_code, balance_code,
+                                 ti.static(int(r == unrolled - 1)))
+
+        self._kernels[key] = solve_kernel
+        return solve_kernel
 
     def _lanes(self, a: LaunchArguments, fewest: int) -> int:
         """Threads that share a window row: on the CPU one; on CUDA ``fewest`` (the kernel's LANES_*), more where a
@@ -306,8 +359,7 @@ class TaichiBackend(Backend):
         kernels, lanes = self.kernels(samples), self._lanes(a, self.lanes["contact"])
         partial = self._partial(a, lanes)
         kernels.contact(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max,
-                        a.displaced, a.wheel, a.window, partial, count_y, count_x, lanes)
-        kernels.finish(partial, out)
+                        a.displaced, a.wheel, a.window, partial, count_y, count_x, lanes, out)
 
     def contact(self, arguments: LaunchArguments, samples: int) -> np.ndarray:
         out = self.from_numpy(_reduction_start(arguments.window_shape[0]))
@@ -333,8 +385,7 @@ class TaichiBackend(Backend):
         partial = self._partial(a, lanes)
         kernels.fused(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max,
                       a.pressure_max, a.recovery, a.displaced, a.wheel, a.window, partial, out.height, out.sinkage_max,
-                      out.pressure_max, out.recovery, out.displaced, count_y, count_x, lanes)
-        kernels.finish(partial, sums)
+                      out.pressure_max, out.recovery, out.displaced, count_y, count_x, lanes, sums)
 
     def pointwise(self, law, *arrays):
         arity = POINTWISE_LAWS[law]
@@ -351,9 +402,14 @@ class TaichiBackend(Backend):
 
 
 class TaichiDeviceSolver(DeviceSolver):
-    """The multisection solve (``multisection``) as launches queued without waiting on the host (Taichi has no
-    graphs)."""
+    """The multisection solve (``multisection``) as few kernel calls (``TaichiBackend.solve``): Taichi has no graphs,
+    but queues a kernel's passes itself, so a GPU's short solve costs the host one launch instead of three a round."""
 
-    def _launch_section(self, last: int) -> None:
-        self.backend.section_kernel(self.candidates)(self.out, self.arguments.wheel, self.load, self.low, self.high,
-                                                     *self.codes, last)
+    def _run(self, rounds: int, upload) -> None:
+        backend, a = self.backend, self.arguments
+        _, count_y, count_x = a.window_shape
+        lanes = backend._lanes(a, backend.lanes["contact"])
+        backend.solve(self.samples, self.candidates, rounds)(
+            float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max, a.displaced,
+            a.wheel, a.window, backend._partial(a, lanes), count_y, count_x, lanes, self.out, self.load, self.low,
+            self.high, *self.codes)
