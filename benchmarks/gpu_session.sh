@@ -18,22 +18,25 @@ case "$1" in
       -p no:cacheprovider --rootdir="$R" -c "$R/pyproject.toml" "${paths[@]}" > "$OUT/tests.txt" 2>&1
     tail -5 "$OUT/tests.txt"; cat "$OUT/doctor.txt" | tail -12 ;;
   bench)
+    # the tables (CSV with the device name kept; the JSON is the same rows)
     export PYTHONPATH=/tmp/site:$R
     for backend in warp taichi; do
       timeout "${2:-200}" python3 -m benchmarks roofline grid sweep --devices cuda:0 --backends $backend \
         --out "$OUT/$backend" > "$OUT/bench_$backend.txt" 2>&1
-      tail -40 "$OUT/bench_$backend.txt"
+      rm -f "$OUT/$backend/results.json"; tail -40 "$OUT/bench_$backend.txt"
     done ;;
   baseline)
-    # $2: a source tree of an older commit (git archive COMMIT | tar -x -C DIR), its roofline beside this one's
-    B=/tmp/site_$(basename "$2")
+    # $2: a source tree of an older commit (git archive COMMIT | tar -x -C DIR), its roofline beside this one's,
+    # one summary line per row in baseline_DIR.txt
+    name=$(basename "$2"); B=/tmp/site_$name
     ls $B >/dev/null 2>&1 || python3 -m pip install -q --no-index --no-deps --no-build-isolation --target $B \
       "$R/$2" > /dev/null 2>&1
     for backend in warp taichi; do
       PYTHONPATH=$B:/tmp/site:$R/$2 timeout "${3:-150}" python3 -m benchmarks roofline --devices cuda:0 \
-        --backends $backend --out "$OUT/baseline_$backend" > "$OUT/baseline_$backend.txt" 2>&1
-      tail -14 "$OUT/baseline_$backend.txt"
-    done ;;
+        --backends $backend --out "$OUT/b/${name}_$backend" > /dev/null 2>&1
+    done
+    (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$OUT"/b/*) > "$OUT/baseline_$name.txt" 2>&1
+    rm -rf "$OUT/b"; grep -v "one wheel |\|device copy" "$OUT/baseline_$name.txt" ;;
   no-fast-math)
     # the Warp roofline without CUDA's fast intrinsics, to show what they bring (same machine, same call)
     export PYTHONPATH=/tmp/site:$R
@@ -42,22 +45,23 @@ case "$1" in
   walks)
     # the walks of a window beside the defaults, in one call: Warp's strip widths for the stress and fused kernels
     # (TERRASIM_WARP_STRIP_CONTACT / _FUSED, 0 = whole rows), Taichi's lanes per row (TERRASIM_TAICHI_LANES_*), then
-    # 64 multisection candidates (TERRASIM_SECTION_*) for the single solve; one summary line per row
+    # 64 multisection candidates (TERRASIM_SECTION_*) for the single solve; one summary line per row in walks.txt,
+    # written as each variant ends
     export PYTHONPATH=/tmp/site:$R
+    summary() { (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$1") >> "$OUT/walks.txt" 2>&1; rm -rf "$1"; }
     for pair in "0 0" "1 0" "1 8" "1 4" "8 8"; do
       set -- $pair
-      TERRASIM_WARP_STRIP_CONTACT=$1 TERRASIM_WARP_STRIP_FUSED=$2 timeout 55 python3 -m benchmarks roofline \
-        --devices cuda:0 --backends warp --out "$OUT/w/strip_$1_$2" > /dev/null 2>&1
+      TERRASIM_WARP_STRIP_CONTACT=$1 TERRASIM_WARP_STRIP_FUSED=$2 timeout 100 python3 -m benchmarks roofline \
+        --devices cuda:0 --backends warp --out "$OUT/strip_$1_$2" > /dev/null 2>&1; summary "$OUT/strip_$1_$2"
     done
-    for pair in "1 1" "1 8" "8 8" "1 32"; do
+    for pair in "1 8" "1 1" "8 8" "1 32"; do
       set -- $pair
-      TERRASIM_TAICHI_LANES_CONTACT=$1 TERRASIM_TAICHI_LANES_FUSED=$2 timeout 55 python3 -m benchmarks roofline \
-        --devices cuda:0 --backends taichi --out "$OUT/w/lanes_$1_$2" > /dev/null 2>&1
+      TERRASIM_TAICHI_LANES_CONTACT=$1 TERRASIM_TAICHI_LANES_FUSED=$2 timeout 100 python3 -m benchmarks roofline \
+        --devices cuda:0 --backends taichi --out "$OUT/lanes_$1_$2" > /dev/null 2>&1; summary "$OUT/lanes_$1_$2"
     done
-    TERRASIM_SECTION_CANDIDATES=64 TERRASIM_SECTION_CELLS=262144 timeout 55 python3 -m benchmarks roofline \
-      --devices cuda:0 --backends warp,taichi --out "$OUT/w/section64" > /dev/null 2>&1
-    (cd "$R" && python3 -m benchmarks.summarise "$OUT"/w/*) > "$OUT/walks.txt" 2>&1
-    rm -rf "$OUT/w"; grep -v "one wheel |\|device copy" "$OUT/walks.txt" ;;
+    TERRASIM_SECTION_CANDIDATES=64 TERRASIM_SECTION_CELLS=262144 timeout 100 python3 -m benchmarks roofline \
+      --devices cuda:0 --backends warp,taichi --out "$OUT/section64" > /dev/null 2>&1; summary "$OUT/section64"
+    grep -v "one wheel |\|device copy" "$OUT/walks.txt" ;;
   profile)
     # Nsight Compute on the cell kernels' second launches: speed of light, occupancy, launch, compute and warp-stall
     # sections, Warp first, then Taichi (its kernels are named after the Python functions)

@@ -8,8 +8,6 @@ from scipy import integrate
 
 from terrasim.analytic import contact, laws
 
-from .conftest import PAPER_WHEEL_LOAD  # noqa: F401 - documents the load scale of these sinkages
-
 
 @pytest.mark.parametrize("sinkage", [0.002, 0.017, 0.05])
 @pytest.mark.parametrize("slip", [0.0, 0.3, -0.05, -0.3])
