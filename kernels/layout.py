@@ -33,6 +33,12 @@ WHEEL_OFFSET_X, WHEEL_OFFSET_Y, WHEEL_AXLE_HEIGHT, WHEEL_RADIUS, WHEEL_WIDTH, WH
     WHEEL_RUT_FROM, WHEEL_RUT_TO, WHEEL_BEKKER_WIDTH, WHEEL_SPEED = range(len(WHEEL_FIELDS))
 WHEEL_COLUMNS = len(WHEEL_FIELDS)
 
+# Bracket table of the on-device wheel solve: (worlds, BRACKET_COLUMNS), one row per world: the vertical load [N]
+# and the axle heights [m] between which its balance changes sign (one upload and one download per solve).
+BRACKET_FIELDS = ("load", "low", "high")
+BRACKET_LOAD, BRACKET_LOW, BRACKET_HIGH = range(len(BRACKET_FIELDS))
+BRACKET_COLUMNS = len(BRACKET_FIELDS)
+
 # Contribution of one cell to its wheel's resultants: first the sums, then the maxima.
 SUM_FIELDS = (
     "normal_vertical",  # sum sigma dA                    [N]

@@ -19,7 +19,7 @@ import os
 import numpy as np
 
 from terrasim.kernels import layout as L
-from terrasim.kernels.backends.base import LaunchArguments, reduction_start
+from terrasim.kernels.backends.base import LaunchArguments
 
 # Candidates are added, up to MAX_CANDIDATES, while a round's launch stays below SECTION_CELLS cells.
 # TERRASIM_SECTION_CANDIDATES and TERRASIM_SECTION_CELLS override them (to compare in ``benchmarks``).
@@ -42,8 +42,9 @@ def rounds_for(steps: int, candidates: int) -> int:
 
 class DeviceSolver:
     """The axle heights at which each world's vertical balance holds, after ``rounds_for(steps, K)`` rounds of
-    multisection on the device. Arrays are kept between solves; ``solve`` copies the loads, brackets and wheel table
-    in, runs the rounds (``_run``, per backend) and copies the result out."""
+    multisection on the device. Arrays are kept between solves; ``solve`` copies the bracket table (loads and
+    brackets) and the wheel table in, runs the rounds (``_run``, per backend) and copies the bracket table and the
+    resultants out: two copies each way, whatever the batch (a copy is a launch of its own in Taichi)."""
 
     def __init__(self, backend, arguments: LaunchArguments, samples: int, angle_code: int, balance_code: int,
                  steps: int = 26, candidates: int | None = None):
@@ -57,20 +58,18 @@ class DeviceSolver:
             arguments, wheel=backend.zeros((worlds * self.candidates, L.WHEEL_COLUMNS)),
             window=backend.from_numpy(window, integer=True),
             window_shape=(worlds * self.candidates, count_y, count_x))
-        self.load = backend.zeros(worlds)
-        self.low, self.high = backend.zeros(worlds), backend.zeros(worlds)
-        self.out = backend.from_numpy(reduction_start(worlds * self.candidates))
+        self.bracket = backend.zeros((worlds, L.BRACKET_COLUMNS))
+        self.out = backend.zeros((worlds * self.candidates, L.CONTRIBUTION_COUNT))  # each evaluation overwrites it
 
     def _upload(self, load, low, high, table) -> None:
         backend, count = self.backend, self.candidates
-        backend.assign(self.load, load)
-        backend.assign(self.low, low)
-        backend.assign(self.high, high)
+        bracket = np.empty((self.worlds, L.BRACKET_COLUMNS))
+        bracket[:, L.BRACKET_LOAD], bracket[:, L.BRACKET_LOW], bracket[:, L.BRACKET_HIGH] = load, low, high
+        backend.assign(self.bracket, bracket)
         fractions = np.arange(1, count + 1) / (count + 1)  # candidate k at low + (k+1)/(K+1) of the bracket
         start = np.tile(table, (count, 1))
         start[:, L.WHEEL_AXLE_HEIGHT] = (low[None, :] + fractions[:, None] * (high - low)[None, :]).reshape(-1)
         backend.assign(self.arguments.wheel, start)
-        backend.assign(self.out, reduction_start(self.worlds * count))
 
     def _round_launches(self, rounds: int):
         """(contact, section with last flag) for each round, then the contact at the answer."""
@@ -93,5 +92,6 @@ class DeviceSolver:
         upload = lambda: self._upload(load, low, high, table)  # noqa: E731
         upload()
         self._run(rounds, upload)
-        axle = 0.5 * (self.backend.to_numpy(self.low).astype(float) + self.backend.to_numpy(self.high).astype(float))
+        bracket = self.backend.to_numpy(self.bracket).astype(float)
+        axle = 0.5 * (bracket[:, L.BRACKET_LOW] + bracket[:, L.BRACKET_HIGH])
         return axle, self.backend.to_numpy(self.out)[: self.worlds].astype(float)

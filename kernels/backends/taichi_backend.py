@@ -219,9 +219,9 @@ class TaichiBackend(Backend):
         # parallel tasks one after the other, queued by Taichi's runtime in one call from Python (~70 us each).
         @ti.func
         def finish_pass(partial: F3, out: F2):
-            """Fold the shares into ``out`` in slot order."""
+            """Fold the shares in slot order into ``out`` (written over whatever it held)."""
             for w, q in ti.ndrange(out.shape[0], count):
-                value = out[w, q]
+                value = ti.select(q < sums, 0.0, L.NO_SURFACE)
                 for slot in range(partial.shape[1]):
                     if q < sums:
                         value += partial[w, slot, q]
@@ -312,25 +312,23 @@ class TaichiBackend(Backend):
         section_round = make_section_round(self.ops, self.resultants, candidates)
 
         @ti.func
-        def section_pass(out: F2, wheel: F2, load: F1, low: F1, high: F1, angle_code: ti.i32, balance_code: ti.i32,
-                         last: ti.i32):
-            for w in range(load.shape[0]):
-                section_round(w, out, wheel, load, low, high, angle_code, balance_code, last)
+        def section_pass(out: F2, wheel: F2, bracket: F2, angle_code: ti.i32, balance_code: ti.i32, last: ti.i32):
+            for w in range(bracket.shape[0]):
+                section_round(w, out, wheel, bracket, angle_code, balance_code, last)
 
         @ti.kernel
         def solve_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                          sinkage_max: F3, displaced: F3, wheel: F2, window: I2, partial: F3, count_y: ti.i32,
-                         count_x: ti.i32, lanes: ti.i32, out: F2, load: F1, low: F1, high: F1, angle_code: ti.i32,
+                         count_x: ti.i32, lanes: ti.i32, out: F2, bracket: F2, angle_code: ti.i32,
                          balance_code: ti.i32, last: ti.i32):
             for r in ti.static(range(unrolled + 1 if unrolled else 1)):
                 contact_pass(cell_size, height_initial, soil_index, soil_table, height, sinkage_max, displaced,
                              wheel, window, partial, count_y, count_x, lanes)
                 finish_pass(partial, out)
                 if ti.static(not unrolled):
-                    section_pass(out, wheel, load, low, high, angle_code, balance_code, last)
+                    section_pass(out, wheel, bracket, angle_code, balance_code, last)
                 elif ti.static(r < unrolled):
-                    section_pass(out, wheel, load, low, high, angle_code, balance_code,
-                                 ti.static(int(r == unrolled - 1)))
+                    section_pass(out, wheel, bracket, angle_code, balance_code, ti.static(int(r == unrolled - 1)))
 
         self._kernels[key] = solve_kernel
         return solve_kernel
@@ -411,5 +409,5 @@ class TaichiDeviceSolver(DeviceSolver):
         lanes = backend._lanes(a, backend.lanes["contact"])
         backend.solve(self.samples, self.candidates, rounds)(
             float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max, a.displaced,
-            a.wheel, a.window, backend._partial(a, lanes), count_y, count_x, lanes, self.out, self.load, self.low,
-            self.high, *self.codes)
+            a.wheel, a.window, backend._partial(a, lanes), count_y, count_x, lanes, self.out, self.bracket,
+            *self.codes)

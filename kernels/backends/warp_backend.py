@@ -149,8 +149,9 @@ class WarpBackend(Backend):
 
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
         def finish_kernel(partial: F3, out: F2):
+            # the world's resultants, written over whatever ``out`` held
             w, q = wp.tid()
-            value = out[w, q]
+            value = wp.where(q < sums, 0.0, L.NO_SURFACE)
             for block in range(partial.shape[1]):
                 if q < sums:
                     value = value + partial[w, block, q]
@@ -164,7 +165,10 @@ class WarpBackend(Backend):
             # each row by row (see STRIP_CONTACT); the last strip holds what is left of the window's length
             jj = k // count_x
             ii = k - jj * count_x
-            if strip < count_x:
+            if strip == 1:  # the column walk, one division (the measured default of the stress evaluation)
+                ii = k // count_y
+                jj = k - ii * count_y
+            elif strip < count_x:
                 band = strip * count_y
                 strips_full = count_x // strip
                 s = k // band
@@ -251,9 +255,8 @@ class WarpBackend(Backend):
             section_round = make_section_round(self.ops, self.resultants, candidates)
 
             @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
-            def section_kernel(out: F2, wheel: F2, load: F1, low: F1, high: F1, angle_code: int, balance_code: int,
-                               last: int):
-                section_round(wp.tid(), out, wheel, load, low, high, angle_code, balance_code, last)
+            def section_kernel(out: F2, wheel: F2, bracket: F2, angle_code: int, balance_code: int, last: int):
+                section_round(wp.tid(), out, wheel, bracket, angle_code, balance_code, last)
 
             self._kernels[key] = section_kernel
         return self._kernels[key]
@@ -440,7 +443,7 @@ class WarpDeviceSolver(DeviceSolver):
 
     def _launch_section(self, last: int) -> None:
         wp.launch(self.backend.section_kernel(self.candidates), dim=self.worlds, device=self.backend._device,
-                  inputs=[self.out, self.arguments.wheel, self.load, self.low, self.high, *self.codes, last])
+                  inputs=[self.out, self.arguments.wheel, self.bracket, *self.codes, last])
 
     def _run(self, rounds: int, upload) -> None:
         device = self.backend._device

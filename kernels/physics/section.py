@@ -3,8 +3,9 @@
 World w's K candidate axle heights sit at rows k W + w of the wheel table and of the reduced contributions, from the
 deep end of its bracket up. The round reads each candidate's vertical balance (``resultants``), moves the bracket to
 the first pair of neighbours between which the balance changes sign (the soil carries more than the load below the
-root, less above it), spreads the next candidates evenly inside it (or puts all at its middle after the last round)
-and resets the reduction for the next launch. With K = 1 it is a bisection step.
+root, less above it) in the bracket table (``layout.BRACKET_FIELDS``) and spreads the next candidates evenly inside
+it (or puts all at its middle after the last round); the next stress evaluation overwrites the reductions. With
+K = 1 it is a bisection step.
 """
 
 from terrasim.kernels import layout as L
@@ -12,7 +13,6 @@ from terrasim.kernels import layout as L
 
 def make_section_round(ops, resultants, candidates: int):
     """The round compiled for ``ops`` with ``candidates`` (K) heights per world."""
-    sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
     spacing = 1.0 / (candidates + 1.0)  # candidate k at (k + 1) spacings above the bracket's deep end
     field = {name: L.CONTRIBUTION_FIELDS.index(name) for name in L.CONTRIBUTION_FIELDS}
     vertical, moment, horizontal = field["normal_vertical"], field["normal_moment"], field["normal_horizontal"]
@@ -30,31 +30,28 @@ def make_section_round(ops, resultants, candidates: int):
                                             out[v, torque] / radius, angle, load)
 
     @ops.func
-    def section_round(w: int, out: ops.array2d_f, wheel: ops.array2d_f, load: ops.array1d_f, low: ops.array1d_f,
-                      high: ops.array1d_f, angle_code: int, balance_code: int, last: int) -> int:
-        worlds = load.shape[0]
-        new_low = low[w]
-        new_high = high[w]
+    def section_round(w: int, out: ops.array2d_f, wheel: ops.array2d_f, bracket: ops.array2d_f, angle_code: int,
+                      balance_code: int, last: int) -> int:
+        worlds = bracket.shape[0]
+        load = bracket[w, L.BRACKET_LOAD]
+        new_low = bracket[w, L.BRACKET_LOW]
+        new_high = bracket[w, L.BRACKET_HIGH]
         # 1 once a candidate that does not carry the load was met; a variable, not a literal: Warp rejects a
         # literal reassigned in a loop it does not unroll (more than 16 candidates)
         found = ops.real(0)
         for k in range(candidates):
             v = k * worlds + w
             axle = wheel[v, L.WHEEL_AXLE_HEIGHT]
-            carries = ops.where(balance(v, out, wheel, load[w], angle_code, balance_code) > 0.0, 1.0, 0.0)
+            carries = ops.where(balance(v, out, wheel, load, angle_code, balance_code) > 0.0, 1.0, 0.0)
             new_low = ops.where((1.0 - found) * carries > 0.5, axle, new_low)
             new_high = ops.where((1.0 - found) * (1.0 - carries) > 0.5, axle, new_high)
             found = ops.max(found, 1.0 - carries)
-        low[w] = new_low
-        high[w] = new_high
+        bracket[w, L.BRACKET_LOW] = new_low
+        bracket[w, L.BRACKET_HIGH] = new_high
         for k in range(candidates):
             v = k * worlds + w
             spread = new_low + (new_high - new_low) * ((ops.real(k) + 1.0) * spacing)
             wheel[v, L.WHEEL_AXLE_HEIGHT] = ops.where(last != 0, 0.5 * (new_low + new_high), spread)
-            for q in range(sums):
-                out[v, q] = 0.0
-            for q in range(sums, count):
-                out[v, q] = L.NO_SURFACE
         return 0
 
     return section_round
