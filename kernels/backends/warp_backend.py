@@ -53,6 +53,19 @@ def _real(index: int) -> float:
     return float(index)
 
 
+@wp.func
+def _world_row(w: int, count: int) -> int:
+    # w % count without the division where it is not needed: one row shared by all worlds, or a row per world (a
+    # multisection candidate beyond the first reads its world's row). A block's threads share w, so the branches
+    # agree across a warp, and the compiler cannot hoist a division out of a cell loop (it may trap).
+    row = 0
+    if count > 1:
+        row = w
+        if w >= count:
+            row = w % count
+    return row
+
+
 OPS = types.SimpleNamespace(
     func=wp.func,
     where=wp.where,
@@ -68,6 +81,7 @@ OPS = types.SimpleNamespace(
     exp=wp.exp,
     pow=wp.pow,
     real=_real,
+    world_row=_world_row,
     vector_type=lambda count: wp.types.vector(length=count, dtype=wp.float32),
     array1d_f=wp.array(dtype=wp.float32),
     array2d_f=wp.array2d(dtype=wp.float32),
@@ -211,18 +225,18 @@ class WarpBackend(Backend):
         def rut_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                        sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
                        height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
-                       displaced_out: F3, count_y: int, count_x: int):
-            # one thread per cell along x, launched flat: the index is split in 32 bits here (a 3-d launch splits
-            # it in 64 bits, a third of this kernel's instructions)
-            cell = wp.tid()
-            cells = count_y * count_x
-            w = cell // cells
-            k = cell - w * cells
-            jj = k // count_x
-            ii = k - jj * count_x
-            cell_leave_rut(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
-                           pressure_max, recovery, displaced, wheel, window, height_out, sinkage_max_out,
-                           pressure_max_out, recovery_out, displaced_out)
+                       displaced_out: F3, count_y: int, count_x: int, cells_per_block: int):
+            # blocks as the fused pass's (consecutive threads on consecutive cells along x, a thread on several
+            # cells of one world): the world's indices, broadcast modulos included, are worked out once per thread
+            w, block, lane = wp.tid()
+            first = block * cells_per_block
+            last = wp.min(first + cells_per_block, count_y * count_x)
+            for k in range(first + lane, last, wp.block_dim()):
+                jj = k // count_x
+                ii = k - jj * count_x
+                cell_leave_rut(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
+                               pressure_max, recovery, displaced, wheel, window, height_out, sinkage_max_out,
+                               pressure_max_out, recovery_out, displaced_out)
 
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
         def fused_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
@@ -306,12 +320,12 @@ class WarpBackend(Backend):
 
     def leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> None:
         worlds, count_y, count_x = arguments.window_shape
-        if worlds * count_y * count_x >= 2**31:  # the flat launch's index is a 32-bit int
-            raise ValueError(f"soil update of {worlds} worlds x {count_y} x {count_x} cells: "
-                             f"{worlds * count_y * count_x} cells, one launch takes fewer than 2^31")
-        wp.launch(self.kernels(samples).rut, dim=worlds * count_y * count_x, device=self._device,
-                  inputs=self._state_inputs(arguments, rut=True) + [out.height, out.sinkage_max, out.pressure_max,
-                                                                     out.recovery, out.displaced, count_y, count_x])
+        cells_per_block = self._cells_per_block(arguments)
+        blocks = -(-count_y * count_x // cells_per_block)
+        wp.launch_tiled(self.kernels(samples).rut, dim=(worlds, blocks), device=self._device, block_dim=self.block_dim,
+                        inputs=self._state_inputs(arguments, rut=True) + [
+                            out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced, count_y,
+                            count_x, cells_per_block])
 
     def contact_and_leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> np.ndarray:
         sums = self.from_numpy(_reduction_start(arguments.window_shape[0]))
