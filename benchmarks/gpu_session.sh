@@ -63,15 +63,18 @@ case "$1" in
       --devices cuda:0 --backends warp,taichi --out "$OUT/section64" > /dev/null 2>&1; summary "$OUT/section64"
     grep -v "one wheel |\|device copy" "$OUT/walks.txt" ;;
   profile)
-    # Nsight Compute on the cell kernels' second launches: speed of light, occupancy, launch, compute and warp-stall
-    # sections, Warp first, then Taichi (its kernels are named after the Python functions)
+    # Nsight Compute on the cell kernels' second launches: speed of light, occupancy, launch, compute, warp-stall and
+    # instruction sections, Warp first, then Taichi (its tasks are named after the Python kernels; its stress and
+    # fused kernels each run a second task, the fold, so a round has 5 launches to skip, 3 in Warp)
     export PYTHONPATH=/tmp/site:$R
     for backend in warp taichi; do
+      launches=3; [ $backend = taichi ] && launches=5
       timeout "${2:-150}" /usr/local/cuda/bin/ncu --section SpeedOfLight --section Occupancy --section LaunchStats \
         --section ComputeWorkloadAnalysis --section WarpStateStats --section MemoryWorkloadAnalysis \
-        -k regex:"contact|rut|fused" --launch-skip 3 --launch-count 3 \
+        --section InstructionStats \
+        -k regex:"contact|rut|fused" --launch-skip $launches --launch-count $launches \
         python3 -m benchmarks.kernel_probe $backend cuda:0 4096 > "$OUT/ncu_$backend.txt" 2>&1
-      grep -E "^  [a-z_]|Duration|Throughput|Registers|Achieved Occ|Theoretical Occ|Warp Cycles|Issued Ipc|Block Size|Grid Size|Executed Ipc|Stall|Local" "$OUT/ncu_$backend.txt" | cut -c1-140 | head -90
+      grep -E "^  [a-z_]|Duration|Throughput|Registers|Achieved Occ|Theoretical Occ|Warp Cycles|Issued Ipc|Block Size|Grid Size|Executed Ipc|Stall|Local|Executed Instructions  " "$OUT/ncu_$backend.txt" | cut -c1-140 | head -90
     done ;;
   extra)
     export PYTHONPATH=/tmp/site:$R
