@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One GPU session on the lent device machine (see README "GPU"): install the carried wheels, then run the part named
-# by $1 (tests [limit] [paths under the repo], bench [limit], baseline DIR [limit], no-fast-math [limit],
+# by $1 (tests [limit] [paths under the repo], bench [limit], roofline [limit], baseline DIR [limit], no-fast-math [limit],
 # walks, profile [limit] or extra [limits]) with its output under $OUT. Each step has its own time limit so a call returns its files.
 set -u
 R=$PWD
@@ -25,6 +25,15 @@ case "$1" in
         --out "$OUT/$backend" > "$OUT/bench_$backend.txt" 2>&1
       rm -f "$OUT/$backend/results.json"; tail -40 "$OUT/bench_$backend.txt"
     done ;;
+  roofline)
+    # this tree's roofline alone, one summary line per row in roofline.txt (to set beside baselines in one call)
+    export PYTHONPATH=/tmp/site:$R
+    for backend in warp taichi; do
+      timeout "${2:-100}" python3 -m benchmarks roofline --devices cuda:0 --backends $backend --out "$OUT/r/$backend" \
+        > /dev/null 2>&1
+    done
+    (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$OUT"/r/*) > "$OUT/roofline.txt" 2>&1
+    rm -rf "$OUT/r"; grep -v "one wheel |\|device copy" "$OUT/roofline.txt" ;;
   baseline)
     # $2: a source tree of an older commit (git archive COMMIT | tar -x -C DIR), its roofline beside this one's,
     # one summary line per row in baseline_DIR.txt

@@ -66,17 +66,6 @@ def _real(index):
     return ti.cast(index, ti.f32)
 
 
-@ti.func
-def _world_row(w, count):
-    # w % count without the division where it is not needed (as Warp's ``_world_row``)
-    row = 0
-    if count > 1:
-        row = w
-        if w >= count:
-            row = w % count
-    return row
-
-
 OPS = types.SimpleNamespace(
     func=ti.func,
     where=ti.select,
@@ -92,7 +81,6 @@ OPS = types.SimpleNamespace(
     exp=ti.exp,
     pow=ti.pow,
     real=_real,
-    world_row=_world_row,
     vector_type=lambda count: ti.types.vector(count, ti.f32),
     array1d_f=ti.types.ndarray(dtype=ti.f32, ndim=1),
     array2d_f=ti.types.ndarray(dtype=ti.f32, ndim=2),

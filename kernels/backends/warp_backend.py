@@ -53,19 +53,6 @@ def _real(index: int) -> float:
     return float(index)
 
 
-@wp.func
-def _world_row(w: int, count: int) -> int:
-    # w % count without the division where it is not needed: one row shared by all worlds, or a row per world (a
-    # multisection candidate beyond the first reads its world's row). A block's threads share w, so the branches
-    # agree across a warp, and the compiler cannot hoist a division out of a cell loop (it may trap).
-    row = 0
-    if count > 1:
-        row = w
-        if w >= count:
-            row = w % count
-    return row
-
-
 OPS = types.SimpleNamespace(
     func=wp.func,
     where=wp.where,
@@ -81,7 +68,6 @@ OPS = types.SimpleNamespace(
     exp=wp.exp,
     pow=wp.pow,
     real=_real,
-    world_row=_world_row,
     vector_type=lambda count: wp.types.vector(length=count, dtype=wp.float32),
     array1d_f=wp.array(dtype=wp.float32),
     array2d_f=wp.array2d(dtype=wp.float32),
