@@ -5,12 +5,20 @@ The cell kernels are compute-bound on the GPU (Nsight Compute: 68-82 % of the SM
 instructions per cell are what a change must cut. PTX is one step before the machine code (SASS): a 64-bit integer
 division is one PTX instruction but a software routine of many SASS instructions, a fast-math ``div.approx`` about
 two. Counts are per kernel body (the straight-line code a thread runs per cell or per loop trip), not per launch.
+
+Where ``ptxas`` is found (on PATH, or from ``pip install "terrasim[ptxas]"``: NVIDIA's nvidia-cuda-nvcc wheel), the PTX
+is also assembled for sm_90, and each row gets the registers a thread uses (what sets the occupancy: Nsight Compute
+reports the same numbers) and the kernel's size in SASS instructions (static: every path counted once).
 """
 
 from __future__ import annotations
 
 import collections
+import importlib.util
 import re
+import shutil
+import struct
+import subprocess
 import tempfile
 from pathlib import Path
 
@@ -61,6 +69,45 @@ def census(opcodes: list[str]) -> dict:
     return dict(counts)
 
 
+def _ptxas() -> str | None:
+    """The ptxas of NVIDIA's CUDA 13 nvcc wheel (it reads the PTX version warp-lang's NVRTC writes), else one on
+    PATH, else None."""
+    spec = importlib.util.find_spec("nvidia")
+    for root in (spec.submodule_search_locations or []) if spec else []:
+        candidate = Path(root) / "cu13" / "bin" / "ptxas"
+        if candidate.is_file():
+            return str(candidate)
+    return shutil.which("ptxas")
+
+
+def _text_size(cubin: bytes) -> int:
+    """Bytes of code in an ELF cubin's .text sections (SASS for sm_90 is 16 bytes an instruction)."""
+    section_offset = struct.unpack_from("<Q", cubin, 0x28)[0]
+    entry_size, count, names_index = struct.unpack_from("<HHH", cubin, 0x3A)
+    sections = [struct.unpack_from("<IIQQQQIIQQ", cubin, section_offset + k * entry_size) for k in range(count)]
+    names = sections[names_index][4]  # file offset of the section-name table
+
+    def name(section) -> bytes:
+        start = names + section[0]
+        return cubin[start:cubin.index(b"\0", start)]
+
+    return sum(section[5] for section in sections if name(section).startswith(b".text"))
+
+
+def assemble(ptxas: str, ptx_file: Path) -> dict:
+    """Registers per thread and static SASS instructions of the PTX's forward kernel, by ptxas for sm_ARCH."""
+    cubin, text = ptx_file.with_suffix(".cubin"), ptx_file.with_suffix(".text.ptx")
+    # a copy in the census's temporary folder without the NUL that ends NVRTC's PTX (ptxas rejects it)
+    text.write_bytes(ptx_file.read_bytes().rstrip(b"\0"))  # temporary
+    report = subprocess.run([ptxas, f"-arch=sm_{ARCH}", "-O3", "-v", str(text), "-o", str(cubin)],
+                            capture_output=True, text=True)
+    if report.returncode != 0:
+        raise RuntimeError(report.stderr.strip().splitlines()[0] if report.stderr else "ptxas failed")
+    registers = re.findall(r"forward[\s\S]*?Used (\d+) registers", report.stderr)
+    return {"registers (ptxas)": int(registers[-1]) if registers else None,
+            "SASS instructions (static)": _text_size(cubin.read_bytes()) // 16}
+
+
 def run(quick: bool = False) -> list[dict]:
     import warp as wp
 
@@ -68,6 +115,9 @@ def run(quick: bool = False) -> list[dict]:
 
     wp.init()
     kernels = get_backend("warp", "cpu").kernels(2)  # the same kernels a CUDA backend builds (fast math on)
+    ptxas = _ptxas()
+    if ptxas is None:
+        print('no ptxas here: registers and SASS sizes need it (pip install "terrasim[ptxas]")')
     rows = []
     with tempfile.TemporaryDirectory() as folder:
         for name in KERNELS:
@@ -77,7 +127,13 @@ def run(quick: bool = False) -> list[dict]:
             except Exception as error:  # NVRTC missing from this warp build: say so, the other suites still run
                 print(f"skip ptx census of {name}: {error}")
                 continue
-            ptx = next((Path(folder) / name).rglob("*.ptx")).read_text(errors="replace")
-            rows.append({"suite": "ptx", "case": f"{name} kernel, sm_{ARCH}", "backend": "warp",
-                         "device": f"PTX (NVRTC), sm_{ARCH}", **census(_opcodes(ptx))})
+            ptx_file = next((Path(folder) / name).rglob("*.ptx"))
+            row = {"suite": "ptx", "case": f"{name} kernel, sm_{ARCH}", "backend": "warp",
+                   "device": f"PTX (NVRTC), sm_{ARCH}", **census(_opcodes(ptx_file.read_text(errors="replace")))}
+            if ptxas:
+                try:
+                    row.update(assemble(ptxas, ptx_file))
+                except (RuntimeError, OSError, struct.error) as error:  # e.g. a ptxas older than NVRTC's PTX
+                    print(f"ptxas could not assemble {name}: {error}")
+            rows.append(row)
     return rows
