@@ -53,7 +53,8 @@ case "$1" in
       --out "$OUT/no_fast_math" > "$OUT/no_fast_math.txt" 2>&1; tail -14 "$OUT/no_fast_math.txt" ;;
   walks)
     # the walks of a window beside the defaults, in one call: Warp's strip widths for the stress and fused kernels
-    # (TERRASIM_WARP_STRIP_CONTACT / _FUSED, 0 = whole rows), Taichi's lanes per row (TERRASIM_TAICHI_LANES_*), then
+    # (TERRASIM_WARP_STRIP_CONTACT / _FUSED, 0 = whole rows), register caps (TERRASIM_WARP_MAX_REGISTERS_*, 0 = the
+    # compiler's choice), Taichi's lanes per row (TERRASIM_TAICHI_LANES_*), then
     # 64 multisection candidates (TERRASIM_SECTION_*) for the single solve; one summary line per row in walks.txt,
     # written as each variant ends
     export PYTHONPATH=/tmp/site:$R
@@ -62,6 +63,12 @@ case "$1" in
       set -- $pair
       TERRASIM_WARP_STRIP_CONTACT=$1 TERRASIM_WARP_STRIP_FUSED=$2 timeout 100 python3 -m benchmarks roofline \
         --devices cuda:0 --backends warp --out "$OUT/strip_$1_$2" > /dev/null 2>&1; summary "$OUT/strip_$1_$2"
+    done
+    for pair in "96 0" "0 128" "96 128"; do
+      set -- $pair
+      TERRASIM_WARP_MAX_REGISTERS_CONTACT=$1 TERRASIM_WARP_MAX_REGISTERS_FUSED=$2 timeout 100 python3 -m benchmarks \
+        roofline --devices cuda:0 --backends warp --out "$OUT/registers_$1_$2" > /dev/null 2>&1
+      summary "$OUT/registers_$1_$2"
     done
     for pair in "1 8" "1 1" "8 8" "1 32"; do
       set -- $pair

@@ -45,6 +45,11 @@ KERNEL_OPTIONS = {"fast_math": FAST_MATH}
 # 0 means whole rows. TERRASIM_WARP_STRIP_CONTACT / _FUSED override them (``gpu_session.sh walks`` compares).
 STRIP_CONTACT = int(os.environ.get("TERRASIM_WARP_STRIP_CONTACT", 1))
 STRIP_FUSED = int(os.environ.get("TERRASIM_WARP_STRIP_FUSED", 0))
+# Registers a thread may use in the stress evaluation and the fused pass (CUDA's __maxnreg__), unset by default: the
+# compiler takes 128 and 173 (25 % and 18.75 % occupancy), and ptxas spills 60 bytes at 96 and 12 bytes at 128
+# (``python -m benchmarks ptx``). Not yet timed on a GPU: TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED, ``walks``.
+MAX_REGISTERS_CONTACT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_CONTACT", 0)) or None
+MAX_REGISTERS_FUSED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_FUSED", 0)) or None
 _INDEX = {name: L.CONTRIBUTION_FIELDS.index(name) for name in L.CONTRIBUTION_FIELDS}
 
 
@@ -193,7 +198,8 @@ class WarpBackend(Backend):
                 acc[q] = wp.max(acc[q], c[q])
             return acc
 
-        @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
+        @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS,
+                   cuda_max_registers=MAX_REGISTERS_CONTACT)
         def contact_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                            sinkage_max: F3, displaced: F3, wheel: F2, window: I2, count_y: int, count_x: int,
                            cells_per_block: int, strip: int, partial: F3):
@@ -224,7 +230,8 @@ class WarpBackend(Backend):
                                pressure_max, recovery, displaced, wheel, window, height_out, sinkage_max_out,
                                pressure_max_out, recovery_out, displaced_out)
 
-        @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
+        @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS,
+                   cuda_max_registers=MAX_REGISTERS_FUSED)
         def fused_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                          sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
                          count_y: int, count_x: int, cells_per_block: int, strip: int, partial: F3,
