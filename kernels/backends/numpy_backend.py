@@ -29,6 +29,7 @@ OPS = types.SimpleNamespace(
     exp=np.exp,
     pow=np.power,
     real=lambda index: np.asarray(index, dtype=float),
+    world_row=lambda w, count: w % count,
     vector_type=_vector_type,
     array1d_f=object,
     array2d_f=object,

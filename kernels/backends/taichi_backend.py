@@ -66,6 +66,22 @@ def _real(index):
     return ti.cast(index, ti.f32)
 
 
+@ti.func
+def _world_row(w, count):
+    # w % count, with the division only where it is needed: all worlds share one row (count 1), or each has its own
+    # (w < count); a multisection candidate beyond the first reads its world's row. A thread's cells are all of one
+    # world, so the branches agree across its loop, which cannot hoist a division (it may trap). On an H200 the
+    # stress evaluation and the soil update ran 1.17-1.18x faster with it than with the modulo, the other changes
+    # of that comparison being small for these kernels (Warp's shell keeps the modulo: there the branches cost its
+    # fused pass 38 registers).
+    row = 0
+    if count > 1:
+        row = w
+        if w >= count:
+            row = w % count
+    return row
+
+
 OPS = types.SimpleNamespace(
     func=ti.func,
     where=ti.select,
@@ -81,6 +97,7 @@ OPS = types.SimpleNamespace(
     exp=ti.exp,
     pow=ti.pow,
     real=_real,
+    world_row=_world_row,
     vector_type=lambda count: ti.types.vector(count, ti.f32),
     array1d_f=ti.types.ndarray(dtype=ti.f32, ndim=1),
     array2d_f=ti.types.ndarray(dtype=ti.f32, ndim=2),

@@ -58,6 +58,13 @@ def _real(index: int) -> float:
     return float(index)
 
 
+@wp.func
+def _world_row(w: int, count: int) -> int:
+    # the plain modulo: branching around it (Taichi's ``_world_row``) took the fused pass from 173 to 211 registers
+    # and 1.33e10 to 9.0e9 cells/s on an H200, for 3-9 % in the soil update
+    return w % count
+
+
 OPS = types.SimpleNamespace(
     func=wp.func,
     where=wp.where,
@@ -73,6 +80,7 @@ OPS = types.SimpleNamespace(
     exp=wp.exp,
     pow=wp.pow,
     real=_real,
+    world_row=_world_row,
     vector_type=lambda count: wp.types.vector(length=count, dtype=wp.float32),
     array1d_f=wp.array(dtype=wp.float32),
     array2d_f=wp.array2d(dtype=wp.float32),
