@@ -80,15 +80,16 @@ case "$1" in
     grep -v "one wheel |\|device copy" "$OUT/walks.txt" ;;
   profile)
     # Nsight Compute on the cell kernels' second launches: speed of light, occupancy, launch, compute, warp-stall and
-    # instruction sections, Warp first, then Taichi (its tasks are named after the Python kernels; its stress and
-    # fused kernels each run a second task, the fold, so a round has 5 launches to skip, 3 in Warp)
+    # instruction sections, Warp first, then Taichi (its tasks are named after the Python kernels, the parallel ones
+    # "range_for"; its stress and fused kernels each run a second, the fold: 5 launches a round, 3 in Warp)
     export PYTHONPATH=/tmp/site:$R
     for backend in warp taichi; do
-      launches=3; [ $backend = taichi ] && launches=5
+      launches=3; names="contact|rut|fused"
+      [ $backend = taichi ] && launches=5 && names="(contact|rut|fused).*range_for"
       timeout "${2:-150}" /usr/local/cuda/bin/ncu --section SpeedOfLight --section Occupancy --section LaunchStats \
         --section ComputeWorkloadAnalysis --section WarpStateStats --section MemoryWorkloadAnalysis \
         --section InstructionStats \
-        -k regex:"contact|rut|fused" --launch-skip $launches --launch-count $launches \
+        -k regex:"$names" --launch-skip $launches --launch-count $launches \
         python3 -m benchmarks.kernel_probe $backend cuda:0 4096 > "$OUT/ncu_$backend.txt" 2>&1
       grep -E "^  [a-z_]|Duration|Throughput|Registers|Achieved Occ|Theoretical Occ|Warp Cycles|Issued Ipc|Block Size|Grid Size|Executed Ipc|Stall|Local|Executed Instructions  " "$OUT/ncu_$backend.txt" | cut -c1-140 | head -90
     done ;;
