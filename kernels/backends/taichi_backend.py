@@ -3,8 +3,9 @@ initialised once, explicitly, with float32 to match Warp; asking for another dev
 
 Reductions go by rows: each (world, window row) is shared by a few threads, its lanes, lane t taking the row's
 cells t, t + lanes, ...; each accumulates its share in registers and writes it to a slot of its own, folded in slot
-order by a second launch (no atomics: the same solve gives the same bits). The CPU runs one lane per row. Cells ``cell_may_touch`` rules out skip the stress
-evaluation. The on-device wheel solve (multisection) is a loop of asynchronous launches (Taichi has no graphs).
+order by a second pass of the same kernel (no atomics: the same solve gives the same bits). The CPU runs one lane
+per row. Cells ``cell_may_touch`` rules out skip the stress evaluation. The on-device wheel solve (multisection) is
+one kernel call for a GPU's few rounds, its passes queued by Taichi's runtime (Taichi has no graphs).
 """
 
 
