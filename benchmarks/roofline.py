@@ -10,8 +10,6 @@ the rut and fused kernels read 7 and write 5.
 """
 # (no "from __future__ import annotations" here: Taichi reads the copy kernel's annotations as objects)
 
-
-
 import numpy as np
 
 from benchmarks.timing import median_time

@@ -210,7 +210,7 @@ class TaichiBackend(Backend):
 
     def kernels(self, samples: int):
         """The shells for ``samples`` sub-cells, built once: contact and fused contact + rut (each folding its
-        reduction's shares in the same call), rut, and the passes ``solve_kernel`` strings together."""
+        reduction's shares in the same call), rut, and the passes ``_solve_kernel`` strings together."""
         if samples in self._kernels:
             return self._kernels[samples]
         bodies = self.bodies(samples)
@@ -228,8 +228,8 @@ class TaichiBackend(Backend):
 
         @ti.func
         def store_part(acc, w, slot, partial: F3):
-            # the stretch's share in a slot of its own: ``finish_kernel`` folds the slots in a fixed order, so a
-            # solve gives the same bits every time (float atomics would add in whatever order the threads finish)
+            # the lane's share in a slot of its own: ``finish_pass`` folds the slots in a fixed order, so a solve
+            # gives the same bits every time (float atomics would add in whatever order the threads finish)
             for q in ti.static(range(count)):
                 partial[w, slot, q] = acc[q]
 

@@ -227,7 +227,7 @@ class WarpBackend(Backend):
                        height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
                        displaced_out: F3, count_y: int, count_x: int, cells_per_block: int):
             # blocks as the fused pass's (consecutive threads on consecutive cells along x, a thread on several
-            # cells of one world): the world's indices, broadcast modulos included, are worked out once per thread
+            # cells of one world): the launch splits the thread index, in 64 bits, once per thread, not per cell
             w, block, lane = wp.tid()
             first = block * cells_per_block
             last = wp.min(first + cells_per_block, count_y * count_x)
@@ -276,15 +276,17 @@ class WarpBackend(Backend):
             self._kernels[key] = section_kernel
         return self._kernels[key]
 
-    def _cells_per_block(self, a: LaunchArguments) -> int:
-        """Window cells per block: up to CELLS_PER_BLOCK, fewer (down to one per thread) where the worlds alone
-        would leave the GPU's SMs idle. On the CPU a block is one thread: the largest share."""
+    def _blocks(self, a: LaunchArguments) -> tuple[int, int]:
+        """(window cells per block, blocks per world): up to CELLS_PER_BLOCK cells a block, fewer (down to one per
+        thread) where the worlds alone would leave the GPU's SMs idle. On the CPU a block is one thread: the largest
+        share."""
         worlds, count_y, count_x = a.window_shape
         cells = count_y * count_x
-        if not self._device.is_cuda:
-            return CELLS_PER_BLOCK
-        blocks_per_world = -(-BLOCKS_PER_SM * self._device.sm_count // worlds)
-        return min(max(-(-cells // blocks_per_world), self.block_dim), CELLS_PER_BLOCK)
+        cells_per_block = CELLS_PER_BLOCK
+        if self._device.is_cuda:
+            blocks_per_world = -(-BLOCKS_PER_SM * self._device.sm_count // worlds)
+            cells_per_block = min(max(-(-cells // blocks_per_world), self.block_dim), CELLS_PER_BLOCK)
+        return cells_per_block, -(-cells // cells_per_block)
 
     def _tiled_launch(self, kernels, kernel, a: LaunchArguments, inputs: list, sums, outputs: list,
                       walk: str) -> None:
@@ -294,8 +296,7 @@ class WarpBackend(Backend):
         worlds, count_y, count_x = a.window_shape
         strip = self.strips[walk]
         strip = count_x if strip <= 0 else min(strip, count_x)
-        cells_per_block = self._cells_per_block(a)
-        blocks = -(-a.window_shape[1] * a.window_shape[2] // cells_per_block)
+        cells_per_block, blocks = self._blocks(a)
         partial = self._partials.get((worlds, blocks))
         if partial is None:  # kept: a captured graph reuses it, and allocation cannot happen inside a capture
             partial = self._partials[(worlds, blocks)] = wp.zeros((worlds, blocks, L.CONTRIBUTION_COUNT),
@@ -321,8 +322,7 @@ class WarpBackend(Backend):
 
     def leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> None:
         worlds, count_y, count_x = arguments.window_shape
-        cells_per_block = self._cells_per_block(arguments)
-        blocks = -(-count_y * count_x // cells_per_block)
+        cells_per_block, blocks = self._blocks(arguments)
         wp.launch_tiled(self.kernels(samples).rut, dim=(worlds, blocks), device=self._device, block_dim=self.block_dim,
                         inputs=self._state_inputs(arguments, rut=True) + [
                             out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced, count_y,
