@@ -104,7 +104,9 @@ def assemble(ptxas: str, ptx_file: Path) -> dict:
     if report.returncode != 0:
         raise RuntimeError(report.stderr.strip().splitlines()[0] if report.stderr else "ptxas failed")
     registers = re.findall(r"forward[\s\S]*?Used (\d+) registers", report.stderr)
+    spills = re.findall(r"forward[\s\S]*?(\d+) bytes spill stores", report.stderr)
     return {"registers (ptxas)": int(registers[-1]) if registers else None,
+            "spill stores (bytes)": int(spills[-1]) if spills else None,
             "SASS instructions (static)": _text_size(cubin.read_bytes()) // 16}
 
 

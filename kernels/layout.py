@@ -33,6 +33,29 @@ WHEEL_OFFSET_X, WHEEL_OFFSET_Y, WHEEL_AXLE_HEIGHT, WHEEL_RADIUS, WHEEL_WIDTH, WH
     WHEEL_RUT_FROM, WHEEL_RUT_TO, WHEEL_BEKKER_WIDTH, WHEEL_SPEED = range(len(WHEEL_FIELDS))
 WHEEL_COLUMNS = len(WHEEL_FIELDS)
 
+# What a cell kernel works out once per world (per thread: a thread's cells are all of one world), not per cell:
+# the row each broadcast array gives world w (``w % rows``: 0 where all worlds share one), and the window's corner.
+WORLD_FIELDS = ("model_row", "soil_index_row", "soil_table_row", "state_row", "out_row", "corner_x", "corner_y")
+WORLD_MODEL, WORLD_SOIL_INDEX, WORLD_SOIL_TABLE, WORLD_STATE, WORLD_OUT, WORLD_CORNER_X, WORLD_CORNER_Y = \
+    range(len(WORLD_FIELDS))
+WORLD_COUNT = len(WORLD_FIELDS)
+
+# What a cell kernel reads and works out once per cell and shares between the contact guard, the stress evaluation
+# and the soil update (``wheel_contact.cell_column``): the column's state, its soil's constants (k and k_u at the
+# wheel's Bekker width) and the yield pressure and rebound of the two memories a rim meets there.
+COLUMN_FIELDS = (
+    "ground", "displaced", "reference", "memory", "surface", "cover", "centre_ahead", "bottom_depth", "memory_rear",
+    "modulus", "exponent", "unloading_modulus", "unloading_exponent", "yield_front", "yield_rear", "rebound_front",
+    "rebound_rear", "cohesion", "friction", "shear_rate", "law", "damping", "slip_coefficient",
+    "slip_pressure_exponent", "slip_slippage_exponent",
+)
+COLUMN_GROUND, COLUMN_DISPLACED, COLUMN_REFERENCE, COLUMN_MEMORY, COLUMN_SURFACE, COLUMN_COVER, COLUMN_CENTRE_AHEAD, \
+    COLUMN_BOTTOM_DEPTH, COLUMN_MEMORY_REAR, COLUMN_MODULUS, COLUMN_EXPONENT, COLUMN_UNLOADING_MODULUS, \
+    COLUMN_UNLOADING_EXPONENT, COLUMN_YIELD_FRONT, COLUMN_YIELD_REAR, COLUMN_REBOUND_FRONT, COLUMN_REBOUND_REAR, \
+    COLUMN_COHESION, COLUMN_FRICTION, COLUMN_SHEAR_RATE, COLUMN_LAW, COLUMN_DAMPING, COLUMN_SLIP_COEFFICIENT, \
+    COLUMN_SLIP_PRESSURE_EXPONENT, COLUMN_SLIP_SLIPPAGE_EXPONENT = range(len(COLUMN_FIELDS))
+COLUMN_COUNT = len(COLUMN_FIELDS)
+
 # Bracket table of the on-device wheel solve: (worlds, BRACKET_COLUMNS), one row per world: the vertical load [N]
 # and the axle heights [m] between which its balance changes sign (one upload and one download per solve).
 BRACKET_FIELDS = ("load", "low", "high")

@@ -45,10 +45,12 @@ def test_cells_ruled_out_contribute_nothing(front_soil, paper_wheel, law, rutted
     empty = np.array(bodies.no_contact())
     for probe, a in _cases(_soils(front_soil)[law], paper_wheel, reference, rutted):
         w, jj, ii = reference._indices(a.window_shape)
-        inputs = (a.cell_size, a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max, a.displaced,
-                  a.wheel, a.window)
-        may_touch = np.broadcast_to(bodies.may_touch(w, jj, ii, *inputs), w.shape)
-        parts = np.stack([np.broadcast_to(p, w.shape) for p in bodies.contact(w, jj, ii, *inputs)], axis=-1)
+        world = bodies.world(w, a.height_initial, a.soil_index, a.soil_table, a.height, a.height, a.window)
+        tyre = bodies.wheel(w, a.wheel)
+        column = bodies.column(world, tyre, jj, ii, a.cell_size, a.height_initial, a.soil_index, a.soil_table,
+                               a.height, a.sinkage_max, a.displaced)
+        may_touch = np.broadcast_to(bodies.may_touch(column, tyre, a.cell_size), w.shape)
+        parts = np.stack([np.broadcast_to(p, w.shape) for p in bodies.contact(column, tyre, a.cell_size)], axis=-1)
         ruled_out = may_touch == 0.0
         assert np.array_equal(parts[ruled_out], np.broadcast_to(empty, parts[ruled_out].shape))
         # and it is a guard worth having: it passes few cells the rim does not press

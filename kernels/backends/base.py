@@ -6,7 +6,8 @@ The ``ops`` contract (each backend binds these names):
 - ``func``: decorator that compiles a physics function (identity for NumPy, ``wp.func``, ``ti.func``);
 - math: ``where(cond, a, b)``, ``min``, ``max``, ``abs``, ``sqrt``, ``sin``, ``cos``, ``asin``, ``acos``, ``atan2``,
   ``exp``, ``pow``, and ``real(i)`` (an integer index as a float);
-- types: ``vector_type(n)`` (a fixed-size float vector: its constructor builds the value), and the array annotations
+- types: ``vector_type(n)`` (a fixed-size float vector: its constructor builds the value), ``index_vector_type(n)``
+  (the same of int32), and the array annotations
   ``array1d_f``, ``array2d_f``, ``array3d_f``, ``array2d_i``, ``array3d_i``.
 
 Physics written against it must be branch-free (``ops.where``), have one ``return`` at the end (a Taichi rule), loop

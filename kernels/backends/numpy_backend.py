@@ -14,8 +14,19 @@ def _vector_type(count: int):
     return lambda *components: components
 
 
+def _grid_load(array, row, j, i):
+    return array[row, j, i]
+
+
+def _grid_store(array, row, j, i, value):
+    array[row, j, i] = value
+
+
 OPS = types.SimpleNamespace(
     func=lambda function: function,
+    load=_grid_load,
+    load_index=_grid_load,
+    store=_grid_store,
     where=np.where,
     min=np.minimum,
     max=np.maximum,
@@ -31,6 +42,7 @@ OPS = types.SimpleNamespace(
     real=lambda index: np.asarray(index, dtype=float),
     world_row=lambda w, count: w % count,
     vector_type=_vector_type,
+    index_vector_type=_vector_type,
     array1d_f=object,
     array2d_f=object,
     array3d_f=object,
@@ -60,25 +72,27 @@ class NumpyBackend(Backend):
         return np.meshgrid(*(np.arange(n) for n in window_shape), indexing="ij")
 
     def contact(self, arguments: LaunchArguments, samples: int) -> np.ndarray:
-        cell_contact = self.bodies(samples).contact
+        contact_at = self.bodies(samples).contact_at
         w, jj, ii = self._indices(arguments.window_shape)
         with np.errstate(invalid="ignore", divide="ignore"):
-            parts = cell_contact(w, jj, ii, arguments.cell_size, arguments.height_initial, arguments.soil_index,
-                                 arguments.soil_table, arguments.height, arguments.sinkage_max, arguments.displaced,
-                                 arguments.wheel, arguments.window)
+            parts = contact_at(w, jj, ii, arguments.cell_size, arguments.height_initial, arguments.soil_index,
+                               arguments.soil_table, arguments.height, arguments.sinkage_max, arguments.displaced,
+                               arguments.wheel, arguments.window)
         parts = [np.broadcast_to(part, w.shape) for part in parts]
         sums = [part.sum(axis=(1, 2)) for part in parts[: L.SUM_COUNT]]
         maxima = [part.max(axis=(1, 2)) for part in parts[L.SUM_COUNT:]]
         return np.stack(sums + maxima, axis=-1).astype(float)
 
     def leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> None:
-        cell_leave_rut = self.bodies(samples).leave_rut
-        w, jj, ii = self._indices(arguments.window_shape)
+        bodies, a = self.bodies(samples), arguments
+        w, jj, ii = self._indices(a.window_shape)
         with np.errstate(invalid="ignore", divide="ignore"):
-            cell_leave_rut(w, jj, ii, arguments.cell_size, arguments.height_initial, arguments.soil_index,
-                           arguments.soil_table, arguments.height, arguments.sinkage_max, arguments.pressure_max,
-                           arguments.recovery, arguments.displaced, arguments.wheel, arguments.window, out.height,
-                           out.sinkage_max, out.pressure_max, out.recovery, out.displaced)
+            world = bodies.world(w, a.height_initial, a.soil_index, a.soil_table, a.height, out.height, a.window)
+            tyre = bodies.wheel(w, a.wheel)
+            column = bodies.column(world, tyre, jj, ii, a.cell_size, a.height_initial, a.soil_index, a.soil_table,
+                                   a.height, a.sinkage_max, a.displaced)
+            bodies.leave_rut(column, world, tyre, jj, ii, a.cell_size, a.height_initial, a.pressure_max, a.recovery,
+                             out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced)
 
     def pointwise(self, law, *arrays):
         functions = self.resultants if law in RESULTANT_FUNCTIONS else self.laws

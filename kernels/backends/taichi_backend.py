@@ -83,8 +83,21 @@ def _world_row(w, count):
     return row
 
 
+@ti.func
+def _grid_load(array: ti.template(), row, j, i):
+    return array[row, j, i]
+
+
+@ti.func
+def _grid_store(array: ti.template(), row, j, i, value):
+    array[row, j, i] = value
+
+
 OPS = types.SimpleNamespace(
     func=ti.func,
+    load=_grid_load,
+    load_index=_grid_load,
+    store=_grid_store,
     where=ti.select,
     min=ti.min,
     max=ti.max,
@@ -100,6 +113,7 @@ OPS = types.SimpleNamespace(
     real=_real,
     world_row=_world_row,
     vector_type=lambda count: ti.types.vector(count, ti.f32),
+    index_vector_type=lambda count: ti.types.vector(count, ti.i32),
     array1d_f=ti.types.ndarray(dtype=ti.f32, ndim=1),
     array2d_f=ti.types.ndarray(dtype=ti.f32, ndim=2),
     array3d_f=ti.types.ndarray(dtype=ti.f32, ndim=3),
@@ -214,6 +228,7 @@ class TaichiBackend(Backend):
         if samples in self._kernels:
             return self._kernels[samples]
         bodies = self.bodies(samples)
+        world_of, wheel_of, cell_column = bodies.world, bodies.wheel, bodies.column
         contribution, cell_leave_rut = bodies.contribution, bodies.leave_rut
         sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
         start_values = [0.0] * sums + [L.NO_SURFACE] * (count - sums)
@@ -253,11 +268,14 @@ class TaichiBackend(Backend):
                          count_x: ti.i32, lanes: ti.i32):
             # one thread per (world, window row, lane): the lane's cells of the row, interleaved
             for w, jj, lane in ti.ndrange(partial.shape[0], count_y, lanes):
+                world = world_of(w, height_initial, soil_index, soil_table, height, height, window)
+                tyre = wheel_of(w, wheel)
                 acc = ti.Vector(start_values, dt=ti.f32)
                 for step in range((count_x - lane + lanes - 1) // lanes):  # Taichi's range takes no step
                     ii = lane + step * lanes
-                    combine(acc, contribution(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
-                                              sinkage_max, displaced, wheel, window))
+                    column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table,
+                                         height, sinkage_max, displaced)
+                    combine(acc, contribution(column, tyre, cell_size))
                 store_part(acc, w, jj * lanes + lane, partial)
 
         @ti.kernel
@@ -274,9 +292,12 @@ class TaichiBackend(Backend):
                        height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
                        displaced_out: F3, worlds: ti.i32, count_y: ti.i32, count_x: ti.i32):
             for w, jj, ii in ti.ndrange(worlds, count_y, count_x):
-                cell_leave_rut(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
-                               pressure_max, recovery, displaced, wheel, window, height_out, sinkage_max_out,
-                               pressure_max_out, recovery_out, displaced_out)
+                world = world_of(w, height_initial, soil_index, soil_table, height, height_out, window)
+                tyre = wheel_of(w, wheel)
+                column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
+                                     sinkage_max, displaced)
+                cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
+                               height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
 
         @ti.kernel
         def fused_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
@@ -285,14 +306,17 @@ class TaichiBackend(Backend):
                          displaced_out: F3, count_y: ti.i32, count_x: ti.i32, lanes: ti.i32, out: F2):
             # Stress evaluation, reduction and soil update in one pass over the cells.
             for w, jj, lane in ti.ndrange(partial.shape[0], count_y, lanes):
+                world = world_of(w, height_initial, soil_index, soil_table, height, height_out, window)
+                tyre = wheel_of(w, wheel)
                 acc = ti.Vector(start_values, dt=ti.f32)
                 for step in range((count_x - lane + lanes - 1) // lanes):
                     ii = lane + step * lanes
-                    combine(acc, contribution(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
-                                              sinkage_max, displaced, wheel, window))
-                    cell_leave_rut(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
-                                   pressure_max, recovery, displaced, wheel, window, height_out, sinkage_max_out,
-                                   pressure_max_out, recovery_out, displaced_out)
+                    # the column's loads and powers once, for the guard, the stress evaluation and the soil update
+                    column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table,
+                                         height, sinkage_max, displaced)
+                    combine(acc, contribution(column, tyre, cell_size))
+                    cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
+                                   height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
                 store_part(acc, w, jj * lanes + lane, partial)
             finish_pass(partial, out)
 

@@ -50,6 +50,7 @@ STRIP_FUSED = int(os.environ.get("TERRASIM_WARP_STRIP_FUSED", 0))
 # (``python -m benchmarks ptx``). Not yet timed on a GPU: TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED, ``walks``.
 MAX_REGISTERS_CONTACT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_CONTACT", 0)) or None
 MAX_REGISTERS_FUSED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_FUSED", 0)) or None
+MAX_REGISTERS_RUT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_RUT", 0)) or None
 _INDEX = {name: L.CONTRIBUTION_FIELDS.index(name) for name in L.CONTRIBUTION_FIELDS}
 
 
@@ -65,8 +66,35 @@ def _world_row(w: int, count: int) -> int:
     return w % count
 
 
+# A grid array's element (row, j, i) at a flat offset: one 32-bit multiply-add for the row and j, one widening
+# multiply-add for i, where Warp's general 3-D index widens and multiplies every index by a 64-bit stride and wraps
+# negative ones (about ten integer instructions a load, a fifth of the soil update's). The grids are contiguous
+# (``TerrainModel`` / ``TerrainState`` allocate them, ``_contiguous_grids`` checks) and the row and the cell are
+# clamped to them. The tape sees no adjoint here: no gradient is taken with respect to the grids, only the wheel
+# and soil tables (``contact_jacobian``), which keep Warp's own indexing.
+_GRID_OFFSET = "((long long)(row * a.shape[1] + j)) * a.shape[2] + i"
+
+
+@wp.func_native(f"return a.data[{_GRID_OFFSET}];")
+def _grid_load(a: wp.array3d(dtype=wp.float32), row: int, j: int, i: int) -> float:
+    ...
+
+
+@wp.func_native(f"return a.data[{_GRID_OFFSET}];")
+def _grid_load_index(a: wp.array3d(dtype=wp.int32), row: int, j: int, i: int) -> int:
+    ...
+
+
+@wp.func_native(f"a.data[{_GRID_OFFSET}] = value;")
+def _grid_store(a: wp.array3d(dtype=wp.float32), row: int, j: int, i: int, value: float):
+    ...
+
+
 OPS = types.SimpleNamespace(
     func=wp.func,
+    load=_grid_load,
+    load_index=_grid_load_index,
+    store=_grid_store,
     where=wp.where,
     min=wp.min,
     max=wp.max,
@@ -82,6 +110,7 @@ OPS = types.SimpleNamespace(
     real=_real,
     world_row=_world_row,
     vector_type=lambda count: wp.types.vector(length=count, dtype=wp.float32),
+    index_vector_type=lambda count: wp.types.vector(length=count, dtype=wp.int32),
     array1d_f=wp.array(dtype=wp.float32),
     array2d_f=wp.array2d(dtype=wp.float32),
     array3d_f=wp.array3d(dtype=wp.float32),
@@ -143,6 +172,7 @@ class WarpBackend(Backend):
         if samples in self._kernels:
             return self._kernels[samples]
         bodies = self.bodies(samples)
+        world_of, wheel_of, cell_column = bodies.world, bodies.wheel, bodies.column
         contribution, cell_leave_rut = bodies.contribution, bodies.leave_rut
         sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
         Contribution = OPS.vector_type(count)
@@ -214,14 +244,18 @@ class WarpBackend(Backend):
             w, block, lane = wp.tid()
             first = block * cells_per_block
             last = wp.min(first + cells_per_block, count_y * count_x)
+            world = world_of(w, height_initial, soil_index, soil_table, height, height, window)
+            tyre = wheel_of(w, wheel)
             acc = start()
             for k in range(first + lane, last, wp.block_dim()):
                 jj, ii = cell_at(k, count_y, count_x, strip)
-                acc = combine(acc, contribution(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
-                                                sinkage_max, displaced, wheel, window))
+                column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
+                                     sinkage_max, displaced)
+                acc = combine(acc, contribution(column, tyre, cell_size))
             reduce_block(acc, w, block, lane, partial)
 
-        @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
+        @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS,
+                   cuda_max_registers=MAX_REGISTERS_RUT)
         def rut_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                        sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
                        height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
@@ -231,12 +265,15 @@ class WarpBackend(Backend):
             w, block, lane = wp.tid()
             first = block * cells_per_block
             last = wp.min(first + cells_per_block, count_y * count_x)
+            world = world_of(w, height_initial, soil_index, soil_table, height, height_out, window)
+            tyre = wheel_of(w, wheel)
             for k in range(first + lane, last, wp.block_dim()):
                 jj = k // count_x
                 ii = k - jj * count_x
-                cell_leave_rut(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
-                               pressure_max, recovery, displaced, wheel, window, height_out, sinkage_max_out,
-                               pressure_max_out, recovery_out, displaced_out)
+                column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
+                                     sinkage_max, displaced)
+                cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
+                               height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
 
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS,
                    cuda_max_registers=MAX_REGISTERS_FUSED)
@@ -249,14 +286,17 @@ class WarpBackend(Backend):
             w, block, lane = wp.tid()
             first = block * cells_per_block
             last = wp.min(first + cells_per_block, count_y * count_x)
+            world = world_of(w, height_initial, soil_index, soil_table, height, height_out, window)
+            tyre = wheel_of(w, wheel)
             acc = start()
             for k in range(first + lane, last, wp.block_dim()):
                 jj, ii = cell_at(k, count_y, count_x, strip)
-                acc = combine(acc, contribution(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
-                                                sinkage_max, displaced, wheel, window))
-                cell_leave_rut(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height, sinkage_max,
-                               pressure_max, recovery, displaced, wheel, window, height_out, sinkage_max_out,
-                               pressure_max_out, recovery_out, displaced_out)
+                # the column's loads and powers once, for the guard, the stress evaluation and the soil update
+                column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
+                                     sinkage_max, displaced)
+                acc = combine(acc, contribution(column, tyre, cell_size))
+                cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
+                               height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
             reduce_block(acc, w, block, lane, partial)
 
         self._kernels[samples] = types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel,
@@ -308,6 +348,8 @@ class WarpBackend(Backend):
                   outputs=[sums])
 
     def _state_inputs(self, a: LaunchArguments, *, rut: bool):
+        grids = [a.height_initial, a.soil_index, a.height, a.sinkage_max, a.displaced]
+        _contiguous_grids(grids + ([a.pressure_max, a.recovery] if rut else []))
         head = [float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max]
         return head + ([a.pressure_max, a.recovery] if rut else []) + [a.displaced, a.wheel, a.window]
 
@@ -324,9 +366,8 @@ class WarpBackend(Backend):
         worlds, count_y, count_x = arguments.window_shape
         cells_per_block, blocks = self._blocks(arguments)
         wp.launch_tiled(self.kernels(samples).rut, dim=(worlds, blocks), device=self._device, block_dim=self.block_dim,
-                        inputs=self._state_inputs(arguments, rut=True) + [
-                            out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced, count_y,
-                            count_x, cells_per_block])
+                        inputs=self._state_inputs(arguments, rut=True) + _state_outputs(out) + [
+                            count_y, count_x, cells_per_block])
 
     def contact_and_leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> np.ndarray:
         sums = self.from_numpy(_reduction_start(arguments.window_shape[0]))
@@ -335,14 +376,14 @@ class WarpBackend(Backend):
 
     def launch_fused(self, a: LaunchArguments, out: LaunchArguments, samples: int, sums) -> None:
         kernels = self.kernels(samples)
-        self._tiled_launch(kernels, kernels.fused, a, self._state_inputs(a, rut=True), sums,
-                           [out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced], "fused")
+        self._tiled_launch(kernels, kernels.fused, a, self._state_inputs(a, rut=True), sums, _state_outputs(out),
+                           "fused")
 
     # --- gradients (Warp's tape) ---------------------------------------------------------------------------------
     def _gradient_kernels(self, samples: int):
         key = ("gradient", samples)
         if key not in self._kernels:
-            cell_contact = self.bodies(samples).contact
+            cell_contact = self.bodies(samples).contact_at
             sums, top = L.SUM_COUNT, _INDEX["pressure_max"]
 
             @wp.func
@@ -420,6 +461,25 @@ class WarpBackend(Backend):
         inputs = [self.from_numpy(np.asarray(a, dtype=np.float32).reshape(-1)) for a in arrays]
         result = wp.map(getattr(self.laws, law), *inputs, device=self._device)
         return result.numpy().astype(float).reshape(np.shape(arrays[0]))
+
+
+def _contiguous_grids(arrays) -> None:
+    """The cell kernels address the grids at flat offsets (``_grid_load``): each must be contiguous, and small
+    enough for a 32-bit row-and-column offset."""
+    for array in arrays:
+        if not array.is_contiguous:
+            raise ValueError(f"a grid array of shape {array.shape} is not contiguous; the Warp cell kernels need "
+                             "contiguous grids (copy it with .contiguous())")
+        if array.shape[0] * array.shape[1] >= 2**31:
+            raise ValueError(f"a grid array of shape {array.shape} has {array.shape[0] * array.shape[1]} rows of "
+                             "cells; the Warp cell kernels take fewer than 2**31")
+
+
+def _state_outputs(out: LaunchArguments) -> list:
+    """The soil update's output grids, checked as its inputs are."""
+    grids = [out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced]
+    _contiguous_grids(grids)
+    return grids
 
 
 def _resultant_map(backend: WarpBackend, law: str, arrays):

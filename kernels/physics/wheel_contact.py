@@ -26,6 +26,10 @@ from terrasim.kernels import layout as L
 def make_wheel_contact(ops, laws, samples: int = 2):
     """The bodies compiled for ``ops``; ``samples`` sub-cells per cell along x."""
     Contribution = ops.vector_type(L.CONTRIBUTION_COUNT)
+    Column = ops.vector_type(L.COLUMN_COUNT)
+    WheelRow = ops.vector_type(L.WHEEL_COLUMNS)
+    World = ops.index_vector_type(L.WORLD_COUNT)
+    assert L.WHEEL_COLUMNS == 11, "wheel_of lists the wheel table's columns one by one"
     inverse_samples = 1.0 / float(samples)
 
     @ops.func
@@ -44,16 +48,6 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         return ops.max(upper + lower - 1.0, 0.0)
 
     @ops.func
-    def loading_modulus(soil_table: ops.array3d_f, wt: int, sid: int, bekker_width: float) -> float:
-        """k = k_c / b + k_phi (analytic.soil.Soil.loading_modulus), b the width or SCM's patch 2A/P."""
-        return soil_table[wt, sid, L.SOIL_K_C] / bekker_width + soil_table[wt, sid, L.SOIL_K_PHI]
-
-    @ops.func
-    def unloading_modulus_of(soil_table: ops.array3d_f, wt: int, sid: int, bekker_width: float) -> float:
-        """k_u = k_c_unload / b + k_phi_unload (analytic.soil.Soil.unloading_modulus)."""
-        return soil_table[wt, sid, L.SOIL_K_C_UNLOAD] / bekker_width + soil_table[wt, sid, L.SOIL_K_PHI_UNLOAD]
-
-    @ops.func
     def rim_rise(ahead: float, radius: float) -> float:
         """R - sqrt(R^2 - x^2): how far the rim at x ahead of bottom dead centre stands above its lowest point,
         written without the cancellation (the rebound behind the wheel is micrometres deep)."""
@@ -64,67 +58,39 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         """The contribution of a cell the rim does not press: ``cell_contact``'s value there."""
         return Contribution(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, L.NO_SURFACE)
 
+    # --- what a thread works out once for its world -------------------------------------------------------------
     @ops.func
-    def cell_may_touch(
-        w: int,
-        jj: int,
-        ii: int,
-        cell_size: float,
-        height_initial: ops.array3d_f,
-        soil_index: ops.array3d_i,
-        soil_table: ops.array3d_f,
-        height_in: ops.array3d_f,
-        sinkage_max_in: ops.array3d_f,
-        displaced_in: ops.array3d_f,
-        wheel: ops.array2d_f,
-        window: ops.array2d_i,
-    ) -> float:
-        """1 where the rim may press the cell somewhere along it, else 0 (same arguments as ``cell_contact``).
-
-        Where it is 0 no sample reaches either memory's rebounded surface (the rim's deepest point over the cell is
-        above both), so ``cell_contact`` returns ``no_contact()`` exactly; the device shells test it first and skip
-        the stress evaluation there: about three quarters of a wheel's window lie ahead of the entry or behind the
-        exit. Cheap: two of the cell's six powers, none of its per-sample work."""
-        count_y = height_initial.shape[1]
-        count_x = height_initial.shape[2]
-        i_raw = window[w, 0] + ii
-        j_raw = window[w, 1] + jj
-        i = ops.min(ops.max(i_raw, 0), count_x - 1)
-        j = ops.min(ops.max(j_raw, 0), count_y - 1)
-        in_grid = ops.where(i == i_raw, 1.0, 0.0) * ops.where(j == j_raw, 1.0, 0.0)
-        ws = ops.world_row(w, height_in.shape[0])
-        sid = soil_index[ops.world_row(w, soil_index.shape[0]), j, i]
-        wt = ops.world_row(w, soil_table.shape[0])
-        radius = wheel[w, L.WHEEL_RADIUS]
-        modulus = loading_modulus(soil_table, wt, sid, wheel[w, L.WHEEL_BEKKER_WIDTH])
-        unloading_modulus = unloading_modulus_of(soil_table, wt, sid, wheel[w, L.WHEEL_BEKKER_WIDTH])
-        cover = in_grid * lateral_cover(jj, cell_size, wheel[w, L.WHEEL_OFFSET_Y], 0.5 * wheel[w, L.WHEEL_WIDTH])
-        centre_ahead = (ops.real(ii) + 0.5) * cell_size - wheel[w, L.WHEEL_OFFSET_X]
-        nearest = ops.min(ops.max(centre_ahead - 0.5 * cell_size, 0.0), centre_ahead + 0.5 * cell_size)
-        rise = rim_rise(nearest, radius)
-        reference = height_initial[ops.world_row(w, height_initial.shape[0]), j, i] - displaced_in[ws, j, i]
-        memory = sinkage_max_in[ws, j, i]
-        bottom_depth = reference - (wheel[w, L.WHEEL_AXLE_HEIGHT] - radius)
-        reach = bottom_depth - rise  # the deepest the rim gets over the cell, below the reference
-        memory_rear = ops.max(memory, bottom_depth)
-        exponent = soil_table[wt, sid, L.SOIL_N]
-        unloading_exponent = soil_table[wt, sid, L.SOIL_N_UNLOAD]
-        rebound_front = laws.recovery(laws.pressure_loading(memory, modulus, exponent), unloading_modulus,
-                                      unloading_exponent)
-        rebound_rear = laws.recovery(laws.pressure_loading(memory_rear, modulus, exponent), unloading_modulus,
-                                     unloading_exponent)
-        margin = 1e-6 * radius  # far above the rounding of the depths (~1e-9 m), far below a rebound
-        # a sample's stretch ahead of bottom dead centre meets the column's memory, the stretch behind it the bottom
-        # depth's: each part exists only where the cell reaches that side
-        ahead_part = ops.where(centre_ahead + 0.5 * cell_size > -margin, 1.0, 0.0)
-        behind_part = ops.where(centre_ahead - 0.5 * cell_size < margin, 1.0, 0.0)
-        front = ahead_part * ops.where(reach - memory + rebound_front > -margin, 1.0, 0.0)
-        rear = behind_part * ops.where(reach - memory_rear + rebound_rear > -margin, 1.0, 0.0)
-        return ops.where(cover > 0.0, 1.0, 0.0) * ops.where(ops.abs(nearest) < radius, 1.0, 0.0) * ops.max(front, rear)
+    def world_of(w: int, height_initial: ops.array3d_f, soil_index: ops.array3d_i, soil_table: ops.array3d_f,
+                 height_in: ops.array3d_f, height_out: ops.array3d_f, window: ops.array2d_i) -> World:
+        """World w's rows of the broadcast arrays (``layout.WORLD_FIELDS``) and its window's corner cell. A
+        thread's cells are all of one world, so the shells call it once per thread: the divisions of the modulos
+        and the window's loads then stay out of the cell loop, which the compiler cannot hoist them from (the soil
+        update's stores may alias any array)."""
+        return World(ops.world_row(w, height_initial.shape[0]), ops.world_row(w, soil_index.shape[0]),
+                     ops.world_row(w, soil_table.shape[0]), ops.world_row(w, height_in.shape[0]),
+                     ops.world_row(w, height_out.shape[0]), window[w, 0], window[w, 1])
 
     @ops.func
-    def cell_contact(
-        w: int,
+    def wheel_of(w: int, wheel: ops.array2d_f) -> WheelRow:
+        """World w's row of the wheel table (``layout.WHEEL_FIELDS``), loaded once per thread as ``world_of``."""
+        return WheelRow(wheel[w, 0], wheel[w, 1], wheel[w, 2], wheel[w, 3], wheel[w, 4], wheel[w, 5], wheel[w, 6],
+                        wheel[w, 7], wheel[w, 8], wheel[w, 9], wheel[w, 10])
+
+    # --- what a cell reads once, for the contact guard, the stress evaluation and the soil update ------------------
+    @ops.func
+    def cell_index(world: World, jj: int, ii: int, height_initial: ops.array3d_f):
+        """The grid cell (i along x, j along y) under window cell (jj, ii), clamped to the grid, and 1.0 where the
+        window cell lies on the grid (0.0 where it hangs over an edge: it carries nothing)."""
+        i_raw = world[L.WORLD_CORNER_X] + ii
+        j_raw = world[L.WORLD_CORNER_Y] + jj
+        i = ops.min(ops.max(i_raw, 0), height_initial.shape[2] - 1)
+        j = ops.min(ops.max(j_raw, 0), height_initial.shape[1] - 1)
+        return i, j, ops.where(i == i_raw, 1.0, 0.0) * ops.where(j == j_raw, 1.0, 0.0)
+
+    @ops.func
+    def cell_column(
+        world: World,
+        tyre: WheelRow,
         jj: int,
         ii: int,
         # Model:
@@ -136,55 +102,99 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         height_in: ops.array3d_f,
         sinkage_max_in: ops.array3d_f,
         displaced_in: ops.array3d_f,
-        # Wheel:
-        wheel: ops.array2d_f,
-        window: ops.array2d_i,
-    ) -> Contribution:
-        count_y = height_initial.shape[1]
-        count_x = height_initial.shape[2]
-        i_raw = window[w, 0] + ii
-        j_raw = window[w, 1] + jj
-        i = ops.min(ops.max(i_raw, 0), count_x - 1)
-        j = ops.min(ops.max(j_raw, 0), count_y - 1)
-        in_grid = ops.where(i == i_raw, 1.0, 0.0) * ops.where(j == j_raw, 1.0, 0.0)
-        wm = ops.world_row(w, height_initial.shape[0])
-        ws = ops.world_row(w, height_in.shape[0])
-        sid = soil_index[ops.world_row(w, soil_index.shape[0]), j, i]
-        wt = ops.world_row(w, soil_table.shape[0])
-
-        radius = wheel[w, L.WHEEL_RADIUS]
-        width = wheel[w, L.WHEEL_WIDTH]
-        axle = wheel[w, L.WHEEL_AXLE_HEIGHT]
-        kappa = wheel[w, L.WHEEL_KAPPA]
-        modulus = loading_modulus(soil_table, wt, sid, wheel[w, L.WHEEL_BEKKER_WIDTH])
+    ) -> Column:
+        """Window cell (jj, ii)'s column (``layout.COLUMN_FIELDS``): its state, its soil's constants, where it lies
+        under the wheel, and the yield pressure and rebound of the two memories the rim meets over it: ahead of
+        bottom dead centre the column's own, behind it the bottom depth's (steady rolling)."""
+        i, j, in_grid = cell_index(world, jj, ii, height_initial)
+        ws = world[L.WORLD_STATE]
+        sid = ops.load_index(soil_index, world[L.WORLD_SOIL_INDEX], j, i)
+        wt = world[L.WORLD_SOIL_TABLE]
+        bekker_width = tyre[L.WHEEL_BEKKER_WIDTH]
+        # k = k_c / b + k_phi and k_u = k_c_unload / b + k_phi_unload (analytic.soil.Soil.loading_modulus,
+        # unloading_modulus), b the width or SCM's patch 2A/P
+        modulus = soil_table[wt, sid, L.SOIL_K_C] / bekker_width + soil_table[wt, sid, L.SOIL_K_PHI]
+        unloading_modulus = soil_table[wt, sid, L.SOIL_K_C_UNLOAD] / bekker_width + soil_table[wt, sid,
+                                                                                               L.SOIL_K_PHI_UNLOAD]
         exponent = soil_table[wt, sid, L.SOIL_N]
-        unloading_modulus = unloading_modulus_of(soil_table, wt, sid, wheel[w, L.WHEEL_BEKKER_WIDTH])
         unloading_exponent = soil_table[wt, sid, L.SOIL_N_UNLOAD]
-        law = soil_table[wt, sid, L.SOIL_LAW]
-        damping = soil_table[wt, sid, L.SOIL_DAMPING]
-        speed = wheel[w, L.WHEEL_SPEED]
-        cohesion = soil_table[wt, sid, L.SOIL_COHESION]
-        friction = soil_table[wt, sid, L.SOIL_FRICTION]
-        shear_rate = soil_table[wt, sid, L.SOIL_SHEAR_RATE]
+        ground = ops.load(height_initial, world[L.WORLD_MODEL], j, i)
+        displaced = ops.load(displaced_in, ws, j, i)
+        reference = ground - displaced  # the column's surface before compaction
+        memory = ops.load(sinkage_max_in, ws, j, i)
+        bottom_depth = reference - (tyre[L.WHEEL_AXLE_HEIGHT] - tyre[L.WHEEL_RADIUS])  # at bottom dead centre
+        memory_rear = ops.max(memory, bottom_depth)
+        yield_front = laws.pressure_loading(memory, modulus, exponent)
+        yield_rear = laws.pressure_loading(memory_rear, modulus, exponent)
+        return Column(
+            ground, displaced, reference, memory, ops.load(height_in, ws, j, i),
+            in_grid * lateral_cover(jj, cell_size, tyre[L.WHEEL_OFFSET_Y], 0.5 * tyre[L.WHEEL_WIDTH]),
+            (ops.real(ii) + 0.5) * cell_size - tyre[L.WHEEL_OFFSET_X], bottom_depth, memory_rear,
+            modulus, exponent, unloading_modulus, unloading_exponent, yield_front, yield_rear,
+            laws.recovery(yield_front, unloading_modulus, unloading_exponent),
+            laws.recovery(yield_rear, unloading_modulus, unloading_exponent),
+            soil_table[wt, sid, L.SOIL_COHESION], soil_table[wt, sid, L.SOIL_FRICTION],
+            soil_table[wt, sid, L.SOIL_SHEAR_RATE], soil_table[wt, sid, L.SOIL_LAW], soil_table[wt, sid, L.SOIL_DAMPING],
+            soil_table[wt, sid, L.SOIL_C0], soil_table[wt, sid, L.SOIL_C1], soil_table[wt, sid, L.SOIL_C2])
 
-        cover = in_grid * lateral_cover(jj, cell_size, wheel[w, L.WHEEL_OFFSET_Y], 0.5 * width)
-        centre_ahead = (ops.real(ii) + 0.5) * cell_size - wheel[w, L.WHEEL_OFFSET_X]
-        reference = height_initial[wm, j, i] - displaced_in[ws, j, i]  # the column's surface before compaction
-        memory = sinkage_max_in[ws, j, i]
-        surface = height_in[ws, j, i]
-        bottom_depth = reference - (axle - radius)  # depth the rim reaches at bottom dead centre
+    # --- the contact guard and the stress evaluation --------------------------------------------------------------
+    @ops.func
+    def cell_may_touch(column: Column, tyre: WheelRow, cell_size: float) -> float:
+        """1 where the rim may press the cell somewhere along it, else 0.
+
+        Where it is 0 no sample reaches either memory's rebounded surface (the rim's deepest point over the cell is
+        above both), so ``cell_contact`` returns ``no_contact()`` exactly; the device shells test it first and skip
+        the stress evaluation there: about three quarters of a wheel's window lie ahead of the entry or behind the
+        exit. Cheap: no power beyond the column's, none of the per-sample work."""
+        radius = tyre[L.WHEEL_RADIUS]
+        centre_ahead = column[L.COLUMN_CENTRE_AHEAD]
+        nearest = ops.min(ops.max(centre_ahead - 0.5 * cell_size, 0.0), centre_ahead + 0.5 * cell_size)
+        reach = column[L.COLUMN_BOTTOM_DEPTH] - rim_rise(nearest, radius)  # the rim's deepest over the cell
+        margin = 1e-6 * radius  # far above the rounding of the depths (~1e-9 m), far below a rebound
+        # a sample's stretch ahead of bottom dead centre meets the column's memory, the stretch behind it the bottom
+        # depth's: each part exists only where the cell reaches that side
+        ahead_part = ops.where(centre_ahead + 0.5 * cell_size > -margin, 1.0, 0.0)
+        behind_part = ops.where(centre_ahead - 0.5 * cell_size < margin, 1.0, 0.0)
+        front = ahead_part * ops.where(
+            reach - column[L.COLUMN_MEMORY] + column[L.COLUMN_REBOUND_FRONT] > -margin, 1.0, 0.0)
+        rear = behind_part * ops.where(
+            reach - column[L.COLUMN_MEMORY_REAR] + column[L.COLUMN_REBOUND_REAR] > -margin, 1.0, 0.0)
+        return ops.where(column[L.COLUMN_COVER] > 0.0, 1.0, 0.0) * ops.where(ops.abs(nearest) < radius, 1.0, 0.0) \
+            * ops.max(front, rear)
+
+    @ops.func
+    def cell_contact(column: Column, tyre: WheelRow, cell_size: float) -> Contribution:
+        """One cell's contribution to its wheel's resultants (``layout.CONTRIBUTION_FIELDS``)."""
+        radius = tyre[L.WHEEL_RADIUS]
+        axle = tyre[L.WHEEL_AXLE_HEIGHT]
+        kappa = tyre[L.WHEEL_KAPPA]
+        speed = tyre[L.WHEEL_SPEED]
+        modulus = column[L.COLUMN_MODULUS]
+        exponent = column[L.COLUMN_EXPONENT]
+        unloading_modulus = column[L.COLUMN_UNLOADING_MODULUS]
+        unloading_exponent = column[L.COLUMN_UNLOADING_EXPONENT]
+        law = column[L.COLUMN_LAW]
+        damping = column[L.COLUMN_DAMPING]
+        cohesion = column[L.COLUMN_COHESION]
+        friction = column[L.COLUMN_FRICTION]
+        shear_rate = column[L.COLUMN_SHEAR_RATE]
+        cover = column[L.COLUMN_COVER]
+        centre_ahead = column[L.COLUMN_CENTRE_AHEAD]
+        memory = column[L.COLUMN_MEMORY]
+        surface = column[L.COLUMN_SURFACE]
+        bottom_depth = column[L.COLUMN_BOTTOM_DEPTH]
+        memory_rear = column[L.COLUMN_MEMORY_REAR]
+        yield_front = column[L.COLUMN_YIELD_FRONT]
+        yield_rear = column[L.COLUMN_YIELD_REAR]
+        rebound_front = column[L.COLUMN_REBOUND_FRONT]
+        rebound_rear = column[L.COLUMN_REBOUND_REAR]
+
         # The rim meets this column's present surface at the entry angle; the slippage counts from there (eq 10).
         entry = ops.acos(ops.min(ops.max((axle - surface) / radius, -1.0), 1.0))
         peak = ops.min(laws.peak_angle(kappa), entry)
         slippage_peak = ops.where(kappa > 1.0, laws.slippage(ops.max(peak, 0.0), entry, kappa, radius), 0.0)
         sample_area = cell_size * cell_size * inverse_samples * cover
-        # The two memories a sample's stretch of rim meets, with their yield pressure, rebound and reloading work,
-        # once per cell: ahead of bottom dead centre the column's own, behind it the bottom depth (steady rolling).
-        memory_rear = ops.max(memory, bottom_depth)
-        yield_front = laws.pressure_loading(memory, modulus, exponent)
-        yield_rear = laws.pressure_loading(memory_rear, modulus, exponent)
-        rebound_front = laws.recovery(yield_front, unloading_modulus, unloading_exponent)
-        rebound_rear = laws.recovery(yield_rear, unloading_modulus, unloading_exponent)
+        # the reloading work of the two memories (their yield pressure and rebound are the column's)
         work_front = laws.rebound_work(rebound_front, unloading_modulus, unloading_exponent)
         work_rear = laws.rebound_work(rebound_rear, unloading_modulus, unloading_exponent)
 
@@ -255,7 +265,17 @@ def make_wheel_contact(ops, laws, samples: int = 2):
                             contact_area, pressure_max, slippage_max, entry_surface)
 
     @ops.func
-    def cell_contribution(
+    def cell_contribution(column: Column, tyre: WheelRow, cell_size: float) -> Contribution:
+        """What the device shells reduce: ``cell_contact`` where ``cell_may_touch`` lets the cell through, else
+        ``no_contact()`` (its value there). It branches, the skip being the point, so it is for the Warp and Taichi
+        shells only; NumPy evaluates ``cell_contact`` on every cell."""
+        c = no_contact()
+        if cell_may_touch(column, tyre, cell_size) > 0.0:
+            c = cell_contact(column, tyre, cell_size)
+        return c
+
+    @ops.func
+    def contact_at(
         w: int,
         jj: int,
         ii: int,
@@ -269,35 +289,26 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         wheel: ops.array2d_f,
         window: ops.array2d_i,
     ) -> Contribution:
-        """What the device shells reduce: ``cell_contact`` where ``cell_may_touch`` lets the cell through, else
-        ``no_contact()`` (its value there). It branches, the skip being the point, so it is for the Warp and Taichi
-        shells only; NumPy evaluates ``cell_contact`` on every cell."""
-        c = no_contact()
-        if cell_may_touch(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height_in, sinkage_max_in,
-                          displaced_in, wheel, window) > 0.0:
-            c = cell_contact(w, jj, ii, cell_size, height_initial, soil_index, soil_table, height_in, sinkage_max_in,
-                             displaced_in, wheel, window)
-        return c
+        """``cell_contact`` of world w's window cell (jj, ii) from the arrays alone: for NumPy and Warp's tape, which
+        take a cell at a time; the device shells' loops call ``world_of`` and ``wheel_of`` once per thread."""
+        tyre = wheel_of(w, wheel)
+        return cell_contact(cell_column(world_of(w, height_initial, soil_index, soil_table, height_in, height_in,
+                                                 window), tyre, jj, ii, cell_size, height_initial, soil_index,
+                                        soil_table, height_in, sinkage_max_in, displaced_in), tyre, cell_size)
 
+    # --- the soil update ------------------------------------------------------------------------------------------
     @ops.func
     def cell_leave_rut(
-        w: int,
+        column: Column,
+        world: World,
+        tyre: WheelRow,
         jj: int,
         ii: int,
-        # Model:
         cell_size: float,
         height_initial: ops.array3d_f,
-        soil_index: ops.array3d_i,
-        soil_table: ops.array3d_f,
-        # State in:
-        height_in: ops.array3d_f,
-        sinkage_max_in: ops.array3d_f,
+        # State in (what the column does not hold):
         pressure_max_in: ops.array3d_f,
         recovery_in: ops.array3d_f,
-        displaced_in: ops.array3d_f,
-        # Wheel:
-        wheel: ops.array2d_f,
-        window: ops.array2d_i,
         # State out:
         height_out: ops.array3d_f,
         sinkage_max_out: ops.array3d_f,
@@ -308,59 +319,50 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         """Write what a wheel in steady rolling leaves in a cell of its track that bottom dead centre passed over
         (along x in [rut_from, rut_to)): the memory of the bottom-dead-centre depth, the largest pressure, the
         recovery (rebound) and the slip sinkage (a rut of depth s - u). Other cells are copied unchanged."""
-        count_y = height_initial.shape[1]
-        count_x = height_initial.shape[2]
-        i_raw = window[w, 0] + ii
-        j_raw = window[w, 1] + jj
-        i = ops.min(ops.max(i_raw, 0), count_x - 1)
-        j = ops.min(ops.max(j_raw, 0), count_y - 1)
-        wm = ops.world_row(w, height_initial.shape[0])
-        ws = ops.world_row(w, height_in.shape[0])
-        sid = soil_index[ops.world_row(w, soil_index.shape[0]), j, i]
-        wt = ops.world_row(w, soil_table.shape[0])
-        radius = wheel[w, L.WHEEL_RADIUS]
-        width = wheel[w, L.WHEEL_WIDTH]
-        axle = wheel[w, L.WHEEL_AXLE_HEIGHT]
-        kappa = wheel[w, L.WHEEL_KAPPA]
-        modulus = loading_modulus(soil_table, wt, sid, wheel[w, L.WHEEL_BEKKER_WIDTH])
-        exponent = soil_table[wt, sid, L.SOIL_N]
-        unloading_modulus = unloading_modulus_of(soil_table, wt, sid, wheel[w, L.WHEEL_BEKKER_WIDTH])
-        unloading_exponent = soil_table[wt, sid, L.SOIL_N_UNLOAD]
+        i, j, _ = cell_index(world, jj, ii, height_initial)  # (the column's cover holds the on-grid test)
+        ws = world[L.WORLD_STATE]
+        radius = tyre[L.WHEEL_RADIUS]
+        axle = tyre[L.WHEEL_AXLE_HEIGHT]
+        kappa = tyre[L.WHEEL_KAPPA]
+        memory = column[L.COLUMN_MEMORY]
+        surface = column[L.COLUMN_SURFACE]
+        bottom_depth = column[L.COLUMN_BOTTOM_DEPTH]
 
         # Every cell the wheel overlaps at all is pressed, as ``cell_contact`` counts it in contact: a partly covered
         # edge cell left unrutted would stand as a ledge at the rut's edge.
-        cover = lateral_cover(jj, cell_size, wheel[w, L.WHEEL_OFFSET_Y], 0.5 * width)
         along = (ops.real(ii) + 0.5) * cell_size
-        in_track = ops.where(i == i_raw, 1.0, 0.0) * ops.where(j == j_raw, 1.0, 0.0) * ops.where(cover > 0.0, 1.0, 0.0) \
-            * ops.where(along >= wheel[w, L.WHEEL_RUT_FROM], 1.0, 0.0) * ops.where(along < wheel[w, L.WHEEL_RUT_TO], 1.0, 0.0)
-        reference = height_initial[wm, j, i] - displaced_in[ws, j, i]
-        memory = sinkage_max_in[ws, j, i]
-        surface = height_in[ws, j, i]
-        bottom_depth = reference - (axle - radius)
-        sigma = laws.pressure(bottom_depth, memory, modulus, exponent, unloading_modulus, unloading_exponent)
+        in_track = ops.where(column[L.COLUMN_COVER] > 0.0, 1.0, 0.0) \
+            * ops.where(along >= tyre[L.WHEEL_RUT_FROM], 1.0, 0.0) * ops.where(along < tyre[L.WHEEL_RUT_TO], 1.0, 0.0)
+        # the pressure at the bottom depth (analytic.laws.pressure), from the memory's rebound the column holds
+        sigma = laws.excess_pressure(bottom_depth - memory, memory, column[L.COLUMN_REBOUND_FRONT],
+                                     column[L.COLUMN_MODULUS], column[L.COLUMN_EXPONENT],
+                                     column[L.COLUMN_UNLOADING_MODULUS], column[L.COLUMN_UNLOADING_EXPONENT])
         pressed = in_track * ops.where(sigma > 0.0, 1.0, 0.0)
-        memory_new = ops.max(memory, bottom_depth)
-        rebound = laws.recovery(laws.pressure_loading(memory_new, modulus, exponent), unloading_modulus,
-                                unloading_exponent)
+        memory_new = column[L.COLUMN_MEMORY_REAR]  # max(memory, bottom depth)
+        rebound = column[L.COLUMN_REBOUND_REAR]
         # Slip sinkage from this column's largest |j|: at the exit, or at the braking peak (analytic wheel, SS1).
         entry = ops.acos(ops.min(ops.max((axle - surface) / radius, -1.0), 1.0))
         exit_angle = ops.acos(ops.min(ops.max(1.0 - rebound / radius, -1.0), 1.0))
         peak = ops.min(laws.peak_angle(kappa), entry)
         slippage_peak = ops.where(kappa > 1.0, laws.slippage(ops.max(peak, 0.0), entry, kappa, radius), 0.0)
         slippage_most = ops.max(ops.abs(laws.slippage(-exit_angle, entry, kappa, radius)), slippage_peak)
-        slip_sinkage = laws.slip_sinkage(sigma, slippage_most, soil_table[wt, sid, L.SOIL_C0],
-                                         soil_table[wt, sid, L.SOIL_C1], soil_table[wt, sid, L.SOIL_C2])
-        slip_total = displaced_in[ws, j, i] + pressed * wheel[w, L.WHEEL_SLIP_SINKAGE] * slip_sinkage
-        new_height = height_initial[wm, j, i] - slip_total - memory_new + rebound
+        slip_sinkage = laws.slip_sinkage(sigma, slippage_most, column[L.COLUMN_SLIP_COEFFICIENT],
+                                         column[L.COLUMN_SLIP_PRESSURE_EXPONENT],
+                                         column[L.COLUMN_SLIP_SLIPPAGE_EXPONENT])
+        slip_total = column[L.COLUMN_DISPLACED] + pressed * tyre[L.WHEEL_SLIP_SINKAGE] * slip_sinkage
+        new_height = column[L.COLUMN_GROUND] - slip_total - memory_new + rebound
         # Worlds write their own state, or one shared terrain when their windows tile it (many wheels, one ground).
-        wo = ops.world_row(w, height_out.shape[0])
-        height_out[wo, j, i] = ops.where(pressed > 0.0, new_height, surface)
-        sinkage_max_out[wo, j, i] = ops.where(pressed > 0.0, memory_new, memory)
-        pressure_max_out[wo, j, i] = ops.where(pressed > 0.0, ops.max(pressure_max_in[ws, j, i], sigma),
-                                               pressure_max_in[ws, j, i])
-        recovery_out[wo, j, i] = ops.where(pressed > 0.0, rebound, recovery_in[ws, j, i])
-        displaced_out[wo, j, i] = slip_total
+        wo = world[L.WORLD_OUT]
+        pressure_max_before = ops.load(pressure_max_in, ws, j, i)
+        ops.store(height_out, wo, j, i, ops.where(pressed > 0.0, new_height, surface))
+        ops.store(sinkage_max_out, wo, j, i, ops.where(pressed > 0.0, memory_new, memory))
+        ops.store(pressure_max_out, wo, j, i, ops.where(pressed > 0.0, ops.max(pressure_max_before, sigma),
+                                                        pressure_max_before))
+        ops.store(recovery_out, wo, j, i, ops.where(pressed > 0.0, rebound, ops.load(recovery_in, ws, j, i)))
+        ops.store(displaced_out, wo, j, i, slip_total)
         return 0
 
-    return types.SimpleNamespace(contact=cell_contact, contribution=cell_contribution, leave_rut=cell_leave_rut,
-                                 may_touch=cell_may_touch, no_contact=no_contact)
+    return types.SimpleNamespace(world=world_of, wheel=wheel_of, column=cell_column, contact=cell_contact,
+                                 contact_at=contact_at,
+                                 contribution=cell_contribution, leave_rut=cell_leave_rut, may_touch=cell_may_touch,
+                                 no_contact=no_contact)
