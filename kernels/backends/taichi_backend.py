@@ -70,11 +70,9 @@ def _real(index):
 @ti.func
 def _world_row(w, count):
     # w % count, with the division only where it is needed: all worlds share one row (count 1), or each has its own
-    # (w < count); a multisection candidate beyond the first reads its world's row. A thread's cells are all of one
-    # world, so the branches agree across its loop, which cannot hoist a division (it may trap). On an H200 the
-    # stress evaluation and the soil update ran 1.17-1.18x faster with it than with the modulo, the other changes
-    # of that comparison being small for these kernels (Warp's shell keeps the modulo: there the branches cost its
-    # fused pass 38 registers).
+    # (w < count); a multisection candidate beyond the first reads its world's row. The shells call it once per
+    # thread (``world_of``); when it ran per cell, the branches made the stress evaluation and the soil update
+    # 1.17-1.18x faster on an H200 than the modulo.
     row = 0
     if count > 1:
         row = w

@@ -45,9 +45,9 @@ KERNEL_OPTIONS = {"fast_math": FAST_MATH}
 # 0 means whole rows. TERRASIM_WARP_STRIP_CONTACT / _FUSED override them (``gpu_session.sh walks`` compares).
 STRIP_CONTACT = int(os.environ.get("TERRASIM_WARP_STRIP_CONTACT", 1))
 STRIP_FUSED = int(os.environ.get("TERRASIM_WARP_STRIP_FUSED", 0))
-# Registers a thread may use in the stress evaluation and the fused pass (CUDA's __maxnreg__), unset by default: the
-# compiler takes 128 and 173 (25 % and 18.75 % occupancy), and ptxas spills 60 bytes at 96 and 12 bytes at 128
-# (``python -m benchmarks ptx``). Not yet timed on a GPU: TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED, ``walks``.
+# Registers a thread may use in the stress evaluation, the fused pass and the soil update (CUDA's __maxnreg__),
+# unset by default: ptxas takes 128, 128 and 64 without spilling (4 blocks of 128 threads an SM, 8 for the soil
+# update; ``python -m benchmarks ptx``). TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED / _RUT set them.
 MAX_REGISTERS_CONTACT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_CONTACT", 0)) or None
 MAX_REGISTERS_FUSED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_FUSED", 0)) or None
 MAX_REGISTERS_RUT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_RUT", 0)) or None
@@ -61,8 +61,8 @@ def _real(index: int) -> float:
 
 @wp.func
 def _world_row(w: int, count: int) -> int:
-    # the plain modulo: branching around it (Taichi's ``_world_row``) took the fused pass from 173 to 211 registers
-    # and 1.33e10 to 9.0e9 cells/s on an H200, for 3-9 % in the soil update
+    # the plain modulo, once per thread (``world_of``): when it ran per cell, branching around it (Taichi's
+    # ``_world_row``) took the fused pass from 173 to 211 registers and 1.33e10 to 9.0e9 cells/s on an H200
     return w % count
 
 

@@ -5,10 +5,13 @@ of radius R and width B has its axle at height z_a above the cell at (offset_x, 
 at distance d = x - x_a ahead of the axle the rim's lowest point is at z_a - sqrt(R^2 - d^2) (exact, no ray casting),
 at the central angle theta = asin(d / R) (positive towards travel, as in the analytic wheel).
 
-``cell_contact`` returns one cell's contribution to its wheel's resultants (the sums and maxima of
-``terrasim.kernels.layout``); the device shells reduce them per world through ``cell_contribution``, which skips
-the cells ``cell_may_touch`` rules out (their contribution is ``no_contact()``). ``cell_leave_rut`` writes the state
-a wheel in steady rolling leaves in the cell. Each cell samples the rim at ``samples`` points along x (composite
+A shell works out ``world_of`` (world w's rows of the broadcast arrays, its window's corner) and ``wheel_of`` (its
+row of the wheel table) once per thread, and ``cell_column`` (a cell's state, soil constants and the powers of its
+two memories) once per cell. From the column, ``cell_contact`` returns one cell's contribution to its wheel's
+resultants (the sums and maxima of ``terrasim.kernels.layout``); the device shells reduce them per world through
+``cell_contribution``, which skips the cells ``cell_may_touch`` rules out (their contribution is ``no_contact()``).
+``cell_leave_rut`` writes the state a wheel in steady rolling leaves in the cell. ``contact_at`` is the whole chain for
+one cell from the arrays (NumPy, Warp's tape). Each cell samples the rim at ``samples`` points along x (composite
 midpoint): the exit contact is only a few millimetres long, and one sample per cell resolves it poorly (see
 ``README``).
 
