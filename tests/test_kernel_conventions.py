@@ -35,3 +35,18 @@ def test_backend_shells_hold_no_physics():
     for path in (ROOT / "kernels" / "backends").glob("*_backend.py"):
         text = path.read_text()
         assert not any(word in text for word in physics_words), path.name
+
+
+def test_warp_refuses_grids_its_flat_offsets_cannot_address():
+    """Warp's cell kernels read the grids at flat offsets: a strided view would be read wrongly, so it is refused
+    with a message that says why (a contiguous grid passes)."""
+    import numpy as np
+    import pytest
+    import warp as wp
+
+    from terrasim.kernels.backends import warp_backend
+
+    grid = wp.array(np.zeros((2, 4, 6), dtype=np.float32), device="cpu")
+    warp_backend._contiguous_grids([grid])
+    with pytest.raises(ValueError, match="not contiguous"):
+        warp_backend._contiguous_grids([grid[:, :, ::2]])

@@ -14,11 +14,11 @@ def _vector_type(count: int):
     return lambda *components: components
 
 
-def _grid_load(array, row, j, i):
+def _grid_load(array, row, j, i, plane):
     return array[row, j, i]
 
 
-def _grid_store(array, row, j, i, value):
+def _grid_store(array, row, j, i, plane, value):
     array[row, j, i] = value
 
 

@@ -82,12 +82,12 @@ def _world_row(w, count):
 
 
 @ti.func
-def _grid_load(array: ti.template(), row, j, i):
+def _grid_load(array: ti.template(), row, j, i, plane):
     return array[row, j, i]
 
 
 @ti.func
-def _grid_store(array: ti.template(), row, j, i, value):
+def _grid_store(array: ti.template(), row, j, i, plane, value):
     array[row, j, i] = value
 
 

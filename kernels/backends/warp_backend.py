@@ -66,27 +66,30 @@ def _world_row(w: int, count: int) -> int:
     return w % count
 
 
-# A grid array's element (row, j, i) at a flat offset: one 32-bit multiply-add for the row and j, one widening
-# multiply-add for i, where Warp's general 3-D index widens and multiplies every index by a 64-bit stride and wraps
-# negative ones (about ten integer instructions a load, a fifth of the soil update's). The grids are contiguous
-# (``TerrainModel`` / ``TerrainState`` allocate them, ``_contiguous_grids`` checks) and the row and the cell are
-# clamped to them. The tape sees no adjoint here: no gradient is taken with respect to the grids, only the wheel
-# and soil tables (``contact_jacobian``), which keep Warp's own indexing.
-_GRID_OFFSET = "((long long)(row * a.shape[1] + j)) * a.shape[2] + i"
+# A grid array's element (row, j, i) at its flat offset, in unsigned 32 bits: the row's start (row times the cells of
+# a row, the same for all of a thread's cells: hoisted, one register a grid) plus the cell's offset in the row
+# (``cell_index``'s ``plane``, worked out once for all the grids), widened once as the address is formed. Warp's
+# general 3-D index widens and multiplies every index by a 64-bit stride and wraps negative ones, about ten integer
+# instructions a load, a fifth of the soil update's; 64-bit row starts cost a register pair a grid (fused pass: 167
+# registers against 128). The grids are contiguous (``TerrainModel`` / ``TerrainState`` allocate them) and the row
+# and the cell are clamped to them; ``_contiguous_grids`` checks both, and the 2**32-cell limit. The tape sees no
+# adjoint here: no gradient is taken with respect to the grids, only the wheel and soil tables
+# (``contact_jacobian``), which keep Warp's own indexing.
+_GRID_OFFSET = "(unsigned int)row * (unsigned int)(a.shape[1] * a.shape[2]) + (unsigned int)plane"
 
 
 @wp.func_native(f"return a.data[{_GRID_OFFSET}];")
-def _grid_load(a: wp.array3d(dtype=wp.float32), row: int, j: int, i: int) -> float:
+def _grid_load(a: wp.array3d(dtype=wp.float32), row: int, j: int, i: int, plane: int) -> float:
     ...
 
 
 @wp.func_native(f"return a.data[{_GRID_OFFSET}];")
-def _grid_load_index(a: wp.array3d(dtype=wp.int32), row: int, j: int, i: int) -> int:
+def _grid_load_index(a: wp.array3d(dtype=wp.int32), row: int, j: int, i: int, plane: int) -> int:
     ...
 
 
 @wp.func_native(f"a.data[{_GRID_OFFSET}] = value;")
-def _grid_store(a: wp.array3d(dtype=wp.float32), row: int, j: int, i: int, value: float):
+def _grid_store(a: wp.array3d(dtype=wp.float32), row: int, j: int, i: int, plane: int, value: float):
     ...
 
 
@@ -464,15 +467,15 @@ class WarpBackend(Backend):
 
 
 def _contiguous_grids(arrays) -> None:
-    """The cell kernels address the grids at flat offsets (``_grid_load``): each must be contiguous, and small
-    enough for a 32-bit row-and-column offset."""
+    """The cell kernels address the grids at flat 32-bit offsets (``_grid_load``): each must be contiguous and hold
+    fewer than 2**32 cells."""
     for array in arrays:
         if not array.is_contiguous:
             raise ValueError(f"a grid array of shape {array.shape} is not contiguous; the Warp cell kernels need "
                              "contiguous grids (copy it with .contiguous())")
-        if array.shape[0] * array.shape[1] >= 2**31:
-            raise ValueError(f"a grid array of shape {array.shape} has {array.shape[0] * array.shape[1]} rows of "
-                             "cells; the Warp cell kernels take fewer than 2**31")
+        if array.size >= 2**32:
+            raise ValueError(f"a grid array of shape {array.shape} holds {array.size} cells; the Warp cell kernels "
+                             f"take fewer than 2**32 (split the worlds into batches)")
 
 
 def _state_outputs(out: LaunchArguments) -> list:

@@ -82,13 +82,14 @@ def make_wheel_contact(ops, laws, samples: int = 2):
     # --- what a cell reads once, for the contact guard, the stress evaluation and the soil update ------------------
     @ops.func
     def cell_index(world: World, jj: int, ii: int, height_initial: ops.array3d_f):
-        """The grid cell (i along x, j along y) under window cell (jj, ii), clamped to the grid, and 1.0 where the
-        window cell lies on the grid (0.0 where it hangs over an edge: it carries nothing)."""
+        """The grid cell (i along x, j along y) under window cell (jj, ii), clamped to the grid, its offset in a
+        row of any grid (j times the cells along x, plus i: the same for every grid, worked out once), and 1.0 where
+        the window cell lies on the grid (0.0 where it hangs over an edge: it carries nothing)."""
         i_raw = world[L.WORLD_CORNER_X] + ii
         j_raw = world[L.WORLD_CORNER_Y] + jj
         i = ops.min(ops.max(i_raw, 0), height_initial.shape[2] - 1)
         j = ops.min(ops.max(j_raw, 0), height_initial.shape[1] - 1)
-        return i, j, ops.where(i == i_raw, 1.0, 0.0) * ops.where(j == j_raw, 1.0, 0.0)
+        return i, j, j * height_initial.shape[2] + i, ops.where(i == i_raw, 1.0, 0.0) * ops.where(j == j_raw, 1.0, 0.0)
 
     @ops.func
     def cell_column(
@@ -109,9 +110,9 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         """Window cell (jj, ii)'s column (``layout.COLUMN_FIELDS``): its state, its soil's constants, where it lies
         under the wheel, and the yield pressure and rebound of the two memories the rim meets over it: ahead of
         bottom dead centre the column's own, behind it the bottom depth's (steady rolling)."""
-        i, j, in_grid = cell_index(world, jj, ii, height_initial)
+        i, j, plane, in_grid = cell_index(world, jj, ii, height_initial)
         ws = world[L.WORLD_STATE]
-        sid = ops.load_index(soil_index, world[L.WORLD_SOIL_INDEX], j, i)
+        sid = ops.load_index(soil_index, world[L.WORLD_SOIL_INDEX], j, i, plane)
         wt = world[L.WORLD_SOIL_TABLE]
         bekker_width = tyre[L.WHEEL_BEKKER_WIDTH]
         # k = k_c / b + k_phi and k_u = k_c_unload / b + k_phi_unload (analytic.soil.Soil.loading_modulus,
@@ -121,16 +122,16 @@ def make_wheel_contact(ops, laws, samples: int = 2):
                                                                                                L.SOIL_K_PHI_UNLOAD]
         exponent = soil_table[wt, sid, L.SOIL_N]
         unloading_exponent = soil_table[wt, sid, L.SOIL_N_UNLOAD]
-        ground = ops.load(height_initial, world[L.WORLD_MODEL], j, i)
-        displaced = ops.load(displaced_in, ws, j, i)
+        ground = ops.load(height_initial, world[L.WORLD_MODEL], j, i, plane)
+        displaced = ops.load(displaced_in, ws, j, i, plane)
         reference = ground - displaced  # the column's surface before compaction
-        memory = ops.load(sinkage_max_in, ws, j, i)
+        memory = ops.load(sinkage_max_in, ws, j, i, plane)
         bottom_depth = reference - (tyre[L.WHEEL_AXLE_HEIGHT] - tyre[L.WHEEL_RADIUS])  # at bottom dead centre
         memory_rear = ops.max(memory, bottom_depth)
         yield_front = laws.pressure_loading(memory, modulus, exponent)
         yield_rear = laws.pressure_loading(memory_rear, modulus, exponent)
         return Column(
-            ground, displaced, reference, memory, ops.load(height_in, ws, j, i),
+            ground, displaced, reference, memory, ops.load(height_in, ws, j, i, plane),
             in_grid * lateral_cover(jj, cell_size, tyre[L.WHEEL_OFFSET_Y], 0.5 * tyre[L.WHEEL_WIDTH]),
             (ops.real(ii) + 0.5) * cell_size - tyre[L.WHEEL_OFFSET_X], bottom_depth, memory_rear,
             modulus, exponent, unloading_modulus, unloading_exponent, yield_front, yield_rear,
@@ -322,7 +323,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         """Write what a wheel in steady rolling leaves in a cell of its track that bottom dead centre passed over
         (along x in [rut_from, rut_to)): the memory of the bottom-dead-centre depth, the largest pressure, the
         recovery (rebound) and the slip sinkage (a rut of depth s - u). Other cells are copied unchanged."""
-        i, j, _ = cell_index(world, jj, ii, height_initial)  # (the column's cover holds the on-grid test)
+        i, j, plane, _ = cell_index(world, jj, ii, height_initial)  # (the column's cover holds the on-grid test)
         ws = world[L.WORLD_STATE]
         radius = tyre[L.WHEEL_RADIUS]
         axle = tyre[L.WHEEL_AXLE_HEIGHT]
@@ -356,13 +357,14 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         new_height = column[L.COLUMN_GROUND] - slip_total - memory_new + rebound
         # Worlds write their own state, or one shared terrain when their windows tile it (many wheels, one ground).
         wo = world[L.WORLD_OUT]
-        pressure_max_before = ops.load(pressure_max_in, ws, j, i)
-        ops.store(height_out, wo, j, i, ops.where(pressed > 0.0, new_height, surface))
-        ops.store(sinkage_max_out, wo, j, i, ops.where(pressed > 0.0, memory_new, memory))
-        ops.store(pressure_max_out, wo, j, i, ops.where(pressed > 0.0, ops.max(pressure_max_before, sigma),
-                                                        pressure_max_before))
-        ops.store(recovery_out, wo, j, i, ops.where(pressed > 0.0, rebound, ops.load(recovery_in, ws, j, i)))
-        ops.store(displaced_out, wo, j, i, slip_total)
+        pressure_max_before = ops.load(pressure_max_in, ws, j, i, plane)
+        ops.store(height_out, wo, j, i, plane, ops.where(pressed > 0.0, new_height, surface))
+        ops.store(sinkage_max_out, wo, j, i, plane, ops.where(pressed > 0.0, memory_new, memory))
+        ops.store(pressure_max_out, wo, j, i, plane, ops.where(pressed > 0.0, ops.max(pressure_max_before, sigma),
+                                                               pressure_max_before))
+        ops.store(recovery_out, wo, j, i, plane,
+                  ops.where(pressed > 0.0, rebound, ops.load(recovery_in, ws, j, i, plane)))
+        ops.store(displaced_out, wo, j, i, plane, slip_total)
         return 0
 
     return types.SimpleNamespace(world=world_of, wheel=wheel_of, column=cell_column, contact=cell_contact,
