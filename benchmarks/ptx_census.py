@@ -27,18 +27,42 @@ KERNELS = ("contact", "rut", "fused")
 SPECIAL = ("ex2", "lg2", "sin", "cos", "sqrt", "rsqrt", "rcp", "tanh")  # the SFU's (approximate under fast math)
 
 
-def _opcodes(ptx: str) -> list[str]:
-    """The instructions of the kernel's forward entry, predicates stripped."""
+def _program(ptx: str):
+    """The forward entry's instructions (opcodes, predicates stripped), where its labels stand (label -> index of
+    the next instruction) and each instruction's branch target (None where it is no branch)."""
     entry = re.search(r"\.entry\s+\S*forward\S*\((.*?)\n\}", ptx, re.S)
-    lines = (entry.group(1) if entry else ptx).splitlines()
-    ops = []
-    for line in lines:
+    opcodes, labels, targets = [], {}, []
+    for line in (entry.group(1) if entry else ptx).splitlines():
         line = line.strip()
-        if not line or line.startswith(("//", ".", "{", "}", ")", "$")) or line.endswith(":"):
+        if not line or line.startswith(("//", ".", "{", "}", ")")):
             continue
-        words = line.split()
-        ops.append(words[1] if words[0].startswith("@") and len(words) > 1 else words[0].rstrip(";"))
-    return ops
+        if line.endswith(":"):
+            labels[line[:-1]] = len(opcodes)
+            continue
+        words = line.rstrip(";").split()
+        opcode = words[1] if words[0].startswith("@") and len(words) > 1 else words[0]
+        opcodes.append(opcode)
+        targets.append(words[-1] if opcode.startswith("bra") else None)
+    return opcodes, labels, targets
+
+
+def _opcodes(ptx: str) -> list[str]:
+    return _program(ptx)[0]
+
+
+def cell_loop(ptx: str) -> dict:
+    """PTX instructions of one trip of the cell loop, every path counted once (a cell the guard lets through runs
+    nearly all of them; one it rules out skips the stress evaluation). The cell loop is the largest loop nested in
+    Warp's grid-stride loop, or that loop where none is."""
+    opcodes, labels, targets = _program(ptx)
+    loops = sorted(((labels[t], k) for k, t in enumerate(targets) if t in labels and labels[t] <= k),
+                   key=lambda span: span[1] - span[0], reverse=True)
+    if not loops:
+        return {}
+    outer = loops[0]
+    inner = [span for span in loops[1:] if outer[0] <= span[0] and span[1] <= outer[1]]
+    start, end = inner[0] if inner else outer
+    return {"cell loop (PTX)": end - start + 1}
 
 
 def census(opcodes: list[str]) -> dict:
@@ -130,8 +154,10 @@ def run(quick: bool = False) -> list[dict]:
                 print(f"skip ptx census of {name}: {error}")
                 continue
             ptx_file = next((Path(folder) / name).rglob("*.ptx"))
+            ptx_text = ptx_file.read_text(errors="replace")
             row = {"suite": "ptx", "case": f"{name} kernel, sm_{ARCH}", "backend": "warp",
-                   "device": f"PTX (NVRTC), sm_{ARCH}", **census(_opcodes(ptx_file.read_text(errors="replace")))}
+                   "device": f"PTX (NVRTC), sm_{ARCH}", **census(_opcodes(ptx_text))}
+            row.update(cell_loop(ptx_text))
             if ptxas:
                 try:
                     row.update(assemble(ptxas, ptx_file))
