@@ -64,11 +64,15 @@ case "$1" in
       TERRASIM_WARP_STRIP_CONTACT=$1 TERRASIM_WARP_STRIP_FUSED=$2 timeout 100 python3 -m benchmarks roofline \
         --devices cuda:0 --backends warp --out "$OUT/strip_$1_$2" > /dev/null 2>&1; summary "$OUT/strip_$1_$2"
     done
-    for pair in "96 0" "0 128" "96 128"; do
-      set -- $pair
-      TERRASIM_WARP_MAX_REGISTERS_CONTACT=$1 TERRASIM_WARP_MAX_REGISTERS_FUSED=$2 timeout 100 python3 -m benchmarks \
-        roofline --devices cuda:0 --backends warp --out "$OUT/registers_$1_$2" > /dev/null 2>&1
-      summary "$OUT/registers_$1_$2"
+    # register caps (contact, fused, soil update; 0 = the compiler's 128, 128, 72): the soil update at 64 (8 blocks
+    # an SM instead of 7; ptxas spills 32 bytes), the two reductions at 96 (5 blocks instead of 4; spills of 52 and
+    # 80 bytes)
+    for triple in "0 0 64" "96 96 0"; do
+      set -- $triple
+      TERRASIM_WARP_MAX_REGISTERS_CONTACT=$1 TERRASIM_WARP_MAX_REGISTERS_FUSED=$2 TERRASIM_WARP_MAX_REGISTERS_RUT=$3 \
+        timeout 100 python3 -m benchmarks roofline --devices cuda:0 --backends warp --out "$OUT/registers_$1_$2_$3" \
+        > /dev/null 2>&1
+      summary "$OUT/registers_$1_$2_$3"
     done
     for pair in "1 8" "1 1" "8 8" "1 32"; do
       set -- $pair
