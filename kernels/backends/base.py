@@ -103,8 +103,9 @@ class Backend(abc.ABC):
     device_solver = None
 
     def bodies(self, samples: int):
-        """The per-cell bodies (``contact``, ``contribution``, ``leave_rut``, ``may_touch``, ``no_contact``; see
-        ``wheel_contact``) compiled for this backend with ``samples`` sub-cells, built once each."""
+        """The per-cell bodies (``world``, ``wheel``, ``column``, ``contact``, ``contact_at``, ``contribution``,
+        ``leave_rut``, ``may_touch``, ``no_contact``; see ``wheel_contact``) compiled for this backend with
+        ``samples`` sub-cells, built once each."""
         cache = self.__dict__.setdefault("_bodies", {})
         if samples not in cache:
             cache[samples] = make_wheel_contact(self.ops, self.laws, samples)
