@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # One GPU session on the lent device machine (see README "GPU"): install the carried wheels, then run the part named
-# by $1 (tests [limit] [paths under the repo], bench [limit], roofline [limit], baseline DIR [limit], no-fast-math [limit],
+# by $1 (tests [limit] [paths under the repo], bench [limit], roofline [limit] [backends] [tag], baseline DIR [limit]
+# [backends], no-fast-math [limit],
 # walks, profile [limit] or extra [limits]) with its output under $OUT. Each step has its own time limit so a call returns its files.
 set -u
 R=$PWD
@@ -26,22 +27,25 @@ case "$1" in
       rm -f "$OUT/$backend/results.json"; tail -40 "$OUT/bench_$backend.txt"
     done ;;
   roofline)
-    # this tree's roofline alone, one summary line per row in roofline.txt (to set beside baselines in one call)
+    # this tree's roofline alone, one summary line per row in roofline[_TAG].txt (to set beside baselines in one
+    # call); $3: the backends (default "warp taichi"), $4: a tag for the file (a variant run under TERRASIM_* settings)
     export PYTHONPATH=/tmp/site:$R
-    for backend in warp taichi; do
+    tag=${4:+_$4}
+    for backend in ${3:-warp taichi}; do
       timeout "${2:-100}" python3 -m benchmarks roofline --devices cuda:0 --backends $backend --out "$OUT/r/$backend" \
         > /dev/null 2>&1
     done
-    (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$OUT"/r/*) > "$OUT/roofline.txt" 2>&1
-    rm -rf "$OUT/r"; grep -v "one wheel |\|device copy" "$OUT/roofline.txt" ;;
+    (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$OUT"/r/*) > "$OUT/roofline$tag.txt" 2>&1
+    rm -rf "$OUT/r"; grep -v "one wheel |\|device copy" "$OUT/roofline$tag.txt" ;;
   baseline)
     # $2: a source tree of an older commit (git archive COMMIT | tar -x -C DIR), its roofline beside this one's,
-    # one summary line per row in baseline_DIR.txt
+    # one summary line per row in baseline_DIR.txt; this tree's benchmarks drive the older package, so both runs have
+    # the same rows; $4: the backends (default "warp taichi")
     name=$(basename "$2"); B=/tmp/site_$name
     ls $B >/dev/null 2>&1 || python3 -m pip install -q --no-index --no-deps --no-build-isolation --target $B \
       "$R/$2" > /dev/null 2>&1
-    for backend in warp taichi; do
-      PYTHONPATH=$B:/tmp/site:$R/$2 timeout "${3:-150}" python3 -m benchmarks roofline --devices cuda:0 \
+    for backend in ${4:-warp taichi}; do
+      PYTHONPATH=$B:/tmp/site:$R timeout "${3:-150}" python3 -m benchmarks roofline --devices cuda:0 \
         --backends $backend --out "$OUT/b/${name}_$backend" > /dev/null 2>&1
     done
     (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$OUT"/b/*) > "$OUT/baseline_$name.txt" 2>&1

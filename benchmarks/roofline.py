@@ -6,7 +6,8 @@ the fused stress + soil update, and the wheel solve, at three sizes: one wheel o
 8192 x 8192 terrain tiled with wheel windows (one shared terrain; 1024 x 1024 on the CPU). Wall time per call is the
 median of repeats after warm-up, with device synchronisation. Bytes per cell are counted from the arrays each kernel
 touches: the contact kernel reads 5 float32 fields per cell (initial height, soil index, height, memory, displaced);
-the rut and fused kernels read 7 and write 5.
+the rut and fused kernels read 7 and write 5. The kernel rows roll the wheel driven (travel ratio 0.8); at 4096 worlds
+the stress evaluation and the fused pass run braked too (1.25), where the reverse-traction laws apply.
 """
 # (no "from __future__ import annotations" here: Taichi reads the copy kernel's annotations as objects)
 
@@ -15,6 +16,7 @@ import numpy as np
 from benchmarks.timing import median_time
 
 BYTES = {"contact": 5 * 4, "rut": 12 * 4, "fused": 12 * 4}
+KAPPA_DRIVEN, KAPPA_BRAKED = 0.8, 1.25  # travel ratios of the kernel rows: 20 % slip driven, -20 % skid braked
 
 
 def _copy_bandwidth(backend, megabytes: int) -> float:
@@ -85,7 +87,7 @@ def run(quick: bool = False, names=("numpy", "warp", "taichi"), devices=("cpu", 
 
     soil, wheel = load_soil("front"), load_vehicle().front_wheel
     cell = wheel.radius / 50
-    axle, kappa = wheel.radius - 0.017, 0.8
+    axle, kappa = wheel.radius - 0.017, KAPPA_DRIVEN
     rows = []
     for backend in _backends(names, devices):
         gpu = str(backend.device).startswith("cuda")
@@ -121,6 +123,16 @@ def run(quick: bool = False, names=("numpy", "warp", "taichi"), devices=("cpu", 
             if hasattr(backend, "launch_fused"):
                 launches["fused stress + reduction + soil update"] = (
                     "fused", lambda: backend.launch_fused(arguments, out_arguments, 2, sums))
+            if worlds is not None and worlds > 1:
+                # the same worlds braked: the reverse-traction laws run (a driven wheel's contact skips them)
+                braked_table = probe._wheel_table(np.full(worlds, axle), np.full(worlds, KAPPA_BRAKED), worlds)
+                braked = probe._arguments(probe.state, braked_table)
+                braked_out = braked.with_state(out_state)
+                launches[f"stress evaluation + reduction, braked (kappa {KAPPA_BRAKED:g})"] = (
+                    "contact", lambda: _contact(backend, braked, sums))
+                if hasattr(backend, "launch_fused"):
+                    launches[f"fused stress + reduction + soil update, braked (kappa {KAPPA_BRAKED:g})"] = (
+                        "fused", lambda: backend.launch_fused(braked, braked_out, 2, sums))
             for case, (kind, call) in launches.items():
                 seconds = median_time(call, repeats=3 if quick or not gpu else 20, sync=backend.synchronize)
                 achieved = BYTES[kind] * cells / seconds

@@ -14,8 +14,13 @@ The ``ops`` contract (each backend binds these names):
   (the same of int32), and the array annotations
   ``array1d_f``, ``array2d_f``, ``array3d_f``, ``array2d_i``, ``array3d_i``.
 
+- ``branches``: True where a physics function is compiled per thread (Warp, Taichi), so an ``if`` on a value skips
+  the work of the side not taken; False for NumPy, which evaluates every cell at once.
+
 Physics written against it must be branch-free (``ops.where``), have one ``return`` at the end (a Taichi rule), loop
-only over small constant ranges, and use ``+=`` on locals only.
+only over small constant ranges, and use ``+=`` on locals only. The one exception: work that most cells do not need
+may sit in ``if BRANCHES: if cond: ... else: <the same through ops.where>``, ``BRANCHES = ops.branches`` bound at
+make time; both paths give the same bits, and the parity tests check the device shells against NumPy's.
 """
 
 from __future__ import annotations

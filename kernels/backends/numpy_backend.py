@@ -24,6 +24,7 @@ def _grid_store(array, row, j, i, plane, value):
 
 OPS = types.SimpleNamespace(
     func=lambda function: function,
+    branches=False,  # elementwise over whole arrays: the physics takes its ``ops.where`` paths
     load=_grid_load,
     load_index=_grid_load,
     store=_grid_store,

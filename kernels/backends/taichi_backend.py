@@ -93,6 +93,7 @@ def _grid_store(array: ti.template(), row, j, i, plane, value):
 
 OPS = types.SimpleNamespace(
     func=ti.func,
+    branches=True,
     load=_grid_load,
     load_index=_grid_load,
     store=_grid_store,

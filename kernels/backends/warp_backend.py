@@ -95,6 +95,7 @@ def _grid_store(a: wp.array3d(dtype=wp.float32), row: int, j: int, i: int, plane
 
 OPS = types.SimpleNamespace(
     func=wp.func,
+    branches=True,
     load=_grid_load,
     load_index=_grid_load_index,
     store=_grid_store,

@@ -34,6 +34,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
     World = ops.index_vector_type(L.WORLD_COUNT)
     assert L.WHEEL_COLUMNS == 11, "wheel_of lists the wheel table's columns one by one"
     inverse_samples = 1.0 / float(samples)
+    BRANCHES = ops.branches  # per-thread shells skip the work of the side not taken (the ``ops`` contract)
 
     @ops.func
     def edge_share(t: float) -> float:
@@ -55,6 +56,70 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         """R - sqrt(R^2 - x^2): how far the rim at x ahead of bottom dead centre stands above its lowest point,
         written without the cancellation (the rebound behind the wheel is micrometres deep)."""
         return ahead * ahead / (radius + ops.sqrt(ops.max(radius * radius - ahead * ahead, 1e-30)))
+
+    @ops.func
+    def astride_pressure(astride: float, excess_a: float, excess_b: float, sinkage_max: float, pressure_yield: float,
+                         rebound: float, reloading_work: float, modulus: float, exponent: float,
+                         unloading_modulus: float, unloading_exponent: float) -> float:
+        """``mean_pressure_at_memory`` where ``astride`` is 1 (the one sample a row of cells holds whose stretch
+        spans bottom dead centre: its part ahead of it), else 0. The device shells branch: three powers a sample
+        saved on every other."""
+        value = 0.0
+        if BRANCHES:
+            if astride > 0.0:
+                value = laws.mean_pressure_at_memory(excess_a, excess_b, sinkage_max, pressure_yield, rebound,
+                                                     reloading_work, modulus, exponent, unloading_modulus,
+                                                     unloading_exponent)
+        else:
+            value = astride * laws.mean_pressure_at_memory(excess_a, excess_b, sinkage_max, pressure_yield, rebound,
+                                                           reloading_work, modulus, exponent, unloading_modulus,
+                                                           unloading_exponent)
+        return value
+
+    @ops.func
+    def scm_braked_shear(slip_now: float, slippage_peak: float, ahead_of_peak: float, strength: float,
+                         shear_rate: float) -> float:
+        """SCM's stress of a braked wheel's sample, ``ahead_of_peak`` of whose stretch lies ahead of the peak
+        angle: Janosi's traction there, the reversed sliding's behind it (analytic.laws.shear_stress_scm)."""
+        return ahead_of_peak * laws.janosi_traction(slip_now, strength, shear_rate) + (
+            1.0 - ahead_of_peak) * laws.scm_reverse_shear(slip_now, slippage_peak, strength, shear_rate)
+
+    @ops.func
+    def braked_shear(slip_now: float, angle: float, peak: float, slippage_peak: float, behind: float, before: float,
+                     radius: float, strength: float, shear_rate: float, law: float) -> float:
+        """A braked wheel's (kappa > 1) shear stress at a sample: Muro's traction, untraction and reverse traction
+        about the peak angle (eqs 11, 14-17), or SCM's, which turns at once where the sliding reverses: each part
+        of the sample's stretch, [behind, before] along x, takes its own side's law, so the torque varies
+        continuously as the peak moves across a sample (Muro's untraction branch is continuous there already)."""
+        ahead_of_peak = ops.min(ops.max((before - radius * ops.sin(peak)) / (before - behind), 0.0), 1.0)
+        slip_peak = ops.where(angle >= peak, slip_now, slippage_peak)
+        value = 0.0
+        if BRANCHES:  # the law is the soil's: the lanes of a warp agree but where two soils meet
+            if law > 0.5:
+                value = scm_braked_shear(slip_now, slippage_peak, ahead_of_peak, strength, shear_rate)
+            else:
+                value = laws.shear_stress(slip_now, slip_peak, strength, shear_rate)
+        else:
+            value = ops.where(law > 0.5, scm_braked_shear(slip_now, slippage_peak, ahead_of_peak, strength, shear_rate),
+                              laws.shear_stress(slip_now, slip_peak, strength, shear_rate))
+        return value
+
+    @ops.func
+    def sample_shear(slip_now: float, angle: float, peak: float, slippage_peak: float, behind: float, before: float,
+                     radius: float, strength: float, shear_rate: float, law: float, kappa: float) -> float:
+        """The shear stress at a sample. Where kappa <= 1 (driven or towed) the soil slides forward all along the
+        contact, and both laws are Janosi's traction (eq 11): the braked laws give exactly that there, and the
+        device shells skip them (kappa is the wheel's: every lane of a thread block agrees)."""
+        traction = laws.janosi_traction(slip_now, strength, shear_rate)
+        value = traction
+        if BRANCHES:
+            if kappa > 1.0:
+                value = braked_shear(slip_now, angle, peak, slippage_peak, behind, before, radius, strength,
+                                     shear_rate, law)
+        else:
+            value = ops.where(kappa > 1.0, braked_shear(slip_now, angle, peak, slippage_peak, behind, before, radius,
+                                                        strength, shear_rate, law), traction)
+        return value
 
     @ops.func
     def no_contact() -> Contribution:
@@ -230,29 +295,31 @@ def make_wheel_contact(ops, laws, samples: int = 2):
             rise_behind = rim_rise(behind, radius)
             rise_middle = rim_rise(middle, radius)
             rise_before = rim_rise(before, radius)
-            rear_part = laws.mean_pressure_at_memory(
-                bottom_depth - memory_rear - rise_behind, bottom_depth - memory_rear - rise_middle, memory_rear,
-                yield_rear, rebound_rear, work_rear, modulus, exponent, unloading_modulus, unloading_exponent)
-            front_part = laws.mean_pressure_at_memory(
-                bottom_depth - memory - rise_middle, bottom_depth - memory - rise_before, memory, yield_front,
-                rebound_front, work_front, modulus, exponent, unloading_modulus, unloading_exponent)
-            sigma_static = under * ((middle - behind) * rear_part + (before - middle) * front_part) / (before - behind)
+            # The part from the sample's rear end meets the bottom depth's memory, unless the whole sample lies
+            # ahead of bottom dead centre; only a sample astride it has a second part, ahead, on the column's own.
+            whole_ahead = behind >= 0.0
+            first_end = ops.where(whole_ahead, before, middle)
+            first_memory = ops.where(whole_ahead, memory, memory_rear)
+            first_part = laws.mean_pressure_at_memory(
+                bottom_depth - first_memory - rise_behind,
+                bottom_depth - first_memory - ops.where(whole_ahead, rise_before, rise_middle), first_memory,
+                ops.where(whole_ahead, yield_front, yield_rear), ops.where(whole_ahead, rebound_front, rebound_rear),
+                ops.where(whole_ahead, work_front, work_rear), modulus, exponent, unloading_modulus,
+                unloading_exponent)
+            astride = ops.where(behind < 0.0, 1.0, 0.0) * ops.where(before > 0.0, 1.0, 0.0)
+            second_part = astride_pressure(astride, bottom_depth - memory - rise_middle,
+                                           bottom_depth - memory - rise_before, memory, yield_front, rebound_front,
+                                           work_front, modulus, exponent, unloading_modulus, unloading_exponent)
+            sigma_static = under * ((first_end - behind) * first_part + astride * (before - middle) * second_part) \
+                / (before - behind)
             tangent = sine / cosine
             # SCM's damping (eq S3): the rim sinks into this column at V tan(theta); 0 for a Muro soil
             sigma = laws.damped_pressure(sigma_static, damping, speed * tangent)
             touching = ops.where(sigma > 0.0, 1.0, 0.0)
             slip_now = laws.slippage(angle, entry, kappa, radius)
-            slip_peak = ops.where(angle >= peak, slip_now, slippage_peak)
             strength = laws.shear_strength(sigma, cohesion, friction)
-            tau_muro = laws.shear_stress(slip_now, slip_peak, strength, shear_rate)
-            # SCM's stress turns at once where the sliding reverses (a braked wheel's peak angle): each part of the
-            # sample's stretch takes its own side's law, so the torque varies continuously as the peak moves
-            # across a sample (Muro's untraction branch is continuous there already)
-            ahead_of_peak = ops.where(kappa > 1.0, ops.min(ops.max(
-                (before - radius * ops.sin(peak)) / (before - behind), 0.0), 1.0), 1.0)
-            tau_scm = ahead_of_peak * laws.janosi_traction(slip_now, strength, shear_rate) + (
-                1.0 - ahead_of_peak) * laws.scm_reverse_shear(slip_now, slippage_peak, strength, shear_rate)
-            tau = touching * ops.where(law > 0.5, tau_scm, tau_muro)
+            tau = touching * sample_shear(slip_now, angle, peak, slippage_peak, behind, before, radius, strength,
+                                          shear_rate, law, kappa)
             normal_vertical += sigma * sample_area
             normal_moment += sigma * sine * sample_area
             normal_horizontal += sigma * tangent * sample_area
