@@ -137,10 +137,17 @@ def assemble(ptxas: str, ptx_file: Path) -> dict:
 def run(quick: bool = False) -> list[dict]:
     import warp as wp
 
+    from terrasim.kernels.backends import warp_backend
     from terrasim.kernels.registry import get_backend
 
     wp.init()
-    kernels = get_backend("warp", "cpu").kernels(2)  # the same kernels a CUDA backend builds (fast math on)
+    backend = get_backend("warp", "cpu")
+    strips = backend.strips
+    try:  # the same kernels a CUDA backend builds (fast math on, CUDA's walks)
+        backend.strips = {"contact": warp_backend.STRIP_CONTACT, "fused": warp_backend.STRIP_FUSED}
+        kernels = backend.kernels(2)
+    finally:
+        backend.strips = strips
     ptxas = _ptxas()
     if ptxas is None:
         print('no ptxas here: registers and SASS sizes need it (pip install "terrasim[ptxas]")')

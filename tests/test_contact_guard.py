@@ -72,7 +72,7 @@ def test_guarded_resultants_match_the_reference(backend, front_soil, paper_wheel
 
 # Warp: strips of whole rows (0), of 1, 3 and 8 columns; Taichi: 1, 2, 3 and 8 lanes per row. 3 and 8 leave a
 # shorter last strip, or lanes with fewer cells, on these windows.
-WALKS = {"warp": (0, 1, 3, 8), "taichi": (1, 2, 3, 8)}
+WALKS = {"warp": (0, 1, 3, 8, -1), "taichi": (1, 2, 3, 8)}
 
 
 def _set_walk(backend, monkeypatch, walk: int) -> None:

@@ -50,3 +50,51 @@ def test_warp_refuses_grids_its_flat_offsets_cannot_address():
     warp_backend._contiguous_grids([grid])
     with pytest.raises(ValueError, match="not contiguous"):
         warp_backend._contiguous_grids([grid[:, :, ::2]])
+
+
+# Device-only bodies that may branch outside ``BRANCHES`` (NumPy never calls them: see their docstrings).
+BRANCHING_BODIES = {"cell_contribution"}
+
+
+def test_physics_branches_only_behind_ops_branches():
+    """An ``if`` in the physics is ``if BRANCHES:`` (with its ``ops.where`` twin under ``else``) or sits inside one:
+    NumPy evaluates every cell at once and takes the ``else`` side, the device shells the branch."""
+    for path in PHYSICS:
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(node, ast.FunctionDef) or node.name in BRANCHING_BODIES or not any(
+                    isinstance(d, ast.Attribute) and d.attr == "func" for d in node.decorator_list):
+                continue
+            guarded = set()
+            for branch in (n for n in ast.walk(node) if isinstance(n, ast.If)):
+                if isinstance(branch.test, ast.Name) and branch.test.id == "BRANCHES":
+                    assert branch.orelse, (path.name, node.name, "if BRANCHES: needs the ops.where path as else")
+                    guarded.update(id(n) for stmt in branch.body for n in ast.walk(stmt))
+            for branch in (n for n in ast.walk(node) if isinstance(n, ast.If)):
+                is_guard = isinstance(branch.test, ast.Name) and branch.test.id == "BRANCHES"
+                assert is_guard or id(branch) in guarded, (path.name, node.name, branch.lineno)
+
+
+def test_warp_band_walk_visits_each_cell_once():
+    """Warp's band walk (``cell_at`` with strip < 0) orders a window's cells as the band of columns [lo, hi), then
+    those before and after it: a permutation of the window's cells, also where the band is empty or touches an
+    edge (then a part is empty and its division is never reached)."""
+    import numpy as np
+    import warp as wp
+
+    from terrasim.kernels.backends import warp_backend
+
+    @wp.kernel
+    def walk(count_y: int, count_x: int, lo: int, hi: int, rows: wp.array(dtype=int), columns: wp.array(dtype=int)):
+        k = wp.tid()
+        jj, ii = warp_backend.cell_at(k, count_y, count_x, -1, lo, hi)
+        rows[k] = jj
+        columns[k] = ii
+
+    count_y, count_x = 5, 9
+    for lo, hi in ((3, 7), (0, 4), (5, 9), (0, 9), (4, 4), (0, 0), (9, 9)):
+        rows, columns = (wp.zeros(count_y * count_x, dtype=int, device="cpu") for _ in range(2))
+        wp.launch(walk, dim=count_y * count_x, inputs=[count_y, count_x, lo, hi, rows, columns], device="cpu")
+        cells = rows.numpy() * count_x + columns.numpy()
+        assert sorted(cells) == list(range(count_y * count_x)), (lo, hi)
+        band = (hi - lo) * count_y
+        assert np.all((columns.numpy()[:band] >= lo) & (columns.numpy()[:band] < hi)), (lo, hi)

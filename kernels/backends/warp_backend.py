@@ -35,21 +35,23 @@ BLOCKS_PER_SM = 8
 # Taichi compiles by default; TERRASIM_WARP_FAST_MATH=0 turns them off (the CPU is never affected).
 FAST_MATH = os.environ.get("TERRASIM_WARP_FAST_MATH", "1") != "0"
 KERNEL_OPTIONS = {"fast_math": FAST_MATH}
-# How a block's threads walk a window on CUDA: in strips of ``strip`` window columns, each strip row by row
-# (``cell_at``); strips as long as the window are the row walk, strips of 1 the column walk. The cells in contact are
-# a band across the window (~1/4 of its length): a warp whose 32 lanes run along x straddles its edges and runs the
-# stress evaluation for all lanes (52 % of the warps at R/50, for 24 % of the cells), lanes down a column agree
-# (26 %) but load from up to 32 cache lines, and narrow strips sit between (a warp of strips of 8 spans 8 cells along
-# x and 4 rows: one 32-byte sector per row). Measured on an H100: the column walk speeds the stress evaluation up
-# 1.2-1.3x and slows the fused pass (its soil update stores 5 fields a cell) 1.4-1.7x, so each kernel has its own.
-# 0 means whole rows. TERRASIM_WARP_STRIP_CONTACT / _FUSED override them (``gpu_session.sh walks`` compares).
+# How a block's threads walk a window on CUDA (``cell_at``): in strips of ``strip`` window columns, each strip row by
+# row (strips as long as the window: the row walk; strips of 1: the column walk), or (-1) the band walk: the columns
+# in contact first (``contact_columns``), then the rest, each part row by row. The cells in contact are a band across
+# the window (~1/4 of its length): a warp whose 32 lanes run along x straddles its edges and runs the stress
+# evaluation for all lanes (52 % of the warps at R/50, for 24 % of the cells); lanes down a column agree (26 %) but
+# load from up to 32 cache lines, and the column walk slowed the fused pass (its soil update stores 5 fields a cell)
+# 1.4-1.7x on an H100 (stop 17). The band walk keeps both: its rows of the band are whole sectors, and only the warps
+# at a part's end mix cells in and out of contact. 0 means whole rows. TERRASIM_WARP_STRIP_CONTACT / _FUSED override
+# them (``gpu_session.sh walks`` compares).
 STRIP_CONTACT = int(os.environ.get("TERRASIM_WARP_STRIP_CONTACT", 1))
-STRIP_FUSED = int(os.environ.get("TERRASIM_WARP_STRIP_FUSED", 0))
-# Registers a thread may use in the stress evaluation, the fused pass and the soil update (CUDA's __maxnreg__),
-# unset by default: ptxas takes 128, 128 and 64 without spilling (4 blocks of 128 threads an SM, 8 for the soil
-# update; ``python -m benchmarks ptx``). TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED / _RUT set them.
-MAX_REGISTERS_CONTACT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_CONTACT", 0)) or None
-MAX_REGISTERS_FUSED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_FUSED", 0)) or None
+STRIP_FUSED = int(os.environ.get("TERRASIM_WARP_STRIP_FUSED", -1))
+# Registers a thread may use in the stress evaluation, the fused pass and the soil update (CUDA's __maxnreg__): 128
+# for the two reductions, so 4 blocks of 128 threads fit an SM (ptxas's own choice sways between 124 and 152 as the
+# code around the cell loop changes; at 128 it spills nothing, ``python -m benchmarks ptx``), the soil update's own
+# choice (72). TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED / _RUT set them, 0 leaves them to ptxas.
+MAX_REGISTERS_CONTACT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_CONTACT", 128)) or None
+MAX_REGISTERS_FUSED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_FUSED", 128)) or None
 MAX_REGISTERS_RUT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_RUT", 0)) or None
 _INDEX = {name: L.CONTRIBUTION_FIELDS.index(name) for name in L.CONTRIBUTION_FIELDS}
 
@@ -93,9 +95,46 @@ def _grid_store(a: wp.array3d(dtype=wp.float32), row: int, j: int, i: int, plane
     ...
 
 
+@wp.func
+def cell_at(k: int, count_y: int, count_x: int, strip: int, lo: int, hi: int):
+    """(row jj, column ii) of a window's k-th cell when a block's threads walk the window (see STRIP_CONTACT): in
+    strips of ``strip`` columns, each strip row by row (1: the column walk; the window's length: the row walk), or
+    (strip < 0) the band walk: the columns [lo, hi) in contact (``contact_columns``) row by row, then those before
+    them, then those after."""
+    jj = k // count_x
+    ii = k - jj * count_x
+    if strip < 0:
+        # the part k lies in: its first cell, width and first column (selects, one division: the lanes of a warp
+        # agree but at a part's end)
+        band = (hi - lo) * count_y
+        after = band + lo * count_y
+        start = wp.where(k < band, 0, wp.where(k < after, band, after))
+        width = wp.where(k < band, hi - lo, wp.where(k < after, lo, count_x - hi))
+        jj = (k - start) // width
+        ii = wp.where(k < band, lo, wp.where(k < after, 0, hi)) + k - start - jj * width
+    elif strip == 1:  # the column walk, one division
+        ii = k // count_y
+        jj = k - ii * count_y
+    elif strip < count_x:
+        band = strip * count_y
+        strips_full = count_x // strip
+        s = k // band
+        width = wp.where(s < strips_full, strip, count_x - strips_full * strip)
+        r = k - s * band
+        jj = r // width
+        ii = s * strip + r - jj * width
+    return jj, ii
+
+
+# Whether the physics' ``if BRANCHES:`` work (the ops contract) compiles as branches or as its ``ops.where`` twin:
+# the branches skip work (the second part of a sample astride bottom dead centre, the braked shear laws of a driven
+# wheel) but hold more values live, and the fused pass crossed 128 registers with them (measured, README).
+# TERRASIM_WARP_BRANCHES=1 / 0 overrides.
+BRANCHES = os.environ.get("TERRASIM_WARP_BRANCHES", "0") != "0"
+
 OPS = types.SimpleNamespace(
     func=wp.func,
-    branches=True,
+    branches=BRANCHES,
     load=_grid_load,
     load_index=_grid_load_index,
     store=_grid_store,
@@ -173,10 +212,14 @@ class WarpBackend(Backend):
     def kernels(self, samples: int):
         """The shells for ``samples`` sub-cells, built once: contact, rut, fused contact + rut, and the fold of the
         reductions' shares (``finish``)."""
-        if samples in self._kernels:
-            return self._kernels[samples]
+        # a walk's kernel holds only its own work: the band walk's estimate is compiled in where it is the walk
+        band_contact, band_fused = self.strips["contact"] < 0, self.strips["fused"] < 0
+        key = (samples, band_contact, band_fused)
+        if key in self._kernels:
+            return self._kernels[key]
         bodies = self.bodies(samples)
         world_of, wheel_of, cell_column = bodies.world, bodies.wheel, bodies.column
+        contact_columns = bodies.contact_columns
         contribution, cell_leave_rut = bodies.contribution, bodies.leave_rut
         sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
         Contribution = OPS.vector_type(count)
@@ -207,25 +250,6 @@ class WarpBackend(Backend):
             out[w, q] = value
 
         @wp.func
-        def cell_at(k: int, count_y: int, count_x: int, strip: int):
-            # (row jj, column ii) of a window's k-th cell when the window is walked in strips of ``strip`` columns,
-            # each row by row (see STRIP_CONTACT); the last strip holds what is left of the window's length
-            jj = k // count_x
-            ii = k - jj * count_x
-            if strip == 1:  # the column walk, one division (the measured default of the stress evaluation)
-                ii = k // count_y
-                jj = k - ii * count_y
-            elif strip < count_x:
-                band = strip * count_y
-                strips_full = count_x // strip
-                s = k // band
-                width = wp.where(s < strips_full, strip, count_x - strips_full * strip)
-                r = k - s * band
-                jj = r // width
-                ii = s * strip + r - jj * width
-            return jj, ii
-
-        @wp.func
         def start() -> Contribution:
             acc = Contribution()
             for q in range(sums, count):
@@ -250,9 +274,14 @@ class WarpBackend(Backend):
             last = wp.min(first + cells_per_block, count_y * count_x)
             world = world_of(w, height_initial, soil_index, soil_table, height, height, window)
             tyre = wheel_of(w, wheel)
+            lo = int(0)
+            hi = int(0)
+            if band_contact:  # the band walk's columns
+                lo, hi = contact_columns(world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
+                                         soil_table, height, sinkage_max, displaced)
             acc = start()
             for k in range(first + lane, last, wp.block_dim()):
-                jj, ii = cell_at(k, count_y, count_x, strip)
+                jj, ii = cell_at(k, count_y, count_x, strip, lo, hi)
                 column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
                                      sinkage_max, displaced)
                 acc = combine(acc, contribution(column, tyre, cell_size))
@@ -292,9 +321,14 @@ class WarpBackend(Backend):
             last = wp.min(first + cells_per_block, count_y * count_x)
             world = world_of(w, height_initial, soil_index, soil_table, height, height_out, window)
             tyre = wheel_of(w, wheel)
+            lo = int(0)
+            hi = int(0)
+            if band_fused:  # the band walk's columns
+                lo, hi = contact_columns(world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
+                                         soil_table, height, sinkage_max, displaced)
             acc = start()
             for k in range(first + lane, last, wp.block_dim()):
-                jj, ii = cell_at(k, count_y, count_x, strip)
+                jj, ii = cell_at(k, count_y, count_x, strip, lo, hi)
                 # the column's loads and powers once, for the guard, the stress evaluation and the soil update
                 column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
                                      sinkage_max, displaced)
@@ -303,9 +337,9 @@ class WarpBackend(Backend):
                                height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
             reduce_block(acc, w, block, lane, partial)
 
-        self._kernels[samples] = types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel,
+        self._kernels[key] = types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel,
                                                        finish=finish_kernel)
-        return self._kernels[samples]
+        return self._kernels[key]
 
     def section_kernel(self, candidates: int):
         """One multisection round per world (``physics/section.py``), built once per candidate count."""
@@ -339,7 +373,7 @@ class WarpBackend(Backend):
         strip width in ``self.strips``."""
         worlds, count_y, count_x = a.window_shape
         strip = self.strips[walk]
-        strip = count_x if strip <= 0 else min(strip, count_x)
+        strip = count_x if strip == 0 else (-1 if strip < 0 else min(strip, count_x))
         cells_per_block, blocks = self._blocks(a)
         partial = self._partials.get((worlds, blocks))
         if partial is None:  # kept: a captured graph reuses it, and allocation cannot happen inside a capture

@@ -206,6 +206,30 @@ def make_wheel_contact(ops, laws, samples: int = 2):
             soil_table[wt, sid, L.SOIL_SHEAR_RATE], soil_table[wt, sid, L.SOIL_LAW], soil_table[wt, sid, L.SOIL_DAMPING],
             soil_table[wt, sid, L.SOIL_C0], soil_table[wt, sid, L.SOIL_C1], soil_table[wt, sid, L.SOIL_C2])
 
+    @ops.func
+    def contact_columns(world: World, tyre: WheelRow, cell_size: float, count_y: int, count_x: int,
+                        height_initial: ops.array3d_f, soil_index: ops.array3d_i, soil_table: ops.array3d_f,
+                        height_in: ops.array3d_f, sinkage_max_in: ops.array3d_f, displaced_in: ops.array3d_f):
+        """The window columns [lo, hi) the rim presses, estimated once per thread from the column under the axle:
+        from the exit, where the rim has risen by the rebound behind bottom dead centre, to the entry, where it meets
+        the surface ahead, with a cell's margin each side. Only the order in which a shell walks the cells uses it
+        (the band first, so the lanes of a warp agree on ``cell_may_touch``): every cell is still walked and
+        guarded, and a poor estimate costs time, never a result."""
+        radius = tyre[L.WHEEL_RADIUS]
+        axle_ii = ops.min(ops.max(int(tyre[L.WHEEL_OFFSET_X] / cell_size), 0), count_x - 1)
+        axle_jj = ops.min(ops.max(int(tyre[L.WHEEL_OFFSET_Y] / cell_size), 0), count_y - 1)
+        column = cell_column(world, tyre, axle_jj, axle_ii, cell_size, height_initial, soil_index, soil_table,
+                             height_in, sinkage_max_in, displaced_in)
+        clearance = tyre[L.WHEEL_AXLE_HEIGHT] - column[L.COLUMN_SURFACE]  # the axle above the surface
+        ahead = ops.sqrt(ops.max(radius * radius - clearance * clearance, 0.0))
+        # behind, the rim leaves the rebounded surface where it has risen by u + (bottom depth - memory)
+        rise = ops.min(ops.max(column[L.COLUMN_REBOUND_REAR] + column[L.COLUMN_BOTTOM_DEPTH]
+                               - column[L.COLUMN_MEMORY_REAR], 0.0), radius)
+        behind = ops.sqrt(rise * (2.0 * radius - rise))
+        lo = ops.min(ops.max(int((tyre[L.WHEEL_OFFSET_X] - behind) / cell_size) - 1, 0), count_x)
+        hi = ops.min(ops.max(int((tyre[L.WHEEL_OFFSET_X] + ahead) / cell_size) + 2, lo), count_x)
+        return lo, hi
+
     # --- the contact guard and the stress evaluation --------------------------------------------------------------
     @ops.func
     def cell_may_touch(column: Column, tyre: WheelRow, cell_size: float) -> float:
@@ -434,7 +458,8 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         ops.store(displaced_out, wo, j, i, plane, slip_total)
         return 0
 
-    return types.SimpleNamespace(world=world_of, wheel=wheel_of, column=cell_column, contact=cell_contact,
+    return types.SimpleNamespace(world=world_of, wheel=wheel_of, contact_columns=contact_columns, column=cell_column,
+                                 contact=cell_contact,
                                  contact_at=contact_at,
                                  contribution=cell_contribution, leave_rut=cell_leave_rut, may_touch=cell_may_touch,
                                  no_contact=no_contact)
