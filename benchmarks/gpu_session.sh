@@ -56,22 +56,21 @@ case "$1" in
     TERRASIM_WARP_FAST_MATH=0 timeout "${2:-150}" python3 -m benchmarks roofline --devices cuda:0 --backends warp \
       --out "$OUT/no_fast_math" > "$OUT/no_fast_math.txt" 2>&1; tail -14 "$OUT/no_fast_math.txt" ;;
   walks)
-    # the walks of a window beside the defaults, in one call: Warp's strip widths for the stress and fused kernels
-    # (TERRASIM_WARP_STRIP_CONTACT / _FUSED, 0 = whole rows), register caps (TERRASIM_WARP_MAX_REGISTERS_*, 0 = the
-    # compiler's choice), Taichi's lanes per row (TERRASIM_TAICHI_LANES_*), then
-    # 64 multisection candidates (TERRASIM_SECTION_*) for the single solve; one summary line per row in walks.txt,
-    # written as each variant ends
+    # the walks of a window beside the defaults, in one call: Warp's walks for the stress and fused kernels
+    # (TERRASIM_WARP_STRIP_CONTACT / _FUSED: 0 = whole rows, 1 = columns, -1 = the band walk, n = strips), register
+    # caps (TERRASIM_WARP_MAX_REGISTERS_*, 0 = the compiler's choice), Taichi's lanes per row (TERRASIM_TAICHI_LANES_*),
+    # then 64 multisection candidates (TERRASIM_SECTION_*) for the single solve; one summary line per row in
+    # walks.txt, written as each variant ends
     export PYTHONPATH=/tmp/site:$R
     summary() { (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$1") >> "$OUT/walks.txt" 2>&1; rm -rf "$1"; }
-    for pair in "0 0" "1 0" "1 8" "1 4" "8 8"; do
+    for pair in "1 -1" "1 0" "-1 -1" "1 8" "0 0"; do
       set -- $pair
       TERRASIM_WARP_STRIP_CONTACT=$1 TERRASIM_WARP_STRIP_FUSED=$2 timeout 100 python3 -m benchmarks roofline \
         --devices cuda:0 --backends warp --out "$OUT/strip_$1_$2" > /dev/null 2>&1; summary "$OUT/strip_$1_$2"
     done
-    # register caps (contact, fused, soil update; 0 = the compiler's 128, 128, 72): the soil update at 64 (8 blocks
-    # an SM instead of 7; ptxas spills 32 bytes), the two reductions at 96 (5 blocks instead of 4; spills of 52 and
-    # 80 bytes)
-    for triple in "0 0 64" "96 96 0"; do
+    # register caps (contact, fused, soil update; 0 = ptxas's choice, the defaults are 128, 128 and ptxas's 72): the
+    # compiler's own, the soil update at 64 (8 blocks an SM instead of 7), the two reductions at 96 (5 blocks, spills)
+    for triple in "0 0 0" "128 128 64" "96 96 0"; do
       set -- $triple
       TERRASIM_WARP_MAX_REGISTERS_CONTACT=$1 TERRASIM_WARP_MAX_REGISTERS_FUSED=$2 TERRASIM_WARP_MAX_REGISTERS_RUT=$3 \
         timeout 100 python3 -m benchmarks roofline --devices cuda:0 --backends warp --out "$OUT/registers_$1_$2_$3" \
