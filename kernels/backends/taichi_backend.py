@@ -28,8 +28,7 @@ except ImportError as error:  # pragma: no cover - taichi is a required dependen
                                   "(wheels exist for Python 3.8-3.12)") from error
 
 # A small problem is spread over about this many CUDA threads, a row's lanes taking at least ROW_PART_MIN cells
-# each; a large batch runs LANES_CONTACT lanes per row in the stress evaluation and LANES_FUSED in the fused pass
-# and the soil update.
+# each; a large batch runs LANES_CONTACT lanes per row in the stress evaluation and LANES_FUSED in the fused pass.
 # With one lane per row a warp's 32 threads read 32 rows (32 cache lines a load) but agree on which cells the rim
 # presses (the band in contact runs across the rows); interleaved lanes read neighbouring cells of a row, and 8 of
 # them fill a 32-byte sector. The fused pass also stores 5 fields a cell, and its loads and stores are what the
@@ -290,18 +289,16 @@ class TaichiBackend(Backend):
         def rut_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                        sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
                        height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
-                       displaced_out: F3, worlds: ti.i32, count_y: ti.i32, count_x: ti.i32, lanes: ti.i32):
-            # the fused pass's threads (a row's interleaved lanes): the world's and wheel's rows once per thread,
-            # not once per cell (the profile counted 2.6x Warp's instructions a cell with one cell a thread)
-            for w, jj, lane in ti.ndrange(worlds, count_y, lanes):
+                       displaced_out: F3, worlds: ti.i32, count_y: ti.i32, count_x: ti.i32):
+            # a thread per cell, its world's rows looked up per cell: given the fused pass's row lanes instead (the
+            # lookups once per thread) it ran 0.70x as fast on an H100 (issue 8, stop 19)
+            for w, jj, ii in ti.ndrange(worlds, count_y, count_x):
                 world = world_of(w, height_initial, soil_index, soil_table, height, height_out, window)
                 tyre = wheel_of(w, wheel)
-                for step in range((count_x - lane + lanes - 1) // lanes):
-                    ii = lane + step * lanes
-                    column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table,
-                                         height, sinkage_max, displaced)
-                    cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
-                                   height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
+                column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
+                                     sinkage_max, displaced)
+                cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
+                               height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
 
         @ti.kernel
         def fused_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
@@ -416,7 +413,7 @@ class TaichiBackend(Backend):
         self.kernels(samples).rut(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height,
                                   a.sinkage_max, a.pressure_max, a.recovery, a.displaced, a.wheel, a.window,
                                   out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced,
-                                  worlds, count_y, count_x, self._lanes(a, self.lanes["fused"]))
+                                  worlds, count_y, count_x)
 
     def contact_and_leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> np.ndarray:
         sums = self.from_numpy(_reduction_start(arguments.window_shape[0]))

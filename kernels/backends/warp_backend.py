@@ -48,8 +48,9 @@ STRIP_CONTACT = int(os.environ.get("TERRASIM_WARP_STRIP_CONTACT", 1))
 STRIP_FUSED = int(os.environ.get("TERRASIM_WARP_STRIP_FUSED", -1))
 # Registers a thread may use in the stress evaluation, the fused pass and the soil update (CUDA's __maxnreg__): 128
 # for the two reductions, so 4 blocks of 128 threads fit an SM (ptxas's own choice sways between 124 and 152 as the
-# code around the cell loop changes; at 128 it spills nothing, ``python -m benchmarks ptx``), the soil update's own
-# choice (72). TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED / _RUT set them, 0 leaves them to ptxas.
+# code around the cell loop changes; the fused pass spills 44 bytes at 128, ``python -m benchmarks ptx``: the cap
+# made it 1.06x faster on an H100), the soil update's own choice (72). TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED /
+# _RUT set them, 0 leaves them to the compiler (which took 96 for the stress evaluation at ca6ca6a: time both).
 MAX_REGISTERS_CONTACT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_CONTACT", 128)) or None
 MAX_REGISTERS_FUSED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_FUSED", 128)) or None
 MAX_REGISTERS_RUT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_RUT", 0)) or None
@@ -128,9 +129,10 @@ def cell_at(k: int, count_y: int, count_x: int, strip: int, lo: int, hi: int):
 
 # Whether the physics' ``if BRANCHES:`` work (the ops contract) compiles as branches or as its ``ops.where`` twin:
 # the branches skip work (the second part of a sample astride bottom dead centre, the braked shear laws of a driven
-# wheel) but hold more values live, and the fused pass crossed 128 registers with them (measured, README).
-# TERRASIM_WARP_BRANCHES=1 / 0 overrides.
-BRANCHES = os.environ.get("TERRASIM_WARP_BRANCHES", "0") != "0"
+# wheel) but hold more values live: uncapped, the fused pass took 144-149 registers with them (3 blocks an SM) and
+# was 12 % slower. Under the 128-register caps below they win or tie (H100, one call: stress evaluation 1.06x,
+# fused pass 1.00x, 4096 solves 1.09x against the ``where`` side). TERRASIM_WARP_BRANCHES=0 / 1 overrides.
+BRANCHES = os.environ.get("TERRASIM_WARP_BRANCHES", "1") != "0"
 
 OPS = types.SimpleNamespace(
     func=wp.func,
