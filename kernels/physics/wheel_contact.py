@@ -206,6 +206,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
             soil_table[wt, sid, L.SOIL_SHEAR_RATE], soil_table[wt, sid, L.SOIL_LAW], soil_table[wt, sid, L.SOIL_DAMPING],
             soil_table[wt, sid, L.SOIL_C0], soil_table[wt, sid, L.SOIL_C1], soil_table[wt, sid, L.SOIL_C2])
 
+    # --- the order a shell walks a window in (once per thread) ----------------------------------------------------
     @ops.func
     def contact_columns(world: World, tyre: WheelRow, cell_size: float, count_y: int, count_x: int,
                         height_initial: ops.array3d_f, soil_index: ops.array3d_i, soil_table: ops.array3d_f,
@@ -221,7 +222,8 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         column = cell_column(world, tyre, axle_jj, axle_ii, cell_size, height_initial, soil_index, soil_table,
                              height_in, sinkage_max_in, displaced_in)
         clearance = tyre[L.WHEEL_AXLE_HEIGHT] - column[L.COLUMN_SURFACE]  # the axle above the surface
-        ahead = ops.sqrt(ops.max(radius * radius - clearance * clearance, 0.0))
+        # (an axle below the surface: the whole front half of the rim is in the soil)
+        ahead = ops.where(clearance > 0.0, ops.sqrt(ops.max(radius * radius - clearance * clearance, 0.0)), radius)
         # behind, the rim leaves the rebounded surface where it has risen by u + (bottom depth - memory)
         rise = ops.min(ops.max(column[L.COLUMN_REBOUND_REAR] + column[L.COLUMN_BOTTOM_DEPTH]
                                - column[L.COLUMN_MEMORY_REAR], 0.0), radius)
