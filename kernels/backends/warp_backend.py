@@ -225,6 +225,7 @@ class WarpBackend(Backend):
         contribution, cell_leave_rut = bodies.contribution, bodies.leave_rut
         sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
         Contribution = OPS.vector_type(count)
+        World, WheelRow = OPS.index_vector_type(L.WORLD_COUNT), OPS.vector_type(L.WHEEL_COLUMNS)
 
         @wp.func
         def reduce_block(acc: Contribution, w: int, block: int, lane: int, partial: F3):
@@ -252,6 +253,19 @@ class WarpBackend(Backend):
             out[w, q] = value
 
         @wp.func
+        def walk_columns(band: bool, world: World, tyre: WheelRow, cell_size: float, count_y: int, count_x: int,
+                         height_initial: F3, soil_index: I3, soil_table: F3, height: F3, sinkage_max: F3,
+                         displaced: F3):
+            # the band walk's columns (``contact_columns``) where the kernel walks the band, else (0, 0); ``band`` is
+            # the kernel's constant, so the other walks' kernels compile the estimate out
+            lo = int(0)
+            hi = int(0)
+            if band:
+                lo, hi = contact_columns(world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
+                                         soil_table, height, sinkage_max, displaced)
+            return lo, hi
+
+        @wp.func
         def start() -> Contribution:
             acc = Contribution()
             for q in range(sums, count):
@@ -276,11 +290,8 @@ class WarpBackend(Backend):
             last = wp.min(first + cells_per_block, count_y * count_x)
             world = world_of(w, height_initial, soil_index, soil_table, height, height, window)
             tyre = wheel_of(w, wheel)
-            lo = int(0)
-            hi = int(0)
-            if band_contact:  # the band walk's columns
-                lo, hi = contact_columns(world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
-                                         soil_table, height, sinkage_max, displaced)
+            lo, hi = walk_columns(band_contact, world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
+                                  soil_table, height, sinkage_max, displaced)
             acc = start()
             for k in range(first + lane, last, wp.block_dim()):
                 jj, ii = cell_at(k, count_y, count_x, strip, lo, hi)
@@ -323,11 +334,8 @@ class WarpBackend(Backend):
             last = wp.min(first + cells_per_block, count_y * count_x)
             world = world_of(w, height_initial, soil_index, soil_table, height, height_out, window)
             tyre = wheel_of(w, wheel)
-            lo = int(0)
-            hi = int(0)
-            if band_fused:  # the band walk's columns
-                lo, hi = contact_columns(world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
-                                         soil_table, height, sinkage_max, displaced)
+            lo, hi = walk_columns(band_fused, world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
+                                  soil_table, height, sinkage_max, displaced)
             acc = start()
             for k in range(first + lane, last, wp.block_dim()):
                 jj, ii = cell_at(k, count_y, count_x, strip, lo, hi)
