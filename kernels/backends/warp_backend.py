@@ -130,7 +130,7 @@ def cell_at(k: int, count_y: int, count_x: int, strip: int, lo: int, hi: int):
 # Whether the physics' ``if BRANCHES:`` work (the ops contract) compiles as branches or as its ``ops.where`` twin:
 # the branches skip work (the second part of a sample astride bottom dead centre, the braked shear laws of a driven
 # wheel) but hold more values live: uncapped, the fused pass took 144-149 registers with them (3 blocks an SM) and
-# was 12 % slower. Under the 128-register caps below they win or tie (H100, one call: stress evaluation 1.06x,
+# was about 11 % slower. Under the 128-register caps below they win or tie (H100, one call: stress evaluation 1.06x,
 # fused pass 1.00x, 4096 solves 1.09x against the ``where`` side). TERRASIM_WARP_BRANCHES=0 / 1 overrides.
 BRANCHES = os.environ.get("TERRASIM_WARP_BRANCHES", "1") != "0"
 
