@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # One GPU session on the lent device machine (see README "GPU"): install the carried wheels, then run the part named
 # by $1 (tests [limit] [paths under the repo], bench [limit], roofline [limit] [backends] [tag], baseline DIR [limit]
-# [backends], no-fast-math [limit],
-# walks, profile [limit] or extra [limits]) with its output under $OUT. Each step has its own time limit so a call returns its files.
+# [backends], no-fast-math [limit], walks, profile [limit], source [limit] [kernels] or extra [limits]) with its output
+# under $OUT. Each step has its own time limit so a call returns its files.
 set -u
 R=$PWD
 ls /tmp/site >/dev/null 2>&1 || (cd /tmp/gw && for f in *.part00; do cat "${f%.part00}".part* > "${f%.part00}"; done \
@@ -100,6 +100,25 @@ case "$1" in
         python3 -m benchmarks.kernel_probe $backend cuda:0 4096 > "$OUT/ncu_$backend.txt" 2>&1
       grep -E "^  [a-z_]|Duration|Throughput|Registers|Achieved Occ|Theoretical Occ|Warp Cycles|Issued Ipc|Block Size|Grid Size|Executed Ipc|Stall|Local|Executed Instructions  " "$OUT/ncu_$backend.txt" | cut -c1-140 | head -90
     done ;;
+  source)
+    # Nsight Compute's source counters of Warp's cell kernels (instructions executed and thread instructions per SASS
+    # instruction, with the CUDA line each came from: lineinfo on), one launch each, and the generated CUDA files, whose
+    # comments name the Python line of each statement; ``python -m benchmarks.source_profile $OUT`` sums them by line
+    export PYTHONPATH=/tmp/site:$R
+    for kernel in ${3:-fused contact rut}; do
+      TERRASIM_WARP_LINEINFO=1 timeout "${2:-100}" /usr/local/cuda/bin/ncu --section SourceCounters \
+        --section LaunchStats --import-source yes -k regex:"${kernel}_kernel" --launch-skip 1 --launch-count 1 \
+        -f -o "$OUT/src_$kernel" python3 -m benchmarks.kernel_probe warp cuda:0 4096 > "$OUT/ncu_src_$kernel.txt" 2>&1
+      /usr/local/cuda/bin/ncu -i "$OUT/src_$kernel.ncu-rep" --page source --csv --print-source sass \
+        > "$OUT/src_${kernel}_sass.csv" 2> "$OUT/src_${kernel}_sass.err"
+      /usr/local/cuda/bin/ncu -i "$OUT/src_$kernel.ncu-rep" --page source --csv --print-source cuda \
+        > "$OUT/src_${kernel}_cuda.csv" 2> "$OUT/src_${kernel}_cuda.err"
+      /usr/local/cuda/bin/ncu -i "$OUT/src_$kernel.ncu-rep" --page details --csv > "$OUT/src_${kernel}_details.csv" 2>&1
+      wc -c "$OUT"/src_${kernel}_*; head -c 600 "$OUT/src_${kernel}_sass.csv"; cat "$OUT/src_${kernel}_sass.err" | head -5
+    done
+    mkdir -p "$OUT/cu" && cp ~/.cache/warp/*/wp_*kernels*/*.cu "$OUT/cu/" 2>/dev/null
+    # one file back (a call returns a handful): the CSVs, the ncu logs and the CUDA sources
+    (cd "$OUT" && tar czf source.tgz src_*.csv ncu_src_*.txt cu && rm -rf src_* ncu_src_* cu) ;;
   extra)
     export PYTHONPATH=/tmp/site:$R
     timeout "${2:-150}" python3 -m benchmarks scm-rig --devices cuda:0 --backends warp --out "$OUT/scm" \

@@ -6,8 +6,9 @@ The ``ops`` contract (each backend binds these names):
 - ``func``: decorator that compiles a physics function (identity for NumPy, ``wp.func``, ``ti.func``);
 - grids: ``load(array, row, j, i, plane)``, ``load_index`` (of an int32 grid) and ``store(array, row, j, i, plane,
   value)``: cell (j, i) of a row of a (rows, cells in y, cells in x) grid, ``plane`` = j (cells in x) + i its offset
-  in the row; a shell addresses it as it likes (NumPy and Taichi by index, Warp at the flat offset); the small
-  tables (wheel, soil, window) are indexed directly;
+  in the row; a shell addresses it as it likes (NumPy and Taichi by index, Warp at the flat offset);
+  ``table(array, row, item, column)``: an entry of the soil table (rows, soils, SOIL_COLUMNS), addressed the same
+  way; the other small tables (wheel, window) are indexed directly;
 - math: ``where(cond, a, b)``, ``min``, ``max``, ``abs``, ``sqrt``, ``sin``, ``cos``, ``asin``, ``acos``, ``atan2``,
   ``exp``, ``pow``, and ``real(i)`` (an integer index as a float);
 - types: ``vector_type(n)`` (a fixed-size float vector: its constructor builds the value), ``index_vector_type(n)``

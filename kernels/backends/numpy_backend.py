@@ -22,12 +22,17 @@ def _grid_store(array, row, j, i, plane, value):
     array[row, j, i] = value
 
 
+def _table_entry(table, row, item, column):
+    return table[row, item, column]
+
+
 OPS = types.SimpleNamespace(
     func=lambda function: function,
     branches=False,  # elementwise over whole arrays: the physics takes its ``ops.where`` paths
     load=_grid_load,
     load_index=_grid_load,
     store=_grid_store,
+    table=_table_entry,
     where=np.where,
     min=np.minimum,
     max=np.maximum,

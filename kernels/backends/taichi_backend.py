@@ -91,12 +91,18 @@ def _grid_store(array: ti.template(), row, j, i, plane, value):
     array[row, j, i] = value
 
 
+@ti.func
+def _table_entry(table: ti.template(), row, item, column):
+    return table[row, item, column]
+
+
 OPS = types.SimpleNamespace(
     func=ti.func,
     branches=True,
     load=_grid_load,
     load_index=_grid_load,
     store=_grid_store,
+    table=_table_entry,
     where=ti.select,
     min=ti.min,
     max=ti.max,

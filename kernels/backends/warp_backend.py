@@ -17,6 +17,8 @@ from terrasim.kernels import layout as L
 from terrasim.kernels.backends.base import POINTWISE_LAWS, RESULTANT_FUNCTIONS, Backend, LaunchArguments
 from terrasim.kernels.backends.base import reduction_start as _reduction_start
 from terrasim.kernels.backends.multisection import DeviceSolver
+from terrasim.kernels.physics.laws import make_laws
+from terrasim.kernels.physics.wheel_contact import make_wheel_contact
 from terrasim.kernels.physics.section import make_section_round
 
 try:
@@ -26,15 +28,20 @@ except ImportError as error:  # pragma: no cover - warp-lang is a required depen
 
 wp.config.log_level = wp.LOG_WARNING  # no start-up banner or module-load lines in the user's output
 
-CELLS_PER_BLOCK = 2048  # the most window cells one block reduces (16 per thread at 128 threads)
-BLOCK_DIM = 128
+# The most window cells one block reduces (16 per thread at 128 threads), and its threads: each thread works out its
+# world, wheel and band once and takes part in one block reduction, so fewer, longer shares spend less on those
+# (TERRASIM_WARP_CELLS_PER_BLOCK / _BLOCK_DIM set them, to time).
+CELLS_PER_BLOCK = int(os.environ.get("TERRASIM_WARP_CELLS_PER_BLOCK", 2048))
+BLOCK_DIM = int(os.environ.get("TERRASIM_WARP_BLOCK_DIM", 128))
 # A small problem (one wheel: ~4000 cells) is spread to about this many blocks per SM, down to one cell per thread,
 # instead of 2048 cells a block on two SMs; a large batch fills the GPU with whole blocks either way.
 BLOCKS_PER_SM = 8
 # CUDA's fast intrinsics (__powf, __expf, __sinf, approximate division and sqrt: a few ulp) in the cell kernels, as
 # Taichi compiles by default; TERRASIM_WARP_FAST_MATH=0 turns them off (the CPU is never affected).
 FAST_MATH = os.environ.get("TERRASIM_WARP_FAST_MATH", "1") != "0"
-KERNEL_OPTIONS = {"fast_math": FAST_MATH}
+# TERRASIM_WARP_LINEINFO=1 compiles the cell kernels with line info, for a profiler's source view (``gpu_session.sh
+# source``): the same machine code, each instruction tagged with its line of the generated CUDA.
+KERNEL_OPTIONS = {"fast_math": FAST_MATH, "lineinfo": os.environ.get("TERRASIM_WARP_LINEINFO", "0") == "1"}
 # How a block's threads walk a window on CUDA (``cell_at``): in strips of ``strip`` window columns, each strip row by
 # row (strips as long as the window: the row walk; strips of 1: the column walk), or (-1) the band walk: the columns
 # in contact first (``contact_columns``), then the rest, each part row by row. The cells in contact are a band across
@@ -63,10 +70,28 @@ def _real(index: int) -> float:
 
 
 @wp.func
+def _divide(n: int, d: int):
+    """(n // d, n % d) for n >= 0 and d >= 1, without an integer division (a software routine of about 25
+    instructions on a GPU, per cell): the quotient of a float reciprocal, off by at most a few, then corrected
+    exactly."""
+    q = int(float(n) / float(d))
+    r = n - q * d
+    while r >= d:
+        q += 1
+        r -= d
+    while r < 0:
+        q -= 1
+        r += d
+    return q, r
+
+
+@wp.func
 def _world_row(w: int, count: int) -> int:
-    # the plain modulo, once per thread (``world_of``): when it ran per cell, branching around it (Taichi's
-    # ``_world_row``) took the fused pass from 173 to 211 registers and 1.33e10 to 9.0e9 cells/s on an H200
-    return w % count
+    # w % count once per thread (``world_of``), by ``_divide``: five modulos a thread, each a software division.
+    # (When it ran per cell, branching around it, as Taichi's ``_world_row`` does, took the fused pass from 173 to
+    # 211 registers and 1.33e10 to 9.0e9 cells/s on an H200.)
+    quotient, remainder = _divide(w, count)
+    return remainder
 
 
 # A grid array's element (row, j, i) at its flat offset, in unsigned 32 bits: the row's start (row times the cells of
@@ -96,34 +121,55 @@ def _grid_store(a: wp.array3d(dtype=wp.float32), row: int, j: int, i: int, plane
     ...
 
 
+# A soil table's entry (row, soil, column) at its flat offset, the column's stride the constant SOIL_COLUMNS: a
+# cell's constants then load at fixed offsets from one address, not each through its own 64-bit index arithmetic
+# (about two instructions a constant, fourteen a cell). The table is contiguous, (rows, soils, SOIL_COLUMNS)
+# (``_contiguous_grids`` checks it) and its indices lie in it (``make_terrain`` checks the soil map). The tape
+# reads it through ``_table_entry_indexed``, which has an adjoint (``contact_jacobian`` differentiates the table).
+@wp.func_native(f"return (a.data + (size_t)(((unsigned int)row * (unsigned int)a.shape[1] + (unsigned int)item) * "
+                f"{L.SOIL_COLUMNS}u))[column];")
+def _table_entry(a: wp.array3d(dtype=wp.float32), row: int, item: int, column: int) -> float:
+    ...
+
+
+@wp.func
+def _table_entry_indexed(a: wp.array3d(dtype=wp.float32), row: int, item: int, column: int) -> float:
+    return a[row, item, column]
+
+
 @wp.func
 def cell_at(k: int, count_y: int, count_x: int, strip: int, lo: int, hi: int):
     """(row jj, column ii) of a window's k-th cell when a block's threads walk the window (see STRIP_CONTACT): in
     strips of ``strip`` columns, each strip row by row (1: the column walk; the window's length: the row walk), or
     (strip < 0) the band walk: the columns [lo, hi) in contact (``contact_columns``) row by row, then those before
     them, then those after."""
-    jj = k // count_x
-    ii = k - jj * count_x
+    jj = int(0)
+    ii = int(0)
     if strip < 0:
-        # the part k lies in: its first cell, width and first column (selects, one division: the lanes of a warp
-        # agree but at a part's end)
+        # the part k lies in: its first cell, width and first column (selects: the lanes of a warp agree but at a
+        # part's end)
         band = (hi - lo) * count_y
         after = band + lo * count_y
         start = wp.where(k < band, 0, wp.where(k < after, band, after))
         width = wp.where(k < band, hi - lo, wp.where(k < after, lo, count_x - hi))
-        jj = (k - start) // width
-        ii = wp.where(k < band, lo, wp.where(k < after, 0, hi)) + k - start - jj * width
-    elif strip == 1:  # the column walk, one division
-        ii = k // count_y
-        jj = k - ii * count_y
+        row, rest = _divide(k - start, width)
+        jj = row
+        ii = wp.where(k < band, lo, wp.where(k < after, 0, hi)) + rest
+    elif strip == 1:  # the column walk
+        column, row = _divide(k, count_y)
+        jj = row
+        ii = column
     elif strip < count_x:
-        band = strip * count_y
-        strips_full = count_x // strip
-        s = k // band
+        s, r = _divide(k, strip * count_y)
+        strips_full = count_x // strip  # the thread's (the compiler hoists it)
         width = wp.where(s < strips_full, strip, count_x - strips_full * strip)
-        r = k - s * band
-        jj = r // width
-        ii = s * strip + r - jj * width
+        row, rest = _divide(r, width)
+        jj = row
+        ii = s * strip + rest
+    else:  # the row walk
+        row, column = _divide(k, count_x)
+        jj = row
+        ii = column
     return jj, ii
 
 
@@ -140,6 +186,7 @@ OPS = types.SimpleNamespace(
     load=_grid_load,
     load_index=_grid_load_index,
     store=_grid_store,
+    table=_table_entry,
     where=wp.where,
     min=wp.min,
     max=wp.max,
@@ -162,6 +209,9 @@ OPS = types.SimpleNamespace(
     array2d_i=wp.array2d(dtype=wp.int32),
     array3d_i=wp.array3d(dtype=wp.int32),
 )
+
+# The tape's ops: the soil table through Warp's own indexing, whose adjoint the table's gradients need
+OPS_TAPE = types.SimpleNamespace(**{**vars(OPS), "table": _table_entry_indexed})
 
 F1 = wp.array(dtype=wp.float32)
 F3 = wp.array3d(dtype=wp.float32)
@@ -225,20 +275,27 @@ class WarpBackend(Backend):
         contribution, cell_leave_rut = bodies.contribution, bodies.leave_rut
         sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
         Contribution = OPS.vector_type(count)
+        Sums, Maxima = OPS.vector_type(sums), OPS.vector_type(count - sums)
         World, WheelRow = OPS.index_vector_type(L.WORLD_COUNT), OPS.vector_type(L.WHEEL_COLUMNS)
 
         @wp.func
         def reduce_block(acc: Contribution, w: int, block: int, lane: int, partial: F3):
             # the block's share, written to its own slot: ``finish_kernel`` folds the blocks in a fixed order, so a
             # solve gives the same bits every time (float atomics would add in whatever order the blocks finish)
-            tile = wp.tile(acc)
-            total = wp.tile_sum(tile, axis=1)
-            most = wp.tile_reduce(wp.max, tile, axis=1)
+            # (the sums and the maxima in tiles of their own: each reduction then runs over its own fields only)
+            summed = Sums()
+            for q in range(sums):
+                summed[q] = acc[q]
+            largest = Maxima()
+            for q in range(sums, count):
+                largest[q - sums] = acc[q]
+            total = wp.tile_sum(wp.tile(summed), axis=1)
+            most = wp.tile_reduce(wp.max, wp.tile(largest), axis=1)
             if lane == 0:
                 for q in range(sums):
                     partial[w, block, q] = total[q]
                 for q in range(sums, count):
-                    partial[w, block, q] = most[q]
+                    partial[w, block, q] = most[q - sums]
 
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
         def finish_kernel(partial: F3, out: F2):
@@ -314,8 +371,7 @@ class WarpBackend(Backend):
             world = world_of(w, height_initial, soil_index, soil_table, height, height_out, window)
             tyre = wheel_of(w, wheel)
             for k in range(first + lane, last, wp.block_dim()):
-                jj = k // count_x
-                ii = k - jj * count_x
+                jj, ii = _divide(k, count_x)
                 column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
                                      sinkage_max, displaced)
                 cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
@@ -397,7 +453,10 @@ class WarpBackend(Backend):
 
     def _state_inputs(self, a: LaunchArguments, *, rut: bool):
         grids = [a.height_initial, a.soil_index, a.height, a.sinkage_max, a.displaced]
-        _contiguous_grids(grids + ([a.pressure_max, a.recovery] if rut else []))
+        _contiguous_grids(grids + ([a.pressure_max, a.recovery] if rut else []) + [a.soil_table])
+        if a.soil_table.shape[2] != L.SOIL_COLUMNS:  # _table_entry's stride
+            raise ValueError(f"a soil table of shape {a.soil_table.shape}; the cell kernels take (rows, soils, "
+                             f"{L.SOIL_COLUMNS})")
         head = [float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max]
         return head + ([a.pressure_max, a.recovery] if rut else []) + [a.displaced, a.wheel, a.window]
 
@@ -431,7 +490,7 @@ class WarpBackend(Backend):
     def _gradient_kernels(self, samples: int):
         key = ("gradient", samples)
         if key not in self._kernels:
-            cell_contact = self.bodies(samples).contact_at
+            cell_contact = make_wheel_contact(OPS_TAPE, make_laws(OPS_TAPE), samples).contact_at
             sums, top = L.SUM_COUNT, _INDEX["pressure_max"]
 
             @wp.func

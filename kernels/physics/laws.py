@@ -16,9 +16,8 @@ def make_laws(ops) -> types.SimpleNamespace:
     def power(base: float, exponent: float) -> float:
         """max(base, 0)^exponent (0^0 = 1) without evaluating pow at 0: Warp's adjoint of pow(0, y) is a NaN
         (log 0 times 0), which would poison every gradient the tape takes through a cell out of contact."""
-        positive = ops.where(base > 0.0, 1.0, 0.0)
-        at_zero = ops.where(exponent == 0.0, 1.0, 0.0)
-        return positive * ops.pow(ops.max(base, 1e-30), exponent) + (1.0 - positive) * at_zero
+        # selects, not products with 0/1 flags: the same values, two instructions a power fewer on a GPU
+        return ops.where(base > 0.0, ops.pow(ops.max(base, 1e-30), exponent), ops.where(exponent == 0.0, 1.0, 0.0))
 
     @ops.func
     def pressure_loading(sinkage: float, modulus: float, exponent: float) -> float:
@@ -54,9 +53,15 @@ def make_laws(ops) -> types.SimpleNamespace:
                                unloading_exponent)
 
     @ops.func
+    def slippage_swept(swept: float, sine_entry: float, sine_angle: float, kappa: float, radius: float) -> float:
+        """Eqs 10, 13 from their parts: the angle the rim swept from theta to the entry, theta_f - theta, and the
+        sines of the two angles (a shell that has them, or the swept angle without either angle, saves the trig)."""
+        return radius * (swept - kappa * (sine_entry - sine_angle))
+
+    @ops.func
     def slippage(angle: float, entry_angle: float, kappa: float, radius: float) -> float:
         """j = R {(theta_f - theta) - kappa (sin theta_f - sin theta)}, eqs 10, 13 (analytic.laws.slippage)."""
-        return radius * ((entry_angle - angle) - kappa * (ops.sin(entry_angle) - ops.sin(angle)))
+        return slippage_swept(entry_angle - angle, ops.sin(entry_angle), ops.sin(angle), kappa, radius)
 
     @ops.func
     def peak_angle(kappa: float) -> float:
@@ -199,7 +204,7 @@ def make_laws(ops) -> types.SimpleNamespace:
 
     return types.SimpleNamespace(
         pressure_loading=pressure_loading, recovery=recovery, pressure_unloading=pressure_unloading,
-        pressure=pressure, slippage=slippage, peak_angle=peak_angle, shear_strength=shear_strength,
+        pressure=pressure, slippage=slippage, slippage_swept=slippage_swept, peak_angle=peak_angle, shear_strength=shear_strength,
         reverse_onset_slippage=reverse_onset_slippage, shear_stress=shear_stress, slip_sinkage=slip_sinkage,
         shear_stress_scm=shear_stress_scm, janosi_traction=janosi_traction, scm_reverse_shear=scm_reverse_shear,
         damped_pressure=damped_pressure,

@@ -21,6 +21,7 @@ memory the state holds (virgin soil, or the rut of a wheel that ran before).
 """
 
 
+import math
 import types
 
 from terrasim.kernels import layout as L
@@ -34,6 +35,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
     World = ops.index_vector_type(L.WORLD_COUNT)
     assert L.WHEEL_COLUMNS == 11, "wheel_of lists the wheel table's columns one by one"
     inverse_samples = 1.0 / float(samples)
+    full_turn = 2.0 * math.pi
     BRANCHES = ops.branches  # per-thread shells skip the work of the side not taken (the ``ops`` contract)
 
     @ops.func
@@ -122,6 +124,33 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         return value
 
     @ops.func
+    def swept_angle(cos_a: float, sin_a: float, cos_b: float, sin_b: float) -> float:
+        """a + b for two angles in [0, pi], from their cosines and sines: one acos for the sum (the angle-sum
+        identity), not one for each angle."""
+        angle = ops.acos(ops.min(ops.max(cos_a * cos_b - sin_a * sin_b, -1.0), 1.0))
+        return ops.where(sin_a * cos_b + cos_a * sin_b >= 0.0, angle, full_turn - angle)
+
+    @ops.func
+    def peak_slippage(kappa: float, cos_entry: float, radius: float) -> float:
+        """j at a braked wheel's peak angle (eq 13), or at the entry where the peak lies ahead of it, from the cosine
+        of the entry angle."""
+        entry = ops.acos(cos_entry)
+        peak = ops.min(laws.peak_angle(kappa), entry)
+        return laws.slippage(ops.max(peak, 0.0), entry, kappa, radius)
+
+    @ops.func
+    def braked_peak_slippage(kappa: float, cos_entry: float, radius: float) -> float:
+        """``peak_slippage`` for a braked wheel (kappa > 1), else 0: a driven or towed wheel's slippage peaks at the
+        exit. The device shells skip its acos for those (kappa is the wheel's: a thread block's lanes agree)."""
+        value = 0.0
+        if BRANCHES:
+            if kappa > 1.0:
+                value = peak_slippage(kappa, cos_entry, radius)
+        else:
+            value = ops.where(kappa > 1.0, peak_slippage(kappa, cos_entry, radius), 0.0)
+        return value
+
+    @ops.func
     def no_contact() -> Contribution:
         """The contribution of a cell the rim does not press: ``cell_contact``'s value there."""
         return Contribution(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, L.NO_SURFACE)
@@ -182,11 +211,12 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         bekker_width = tyre[L.WHEEL_BEKKER_WIDTH]
         # k = k_c / b + k_phi and k_u = k_c_unload / b + k_phi_unload (analytic.soil.Soil.loading_modulus,
         # unloading_modulus), b the width or SCM's patch 2A/P
-        modulus = soil_table[wt, sid, L.SOIL_K_C] / bekker_width + soil_table[wt, sid, L.SOIL_K_PHI]
-        unloading_modulus = soil_table[wt, sid, L.SOIL_K_C_UNLOAD] / bekker_width + soil_table[wt, sid,
-                                                                                               L.SOIL_K_PHI_UNLOAD]
-        exponent = soil_table[wt, sid, L.SOIL_N]
-        unloading_exponent = soil_table[wt, sid, L.SOIL_N_UNLOAD]
+        modulus = ops.table(soil_table, wt, sid, L.SOIL_K_C) / bekker_width \
+            + ops.table(soil_table, wt, sid, L.SOIL_K_PHI)
+        unloading_modulus = ops.table(soil_table, wt, sid, L.SOIL_K_C_UNLOAD) / bekker_width \
+            + ops.table(soil_table, wt, sid, L.SOIL_K_PHI_UNLOAD)
+        exponent = ops.table(soil_table, wt, sid, L.SOIL_N)
+        unloading_exponent = ops.table(soil_table, wt, sid, L.SOIL_N_UNLOAD)
         ground = ops.load(height_initial, world[L.WORLD_MODEL], j, i, plane)
         displaced = ops.load(displaced_in, ws, j, i, plane)
         reference = ground - displaced  # the column's surface before compaction
@@ -202,9 +232,10 @@ def make_wheel_contact(ops, laws, samples: int = 2):
             modulus, exponent, unloading_modulus, unloading_exponent, yield_front, yield_rear,
             laws.recovery(yield_front, unloading_modulus, unloading_exponent),
             laws.recovery(yield_rear, unloading_modulus, unloading_exponent),
-            soil_table[wt, sid, L.SOIL_COHESION], soil_table[wt, sid, L.SOIL_FRICTION],
-            soil_table[wt, sid, L.SOIL_SHEAR_RATE], soil_table[wt, sid, L.SOIL_LAW], soil_table[wt, sid, L.SOIL_DAMPING],
-            soil_table[wt, sid, L.SOIL_C0], soil_table[wt, sid, L.SOIL_C1], soil_table[wt, sid, L.SOIL_C2])
+            ops.table(soil_table, wt, sid, L.SOIL_COHESION), ops.table(soil_table, wt, sid, L.SOIL_FRICTION),
+            ops.table(soil_table, wt, sid, L.SOIL_SHEAR_RATE), ops.table(soil_table, wt, sid, L.SOIL_LAW),
+            ops.table(soil_table, wt, sid, L.SOIL_DAMPING), ops.table(soil_table, wt, sid, L.SOIL_C0),
+            ops.table(soil_table, wt, sid, L.SOIL_C1), ops.table(soil_table, wt, sid, L.SOIL_C2))
 
     # --- the order a shell walks a window in (once per thread) ----------------------------------------------------
     @ops.func
@@ -286,6 +317,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
 
         # The rim meets this column's present surface at the entry angle; the slippage counts from there (eq 10).
         entry = ops.acos(ops.min(ops.max((axle - surface) / radius, -1.0), 1.0))
+        sin_entry = ops.sin(entry)
         peak = ops.min(laws.peak_angle(kappa), entry)
         slippage_peak = ops.where(kappa > 1.0, laws.slippage(ops.max(peak, 0.0), entry, kappa, radius), 0.0)
         sample_area = cell_size * cell_size * inverse_samples * cover
@@ -342,7 +374,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
             # SCM's damping (eq S3): the rim sinks into this column at V tan(theta); 0 for a Muro soil
             sigma = laws.damped_pressure(sigma_static, damping, speed * tangent)
             touching = ops.where(sigma > 0.0, 1.0, 0.0)
-            slip_now = laws.slippage(angle, entry, kappa, radius)
+            slip_now = laws.slippage_swept(entry - angle, sin_entry, sine, kappa, radius)  # (sin theta is ``sine``)
             strength = laws.shear_strength(sigma, cohesion, friction)
             tau = touching * sample_shear(slip_now, angle, peak, slippage_peak, behind, before, radius, strength,
                                           shear_rate, law, kappa)
@@ -437,12 +469,16 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         pressed = in_track * ops.where(sigma > 0.0, 1.0, 0.0)
         memory_new = column[L.COLUMN_MEMORY_REAR]  # max(memory, bottom depth)
         rebound = column[L.COLUMN_REBOUND_REAR]
-        # Slip sinkage from this column's largest |j|: at the exit, or at the braking peak (analytic wheel, SS1).
-        entry = ops.acos(ops.min(ops.max((axle - surface) / radius, -1.0), 1.0))
-        exit_angle = ops.acos(ops.min(ops.max(1.0 - rebound / radius, -1.0), 1.0))
-        peak = ops.min(laws.peak_angle(kappa), entry)
-        slippage_peak = ops.where(kappa > 1.0, laws.slippage(ops.max(peak, 0.0), entry, kappa, radius), 0.0)
-        slippage_most = ops.max(ops.abs(laws.slippage(-exit_angle, entry, kappa, radius)), slippage_peak)
+        # Slip sinkage from this column's largest |j|: at the exit, or at the braking peak (analytic wheel, SS1). At
+        # the exit, theta = -theta_r where the rim has risen by the rebound, eq 10 needs the angle swept from there
+        # to the entry, theta_f + theta_r, and the two sines: one acos for the sum (``swept_angle``), not one each.
+        cos_entry = ops.min(ops.max((axle - surface) / radius, -1.0), 1.0)
+        sin_entry = ops.sqrt(ops.max(1.0 - cos_entry * cos_entry, 0.0))
+        rise = ops.min(ops.max(rebound / radius, 0.0), 2.0)  # 1 - cos theta_r
+        sin_exit = ops.sqrt(rise * (2.0 - rise))  # (1 - cos)(1 + cos): no cancellation at micrometre rebounds
+        slippage_exit = laws.slippage_swept(swept_angle(cos_entry, sin_entry, 1.0 - rise, sin_exit), sin_entry,
+                                            -sin_exit, kappa, radius)
+        slippage_most = ops.max(ops.abs(slippage_exit), braked_peak_slippage(kappa, cos_entry, radius))
         slip_sinkage = laws.slip_sinkage(sigma, slippage_most, column[L.COLUMN_SLIP_COEFFICIENT],
                                          column[L.COLUMN_SLIP_PRESSURE_EXPONENT],
                                          column[L.COLUMN_SLIP_SLIPPAGE_EXPONENT])
