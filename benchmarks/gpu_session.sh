@@ -103,7 +103,8 @@ case "$1" in
   source)
     # Nsight Compute's source counters of Warp's cell kernels (instructions executed and thread instructions per SASS
     # instruction, with the CUDA line each came from: lineinfo on), one launch each, and the generated CUDA files, whose
-    # comments name the Python line of each statement; ``python -m benchmarks.source_profile $OUT`` sums them by line
+    # comments name the Python line of each statement, in $OUT/source.tgz; ``python -m benchmarks.source_profile
+    # source.tgz`` sums them by how often a warp runs each instruction
     export PYTHONPATH=/tmp/site:$R
     for kernel in ${3:-fused contact rut}; do
       TERRASIM_WARP_LINEINFO=1 timeout "${2:-100}" /usr/local/cuda/bin/ncu --section SourceCounters \

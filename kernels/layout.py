@@ -56,6 +56,12 @@ COLUMN_GROUND, COLUMN_DISPLACED, COLUMN_REFERENCE, COLUMN_MEMORY, COLUMN_SURFACE
     COLUMN_SLIP_PRESSURE_EXPONENT, COLUMN_SLIP_SLIPPAGE_EXPONENT = range(len(COLUMN_FIELDS))
 COLUMN_COUNT = len(COLUMN_FIELDS)
 
+# What a cell reads from the float grids for its column (``wheel_contact.cell_loads``, with its soil id), before any
+# arithmetic: a shell may issue the next cell's loads before this cell's work.
+LOAD_FIELDS = ("ground", "displaced", "memory", "surface")
+LOAD_GROUND, LOAD_DISPLACED, LOAD_MEMORY, LOAD_SURFACE = range(len(LOAD_FIELDS))
+LOAD_COUNT = len(LOAD_FIELDS)
+
 # Bracket table of the on-device wheel solve: (worlds, BRACKET_COLUMNS), one row per world: the vertical load [N]
 # and the axle heights [m] between which its balance changes sign (one upload and one download per solve).
 BRACKET_FIELDS = ("load", "low", "high")

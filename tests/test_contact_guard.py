@@ -115,3 +115,24 @@ def test_every_walk_of_the_window_gives_the_same_resultants_and_rut(backend, fro
             assert np.array_equal(other[0], first[0]) and np.array_equal(other[1], first[1]), walk
             for by_first, by_other in zip(first[2], other[2]):
                 assert np.array_equal(by_first, by_other), walk
+
+
+def test_warp_prefetch_changes_no_bit(backend, front_soil, paper_wheel, monkeypatch):
+    """Warp's soil update and fused pass may issue the next cell's loads before a cell's work and stores
+    (``PREFETCH_RUT`` / ``_FUSED``): only the order of the loads moves, so the resultants and the rut keep every
+    bit."""
+    if not hasattr(backend, "prefetch"):
+        pytest.skip("only Warp's shells prefetch")
+    monkeypatch.setattr(backend, "prefetch", dict(backend.prefetch))  # put back after the test
+    for probe, a in _cases(front_soil, paper_wheel, backend, True):
+        runs = []
+        for on in (False, True):
+            backend.prefetch = {"rut": on, "fused": on}
+            out = a.with_state(state_for_worlds(backend, probe.state, 1))
+            fused = backend.contact_and_leave_rut(a, out, 2)
+            rut = a.with_state(state_for_worlds(backend, probe.state, 1))
+            backend.leave_rut(a, rut, 2)
+            runs.append([fused] + [backend.to_numpy(x) for state in (out, rut) for x in (
+                state.height, state.sinkage_max, state.pressure_max, state.recovery, state.displaced)])
+        for without, with_prefetch in zip(*runs):
+            assert np.array_equal(without, with_prefetch)

@@ -173,6 +173,15 @@ def cell_at(k: int, count_y: int, count_x: int, strip: int, lo: int, hi: int):
     return jj, ii
 
 
+# Whether the soil update and the fused pass issue the next cell's grid loads before this cell's work and stores
+# (``cell_loads``, then ``column_of``): the compiler may not move a load above a store (it cannot tell the output
+# arrays from the inputs), so each cell's loads would wait out the memory's latency before its work could start.
+# Cells are distinct, so the order changes no result. The next cell's values stay live through this cell's work:
+# five registers and two indices, which the fused pass, at its cap of 128, spills (120 bytes, ``python -m benchmarks
+# ptx``). TERRASIM_WARP_PREFETCH_RUT / _FUSED = 0 / 1 set each (to time).
+PREFETCH_RUT = os.environ.get("TERRASIM_WARP_PREFETCH_RUT", "1") != "0"
+PREFETCH_FUSED = os.environ.get("TERRASIM_WARP_PREFETCH_FUSED", "1") != "0"
+
 # Whether the physics' ``if BRANCHES:`` work (the ops contract) compiles as branches or as its ``ops.where`` twin:
 # the branches skip work (the second part of a sample astride bottom dead centre, the braked shear laws of a driven
 # wheel) but hold more values live: uncapped, the fused pass took 144-149 registers with them (3 blocks an SM) and
@@ -241,6 +250,7 @@ class WarpBackend(Backend):
         # the CPU's one thread per block walks along x (its cache lines); CUDA takes STRIP_CONTACT and STRIP_FUSED
         self.strips = {"contact": STRIP_CONTACT, "fused": STRIP_FUSED} if self._device.is_cuda else \
             {"contact": 0, "fused": 0}
+        self.prefetch = {"rut": PREFETCH_RUT, "fused": PREFETCH_FUSED}  # (see PREFETCH_RUT)
 
     @property
     def device_solver(self):
@@ -266,11 +276,13 @@ class WarpBackend(Backend):
         reductions' shares (``finish``)."""
         # a walk's kernel holds only its own work: the band walk's estimate is compiled in where it is the walk
         band_contact, band_fused = self.strips["contact"] < 0, self.strips["fused"] < 0
-        key = (samples, band_contact, band_fused)
+        prefetch_rut, prefetch_fused = self.prefetch["rut"], self.prefetch["fused"]
+        key = (samples, band_contact, band_fused, prefetch_rut, prefetch_fused)
         if key in self._kernels:
             return self._kernels[key]
         bodies = self.bodies(samples)
         world_of, wheel_of, cell_column = bodies.world, bodies.wheel, bodies.column
+        cell_loads, column_of = bodies.loads, bodies.column_of
         contact_columns = bodies.contact_columns
         contribution, cell_leave_rut = bodies.contribution, bodies.leave_rut
         sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
@@ -370,12 +382,24 @@ class WarpBackend(Backend):
             last = wp.min(first + cells_per_block, count_y * count_x)
             world = world_of(w, height_initial, soil_index, soil_table, height, height_out, window)
             tyre = wheel_of(w, wheel)
-            for k in range(first + lane, last, wp.block_dim()):
-                jj, ii = _divide(k, count_x)
-                column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
-                                     sinkage_max, displaced)
-                cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
-                               height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
+            if prefetch_rut:  # the next cell's loads before this one's work (PREFETCH_RUT)
+                jj, ii = _divide(wp.min(first + lane, last - 1), count_x)
+                loads, sid = cell_loads(world, jj, ii, height_initial, soil_index, height, sinkage_max, displaced)
+                for k in range(first + lane, last, wp.block_dim()):
+                    jj_next, ii_next = _divide(wp.min(k + wp.block_dim(), last - 1), count_x)
+                    loads_next, sid_next = cell_loads(world, jj_next, ii_next, height_initial, soil_index, height,
+                                                      sinkage_max, displaced)
+                    column = column_of(world, tyre, jj, ii, loads, sid, cell_size, height_initial, soil_table)
+                    cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
+                                   height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
+                    jj, ii, loads, sid = jj_next, ii_next, loads_next, sid_next
+            else:
+                for k in range(first + lane, last, wp.block_dim()):
+                    jj, ii = _divide(k, count_x)
+                    column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table,
+                                         height, sinkage_max, displaced)
+                    cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
+                                   height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
 
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS,
                    cuda_max_registers=MAX_REGISTERS_FUSED)
@@ -393,14 +417,27 @@ class WarpBackend(Backend):
             lo, hi = walk_columns(band_fused, world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
                                   soil_table, height, sinkage_max, displaced)
             acc = start()
-            for k in range(first + lane, last, wp.block_dim()):
-                jj, ii = cell_at(k, count_y, count_x, strip, lo, hi)
-                # the column's loads and powers once, for the guard, the stress evaluation and the soil update
-                column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
-                                     sinkage_max, displaced)
-                acc = combine(acc, contribution(column, tyre, cell_size))
-                cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
-                               height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
+            if prefetch_fused:  # the next cell's loads before this one's work (PREFETCH_FUSED)
+                jj, ii = cell_at(wp.min(first + lane, last - 1), count_y, count_x, strip, lo, hi)
+                loads, sid = cell_loads(world, jj, ii, height_initial, soil_index, height, sinkage_max, displaced)
+                for k in range(first + lane, last, wp.block_dim()):
+                    jj_next, ii_next = cell_at(wp.min(k + wp.block_dim(), last - 1), count_y, count_x, strip, lo, hi)
+                    loads_next, sid_next = cell_loads(world, jj_next, ii_next, height_initial, soil_index, height,
+                                                      sinkage_max, displaced)
+                    # the column's powers once, for the guard, the stress evaluation and the soil update
+                    column = column_of(world, tyre, jj, ii, loads, sid, cell_size, height_initial, soil_table)
+                    acc = combine(acc, contribution(column, tyre, cell_size))
+                    cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
+                                   height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
+                    jj, ii, loads, sid = jj_next, ii_next, loads_next, sid_next
+            else:
+                for k in range(first + lane, last, wp.block_dim()):
+                    jj, ii = cell_at(k, count_y, count_x, strip, lo, hi)
+                    column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table,
+                                         height, sinkage_max, displaced)
+                    acc = combine(acc, contribution(column, tyre, cell_size))
+                    cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
+                                   height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
             reduce_block(acc, w, block, lane, partial)
 
         self._kernels[key] = types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel,

@@ -31,6 +31,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
     """The bodies compiled for ``ops``; ``samples`` sub-cells per cell along x."""
     Contribution = ops.vector_type(L.CONTRIBUTION_COUNT)
     Column = ops.vector_type(L.COLUMN_COUNT)
+    Loads = ops.vector_type(L.LOAD_COUNT)
     WheelRow = ops.vector_type(L.WHEEL_COLUMNS)
     World = ops.index_vector_type(L.WORLD_COUNT)
     assert L.WHEEL_COLUMNS == 11, "wheel_of lists the wheel table's columns one by one"
@@ -186,6 +187,57 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         return i, j, j * height_initial.shape[2] + i, ops.where(i == i_raw, 1.0, 0.0) * ops.where(j == j_raw, 1.0, 0.0)
 
     @ops.func
+    def cell_loads(world: World, jj: int, ii: int, height_initial: ops.array3d_f, soil_index: ops.array3d_i,
+                   height_in: ops.array3d_f, sinkage_max_in: ops.array3d_f, displaced_in: ops.array3d_f):
+        """What window cell (jj, ii)'s column reads from the grids, and nothing else: its float loads
+        (``layout.LOAD_FIELDS``) and its soil id. A shell that issues the next cell's loads before this cell's work
+        (Warp's fused pass) hides their latency."""
+        i, j, plane, _ = cell_index(world, jj, ii, height_initial)
+        ws = world[L.WORLD_STATE]
+        loads = Loads(ops.load(height_initial, world[L.WORLD_MODEL], j, i, plane),
+                      ops.load(displaced_in, ws, j, i, plane), ops.load(sinkage_max_in, ws, j, i, plane),
+                      ops.load(height_in, ws, j, i, plane))
+        return loads, ops.load_index(soil_index, world[L.WORLD_SOIL_INDEX], j, i, plane)
+
+    @ops.func
+    def column_of(world: World, tyre: WheelRow, jj: int, ii: int, loads: Loads, sid: int, cell_size: float,
+                  height_initial: ops.array3d_f, soil_table: ops.array3d_f) -> Column:
+        """Window cell (jj, ii)'s column (``layout.COLUMN_FIELDS``) from its ``cell_loads`` (its float loads and soil
+        id ``sid``): its state, its soil's
+        constants, where it lies under the wheel, and the yield pressure and rebound of the two memories the rim
+        meets over it: ahead of bottom dead centre the column's own, behind it the bottom depth's (steady rolling)."""
+        i, j, plane, in_grid = cell_index(world, jj, ii, height_initial)
+        wt = world[L.WORLD_SOIL_TABLE]
+        bekker_width = tyre[L.WHEEL_BEKKER_WIDTH]
+        # k = k_c / b + k_phi and k_u = k_c_unload / b + k_phi_unload (analytic.soil.Soil.loading_modulus,
+        # unloading_modulus), b the width or SCM's patch 2A/P
+        modulus = ops.table(soil_table, wt, sid, L.SOIL_K_C) / bekker_width \
+            + ops.table(soil_table, wt, sid, L.SOIL_K_PHI)
+        unloading_modulus = ops.table(soil_table, wt, sid, L.SOIL_K_C_UNLOAD) / bekker_width \
+            + ops.table(soil_table, wt, sid, L.SOIL_K_PHI_UNLOAD)
+        exponent = ops.table(soil_table, wt, sid, L.SOIL_N)
+        unloading_exponent = ops.table(soil_table, wt, sid, L.SOIL_N_UNLOAD)
+        ground = loads[L.LOAD_GROUND]
+        displaced = loads[L.LOAD_DISPLACED]
+        reference = ground - displaced  # the column's surface before compaction
+        memory = loads[L.LOAD_MEMORY]
+        bottom_depth = reference - (tyre[L.WHEEL_AXLE_HEIGHT] - tyre[L.WHEEL_RADIUS])  # at bottom dead centre
+        memory_rear = ops.max(memory, bottom_depth)
+        yield_front = laws.pressure_loading(memory, modulus, exponent)
+        yield_rear = laws.pressure_loading(memory_rear, modulus, exponent)
+        return Column(
+            ground, displaced, reference, memory, loads[L.LOAD_SURFACE],
+            in_grid * lateral_cover(jj, cell_size, tyre[L.WHEEL_OFFSET_Y], 0.5 * tyre[L.WHEEL_WIDTH]),
+            (ops.real(ii) + 0.5) * cell_size - tyre[L.WHEEL_OFFSET_X], bottom_depth, memory_rear,
+            modulus, exponent, unloading_modulus, unloading_exponent, yield_front, yield_rear,
+            laws.recovery(yield_front, unloading_modulus, unloading_exponent),
+            laws.recovery(yield_rear, unloading_modulus, unloading_exponent),
+            ops.table(soil_table, wt, sid, L.SOIL_COHESION), ops.table(soil_table, wt, sid, L.SOIL_FRICTION),
+            ops.table(soil_table, wt, sid, L.SOIL_SHEAR_RATE), ops.table(soil_table, wt, sid, L.SOIL_LAW),
+            ops.table(soil_table, wt, sid, L.SOIL_DAMPING), ops.table(soil_table, wt, sid, L.SOIL_C0),
+            ops.table(soil_table, wt, sid, L.SOIL_C1), ops.table(soil_table, wt, sid, L.SOIL_C2))
+
+    @ops.func
     def cell_column(
         world: World,
         tyre: WheelRow,
@@ -201,41 +253,9 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         sinkage_max_in: ops.array3d_f,
         displaced_in: ops.array3d_f,
     ) -> Column:
-        """Window cell (jj, ii)'s column (``layout.COLUMN_FIELDS``): its state, its soil's constants, where it lies
-        under the wheel, and the yield pressure and rebound of the two memories the rim meets over it: ahead of
-        bottom dead centre the column's own, behind it the bottom depth's (steady rolling)."""
-        i, j, plane, in_grid = cell_index(world, jj, ii, height_initial)
-        ws = world[L.WORLD_STATE]
-        sid = ops.load_index(soil_index, world[L.WORLD_SOIL_INDEX], j, i, plane)
-        wt = world[L.WORLD_SOIL_TABLE]
-        bekker_width = tyre[L.WHEEL_BEKKER_WIDTH]
-        # k = k_c / b + k_phi and k_u = k_c_unload / b + k_phi_unload (analytic.soil.Soil.loading_modulus,
-        # unloading_modulus), b the width or SCM's patch 2A/P
-        modulus = ops.table(soil_table, wt, sid, L.SOIL_K_C) / bekker_width \
-            + ops.table(soil_table, wt, sid, L.SOIL_K_PHI)
-        unloading_modulus = ops.table(soil_table, wt, sid, L.SOIL_K_C_UNLOAD) / bekker_width \
-            + ops.table(soil_table, wt, sid, L.SOIL_K_PHI_UNLOAD)
-        exponent = ops.table(soil_table, wt, sid, L.SOIL_N)
-        unloading_exponent = ops.table(soil_table, wt, sid, L.SOIL_N_UNLOAD)
-        ground = ops.load(height_initial, world[L.WORLD_MODEL], j, i, plane)
-        displaced = ops.load(displaced_in, ws, j, i, plane)
-        reference = ground - displaced  # the column's surface before compaction
-        memory = ops.load(sinkage_max_in, ws, j, i, plane)
-        bottom_depth = reference - (tyre[L.WHEEL_AXLE_HEIGHT] - tyre[L.WHEEL_RADIUS])  # at bottom dead centre
-        memory_rear = ops.max(memory, bottom_depth)
-        yield_front = laws.pressure_loading(memory, modulus, exponent)
-        yield_rear = laws.pressure_loading(memory_rear, modulus, exponent)
-        return Column(
-            ground, displaced, reference, memory, ops.load(height_in, ws, j, i, plane),
-            in_grid * lateral_cover(jj, cell_size, tyre[L.WHEEL_OFFSET_Y], 0.5 * tyre[L.WHEEL_WIDTH]),
-            (ops.real(ii) + 0.5) * cell_size - tyre[L.WHEEL_OFFSET_X], bottom_depth, memory_rear,
-            modulus, exponent, unloading_modulus, unloading_exponent, yield_front, yield_rear,
-            laws.recovery(yield_front, unloading_modulus, unloading_exponent),
-            laws.recovery(yield_rear, unloading_modulus, unloading_exponent),
-            ops.table(soil_table, wt, sid, L.SOIL_COHESION), ops.table(soil_table, wt, sid, L.SOIL_FRICTION),
-            ops.table(soil_table, wt, sid, L.SOIL_SHEAR_RATE), ops.table(soil_table, wt, sid, L.SOIL_LAW),
-            ops.table(soil_table, wt, sid, L.SOIL_DAMPING), ops.table(soil_table, wt, sid, L.SOIL_C0),
-            ops.table(soil_table, wt, sid, L.SOIL_C1), ops.table(soil_table, wt, sid, L.SOIL_C2))
+        """Window cell (jj, ii)'s column: ``column_of`` its ``cell_loads``."""
+        loads, sid = cell_loads(world, jj, ii, height_initial, soil_index, height_in, sinkage_max_in, displaced_in)
+        return column_of(world, tyre, jj, ii, loads, sid, cell_size, height_initial, soil_table)
 
     # --- the order a shell walks a window in (once per thread) ----------------------------------------------------
     @ops.func
@@ -497,6 +517,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         return 0
 
     return types.SimpleNamespace(world=world_of, wheel=wheel_of, contact_columns=contact_columns, column=cell_column,
+                                 loads=cell_loads, column_of=column_of,
                                  contact=cell_contact,
                                  contact_at=contact_at,
                                  contribution=cell_contribution, leave_rut=cell_leave_rut, may_touch=cell_may_touch,
