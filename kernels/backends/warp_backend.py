@@ -178,9 +178,11 @@ def cell_at(k: int, count_y: int, count_x: int, strip: int, lo: int, hi: int):
 # arrays from the inputs), so each cell's loads would wait out the memory's latency before its work could start.
 # Cells are distinct, so the order changes no result. The next cell's values stay live through this cell's work:
 # five registers and two indices, which the fused pass, at its cap of 128, spills (120 bytes, ``python -m benchmarks
-# ptx``). TERRASIM_WARP_PREFETCH_RUT / _FUSED = 0 / 1 set each (to time).
+# ptx``). On for the soil update; off for the fused pass, which it made 0.96x as fast at 4096 worlds (whose inputs
+# come from L2) and 1.07x as fast on the dense terrain (inputs from DRAM): H100, one call, c2e0a2c.
+# TERRASIM_WARP_PREFETCH_RUT / _FUSED = 0 / 1 set each.
 PREFETCH_RUT = os.environ.get("TERRASIM_WARP_PREFETCH_RUT", "1") != "0"
-PREFETCH_FUSED = os.environ.get("TERRASIM_WARP_PREFETCH_FUSED", "1") != "0"
+PREFETCH_FUSED = os.environ.get("TERRASIM_WARP_PREFETCH_FUSED", "0") != "0"
 
 # Whether the physics' ``if BRANCHES:`` work (the ops contract) compiles as branches or as its ``ops.where`` twin:
 # the branches skip work (the second part of a sample astride bottom dead centre, the braked shear laws of a driven
