@@ -85,11 +85,14 @@ def test_backends_agree_to_float32_tolerance(request, front_soil, paper_wheel):
         np.testing.assert_allclose(sinkages[name], sinkages["numpy"], rtol=1e-5, err_msg=name)
 
 
-def test_rut_left_behind_is_sinkage_minus_recovery(backend, front_soil, paper_wheel):
+@pytest.mark.parametrize("slip", [0.2, -0.2], ids=["driven", "braked"])
+def test_rut_left_behind_is_sinkage_minus_recovery(backend, front_soil, paper_wheel, slip):
     """After a pass the track is s0 + s_s - u below the original surface (one wheel's term of eq 2); beside the
-    track the soil is untouched; the memory holds s0."""
+    track the soil is untouched; the memory holds s0. Driven, the slip sinkage's |j|max is the exit's (the rut
+    kernel's swept angle, one acos); braked, the peak's (its own acos, kappa > 1 only)."""
     wheel = grid_wheel(backend, front_soil, paper_wheel, 25)
-    solution = wheel.solve(np.array([PAPER_WHEEL_LOAD]), np.array([0.2]))
+    solution = wheel.solve(np.array([PAPER_WHEEL_LOAD]), np.array([slip]))
+    assert solution.sinkage_slip[0] > 1e-4  # the slip sinkage is a part of the rut worth checking
     state = backend_state(backend, wheel.leave_rut(solution))
     j_mid, i_mid = state["height"].shape[1] // 2, state["height"].shape[2] // 2
     rut = -state["height"][0, j_mid, i_mid]
