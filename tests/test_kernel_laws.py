@@ -117,3 +117,27 @@ def test_mean_pressure_is_the_average_of_the_pressure_law():
             average = quad(lambda z: analytic.pressure(z, memory, *constants), low, high, points=kinks or None,
                            limit=200, epsabs=0.0, epsrel=1e-10)[0] / (high - low)
             np.testing.assert_allclose(mean, average, rtol=1e-6, err_msg=f"run {start}..{end}, memory {memory}")
+
+
+def test_swept_angle_is_the_sum_of_the_two_angles_to_float32_resolution():
+    """``swept_angle`` (the soil update's theta_f + theta_r) from float32 cosines and sines: the sum for any two
+    angles in [0, pi], past pi too, and no worse at shallow contact, where acos of the sum's cosine lost 1e-4 of a
+    small angle: within 2 float32 ulps of pi plus 4 of the sum, and 4 of the sum below 0.02 rad."""
+    from terrasim.kernels.backends.numpy_backend import NumpyBackend
+
+    swept_angle = NumpyBackend().bodies(2).swept_angle
+    small = np.geomspace(1e-6, 1e-2, 40)
+    angles = np.concatenate([[0.0], small, np.linspace(0.02, np.pi, 60)])
+    a, b = (x.ravel() for x in np.meshgrid(angles, angles))
+    # the versine route the soil update takes: v = 1 - cos (here 2 sin^2(x/2), exact), sin = sqrt(v (2 - v)), float32
+    fall, rise = ((2.0 * np.sin(0.5 * x) ** 2).astype(np.float32) for x in (a, b))
+    sines = [np.sqrt(v * (np.float32(2.0) - v)) for v in (fall, rise)]
+    got = swept_angle(np.float32(1.0) - fall, sines[0], np.float32(1.0) - rise, sines[1])
+    assert got.dtype == np.float32
+    ulp = np.finfo(np.float32).eps
+    # (both angles pi at once, the sum 2 pi, comes out 0: a rim buried to its top with a rebound of its diameter)
+    reachable = a + b < 2.0 * np.pi - 1e-6
+    error = np.abs(got - (a + b))[reachable]
+    assert np.all(error <= 2 * ulp * np.pi + 4 * ulp * (a + b)[reachable])
+    small = (a + b)[reachable] < 0.02
+    assert np.all(error[small] <= 4 * ulp * (a + b)[reachable][small])  # relative, at shallow contact

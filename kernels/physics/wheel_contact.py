@@ -126,10 +126,11 @@ def make_wheel_contact(ops, laws, samples: int = 2):
 
     @ops.func
     def swept_angle(cos_a: float, sin_a: float, cos_b: float, sin_b: float) -> float:
-        """a + b for two angles in [0, pi], from their cosines and sines: one acos for the sum (the angle-sum
-        identity), not one for each angle."""
-        angle = ops.acos(ops.min(ops.max(cos_a * cos_b - sin_a * sin_b, -1.0), 1.0))
-        return ops.where(sin_a * cos_b + cos_a * sin_b >= 0.0, angle, full_turn - angle)
+        """a + b for two angles in [0, pi], from their cosines and sines: one atan2 of the sum's sine and cosine
+        (the angle-sum identity), not an inverse function for each angle. atan2, not acos of the cosine: acos is
+        ill-conditioned at small sums (a rim that barely touches), where it lost ~1e-5 m of slippage in float32."""
+        angle = ops.atan2(sin_a * cos_b + cos_a * sin_b, cos_a * cos_b - sin_a * sin_b)
+        return ops.where(angle < 0.0, angle + full_turn, angle)
 
     @ops.func
     def peak_slippage(kappa: float, cos_entry: float, radius: float) -> float:
@@ -491,14 +492,17 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         rebound = column[L.COLUMN_REBOUND_REAR]
         # Slip sinkage from this column's largest |j|: at the exit, or at the braking peak (analytic wheel, SS1). At
         # the exit, theta = -theta_r where the rim has risen by the rebound, eq 10 needs the angle swept from there
-        # to the entry, theta_f + theta_r, and the two sines: one acos for the sum (``swept_angle``), not one each.
-        cos_entry = ops.min(ops.max((axle - surface) / radius, -1.0), 1.0)
-        sin_entry = ops.sqrt(ops.max(1.0 - cos_entry * cos_entry, 0.0))
+        # to the entry, theta_f + theta_r, and the two sines: one atan2 for the sum (``swept_angle``), not an acos
+        # each. Both angles come from their versines, 1 - cos: at the entry the column's surface above the rim's
+        # lowest point, at the exit the rebound, in radii; sin = sqrt(v (2 - v)) has no cancellation at shallow
+        # contact, where 1 - cos^2 would lose most of its digits in float32.
+        fall = ops.min(ops.max((surface - (axle - radius)) / radius, 0.0), 2.0)  # 1 - cos theta_f
         rise = ops.min(ops.max(rebound / radius, 0.0), 2.0)  # 1 - cos theta_r
-        sin_exit = ops.sqrt(rise * (2.0 - rise))  # (1 - cos)(1 + cos): no cancellation at micrometre rebounds
-        slippage_exit = laws.slippage_swept(swept_angle(cos_entry, sin_entry, 1.0 - rise, sin_exit), sin_entry,
+        sin_entry = ops.sqrt(fall * (2.0 - fall))
+        sin_exit = ops.sqrt(rise * (2.0 - rise))
+        slippage_exit = laws.slippage_swept(swept_angle(1.0 - fall, sin_entry, 1.0 - rise, sin_exit), sin_entry,
                                             -sin_exit, kappa, radius)
-        slippage_most = ops.max(ops.abs(slippage_exit), braked_peak_slippage(kappa, cos_entry, radius))
+        slippage_most = ops.max(ops.abs(slippage_exit), braked_peak_slippage(kappa, 1.0 - fall, radius))
         slip_sinkage = laws.slip_sinkage(sigma, slippage_most, column[L.COLUMN_SLIP_COEFFICIENT],
                                          column[L.COLUMN_SLIP_PRESSURE_EXPONENT],
                                          column[L.COLUMN_SLIP_SLIPPAGE_EXPONENT])
@@ -517,7 +521,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         return 0
 
     return types.SimpleNamespace(world=world_of, wheel=wheel_of, contact_columns=contact_columns, column=cell_column,
-                                 loads=cell_loads, column_of=column_of,
+                                 loads=cell_loads, column_of=column_of, swept_angle=swept_angle,
                                  contact=cell_contact,
                                  contact_at=contact_at,
                                  contribution=cell_contribution, leave_rut=cell_leave_rut, may_touch=cell_may_touch,
