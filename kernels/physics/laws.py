@@ -204,7 +204,8 @@ def make_laws(ops) -> types.SimpleNamespace:
 
     return types.SimpleNamespace(
         pressure_loading=pressure_loading, recovery=recovery, pressure_unloading=pressure_unloading,
-        pressure=pressure, slippage=slippage, slippage_swept=slippage_swept, peak_angle=peak_angle, shear_strength=shear_strength,
+        pressure=pressure, slippage=slippage, slippage_swept=slippage_swept, peak_angle=peak_angle,
+        shear_strength=shear_strength,
         reverse_onset_slippage=reverse_onset_slippage, shear_stress=shear_stress, slip_sinkage=slip_sinkage,
         shear_stress_scm=shear_stress_scm, janosi_traction=janosi_traction, scm_reverse_shear=scm_reverse_shear,
         damped_pressure=damped_pressure,

@@ -204,9 +204,9 @@ def make_wheel_contact(ops, laws, samples: int = 2):
     def column_of(world: World, tyre: WheelRow, jj: int, ii: int, loads: Loads, sid: int, cell_size: float,
                   height_initial: ops.array3d_f, soil_table: ops.array3d_f) -> Column:
         """Window cell (jj, ii)'s column (``layout.COLUMN_FIELDS``) from its ``cell_loads`` (its float loads and soil
-        id ``sid``): its state, its soil's
-        constants, where it lies under the wheel, and the yield pressure and rebound of the two memories the rim
-        meets over it: ahead of bottom dead centre the column's own, behind it the bottom depth's (steady rolling)."""
+        id ``sid``): its state, its soil's constants, where it lies under the wheel, and the yield pressure and
+        rebound of the two memories the rim meets over it: ahead of bottom dead centre the column's own, behind it
+        the bottom depth's (steady rolling)."""
         i, j, plane, in_grid = cell_index(world, jj, ii, height_initial)
         wt = world[L.WORLD_SOIL_TABLE]
         bekker_width = tyre[L.WHEEL_BEKKER_WIDTH]
@@ -337,10 +337,11 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         rebound_rear = column[L.COLUMN_REBOUND_REAR]
 
         # The rim meets this column's present surface at the entry angle; the slippage counts from there (eq 10).
-        entry = ops.acos(ops.min(ops.max((axle - surface) / radius, -1.0), 1.0))
+        cos_entry = ops.min(ops.max((axle - surface) / radius, -1.0), 1.0)
+        entry = ops.acos(cos_entry)
         sin_entry = ops.sin(entry)
         peak = ops.min(laws.peak_angle(kappa), entry)
-        slippage_peak = ops.where(kappa > 1.0, laws.slippage(ops.max(peak, 0.0), entry, kappa, radius), 0.0)
+        slippage_peak = braked_peak_slippage(kappa, cos_entry, radius)
         sample_area = cell_size * cell_size * inverse_samples * cover
         # the reloading work of the two memories (their yield pressure and rebound are the column's)
         work_front = laws.rebound_work(rebound_front, unloading_modulus, unloading_exponent)
