@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # One GPU session on the lent device machine (see README "GPU"): install the carried wheels, then run the part named
 # by $1 (tests [limit] [paths under the repo], bench [limit], roofline [limit] [backends] [tag], baseline DIR [limit]
-# [backends], no-fast-math [limit], walks, profile [limit], source [limit] [kernels] or extra [limits]) with its output
-# under $OUT. Each step has its own time limit so a call returns its files.
+# [backends], no-fast-math [limit], walks, profile [limit], source [limit] [kernels], variants LIMIT SETTINGS... or
+# extra [limits]) with its output under $OUT. Each step has its own time limit so a call returns its files.
 set -u
 R=$PWD
 ls /tmp/site >/dev/null 2>&1 || (cd /tmp/gw && for f in *.part00; do cat "${f%.part00}".part* > "${f%.part00}"; done \
@@ -120,6 +120,18 @@ case "$1" in
     mkdir -p "$OUT/cu" && cp ~/.cache/warp/*/wp_*kernels*/*.cu "$OUT/cu/" 2>/dev/null
     # one file back (a call returns a handful): the CSVs, the ncu logs and the CUDA sources
     (cd "$OUT" && tar czf source.tgz src_*.csv ncu_src_*.txt cu && rm -rf src_* ncu_src_* cu) ;;
+  variants)
+    # this tree's Warp roofline under each of $3...: a quoted list of TERRASIM_* settings ("" = the defaults), one
+    # summary line per row in variants.txt, each block headed by its settings, written as each variant ends
+    export PYTHONPATH=/tmp/site:$R
+    limit=${2:-60}; shift 2
+    for settings in "$@"; do
+      echo "## variant: ${settings:-defaults}" >> "$OUT/variants.txt"
+      env $settings timeout "$limit" python3 -m benchmarks roofline --devices cuda:0 --backends warp \
+        --out "$OUT/v" > /dev/null 2>&1
+      (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$OUT/v") >> "$OUT/variants.txt" 2>&1; rm -rf "$OUT/v"
+    done
+    grep -v "one wheel |\|device copy" "$OUT/variants.txt" ;;
   extra)
     export PYTHONPATH=/tmp/site:$R
     timeout "${2:-150}" python3 -m benchmarks scm-rig --devices cuda:0 --backends warp --out "$OUT/scm" \

@@ -11,7 +11,8 @@ from terrasim.kernels.backends.base import RESULTANT_FUNCTIONS, Backend, LaunchA
 
 
 def _vector_type(count: int):
-    return lambda *components: components
+    # a list: the physics fills some vectors field by field (``sample_geometry``), from one value for all fields
+    return lambda *components: list(components) if len(components) == count else [components[0]] * count
 
 
 def _grid_load(array, row, j, i, plane):

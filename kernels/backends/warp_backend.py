@@ -9,6 +9,7 @@ A wheel solve runs entirely on the device (``WarpDeviceSolver``, multisection), 
 
 import os
 import types
+from typing import Any
 
 import numpy as np
 
@@ -183,6 +184,19 @@ def cell_at(k: int, count_y: int, count_x: int, strip: int, lo: int, hi: int):
 # TERRASIM_WARP_PREFETCH_RUT / _FUSED = 0 / 1 set each.
 PREFETCH_RUT = os.environ.get("TERRASIM_WARP_PREFETCH_RUT", "1") != "0"
 PREFETCH_FUSED = os.environ.get("TERRASIM_WARP_PREFETCH_FUSED", "0") != "0"
+# Whether the fused pass writes a cell's soil update before its stress evaluation (the two read only the column, and
+# cells are distinct: no result changes): the column's fields only the soil update reads then die before the stress
+# evaluation, whose registers set the pass's occupancy. TERRASIM_WARP_FUSED_RUT_FIRST = 0 / 1.
+FUSED_RUT_FIRST = os.environ.get("TERRASIM_WARP_FUSED_RUT_FIRST", "0") != "0"
+
+# The widest window (in cells along x) whose columns' ``sample_geometry`` a block of the stress evaluation and the
+# fused pass works out once, into a shared-memory table (GEOMETRY_COLUMNS x 11 floats at 2 samples: 11 KiB at 256),
+# instead of once per cell in contact: the geometry (an asin, a square root and a division a sample, a square root
+# and a division an end) depends only on the cell's column, and a block's 2048 cells span a window's columns about
+# 20 times. The guard reads its rises from it too. A wider window takes the per-cell path. 0 turns the table off
+# (TERRASIM_WARP_GEOMETRY_COLUMNS); on and off give the same values to float32 rounding
+# (``test_warp_geometry_table_changes_no_result``).
+GEOMETRY_COLUMNS = int(os.environ.get("TERRASIM_WARP_GEOMETRY_COLUMNS", 256))
 
 # Whether the physics' ``if BRANCHES:`` work (the ops contract) compiles as branches or as its ``ops.where`` twin:
 # the branches skip work (the second part of a sample astride bottom dead centre, the braked shear laws of a driven
@@ -253,6 +267,8 @@ class WarpBackend(Backend):
         self.strips = {"contact": STRIP_CONTACT, "fused": STRIP_FUSED} if self._device.is_cuda else \
             {"contact": 0, "fused": 0}
         self.prefetch = {"rut": PREFETCH_RUT, "fused": PREFETCH_FUSED}  # (see PREFETCH_RUT)
+        self.geometry_columns = GEOMETRY_COLUMNS  # (see GEOMETRY_COLUMNS)
+        self.fused_rut_first = FUSED_RUT_FIRST  # (see FUSED_RUT_FIRST)
 
     @property
     def device_solver(self):
@@ -279,7 +295,9 @@ class WarpBackend(Backend):
         # a walk's kernel holds only its own work: the band walk's estimate is compiled in where it is the walk
         band_contact, band_fused = self.strips["contact"] < 0, self.strips["fused"] < 0
         prefetch_rut, prefetch_fused = self.prefetch["rut"], self.prefetch["fused"]
-        key = (samples, band_contact, band_fused, prefetch_rut, prefetch_fused)
+        rut_first = self.fused_rut_first
+        table_columns = self.geometry_columns
+        key = (samples, band_contact, band_fused, prefetch_rut, prefetch_fused, rut_first, table_columns)
         if key in self._kernels:
             return self._kernels[key]
         bodies = self.bodies(samples)
@@ -287,6 +305,14 @@ class WarpBackend(Backend):
         cell_loads, column_of = bodies.loads, bodies.column_of
         contact_columns = bodies.contact_columns
         contribution, cell_leave_rut = bodies.contribution, bodies.leave_rut
+        sample_geometry, centre_ahead_of, nearest_rise = bodies.geometry, bodies.centre_ahead, bodies.nearest_rise
+        lowest_rise = bodies.lowest_rise
+        may_touch_at, contact_at_geometry, no_contact = bodies.may_touch_geometry, bodies.contact_geometry, \
+            bodies.no_contact
+        Geometry, Column = OPS.vector_type(L.geometry_count(samples)), OPS.vector_type(L.COLUMN_COUNT)
+        rise_first, rise_last = L.geometry_rise(samples, 0), L.geometry_rise(samples, samples)
+        table_on = table_columns > 0
+        table_shape = max(table_columns, 1)
         sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
         Contribution = OPS.vector_type(count)
         Sums, Maxima = OPS.vector_type(sums), OPS.vector_type(count - sums)
@@ -337,6 +363,43 @@ class WarpBackend(Backend):
             return lo, hi
 
         @wp.func
+        def fill_geometry(table: Any, tyre: WheelRow, cell_size: float, count_x: int, lane: int) -> int:
+            # the block's geometry table (GEOMETRY_COLUMNS): column c's by thread c % block_dim, in rounds that every
+            # thread runs (each ends in a barrier); 1 where the window fits it, else 0 (the cells then take theirs
+            # per cell)
+            fits = int(0)
+            if table_on:
+                if count_x <= table_columns:
+                    fits = 1
+                    for r in range((count_x + wp.block_dim() - 1) // wp.block_dim()):
+                        c = r * wp.block_dim() + lane
+                        wp.tile_scatter_masked(table, c, sample_geometry(centre_ahead_of(c, tyre, cell_size),
+                                                                         tyre[L.WHEEL_RADIUS], cell_size),
+                                               c < count_x)
+            return fits
+
+        @wp.func
+        def contribution_in(column: Column, tyre: WheelRow, cell_size: float, table: Any, fits: int,
+                            ii: int) -> Contribution:
+            # ``cell_contribution`` with the geometry from the block's table where the window fits it: the guard
+            # reads the two rises at the cell's ends, a cell it lets through the whole geometry of its column
+            c = no_contact()
+            rise = float(0.0)
+            if fits == 1:
+                rise = nearest_rise(wp.tile_extract(table, ii, rise_first), wp.tile_extract(table, ii, rise_last),
+                                    column, cell_size)
+            else:
+                rise = lowest_rise(column, tyre, cell_size)
+            if may_touch_at(column, tyre, cell_size, rise) > 0.0:
+                geometry = Geometry()
+                if fits == 1:
+                    geometry = wp.tile_extract(table, ii)
+                else:
+                    geometry = sample_geometry(column[L.COLUMN_CENTRE_AHEAD], tyre[L.WHEEL_RADIUS], cell_size)
+                c = contact_at_geometry(column, tyre, cell_size, geometry)
+            return c
+
+        @wp.func
         def start() -> Contribution:
             acc = Contribution()
             for q in range(sums, count):
@@ -363,12 +426,14 @@ class WarpBackend(Backend):
             tyre = wheel_of(w, wheel)
             lo, hi = walk_columns(band_contact, world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
                                   soil_table, height, sinkage_max, displaced)
+            table = wp.tile_empty(shape=table_shape, dtype=Geometry, storage="shared")
+            fits = fill_geometry(table, tyre, cell_size, count_x, lane)
             acc = start()
             for k in range(first + lane, last, wp.block_dim()):
                 jj, ii = cell_at(k, count_y, count_x, strip, lo, hi)
                 column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
                                      sinkage_max, displaced)
-                acc = combine(acc, contribution(column, tyre, cell_size))
+                acc = combine(acc, contribution_in(column, tyre, cell_size, table, fits, ii))
             reduce_block(acc, w, block, lane, partial)
 
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS,
@@ -418,6 +483,8 @@ class WarpBackend(Backend):
             tyre = wheel_of(w, wheel)
             lo, hi = walk_columns(band_fused, world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
                                   soil_table, height, sinkage_max, displaced)
+            table = wp.tile_empty(shape=table_shape, dtype=Geometry, storage="shared")
+            fits = fill_geometry(table, tyre, cell_size, count_x, lane)
             acc = start()
             if prefetch_fused:  # the next cell's loads before this one's work (PREFETCH_FUSED)
                 jj, ii = cell_at(wp.min(first + lane, last - 1), count_y, count_x, strip, lo, hi)
@@ -428,7 +495,7 @@ class WarpBackend(Backend):
                                                       sinkage_max, displaced)
                     # the column's powers once, for the guard, the stress evaluation and the soil update
                     column = column_of(world, tyre, jj, ii, loads, sid, cell_size, height_initial, soil_table)
-                    acc = combine(acc, contribution(column, tyre, cell_size))
+                    acc = combine(acc, contribution_in(column, tyre, cell_size, table, fits, ii))
                     cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
                                    height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
                     jj, ii, loads, sid = jj_next, ii_next, loads_next, sid_next
@@ -437,9 +504,16 @@ class WarpBackend(Backend):
                     jj, ii = cell_at(k, count_y, count_x, strip, lo, hi)
                     column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table,
                                          height, sinkage_max, displaced)
-                    acc = combine(acc, contribution(column, tyre, cell_size))
-                    cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
-                                   height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
+                    if rut_first:  # (see FUSED_RUT_FIRST)
+                        cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max,
+                                       recovery, height_out, sinkage_max_out, pressure_max_out, recovery_out,
+                                       displaced_out)
+                        acc = combine(acc, contribution_in(column, tyre, cell_size, table, fits, ii))
+                    else:
+                        acc = combine(acc, contribution_in(column, tyre, cell_size, table, fits, ii))
+                        cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max,
+                                       recovery, height_out, sinkage_max_out, pressure_max_out, recovery_out,
+                                       displaced_out)
             reduce_block(acc, w, block, lane, partial)
 
         self._kernels[key] = types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel,

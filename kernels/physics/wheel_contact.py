@@ -34,6 +34,9 @@ def make_wheel_contact(ops, laws, samples: int = 2):
     Loads = ops.vector_type(L.LOAD_COUNT)
     WheelRow = ops.vector_type(L.WHEEL_COLUMNS)
     World = ops.index_vector_type(L.WORLD_COUNT)
+    Geometry = ops.vector_type(L.geometry_count(samples))
+    stride = L.GEOMETRY_SAMPLE_COUNT  # a sample's fields in a geometry vector, then the rises at the ends
+    rise_first, rise_last = L.geometry_rise(samples, 0), L.geometry_rise(samples, samples)
     assert L.WHEEL_COLUMNS == 11, "wheel_of lists the wheel table's columns one by one"
     inverse_samples = 1.0 / float(samples)
     full_turn = 2.0 * math.pi
@@ -188,6 +191,11 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         return i, j, j * height_initial.shape[2] + i, ops.where(i == i_raw, 1.0, 0.0) * ops.where(j == j_raw, 1.0, 0.0)
 
     @ops.func
+    def centre_ahead_of(ii: int, tyre: WheelRow, cell_size: float) -> float:
+        """How far the centre of window column ii lies ahead of the wheel's bottom dead centre, along x."""
+        return (ops.real(ii) + 0.5) * cell_size - tyre[L.WHEEL_OFFSET_X]
+
+    @ops.func
     def cell_loads(world: World, jj: int, ii: int, height_initial: ops.array3d_f, soil_index: ops.array3d_i,
                    height_in: ops.array3d_f, sinkage_max_in: ops.array3d_f, displaced_in: ops.array3d_f):
         """What window cell (jj, ii)'s column reads from the grids, and nothing else: its float loads
@@ -229,7 +237,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         return Column(
             ground, displaced, reference, memory, loads[L.LOAD_SURFACE],
             in_grid * lateral_cover(jj, cell_size, tyre[L.WHEEL_OFFSET_Y], 0.5 * tyre[L.WHEEL_WIDTH]),
-            (ops.real(ii) + 0.5) * cell_size - tyre[L.WHEEL_OFFSET_X], bottom_depth, memory_rear,
+            centre_ahead_of(ii, tyre, cell_size), bottom_depth, memory_rear,
             modulus, exponent, unloading_modulus, unloading_exponent, yield_front, yield_rear,
             laws.recovery(yield_front, unloading_modulus, unloading_exponent),
             laws.recovery(yield_rear, unloading_modulus, unloading_exponent),
@@ -293,10 +301,31 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         above both), so ``cell_contact`` returns ``no_contact()`` exactly; the device shells test it first and skip
         the stress evaluation there: about three quarters of a wheel's window lie ahead of the entry or behind the
         exit. Cheap: no power beyond the column's, none of the per-sample work."""
+        return cell_may_touch_at(column, tyre, cell_size, lowest_rise(column, tyre, cell_size))
+
+    @ops.func
+    def lowest_rise(column: Column, tyre: WheelRow, cell_size: float) -> float:
+        """The rim's rise above its lowest point where it is lowest over the cell."""
+        centre_ahead = column[L.COLUMN_CENTRE_AHEAD]
+        nearest = ops.min(ops.max(centre_ahead - 0.5 * cell_size, 0.0), centre_ahead + 0.5 * cell_size)
+        return rim_rise(nearest, tyre[L.WHEEL_RADIUS])
+
+    @ops.func
+    def nearest_rise(rise_rear_end: float, rise_front_end: float, column: Column, cell_size: float) -> float:
+        """The rim's rise where it is lowest over the cell, from the rises at the cell's two ends (its
+        ``sample_geometry``'s first and last): at one of them, or none where bottom dead centre lies over the cell
+        (``lowest_rise``, without its square root)."""
+        centre_ahead = column[L.COLUMN_CENTRE_AHEAD]
+        return ops.where(centre_ahead - 0.5 * cell_size >= 0.0, rise_rear_end,
+                         ops.where(centre_ahead + 0.5 * cell_size <= 0.0, rise_front_end, 0.0))
+
+    @ops.func
+    def cell_may_touch_at(column: Column, tyre: WheelRow, cell_size: float, rise_nearest: float) -> float:
+        """``cell_may_touch`` given the rim's rise where it is lowest over the cell."""
         radius = tyre[L.WHEEL_RADIUS]
         centre_ahead = column[L.COLUMN_CENTRE_AHEAD]
         nearest = ops.min(ops.max(centre_ahead - 0.5 * cell_size, 0.0), centre_ahead + 0.5 * cell_size)
-        reach = column[L.COLUMN_BOTTOM_DEPTH] - rim_rise(nearest, radius)  # the rim's deepest over the cell
+        reach = column[L.COLUMN_BOTTOM_DEPTH] - rise_nearest  # the rim's deepest over the cell
         margin = 1e-6 * radius  # far above the rounding of the depths (~1e-9 m), far below a rebound
         # a sample's stretch ahead of bottom dead centre meets the column's memory, the stretch behind it the bottom
         # depth's: each part exists only where the cell reaches that side
@@ -310,8 +339,34 @@ def make_wheel_contact(ops, laws, samples: int = 2):
             * ops.max(front, rear)
 
     @ops.func
+    def sample_geometry(centre_ahead: float, radius: float, cell_size: float) -> Geometry:
+        """What the samples of a cell whose centre lies ``centre_ahead`` of bottom dead centre need of the rim over
+        them (``layout.GEOMETRY_SAMPLE_FIELDS``, then the rises at their ends): the same for every cell of a window
+        column, so Warp's shells work it out once per column of a block (``GEOMETRY_COLUMNS``). A sample's front end
+        is the next one's rear end: samples + 1 rises, not two a sample."""
+        geometry = Geometry(0.0)
+        for e in range(samples + 1):
+            geometry[rise_first + e] = rim_rise(centre_ahead + (ops.real(e) * inverse_samples - 0.5) * cell_size,
+                                                radius)
+        for s in range(samples):
+            ahead = centre_ahead + ((ops.real(s) + 0.5) * inverse_samples - 0.5) * cell_size
+            sine = ops.min(ops.max(ahead / radius, -1.0), 1.0)
+            secant = 1.0 / ops.max(ops.sqrt(ops.max(1.0 - sine * sine, 0.0)), 1e-6)
+            geometry[stride * s + L.GEOMETRY_ANGLE] = ops.asin(sine)
+            geometry[stride * s + L.GEOMETRY_SINE] = sine
+            geometry[stride * s + L.GEOMETRY_TANGENT] = sine * secant
+            geometry[stride * s + L.GEOMETRY_SECANT] = secant
+        return geometry
+
+    @ops.func
     def cell_contact(column: Column, tyre: WheelRow, cell_size: float) -> Contribution:
         """One cell's contribution to its wheel's resultants (``layout.CONTRIBUTION_FIELDS``)."""
+        return cell_contact_at(column, tyre, cell_size,
+                               sample_geometry(column[L.COLUMN_CENTRE_AHEAD], tyre[L.WHEEL_RADIUS], cell_size))
+
+    @ops.func
+    def cell_contact_at(column: Column, tyre: WheelRow, cell_size: float, geometry: Geometry) -> Contribution:
+        """``cell_contact`` given the cell's ``sample_geometry``."""
         radius = tyre[L.WHEEL_RADIUS]
         axle = tyre[L.WHEEL_AXLE_HEIGHT]
         kappa = tyre[L.WHEEL_KAPPA]
@@ -357,24 +412,27 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         pressure_max = 0.0
         slippage_max = 0.0
         entry_surface = L.NO_SURFACE
-        half_sample = 0.5 * inverse_samples * cell_size
         for s in range(samples):
+            # the sample's ends along x and the rim's rise over them, its middle, and its angle (``sample_geometry``)
+            behind = centre_ahead + (ops.real(s) * inverse_samples - 0.5) * cell_size
+            before = centre_ahead + ((ops.real(s) + 1.0) * inverse_samples - 0.5) * cell_size
             ahead = centre_ahead + ((ops.real(s) + 0.5) * inverse_samples - 0.5) * cell_size
+            rise_behind = geometry[rise_first + s]
+            rise_before = geometry[rise_first + s + 1]
+            angle = geometry[stride * s + L.GEOMETRY_ANGLE]
+            sine = geometry[stride * s + L.GEOMETRY_SINE]
+            tangent = geometry[stride * s + L.GEOMETRY_TANGENT]
+            secant = geometry[stride * s + L.GEOMETRY_SECANT]
             under = ops.where(ops.abs(ahead) < radius, 1.0, 0.0)
-            sine = ops.min(ops.max(ahead / radius, -1.0), 1.0)
-            angle = ops.asin(sine)
-            cosine = ops.max(ops.sqrt(ops.max(1.0 - sine * sine, 0.0)), 1e-6)
             # The pressure is the mean over the sample's stretch of rim, not the value at its middle: the balance
             # then varies continuously as the entry or the exit passes a sample, where the pressure rises from zero
             # almost vertically. The stretch is split at bottom dead centre, where the depth peaks and the memory
             # changes (behind it every column was pressed to the bottom depth: steady rolling); on each part the
             # depth runs monotonically between its ends and mean_pressure treats it as linear.
-            behind, before = ahead - half_sample, ahead + half_sample
             middle = ops.min(ops.max(behind, 0.0), before)
-            # depths below each part's memory, from the rim's rise above bottom dead centre
-            rise_behind = rim_rise(behind, radius)
-            rise_middle = rim_rise(middle, radius)
-            rise_before = rim_rise(before, radius)
+            # depths below each part's memory, from the rim's rise above bottom dead centre: the middle is one of
+            # the ends, or bottom dead centre itself, where the rim has not risen (rim_rise(0) is exactly 0)
+            rise_middle = ops.where(behind >= 0.0, rise_behind, ops.where(before <= 0.0, rise_before, 0.0))
             # The part from the sample's rear end meets the bottom depth's memory, unless the whole sample lies
             # ahead of bottom dead centre; only a sample astride it has a second part, ahead, on the column's own.
             whole_ahead = behind >= 0.0
@@ -392,7 +450,6 @@ def make_wheel_contact(ops, laws, samples: int = 2):
                                            work_front, modulus, exponent, unloading_modulus, unloading_exponent)
             sigma_static = under * ((first_end - behind) * first_part + astride * (before - middle) * second_part) \
                 / (before - behind)
-            tangent = sine / cosine
             # SCM's damping (eq S3): the rim sinks into this column at V tan(theta); 0 for a Muro soil
             sigma = laws.damped_pressure(sigma_static, damping, speed * tangent)
             touching = ops.where(sigma > 0.0, 1.0, 0.0)
@@ -404,7 +461,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
             normal_moment += sigma * sine * sample_area
             normal_horizontal += sigma * tangent * sample_area
             compaction += ops.where(angle >= 0.0, sigma * tangent * sample_area, 0.0)
-            torque += tau * radius * sample_area / cosine
+            torque += tau * radius * sample_area * secant
             shear_vertical += tau * tangent * sample_area
             contact_area += touching * sample_area
             # the largest static pressure: the soil's memory (the damping adds to the stress, not to the yield)
@@ -449,6 +506,24 @@ def make_wheel_contact(ops, laws, samples: int = 2):
 
     # --- the soil update ------------------------------------------------------------------------------------------
     @ops.func
+    def bottom_pressure(column: Column) -> float:
+        """The pressure at the bottom depth (analytic.laws.pressure, as ``laws.excess_pressure``): past the column's
+        memory the loading curve's, which the column holds already as the rear memory's yield pressure; short of it
+        the reloading curve's, from the memory's rebound. The device shells compute the reloading power only where
+        it applies (the lanes of a warp agree but at a rut's edge)."""
+        excess = column[L.COLUMN_BOTTOM_DEPTH] - column[L.COLUMN_MEMORY]
+        gap = excess + column[L.COLUMN_REBOUND_FRONT]
+        value = column[L.COLUMN_YIELD_REAR]
+        if BRANCHES:
+            if excess < 0.0:
+                value = laws.pressure_unloading(gap, column[L.COLUMN_UNLOADING_MODULUS],
+                                                column[L.COLUMN_UNLOADING_EXPONENT])
+        else:
+            value = ops.where(excess >= 0.0, value, laws.pressure_unloading(gap, column[L.COLUMN_UNLOADING_MODULUS],
+                                                                            column[L.COLUMN_UNLOADING_EXPONENT]))
+        return value
+
+    @ops.func
     def cell_leave_rut(
         column: Column,
         world: World,
@@ -484,10 +559,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         along = (ops.real(ii) + 0.5) * cell_size
         in_track = ops.where(column[L.COLUMN_COVER] > 0.0, 1.0, 0.0) \
             * ops.where(along >= tyre[L.WHEEL_RUT_FROM], 1.0, 0.0) * ops.where(along < tyre[L.WHEEL_RUT_TO], 1.0, 0.0)
-        # the pressure at the bottom depth (analytic.laws.pressure), from the memory's rebound the column holds
-        sigma = laws.excess_pressure(bottom_depth - memory, memory, column[L.COLUMN_REBOUND_FRONT],
-                                     column[L.COLUMN_MODULUS], column[L.COLUMN_EXPONENT],
-                                     column[L.COLUMN_UNLOADING_MODULUS], column[L.COLUMN_UNLOADING_EXPONENT])
+        sigma = bottom_pressure(column)
         pressed = in_track * ops.where(sigma > 0.0, 1.0, 0.0)
         memory_new = column[L.COLUMN_MEMORY_REAR]  # max(memory, bottom depth)
         rebound = column[L.COLUMN_REBOUND_REAR]
@@ -523,7 +595,9 @@ def make_wheel_contact(ops, laws, samples: int = 2):
 
     return types.SimpleNamespace(world=world_of, wheel=wheel_of, contact_columns=contact_columns, column=cell_column,
                                  loads=cell_loads, column_of=column_of, swept_angle=swept_angle,
-                                 contact=cell_contact,
+                                 contact=cell_contact, contact_geometry=cell_contact_at, geometry=sample_geometry,
+                                 may_touch_geometry=cell_may_touch_at, nearest_rise=nearest_rise,
+                                 centre_ahead=centre_ahead_of, lowest_rise=lowest_rise,
                                  contact_at=contact_at,
                                  contribution=cell_contribution, leave_rut=cell_leave_rut, may_touch=cell_may_touch,
                                  no_contact=no_contact)
