@@ -124,7 +124,7 @@ case "$1" in
     # this tree's Warp roofline under each of $3...: a quoted list of TERRASIM_* settings ("" = the defaults), one
     # summary line per row in variants.txt, each block headed by its settings, written as each variant ends
     export PYTHONPATH=/tmp/site:$R
-    limit=${2:-60}; shift 2
+    limit=${2:-60}; shift; [ $# -ge 1 ] && shift
     for settings in "$@"; do
       echo "## variant: ${settings:-defaults}" >> "$OUT/variants.txt"
       env $settings timeout "$limit" python3 -m benchmarks roofline --devices cuda:0 --backends warp \

@@ -162,9 +162,12 @@ def test_warp_geometry_table_changes_no_result(backend, front_soil, paper_wheel,
             runs.append((stress, fused, [backend.to_numpy(x) for x in (
                 out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced)]))
         (stress_off, fused_off, rut_off) = runs[0]
-        scale = np.max(np.abs(stress_off), axis=1, keepdims=True)
+        # each sum to the largest sum's float32 rounding (the area and the moment are far smaller than the force);
+        # each maximum (a pressure, a slippage, a surface height) to its own
+        scale = np.max(np.abs(stress_off[:, :L.SUM_COUNT]), axis=1, keepdims=True)
         for stress, fused, rut in runs[1:]:
             for have, want in ((stress, stress_off), (fused, fused_off)):
-                assert np.allclose(have, want, rtol=0.0, atol=1e-5 * scale)
+                assert np.allclose(have[:, :L.SUM_COUNT], want[:, :L.SUM_COUNT], rtol=1e-5, atol=1e-6 * scale)
+                assert np.allclose(have[:, L.SUM_COUNT:], want[:, L.SUM_COUNT:], rtol=1e-6, atol=0.0)
             for by_off, by_table in zip(rut_off, rut):
                 assert np.array_equal(by_off, by_table)

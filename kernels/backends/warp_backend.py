@@ -192,11 +192,13 @@ FUSED_RUT_FIRST = os.environ.get("TERRASIM_WARP_FUSED_RUT_FIRST", "0") != "0"
 # The widest window (in cells along x) whose columns' ``sample_geometry`` a block of the stress evaluation and the
 # fused pass works out once, into a shared-memory table (GEOMETRY_COLUMNS x 11 floats at 2 samples: 11 KiB at 256),
 # instead of once per cell in contact: the geometry (an asin, a square root and a division a sample, a square root
-# and a division an end) depends only on the cell's column, and a block's 2048 cells span a window's columns about
-# 20 times. The guard reads its rises from it too. A wider window takes the per-cell path. 0 turns the table off
+# and a division an end) depends only on the cell's column, and a block's 2048 cells (a large batch's share) span a
+# 103-column window about 20 times; a small problem's shorter shares pay about one geometry a thread for it. The
+# guard reads its rises from it too. A wider window takes the per-cell path. 0 turns the table off
 # (TERRASIM_WARP_GEOMETRY_COLUMNS); on and off give the same values to float32 rounding
 # (``test_warp_geometry_table_changes_no_result``).
 GEOMETRY_COLUMNS = int(os.environ.get("TERRASIM_WARP_GEOMETRY_COLUMNS", 256))
+GEOMETRY_TABLE_BYTES = 12 * 1024  # (16 samples would take 83 KiB a block at 256 columns: half the blocks an SM)
 
 # Whether the physics' ``if BRANCHES:`` work (the ops contract) compiles as branches or as its ``ops.where`` twin:
 # the branches skip work (the second part of a sample astride bottom dead centre, the braked shear laws of a driven
@@ -296,7 +298,8 @@ class WarpBackend(Backend):
         band_contact, band_fused = self.strips["contact"] < 0, self.strips["fused"] < 0
         prefetch_rut, prefetch_fused = self.prefetch["rut"], self.prefetch["fused"]
         rut_first = self.fused_rut_first
-        table_columns = self.geometry_columns
+        # (at most GEOMETRY_TABLE_BYTES a block: more samples, fewer columns)
+        table_columns = min(self.geometry_columns, GEOMETRY_TABLE_BYTES // (4 * L.geometry_count(samples)))
         key = (samples, band_contact, band_fused, prefetch_rut, prefetch_fused, rut_first, table_columns)
         if key in self._kernels:
             return self._kernels[key]
@@ -495,9 +498,16 @@ class WarpBackend(Backend):
                                                       sinkage_max, displaced)
                     # the column's powers once, for the guard, the stress evaluation and the soil update
                     column = column_of(world, tyre, jj, ii, loads, sid, cell_size, height_initial, soil_table)
-                    acc = combine(acc, contribution_in(column, tyre, cell_size, table, fits, ii))
-                    cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
-                                   height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
+                    if rut_first:  # (see FUSED_RUT_FIRST)
+                        cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max,
+                                       recovery, height_out, sinkage_max_out, pressure_max_out, recovery_out,
+                                       displaced_out)
+                        acc = combine(acc, contribution_in(column, tyre, cell_size, table, fits, ii))
+                    else:
+                        acc = combine(acc, contribution_in(column, tyre, cell_size, table, fits, ii))
+                        cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max,
+                                       recovery, height_out, sinkage_max_out, pressure_max_out, recovery_out,
+                                       displaced_out)
                     jj, ii, loads, sid = jj_next, ii_next, loads_next, sid_next
             else:
                 for k in range(first + lane, last, wp.block_dim()):
