@@ -185,8 +185,10 @@ def cell_at(k: int, count_y: int, count_x: int, strip: int, lo: int, hi: int):
 PREFETCH_RUT = os.environ.get("TERRASIM_WARP_PREFETCH_RUT", "1") != "0"
 PREFETCH_FUSED = os.environ.get("TERRASIM_WARP_PREFETCH_FUSED", "0") != "0"
 # Whether the fused pass writes a cell's soil update before its stress evaluation (the two read only the column, and
-# cells are distinct: no result changes): the column's fields only the soil update reads then die before the stress
-# evaluation, whose registers set the pass's occupancy. TERRASIM_WARP_FUSED_RUT_FIRST = 0 / 1.
+# cells are distinct: no result changes, ``test_warp_prefetch_changes_no_bit``): the column's fields only the soil
+# update reads then die before the stress evaluation, whose registers set the pass's occupancy (local ptxas, 128-
+# register cap: 28 bytes spilled with the geometry table, none with it first). Off until timed on a GPU;
+# TERRASIM_WARP_FUSED_RUT_FIRST = 0 / 1.
 FUSED_RUT_FIRST = os.environ.get("TERRASIM_WARP_FUSED_RUT_FIRST", "0") != "0"
 
 # The widest window (in cells along x) whose columns' ``sample_geometry`` a block of the stress evaluation and the
@@ -194,10 +196,11 @@ FUSED_RUT_FIRST = os.environ.get("TERRASIM_WARP_FUSED_RUT_FIRST", "0") != "0"
 # instead of once per cell in contact: the geometry (an asin, a square root and a division a sample, a square root
 # and a division an end) depends only on the cell's column, and a block's 2048 cells (a large batch's share) span a
 # 103-column window about 20 times; a small problem's shorter shares pay about one geometry a thread for it. The
-# guard reads its rises from it too. A wider window takes the per-cell path. 0 turns the table off
-# (TERRASIM_WARP_GEOMETRY_COLUMNS); on and off give the same values to float32 rounding
-# (``test_warp_geometry_table_changes_no_result``).
-GEOMETRY_COLUMNS = int(os.environ.get("TERRASIM_WARP_GEOMETRY_COLUMNS", 256))
+# guard reads its rises from it too. A wider window takes the per-cell path. On and off give the same values to
+# float32 rounding (``test_warp_geometry_table_changes_no_result``, which runs both on every Warp device). Off (0) by
+# default until it is timed on a GPU: no GPU machine could be started in the session that built it.
+# TERRASIM_WARP_GEOMETRY_COLUMNS=256 turns it on (``gpu_session.sh variants`` times it beside the default).
+GEOMETRY_COLUMNS = int(os.environ.get("TERRASIM_WARP_GEOMETRY_COLUMNS", 0))
 GEOMETRY_TABLE_BYTES = 12 * 1024  # (16 samples would take 83 KiB a block at 256 columns: half the blocks an SM)
 
 # Whether the physics' ``if BRANCHES:`` work (the ops contract) compiles as branches or as its ``ops.where`` twin:
