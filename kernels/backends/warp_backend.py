@@ -406,6 +406,23 @@ class WarpBackend(Backend):
             return c
 
         @wp.func
+        def fused_cell(acc: Contribution, column: Column, world: World, tyre: WheelRow, jj: int, ii: int,
+                       cell_size: float, height_initial: F3, pressure_max: F3, recovery: F3, height_out: F3,
+                       sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3, displaced_out: F3, table: Any,
+                       fits: int) -> Contribution:
+            # one cell of the fused pass: its contribution folded into ``acc``, and its soil update, in the order
+            # FUSED_RUT_FIRST sets (a constant of the kernel)
+            if rut_first:
+                cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
+                               height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
+                acc = combine(acc, contribution_in(column, tyre, cell_size, table, fits, ii))
+            else:
+                acc = combine(acc, contribution_in(column, tyre, cell_size, table, fits, ii))
+                cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
+                               height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
+            return acc
+
+        @wp.func
         def start() -> Contribution:
             acc = Contribution()
             for q in range(sums, count):
@@ -501,32 +518,18 @@ class WarpBackend(Backend):
                                                       sinkage_max, displaced)
                     # the column's powers once, for the guard, the stress evaluation and the soil update
                     column = column_of(world, tyre, jj, ii, loads, sid, cell_size, height_initial, soil_table)
-                    if rut_first:  # (see FUSED_RUT_FIRST)
-                        cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max,
-                                       recovery, height_out, sinkage_max_out, pressure_max_out, recovery_out,
-                                       displaced_out)
-                        acc = combine(acc, contribution_in(column, tyre, cell_size, table, fits, ii))
-                    else:
-                        acc = combine(acc, contribution_in(column, tyre, cell_size, table, fits, ii))
-                        cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max,
-                                       recovery, height_out, sinkage_max_out, pressure_max_out, recovery_out,
-                                       displaced_out)
+                    acc = fused_cell(acc, column, world, tyre, jj, ii, cell_size, height_initial, pressure_max,
+                                     recovery, height_out, sinkage_max_out, pressure_max_out, recovery_out,
+                                     displaced_out, table, fits)
                     jj, ii, loads, sid = jj_next, ii_next, loads_next, sid_next
             else:
                 for k in range(first + lane, last, wp.block_dim()):
                     jj, ii = cell_at(k, count_y, count_x, strip, lo, hi)
                     column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table,
                                          height, sinkage_max, displaced)
-                    if rut_first:  # (see FUSED_RUT_FIRST)
-                        cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max,
-                                       recovery, height_out, sinkage_max_out, pressure_max_out, recovery_out,
-                                       displaced_out)
-                        acc = combine(acc, contribution_in(column, tyre, cell_size, table, fits, ii))
-                    else:
-                        acc = combine(acc, contribution_in(column, tyre, cell_size, table, fits, ii))
-                        cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max,
-                                       recovery, height_out, sinkage_max_out, pressure_max_out, recovery_out,
-                                       displaced_out)
+                    acc = fused_cell(acc, column, world, tyre, jj, ii, cell_size, height_initial, pressure_max,
+                                     recovery, height_out, sinkage_max_out, pressure_max_out, recovery_out,
+                                     displaced_out, table, fits)
             reduce_block(acc, w, block, lane, partial)
 
         self._kernels[key] = types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel,
