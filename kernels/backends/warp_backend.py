@@ -310,7 +310,7 @@ class WarpBackend(Backend):
         world_of, wheel_of, cell_column = bodies.world, bodies.wheel, bodies.column
         cell_loads, column_of = bodies.loads, bodies.column_of
         contact_columns = bodies.contact_columns
-        contribution, cell_leave_rut = bodies.contribution, bodies.leave_rut
+        cell_leave_rut = bodies.leave_rut
         sample_geometry, centre_ahead_of, nearest_rise = bodies.geometry, bodies.centre_ahead, bodies.nearest_rise
         lowest_rise = bodies.lowest_rise
         may_touch_at, contact_at_geometry, no_contact = bodies.may_touch_geometry, bodies.contact_geometry, \

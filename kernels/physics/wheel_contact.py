@@ -36,7 +36,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
     World = ops.index_vector_type(L.WORLD_COUNT)
     Geometry = ops.vector_type(L.geometry_count(samples))
     stride = L.GEOMETRY_SAMPLE_COUNT  # a sample's fields in a geometry vector, then the rises at the ends
-    rise_first, rise_last = L.geometry_rise(samples, 0), L.geometry_rise(samples, samples)
+    rise_first = L.geometry_rise(samples, 0)
     assert L.WHEEL_COLUMNS == 11, "wheel_of lists the wheel table's columns one by one"
     inverse_samples = 1.0 / float(samples)
     full_turn = 2.0 * math.pi
@@ -339,6 +339,13 @@ def make_wheel_contact(ops, laws, samples: int = 2):
             * ops.max(front, rear)
 
     @ops.func
+    def along_cell(centre_ahead: float, fraction: float, cell_size: float) -> float:
+        """How far the point ``fraction`` of the way along a cell (0 its rear end, 1 its front end) lies ahead of
+        bottom dead centre: the samples' ends and middles, the same numbers in ``sample_geometry`` and
+        ``cell_contact_at``."""
+        return centre_ahead + (fraction - 0.5) * cell_size
+
+    @ops.func
     def sample_geometry(centre_ahead: float, radius: float, cell_size: float) -> Geometry:
         """What the samples of a cell whose centre lies ``centre_ahead`` of bottom dead centre need of the rim over
         them (``layout.GEOMETRY_SAMPLE_FIELDS``, then the rises at their ends): the same for every cell of a window
@@ -346,10 +353,10 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         is the next one's rear end: samples + 1 rises, not two a sample."""
         geometry = Geometry(0.0)
         for e in range(samples + 1):
-            geometry[rise_first + e] = rim_rise(centre_ahead + (ops.real(e) * inverse_samples - 0.5) * cell_size,
+            geometry[rise_first + e] = rim_rise(along_cell(centre_ahead, ops.real(e) * inverse_samples, cell_size),
                                                 radius)
         for s in range(samples):
-            ahead = centre_ahead + ((ops.real(s) + 0.5) * inverse_samples - 0.5) * cell_size
+            ahead = along_cell(centre_ahead, (ops.real(s) + 0.5) * inverse_samples, cell_size)
             sine = ops.min(ops.max(ahead / radius, -1.0), 1.0)
             secant = 1.0 / ops.max(ops.sqrt(ops.max(1.0 - sine * sine, 0.0)), 1e-6)
             geometry[stride * s + L.GEOMETRY_ANGLE] = ops.asin(sine)
@@ -414,9 +421,9 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         entry_surface = L.NO_SURFACE
         for s in range(samples):
             # the sample's ends along x and the rim's rise over them, its middle, and its angle (``sample_geometry``)
-            behind = centre_ahead + (ops.real(s) * inverse_samples - 0.5) * cell_size
-            before = centre_ahead + ((ops.real(s) + 1.0) * inverse_samples - 0.5) * cell_size
-            ahead = centre_ahead + ((ops.real(s) + 0.5) * inverse_samples - 0.5) * cell_size
+            behind = along_cell(centre_ahead, ops.real(s) * inverse_samples, cell_size)
+            before = along_cell(centre_ahead, (ops.real(s) + 1.0) * inverse_samples, cell_size)
+            ahead = along_cell(centre_ahead, (ops.real(s) + 0.5) * inverse_samples, cell_size)
             rise_behind = geometry[rise_first + s]
             rise_before = geometry[rise_first + s + 1]
             angle = geometry[stride * s + L.GEOMETRY_ANGLE]
@@ -552,7 +559,6 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         kappa = tyre[L.WHEEL_KAPPA]
         memory = column[L.COLUMN_MEMORY]
         surface = column[L.COLUMN_SURFACE]
-        bottom_depth = column[L.COLUMN_BOTTOM_DEPTH]
 
         # Every cell the wheel overlaps at all is pressed, as ``cell_contact`` counts it in contact: a partly covered
         # edge cell left unrutted would stand as a ledge at the rut's edge.
