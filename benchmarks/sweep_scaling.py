@@ -7,6 +7,7 @@ vehicle, chunks of 16 scenarios (``--quick``: 3 x 5 x 3)."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import subprocess
@@ -25,11 +26,8 @@ def _gpu_count() -> int:
 
 
 def _has_ray() -> bool:
-    try:
-        import ray  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    # found, not imported: the import alone costs about a second, and each run starts its own process anyway
+    return importlib.util.find_spec("ray") is not None
 
 
 def run(quick: bool = False, devices=("cpu", "cuda:0")) -> list[dict]:
