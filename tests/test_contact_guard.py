@@ -119,55 +119,40 @@ def test_every_walk_of_the_window_gives_the_same_resultants_and_rut(backend, fro
 
 def test_warp_prefetch_changes_no_bit(backend, front_soil, paper_wheel, monkeypatch):
     """Warp's soil update and fused pass may issue the next cell's loads before a cell's work and stores
-    (``PREFETCH_RUT`` / ``_FUSED``), and the fused pass may write a cell's soil update before its stress evaluation
-    (``FUSED_RUT_FIRST``): only the order of the loads and stores moves, so the resultants and the rut keep every
+    (``PREFETCH_RUT`` / ``_FUSED``): only the order of the loads moves, so the resultants and the rut keep every
     bit."""
     if not hasattr(backend, "prefetch"):
         pytest.skip("only Warp's shells prefetch")
     monkeypatch.setattr(backend, "prefetch", dict(backend.prefetch))  # put back after the test
-    monkeypatch.setattr(backend, "fused_rut_first", backend.fused_rut_first)
     for probe, a in _cases(front_soil, paper_wheel, backend, True):
         runs = []
-        for on, rut_first in ((False, False), (True, False), (False, True), (True, True)):
+        for on in (False, True):
             backend.prefetch = {"rut": on, "fused": on}
-            backend.fused_rut_first = rut_first
             out = a.with_state(state_for_worlds(backend, probe.state, 1))
             fused = backend.contact_and_leave_rut(a, out, 2)
             rut = a.with_state(state_for_worlds(backend, probe.state, 1))
             backend.leave_rut(a, rut, 2)
             runs.append([fused] + [backend.to_numpy(x) for state in (out, rut) for x in (
                 state.height, state.sinkage_max, state.pressure_max, state.recovery, state.displaced)])
-        for other in runs[1:]:
-            for without, with_prefetch in zip(runs[0], other):
-                assert np.array_equal(without, with_prefetch)
+        for without, with_prefetch in zip(*runs):
+            assert np.array_equal(without, with_prefetch)
 
 
-def test_warp_geometry_table_changes_no_result(backend, front_soil, paper_wheel, monkeypatch):
-    """Warp's stress evaluation and fused pass take each cell's ``sample_geometry`` from a table a block fills once
-    per window column (``GEOMETRY_COLUMNS``), or per cell where the window is wider than the table, or without the
-    table: the same function of the same column, so the resultants agree to float32 rounding (the compiler may fuse
-    a multiply-add differently in the two places) and the soil update, which reads no geometry, keeps every bit."""
-    if not hasattr(backend, "geometry_columns"):
-        pytest.skip("only Warp's shells hold a geometry table")
-    monkeypatch.setattr(backend, "geometry_columns", backend.geometry_columns)  # put back after the test
+def test_warp_soil_update_share_changes_no_bit(backend, front_soil, paper_wheel, monkeypatch):
+    """Warp's soil update hands each block a share of a window's cells (``CELLS_PER_BLOCK_RUT``) and reduces
+    nothing: shares of one cell a thread, the default and a whole window a block leave the same rut, bit for bit."""
+    if not hasattr(backend, "prefetch"):
+        pytest.skip("only Warp's shells take the share as a setting")
+    from terrasim.kernels.backends import warp_backend
+
     for probe, a in _cases(front_soil, paper_wheel, backend, True):
-        runs = []
-        # off; a table the window fits; a table narrower than the window (each cell works out its own)
-        for columns in (0, 256, 4):
-            assert columns == 0 or (columns >= a.window_shape[2]) == (columns == 256)
-            backend.geometry_columns = columns
-            stress = backend.contact(a, 2)
-            out = a.with_state(state_for_worlds(backend, probe.state, 1))
-            fused = backend.contact_and_leave_rut(a, out, 2)
-            runs.append((stress, fused, [backend.to_numpy(x) for x in (
-                out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced)]))
-        (stress_off, fused_off, rut_off) = runs[0]
-        # each sum to the largest sum's float32 rounding (the area and the moment are far smaller than the force);
-        # each maximum (a pressure, a slippage, a surface height) to its own
-        scale = np.max(np.abs(stress_off[:, :L.SUM_COUNT]), axis=1, keepdims=True)
-        for stress, fused, rut in runs[1:]:
-            for have, want in ((stress, stress_off), (fused, fused_off)):
-                assert np.allclose(have[:, :L.SUM_COUNT], want[:, :L.SUM_COUNT], rtol=1e-5, atol=1e-6 * scale)
-                assert np.allclose(have[:, L.SUM_COUNT:], want[:, L.SUM_COUNT:], rtol=1e-6, atol=0.0)
-            for by_off, by_table in zip(rut_off, rut):
-                assert np.array_equal(by_off, by_table)
+        ruts = []
+        for share in (backend.block_dim, warp_backend.CELLS_PER_BLOCK_RUT, a.window_shape[1] * a.window_shape[2]):
+            monkeypatch.setattr(warp_backend, "CELLS_PER_BLOCK_RUT", share)
+            rut = a.with_state(state_for_worlds(backend, probe.state, 1))
+            backend.leave_rut(a, rut, 2)
+            ruts.append(rut)
+        for rut in ruts[1:]:
+            for field in ("height", "sinkage_max", "pressure_max", "recovery", "displaced"):
+                assert np.array_equal(backend.to_numpy(getattr(rut, field)), backend.to_numpy(getattr(ruts[0], field))), \
+                    field

@@ -9,7 +9,6 @@ A wheel solve runs entirely on the device (``WarpDeviceSolver``, multisection), 
 
 import os
 import types
-from typing import Any
 
 import numpy as np
 
@@ -33,6 +32,10 @@ wp.config.log_level = wp.LOG_WARNING  # no start-up banner or module-load lines 
 # world, wheel and band once and takes part in one block reduction, so fewer, longer shares spend less on those
 # (TERRASIM_WARP_CELLS_PER_BLOCK / _BLOCK_DIM set them, to time).
 CELLS_PER_BLOCK = int(os.environ.get("TERRASIM_WARP_CELLS_PER_BLOCK", 2048))
+# The soil update reduces nothing, so its share is only a matter of scheduling: shares of 1024 cells made it 1.07x
+# (4096 worlds) and 1.09x (dense terrain) as fast as 2048 on an H100, where the two reductions lost with them
+# (stress evaluation 0.84x, fused pass 0.94x at 4096 worlds; one call, cdc6a5f). Any share gives the same bits. TERRASIM_WARP_CELLS_PER_BLOCK_RUT sets it.
+CELLS_PER_BLOCK_RUT = int(os.environ.get("TERRASIM_WARP_CELLS_PER_BLOCK_RUT", 1024))
 BLOCK_DIM = int(os.environ.get("TERRASIM_WARP_BLOCK_DIM", 128))
 # A small problem (one wheel: ~4000 cells) is spread to about this many blocks per SM, down to one cell per thread,
 # instead of 2048 cells a block on two SMs; a large batch fills the GPU with whole blocks either way.
@@ -184,24 +187,6 @@ def cell_at(k: int, count_y: int, count_x: int, strip: int, lo: int, hi: int):
 # TERRASIM_WARP_PREFETCH_RUT / _FUSED = 0 / 1 set each.
 PREFETCH_RUT = os.environ.get("TERRASIM_WARP_PREFETCH_RUT", "1") != "0"
 PREFETCH_FUSED = os.environ.get("TERRASIM_WARP_PREFETCH_FUSED", "0") != "0"
-# Whether the fused pass writes a cell's soil update before its stress evaluation (the two read only the column, and
-# cells are distinct: no result changes, ``test_warp_prefetch_changes_no_bit``): the column's fields only the soil
-# update reads then die before the stress evaluation, whose registers set the pass's occupancy (local ptxas, 128-
-# register cap: 28 bytes spilled with the geometry table, none with it first). Off until timed on a GPU;
-# TERRASIM_WARP_FUSED_RUT_FIRST = 0 / 1.
-FUSED_RUT_FIRST = os.environ.get("TERRASIM_WARP_FUSED_RUT_FIRST", "0") != "0"
-
-# The widest window (in cells along x) whose columns' ``sample_geometry`` a block of the stress evaluation and the
-# fused pass works out once, into a shared-memory table (GEOMETRY_COLUMNS x 11 floats at 2 samples: 11 KiB at 256),
-# instead of once per cell in contact: the geometry (an asin, a square root and a division a sample, a square root
-# and a division an end) depends only on the cell's column, and a block's 2048 cells (a large batch's share) span a
-# 103-column window about 20 times; a small problem's shorter shares pay about one geometry a thread for it. The
-# guard reads its rises from it too. A wider window takes the per-cell path. On and off give the same values to
-# float32 rounding (``test_warp_geometry_table_changes_no_result``, which runs both on every Warp device). Off (0) by
-# default until it is timed on a GPU: no GPU machine could be started in the session that built it.
-# TERRASIM_WARP_GEOMETRY_COLUMNS=256 turns it on (``gpu_session.sh variants`` times it beside the default).
-GEOMETRY_COLUMNS = int(os.environ.get("TERRASIM_WARP_GEOMETRY_COLUMNS", 0))
-GEOMETRY_TABLE_BYTES = 12 * 1024  # (16 samples would take 83 KiB a block at 256 columns: half the blocks an SM)
 
 # Whether the physics' ``if BRANCHES:`` work (the ops contract) compiles as branches or as its ``ops.where`` twin:
 # the branches skip work (the second part of a sample astride bottom dead centre, the braked shear laws of a driven
@@ -272,8 +257,6 @@ class WarpBackend(Backend):
         self.strips = {"contact": STRIP_CONTACT, "fused": STRIP_FUSED} if self._device.is_cuda else \
             {"contact": 0, "fused": 0}
         self.prefetch = {"rut": PREFETCH_RUT, "fused": PREFETCH_FUSED}  # (see PREFETCH_RUT)
-        self.geometry_columns = GEOMETRY_COLUMNS  # (see GEOMETRY_COLUMNS)
-        self.fused_rut_first = FUSED_RUT_FIRST  # (see FUSED_RUT_FIRST)
 
     @property
     def device_solver(self):
@@ -300,25 +283,15 @@ class WarpBackend(Backend):
         # a walk's kernel holds only its own work: the band walk's estimate is compiled in where it is the walk
         band_contact, band_fused = self.strips["contact"] < 0, self.strips["fused"] < 0
         prefetch_rut, prefetch_fused = self.prefetch["rut"], self.prefetch["fused"]
-        rut_first = self.fused_rut_first
-        # (at most GEOMETRY_TABLE_BYTES a block: more samples, fewer columns)
-        table_columns = min(self.geometry_columns, GEOMETRY_TABLE_BYTES // (4 * L.geometry_count(samples)))
-        key = (samples, band_contact, band_fused, prefetch_rut, prefetch_fused, rut_first, table_columns)
+        key = (samples, band_contact, band_fused, prefetch_rut, prefetch_fused)
         if key in self._kernels:
             return self._kernels[key]
         bodies = self.bodies(samples)
         world_of, wheel_of, cell_column = bodies.world, bodies.wheel, bodies.column
         cell_loads, column_of = bodies.loads, bodies.column_of
         contact_columns = bodies.contact_columns
-        cell_leave_rut = bodies.leave_rut
-        sample_geometry, centre_ahead_of, nearest_rise = bodies.geometry, bodies.centre_ahead, bodies.nearest_rise
-        lowest_rise = bodies.lowest_rise
-        may_touch_at, contact_at_geometry, no_contact = bodies.may_touch_geometry, bodies.contact_geometry, \
-            bodies.no_contact
-        Geometry, Column = OPS.vector_type(L.geometry_count(samples)), OPS.vector_type(L.COLUMN_COUNT)
-        rise_first, rise_last = L.geometry_rise(samples, 0), L.geometry_rise(samples, samples)
-        table_on = table_columns > 0
-        table_shape = max(table_columns, 1)
+        contribution, cell_leave_rut = bodies.contribution, bodies.leave_rut
+        Column = OPS.vector_type(L.COLUMN_COUNT)
         sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
         Contribution = OPS.vector_type(count)
         Sums, Maxima = OPS.vector_type(sums), OPS.vector_type(count - sums)
@@ -369,57 +342,16 @@ class WarpBackend(Backend):
             return lo, hi
 
         @wp.func
-        def fill_geometry(table: Any, tyre: WheelRow, cell_size: float, count_x: int, lane: int) -> int:
-            # the block's geometry table (GEOMETRY_COLUMNS): column c's by thread c % block_dim, in rounds that every
-            # thread runs (each ends in a barrier); 1 where the window fits it, else 0 (the cells then take theirs
-            # per cell)
-            fits = int(0)
-            if table_on:
-                if count_x <= table_columns:
-                    fits = 1
-                    for r in range((count_x + wp.block_dim() - 1) // wp.block_dim()):
-                        c = r * wp.block_dim() + lane
-                        wp.tile_scatter_masked(table, c, sample_geometry(centre_ahead_of(c, tyre, cell_size),
-                                                                         tyre[L.WHEEL_RADIUS], cell_size),
-                                               c < count_x)
-            return fits
-
-        @wp.func
-        def contribution_in(column: Column, tyre: WheelRow, cell_size: float, table: Any, fits: int,
-                            ii: int) -> Contribution:
-            # ``cell_contribution`` with the geometry from the block's table where the window fits it: the guard
-            # reads the two rises at the cell's ends, a cell it lets through the whole geometry of its column
-            c = no_contact()
-            rise = float(0.0)
-            if fits == 1:
-                rise = nearest_rise(wp.tile_extract(table, ii, rise_first), wp.tile_extract(table, ii, rise_last),
-                                    column, cell_size)
-            else:
-                rise = lowest_rise(column, tyre, cell_size)
-            if may_touch_at(column, tyre, cell_size, rise) > 0.0:
-                geometry = Geometry()
-                if fits == 1:
-                    geometry = wp.tile_extract(table, ii)
-                else:
-                    geometry = sample_geometry(column[L.COLUMN_CENTRE_AHEAD], tyre[L.WHEEL_RADIUS], cell_size)
-                c = contact_at_geometry(column, tyre, cell_size, geometry)
-            return c
-
-        @wp.func
         def fused_cell(acc: Contribution, column: Column, world: World, tyre: WheelRow, jj: int, ii: int,
                        cell_size: float, height_initial: F3, pressure_max: F3, recovery: F3, height_out: F3,
-                       sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3, displaced_out: F3, table: Any,
-                       fits: int) -> Contribution:
-            # one cell of the fused pass: its contribution folded into ``acc``, and its soil update, in the order
-            # FUSED_RUT_FIRST sets (a constant of the kernel)
-            if rut_first:
-                cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
-                               height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
-                acc = combine(acc, contribution_in(column, tyre, cell_size, table, fits, ii))
-            else:
-                acc = combine(acc, contribution_in(column, tyre, cell_size, table, fits, ii))
-                cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
-                               height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
+                       sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
+                       displaced_out: F3) -> Contribution:
+            # one cell of the fused pass, for both of its loops: its contribution folded into ``acc``, then its soil
+            # update (the other order, the soil update first, measured 0.99x on an H100 and changed the sums' last
+            # bits on CUDA: the compiler contracts the shared products into FMAs differently)
+            acc = combine(acc, contribution(column, tyre, cell_size))
+            cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
+                           height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
             return acc
 
         @wp.func
@@ -449,14 +381,12 @@ class WarpBackend(Backend):
             tyre = wheel_of(w, wheel)
             lo, hi = walk_columns(band_contact, world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
                                   soil_table, height, sinkage_max, displaced)
-            table = wp.tile_empty(shape=table_shape, dtype=Geometry, storage="shared")
-            fits = fill_geometry(table, tyre, cell_size, count_x, lane)
             acc = start()
             for k in range(first + lane, last, wp.block_dim()):
                 jj, ii = cell_at(k, count_y, count_x, strip, lo, hi)
                 column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
                                      sinkage_max, displaced)
-                acc = combine(acc, contribution_in(column, tyre, cell_size, table, fits, ii))
+                acc = combine(acc, contribution(column, tyre, cell_size))
             reduce_block(acc, w, block, lane, partial)
 
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS,
@@ -506,8 +436,6 @@ class WarpBackend(Backend):
             tyre = wheel_of(w, wheel)
             lo, hi = walk_columns(band_fused, world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
                                   soil_table, height, sinkage_max, displaced)
-            table = wp.tile_empty(shape=table_shape, dtype=Geometry, storage="shared")
-            fits = fill_geometry(table, tyre, cell_size, count_x, lane)
             acc = start()
             if prefetch_fused:  # the next cell's loads before this one's work (PREFETCH_FUSED)
                 jj, ii = cell_at(wp.min(first + lane, last - 1), count_y, count_x, strip, lo, hi)
@@ -520,7 +448,7 @@ class WarpBackend(Backend):
                     column = column_of(world, tyre, jj, ii, loads, sid, cell_size, height_initial, soil_table)
                     acc = fused_cell(acc, column, world, tyre, jj, ii, cell_size, height_initial, pressure_max,
                                      recovery, height_out, sinkage_max_out, pressure_max_out, recovery_out,
-                                     displaced_out, table, fits)
+                                     displaced_out)
                     jj, ii, loads, sid = jj_next, ii_next, loads_next, sid_next
             else:
                 for k in range(first + lane, last, wp.block_dim()):
@@ -529,7 +457,7 @@ class WarpBackend(Backend):
                                          height, sinkage_max, displaced)
                     acc = fused_cell(acc, column, world, tyre, jj, ii, cell_size, height_initial, pressure_max,
                                      recovery, height_out, sinkage_max_out, pressure_max_out, recovery_out,
-                                     displaced_out, table, fits)
+                                     displaced_out)
             reduce_block(acc, w, block, lane, partial)
 
         self._kernels[key] = types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel,
@@ -549,16 +477,15 @@ class WarpBackend(Backend):
             self._kernels[key] = section_kernel
         return self._kernels[key]
 
-    def _blocks(self, a: LaunchArguments) -> tuple[int, int]:
-        """(window cells per block, blocks per world): up to CELLS_PER_BLOCK cells a block, fewer (down to one per
-        thread) where the worlds alone would leave the GPU's SMs idle. On the CPU a block is one thread: the largest
-        share."""
+    def _blocks(self, a: LaunchArguments, most: int = CELLS_PER_BLOCK) -> tuple[int, int]:
+        """(window cells per block, blocks per world): up to ``most`` cells a block, fewer (down to one per thread)
+        where the worlds alone would leave the GPU's SMs idle. On the CPU a block is one thread: the largest share."""
         worlds, count_y, count_x = a.window_shape
         cells = count_y * count_x
-        cells_per_block = CELLS_PER_BLOCK
+        cells_per_block = most
         if self._device.is_cuda:
             blocks_per_world = -(-BLOCKS_PER_SM * self._device.sm_count // worlds)
-            cells_per_block = min(max(-(-cells // blocks_per_world), self.block_dim), CELLS_PER_BLOCK)
+            cells_per_block = min(max(-(-cells // blocks_per_world), self.block_dim), most)
         return cells_per_block, -(-cells // cells_per_block)
 
     def _tiled_launch(self, kernels, kernel, a: LaunchArguments, inputs: list, sums, outputs: list,
@@ -600,7 +527,7 @@ class WarpBackend(Backend):
 
     def leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> None:
         worlds, count_y, count_x = arguments.window_shape
-        cells_per_block, blocks = self._blocks(arguments)
+        cells_per_block, blocks = self._blocks(arguments, CELLS_PER_BLOCK_RUT)
         wp.launch_tiled(self.kernels(samples).rut, dim=(worlds, blocks), device=self._device, block_dim=self.block_dim,
                         inputs=self._state_inputs(arguments, rut=True) + _state_outputs(out) + [
                             count_y, count_x, cells_per_block])

@@ -311,15 +311,6 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         return rim_rise(nearest, tyre[L.WHEEL_RADIUS])
 
     @ops.func
-    def nearest_rise(rise_rear_end: float, rise_front_end: float, column: Column, cell_size: float) -> float:
-        """The rim's rise where it is lowest over the cell, from the rises at the cell's two ends (its
-        ``sample_geometry``'s first and last): at one of them, or none where bottom dead centre lies over the cell
-        (``lowest_rise``, without its square root)."""
-        centre_ahead = column[L.COLUMN_CENTRE_AHEAD]
-        return ops.where(centre_ahead - 0.5 * cell_size >= 0.0, rise_rear_end,
-                         ops.where(centre_ahead + 0.5 * cell_size <= 0.0, rise_front_end, 0.0))
-
-    @ops.func
     def cell_may_touch_at(column: Column, tyre: WheelRow, cell_size: float, rise_nearest: float) -> float:
         """``cell_may_touch`` given the rim's rise where it is lowest over the cell."""
         radius = tyre[L.WHEEL_RADIUS]
@@ -348,9 +339,9 @@ def make_wheel_contact(ops, laws, samples: int = 2):
     @ops.func
     def sample_geometry(centre_ahead: float, radius: float, cell_size: float) -> Geometry:
         """What the samples of a cell whose centre lies ``centre_ahead`` of bottom dead centre need of the rim over
-        them (``layout.GEOMETRY_SAMPLE_FIELDS``, then the rises at their ends): the same for every cell of a window
-        column, so Warp's shells work it out once per column of a block (``GEOMETRY_COLUMNS``). A sample's front end
-        is the next one's rear end: samples + 1 rises, not two a sample."""
+        them (``layout.GEOMETRY_SAMPLE_FIELDS``, then the rises at their ends). A sample's front end is the next one's
+        rear end: samples + 1 rises, not two a sample. (The same for every cell of a window column: a shared-memory
+        table of it per block made Warp's fused pass 0.97x as fast on an H100, so each cell works out its own.)"""
         geometry = Geometry(0.0)
         for e in range(samples + 1):
             geometry[rise_first + e] = rim_rise(along_cell(centre_ahead, ops.real(e) * inverse_samples, cell_size),
@@ -601,9 +592,6 @@ def make_wheel_contact(ops, laws, samples: int = 2):
 
     return types.SimpleNamespace(world=world_of, wheel=wheel_of, contact_columns=contact_columns, column=cell_column,
                                  loads=cell_loads, column_of=column_of, swept_angle=swept_angle,
-                                 contact=cell_contact, contact_geometry=cell_contact_at, geometry=sample_geometry,
-                                 may_touch_geometry=cell_may_touch_at, nearest_rise=nearest_rise,
-                                 centre_ahead=centre_ahead_of, lowest_rise=lowest_rise,
-                                 contact_at=contact_at,
+                                 contact=cell_contact, contact_at=contact_at,
                                  contribution=cell_contribution, leave_rut=cell_leave_rut, may_touch=cell_may_touch,
                                  no_contact=no_contact)
