@@ -32,10 +32,11 @@ wp.config.log_level = wp.LOG_WARNING  # no start-up banner or module-load lines 
 # world, wheel and band once and takes part in one block reduction, so fewer, longer shares spend less on those
 # (TERRASIM_WARP_CELLS_PER_BLOCK / _BLOCK_DIM set them, to time).
 CELLS_PER_BLOCK = int(os.environ.get("TERRASIM_WARP_CELLS_PER_BLOCK", 2048))
-# The soil update reduces nothing, so its share is only a matter of scheduling: shares of 1024 cells made it 1.07x
-# (4096 worlds) and 1.09x (dense terrain) as fast as 2048 on an H100, where the two reductions lost with them
-# (stress evaluation 0.84x, fused pass 0.94x at 4096 worlds; one call, cdc6a5f). Any share gives the same bits. TERRASIM_WARP_CELLS_PER_BLOCK_RUT sets it.
-CELLS_PER_BLOCK_RUT = int(os.environ.get("TERRASIM_WARP_CELLS_PER_BLOCK_RUT", 1024))
+# The soil update reduces nothing, so its share is only a matter of scheduling: on an H100 (one call, 77ff2c1),
+# against 2048 cells, shares of 1024 ran it 1.06x as fast at 4096 worlds (1.09x dense), 512 1.13x (1.16x), 256 and
+# 128 less (1.06x, 0.84x); the two reductions lost with shorter shares (cdc6a5f, 1024: stress evaluation 0.84x, fused
+# pass 0.94x). Any share gives the same bits. TERRASIM_WARP_CELLS_PER_BLOCK_RUT sets it.
+CELLS_PER_BLOCK_RUT = int(os.environ.get("TERRASIM_WARP_CELLS_PER_BLOCK_RUT", 512))
 BLOCK_DIM = int(os.environ.get("TERRASIM_WARP_BLOCK_DIM", 128))
 # A small problem (one wheel: ~4000 cells) is spread to about this many blocks per SM, down to one cell per thread,
 # instead of 2048 cells a block on two SMs; a large batch fills the GPU with whole blocks either way.
