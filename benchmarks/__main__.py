@@ -21,6 +21,7 @@ SUITES = {
     "scm-rig": "benchmarks.scm_rig",
     "sweep-scaling": "benchmarks.sweep_scaling",
     "ptx": "benchmarks.ptx_census",
+    "contact-share": "benchmarks.contact_share",
 }
 
 

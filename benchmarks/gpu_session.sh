@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # One GPU session on the lent device machine (see README "GPU"): install the carried wheels, then run the part named
 # by $1 (tests [limit] [paths under the repo], bench [limit], roofline [limit] [backends] [tag], baseline DIR [limit]
-# [backends], no-fast-math [limit], walks, profile [limit], source [limit] [kernels], variants LIMIT SETTINGS... or
-# extra [limits]) with its output under $OUT. Each step has its own time limit so a call returns its files.
+# [backends], no-fast-math [limit], walks, profile [limit], source [limit] [kernels], variants LIMIT SETTINGS..., contact-share
+# [limit] [backends] or extra [limits]) with its output under $OUT. Each step has its own time limit so a call returns its files.
 set -u
 R=$PWD
 ls /tmp/site >/dev/null 2>&1 || (cd /tmp/gw && for f in *.part00; do cat "${f%.part00}".part* > "${f%.part00}"; done \
@@ -132,6 +132,12 @@ case "$1" in
       (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$OUT/v") >> "$OUT/variants.txt" 2>&1; rm -rf "$OUT/v"
     done
     grep -v "one wheel |\|device copy" "$OUT/variants.txt" ;;
+  contact-share)
+    # what the cells in contact cost each cell kernel (wheel pressing beside wheel lifted clear), $3: the backends
+    export PYTHONPATH=/tmp/site:$R
+    timeout "${2:-120}" python3 -m benchmarks contact-share --devices cuda:0 --backends "${3:-warp}" \
+      --out "$OUT/contact_share" > "$OUT/contact_share.txt" 2>&1
+    (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$OUT/contact_share") ;;
   extra)
     export PYTHONPATH=/tmp/site:$R
     timeout "${2:-150}" python3 -m benchmarks scm-rig --devices cuda:0 --backends warp --out "$OUT/scm" \
