@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # One GPU session on the lent device machine (see README "GPU"): install the carried wheels, then run the part named
 # by $1 (tests [limit] [paths under the repo], bench [limit], roofline [limit] [backends] [tag], baseline DIR [limit]
-# [backends], no-fast-math [limit], walks, profile [limit], source [limit] [kernels], variants LIMIT SETTINGS..., contact-share
-# [limit] [backends] or extra [limits]) with its output under $OUT. Each step has its own time limit so a call returns its files.
+# [backends], no-fast-math [limit], walks, profile [limit], source [limit] [kernels], variants LIMIT SETTINGS...,
+# contact-share [limit] [backends] or extra [limits]) with its output under $OUT. Each step has its own time limit so
+# a call returns its files.
 set -u
 R=$PWD
 ls /tmp/site >/dev/null 2>&1 || (cd /tmp/gw && for f in *.part00; do cat "${f%.part00}".part* > "${f%.part00}"; done \
