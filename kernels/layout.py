@@ -63,7 +63,8 @@ LOAD_GROUND, LOAD_DISPLACED, LOAD_MEMORY, LOAD_SURFACE = range(len(LOAD_FIELDS))
 LOAD_COUNT = len(LOAD_FIELDS)
 
 # What a cell's samples need of the rim over it (``wheel_contact.sample_geometry``): it depends only on the cell's
-# place along x and the wheel, so it is the same down a window column, and a shell may work it out once per column.
+# place along x and the wheel, so it is the same down a window column (a per-block table of it was tried in Warp and
+# was slower: kernels/README.md, "Tried and dropped").
 # For each of the ``samples`` sub-cells its central angle theta and sin, tan and sec theta; then the rim's rise above
 # its lowest point at each of the samples + 1 ends of the sub-cells, from the cell's rear end to its front end.
 GEOMETRY_SAMPLE_FIELDS = ("angle", "sine", "tangent", "secant")
