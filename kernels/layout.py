@@ -62,26 +62,6 @@ LOAD_FIELDS = ("ground", "displaced", "memory", "surface")
 LOAD_GROUND, LOAD_DISPLACED, LOAD_MEMORY, LOAD_SURFACE = range(len(LOAD_FIELDS))
 LOAD_COUNT = len(LOAD_FIELDS)
 
-# What a cell's samples need of the rim over it (``wheel_contact.sample_geometry``): it depends only on the cell's
-# place along x and the wheel, so it is the same down a window column (a per-block table of it was tried in Warp and
-# was slower: kernels/README.md, "Tried and dropped").
-# For each of the ``samples`` sub-cells its central angle theta and sin, tan and sec theta; then the rim's rise above
-# its lowest point at each of the samples + 1 ends of the sub-cells, from the cell's rear end to its front end.
-GEOMETRY_SAMPLE_FIELDS = ("angle", "sine", "tangent", "secant")
-GEOMETRY_ANGLE, GEOMETRY_SINE, GEOMETRY_TANGENT, GEOMETRY_SECANT = range(len(GEOMETRY_SAMPLE_FIELDS))
-GEOMETRY_SAMPLE_COUNT = len(GEOMETRY_SAMPLE_FIELDS)
-
-
-def geometry_count(samples: int) -> int:
-    """The length of a cell's geometry vector at ``samples`` sub-cells."""
-    return GEOMETRY_SAMPLE_COUNT * samples + samples + 1
-
-
-def geometry_rise(samples: int, end: int) -> int:
-    """The index of the rim's rise at end ``end`` (0: the cell's rear end, ``samples``: its front end)."""
-    return GEOMETRY_SAMPLE_COUNT * samples + end
-
-
 # Bracket table of the on-device wheel solve: (worlds, BRACKET_COLUMNS), one row per world: the vertical load [N]
 # and the axle heights [m] between which its balance changes sign (one upload and one download per solve).
 BRACKET_FIELDS = ("load", "low", "high")

@@ -11,15 +11,7 @@ from terrasim.kernels.backends.base import RESULTANT_FUNCTIONS, Backend, LaunchA
 
 
 def _vector_type(count: int):
-    # a list: the physics fills some vectors field by field (``sample_geometry``), from one value for all fields
-    def vector(*components):
-        if len(components) == 1 and count > 1:
-            return [components[0]] * count
-        if len(components) != count:
-            raise ValueError(f"a vector of {count} fields built from {len(components)} values")
-        return list(components)
-
-    return vector
+    return lambda *components: components
 
 
 def _grid_load(array, row, j, i, plane):

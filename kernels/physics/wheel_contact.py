@@ -34,9 +34,6 @@ def make_wheel_contact(ops, laws, samples: int = 2):
     Loads = ops.vector_type(L.LOAD_COUNT)
     WheelRow = ops.vector_type(L.WHEEL_COLUMNS)
     World = ops.index_vector_type(L.WORLD_COUNT)
-    Geometry = ops.vector_type(L.geometry_count(samples))
-    stride = L.GEOMETRY_SAMPLE_COUNT  # a sample's fields in a geometry vector, then the rises at the ends
-    rise_first = L.geometry_rise(samples, 0)
     assert L.WHEEL_COLUMNS == 11, "wheel_of lists the wheel table's columns one by one"
     inverse_samples = 1.0 / float(samples)
     full_turn = 2.0 * math.pi
@@ -301,22 +298,10 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         above both), so ``cell_contact`` returns ``no_contact()`` exactly; the device shells test it first and skip
         the stress evaluation there: about three quarters of a wheel's window lie ahead of the entry or behind the
         exit. Cheap: no power beyond the column's, none of the per-sample work."""
-        return cell_may_touch_at(column, tyre, cell_size, lowest_rise(column, tyre, cell_size))
-
-    @ops.func
-    def lowest_rise(column: Column, tyre: WheelRow, cell_size: float) -> float:
-        """The rim's rise above its lowest point where it is lowest over the cell."""
-        centre_ahead = column[L.COLUMN_CENTRE_AHEAD]
-        nearest = ops.min(ops.max(centre_ahead - 0.5 * cell_size, 0.0), centre_ahead + 0.5 * cell_size)
-        return rim_rise(nearest, tyre[L.WHEEL_RADIUS])
-
-    @ops.func
-    def cell_may_touch_at(column: Column, tyre: WheelRow, cell_size: float, rise_nearest: float) -> float:
-        """``cell_may_touch`` given the rim's rise where it is lowest over the cell."""
         radius = tyre[L.WHEEL_RADIUS]
         centre_ahead = column[L.COLUMN_CENTRE_AHEAD]
         nearest = ops.min(ops.max(centre_ahead - 0.5 * cell_size, 0.0), centre_ahead + 0.5 * cell_size)
-        reach = column[L.COLUMN_BOTTOM_DEPTH] - rise_nearest  # the rim's deepest over the cell
+        reach = column[L.COLUMN_BOTTOM_DEPTH] - rim_rise(nearest, radius)  # the rim's deepest over the cell
         margin = 1e-6 * radius  # far above the rounding of the depths (~1e-9 m), far below a rebound
         # a sample's stretch ahead of bottom dead centre meets the column's memory, the stretch behind it the bottom
         # depth's: each part exists only where the cell reaches that side
@@ -332,39 +317,12 @@ def make_wheel_contact(ops, laws, samples: int = 2):
     @ops.func
     def along_cell(centre_ahead: float, fraction: float, cell_size: float) -> float:
         """How far the point ``fraction`` of the way along a cell (0 its rear end, 1 its front end) lies ahead of
-        bottom dead centre: the samples' ends and middles, the same numbers in ``sample_geometry`` and
-        ``cell_contact_at``."""
+        bottom dead centre: the samples' ends and middles."""
         return centre_ahead + (fraction - 0.5) * cell_size
-
-    @ops.func
-    def sample_geometry(centre_ahead: float, radius: float, cell_size: float) -> Geometry:
-        """What the samples of a cell whose centre lies ``centre_ahead`` of bottom dead centre need of the rim over
-        them (``layout.GEOMETRY_SAMPLE_FIELDS``, then the rises at their ends). A sample's front end is the next one's
-        rear end: samples + 1 rises, not two a sample. (The same for every cell of a window column: a shared-memory
-        table of it per block made Warp's fused pass 0.97x as fast on an H100, so each cell works out its own.)"""
-        geometry = Geometry(0.0)
-        for e in range(samples + 1):
-            geometry[rise_first + e] = rim_rise(along_cell(centre_ahead, ops.real(e) * inverse_samples, cell_size),
-                                                radius)
-        for s in range(samples):
-            ahead = along_cell(centre_ahead, (ops.real(s) + 0.5) * inverse_samples, cell_size)
-            sine = ops.min(ops.max(ahead / radius, -1.0), 1.0)
-            secant = 1.0 / ops.max(ops.sqrt(ops.max(1.0 - sine * sine, 0.0)), 1e-6)
-            geometry[stride * s + L.GEOMETRY_ANGLE] = ops.asin(sine)
-            geometry[stride * s + L.GEOMETRY_SINE] = sine
-            geometry[stride * s + L.GEOMETRY_TANGENT] = sine * secant
-            geometry[stride * s + L.GEOMETRY_SECANT] = secant
-        return geometry
 
     @ops.func
     def cell_contact(column: Column, tyre: WheelRow, cell_size: float) -> Contribution:
         """One cell's contribution to its wheel's resultants (``layout.CONTRIBUTION_FIELDS``)."""
-        return cell_contact_at(column, tyre, cell_size,
-                               sample_geometry(column[L.COLUMN_CENTRE_AHEAD], tyre[L.WHEEL_RADIUS], cell_size))
-
-    @ops.func
-    def cell_contact_at(column: Column, tyre: WheelRow, cell_size: float, geometry: Geometry) -> Contribution:
-        """``cell_contact`` given the cell's ``sample_geometry``."""
         radius = tyre[L.WHEEL_RADIUS]
         axle = tyre[L.WHEEL_AXLE_HEIGHT]
         kappa = tyre[L.WHEEL_KAPPA]
@@ -410,17 +368,19 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         pressure_max = 0.0
         slippage_max = 0.0
         entry_surface = L.NO_SURFACE
+        # the rim's rise above its lowest point at the first sample's rear end; a sample's front end is the next
+        # one's rear end, so a cell takes samples + 1 rises (a square root and a division each), not two a sample
+        rise_behind = rim_rise(along_cell(centre_ahead, 0.0, cell_size), radius)
         for s in range(samples):
-            # the sample's ends along x and the rim's rise over them, its middle, and its angle (``sample_geometry``)
+            # the sample's ends along x, its middle, the rim's rise over its front end, and its angle
             behind = along_cell(centre_ahead, ops.real(s) * inverse_samples, cell_size)
             before = along_cell(centre_ahead, (ops.real(s) + 1.0) * inverse_samples, cell_size)
             ahead = along_cell(centre_ahead, (ops.real(s) + 0.5) * inverse_samples, cell_size)
-            rise_behind = geometry[rise_first + s]
-            rise_before = geometry[rise_first + s + 1]
-            angle = geometry[stride * s + L.GEOMETRY_ANGLE]
-            sine = geometry[stride * s + L.GEOMETRY_SINE]
-            tangent = geometry[stride * s + L.GEOMETRY_TANGENT]
-            secant = geometry[stride * s + L.GEOMETRY_SECANT]
+            rise_before = rim_rise(before, radius)
+            sine = ops.min(ops.max(ahead / radius, -1.0), 1.0)
+            angle = ops.asin(sine)
+            secant = 1.0 / ops.max(ops.sqrt(ops.max(1.0 - sine * sine, 0.0)), 1e-6)
+            tangent = sine * secant
             under = ops.where(ops.abs(ahead) < radius, 1.0, 0.0)
             # The pressure is the mean over the sample's stretch of rim, not the value at its middle: the balance
             # then varies continuously as the entry or the exit passes a sample, where the pressure rises from zero
@@ -466,6 +426,7 @@ def make_wheel_contact(ops, laws, samples: int = 2):
             pressure_max = ops.max(pressure_max, sigma_static * ops.where(cover > 0.0, 1.0, 0.0))
             slippage_max = ops.max(slippage_max, touching * ops.where(cover > 0.0, ops.abs(slip_now), 0.0))
             entry_surface = ops.max(entry_surface, ops.where(sigma * cover > 0.0, surface, L.NO_SURFACE))
+            rise_behind = rise_before  # the next sample's rear end
 
         return Contribution(normal_vertical, normal_moment, normal_horizontal, compaction, torque, shear_vertical,
                             contact_area, pressure_max, slippage_max, entry_surface)
