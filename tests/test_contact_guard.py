@@ -156,3 +156,45 @@ def test_warp_soil_update_share_changes_no_bit(backend, front_soil, paper_wheel,
             for field in ("height", "sinkage_max", "pressure_max", "recovery", "displaced"):
                 assert np.array_equal(backend.to_numpy(getattr(rut, field)), backend.to_numpy(getattr(ruts[0], field))), \
                     field
+
+
+def test_warp_split_fused_pass_changes_no_bit(backend, front_soil, paper_wheel, monkeypatch):
+    """Warp's fused pass may run as two launches split by the contact guard (``SPLIT_FUSED``): the soil update, which
+    marks the cells ``cell_may_touch`` lets through, then the stress evaluation of the marked cells, walked as the one
+    pass walks them. Each thread adds the same contributions in the same order, so the resultants and the rut keep
+    every bit, over virgin and rutted soil, driving, rolling and braking, and two walks of the window (whole rows and
+    the band walk)."""
+    if not hasattr(backend, "split_fused"):
+        pytest.skip("only Warp's shells split the fused pass")
+    monkeypatch.setattr(backend, "split_fused", backend.split_fused)  # put back after the test
+    monkeypatch.setattr(backend, "strips", dict(backend.strips))
+    for rutted in (False, True):
+        for probe, a in _cases(front_soil, paper_wheel, backend, rutted):
+            for walk in (0, -1):
+                backend.strips = {"contact": walk, "fused": walk}
+                runs = []
+                for split in (False, True):
+                    backend.split_fused = split
+                    out = a.with_state(state_for_worlds(backend, probe.state, 1))
+                    sums = backend.contact_and_leave_rut(a, out, 2)
+                    runs.append([sums] + [backend.to_numpy(x) for x in (
+                        out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced)])
+                assert runs[0][0][0, L.CONTRIBUTION_FIELDS.index("contact_area")] > 0.0 or rutted
+                for one_pass, split_pass in zip(*runs):
+                    assert np.array_equal(one_pass, split_pass), walk
+
+
+def test_warp_split_fused_pass_updates_in_place_in_one_pass(backend, front_soil, paper_wheel, monkeypatch):
+    """A fused pass whose state out is its state in (an update in place) cannot be split (the second launch would
+    read the updated state): it runs in one pass, and gives what a split pass into a fresh state gives."""
+    if not hasattr(backend, "split_fused"):
+        pytest.skip("only Warp's shells split the fused pass")
+    monkeypatch.setattr(backend, "split_fused", True)
+    probe, a = next(_cases(front_soil, paper_wheel, backend, False))
+    fresh = a.with_state(state_for_worlds(backend, probe.state, 1))
+    want = backend.contact_and_leave_rut(a, fresh, 2)
+    in_place = a.with_state(state_for_worlds(backend, probe.state, 1))
+    have = backend.contact_and_leave_rut(in_place, in_place, 2)
+    assert np.array_equal(have, want)
+    for field in ("height", "sinkage_max", "pressure_max", "recovery", "displaced"):
+        assert np.array_equal(backend.to_numpy(getattr(in_place, field)), backend.to_numpy(getattr(fresh, field)))

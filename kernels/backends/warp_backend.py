@@ -59,12 +59,14 @@ KERNEL_OPTIONS = {"fast_math": FAST_MATH, "lineinfo": os.environ.get("TERRASIM_W
 STRIP_CONTACT = int(os.environ.get("TERRASIM_WARP_STRIP_CONTACT", 1))
 STRIP_FUSED = int(os.environ.get("TERRASIM_WARP_STRIP_FUSED", -1))
 # Registers a thread may use in the stress evaluation, the fused pass and the soil update (CUDA's __maxnreg__): 128
-# for the two reductions, so 4 blocks of 128 threads fit an SM (ptxas's own choice sways between 124 and 152 as the
-# code around the cell loop changes; the fused pass spills 44 bytes at 128, ``python -m benchmarks ptx``: the cap
-# made it 1.06x faster on an H100), the soil update's own choice (72). TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED /
+# for the two reductions and the split fused pass's marked launch, so 4 blocks of 128 threads fit an SM (ptxas's own
+# choice sways between 124 and 152 as the code around the cell loop changes; the fused pass spills 8 bytes at 128,
+# ``python -m benchmarks ptx``: the cap made it 1.06x faster on an H100; 96 and 80 spill 148 and 296 bytes and ran it
+# 0.87x and 0.72x), the soil update's own choice (64 now). TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED / _MARKED /
 # _RUT set them, 0 leaves them to the compiler (which took 96 for the stress evaluation at ca6ca6a: time both).
 MAX_REGISTERS_CONTACT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_CONTACT", 128)) or None
 MAX_REGISTERS_FUSED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_FUSED", 128)) or None
+MAX_REGISTERS_MARKED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_MARKED", 128)) or None
 MAX_REGISTERS_RUT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_RUT", 0)) or None
 _INDEX = {name: L.CONTRIBUTION_FIELDS.index(name) for name in L.CONTRIBUTION_FIELDS}
 
@@ -189,6 +191,18 @@ def cell_at(k: int, count_y: int, count_x: int, strip: int, lo: int, hi: int):
 PREFETCH_RUT = os.environ.get("TERRASIM_WARP_PREFETCH_RUT", "1") != "0"
 PREFETCH_FUSED = os.environ.get("TERRASIM_WARP_PREFETCH_FUSED", "0") != "0"
 
+# Whether the fused pass runs as two launches split by the contact guard (``launch_fused``): the soil update of every
+# cell, which also marks the cells ``cell_may_touch`` lets through (one byte a cell), at the soil update's own 64
+# registers (``python -m benchmarks ptx``); then the stress evaluation and reduction of the marked cells only, walked
+# and shared as the one-pass kernel walks them. Both ways give the same sums and rut, bit for bit (each thread adds
+# the same contributions in the same order). The split was meant to take the every-cell path out from under the
+# stress evaluation's 128 registers (16 warps an SM): with no cell in contact the one pass takes 1.53x the soil
+# update's time (``python -m benchmarks contact-share``). Timed on an H100 beside the one pass (one call): 0.84x at
+# 4096 worlds (0.676 against 0.567 ms: the marked launch alone took ~0.32 ms, near the whole stress evaluation's
+# 0.35), 1.06x on the dense terrain (2.82 against 3.00 ms); split and walked by rows, 0.78 ms. So it is off by default;
+# TERRASIM_WARP_SPLIT_FUSED=1 turns it on (for a dense terrain).
+SPLIT_FUSED = os.environ.get("TERRASIM_WARP_SPLIT_FUSED", "0") != "0"
+
 # Whether the physics' ``if BRANCHES:`` work (the ops contract) compiles as branches or as its ``ops.where`` twin:
 # the branches skip work (the second part of a sample astride bottom dead centre, the braked shear laws of a driven
 # wheel) but hold more values live: uncapped, the fused pass took 144-149 registers with them (3 blocks an SM) and
@@ -234,6 +248,7 @@ F3 = wp.array3d(dtype=wp.float32)
 I3 = wp.array3d(dtype=wp.int32)
 F2 = wp.array2d(dtype=wp.float32)
 I2 = wp.array2d(dtype=wp.int32)
+U1 = wp.array(dtype=wp.uint8)
 
 
 class WarpBackend(Backend):
@@ -258,6 +273,8 @@ class WarpBackend(Backend):
         self.strips = {"contact": STRIP_CONTACT, "fused": STRIP_FUSED} if self._device.is_cuda else \
             {"contact": 0, "fused": 0}
         self.prefetch = {"rut": PREFETCH_RUT, "fused": PREFETCH_FUSED}  # (see PREFETCH_RUT)
+        self.split_fused = SPLIT_FUSED  # (see SPLIT_FUSED)
+        self._marks = {}  # cells -> the split fused pass's marks, one byte a window cell (kept, as the partials)
 
     @property
     def device_solver(self):
@@ -292,6 +309,7 @@ class WarpBackend(Backend):
         cell_loads, column_of = bodies.loads, bodies.column_of
         contact_columns = bodies.contact_columns
         contribution, cell_leave_rut = bodies.contribution, bodies.leave_rut
+        may_touch, cell_contact, no_contact = bodies.may_touch, bodies.contact, bodies.no_contact
         Column = OPS.vector_type(L.COLUMN_COUNT)
         sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
         Contribution = OPS.vector_type(count)
@@ -390,37 +408,79 @@ class WarpBackend(Backend):
                 acc = combine(acc, contribution(column, tyre, cell_size))
             reduce_block(acc, w, block, lane, partial)
 
+        @wp.func
+        def mark_of(column: Column, tyre: WheelRow, cell_size: float) -> wp.uint8:
+            return wp.uint8(wp.where(may_touch(column, tyre, cell_size) > 0.0, 1, 0))
+
+        def rut_kernel_for(mark: bool):
+            # the soil update; where ``mark``, it also writes each cell's ``cell_may_touch`` to ``marks`` (one byte a
+            # window cell, row by row: the split fused pass's first launch), else ``marks`` is not touched
+            @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS,
+                       cuda_max_registers=MAX_REGISTERS_RUT)
+            def rut_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
+                           sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
+                           height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
+                           displaced_out: F3, count_y: int, count_x: int, cells_per_block: int, marks: U1):
+                # blocks as the fused pass's (consecutive threads on consecutive cells along x, a thread on several
+                # cells of one world): the launch splits the thread index, in 64 bits, once per thread, not per cell
+                w, block, lane = wp.tid()
+                first = block * cells_per_block
+                last = wp.min(first + cells_per_block, count_y * count_x)
+                world = world_of(w, height_initial, soil_index, soil_table, height, height_out, window)
+                tyre = wheel_of(w, wheel)
+                marks_start = w * count_y * count_x
+                if prefetch_rut:  # the next cell's loads before this one's work (PREFETCH_RUT)
+                    jj, ii = _divide(wp.min(first + lane, last - 1), count_x)
+                    loads, sid = cell_loads(world, jj, ii, height_initial, soil_index, height, sinkage_max, displaced)
+                    for k in range(first + lane, last, wp.block_dim()):
+                        jj_next, ii_next = _divide(wp.min(k + wp.block_dim(), last - 1), count_x)
+                        loads_next, sid_next = cell_loads(world, jj_next, ii_next, height_initial, soil_index, height,
+                                                          sinkage_max, displaced)
+                        column = column_of(world, tyre, jj, ii, loads, sid, cell_size, height_initial, soil_table)
+                        cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
+                                       height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
+                        if mark:
+                            marks[marks_start + k] = mark_of(column, tyre, cell_size)
+                        jj, ii, loads, sid = jj_next, ii_next, loads_next, sid_next
+                else:
+                    for k in range(first + lane, last, wp.block_dim()):
+                        jj, ii = _divide(k, count_x)
+                        column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table,
+                                             height, sinkage_max, displaced)
+                        cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
+                                       height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
+                        if mark:
+                            marks[marks_start + k] = mark_of(column, tyre, cell_size)
+
+            return rut_kernel
+
+        rut_kernel, marking_rut_kernel = rut_kernel_for(False), rut_kernel_for(True)
+
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS,
-                   cuda_max_registers=MAX_REGISTERS_RUT)
-        def rut_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
-                       sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
-                       height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
-                       displaced_out: F3, count_y: int, count_x: int, cells_per_block: int):
-            # blocks as the fused pass's (consecutive threads on consecutive cells along x, a thread on several
-            # cells of one world): the launch splits the thread index, in 64 bits, once per thread, not per cell
+                   cuda_max_registers=MAX_REGISTERS_MARKED)
+        def marked_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
+                          sinkage_max: F3, displaced: F3, wheel: F2, window: I2, count_y: int, count_x: int,
+                          cells_per_block: int, strip: int, partial: F3, marks: U1):
+            # The split fused pass's second launch: the stress evaluation and reduction of the cells the soil update
+            # marked, walked and shared as ``fused_kernel`` walks them, so that each thread adds the same
+            # contributions in the same order; the cells not marked add ``no_contact()`` without loading a thing.
             w, block, lane = wp.tid()
             first = block * cells_per_block
             last = wp.min(first + cells_per_block, count_y * count_x)
-            world = world_of(w, height_initial, soil_index, soil_table, height, height_out, window)
+            world = world_of(w, height_initial, soil_index, soil_table, height, height, window)
             tyre = wheel_of(w, wheel)
-            if prefetch_rut:  # the next cell's loads before this one's work (PREFETCH_RUT)
-                jj, ii = _divide(wp.min(first + lane, last - 1), count_x)
-                loads, sid = cell_loads(world, jj, ii, height_initial, soil_index, height, sinkage_max, displaced)
-                for k in range(first + lane, last, wp.block_dim()):
-                    jj_next, ii_next = _divide(wp.min(k + wp.block_dim(), last - 1), count_x)
-                    loads_next, sid_next = cell_loads(world, jj_next, ii_next, height_initial, soil_index, height,
-                                                      sinkage_max, displaced)
-                    column = column_of(world, tyre, jj, ii, loads, sid, cell_size, height_initial, soil_table)
-                    cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
-                                   height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
-                    jj, ii, loads, sid = jj_next, ii_next, loads_next, sid_next
-            else:
-                for k in range(first + lane, last, wp.block_dim()):
-                    jj, ii = _divide(k, count_x)
-                    column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table,
-                                         height, sinkage_max, displaced)
-                    cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
-                                   height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
+            lo, hi = walk_columns(band_fused, world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
+                                  soil_table, height, sinkage_max, displaced)
+            marks_start = w * count_y * count_x
+            acc = start()
+            for k in range(first + lane, last, wp.block_dim()):
+                jj, ii = cell_at(k, count_y, count_x, strip, lo, hi)
+                c = no_contact()
+                if marks[marks_start + jj * count_x + ii] != wp.uint8(0):
+                    c = cell_contact(cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index,
+                                                 soil_table, height, sinkage_max, displaced), tyre, cell_size)
+                acc = combine(acc, c)
+            reduce_block(acc, w, block, lane, partial)
 
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS,
                    cuda_max_registers=MAX_REGISTERS_FUSED)
@@ -462,7 +522,8 @@ class WarpBackend(Backend):
             reduce_block(acc, w, block, lane, partial)
 
         self._kernels[key] = types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel,
-                                                       finish=finish_kernel)
+                                                   marking_rut=marking_rut_kernel, marked=marked_kernel,
+                                                   finish=finish_kernel)
         return self._kernels[key]
 
     def section_kernel(self, candidates: int):
@@ -527,11 +588,22 @@ class WarpBackend(Backend):
         return out.numpy().astype(float)
 
     def leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> None:
-        worlds, count_y, count_x = arguments.window_shape
-        cells_per_block, blocks = self._blocks(arguments, CELLS_PER_BLOCK_RUT)
-        wp.launch_tiled(self.kernels(samples).rut, dim=(worlds, blocks), device=self._device, block_dim=self.block_dim,
-                        inputs=self._state_inputs(arguments, rut=True) + _state_outputs(out) + [
-                            count_y, count_x, cells_per_block])
+        self._launch_rut(self.kernels(samples).rut, arguments, out, self._marks_for(0))
+
+    def _launch_rut(self, kernel, a: LaunchArguments, out: LaunchArguments, marks) -> None:
+        worlds, count_y, count_x = a.window_shape
+        cells_per_block, blocks = self._blocks(a, CELLS_PER_BLOCK_RUT)
+        wp.launch_tiled(kernel, dim=(worlds, blocks), device=self._device, block_dim=self.block_dim,
+                        inputs=self._state_inputs(a, rut=True) + _state_outputs(out) + [
+                            count_y, count_x, cells_per_block, marks])
+
+    def _marks_for(self, cells: int):
+        """The split fused pass's marks for ``cells`` window cells in all (at least one byte: the plain soil update
+        takes one it never writes), kept between launches."""
+        cells = max(cells, 1)
+        if cells not in self._marks:
+            self._marks[cells] = wp.zeros(cells, dtype=wp.uint8, device=self._device)
+        return self._marks[cells]
 
     def contact_and_leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> np.ndarray:
         sums = self.from_numpy(_reduction_start(arguments.window_shape[0]))
@@ -540,6 +612,12 @@ class WarpBackend(Backend):
 
     def launch_fused(self, a: LaunchArguments, out: LaunchArguments, samples: int, sums) -> None:
         kernels = self.kernels(samples)
+        if self.split_fused and not _writes_what_it_reads(a, out):
+            # (see SPLIT_FUSED) the second launch reads the state in again, after the first has written the state out
+            marks = self._marks_for(a.window_shape[0] * a.window_shape[1] * a.window_shape[2])
+            self._launch_rut(kernels.marking_rut, a, out, marks)
+            self._tiled_launch(kernels, kernels.marked, a, self._state_inputs(a, rut=False), sums, [marks], "fused")
+            return
         self._tiled_launch(kernels, kernels.fused, a, self._state_inputs(a, rut=True), sums, _state_outputs(out),
                            "fused")
 
@@ -637,6 +715,16 @@ def _contiguous_grids(arrays) -> None:
         if array.size >= 2**32:
             raise ValueError(f"a grid array of shape {array.shape} holds {array.size} cells; the Warp cell kernels "
                              f"take fewer than 2**32 (split the worlds into batches)")
+
+
+def _writes_what_it_reads(a: LaunchArguments, out: LaunchArguments) -> bool:
+    """Whether the soil update of ``a`` would write over a grid it reads (an update in place). The split fused pass
+    would then read the state its first launch wrote; the one-pass kernel reads each cell before it writes it (its
+    band estimate may read a cell written already: that moves only the walk's order)."""
+    read = {grid.ptr for grid in (a.height_initial, a.soil_index, a.height, a.sinkage_max, a.pressure_max, a.recovery,
+                                  a.displaced)}
+    return any(grid.ptr in read for grid in (out.height, out.sinkage_max, out.pressure_max, out.recovery,
+                                             out.displaced))
 
 
 def _state_outputs(out: LaunchArguments) -> list:
