@@ -158,43 +158,80 @@ def test_warp_soil_update_share_changes_no_bit(backend, front_soil, paper_wheel,
                     field
 
 
+def _batch(soil, wheel, backend, rutted: bool):
+    """(grid wheel, launch arguments) of all of ``_cases``' sinkages x travel ratios as the worlds of one launch."""
+    probe = flat_patch_wheel(backend, soil, wheel, wheel.radius / 20)
+    state = probe.state
+    if rutted:
+        state = probe.leave_rut(probe.solve(np.array([900.0]), np.array([0.2])))
+    sinkage, kappa = (np.ravel(x) for x in np.meshgrid(SINKAGES, KAPPAS, indexing="ij"))
+    return probe, state, probe._arguments(state, probe._wheel_table(wheel.radius - sinkage, kappa, sinkage.size))
+
+
 def test_warp_split_fused_pass_changes_no_bit(backend, front_soil, paper_wheel, monkeypatch):
     """Warp's fused pass may run as two launches split by the contact guard (``SPLIT_FUSED``): the soil update, which
     marks the cells ``cell_may_touch`` lets through, then the stress evaluation of the marked cells, walked as the one
     pass walks them. Each thread adds the same contributions in the same order, so the resultants and the rut keep
-    every bit, over virgin and rutted soil, driving, rolling and braking, and two walks of the window (whole rows and
-    the band walk)."""
+    every bit: 9 worlds in one launch (3 sinkages x driving, rolling, braking), over virgin and rutted soil, two
+    walks (whole rows, the band walk), the soil update with and without its prefetch. The marks are the float64
+    guard's but for cells within rounding of its margin."""
     if not hasattr(backend, "split_fused"):
         pytest.skip("only Warp's shells split the fused pass")
-    monkeypatch.setattr(backend, "split_fused", backend.split_fused)  # put back after the test
-    monkeypatch.setattr(backend, "strips", dict(backend.strips))
+    for name in ("split_fused", "strips", "prefetch"):  # put back after the test
+        monkeypatch.setattr(backend, name, getattr(backend, name))
+    reference = NumpyBackend()
+    bodies = reference.bodies(2)
     for rutted in (False, True):
-        for probe, a in _cases(front_soil, paper_wheel, backend, rutted):
-            for walk in (0, -1):
+        probe, state, a = _batch(front_soil, paper_wheel, backend, rutted)
+        worlds = a.window_shape[0]
+        # the float64 guard on the same (float32) state
+        host = a.__class__(**{name: value if name in ("cell_size", "window_shape") else backend.to_numpy(value)
+                              for name, value in vars(a).items()})
+        w, jj, ii = reference._indices(a.window_shape)
+        tyre = bodies.wheel(w, host.wheel)
+        column = bodies.column(bodies.world(w, host.height_initial, host.soil_index, host.soil_table, host.height,
+                                            host.height, host.window), tyre, jj, ii, host.cell_size,
+                               host.height_initial, host.soil_index, host.soil_table, host.height, host.sinkage_max,
+                               host.displaced)
+        guard = np.broadcast_to(bodies.may_touch(column, tyre, host.cell_size), w.shape).reshape(-1) > 0.0
+        for walk in (0, -1):
+            for prefetch in (False, True):
                 backend.strips = {"contact": walk, "fused": walk}
+                backend.prefetch = {"rut": prefetch, "fused": False}
                 runs = []
                 for split in (False, True):
                     backend.split_fused = split
-                    out = a.with_state(state_for_worlds(backend, probe.state, 1))
+                    out = a.with_state(state_for_worlds(backend, state, worlds))
                     sums = backend.contact_and_leave_rut(a, out, 2)
                     runs.append([sums] + [backend.to_numpy(x) for x in (
                         out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced)])
-                assert runs[0][0][0, L.CONTRIBUTION_FIELDS.index("contact_area")] > 0.0 or rutted
+                # the wheel presses at 17 and 40 mm; at 4 mm it rides above the rut (12 mm deep) and marks no cell
+                area = runs[0][0][:, L.CONTRIBUTION_FIELDS.index("contact_area")]
+                assert np.all(area[len(KAPPAS):] > 0.0) and (rutted or np.all(area > 0.0))
                 for one_pass, split_pass in zip(*runs):
-                    assert np.array_equal(one_pass, split_pass), walk
+                    assert np.array_equal(one_pass, split_pass), (walk, prefetch)
+                marks = backend.to_numpy(backend._marks_for(guard.size)) > 0
+                assert marks.sum() > 0.1 * guard.size  # the split ran, and marked the cells in contact
+                assert np.sum(marks != guard) <= 0.01 * guard.sum(), (walk, prefetch)
 
 
-def test_warp_split_fused_pass_updates_in_place_in_one_pass(backend, front_soil, paper_wheel, monkeypatch):
-    """A fused pass whose state out is its state in (an update in place) cannot be split (the second launch would
-    read the updated state): it runs in one pass, and gives what a split pass into a fresh state gives."""
+def test_warp_fused_pass_in_place(backend, front_soil, paper_wheel, monkeypatch):
+    """A fused pass whose state out is its state in (an update in place) runs the stress evaluation and then the soil
+    update (the one pass's band walk and the split would read cells already written), split or not: the same rut as
+    a pass into a fresh state, and the same resultants to float32 rounding (the stress evaluation walks the window
+    its own way)."""
     if not hasattr(backend, "split_fused"):
         pytest.skip("only Warp's shells split the fused pass")
-    monkeypatch.setattr(backend, "split_fused", True)
-    probe, a = next(_cases(front_soil, paper_wheel, backend, False))
-    fresh = a.with_state(state_for_worlds(backend, probe.state, 1))
+    probe, state, a = _batch(front_soil, paper_wheel, backend, True)
+    worlds = a.window_shape[0]
+    fresh = a.with_state(state_for_worlds(backend, state, worlds))
     want = backend.contact_and_leave_rut(a, fresh, 2)
-    in_place = a.with_state(state_for_worlds(backend, probe.state, 1))
-    have = backend.contact_and_leave_rut(in_place, in_place, 2)
-    assert np.array_equal(have, want)
-    for field in ("height", "sinkage_max", "pressure_max", "recovery", "displaced"):
-        assert np.array_equal(backend.to_numpy(getattr(in_place, field)), backend.to_numpy(getattr(fresh, field)))
+    scale = np.max(np.abs(want[:, :L.SUM_COUNT]), axis=1, keepdims=True)
+    for split in (False, True):
+        monkeypatch.setattr(backend, "split_fused", split)
+        in_place = a.with_state(state_for_worlds(backend, state, worlds))
+        have = backend.contact_and_leave_rut(in_place, in_place, 2)
+        assert np.allclose(have[:, :L.SUM_COUNT], want[:, :L.SUM_COUNT], rtol=0.0, atol=1e-5 * scale)
+        assert np.array_equal(have[:, L.SUM_COUNT:], want[:, L.SUM_COUNT:])
+        for field in ("height", "sinkage_max", "pressure_max", "recovery", "displaced"):
+            assert np.array_equal(backend.to_numpy(getattr(in_place, field)), backend.to_numpy(getattr(fresh, field)))

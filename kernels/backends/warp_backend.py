@@ -296,8 +296,8 @@ class WarpBackend(Backend):
         wp.synchronize_device(self._device)
 
     def kernels(self, samples: int):
-        """The shells for ``samples`` sub-cells, built once: contact, rut, fused contact + rut, and the fold of the
-        reductions' shares (``finish``)."""
+        """The shells for ``samples`` sub-cells, built once: contact, rut, fused contact + rut, the split fused
+        pass's two launches (``marking_rut``, ``marked``) and the fold of the reductions' shares (``finish``)."""
         # a walk's kernel holds only its own work: the band walk's estimate is compiled in where it is the walk
         band_contact, band_fused = self.strips["contact"] < 0, self.strips["fused"] < 0
         prefetch_rut, prefetch_fused = self.prefetch["rut"], self.prefetch["fused"]
@@ -612,14 +612,20 @@ class WarpBackend(Backend):
 
     def launch_fused(self, a: LaunchArguments, out: LaunchArguments, samples: int, sums) -> None:
         kernels = self.kernels(samples)
-        if self.split_fused and not _writes_what_it_reads(a, out):
-            # (see SPLIT_FUSED) the second launch reads the state in again, after the first has written the state out
-            marks = self._marks_for(a.window_shape[0] * a.window_shape[1] * a.window_shape[2])
+        cells = a.window_shape[0] * a.window_shape[1] * a.window_shape[2]
+        if _writes_what_it_reads(a, out):
+            # An update in place: the stress evaluation first, then the soil update, which reads only the cell it
+            # writes. (The fused pass's band walk reads the axle's column once per thread, which another block may
+            # have written by then, and the split's second launch would read the state the first one wrote.)
+            self._tiled_launch(kernels, kernels.contact, a, self._state_inputs(a, rut=False), sums, [], "contact")
+            self._launch_rut(kernels.rut, a, out, self._marks_for(0))
+        elif self.split_fused and cells < 2**31:  # (see SPLIT_FUSED; the marks take int32 indices)
+            marks = self._marks_for(cells)
             self._launch_rut(kernels.marking_rut, a, out, marks)
             self._tiled_launch(kernels, kernels.marked, a, self._state_inputs(a, rut=False), sums, [marks], "fused")
-            return
-        self._tiled_launch(kernels, kernels.fused, a, self._state_inputs(a, rut=True), sums, _state_outputs(out),
-                           "fused")
+        else:
+            self._tiled_launch(kernels, kernels.fused, a, self._state_inputs(a, rut=True), sums, _state_outputs(out),
+                               "fused")
 
     # --- gradients (Warp's tape) ---------------------------------------------------------------------------------
     def _gradient_kernels(self, samples: int):
@@ -718,13 +724,11 @@ def _contiguous_grids(arrays) -> None:
 
 
 def _writes_what_it_reads(a: LaunchArguments, out: LaunchArguments) -> bool:
-    """Whether the soil update of ``a`` would write over a grid it reads (an update in place). The split fused pass
-    would then read the state its first launch wrote; the one-pass kernel reads each cell before it writes it (its
-    band estimate may read a cell written already: that moves only the walk's order)."""
-    read = {grid.ptr for grid in (a.height_initial, a.soil_index, a.height, a.sinkage_max, a.pressure_max, a.recovery,
-                                  a.displaced)}
-    return any(grid.ptr in read for grid in (out.height, out.sinkage_max, out.pressure_max, out.recovery,
-                                             out.displaced))
+    """Whether the soil update of ``a`` would write into memory it reads (an update in place, or views that overlap):
+    the grids' byte ranges, compared."""
+    read = (a.height_initial, a.soil_index, a.height, a.sinkage_max, a.pressure_max, a.recovery, a.displaced)
+    written = (out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced)
+    return any(w.ptr < r.ptr + r.capacity and r.ptr < w.ptr + w.capacity for w in written for r in read)
 
 
 def _state_outputs(out: LaunchArguments) -> list:
