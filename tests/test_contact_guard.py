@@ -33,6 +33,17 @@ def _cases(soil, wheel, backend, rutted: bool):
             yield probe, probe._arguments(state, table)
 
 
+def _guard_columns(bodies, reference, a):
+    """(world index, wheel rows, columns) of every window cell of host (NumPy) launch arguments ``a``, for the
+    reference's ``may_touch`` and ``contact``."""
+    w, jj, ii = reference._indices(a.window_shape)
+    world = bodies.world(w, a.height_initial, a.soil_index, a.soil_table, a.height, a.height, a.window)
+    tyre = bodies.wheel(w, a.wheel)
+    column = bodies.column(world, tyre, jj, ii, a.cell_size, a.height_initial, a.soil_index, a.soil_table, a.height,
+                           a.sinkage_max, a.displaced)
+    return w, tyre, column
+
+
 def _soils(front_soil):
     return {"muro": front_soil, "scm": soil_under_law(front_soil, "scm")}
 
@@ -44,11 +55,7 @@ def test_cells_ruled_out_contribute_nothing(front_soil, paper_wheel, law, rutted
     bodies = reference.bodies(2)
     empty = np.array(bodies.no_contact())
     for probe, a in _cases(_soils(front_soil)[law], paper_wheel, reference, rutted):
-        w, jj, ii = reference._indices(a.window_shape)
-        world = bodies.world(w, a.height_initial, a.soil_index, a.soil_table, a.height, a.height, a.window)
-        tyre = bodies.wheel(w, a.wheel)
-        column = bodies.column(world, tyre, jj, ii, a.cell_size, a.height_initial, a.soil_index, a.soil_table,
-                               a.height, a.sinkage_max, a.displaced)
+        w, tyre, column = _guard_columns(bodies, reference, a)
         may_touch = np.broadcast_to(bodies.may_touch(column, tyre, a.cell_size), w.shape)
         parts = np.stack([np.broadcast_to(p, w.shape) for p in bodies.contact(column, tyre, a.cell_size)], axis=-1)
         ruled_out = may_touch == 0.0
@@ -187,12 +194,7 @@ def test_warp_split_fused_pass_changes_no_bit(backend, front_soil, paper_wheel, 
         # the float64 guard on the same (float32) state
         host = a.__class__(**{name: value if name in ("cell_size", "window_shape") else backend.to_numpy(value)
                               for name, value in vars(a).items()})
-        w, jj, ii = reference._indices(a.window_shape)
-        tyre = bodies.wheel(w, host.wheel)
-        column = bodies.column(bodies.world(w, host.height_initial, host.soil_index, host.soil_table, host.height,
-                                            host.height, host.window), tyre, jj, ii, host.cell_size,
-                               host.height_initial, host.soil_index, host.soil_table, host.height, host.sinkage_max,
-                               host.displaced)
+        w, tyre, column = _guard_columns(bodies, reference, host)
         guard = np.broadcast_to(bodies.may_touch(column, tyre, host.cell_size), w.shape).reshape(-1) > 0.0
         for walk in (0, -1):
             for prefetch in (False, True):

@@ -617,8 +617,8 @@ class WarpBackend(Backend):
             # An update in place: the stress evaluation first, then the soil update, which reads only the cell it
             # writes. (The fused pass's band walk reads the axle's column once per thread, which another block may
             # have written by then, and the split's second launch would read the state the first one wrote.)
-            self._tiled_launch(kernels, kernels.contact, a, self._state_inputs(a, rut=False), sums, [], "contact")
-            self._launch_rut(kernels.rut, a, out, self._marks_for(0))
+            self.launch_contact(a, samples, sums)
+            self.leave_rut(a, out, samples)
         elif self.split_fused and cells < 2**31:  # (see SPLIT_FUSED; the marks take int32 indices)
             marks = self._marks_for(cells)
             self._launch_rut(kernels.marking_rut, a, out, marks)
