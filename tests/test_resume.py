@@ -148,3 +148,26 @@ def test_every_output_file_is_written_through_the_atomic_helpers():
                 if writer.search(line) and "temporary" not in line:
                     offenders.append(f"{path.relative_to(root)}:{number}: {line.strip()}")
     assert not offenders, "\n".join(offenders)
+
+
+def test_the_output_lock_is_refused_while_held_and_taken_over_once_released(tmp_path):
+    """The lock is the kernel's (flock), not the pid in the file: a held lock is refused even before, or without, a
+    readable pid (the race the pid-only lock lost under CI); a lock file nobody holds is taken over, whatever pid it
+    names, the live one of this test's process included."""
+    from terrasim.errors import TerrasimError
+    from terrasim.io import OutputLock
+
+    lock_file = tmp_path / ".terrasim.lock"
+    with OutputLock(tmp_path):
+        assert lock_file.read_text() == str(os.getpid())
+        lock_file.write_text("")  # what a reader saw between the old lock's create and its write
+        with pytest.raises(TerrasimError, match="in use by another terrasim run"):
+            with OutputLock(tmp_path):
+                pass
+    assert not lock_file.exists()
+    for left_behind in ("", str(os.getpid()), "not a pid"):
+        lock_file.write_text(left_behind)
+        with OutputLock(tmp_path):
+            assert lock_file.read_text() == str(os.getpid())
+        assert not lock_file.exists()
+    assert not list(tmp_path.iterdir())  # no private file left either

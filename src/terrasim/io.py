@@ -7,6 +7,7 @@ writer was killed at. ``os.replace`` is atomic on POSIX and Windows within one f
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import json
 import os
 import tempfile
@@ -79,51 +80,72 @@ def _json_default(value):
 
 
 class OutputLock:
-    """An exclusive lock on an output folder (a ``.lock`` file created with O_EXCL): two runs writing to the same
-    folder at once are refused, not interleaved. A lock left by a killed run names its process; it is taken over
-    when that process no longer exists."""
+    """An exclusive lock on an output folder: two runs writing to the same folder at once are refused, not interleaved.
+
+    The lock file names its run's process and carries an advisory lock (``flock``) that the kernel drops when that
+    process ends, however it ends: so a lock a killed run left is taken over, and a live run's lock is never taken
+    for a stale one. The file appears whole: it is written and locked under a private name, then linked into place,
+    so no other run can see it empty or unlocked (the fault a pid written after an O_EXCL create had)."""
 
     def __init__(self, folder: str | Path):
         self.path = Path(folder) / ".terrasim.lock"
+        self._handle: int | None = None
 
     def __enter__(self) -> "OutputLock":
         from terrasim.errors import TerrasimError
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        for _ in range(2):
-            try:
-                handle = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-            except FileExistsError:
-                owner = _lock_owner(self.path)
-                if owner is not None and _process_alive(owner):
-                    raise TerrasimError(f"{self.path.parent} is in use by another terrasim run (process {owner}); "
-                                        "wait for it or choose another --out") from None
-                self.path.unlink(missing_ok=True)  # stale: its process is gone
-                continue
-            with os.fdopen(handle, "w") as stream:
-                stream.write(str(os.getpid()))
-            return self
-        raise TerrasimError(f"could not lock {self.path}")
+        for _ in range(5):  # each retry follows another run's lock appearing or vanishing under us
+            self._handle = self._create() if not self.path.exists() else self._take_over()
+            if self._handle is not None:
+                return self
+        raise TerrasimError(f"could not lock {self.path}: other runs keep taking and releasing it")
 
     def __exit__(self, *exc) -> None:
-        self.path.unlink(missing_ok=True)
+        self.path.unlink(missing_ok=True)  # before the close: no other run can lock this file after it is released
+        os.close(self._handle)
+        self._handle = None
 
+    def _create(self) -> int | None:
+        """A new lock file, locked and holding our pid; None if another run's lock appeared first."""
+        private = self.path.with_name(f"{self.path.name}.{os.getpid()}.part")  # removed by remove_partials if killed
+        handle = os.open(private, os.O_CREAT | os.O_TRUNC | os.O_RDWR)
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            os.write(handle, str(os.getpid()).encode())
+            os.link(private, self.path)
+        except (FileExistsError, FileNotFoundError):  # lost the race to another run (or a cleaner took `private`)
+            os.close(handle)
+            handle = None
+        finally:
+            private.unlink(missing_ok=True)
+        return handle
 
-def _lock_owner(path: Path) -> int | None:
-    try:
-        return int(path.read_text().strip() or "0") or None
-    except (OSError, ValueError):
-        return None
+    def _take_over(self) -> int | None:
+        """The existing lock file, if its run has ended; None if it vanished meanwhile. A live owner is an error."""
+        from terrasim.errors import TerrasimError
 
-
-def _process_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+        try:
+            handle = os.open(self.path, os.O_RDWR)
+        except FileNotFoundError:
+            return None
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            owner = os.pread(handle, 32, 0).decode(errors="replace").strip() or "unknown"
+            os.close(handle)
+            raise TerrasimError(f"{self.path.parent} is in use by another terrasim run (process {owner}); "
+                                "wait for it or choose another --out") from None
+        try:
+            still_there = os.stat(self.path).st_ino == os.fstat(handle).st_ino
+        except FileNotFoundError:
+            still_there = False
+        if not still_there:  # its owner released and unlinked it between our open and our lock
+            os.close(handle)
+            return None
+        os.ftruncate(handle, 0)
+        os.pwrite(handle, str(os.getpid()).encode(), 0)
+        return handle
 
 
 def remove_partials(folder: str | Path) -> None:
