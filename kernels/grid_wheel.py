@@ -38,6 +38,7 @@ from terrasim.analytic.wheel import (
 from terrasim.errors import InputError
 from terrasim.kernels import layout as L
 from terrasim.kernels.backends.base import LaunchArguments
+from terrasim.kernels.memory import NUMPY_BYTES_PER_SAMPLE, check_fits
 from terrasim.kernels.terrain import TerrainModel, TerrainState, state_for_worlds
 
 MAX_CELL_FRACTION = 1.0 / 5.0  # cell size at most R/5: coarser grids cannot resolve the contact
@@ -171,6 +172,10 @@ class GridWheel:
             raise InputError("wheel.width", wheel.width, f"<= the terrain width {model.width:g} m")
         if self.samples < 1 or self.samples > 16:
             raise InputError("samples", self.samples, "an integer in [1, 16]")
+        if self.backend.name == "numpy":  # it evaluates the whole window at once
+            window = (2.0 * wheel.radius / model.cell_size + 3) * (wheel.width / model.cell_size + 3)
+            check_fits("terrain.cell_size", model.cell_size, window * self.samples * NUMPY_BYTES_PER_SAMPLE,
+                       f"NumPy's evaluation of a {window:.3g}-cell wheel window")
 
     def _window(self):
         model, wheel = self.model, self.wheel

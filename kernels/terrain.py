@@ -16,6 +16,7 @@ import numpy as np
 from terrasim.analytic.soil import Soil
 from terrasim.errors import InputError, check_range
 from terrasim.kernels import layout as L
+from terrasim.kernels.memory import TERRAIN_BYTES_PER_CELL, check_fits
 
 STATE_FIELDS = ("height", "sinkage_max", "pressure_max", "recovery", "displaced")
 
@@ -120,6 +121,8 @@ def build_terrain(
     if not soils:
         raise InputError("terrain.soils", soils, "at least one soil")
     count_x, count_y = int(round(length / cell_size)), int(round(width / cell_size))
+    check_fits("terrain.cell_size", cell_size, float(count_x) * count_y * TERRAIN_BYTES_PER_CELL,
+               f"a {length:g} x {width:g} m terrain ({count_x} x {count_y} cells)")
     heights = np.zeros((1, count_y, count_x)) if height is None else _as_grid(height, count_y, count_x, "terrain.height")
     if not np.all(np.isfinite(heights)):
         raise InputError("terrain.height", "non-finite values", "finite heights in metres")

@@ -114,3 +114,31 @@ def test_bad_run_folders_and_options_are_named(runs, tmp_path, capsys):
     assert "rut_depth" in capsys.readouterr().err
     assert main(["render", str(runs / "memory"), "--colormap", "jet", "--out", str(tmp_path / "x")]) == 2
     assert "viridis" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("damage", ["summary.json", "terrain_final.npz", "timeseries.parquet"])
+def test_a_damaged_run_file_is_named_not_a_traceback(runs, tmp_path, damage):
+    """Our writers are atomic, but a file truncated from outside is refused with its name (not a JSON, zip or Arrow
+    traceback)."""
+    damaged = tmp_path / "damaged"
+    shutil.copytree(runs / "memory", damaged)
+    data = (damaged / damage).read_bytes()
+    (damaged / damage).write_bytes(data[: len(data) // 2])
+    with pytest.raises(InputError, match=f"{damage}.*cannot be read"):
+        read_run(damaged)
+
+
+@pytest.mark.parametrize("option, value", [("--fps", "-3"), ("--fps", "500"), ("--scale", "5000"), ("--scale", "0"),
+                                           ("--vmin", "nan"), ("--vmax", "inf")])
+def test_render_options_out_of_range_exit_2_naming_the_option(runs, tmp_path, capsys, option, value):
+    # the limits of a scene's [render] table: fps in [1, 120], scale in [1, 20] pixels a cell, finite colour limits
+    assert main(["render", str(runs / "memory"), option, value, "--what", "image", "--out", str(tmp_path / "x")]) == 2
+    assert f"{option} = " in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_render_refuses_an_empty_colour_range_and_an_empty_product_list(runs, tmp_path, capsys):
+    assert main(["render", str(runs / "memory"), "--vmin", "5", "--vmax", "1", "--out", str(tmp_path / "x")]) == 2
+    assert "--vmax = 1.0: accepted a number above --vmin = 5" in capsys.readouterr().err
+    assert main(["render", str(runs / "memory"), "--what", "", "--out", str(tmp_path / "x")]) == 2
+    assert "--what = ''" in capsys.readouterr().err

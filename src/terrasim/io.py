@@ -45,7 +45,26 @@ def write_text(path: str | Path, text: str) -> Path:
 
 
 def write_json(path: str | Path, data: object) -> Path:
-    return write_text(path, json.dumps(data, indent=2, sort_keys=False, default=_json_default) + "\n")
+    """Strict JSON: a NaN or an infinity (no value: a quantity a failed or stopped solve does not have) is written as
+    null, which every JSON reader takes (bare NaN / Infinity are not JSON)."""
+    return write_text(path, json.dumps(_finite(data), indent=2, sort_keys=False, default=_json_default,
+                                       allow_nan=False) + "\n")
+
+
+def _finite(value):
+    import math
+
+    import numpy as np
+
+    if isinstance(value, (np.generic, np.ndarray)):
+        value = value.tolist()
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {key: _finite(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(item) for item in value]
+    return value
 
 
 def write_csv(path: str | Path, frame) -> Path:
@@ -146,6 +165,38 @@ class OutputLock:
         os.ftruncate(handle, 0)
         os.pwrite(handle, str(os.getpid()).encode(), 0)
         return handle
+
+
+# the files that say what wrote a folder
+FOLDER_MARKERS = {"run": ("terrain_final.npz", "checkpoint.npz"), "sweep": ("manifest.json",)}
+
+
+def check_folder_kind(folder: str | Path, kind: str) -> None:
+    """Refuse to write a ``kind`` ("run" or "sweep") into a folder another kind of job wrote: mixed, neither could be
+    read back or resumed."""
+    from terrasim.errors import InputError
+
+    for other, markers in FOLDER_MARKERS.items():
+        found = [name for name in markers if other != kind and (Path(folder) / name).is_file()]
+        if found:
+            raise InputError("--out", str(folder), f"a folder for a {kind}, not one holding a terrasim {other} "
+                             f"({found[0]}); choose another --out")
+
+
+def read_checked(path: str | Path, reader: Callable, field: str, what: str):
+    """``reader(path)``; a file that cannot be parsed (truncated, overwritten, of another kind) is an ``InputError``
+    on ``field`` that names the file and what it should hold. Our writers are atomic, so this is damage from outside."""
+    import zipfile
+
+    from terrasim.errors import InputError
+
+    try:
+        return reader(path)
+    except InputError:
+        raise
+    except (ValueError, KeyError, EOFError, OSError, zipfile.BadZipFile) as error:  # ArrowInvalid is a ValueError
+        raise InputError(field, str(path), f"{what}; it cannot be read ({type(error).__name__}: {error}). "
+                         "Delete it to recompute") from None
 
 
 def remove_partials(folder: str | Path) -> None:

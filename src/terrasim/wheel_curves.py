@@ -38,18 +38,25 @@ EXTRA_COLUMNS = [
 ]
 
 
+MAX_POINTS = 10_000  # points of one curve: a step finer than a curve needs, not a hang
+
+
 def parse_range(text: str, field: str, *, sign: int) -> np.ndarray:
     """``START:STOP:STEP`` (STOP included) or a single number, as an array; sign +1 for slips, -1 for skids."""
     try:
         parts = [float(part) for part in str(text).split(":")]
     except ValueError:
         raise InputError(field, text, "START:STOP:STEP or a single number") from None
+    if not all(np.isfinite(parts)):
+        raise InputError(field, text, "finite numbers: START:STOP:STEP or a single number")
     if len(parts) == 1:
         values = np.array(parts)
     elif len(parts) == 3:
         start, stop, step = parts
         if step == 0.0 or (stop - start) * step < 0.0:
             raise InputError(field, text, "a STEP that is non-zero and points from START to STOP")
+        if (stop - start) / step + 1 > MAX_POINTS:
+            raise InputError(field, text, f"a STEP that gives at most {MAX_POINTS} points")
         count = int(round((stop - start) / step)) + 1
         values = start + step * np.arange(count)
     else:

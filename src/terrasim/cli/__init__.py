@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from terrasim import __version__
@@ -62,10 +63,19 @@ def _join_negative_values(argv: list[str]) -> list[str]:
     return joined
 
 
+def _check_out(out) -> None:
+    """Every command's --out is a folder: a file there is refused before any work (not after it, at the first write)."""
+    from pathlib import Path
+
+    if out is not None and Path(out).exists() and not Path(out).is_dir():
+        raise InputError("--out", str(out), "a folder (new or existing); this path is a file")
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = _join_negative_values(sys.argv[1:] if argv is None else list(argv))
     args = build_parser().parse_args(argv)
     try:
+        _check_out(getattr(args, "out", None))
         return int(args._run(args) or EXIT_OK)
     except InputError as error:
         print(f"terrasim {args.command}: invalid input: {error}", file=sys.stderr)
@@ -75,6 +85,19 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_FAILURE
     except KeyboardInterrupt:
         print(f"terrasim {args.command}: interrupted", file=sys.stderr)
+        return EXIT_FAILURE
+    except MemoryError:
+        print(f"terrasim {args.command}: failed: out of memory; use a larger cell size, a smaller terrain or fewer "
+              "points", file=sys.stderr)
+        return EXIT_FAILURE
+    except OSError as error:  # a file that cannot be written or read: the message names it
+        print(f"terrasim {args.command}: failed: {error}", file=sys.stderr)
+        return EXIT_FAILURE
+    except Exception as error:  # noqa: BLE001 - a defect of ours: say so in one line, the traceback on request
+        if os.environ.get("TERRASIM_DEBUG"):
+            raise
+        print(f"terrasim {args.command}: internal error: {type(error).__name__}: {error}\n"
+              "  this is a terrasim bug; TERRASIM_DEBUG=1 shows the traceback to report with it", file=sys.stderr)
         return EXIT_FAILURE
 
 

@@ -37,7 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from terrasim import io
-    from terrasim.design.optimise import VARIABLES, Problem, grid_search, optimise
+    from terrasim.design.optimise import VARIABLES, Problem, check_grid_step, grid_search, optimise
     from terrasim.errors import check_range
     from terrasim.scene.scene import load_scene
     from terrasim.vehicle.geometry import Layout
@@ -62,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
     fixed = {"eccentricity": vehicle.eccentricity, "pull_height": vehicle.pull_height, "width": vehicle.front_wheel.width}
     problem = Problem(vehicle, _models(args.model, scene), Layout(spec.drive.layout), slope, variables, bounds,
                       {k: v for k, v in fixed.items() if k != "width" or "width" in variables})
+    if args.compare_grid is not None:  # before the search, not after it
+        check_grid_step(problem, args.compare_grid)
     result = optimise(problem, max_iterations=int(check_range("--max-iterations", args.max_iterations, low=1)))
     if args.compare_grid is not None:
         grid = Problem(vehicle, problem.models, problem.layout, slope, variables, bounds, dict(problem.fixed))
@@ -111,6 +113,11 @@ def _report(result: dict, variables) -> None:
         table.add_row(f"grid search, step {grid['step']:g}", f"{grid['eccentricity']:.4f}",
                       f"{grid['objective_N']:.2f}", str(grid["equilibria"]), f"{grid['points']} values of e")
     Console().print(table)
+    if result["verdict"] != "mobile":
+        what = "holds at -20 % skid" if result["verdict"] == "cannot hold" else "climbs"
+        Console(stderr=True).print(f"[bold]verdict: {result['verdict']}[/]: no design within the bounds {what} on "
+                                   f"this slope; the design above is the least bad ({result['objective']} = "
+                                   f"{result['objective_N']:.1f} N)")
 
 
 def _figure(path: Path, result: dict, variables) -> None:

@@ -30,7 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from terrasim.render.job import parse_products, render_run
 
-    written = render_run(args.run_folder, args.out, products=parse_products(args.what), field=args.field,
+    written = render_run(args.run_folder, args.out, products=parse_products(args.what, "--what"), field=args.field,
                          colormap=args.colormap, vmin=args.vmin, vmax=args.vmax, fps=args.fps, scale=args.scale,
                          gif=args.gif, compare=args.compare)
     for kind, path in written.items():

@@ -9,9 +9,10 @@ field), 1 on a failure during the run.
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
-from terrasim.errors import InputError
+from terrasim.errors import InputError, check_range
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -41,18 +42,26 @@ def run(args: argparse.Namespace) -> int:
     if args.out is None:
         raise InputError("--out", None, "an output folder (or --check to validate the scene only)")
 
+    max_steps = None if args.max_steps is None else int(check_range("--max-steps", args.max_steps, low=1))
     summary = run_scene(args.scene, args.out, overrides=args.overrides, backend_name=args.backend, device=args.device,
-                        max_steps=args.max_steps, show_progress=not args.quiet, resume=args.resume,
-                        checkpoint_every=max(1, args.checkpoint_every))
+                        max_steps=max_steps, show_progress=not args.quiet, resume=args.resume,
+                        checkpoint_every=int(check_range("--checkpoint-every", args.checkpoint_every, low=1)))
     results = summary["results"]
     print(f"wrote {args.out}: {summary['status']}{' (' + summary['reason'] + ')' if summary['reason'] else ''}; "
-          f"{results.get('steps', 0)} steps, steady T = {results.get('steady_effective_effort_N', float('nan')):.0f} N, "
-          f"rut {1e3 * results.get('max_rut_depth_m', float('nan')):.1f} mm, {summary['timing']['seconds']:.1f} s")
+          f"{results.get('steps', 0)} steps, steady T = {_shown(results.get('steady_effective_effort_N'), 1, '.0f')} N, "
+          f"rut {_shown(results.get('max_rut_depth_m'), 1e3, '.1f')} mm, {summary['timing']['seconds']:.1f} s")
     if products and summary["complete"]:
         for kind, path in render_run(args.out, products=products, progress=not args.quiet).items():
             if kind != "video_stats":
                 print(f"{kind}: {path}")
     return 0 if summary["complete"] else 1
+
+
+def _shown(value, scale: float, spec: str) -> str:
+    """A result for the one-line summary: 'none' where the run has none (a run stopped before its steady part)."""
+    if value is None or not math.isfinite(float(value)):
+        return "none"
+    return format(scale * float(value), spec)
 
 
 def _check(args: argparse.Namespace) -> int:

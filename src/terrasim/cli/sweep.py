@@ -9,6 +9,7 @@ tables (tdmax, e_opt, beta_max .parquet) and manifest.json. A killed sweep conti
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 
@@ -44,6 +45,11 @@ def run(args: argparse.Namespace) -> int:
                          ray_address=args.ray_address, device=args.device, chunk_size=args.chunk_size,
                          show_progress=not args.quiet,
                          workers=None if args.workers is None else int(check_range("--workers", args.workers, low=1)))
+    statuses = manifest.get("status", {})
     print(f"wrote {args.out}: {manifest['scenarios']} scenarios in {manifest['chunks_total']} chunks; "
-          f"status {manifest.get('status', {})}")
+          f"status {statuses}")
+    if statuses.get("error"):  # solved rows that failed: the sweep ran, but not all of it is a result
+        print(f"terrasim sweep: failed: {statuses['error']} scenario rows have status 'error'; their 'reason' column "
+              "in results.parquet says why", file=sys.stderr)
+        return 1
     return 0 if manifest.get("complete") else 1

@@ -137,6 +137,10 @@ def identify(curves: Curves, start: Soil, parameters=DEFAULT_FIT, model: WheelMo
              max_evaluations: int = 200) -> dict:
     """Least-squares fit of ``parameters`` (names of ``Soil`` fields) from ``start``; returns the report."""
     parameters = tuple(parameters)
+    if not parameters:
+        raise InputError("--fit", "", "at least one soil constant: " + ", ".join(SOIL_PARAMETERS))
+    if len(set(parameters)) < len(parameters):
+        raise InputError("--fit", ",".join(parameters), "each soil constant once")
     for name in parameters:
         if name not in SOIL_PARAMETERS:
             raise InputError("--fit", name, "soil constants: " + ", ".join(SOIL_PARAMETERS))
@@ -165,8 +169,9 @@ def identify(curves: Curves, start: Soil, parameters=DEFAULT_FIT, model: WheelMo
 
     def residuals(theta):
         predictions, _, status = evaluate(theta, False)
-        parts = [np.where(status == "ok", (predictions[n] - measured[n]) / scale[n], 1e3)[present[n]]
-                 for n in curves.measured]
+        # a point that did not solve, or solved to no finite value, weighs as a large miss
+        parts = [np.nan_to_num(np.where(status == "ok", (predictions[n] - measured[n]) / scale[n], 1e3),
+                               nan=1e3, posinf=1e3, neginf=-1e3)[present[n]] for n in curves.measured]
         return np.concatenate(parts)
 
     def jacobian(theta):
@@ -174,8 +179,9 @@ def identify(curves: Curves, start: Soil, parameters=DEFAULT_FIT, model: WheelMo
         values = np.exp(theta)
         columns = []
         for k, p in enumerate(parameters):
-            column = [np.where(status == "ok", gradients[n][p] * values[k] / scale[n], 0.0)[present[n]]
-                      for n in curves.measured]
+            # no finite derivative (e.g. a sinkage of 0, where the power law's slope is not finite): no direction
+            column = [np.nan_to_num(np.where(status == "ok", gradients[n][p] * values[k] / scale[n], 0.0),
+                                    nan=0.0, posinf=0.0, neginf=0.0)[present[n]] for n in curves.measured]
             columns.append(np.concatenate(column))
         return np.stack(columns, axis=1)
 

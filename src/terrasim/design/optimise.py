@@ -11,15 +11,16 @@ beside the paper's grid search over e.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 
 import numpy as np
 from scipy.optimize import minimize
 
-from terrasim.errors import InputError
+from terrasim.errors import InputError, check_range
 from terrasim.vehicle import studies
 from terrasim.vehicle.equilibrium import VehicleSolver
-from terrasim.vehicle.geometry import STABLE_ECCENTRICITY, Layout, Vehicle
+from terrasim.vehicle.geometry import ECCENTRICITY_RANGE, STABLE_ECCENTRICITY, Layout, Vehicle
 from terrasim.vehicle.sensitivity import vehicle_sensitivities
 
 WALL = 10.0  # the objective's penalty (relative) at a design without equilibrium
@@ -30,6 +31,8 @@ VARIABLES = {  # name -> (default bounds, what it is)
     "pull_height": ((0.0, 0.6), "H, the height of the drawbar pull [m]"),
     "width": ((0.05, 0.30), "B, the width of every wheel [m]"),
 }
+# where bounds may lie: the scene's limits (vehicle.eccentricity, vehicle.pull_height; a wheel of positive width)
+DOMAINS = {"eccentricity": ECCENTRICITY_RANGE, "pull_height": (0.0, 10.0), "width": (1e-3, 10.0)}
 
 
 class CountingSolver(VehicleSolver):
@@ -62,6 +65,8 @@ class Problem:
             if name not in VARIABLES:
                 raise InputError("--over", name, "one of " + ", ".join(VARIABLES))
             low, high = self.bounds[name]
+            for end in (low, high):
+                check_range(f"--bounds {name}", end, low=DOMAINS[name][0], high=DOMAINS[name][1])
             if not low < high:
                 raise InputError(f"--bounds {name}", f"{low}:{high}", "LOW:HIGH with LOW < HIGH")
         if self.layout.braking and self.slope > 0 or not self.layout.braking and self.slope < 0:
@@ -152,8 +157,12 @@ def optimise(problem: Problem, start=None, tolerance: float = 1e-7, max_iteratio
     if history and converged:
         best = {name: best_seen[name] for name in best}
     last = best_seen
+    objective = last.get("objective_N", float("nan"))
     return {
         "converged": converged, "message": message, "design": best,
+        # the best design's objective <= 0: no design within the bounds climbs the slope (T_Dmax) or holds on it at
+        # -20 % skid (-T_B-20); the optimiser still found the least bad one
+        "verdict": verdict(problem.layout.braking, objective),
         "objective_N": last.get("objective_N", float("nan")), "slip_at_objective": last.get("slip_at_objective"),
         "objective": "-T_B-20" if problem.layout.braking else "T_Dmax",
         "iterations": len(history), "equilibria": problem.counter["equilibria"],
@@ -162,10 +171,27 @@ def optimise(problem: Problem, start=None, tolerance: float = 1e-7, max_iteratio
     }
 
 
-def grid_search(problem: Problem, step: float = 0.01) -> dict:
-    """The paper study's way: the objective on a grid of e (the only variable), the best grid point."""
+def verdict(braking: bool, objective: float) -> str:
+    """What the best objective means for the vehicle: 'mobile', 'cannot climb' or 'cannot hold'."""
+    if not math.isfinite(objective):
+        return "no equilibrium"
+    if objective > 0.0:
+        return "mobile"
+    return "cannot hold" if braking else "cannot climb"
+
+
+def check_grid_step(problem: Problem, step: float) -> float:
+    """The grid search's step in e: at most the bounds' span, at least a 10 000th of it (a search over e alone)."""
     if problem.variables != ("eccentricity",):
         raise InputError("--compare-grid", problem.variables, "a search over eccentricity alone")
+    low, high = problem.bounds["eccentricity"]
+    span = max(high - low, 1e-12)
+    return check_range("--compare-grid", step, low=span / 10_000, high=span)
+
+
+def grid_search(problem: Problem, step: float = 0.01) -> dict:
+    """The paper study's way: the objective on a grid of e (the only variable), the best grid point."""
+    step = check_grid_step(problem, step)
     before = problem.counter["equilibria"]
     low, high = problem.bounds["eccentricity"]
     grid = np.unique(np.concatenate([np.round(np.arange(low, high + 1e-12, step), 10), [low, high]]))

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from terrasim import io
-from terrasim.errors import InputError
+from terrasim.errors import InputError, check_range
 from terrasim.render import fields
 from terrasim.render.image import write_png
 from terrasim.simulation.outputs import read_run
@@ -13,13 +13,13 @@ from terrasim.simulation.outputs import read_run
 PRODUCTS = ("image", "profiles", "video", "mesh", "view3d")
 
 
-def parse_products(text: str) -> list[str]:
+def parse_products(text: str, option: str = "--render") -> list[str]:
     chosen = [item.strip() for item in str(text).split(",") if item.strip()]
     if "all" in chosen:
         return list(PRODUCTS)
     unknown = [item for item in chosen if item not in PRODUCTS]
     if unknown or not chosen:
-        raise InputError("--render", text, "a comma-separated list of " + ", ".join(PRODUCTS) + " (or all)")
+        raise InputError(option, text, "a comma-separated list of " + ", ".join(PRODUCTS) + " (or all)")
     return chosen
 
 
@@ -32,10 +32,13 @@ def render_run(folder, out=None, *, products=PRODUCTS, field: str | None = None,
     field = field or defaults.get("field", "rut_depth")
     colormap = colormap or defaults.get("colormap", "viridis")
     fields.field(field), fields.colormap(colormap)  # validate before any work
-    scale = int(scale or defaults.get("scale", 3))
-    fps = int(fps or defaults.get("fps", 12))
-    vmin = defaults.get("vmin") if vmin is None else vmin
-    vmax = defaults.get("vmax") if vmax is None else vmax
+    # the limits of the scene's [render] table (scene_schema.RenderSpec), for the options too
+    scale = int(check_range("--scale", defaults.get("scale", 3) if scale is None else scale, low=1, high=20))
+    fps = int(check_range("--fps", defaults.get("fps", 12) if fps is None else fps, low=1, high=120))
+    vmin = defaults.get("vmin") if vmin is None else check_range("--vmin", vmin)
+    vmax = defaults.get("vmax") if vmax is None else check_range("--vmax", vmax)
+    if vmin is not None and vmax is not None and not vmax > vmin:
+        raise InputError("--vmax", vmax, f"a number above --vmin = {vmin:g}")
     out = Path(out) if out else Path(folder) / "render"
     out.mkdir(parents=True, exist_ok=True)
     written = {}

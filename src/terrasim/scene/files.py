@@ -39,17 +39,17 @@ class SceneError(InputError):
         return self.args[0]
 
 
-def read_toml(path: str | Path) -> dict:
-    """Parse a TOML file; a missing file or broken TOML is an ``InputError`` that says where."""
+def read_toml(path: str | Path, field: str = "scene") -> dict:
+    """Parse a TOML file; a missing file or broken TOML is an ``InputError`` on ``field`` that says where."""
     path = Path(path)
     if not path.is_file():
-        raise InputError("scene", str(path), "an existing TOML file")
+        raise InputError(field, str(path), "an existing TOML file")
     try:
         return tomllib.loads(path.read_text(encoding="utf-8"))
     except UnicodeDecodeError as error:
-        raise InputError("scene", str(path), f"a UTF-8 text file ({error.reason})") from None
+        raise InputError(field, str(path), f"a UTF-8 text file ({error.reason})") from None
     except tomllib.TOMLDecodeError as error:
-        raise InputError("scene", str(path), f"valid TOML ({error})") from None
+        raise InputError(field, str(path), f"valid TOML ({error})") from None
 
 
 def validate(model: type[Model], data: object, *, source: str, prefix: str = "") -> Model:
@@ -77,11 +77,16 @@ def _problem(item: dict, prefix: str) -> tuple[str, object, str]:
         return field, "<missing>", "a required field"
     if item["type"] == "extra_forbidden":
         return field, value, "no such field (unknown key)"
+    if isinstance(value, dict):
+        value = "{...}"
+    return field, value, accepted_text(item)
+
+
+def accepted_text(item: dict) -> str:
+    """What pydantic's error ``item`` says is accepted, in our words (``greater than 0``, not ``Input should be ...``)."""
     message = item["msg"]
     if message.startswith("Input should be "):
         message = message[len("Input should be "):]
     if message.startswith("Value error, "):  # a model validator's own message
         message = message[len("Value error, "):]
-    if isinstance(value, dict):
-        value = "{...}"
-    return field, value, message
+    return message

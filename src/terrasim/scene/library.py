@@ -51,7 +51,7 @@ def soil_file(name: str, field: str = "soil") -> SoilFile:
     if name in _soil_files():
         return _soil_files()[name]
     if str(name).endswith(".toml"):
-        return validate(SoilFile, read_toml(name), source=str(name))
+        return validate(SoilFile, read_toml(name, field), source=str(name))
     raise InputError(field, name, "a shipped soil (" + ", ".join(soil_names()) + ") or a path to a soil .toml file")
 
 
@@ -65,5 +65,5 @@ def load_vehicle(name: str = "muro1997", field: str = "vehicle") -> Vehicle:
     if name in _vehicle_files():
         return _vehicle_files()[name].to_vehicle()
     if str(name).endswith(".toml"):
-        return validate(VehicleFile, read_toml(name), source=str(name)).to_vehicle()
+        return validate(VehicleFile, read_toml(name, field), source=str(name)).to_vehicle()
     raise InputError(field, name, "a shipped vehicle (" + ", ".join(vehicle_names()) + ") or a path to a .toml file")

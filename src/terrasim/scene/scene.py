@@ -62,13 +62,21 @@ def resolve_scene_path(name: str | Path) -> Path:
 def parse_override(text: str) -> tuple[list[str], object]:
     """``a.b.c=value`` -> (["a", "b", "c"], value); the value is read as a TOML value, else as a string."""
     key, separator, raw = str(text).partition("=")
-    if not separator or not key.strip() or any(not part for part in key.strip().split(".")):
+    try:  # TOML's own reading of the key: dotted, with quoted parts kept whole (sweep.axes."soil.n")
+        tree = tomllib.loads(f"{key.strip()} = 0") if separator and key.strip() else None
+    except tomllib.TOMLDecodeError:
+        tree = None
+    if not tree:
         raise InputError("--set", text, "KEY=VALUE with a dotted key, e.g. vehicle.eccentricity=-0.1")
+    keys = []
+    while isinstance(tree, dict):
+        (name, tree), = tree.items()
+        keys.append(name)
     try:
         value = tomllib.loads(f"value = {raw.strip()}")["value"]
     except tomllib.TOMLDecodeError:
         value = raw.strip()
-    return key.strip().split("."), value
+    return keys, value
 
 
 def apply_overrides(data: dict, overrides: list[str]) -> dict:

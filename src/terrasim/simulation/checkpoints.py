@@ -38,6 +38,10 @@ def load(folder, digest: str) -> Checkpoint | None:
     path = Path(folder) / NAME
     if not path.is_file():
         return None
+    return io.read_checked(path, lambda p: _read(p, folder, digest), "--resume", "a checkpoint of terrasim run")
+
+
+def _read(path: Path, folder, digest: str) -> Checkpoint:
     with np.load(path) as data:
         meta = json.loads(bytes(data["meta"]).decode())
         if meta["digest"] != digest:
@@ -50,11 +54,17 @@ def load(folder, digest: str) -> Checkpoint | None:
 
 def finished(folder, digest: str) -> dict | None:
     """The summary of a complete run of this scene in ``folder``, if there is one."""
+    summary = written_summary(folder)
+    return summary if summary and summary.get("complete") and summary.get("scene", {}).get("hash") == digest else None
+
+
+def written_summary(folder) -> dict | None:
+    """The summary a run (complete or stopped) left in ``folder``, if any."""
     path = Path(folder) / "summary.json"
     if not path.is_file():
         return None
-    summary = json.loads(path.read_text())
-    return summary if summary.get("complete") and summary.get("scene", {}).get("hash") == digest else None
+    summary = io.read_checked(path, lambda p: json.loads(p.read_text()), "--resume", "a run's summary (JSON)")
+    return summary if isinstance(summary, dict) else None
 
 
 def remove(folder) -> None:

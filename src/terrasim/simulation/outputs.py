@@ -118,10 +118,18 @@ def read_run(folder: str | Path) -> dict:
     missing = [name for name in RUN_FILES if not (folder / name).is_file()]
     if missing:
         raise InputError("run folder", str(folder), f"a complete run; missing: {', '.join(missing)}")
-    summary = json.loads((folder / "summary.json").read_text())
-    version = summary.get("format_version")
+    summary = io.read_checked(folder / "summary.json", lambda path: json.loads(path.read_text()), "run folder",
+                              "a run's summary (JSON)")
+    version = summary.get("format_version") if isinstance(summary, dict) else None
     if version != FORMAT_VERSION:
         raise InputError("run folder", str(folder), f"format version {FORMAT_VERSION} (this folder is version {version})")
-    with np.load(folder / "terrain_final.npz") as terrain, np.load(folder / "frames.npz") as frames:
-        return {"summary": summary, "timeseries": pd.read_parquet(folder / "timeseries.parquet"),
-                "terrain": {k: terrain[k] for k in terrain.files}, "frames": {k: frames[k] for k in frames.files}}
+    return {"summary": summary,
+            "timeseries": io.read_checked(folder / "timeseries.parquet", pd.read_parquet, "run folder",
+                                          "the run's time series (Parquet)"),
+            "terrain": io.read_checked(folder / "terrain_final.npz", _arrays, "run folder", "the final terrain (.npz)"),
+            "frames": io.read_checked(folder / "frames.npz", _arrays, "run folder", "the run's frames (.npz)")}
+
+
+def _arrays(path: Path) -> dict:
+    with np.load(path) as data:
+        return {k: data[k] for k in data.files}

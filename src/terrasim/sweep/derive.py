@@ -52,11 +52,18 @@ def beta_max(table_tdmax: pd.DataFrame) -> pd.DataFrame:
         group = group.sort_values("slope")
         beta, effort = group["slope"].to_numpy(), group["max_tractive_effort_N"].to_numpy()
         crossing = np.flatnonzero((effort[:-1] > 0.0) & (effort[1:] <= 0.0))
-        value = np.nan
+        value, note = np.nan, ""
         if len(crossing):
             k = crossing[0]
             value = beta[k] + (beta[k + 1] - beta[k]) * effort[k] / (effort[k] - effort[k + 1])
-        rows.append({**dict(zip(columns, key if isinstance(key, tuple) else (key,))), "beta_max": value})
+        elif np.all(effort > 0.0):
+            note = f"T_Dmax > 0 on every slope swept: beta_max lies above {beta.max():.4g} rad"
+        elif np.all(effort <= 0.0):
+            note = f"T_Dmax <= 0 on every slope swept: beta_max lies below {beta.min():.4g} rad"
+        else:
+            note = "T_Dmax does not fall through 0 with the slope (no equilibrium, or it rises again)"
+        rows.append({**dict(zip(columns, key if isinstance(key, tuple) else (key,))), "beta_max": value,
+                     "note": note})
     return pd.DataFrame(rows)
 
 

@@ -3,17 +3,19 @@ vectorised call (analytic). A module-level function of plain data, so a Ray work
 
 from __future__ import annotations
 
+import os
+import sys
 import time
 import traceback
 
 import numpy as np
 import pandas as pd
 
+from terrasim.kernels.memory import NUMPY_BYTES_PER_SAMPLE
 from terrasim.sweep.spec import Chunk
 
 # The per-world arrays of a grid batch (wheel table, window, reduction) are tiny; a memory-mode chunk also holds one
-# rutted patch per world (5 float32 state fields). NumPy keeps ~60 float64 temporaries per cell sample.
-NUMPY_BYTES_PER_SAMPLE = 60 * 8
+# rutted patch per world (5 float32 state fields). NumPy's temporaries: terrasim.kernels.memory.
 STATE_BYTES_PER_CELL = 5 * 4
 WORLD_BYTES = 512  # wheel table, window, reduction and host copies of one world
 
@@ -46,7 +48,11 @@ def evaluate_chunk(scene_data: dict, source: str, kind: str, models: list, outpu
             values = {name: np.full(count, np.nan) for name in outputs}
             status = np.full(count, "error", dtype=object)
             reason = np.full(count, f"{type(error).__name__}: {error}"[:300], dtype=object)
-            traceback.print_exc()
+            # one line for the user (the reason column keeps it); the traceback only on request
+            if os.environ.get("TERRASIM_DEBUG"):
+                traceback.print_exc()
+            else:
+                print(f"terrasim sweep: chunk {chunk.index}, {model} model: {reason[0]}", file=sys.stderr)
         for k, scenario in enumerate(chunk.scenarios):
             base = dict(chunk.group)
             base.update(scenario)

@@ -7,17 +7,18 @@ memory, a Ray cluster that does not answer) is found before the first scenario i
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 from pathlib import Path
 
 import pandas as pd
 
 from terrasim import io
-from terrasim.errors import InputError
+from terrasim.errors import InputError, check_range
+from terrasim.kernels.memory import check_fits
 from terrasim.scene.files import validate
 from terrasim.scene.scene import load_scene
 from terrasim.sweep import derive as derived_outputs
+from terrasim.sweep.checks import check_values
 from terrasim.sweep.evaluate import estimate_bytes, evaluate_chunk
 from terrasim.sweep.spec import SweepSpec, chunks, digest, expand
 from terrasim.sweep.store import SweepStore, now
@@ -39,7 +40,8 @@ def plan(scene_path, overrides=None, *, device: str | None = None, chunk_size: i
         raise InputError("sweep", "<missing>", "a [sweep] table in the scene (axes, models, outputs)")
     spec = validate(SweepSpec, scene.spec.sweep, source=scene.source, prefix="sweep")
     if chunk_size is not None:
-        spec = spec.model_copy(update={"chunk_size": int(chunk_size)})
+        chunk_size = int(check_range("--chunk-size", chunk_size, low=1, high=1_000_000))
+        spec = spec.model_copy(update={"chunk_size": chunk_size})
     s = scene.spec
     defaults = {
         "layout": s.drive.layout, "eccentricity": scene.vehicle.eccentricity, "pull_height": scene.vehicle.pull_height,
@@ -49,6 +51,7 @@ def plan(scene_path, overrides=None, *, device: str | None = None, chunk_size: i
         "samples": s.run.samples,
     }
     scenarios = expand(spec, defaults)
+    check_values(spec, scene, scenarios)
     work = chunks(scenarios, spec.chunk_size)
     device = device or s.run.device
     plan = SweepPlan(scene, spec, work, len(scenarios), digest(spec, scene.digest()), device)
@@ -60,17 +63,8 @@ def _check_memory(plan: SweepPlan) -> None:
     if "grid" not in plan.spec.models:
         return
     peak = max(estimate_bytes(chunk, plan.scene.vehicle, plan.spec.kind) for chunk in plan.chunks)
-    limit = plan.spec.memory_limit_gb * 2**30 if plan.spec.memory_limit_gb else 0.8 * _physical_memory()
-    if peak > limit:
-        raise InputError("sweep.chunk_size", plan.spec.chunk_size, f"a chunk that fits in memory: it would need "
-                         f"{peak / 2**30:.1f} GiB at its peak, the limit is {limit / 2**30:.1f} GiB; use smaller chunks")
-
-
-def _physical_memory() -> float:
-    try:
-        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
-    except (ValueError, OSError, AttributeError):  # pragma: no cover - non-POSIX
-        return 8.0 * 2**30
+    limit = plan.spec.memory_limit_gb * 2**30 if plan.spec.memory_limit_gb else None
+    check_fits("sweep.chunk_size", plan.spec.chunk_size, peak, "a chunk (use smaller chunks)", limit)
 
 
 def run_sweep(scene_path, out: Path, *, overrides=None, executor: str = "local", resume: bool = False,

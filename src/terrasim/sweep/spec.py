@@ -21,7 +21,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from terrasim.analytic.soil import Soil
-from terrasim.errors import InputError
+from terrasim.errors import InputError, check_range
 from terrasim.scene.schema import StrictModel
 from terrasim.vehicle.geometry import Layout
 
@@ -34,13 +34,14 @@ VEHICLE_OUTPUTS = ("effort", "effort_front", "effort_rear", "front_load", "rear_
 WHEEL_OUTPUTS = ("sinkage", "sinkage_static", "entry_angle", "torque", "driving_force", "compaction_resistance",
                  "effective_force", "recovery")
 DERIVED = ("tdmax", "e_opt", "beta_max")
+MAX_AXIS_VALUES = 100_000
 
 
 class Range(StrictModel):
     start: float
     stop: float
     step: float | None = None
-    count: int | None = Field(default=None, ge=1, le=100000)
+    count: int | None = Field(default=None, ge=1, le=MAX_AXIS_VALUES)
 
     @model_validator(mode="after")
     def _one(self):
@@ -48,6 +49,9 @@ class Range(StrictModel):
             raise ValueError("a range needs exactly one of step and count")
         if self.step is not None and (self.step == 0 or (self.stop - self.start) * self.step < 0):
             raise ValueError(f"step {self.step} does not lead from {self.start} to {self.stop}")
+        if self.step is not None and (self.stop - self.start) / self.step + 1 > MAX_AXIS_VALUES:
+            raise ValueError(f"step {self.step} from {self.start} to {self.stop} gives more than {MAX_AXIS_VALUES} "
+                             "values (count's limit too)")
         return self
 
     def values(self) -> list[float]:
@@ -129,9 +133,10 @@ def expand(spec: SweepSpec, defaults: dict) -> list[dict]:
 def _validate_scenario(scenario: dict, number: int) -> None:
     Layout.parse(scenario["layout"], f"sweep scenario {number}: layout")
     braking = Layout.parse(scenario["layout"]).braking
-    slip = float(scenario["slip"])
+    field = f"sweep scenario {number}: slip"
+    slip = check_range(field, scenario["slip"])  # a number first, then the layout's interval
     if (braking and not -1.0 < slip <= 0.0) or (not braking and not 0.0 <= slip < 1.0):
-        raise InputError(f"sweep scenario {number}: slip", slip,
+        raise InputError(field, slip,
                          f"{'a skid in (-1, 0]' if braking else 'a slip in [0, 1)'} for {scenario['layout']}")
 
 

@@ -39,6 +39,7 @@ class SweepStore:
 
     def prepare(self, digest: str, resume: bool) -> dict:
         """Check the folder fits this sweep; returns the manifest to continue (new or resumed)."""
+        io.check_folder_kind(self.folder, "sweep")
         io.remove_partials(self.folder)
         io.remove_partials(self.parts)
         existing = self.read_manifest()
@@ -73,7 +74,8 @@ class SweepStore:
         paths = sorted(self.parts.glob("chunk-*.parquet"))
         if not paths:
             return pd.DataFrame()
-        return pd.concat([pd.read_parquet(path) for path in paths], ignore_index=True)
+        return pd.concat([io.read_checked(path, pd.read_parquet, "--resume", "a chunk of this sweep (Parquet)")
+                          for path in paths], ignore_index=True)
 
 
 def now() -> str:

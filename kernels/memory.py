@@ -1,0 +1,31 @@
+"""How much memory a grid takes, checked before it is allocated: a cell size too fine for the machine is an input
+error that names it, not an out-of-memory kill halfway through (the kernel's OOM killer leaves no message)."""
+
+from __future__ import annotations
+
+import os
+
+from terrasim.errors import InputError
+
+# Per terrain cell: the model's initial height and soil index, the state's five fields, a host copy of each while
+# they are built, all float64 at worst (the NumPy backend).
+TERRAIN_BYTES_PER_CELL = 2 * 7 * 8
+# NumPy evaluates a wheel's window at once: ~60 float64 temporaries per cell sample.
+NUMPY_BYTES_PER_SAMPLE = 60 * 8
+MEMORY_SHARE = 0.8  # of the machine's physical memory, the most one grid may plan for
+
+
+def physical_memory() -> float:
+    """This machine's physical memory [bytes] (8 GiB where the OS does not say)."""
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - non-POSIX
+        return 8.0 * 2**30
+
+
+def check_fits(field: str, value: object, need_bytes: float, what: str, limit_bytes: float | None = None) -> None:
+    """Raise ``InputError`` on ``field`` when ``need_bytes`` exceed the limit (default: ``MEMORY_SHARE`` of RAM)."""
+    limit = MEMORY_SHARE * physical_memory() if limit_bytes is None else limit_bytes
+    if need_bytes > limit:
+        raise InputError(field, value, f"a value for which {what} fits in memory: it would need "
+                         f"{need_bytes / 2**30:.1f} GiB, the limit is {limit / 2**30:.1f} GiB")

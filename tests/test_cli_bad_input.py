@@ -1,0 +1,158 @@
+"""Bad input on the command line: every command refuses it before the work, with exit code 2 and a message that
+names the field, the value and what is accepted; an outcome the physics cannot reach is a result that says so; a
+defect of ours is one line, not a traceback. (Scene files: test_fuzz_scenes.py; the analytic API:
+test_analytic_bad_input.py.)"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from terrasim import io
+from terrasim.cli import main
+from terrasim.errors import InputError
+
+SWEEP = "sweep-coarse"
+CURVES = Path(__file__).resolve().parents[1] / "scenes" / "curves" / "muro1997-front-synthetic.csv"
+
+
+@pytest.mark.parametrize("axis, value, accepted", [
+    ("eccentricity", "[5.0]", "less than or equal to 0.3"),
+    ("slope", "[1.6]", "less than 1.57"),
+    ("pull_height", "[-3.0]", "greater than or equal to 0"),
+    ("weight", "[0.0]", "greater than 0"),
+    ("eccentricity", '["abc"]', "a valid number"),
+    ("cell_size", "[0.5]", "a number in (0, 0.03]"),  # the grid wheel's R/5
+    ("samples", "[0]", "greater than or equal to 1"),
+    ("samples", "[2.5]", "a valid integer"),
+    ("backend", '["cuda"]', "'numpy', 'warp' or 'taichi'"),
+    ("soil_mode", '["foo"]', "'paper' or 'memory'"),
+    ('"soil.n"', "[-1.0]", "a number in (0, 2]"),
+    ("load", "[-5.0]", "a number > 0"),
+])
+def test_a_sweep_axis_value_out_of_range_is_refused_before_any_scenario(tmp_path, capsys, axis, value, accepted):
+    """The scene field's own rules (as ``terrasim run`` applies them), not a row of errors after the work."""
+    out = tmp_path / "sweep"
+    assert main(["sweep", SWEEP, "--out", str(out), "--quiet", "--set", f"sweep.axes.{axis}={value}"]) == 2
+    error = capsys.readouterr().err
+    assert f"sweep.axes.{axis.strip(chr(34))} = " in error and accepted in error
+    assert not out.exists()
+
+
+def test_sweep_step_ranges_and_chunk_sizes_are_bounded(tmp_path, capsys):
+    out = str(tmp_path / "sweep")
+    assert main(["sweep", SWEEP, "--out", out, "--set", "sweep.axes.slope={start=0, stop=0.5, step=1e-8}"]) == 2
+    assert "more than 100000 values" in capsys.readouterr().err
+    assert main(["sweep", SWEEP, "--out", out, "--chunk-size", "0"]) == 2
+    assert "--chunk-size = 0" in capsys.readouterr().err
+
+
+def test_a_sweep_and_a_run_never_share_a_folder(tmp_path, capsys):
+    run_folder = tmp_path / "run"
+    run_folder.mkdir()
+    (run_folder / "terrain_final.npz").write_bytes(b"")  # what marks a run's folder
+    assert main(["sweep", SWEEP, "--out", str(run_folder), "--quiet"]) == 2
+    assert "not one holding a terrasim run" in capsys.readouterr().err
+    sweep_folder = tmp_path / "sweep"
+    sweep_folder.mkdir()
+    (sweep_folder / "manifest.json").write_text("{}")
+    assert main(["run", "muro1997-4wd", "--out", str(sweep_folder), "--quiet"]) == 2
+    assert "not one holding a terrasim sweep" in capsys.readouterr().err
+
+
+def test_resuming_a_folder_that_holds_another_scenes_run_is_refused(tmp_path, capsys):
+    """Not re-run over it silently: a plain run overwrites a finished run, --resume only continues its own."""
+    folder = tmp_path / "other"
+    folder.mkdir()
+    io.write_json(folder / "summary.json", {"complete": True, "scene": {"name": "muro1997-rwd", "hash": "0" * 64}})
+    assert main(["run", "muro1997-4wd", "--out", str(folder), "--resume", "--quiet"]) == 2
+    assert "muro1997-rwd's" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("arguments, field", [
+    (["wheel", "--slip", "0:nan:0.01"], "--slip"),
+    (["wheel", "--slip", "0:inf:0.1"], "--slip"),
+    (["wheel", "--slip", "0:0.4:1e-9"], "--slip"),  # 4e8 points: a hang, not a curve
+    (["wheel", "--model", "grid", "--backend", "numpy", "--cell-size", "1e-5"], "terrain.cell_size"),  # 31 GiB
+    (["rig", "--cell-size", "1e-5", "--slip", "0.1"], "terrain.cell_size"),
+    (["run", "muro1997-4wd", "--max-steps", "-1"], "--max-steps"),
+    (["run", "muro1997-4wd", "--checkpoint-every", "0"], "--checkpoint-every"),
+    (["optimise", "muro1997-4wd", "--compare-grid", "0"], "--compare-grid"),
+    (["optimise", "muro1997-4wd", "--over", "pull_height", "--bounds", "pull_height=-5:100"], "--bounds pull_height"),
+    (["optimise", "muro1997-4wd", "--bounds", "eccentricity=-inf:inf"], "--bounds eccentricity"),
+    (["identify", str(CURVES), "--fit", "k_c,k_c"], "--fit"),
+    (["wheel", "--soil", "nosuch.toml"], "--soil"),
+])
+def test_bad_options_exit_2_before_the_work(tmp_path, capsys, arguments, field):
+    out = tmp_path / "out"
+    assert main([*arguments, "--out", str(out)]) == 2
+    assert f"{field} = " in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_an_output_path_that_is_a_file_is_refused_before_the_work(tmp_path, capsys):
+    target = tmp_path / "a_file"
+    target.write_text("")
+    assert main(["wheel", "--slip", "0.1", "--skid", "-0.1", "--out", str(target)]) == 2
+    assert "this path is a file" in capsys.readouterr().err
+
+
+def test_a_defect_is_one_line_not_a_traceback(monkeypatch, capsys):
+    import terrasim.cli.doctor as doctor
+
+    monkeypatch.delenv("TERRASIM_DEBUG", raising=False)
+    monkeypatch.setattr(doctor, "run", lambda args: 1 / 0)
+    assert main(["doctor"]) == 1
+    error = capsys.readouterr().err
+    assert "internal error: ZeroDivisionError" in error and "Traceback" not in error
+    monkeypatch.setenv("TERRASIM_DEBUG", "1")
+    with pytest.raises(ZeroDivisionError):
+        main(["doctor"])
+
+
+def test_json_outputs_hold_no_bare_nan(tmp_path):
+    """A quantity a solve does not have is null (strict JSON), not NaN or Infinity, nested or as numpy."""
+    import numpy as np
+
+    path = io.write_json(tmp_path / "x.json", {"a": float("nan"), "b": [1.0, np.float32("inf")], "c": np.array([2.0, np.nan])})
+    text = path.read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    assert json.loads(text) == {"a": None, "b": [1.0, None], "c": [2.0, None]}
+
+
+def test_a_terrain_too_fine_for_memory_is_an_input_error_before_it_is_allocated():
+    from terrasim.kernels.registry import get_backend
+    from terrasim.kernels.terrain import build_terrain
+    from terrasim.scene import load_soil
+
+    with pytest.raises(InputError, match=r"terrain.cell_size = 1e-05.*fits in memory"):
+        build_terrain(get_backend("numpy"), length=1.0, width=1.0, cell_size=1e-5, soils=[load_soil("front")])
+
+
+def test_a_quoted_override_key_is_one_key():
+    from terrasim.scene.scene import parse_override
+
+    assert parse_override('sweep.axes."soil.n"=[0.3]') == (["sweep", "axes", "soil.n"], [0.3])
+    with pytest.raises(InputError, match="dotted key"):
+        parse_override("a..b=1")
+
+
+def test_optimise_says_when_no_design_climbs(tmp_path, capsys):
+    """A slope beyond every design's beta_max: the least bad design, and a verdict that says it cannot climb."""
+    assert main(["optimise", "muro1997-4wd", "--out", str(tmp_path), "--set", "terrain.slope=0.7"]) == 0
+    result = json.loads((tmp_path / "optimise.json").read_text())
+    assert result["objective_N"] < 0.0 and result["verdict"] == "cannot climb"
+    assert "verdict: cannot climb" in capsys.readouterr().err
+
+
+def test_beta_max_without_a_crossing_says_why():
+    import pandas as pd
+
+    from terrasim.sweep.derive import beta_max
+
+    table = pd.DataFrame({"layout": ["4WD"] * 3, "slope": [0.0, 0.02, 0.04], "max_tractive_effort_N": [900., 600., 300.]})
+    row = beta_max(table).iloc[0]
+    assert math.isnan(row["beta_max"]) and "above 0.04 rad" in row["note"]
