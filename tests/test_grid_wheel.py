@@ -37,11 +37,12 @@ def test_parity_with_the_analytic_wheel_at_r_over_50(backend, front_soil, paper_
 
 
 def test_towed_skid_within_one_hundredth(backend, front_soil, paper_wheel):
-    """Issue 4: the grid's towed skid within 0.01 of the analytic one at R/50, and |Q| small there."""
+    """Issue 4: the grid's towed skid within 0.01 of the analytic one at R/50 (the issue's figure), and |Q| small
+    there. Measured: 8e-5 of a -0.055 skid, so the test holds it to 1e-3 (2 % of the skid), not 0.01 (18 %)."""
     analytic = solve_towed_wheel(front_soil, paper_wheel, np.array([PAPER_WHEEL_LOAD]))
     grid = grid_wheel(backend, front_soil, paper_wheel).solve_towed(np.array([PAPER_WHEEL_LOAD]))
     assert grid.status[0] == "ok"
-    assert abs(grid.slip[0] - analytic.slip[0]) < 0.01
+    assert abs(grid.slip[0] - analytic.slip[0]) < 1e-3
     assert abs(grid.torque[0]) < 1e-3 * PAPER_WHEEL_LOAD * paper_wheel.radius
 
 
@@ -85,21 +86,30 @@ def test_backends_agree_to_float32_tolerance(request, front_soil, paper_wheel):
         np.testing.assert_allclose(sinkages[name], sinkages["numpy"], rtol=1e-5, err_msg=name)
 
 
-@pytest.mark.parametrize("slip", [0.2, -0.2], ids=["driven", "braked"])
+@pytest.mark.parametrize("slip", [0.2, -0.2, -0.03], ids=["driven", "braked", "braked-past-the-peak"])
 def test_rut_left_behind_is_sinkage_minus_recovery(backend, front_soil, paper_wheel, slip):
     """After a pass the track is s0 + s_s - u below the original surface (one wheel's term of eq 2); beside the
     track the soil is untouched; the memory holds s0. Driven, the slip sinkage's |j|max is the exit's (the rut
-    kernel's swept angle, one acos); braked, the peak's (its own acos, kappa > 1 only)."""
+    kernel's swept angle, one acos); braked, the larger of the exit's and the peak's (its own acos, kappa > 1
+    only). At -20 % skid the peak slippage is 0; at -3 % it exceeds the exit's, so that case reads the peak."""
     wheel = grid_wheel(backend, front_soil, paper_wheel, 25)
     solution = wheel.solve(np.array([PAPER_WHEEL_LOAD]), np.array([slip]))
     assert solution.sinkage_slip[0] > 1e-4  # the slip sinkage is a part of the rut worth checking
+    if slip == -0.03:  # the case is what it says: the peak's slippage, not the exit's, is the largest
+        kappa = 1.0 / (1.0 + slip)
+        entry, exit_angle = solution.entry_angle[0], solution.exit_angle[0]
+        peak = np.arccos(1.0 / kappa)
+        peak_slippage = abs(laws.slippage(peak, entry, kappa, paper_wheel.radius))
+        assert peak_slippage > 1.5 * abs(laws.slippage(exit_angle, entry, kappa, paper_wheel.radius))
     state = backend_state(backend, wheel.leave_rut(solution))
     j_mid, i_mid = state["height"].shape[1] // 2, state["height"].shape[2] // 2
     rut = -state["height"][0, j_mid, i_mid]
     expected = solution.sinkage[0] - solution.recovery[0]
     # The rut's slip sinkage comes from each column's own closed-form j_max, the reported one from the cell maxima
-    # of the wheel's contact: both sample the same law, to within 0.1 mm of a 2 cm rut.
-    assert abs(rut - expected) < 1e-4
+    # of the wheel's contact: both sample the same law. Measured within 2e-6 m of a 2 cm rut; 1e-5 m is a quarter
+    # of the recovery u (30-45 um), so a rut of s + u, or one without its slip sinkage, fails.
+    assert abs(rut - expected) < 1e-5
+    np.testing.assert_allclose(state["displaced"][0, j_mid, i_mid], solution.sinkage_slip[0], rtol=1e-2)
     np.testing.assert_allclose(state["sinkage_max"][0, j_mid, i_mid], solution.sinkage_static[0], rtol=1e-4)
     assert state["height"][0, 0, i_mid] == 0.0 and state["sinkage_max"][0, 0, i_mid] == 0.0
 

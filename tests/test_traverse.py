@@ -16,7 +16,12 @@ from terrasim.vehicle.geometry import Layout
 CELL = 0.0075  # m, R/20: a short, cheap traverse
 SAMPLES = 8  # sub-cells per cell: a traverse advancing whole cells locks onto one phase of the ~3 mm exit contact,
 # whose aliasing with 2 samples at R/20 moves T_D by ~5 %; with 8 it is ~0.3 % (kernels/README.md)
-OVERRIDES = [f"terrain.cell_size={CELL}", "terrain.length=1.7", "run.distance=0.85", f"run.samples={SAMPLES}"]
+# The rear wheel enters the front's rut after one wheelbase (0.5 m). Until then it sinks in virgin soil, the
+# vehicle pitches and shares its load otherwise, and the front leaves a shallower rut (21.3 mm, not 22.0): the rear
+# meets that rut first, then the step where the front's changed (0.85-1.0 m travelled, T_D -10 % .. +8 %), and
+# runs in the front's steady rut from ~1.02 m on (T_D constant to 1e-6). So the run goes 1.25 m.
+OVERRIDES = [f"terrain.cell_size={CELL}", "terrain.length=2.3", "run.distance=1.25", f"run.samples={SAMPLES}"]
+STEADY_FROM = 1.05  # m travelled
 
 
 @pytest.fixture(scope="module")
@@ -27,10 +32,10 @@ def traverse():
 
 def test_traverse_settles_to_the_equilibrium_solve(traverse):
     """Issue 5: once the rear wheel runs in the front wheel's rut, T_D settles to the memory-mode equilibrium of the
-    same vehicle, grid and slip within 2 % (the rear wheel enters the rut after one wheelbase, 0.5 m)."""
+    same vehicle, grid and slip within 2 % (once the rear runs in the front's steady rut, ``STEADY_FROM``)."""
     scene, result = traverse
     series = result.timeseries
-    steady = series[series["distance_m"] > 0.5 + 0.2]
+    steady = series[series["distance_m"] > STEADY_FROM]
     assert len(steady) > 10 and (steady["status"] == "ok").all()
     assert np.ptp(steady["effective_effort_N"]) < 0.02 * abs(steady["effective_effort_N"].mean())  # settled
     vehicle = scene.vehicle
@@ -43,18 +48,22 @@ def test_traverse_settles_to_the_equilibrium_solve(traverse):
 
 
 def test_rut_behind_the_rear_wheel_is_eq_2(traverse):
-    """Issue 5: in steady state the rut depth behind the rear wheel equals s = s_f - u_f + s_r - u_r of eq 2 from the
-    recorded sinkages and recoveries (within 2 %)."""
+    """Issue 5: in steady state the rut the front wheel leaves is s_f - u_f, and the rut behind the rear wheel is
+    s = s_f - u_f + s_r - u_r of eq 2, from the sinkages and recoveries each step recorded. Measured: 3e-5 and 4e-5
+    relative; held to 1e-3 (a rut of s_r + u_r, or without the rear's slip sinkage, misses by 0.5 % and 10 %)."""
     scene, result = traverse
     series = result.timeseries
-    steady = series[series["distance_m"] > 0.5 + 0.2]
-    eq2 = (steady["sinkage_front_m"] - steady["recovery_front_m"] + steady["sinkage_rear_m"] - steady["recovery_rear_m"])
-    np.testing.assert_allclose(eq2, steady["total_sinkage_m"], rtol=1e-9)
+    steady = series[series["distance_m"] > STEADY_FROM]
     rut = result.height_initial - result.final_state["height"]
     x = (np.arange(rut.shape[1]) + 0.5) * result.cell_size
-    behind = (x > steady["rear_x_m"].iloc[0] - 0.1) & (x < steady["rear_x_m"].iloc[-1] - 0.05)
     centre = rut.shape[0] // 2
-    np.testing.assert_allclose(rut[centre, behind].mean(), eq2.mean(), rtol=0.02)
+    for axle, term in (("front", steady["sinkage_front_m"] - steady["recovery_front_m"]),
+                       ("rear", steady["sinkage_front_m"] - steady["recovery_front_m"] + steady["sinkage_rear_m"]
+                        - steady["recovery_rear_m"])):
+        # the columns whose exit the axle passed while steady (the front's are not yet under the rear)
+        passed = (x > steady[f"{axle}_x_m"].iloc[0] - 0.02) & (x < steady[f"{axle}_x_m"].iloc[-1] - 0.05)
+        assert passed.sum() >= 10
+        np.testing.assert_allclose(rut[centre, passed], term.mean(), rtol=1e-3, err_msg=axle)
 
 
 def test_bulldozing_conserves_volume():

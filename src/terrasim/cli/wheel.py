@@ -8,6 +8,7 @@ Writes DIR/wheel.csv (one row per operating point, SI), DIR/wheel_curves.png and
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from terrasim import io
@@ -86,6 +87,10 @@ def run(args: argparse.Namespace) -> int:
     pictures = "wheel_curves.png" + (", stress_distribution.png" if grid is None else "")
     print(f"wrote {args.out}/wheel.csv ({len(table)} rows), {pictures}; "
           f"towed skid {100 * towed['slip']:.2f} % ({towed['status']})")
+    if not (table["status"] == "ok").any():  # curves without a single point are no result (some failed points are)
+        statuses = ", ".join(f"{k} {v}" for k, v in table["status"].value_counts().items())
+        print(f"terrasim wheel: failed: no point solved ({statuses}); see the status column", file=sys.stderr)
+        return 1
     return 0
 
 
