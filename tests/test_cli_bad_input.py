@@ -9,6 +9,7 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from terrasim import io
@@ -76,11 +77,12 @@ def test_resuming_a_folder_that_holds_another_scenes_run_is_refused(tmp_path, ca
     (["wheel", "--slip", "0:nan:0.01"], "--slip"),
     (["wheel", "--slip", "0:inf:0.1"], "--slip"),
     (["wheel", "--slip", "0:0.4:1e-9"], "--slip"),  # 4e8 points: a hang, not a curve
-    (["wheel", "--model", "grid", "--backend", "numpy", "--cell-size", "1e-5"], "terrain.cell_size"),  # 31 GiB
-    (["rig", "--cell-size", "1e-5", "--slip", "0.1"], "terrain.cell_size"),
+    (["wheel", "--model", "grid", "--backend", "numpy", "--cell-size", "1e-5"], "--cell-size"),  # 31 GiB
+    (["rig", "--cell-size", "1e-5", "--slip", "0.1"], "--cell-size"),  # the rig names its options, not its arguments
+    (["rig", "--distance", "500", "--slip", "0.1"], "--distance"),
     (["run", "muro1997-4wd", "--max-steps", "-1"], "--max-steps"),
     (["run", "muro1997-4wd", "--checkpoint-every", "0"], "--checkpoint-every"),
-    (["optimise", "muro1997-4wd", "--compare-grid", "0"], "--compare-grid"),
+    (["optimise", "muro1997-4wd", "--compare-grid", "0"], "--compare-grid"),  # before the search: see below
     (["optimise", "muro1997-4wd", "--over", "pull_height", "--bounds", "pull_height=-5:100"], "--bounds pull_height"),
     (["optimise", "muro1997-4wd", "--bounds", "eccentricity=-inf:inf"], "--bounds eccentricity"),
     (["identify", str(CURVES), "--fit", "k_c,k_c"], "--fit"),
@@ -156,3 +158,57 @@ def test_beta_max_without_a_crossing_says_why():
     table = pd.DataFrame({"layout": ["4WD"] * 3, "slope": [0.0, 0.02, 0.04], "max_tractive_effort_N": [900., 600., 300.]})
     row = beta_max(table).iloc[0]
     assert math.isnan(row["beta_max"]) and "above 0.04 rad" in row["note"]
+
+
+def test_a_bad_grid_step_is_refused_before_the_search(monkeypatch, tmp_path, capsys):
+    import terrasim.design.optimise as optimise
+
+    def no_search(*args, **kwargs):
+        raise AssertionError("the search ran before --compare-grid was checked")
+
+    monkeypatch.setattr(optimise, "optimise", no_search)
+    assert main(["optimise", "muro1997-4wd", "--compare-grid", "0", "--out", str(tmp_path / "o")]) == 2
+    assert "--compare-grid = 0.0" in capsys.readouterr().err
+
+
+def test_a_sweep_layout_or_backend_in_any_case_still_runs(tmp_path):
+    """The checks take the spellings the solvers take ("4wd", "NumPy"), as before they existed."""
+    from terrasim.sweep.run import plan
+
+    sweep = plan(SWEEP, ["sweep.axes.layout=['4wd', 'Rwd']", "sweep.axes.backend=['NumPy']"])
+    assert sweep.scenario_count > 0
+
+
+def test_a_sweep_with_failed_rows_exits_1_with_one_line_a_chunk(monkeypatch, tmp_path, capsys):
+    """A solver failure is a row of status error (the sweep goes on), one stderr line a chunk, and exit code 1."""
+    import terrasim.sweep.evaluate as evaluate
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("a solver that broke")
+
+    monkeypatch.delenv("TERRASIM_DEBUG", raising=False)
+    monkeypatch.setattr(evaluate, "_solve", broken)
+    out = tmp_path / "sweep"
+    assert main(["sweep", SWEEP, "--out", str(out), "--quiet", "--set", "sweep.models=['analytic']",
+                 "--set", "sweep.axes.layout=['4WD']"]) == 1
+    error = capsys.readouterr().err
+    assert "chunk 0, analytic model: RuntimeError: a solver that broke" in error and "Traceback" not in error
+    assert "status 'error'" in error
+
+
+def test_wheel_curves_without_a_single_solved_point_exit_1(tmp_path, capsys):
+    """100 kN on one wheel sinks it past its radius at every slip: the table says so, and so does the exit code."""
+    assert main(["wheel", "--load", "1e5", "--slip", "0.1", "--skid", "-0.1", "--out", str(tmp_path / "w")]) == 1
+    assert "no point solved" in capsys.readouterr().err
+
+
+def test_identify_on_curves_no_soil_can_give_ends_without_a_traceback(tmp_path, capsys):
+    """All-zero sinkages: no soil reproduces them, the model's derivatives are not finite there. The fit ends with
+    its result written (converged or not: exit 0 or 1), never a NaN error from the least-squares solver."""
+    curves = tmp_path / "zero.csv"
+    rows = [f"{slip:.2f},1470,0.12,0.15,0.0" for slip in np.linspace(-0.3, 0.4, 15)]
+    curves.write_text("slip,load,width,radius,sinkage\n" + "\n".join(rows) + "\n")
+    code = main(["identify", str(curves), "--out", str(tmp_path / "fit"), ])
+    error = capsys.readouterr().err
+    assert code in (0, 1) and "internal error" not in error and "Traceback" not in error
+    assert json.loads((tmp_path / "fit" / "identify.json").read_text())["rms_residual"] is not None

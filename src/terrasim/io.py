@@ -127,8 +127,10 @@ class OutputLock:
 
     def _create(self) -> int | None:
         """A new lock file, locked and holding our pid; None if another run's lock appeared first."""
-        private = self.path.with_name(f"{self.path.name}.{os.getpid()}.part")  # removed by remove_partials if killed
-        handle = os.open(private, os.O_CREAT | os.O_TRUNC | os.O_RDWR)
+        # a name of its own (not the pid: two hosts or containers may share the folder and a pid), removed by
+        # remove_partials if the run is killed before it unlinks it
+        handle, private = tempfile.mkstemp(prefix=f"{self.path.name}.", suffix=".part", dir=self.path.parent)
+        private = Path(private)
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
             os.write(handle, str(os.getpid()).encode())
@@ -187,6 +189,7 @@ def read_checked(path: str | Path, reader: Callable, field: str, what: str):
     """``reader(path)``; a file that cannot be parsed (truncated, overwritten, of another kind) is an ``InputError``
     on ``field`` that names the file and what it should hold. Our writers are atomic, so this is damage from outside."""
     import zipfile
+    import zlib
 
     from terrasim.errors import InputError
 
@@ -194,7 +197,7 @@ def read_checked(path: str | Path, reader: Callable, field: str, what: str):
         return reader(path)
     except InputError:
         raise
-    except (ValueError, KeyError, EOFError, OSError, zipfile.BadZipFile) as error:  # ArrowInvalid is a ValueError
+    except (ValueError, KeyError, EOFError, OSError, zipfile.BadZipFile, zlib.error) as error:  # ArrowInvalid: a ValueError
         raise InputError(field, str(path), f"{what}; it cannot be read ({type(error).__name__}: {error}). "
                          "Delete it to recompute") from None
 

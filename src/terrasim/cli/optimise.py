@@ -113,7 +113,10 @@ def _report(result: dict, variables) -> None:
         table.add_row(f"grid search, step {grid['step']:g}", f"{grid['eccentricity']:.4f}",
                       f"{grid['objective_N']:.2f}", str(grid["equilibria"]), f"{grid['points']} values of e")
     Console().print(table)
-    if result["verdict"] != "mobile":
+    if result["verdict"] == "no equilibrium":
+        Console(stderr=True).print("[bold]verdict: no equilibrium[/]: no design the search tried stands on this "
+                                   f"slope ({result['message']})")
+    elif result["verdict"] != "mobile":
         what = "holds at -20 % skid" if result["verdict"] == "cannot hold" else "climbs"
         Console(stderr=True).print(f"[bold]verdict: {result['verdict']}[/]: no design within the bounds {what} on "
                                    f"this slope; the design above is the least bad ({result['objective']} = "

@@ -37,6 +37,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+# run_wheel_rig's argument -> the option that gives it
+RIG_OPTIONS = {"load": "--load", "cell_size": "--cell-size", "terrain.cell_size": "--cell-size",
+               "distance": "--distance", "step_length": "--step"}
+
+
 def run(args: argparse.Namespace) -> int:
     import dataclasses
 
@@ -64,9 +69,15 @@ def run(args: argparse.Namespace) -> int:
     backend = get_backend(args.backend, args.device)
     cell = check_range("--cell-size", args.cell_size, low=0.0, low_open=True)
 
-    with _progress(args.quiet) as progress:
-        result = run_wheel_rig(backend, soil, wheel, args.load, slips, cell, distance=args.distance,
-                               step_length=args.step, options=options, bekker_width=args.bekker_b, progress=progress)
+    try:
+        with _progress(args.quiet) as progress:
+            result = run_wheel_rig(backend, soil, wheel, args.load, slips, cell, distance=args.distance,
+                                   step_length=args.step, options=options, bekker_width=args.bekker_b,
+                                   progress=progress)
+    except InputError as error:  # the rig's arguments, named as the options that gave them
+        if error.field not in RIG_OPTIONS:
+            raise
+        raise InputError(RIG_OPTIONS[error.field], error.value, error.accepted) from None
     args.out.mkdir(parents=True, exist_ok=True)
     io.write_csv(args.out / "rig.csv", result.table)
     io.write_csv(args.out / "steady.csv", result.steady)

@@ -66,12 +66,12 @@ def parse_override(text: str) -> tuple[list[str], object]:
         tree = tomllib.loads(f"{key.strip()} = 0") if separator and key.strip() else None
     except tomllib.TOMLDecodeError:
         tree = None
-    if not tree:
-        raise InputError("--set", text, "KEY=VALUE with a dotted key, e.g. vehicle.eccentricity=-0.1")
     keys = []
-    while isinstance(tree, dict):
+    while isinstance(tree, dict) and tree:
         (name, tree), = tree.items()
         keys.append(name)
+    if not keys or not all(keys):
+        raise InputError("--set", text, "KEY=VALUE with a dotted key, e.g. vehicle.eccentricity=-0.1")
     try:
         value = tomllib.loads(f"value = {raw.strip()}")["value"]
     except tomllib.TOMLDecodeError:

@@ -52,9 +52,10 @@ def run_scene(scene_path, out: Path, *, overrides=None, backend_name=None, devic
                 return checkpoints.finished(out, scene.digest())  # nothing left to do
             written = checkpoints.written_summary(out) if resume and saved is None else None
             if written and written.get("scene", {}).get("hash") != scene.digest():
+                owner = written.get("scene", {}).get("name")
                 raise InputError("--resume", str(out), "a folder holding a run of the same scene and overrides (this "
-                                 f"one holds {written.get('scene', {}).get('name')}'s; without --resume a run "
-                                 "overwrites it)")
+                                 f"one holds {owner + chr(39) + 's run' if owner else 'another job'}; without "
+                                 "--resume a run overwrites it)")
             if not resume and checkpoints.exists(out):
                 raise InputError("--out", str(out), "a folder without an unfinished run, or --resume to continue it")
             save = lambda checkpoint: checkpoints.save(out, scene.digest(), checkpoint)  # noqa: E731

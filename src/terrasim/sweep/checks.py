@@ -11,6 +11,7 @@ from pydantic import ConfigDict, TypeAdapter, ValidationError
 from terrasim.errors import InputError, check_range
 from terrasim.scene.files import accepted_text
 from terrasim.scene.scene_schema import DriveSpec, RunSpec, TerrainSpec, VehicleSpec
+from terrasim.vehicle.geometry import Layout
 
 # axis -> the scene field whose rules its values obey (the sweep's units are the scene's: SI)
 AXIS_FIELDS = {
@@ -28,7 +29,17 @@ def _adapter(model, name: str) -> TypeAdapter:
     annotation = field.annotation
     if getattr(annotation, "__args__", None) and type(None) in annotation.__args__:  # `float | None`: the float
         annotation = next(a for a in annotation.__args__ if a is not type(None))
-    return TypeAdapter(Annotated[annotation, *field.metadata] if field.metadata else annotation, config=_LENIENT)
+    # (the tuple form, not Annotated[a, *m]: that needs Python 3.11)
+    return TypeAdapter(Annotated[(annotation, *field.metadata)] if field.metadata else annotation, config=_LENIENT)
+
+
+def _canonical(axis: str, value, field: str):
+    """The spelling the sweep's solvers accept too: a layout and a backend name in any case ("4wd", "NumPy")."""
+    if axis == "layout":
+        return Layout.parse(value, field).value
+    if axis == "backend" and isinstance(value, str):
+        return value.lower()
+    return value
 
 
 _ADAPTERS = {axis: _adapter(model, name) for axis, (model, name) in AXIS_FIELDS.items()}
@@ -44,7 +55,7 @@ def check_values(spec, scene, scenarios: list[dict]) -> None:
         for value in _distinct(scenario[axis] for scenario in scenarios):
             if axis in _ADAPTERS:
                 try:
-                    _ADAPTERS[axis].validate_python(value)
+                    _ADAPTERS[axis].validate_python(_canonical(axis, value, field))
                 except ValidationError as error:
                     model, name = AXIS_FIELDS[axis]
                     raise InputError(field, value, f"{accepted_text(error.errors()[0])}, as the scene's "
@@ -55,9 +66,10 @@ def check_values(spec, scene, scenarios: list[dict]) -> None:
                 _check_soil(field, axis.split(".", 1)[1], value, scene)
     if "grid" in spec.models:  # the grid wheel's own limit, for both axles' wheels
         radius = min(scene.vehicle.front_wheel.radius, scene.vehicle.rear_wheel.radius)
+        field = "sweep.axes.cell_size" if "cell_size" in spec.axes else \
+            "sweep.points.cell_size" if "cell_size" in given else "terrain.cell_size"
         for value in _distinct(scenario["cell_size"] for scenario in scenarios):
-            check_range("sweep.axes.cell_size" if "cell_size" in given else "terrain.cell_size", value, low=0.0,
-                        high=MAX_CELL_FRACTION * radius, low_open=True)
+            check_range(field, value, low=0.0, high=MAX_CELL_FRACTION * radius, low_open=True)
 
 
 def _check_soil(field: str, name: str, value, scene) -> None:
