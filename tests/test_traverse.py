@@ -99,3 +99,19 @@ def test_a_stop_request_ends_the_run_incomplete():
 
     result = run_traverse(scene, get_backend("warp"), should_stop=stop)
     assert result.status == "interrupted" and len(result.timeseries) == 3
+
+
+def test_the_summary_reports_the_steady_state_only_past_the_start_up(traverse):
+    """The run summary's steady_* values are means from 2 D + R travelled (the rear wheel's entry in the front's
+    steady rut), where T_D no longer moves; a run that ends before that says so (steady_reached false)."""
+    from terrasim.simulation.outputs import steady_start
+
+    scene, result = traverse
+    solved = result.timeseries[result.timeseries["status"] == "ok"]
+    start, reached = steady_start(scene, solved)
+    vehicle = scene.vehicle
+    assert reached and start == pytest.approx(2 * vehicle.wheelbase + vehicle.rear_wheel.radius)
+    steady = solved[solved["distance_m"] >= start]
+    assert np.ptp(steady["effective_effort_N"]) < 1e-3 * abs(steady["effective_effort_N"].mean())
+    start_short, reached_short = steady_start(scene, solved[solved["distance_m"] < 0.85])
+    assert not reached_short and start_short == pytest.approx(solved["distance_m"].iloc[len(solved[solved["distance_m"] < 0.85]) // 2])

@@ -50,6 +50,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {args.out}: {summary['status']}{' (' + summary['reason'] + ')' if summary['reason'] else ''}; "
           f"{results.get('steps', 0)} steps, steady T = {_shown(results.get('steady_effective_effort_N'), 1, '.0f')} N, "
           f"rut {_shown(results.get('max_rut_depth_m'), 1e3, '.1f')} mm, {summary['timing']['seconds']:.1f} s")
+    if results.get("steady_reached") is False:
+        print(f"note: the run ended before its steady state ({results['steady_from_m']:.2f} m travelled, rear wheel in "
+              "the front wheel's steady rut): the steady values above include the start-up")
     if products and summary["complete"]:
         for kind, path in render_run(args.out, products=products, progress=not args.quiet).items():
             if kind != "video_stats":

@@ -25,10 +25,23 @@ def _stability_marks(axis):
 
 
 def _failed_marks(axis, rows, x_column):
+    """Where a layout has no equilibrium (e.g. an axle lifts off): crosses in a strip along the foot of the axes,
+    one row per layout (4WD/4WB lowest), not at a value of 0, which would read as data."""
     failed = rows[rows["status"] != "ok"]
     if not failed.empty:
-        axis.plot(failed[x_column], np.zeros(len(failed)), "x", color=COLOUR[rows["layout"].iloc[0]], ms=4,
-                  label=f"{rows['layout'].iloc[0]}: {failed['status'].iloc[0]}")
+        layout = rows["layout"].iloc[0]
+        height = 0.03 + 0.04 * ("4RF".index(layout[0]))  # axes fraction
+        axis.plot(failed[x_column], np.full(len(failed), height), "x", color=COLOUR[layout], ms=5, clip_on=False,
+                  transform=axis.get_xaxis_transform(), label=f"{layout}: {failed['status'].iloc[0]} (x, at the foot)")
+
+
+def _legend(axis):
+    """The legend inside the axes where it is short; beside them where it is long (it hid curves of Fig 18)."""
+    _, labels = axis.get_legend_handles_labels()
+    if len(labels) > 6:
+        axis.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    else:
+        axis.legend(fontsize=8)
 
 
 def _caption(figure, text):
@@ -48,7 +61,7 @@ def effort_vs_eccentricity(table, column, title, ylabel, ylim):
     axis.set_xlabel("eccentricity e")
     axis.set_ylabel(ylabel)
     _stability_marks(axis)
-    axis.legend(fontsize=8)
+    _legend(axis)
     _caption(figure, title)
     return figure
 
@@ -69,7 +82,7 @@ def quantity_vs_slip(table, column, title, ylabel, *, scale, braking, ylim=None,
     axis.axhline(0.0, color="0.3", lw=0.8)
     axis.set_xlabel("skid i (%)" if braking else "slip ratio i (%)")
     axis.set_ylabel(ylabel)
-    axis.legend(fontsize=8)
+    _legend(axis)
     _caption(figure, title)
     return figure
 
@@ -93,6 +106,6 @@ def effort_vs_slope(table, column, title, ylabel, *, braking, ylim, beta_max=Non
     axis.axhline(0.0, color="0.3", lw=0.8)
     axis.set_xlabel("slope angle beta (rad)")
     axis.set_ylabel(ylabel)
-    axis.legend(fontsize=8)
+    _legend(axis)
     _caption(figure, title)
     return figure

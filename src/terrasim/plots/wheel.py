@@ -35,14 +35,16 @@ def stress_distribution_figure(solutions: dict, title: str):
                        for i in _nearest(solution.slip.reshape(-1), DISTRIBUTION_SLIPS[mode])]
         if towed is not None:
             curves.append((towed, 0, f"towed ({100 * towed.slip.flat[0]:+.1f} %)"))
-        for solution, index, label in curves:
+        # the same slip keeps its colour in both rows; the towed wheel is black (dashed) in both columns
+        for number, (solution, index, label) in enumerate(curves):
             stress = solution.distribution()
             angle = np.degrees(stress.angle.reshape(-1, stress.angle.shape[-1])[index])
             pressure = stress.pressure.reshape(-1, stress.angle.shape[-1])[index] / 1e3
             shear = stress.shear.reshape(-1, stress.angle.shape[-1])[index] / 1e3
-            style = "--" if label.startswith("towed") else "-"
-            axes[0, column].plot(angle, pressure, style, label=label)
-            axes[1, column].plot(angle, shear, style, label=label)
+            towed_curve = label.startswith("towed")
+            style, colour = ("--", "k") if towed_curve else ("-", f"C{number}")
+            axes[0, column].plot(angle, pressure, style, color=colour, label=label)
+            axes[1, column].plot(angle, shear, style, color=colour, label=label)
         axes[0, column].set_title(f"{mode}")
         axes[0, column].set_ylabel("normal stress sigma (kPa)")
         axes[1, column].set_ylabel("shear stress tau (kPa)")
@@ -57,14 +59,16 @@ def wheel_curves_figure(table, title: str):
     """Effective force T, torque Q and sinkage s against signed slip (driving > 0, braking < 0), towed marked."""
     figure, axes = new_figure(3, 1, size=(8, 10), sharex=True)
     towed = table[table["mode"] == "towed"]
-    for mode, marker in (("driving", "o"), ("braking", "s")):
+    # one colour a mode in every panel (driving C0, braking C3); the line style tells the quantity
+    for mode, marker, colour in (("driving", "o", "C0"), ("braking", "s", "C3")):
         rows = table[(table["mode"] == mode) & (table["status"] == "ok")]
         slip = 100 * rows["slip"]
-        axes[0].plot(slip, rows["effective_force_N"] / 1e3, marker + "-", ms=3, label=f"{mode}: T")
-        axes[0].plot(slip, rows["driving_force_N"] / 1e3, marker + ":", ms=2, label=f"{mode}: Q/R")
-        axes[1].plot(slip, rows["torque_Nm"], marker + "-", ms=3, label=mode)
-        axes[2].plot(slip, 100 * rows["sinkage_m"], marker + "-", ms=3, label=f"{mode}: s = s0 + s_s")
-        axes[2].plot(slip, 100 * rows["sinkage_static_m"], marker + ":", ms=2, label=f"{mode}: static s0")
+        axes[0].plot(slip, rows["effective_force_N"] / 1e3, marker + "-", ms=3, color=colour, label=f"{mode}: T")
+        axes[0].plot(slip, rows["driving_force_N"] / 1e3, marker + ":", ms=2, color=colour, label=f"{mode}: Q/R")
+        axes[1].plot(slip, rows["torque_Nm"], marker + "-", ms=3, color=colour, label=mode)
+        axes[2].plot(slip, 100 * rows["sinkage_m"], marker + "-", ms=3, color=colour, label=f"{mode}: s = s0 + s_s")
+        axes[2].plot(slip, 100 * rows["sinkage_static_m"], marker + ":", ms=2, color=colour,
+                     label=f"{mode}: static s0")
     for _, row in towed.iterrows():
         if row["status"] == "ok":
             axes[0].plot(100 * row["slip"], row["effective_force_N"] / 1e3, "k*", ms=10, label="towed")

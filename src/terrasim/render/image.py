@@ -82,11 +82,14 @@ def _colour_bar(canvas, left, top, height, vmin, vmax, cmap, unit):
     bar = cv2.applyColorMap(np.repeat(ramp, BAR_WIDTH, axis=1), cmap)
     canvas[top:top + height, left:left + BAR_WIDTH] = bar
     cv2.rectangle(canvas, (left, top), (left + BAR_WIDTH - 1, top + height - 1), BLACK, 1)
+    span = vmax - vmin
+    # one precision for every tick (22.7, 17.0, 11.4, 5.7, 0.0; not 22.7, 17, 11.4, 5.68): three figures of the span
+    decimals = int(np.clip(2 - np.floor(np.log10(span)), 0, 6)) if span > 0 else 3
     for fraction in np.linspace(0.0, 1.0, 5):
         y = int(round(top + (1.0 - fraction) * (height - 1)))
         cv2.line(canvas, (left + BAR_WIDTH, y), (left + BAR_WIDTH + 4, y), BLACK, 1)
-        value = vmin + fraction * (vmax - vmin)
-        cv2.putText(canvas, f"{value:.3g}", (left + BAR_WIDTH + 7, y + 4), FONT, 0.4, BLACK, 1, cv2.LINE_AA)
+        value = vmin + fraction * span
+        cv2.putText(canvas, f"{value:.{decimals}f}", (left + BAR_WIDTH + 7, y + 4), FONT, 0.4, BLACK, 1, cv2.LINE_AA)
     cv2.putText(canvas, unit, (left, top - 8), FONT, 0.45, BLACK, 1, cv2.LINE_AA)
 
 

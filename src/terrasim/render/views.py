@@ -61,22 +61,23 @@ def profiles_figure(run: dict):
     row = int(np.clip(round(summary["track_y_m"] / cell - 0.5), 0, rut.shape[0] - 1))
     series = run["timeseries"]
     rear_start, rear_end = float(series["rear_x_m"].iloc[0]), float(series["rear_x_m"].iloc[-1])
-    cut_x = 0.5 * (rear_start + rear_end)
+    cut_x = rear_start + 0.8 * (rear_end - rear_start)  # late in the rear's travel: past the start-up (its spike)
     column = int(np.clip(round(cut_x / cell - 0.5), 0, rut.shape[1] - 1))
     figure, axes = new_figure(2, 1, size=(10, 7))
     axes[0].plot(x, rut[row], color="C0", label="rut depth on the track centre")
     axes[1].plot(y, rut[:, column], color="C0", label=f"rut depth across the track at x = {cut_x:.2f} m")
+    axes[0].axvspan(rear_start, rear_end, color="0.9", label="rear axle travel")  # before the legend: it is listed
     steady = summary["results"].get("steady_total_sinkage_m")
     analytic = summary.get("analytic", {}).get("total_sinkage_m")
     for axis in axes:
         if steady is not None:
-            axis.axhline(1e3 * steady, color="C1", ls="--", label=f"s of eq 2, this run ({1e3 * steady:.1f} mm)")
+            note = ", run ended before steady state" if summary["results"].get("steady_reached") is False else ""
+            axis.axhline(1e3 * steady, color="C1", ls="--", label=f"s of eq 2, this run ({1e3 * steady:.1f} mm{note})")
         if analytic is not None:
             axis.axhline(1e3 * analytic, color="C3", ls=":", label=f"s of eq 2, analytic vehicle ({1e3 * analytic:.1f} mm)")
         axis.invert_yaxis()
         axis.set_ylabel("rut depth (mm)")
         axis.legend(fontsize=8)
-    axes[0].axvspan(rear_start, rear_end, color="0.9", label="rear axle travel")
     axes[0].set_xlabel("x along the terrain (m)")
     axes[1].set_xlabel("y across the terrain (m)")
     figure.suptitle(f"{summary['scene']['name']}: rut profiles ({summary['soil_mode']} mode)")

@@ -42,14 +42,38 @@ def write_run(folder: Path, scene, backend, result: TraverseResult, *, complete:
     return summary
 
 
+def steady_start(scene, solved) -> tuple[float, bool]:
+    """The distance travelled [m] from which a run is in steady state, and whether it got there.
+
+    In memory mode the rear wheel runs in the front wheel's rut after one wheelbase D, but until then the front leaves
+    a start-up rut (the rear still sinks in virgin soil, the vehicle pitches and shares its load otherwise): the rear
+    runs in the front's steady rut only after 2 D, and its entry reaches it a radius later (tests/test_traverse.py:
+    T_D constant from 2 D + 0.02 m). In paper mode each wheel meets its own soil from the start. Never before the
+    run's second half, whose mean is what a short run reports."""
+    if not len(solved):
+        return 0.0, False
+    vehicle = scene.vehicle
+    settled = 2.0 * vehicle.wheelbase + vehicle.rear_wheel.radius if scene.spec.drive.soil_mode == "memory" else 0.0
+    last = float(solved["distance_m"].iloc[-1])
+    half = float(solved["distance_m"].iloc[len(solved) // 2]) if len(solved) > 4 else float(solved["distance_m"].iloc[0])
+    if settled <= last:
+        return max(settled, half), True
+    return half, False
+
+
 def summarise(scene, backend, result: TraverseResult, *, complete: bool) -> dict:
     series = result.timeseries
     solved = series[series["status"] == "ok"]
-    steady = solved.iloc[len(solved) // 2:] if len(solved) > 4 else solved  # the second half: past the start-up
+    steady_from, reached = steady_start(scene, solved)
+    steady = solved[solved["distance_m"] >= steady_from]
     vehicle = scene.vehicle
     key = {}
     if len(steady):
         key = {
+            "steady_from_m": steady_from,
+            # False: the run ended before the rear wheel ran in the front wheel's steady rut; the steady_* values
+            # are then its second half's, start-up included
+            "steady_reached": reached,
             "steps": int(len(series)),
             "distance_m": float(series["distance_m"].iloc[-1]),
             "time_s": float(series["time_s"].iloc[-1]),
