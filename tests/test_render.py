@@ -142,3 +142,18 @@ def test_render_refuses_an_empty_colour_range_and_an_empty_product_list(runs, tm
     assert "--vmax = 1.0: accepted a number above --vmin = 5" in capsys.readouterr().err
     assert main(["render", str(runs / "memory"), "--what", "", "--out", str(tmp_path / "x")]) == 2
     assert "--what = ''" in capsys.readouterr().err
+
+
+def test_each_wheel_is_drawn_on_the_rut_it_leaves(runs):
+    """The rim's lowest point is a whole sinkage below the surface it meets, so it rests on its rut (the rut's floor
+    just behind the axle is a recovery u, ~0.03-0.1 mm, above it), not a slip sinkage (~5 mm) above it."""
+    from terrasim.render.mesh import wheel_meshes
+
+    run = read_run(runs / "memory")
+    last = run["timeseries"].iloc[-1]
+    cell = float(run["terrain"]["cell_size_m"])
+    track = run["terrain"]["height_m"][run["terrain"]["height_m"].shape[0] // 2]
+    for axle, wheel in zip(("front", "rear"), wheel_meshes(run)):
+        behind = int((last[f"{axle}_x_m"] - 0.03) / cell)  # 3 cm behind the axle: its rut, written at the exit
+        floor = track[behind]
+        assert abs(wheel.bounds[0, 2] - (floor - last[f"recovery_{axle}_m"])) < 0.3e-3, axle

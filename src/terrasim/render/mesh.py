@@ -36,14 +36,33 @@ def terrain_mesh(run: dict, colour: str = "viridis", vmin=None, vmax=None) -> tr
     return mesh
 
 
+def drawn_axle_heights(run: dict, last) -> tuple[float, float]:
+    """Where the wheels are drawn: each rim's bottom a whole sinkage s (eqs 1, 2) below the surface it meets, the
+    final surface half a radius ahead of its axle (a wheel writes its rut only where its exit passed), so it bottoms
+    on the rut it leaves, a recovery u below its floor. The recorded axle heights are the grid's static balance, a
+    slip sinkage higher: drawn there the wheels floated over their ruts."""
+    summary, terrain = run["summary"], run["terrain"]
+    vehicle = summary["vehicle"]
+    track = terrain["height_m"][terrain["height_m"].shape[0] // 2]  # the track centre's row
+    x = (np.arange(track.size) + 0.5) * float(terrain["cell_size_m"]) + float(terrain["origin_m"][0])
+    heights = []
+    for axle, wheel in (("front", "front_wheel"), ("rear", "rear_wheel")):
+        radius = vehicle[f"{wheel}_radius_m"]
+        met = float(np.interp(last[f"{axle}_x_m"] + 0.5 * radius, x, track))
+        heights.append(met - last[f"sinkage_{axle}_m"] + radius)
+    return heights[0], heights[1]
+
+
 def wheel_meshes(run: dict) -> list[trimesh.Trimesh]:
-    """The two wheels as grey cylinders (axis across the track) at their last recorded axle positions."""
+    """The two wheels as grey cylinders (axis across the track) at their last recorded positions (``drawn_axle_
+    heights``)."""
     summary, last = run["summary"], run["timeseries"].iloc[-1]
     vehicle = summary["vehicle"]
+    axle_front, axle_rear = drawn_axle_heights(run, last)
     wheels = []
-    for x, axle, radius, width in ((last["front_x_m"], last["axle_height_front_m"], vehicle["front_wheel_radius_m"],
+    for x, axle, radius, width in ((last["front_x_m"], axle_front, vehicle["front_wheel_radius_m"],
                                     vehicle["front_wheel_width_m"]),
-                                   (last["rear_x_m"], last["axle_height_rear_m"], vehicle["rear_wheel_radius_m"],
+                                   (last["rear_x_m"], axle_rear, vehicle["rear_wheel_radius_m"],
                                     vehicle["rear_wheel_width_m"])):
         if not np.isfinite(axle):
             continue
