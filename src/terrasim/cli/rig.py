@@ -132,9 +132,10 @@ def _figure(path: Path, result, title: str) -> None:
         travel = 1e2 * (rows["x_m"] - rows["x_m"].min())
         for ax, (column, factor) in zip(axes, (("sinkage", 1e3), ("effective_force", 1.0), ("torque", 1.0))):
             ax.plot(travel, factor * rows[column], color=f"C{k}", label=f"i = {slip:g}")
-    for ax, label in zip(axes, ("sinkage [mm]", "drawbar pull T [N]", "torque Q [N m]")):
-        ax.set_xlabel("travel [cm]")
+    for ax, label in zip(axes, ("sinkage (mm)", "drawbar pull T (N)", "torque Q (N m)")):
+        ax.set_xlabel("travel (cm)")
         ax.set_ylabel(label)
+    axes[0].invert_yaxis()  # sinkage grows downwards, as in every other sinkage plot
     axes[0].legend(fontsize=8)
     fig.suptitle(title, fontsize=10)
     io.save_figure(path, fig)

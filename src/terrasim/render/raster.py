@@ -13,10 +13,21 @@ import numpy as np
 import trimesh
 
 
+def _finer(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """``mesh`` with each face split in 16, in its own (first vertex's) colour: subdivide drops vertex colours."""
+    colour = mesh.visual.vertex_colors[0]
+    finer = mesh.subdivide().subdivide()
+    finer.visual.vertex_colors = np.tile(colour, (len(finer.vertices), 1))
+    return finer
+
+
 def render(terrain: trimesh.Trimesh, wheels=(), *, size=(1600, 700), relief: float = 4.0, elevation_deg: float = 45.0,
            azimuth_deg: float = -125.0, span: float = 1.4, title: str = "") -> np.ndarray:
     """BGR image of the terrain (its relief scaled by ``relief``) and the wheels (moved, not stretched, so they still
     touch the scaled rut), seen from behind and to one side of the wheels, framing ``span`` metres."""
+    # small wheel faces (a cap's fan triangles reach from its centre to its rim): the painter's order sorts faces
+    # by their mean depth, and a long face's mean says little about the part of it beside a rut wall
+    wheels = [_finer(wheel) for wheel in wheels]
     vertices = [terrain.vertices * np.array([1.0, 1.0, relief])]
     for wheel in wheels:
         centre_z = 0.5 * (wheel.vertices[:, 2].max() + wheel.vertices[:, 2].min())
