@@ -194,7 +194,9 @@ def _row(step, elapsed, travelled, rear_x, front_x, slope, solved) -> dict:
 
 
 def _axle(solution) -> float:
-    """The grid axle height of a wheel solution [m] (NaN for a model without one)."""
+    """The grid axle height of a wheel solution [m] (NaN for a model without one): the static balance's, its rim s0
+    below the surface it meets. Eq 1's axle (a whole sinkage s = s0 + s_s below) lies a slip sinkage lower; the
+    renders draw the wheels there (``terrasim.render.mesh.drawn_axle_heights``)."""
     axle = getattr(solution, "axle_height", None)
     return float(np.asarray(axle).reshape(-1)[0]) if axle is not None else float("nan")
 
