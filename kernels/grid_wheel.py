@@ -35,13 +35,23 @@ from terrasim.analytic.wheel import (
     validate_operating_point,
     with_status,
 )
-from terrasim.errors import InputError
+from terrasim.errors import InputError, check_range
 from terrasim.kernels import layout as L
 from terrasim.kernels.backends.base import LaunchArguments
 from terrasim.kernels.memory import NUMPY_BYTES_PER_SAMPLE, check_fits
 from terrasim.kernels.terrain import TerrainModel, TerrainState, state_for_worlds
 
 MAX_CELL_FRACTION = 1.0 / 5.0  # cell size at most R/5: coarser grids cannot resolve the contact
+
+
+def check_cell_size(field: str, cell_size, radius: float) -> float:
+    """The grid's resolution rule, for every caller (the wheel, the rig, a scene, a sweep): a cell at most R/5 of
+    the smallest wheel on the grid."""
+    try:
+        return check_range(field, cell_size, low=0.0, high=MAX_CELL_FRACTION * radius, low_open=True)
+    except InputError as error:
+        raise InputError(field, cell_size, f"{error.accepted}: R/5 for a wheel of radius {radius:g} m (a coarser "
+                         "grid cannot resolve the contact)") from None
 # A solved point must close its vertical balance to this fraction of its load. Each sample carries the mean pressure
 # over its stretch of rim, so the balance varies continuously with the axle height and the root finder closes it to
 # float32 precision (~1e-7 W). A contact spanning only a few samples (a light load on stiff soil: 0.1 mm of sinkage,
@@ -165,9 +175,7 @@ class GridWheel:
     # --- geometry -----------------------------------------------------------------------------------------------
     def _validate(self) -> None:
         model, wheel = self.model, self.wheel
-        if model.cell_size > MAX_CELL_FRACTION * wheel.radius:
-            raise InputError("terrain.cell_size", model.cell_size,
-                             f"<= R/5 = {MAX_CELL_FRACTION * wheel.radius:g} m for a wheel of radius {wheel.radius:g} m")
+        check_cell_size("terrain.cell_size", model.cell_size, wheel.radius)
         if wheel.width > model.width:
             raise InputError("wheel.width", wheel.width, f"<= the terrain width {model.width:g} m")
         if self.samples < 1 or self.samples > 16:

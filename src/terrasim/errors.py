@@ -6,6 +6,8 @@ without reading the source. The CLI maps ``InputError`` to exit code 2 and any o
 
 from __future__ import annotations
 
+import contextlib
+
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_INVALID_INPUT = 2
@@ -29,6 +31,18 @@ class InputError(TerrasimError, ValueError):
         self.value = value
         self.accepted = accepted
         super().__init__(f"{field} = {value!r}: accepted {accepted}")
+
+
+@contextlib.contextmanager
+def named_as(options: dict[str, str]):
+    """Inside, an ``InputError`` on one of ``options``' keys (a function's argument, ``cell_size``) is raised again
+    on its value (the command-line option that gave it, ``--cell-size``): the user reads the name they typed."""
+    try:
+        yield
+    except InputError as error:
+        if error.field not in options:
+            raise
+        raise InputError(options[error.field], error.value, error.accepted) from None
 
 
 class BackendUnavailableError(TerrasimError):

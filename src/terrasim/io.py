@@ -179,7 +179,7 @@ def check_folder_kind(folder: str | Path, kind: str) -> None:
     from terrasim.errors import InputError
 
     for other, markers in FOLDER_MARKERS.items():
-        found = [name for name in markers if other != kind and (Path(folder) / name).is_file()]
+        found = [name for name in markers if (Path(folder) / name).is_file()] if other != kind else []
         if found:
             raise InputError("--out", str(folder), f"a folder for a {kind}, not one holding a terrasim {other} "
                              f"({found[0]}); choose another --out")
@@ -200,6 +200,11 @@ def read_checked(path: str | Path, reader: Callable, field: str, what: str):
     except (ValueError, KeyError, EOFError, OSError, zipfile.BadZipFile, zlib.error) as error:  # ArrowInvalid: a ValueError
         raise InputError(field, str(path), f"{what}; it cannot be read ({type(error).__name__}: {error}). "
                          "Delete it to recompute") from None
+
+
+def read_json(path: str | Path, field: str, what: str):
+    """A JSON file, by ``read_checked``."""
+    return read_checked(path, lambda p: json.loads(Path(p).read_text()), field, what)
 
 
 def remove_partials(folder: str | Path) -> None:

@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     from terrasim import io
     from terrasim.analytic import WheelOptions
     from terrasim.analytic.scm import soil_under_law
-    from terrasim.errors import InputError, check_range
+    from terrasim.errors import InputError, check_range, named_as
     from terrasim.kernels import get_backend
     from terrasim.scene import load_soil, load_vehicle
     from terrasim.simulation.wheel_rig import run_wheel_rig
@@ -69,15 +69,9 @@ def run(args: argparse.Namespace) -> int:
     backend = get_backend(args.backend, args.device)
     cell = check_range("--cell-size", args.cell_size, low=0.0, low_open=True)
 
-    try:
-        with _progress(args.quiet) as progress:
-            result = run_wheel_rig(backend, soil, wheel, args.load, slips, cell, distance=args.distance,
-                                   step_length=args.step, options=options, bekker_width=args.bekker_b,
-                                   progress=progress)
-    except InputError as error:  # the rig's arguments, named as the options that gave them
-        if error.field not in RIG_OPTIONS:
-            raise
-        raise InputError(RIG_OPTIONS[error.field], error.value, error.accepted) from None
+    with named_as(RIG_OPTIONS), _progress(args.quiet) as progress:
+        result = run_wheel_rig(backend, soil, wheel, args.load, slips, cell, distance=args.distance,
+                               step_length=args.step, options=options, bekker_width=args.bekker_b, progress=progress)
     args.out.mkdir(parents=True, exist_ok=True)
     io.write_csv(args.out / "rig.csv", result.table)
     io.write_csv(args.out / "steady.csv", result.steady)

@@ -15,7 +15,7 @@ from terrasim import io
 from terrasim.analytic import Wheel, WheelOptions
 from terrasim.analytic.scm import soil_under_law
 from terrasim.analytic.wheel import PAPER_SPEED
-from terrasim.errors import InputError, check_range
+from terrasim.errors import InputError, check_range, named_as
 from terrasim.scene import load_soil, load_vehicle
 from terrasim.wheel_curves import parse_range, wheel_curves
 
@@ -78,12 +78,8 @@ def run(args: argparse.Namespace) -> int:
         backend = get_backend(args.backend, args.device)
         cell_size = wheel.radius / 50 if args.cell_size is None else check_range(
             "--cell-size", args.cell_size, low=0.0, low_open=True)
-        try:
+        with named_as({"terrain.cell_size": "--cell-size"}):  # the patch's (R/5, the memory it takes)
             grid = flat_patch_wheel(backend, soil, wheel, cell_size, options, bekker_width=args.bekker_b)
-        except InputError as error:  # the patch's cell size is this option's (R/5, the memory it takes)
-            if error.field != "terrain.cell_size":
-                raise
-            raise InputError("--cell-size", error.value, error.accepted) from None
         title += f", grid {1e3 * cell_size:.2f} mm, {backend.describe()}" + (", patch b" if args.bekker_b == "patch"
                                                                              else "")
     table, solutions = wheel_curves(soil, wheel, load, slips, skids, options, wheel_model=grid)

@@ -163,7 +163,7 @@ def optimise(problem: Problem, start=None, tolerance: float = 1e-7, max_iteratio
         # the best design's objective <= 0: no design within the bounds climbs the slope (T_Dmax) or holds on it at
         # -20 % skid (-T_B-20); the optimiser still found the least bad one
         "verdict": verdict(problem.layout.braking, objective),
-        "objective_N": last.get("objective_N", float("nan")), "slip_at_objective": last.get("slip_at_objective"),
+        "objective_N": objective, "slip_at_objective": last.get("slip_at_objective"),
         "objective": "-T_B-20" if problem.layout.braking else "T_Dmax",
         "iterations": len(history), "equilibria": problem.counter["equilibria"],
         "gradients": problem.counter["gradients"], "seconds": time.perf_counter() - started, "history": history,

@@ -8,6 +8,8 @@ from terrasim import io
 from terrasim.errors import InputError, check_range
 from terrasim.render import fields
 from terrasim.render.image import write_png
+from terrasim.scene.files import check_field
+from terrasim.scene.scene_schema import RenderSpec
 from terrasim.simulation.outputs import read_run
 
 PRODUCTS = ("image", "profiles", "video", "mesh", "view3d")
@@ -32,9 +34,11 @@ def render_run(folder, out=None, *, products=PRODUCTS, field: str | None = None,
     field = field or defaults.get("field", "rut_depth")
     colormap = colormap or defaults.get("colormap", "viridis")
     fields.field(field), fields.colormap(colormap)  # validate before any work
-    # the limits of the scene's [render] table (scene_schema.RenderSpec), for the options too
-    scale = int(check_range("--scale", defaults.get("scale", 3) if scale is None else scale, low=1, high=20))
-    fps = int(check_range("--fps", defaults.get("fps", 12) if fps is None else fps, low=1, high=120))
+    # the rules of the scene's [render] table, for the options too
+    scale = check_field("--scale", defaults.get("scale", 3) if scale is None else scale, RenderSpec, "scale",
+                        "the scene's render.scale (pixels a cell)")
+    fps = check_field("--fps", defaults.get("fps", 12) if fps is None else fps, RenderSpec, "fps",
+                      "the scene's render.fps")
     vmin = defaults.get("vmin") if vmin is None else check_range("--vmin", vmin)
     vmax = defaults.get("vmax") if vmax is None else check_range("--vmax", vmax)
     if vmin is not None and vmax is not None and not vmax > vmin:

@@ -6,12 +6,13 @@ imported.
 
 from __future__ import annotations
 
+import functools
 import re
 import sys
 from pathlib import Path
-from typing import TypeVar
+from typing import Annotated, TypeVar
 
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, ConfigDict, TypeAdapter, ValidationError
 
 from terrasim.errors import InputError
 
@@ -80,6 +81,30 @@ def _problem(item: dict, prefix: str) -> tuple[str, object, str]:
     if isinstance(value, dict):
         value = "{...}"
     return field, value, accepted_text(item)
+
+
+# A value checked outside a file (a sweep axis, a command-line option) by the rules of a schema field: no inf/nan,
+# but a float that is a whole number is taken as an integer (a TOML array of numbers reaches a sweep as floats)
+_LENIENT = ConfigDict(allow_inf_nan=False)
+
+
+@functools.cache
+def _field_adapter(model: type[BaseModel], name: str) -> TypeAdapter:
+    field = model.model_fields[name]
+    annotation = field.annotation
+    if getattr(annotation, "__args__", None) and type(None) in annotation.__args__:  # `float | None`: the float
+        annotation = next(a for a in annotation.__args__ if a is not type(None))
+    # (the tuple form, not Annotated[a, *m]: that needs Python 3.11)
+    return TypeAdapter(Annotated[(annotation, *field.metadata)] if field.metadata else annotation, config=_LENIENT)
+
+
+def check_field(field: str, value, model: type[BaseModel], name: str, source: str):
+    """``value`` if ``model``'s field ``name`` takes it, else an ``InputError`` on ``field`` that says what is
+    accepted, ``as`` the ``source`` whose rules those are (``the scene's render.fps``)."""
+    try:
+        return _field_adapter(model, name).validate_python(value)
+    except ValidationError as error:
+        raise InputError(field, value, f"{accepted_text(error.errors()[0])}, as {source}") from None
 
 
 def accepted_text(item: dict) -> str:

@@ -199,8 +199,10 @@ def _check_fits(scene: Scene) -> None:
         raise InputError("terrain.length", terrain.length, f">= the vehicle's length {footprint:g} m (wheelbase + 2 R)")
     if max(vehicle.front_wheel.width, vehicle.rear_wheel.width) > terrain.width:
         raise InputError("terrain.width", terrain.width, f">= the wheel width {vehicle.front_wheel.width:g} m")
-    if terrain.cell_size > radius / 5.0:
-        raise InputError("terrain.cell_size", terrain.cell_size, f"<= R/5 = {radius / 5:g} m")
+    from terrasim.kernels.grid_wheel import check_cell_size
+
+    # R/5 of the smaller wheel: each wheel's grid model checks its own too, later
+    check_cell_size("terrain.cell_size", terrain.cell_size, min(vehicle.front_wheel.radius, vehicle.rear_wheel.radius))
     start = default_start(scene)
     end = start + run.distance + vehicle.wheelbase + radius
     if end > terrain.length + 1e-9:

@@ -52,18 +52,12 @@ def _read(path: Path, folder, digest: str) -> Checkpoint:
                       meta["front_load_hint"], meta["rows"], frames, state, meta["volume"])
 
 
-def finished(folder, digest: str) -> dict | None:
-    """The summary of a complete run of this scene in ``folder``, if there is one."""
-    summary = written_summary(folder)
-    return summary if summary and summary.get("complete") and summary.get("scene", {}).get("hash") == digest else None
-
-
 def written_summary(folder) -> dict | None:
     """The summary a run (complete or stopped) left in ``folder``, if any."""
     path = Path(folder) / "summary.json"
     if not path.is_file():
         return None
-    summary = io.read_checked(path, lambda p: json.loads(p.read_text()), "--resume", "a run's summary (JSON)")
+    summary = io.read_json(path, "--resume", "a run's summary (JSON)")
     return summary if isinstance(summary, dict) else None
 
 

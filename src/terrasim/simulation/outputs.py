@@ -8,7 +8,6 @@ file is written atomically; ``summary.json`` last, so a folder with a summary is
 
 from __future__ import annotations
 
-import json
 import platform
 import sys
 from pathlib import Path
@@ -142,8 +141,7 @@ def read_run(folder: str | Path) -> dict:
     missing = [name for name in RUN_FILES if not (folder / name).is_file()]
     if missing:
         raise InputError("run folder", str(folder), f"a complete run; missing: {', '.join(missing)}")
-    summary = io.read_checked(folder / "summary.json", lambda path: json.loads(path.read_text()), "run folder",
-                              "a run's summary (JSON)")
+    summary = io.read_json(folder / "summary.json", "run folder", "a run's summary (JSON)")
     version = summary.get("format_version") if isinstance(summary, dict) else None
     if version != FORMAT_VERSION:
         raise InputError("run folder", str(folder), f"format version {FORMAT_VERSION} (this folder is version {version})")

@@ -48,14 +48,15 @@ def run_scene(scene_path, out: Path, *, overrides=None, backend_name=None, devic
             io.check_folder_kind(out, "run")
             io.remove_partials(out)
             saved = checkpoints.load(out, scene.digest()) if resume else None
-            if resume and saved is None and checkpoints.finished(out, scene.digest()):
-                return checkpoints.finished(out, scene.digest())  # nothing left to do
+            # without a checkpoint, what a resume finds is the summary a run left (read once)
             written = checkpoints.written_summary(out) if resume and saved is None else None
             if written and written.get("scene", {}).get("hash") != scene.digest():
                 owner = written.get("scene", {}).get("name")
                 raise InputError("--resume", str(out), "a folder holding a run of the same scene and overrides (this "
                                  f"one holds {owner + chr(39) + 's run' if owner else 'another job'}; without "
                                  "--resume a run overwrites it)")
+            if written and written.get("complete"):
+                return written  # this scene's run, finished: nothing left to do
             if not resume and checkpoints.exists(out):
                 raise InputError("--out", str(out), "a folder without an unfinished run, or --resume to continue it")
             save = lambda checkpoint: checkpoints.save(out, scene.digest(), checkpoint)  # noqa: E731

@@ -19,7 +19,7 @@ import pandas as pd
 
 from terrasim.analytic import DEFAULT_OPTIONS, Soil, Wheel, WheelOptions
 from terrasim.errors import check_range
-from terrasim.kernels.grid_wheel import GridWheel
+from terrasim.kernels.grid_wheel import GridWheel, check_cell_size
 from terrasim.kernels.terrain import build_terrain
 
 REPORTED = ("sinkage", "effective_force", "torque", "compaction_resistance", "recovery", "entry_angle")
@@ -47,7 +47,7 @@ def run_wheel_rig(backend, soil: Soil, wheel: Wheel, load: float, slips, cell_si
                   bekker_width: str = "fixed", samples: int = 2, progress=None) -> RigResult:
     """Drive ``wheel`` at each of ``slips`` (one world each) over ``distance`` metres of fresh ``soil``."""
     load = check_range("load", load, low=0.0, low_open=True)
-    check_range("cell_size", cell_size, low=0.0, high=wheel.radius / 5.0, low_open=True)  # resolves the contact
+    check_cell_size("cell_size", cell_size, wheel.radius)
     distance = check_range("distance", distance, low=2.0 * cell_size, high=100.0)
     step_length = cell_size if step_length is None else check_range("step_length", step_length, low=0.1 * cell_size,
                                                                       high=wheel.radius)

@@ -4,33 +4,19 @@ accepted range (a bad value found while the chunks run would only be a row of er
 
 from __future__ import annotations
 
-from typing import Annotated
-
-from pydantic import ConfigDict, TypeAdapter, ValidationError
-
 from terrasim.errors import InputError, check_range
-from terrasim.scene.files import accepted_text
+from terrasim.scene.files import check_field
 from terrasim.scene.scene_schema import DriveSpec, RunSpec, TerrainSpec, VehicleSpec
 from terrasim.vehicle.geometry import Layout
 
-# axis -> the scene field whose rules its values obey (the sweep's units are the scene's: SI)
+# axis -> the scene field whose rules its values obey: its table, model and name (the sweep's units are the scene's: SI)
 AXIS_FIELDS = {
-    "eccentricity": (VehicleSpec, "eccentricity"), "pull_height": (VehicleSpec, "pull_height"),
-    "weight": (VehicleSpec, "weight"), "slope": (TerrainSpec, "slope"), "cell_size": (TerrainSpec, "cell_size"),
-    "backend": (RunSpec, "backend"), "samples": (RunSpec, "samples"), "soil_mode": (DriveSpec, "soil_mode"),
-    "layout": (DriveSpec, "layout"),
+    "eccentricity": ("vehicle", VehicleSpec, "eccentricity"), "pull_height": ("vehicle", VehicleSpec, "pull_height"),
+    "weight": ("vehicle", VehicleSpec, "weight"), "slope": ("terrain", TerrainSpec, "slope"),
+    "cell_size": ("terrain", TerrainSpec, "cell_size"), "backend": ("run", RunSpec, "backend"),
+    "samples": ("run", RunSpec, "samples"), "soil_mode": ("drive", DriveSpec, "soil_mode"),
+    "layout": ("drive", DriveSpec, "layout"),
 }
-# a TOML array of numbers reaches the sweep as floats: 2.0 is the integer 2 here, 2.5 is not
-_LENIENT = ConfigDict(allow_inf_nan=False)
-
-
-def _adapter(model, name: str) -> TypeAdapter:
-    field = model.model_fields[name]
-    annotation = field.annotation
-    if getattr(annotation, "__args__", None) and type(None) in annotation.__args__:  # `float | None`: the float
-        annotation = next(a for a in annotation.__args__ if a is not type(None))
-    # (the tuple form, not Annotated[a, *m]: that needs Python 3.11)
-    return TypeAdapter(Annotated[(annotation, *field.metadata)] if field.metadata else annotation, config=_LENIENT)
 
 
 def _canonical(axis: str, value, field: str):
@@ -42,24 +28,20 @@ def _canonical(axis: str, value, field: str):
     return value
 
 
-_ADAPTERS = {axis: _adapter(model, name) for axis, (model, name) in AXIS_FIELDS.items()}
-
-
 def check_values(spec, scene, scenarios: list[dict]) -> None:
     """Raise ``InputError`` for the first value out of its range, naming ``sweep.axes.AXIS`` (or ``sweep.points``)."""
-    from terrasim.kernels.grid_wheel import MAX_CELL_FRACTION
+    from terrasim.kernels.grid_wheel import check_cell_size
 
     given = set(spec.axes) | {key for point in spec.points for key in point}
     for axis in sorted(given):
         field = f"sweep.axes.{axis}" if axis in spec.axes else f"sweep.points.{axis}"
         for value in _distinct(scenario[axis] for scenario in scenarios):
-            if axis in _ADAPTERS:
+            if axis in AXIS_FIELDS:
+                table, model, name = AXIS_FIELDS[axis]
                 try:
-                    _ADAPTERS[axis].validate_python(_canonical(axis, value, field))
-                except ValidationError as error:
-                    model, name = AXIS_FIELDS[axis]
-                    raise InputError(field, value, f"{accepted_text(error.errors()[0])}, as the scene's "
-                                     f"{_section(model)}.{name}") from None
+                    check_field(field, _canonical(axis, value, field), model, name, f"the scene's {table}.{name}")
+                except InputError as error:  # named with the value as given, before its canonical spelling
+                    raise InputError(field, value, error.accepted) from None
             elif axis == "load":
                 check_range(field, value, low=0.0, low_open=True)
             elif axis.startswith("soil."):
@@ -69,7 +51,7 @@ def check_values(spec, scene, scenarios: list[dict]) -> None:
         field = "sweep.axes.cell_size" if "cell_size" in spec.axes else \
             "sweep.points.cell_size" if "cell_size" in given else "terrain.cell_size"
         for value in _distinct(scenario["cell_size"] for scenario in scenarios):
-            check_range(field, value, low=0.0, high=MAX_CELL_FRACTION * radius, low_open=True)
+            check_cell_size(field, value, radius)
 
 
 def _check_soil(field: str, name: str, value, scene) -> None:
@@ -92,7 +74,3 @@ def _distinct(values) -> list:
             seen.add(key)
             out.append(value)
     return out
-
-
-def _section(model) -> str:
-    return {VehicleSpec: "vehicle", TerrainSpec: "terrain", RunSpec: "run", DriveSpec: "drive"}[model]
