@@ -23,7 +23,7 @@ import tempfile
 from pathlib import Path
 
 ARCH = 90
-KERNELS = ("contact", "rut", "fused", "marking_rut", "marked")
+KERNELS = ("contact", "rut", "fused", "bounding_rut", "boxed")
 SPECIAL = ("ex2", "lg2", "sin", "cos", "sqrt", "rsqrt", "rcp", "tanh")  # the SFU's (approximate under fast math)
 
 

@@ -175,13 +175,14 @@ def _batch(soil, wheel, backend, rutted: bool):
     return probe, state, probe._arguments(state, probe._wheel_table(wheel.radius - sinkage, kappa, sinkage.size))
 
 
-def test_warp_split_fused_pass_changes_no_bit(backend, front_soil, paper_wheel, monkeypatch):
+def test_warp_split_fused_pass_is_the_one_pass(backend, front_soil, paper_wheel, monkeypatch):
     """Warp's fused pass may run as two launches split by the contact guard (``SPLIT_FUSED``): the soil update, which
-    marks the cells ``cell_may_touch`` lets through, then the stress evaluation of the marked cells, walked as the one
-    pass walks them. Each thread adds the same contributions in the same order, so the resultants and the rut keep
-    every bit: 9 worlds in one launch (3 sinkages x driving, rolling, braking), over virgin and rutted soil, two
-    walks (whole rows, the band walk), the soil update with and without its prefetch. The marks are the float64
-    guard's but for cells within rounding of its margin."""
+    bounds each world's cells that ``cell_may_touch`` lets through by a box, then the stress evaluation of the box's
+    cells only. Against the one pass, 9 worlds in one launch (3 sinkages x driving, rolling, braking), over virgin and
+    rutted soil, two walks (whole rows, the band walk), the soil update with and without its prefetch: the same rut,
+    bit for bit; the same largest pressure, slippage and entry surface; the sums to float32 rounding (the box's cells
+    are added in another order). Each world's box is the smallest box that holds the float64 guard's cells, but for
+    cells within rounding of its margin: a box that dropped cells in contact would fail the sums."""
     if not hasattr(backend, "split_fused"):
         pytest.skip("only Warp's shells split the fused pass")
     for name in ("split_fused", "strips", "prefetch"):  # put back after the test
@@ -190,12 +191,13 @@ def test_warp_split_fused_pass_changes_no_bit(backend, front_soil, paper_wheel, 
     bodies = reference.bodies(2)
     for rutted in (False, True):
         probe, state, a = _batch(front_soil, paper_wheel, backend, rutted)
-        worlds = a.window_shape[0]
+        worlds, count_y, count_x = a.window_shape
         # the float64 guard on the same (float32) state
         host = a.__class__(**{name: value if name in ("cell_size", "window_shape") else backend.to_numpy(value)
                               for name, value in vars(a).items()})
         w, tyre, column = _guard_columns(bodies, reference, host)
-        guard = np.broadcast_to(bodies.may_touch(column, tyre, host.cell_size), w.shape).reshape(-1) > 0.0
+        guard = np.broadcast_to(bodies.may_touch(column, tyre, host.cell_size), w.shape).reshape(
+            worlds, count_y, count_x) > 0.0
         for walk in (0, -1):
             for prefetch in (False, True):
                 backend.strips = {"contact": walk, "fused": walk}
@@ -207,14 +209,24 @@ def test_warp_split_fused_pass_changes_no_bit(backend, front_soil, paper_wheel, 
                     sums = backend.contact_and_leave_rut(a, out, 2)
                     runs.append([sums] + [backend.to_numpy(x) for x in (
                         out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced)])
-                # the wheel presses at 17 and 40 mm; at 4 mm it rides above the rut (12 mm deep) and marks no cell
+                # the wheel presses at 17 and 40 mm; at 4 mm it rides above the rut (12 mm deep) and touches no cell
                 area = runs[0][0][:, L.CONTRIBUTION_FIELDS.index("contact_area")]
                 assert np.all(area[len(KAPPAS):] > 0.0) and (rutted or np.all(area > 0.0))
-                for one_pass, split_pass in zip(*runs):
-                    assert np.array_equal(one_pass, split_pass), (walk, prefetch)
-                marks = backend.to_numpy(backend._marks_for(guard.size)) > 0
-                assert marks.sum() > 0.1 * guard.size  # the split ran, and marked the cells in contact
-                assert np.sum(marks != guard) <= 0.01 * guard.sum(), (walk, prefetch)
+                one_pass, split_pass = runs
+                scale = np.max(np.abs(one_pass[0][:, :L.SUM_COUNT]), axis=1, keepdims=True)
+                assert np.allclose(split_pass[0][:, :L.SUM_COUNT], one_pass[0][:, :L.SUM_COUNT], rtol=0.0,
+                                   atol=1e-5 * scale), (walk, prefetch)
+                assert np.array_equal(split_pass[0][:, L.SUM_COUNT:], one_pass[0][:, L.SUM_COUNT:]), (walk, prefetch)
+                for field_one, field_split in zip(one_pass[1:], split_pass[1:]):
+                    assert np.array_equal(field_one, field_split), (walk, prefetch)
+                boxes = backend.to_numpy(backend._boxes_for(worlds))
+                for world in range(worlds):
+                    rows, columns = np.nonzero(guard[world])
+                    if rows.size == 0:  # an empty box: no cell
+                        assert 1 - boxes[world, 1] - boxes[world, 0] <= 0 or 1 - boxes[world, 3] - boxes[world, 2] <= 0
+                        continue
+                    want = np.array([columns.min(), -columns.max(), rows.min(), -rows.max()])
+                    assert np.all(np.abs(boxes[world] - want) <= 1), (world, boxes[world], want)
 
 
 def test_warp_fused_pass_in_place(backend, front_soil, paper_wheel, monkeypatch):

@@ -59,14 +59,14 @@ KERNEL_OPTIONS = {"fast_math": FAST_MATH, "lineinfo": os.environ.get("TERRASIM_W
 STRIP_CONTACT = int(os.environ.get("TERRASIM_WARP_STRIP_CONTACT", 1))
 STRIP_FUSED = int(os.environ.get("TERRASIM_WARP_STRIP_FUSED", -1))
 # Registers a thread may use in the stress evaluation, the fused pass and the soil update (CUDA's __maxnreg__): 128
-# for the two reductions and the split fused pass's marked launch, so 4 blocks of 128 threads fit an SM (ptxas's own
+# for the two reductions and the split fused pass's boxed launch, so 4 blocks of 128 threads fit an SM (ptxas's own
 # choice sways between 124 and 152 as the code around the cell loop changes; the fused pass spills 8 bytes at 128,
 # ``python -m benchmarks ptx``: the cap made it 1.06x faster on an H100; 96 and 80 spill 148 and 296 bytes and ran it
-# 0.87x and 0.72x), the soil update's own choice (64 now). TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED / _MARKED /
+# 0.87x and 0.72x), the soil update's own choice (64 now). TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED / _BOXED /
 # _RUT set them, 0 leaves them to the compiler (which took 96 for the stress evaluation at ca6ca6a: time both).
 MAX_REGISTERS_CONTACT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_CONTACT", 128)) or None
 MAX_REGISTERS_FUSED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_FUSED", 128)) or None
-MAX_REGISTERS_MARKED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_MARKED", 128)) or None
+MAX_REGISTERS_BOXED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_BOXED", 128)) or None
 MAX_REGISTERS_RUT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_RUT", 0)) or None
 _INDEX = {name: L.CONTRIBUTION_FIELDS.index(name) for name in L.CONTRIBUTION_FIELDS}
 
@@ -192,16 +192,19 @@ PREFETCH_RUT = os.environ.get("TERRASIM_WARP_PREFETCH_RUT", "1") != "0"
 PREFETCH_FUSED = os.environ.get("TERRASIM_WARP_PREFETCH_FUSED", "0") != "0"
 
 # Whether the fused pass runs as two launches split by the contact guard (``launch_fused``): the soil update of every
-# cell, which also marks the cells ``cell_may_touch`` lets through (one byte a cell), at the soil update's own 64
-# registers (``python -m benchmarks ptx``); then the stress evaluation and reduction of the marked cells only, walked
-# and shared as the one-pass kernel walks them. Both ways give the same sums and rut, bit for bit (each thread adds
-# the same contributions in the same order). The split was meant to take the every-cell path out from under the
-# stress evaluation's 128 registers (16 warps an SM): with no cell in contact the one pass takes 1.53x the soil
-# update's time (``python -m benchmarks contact-share``). Timed on an H100 beside the one pass (one call): 0.84x at
-# 4096 worlds (0.676 against 0.567 ms: the marked launch alone took ~0.32 ms, near the whole stress evaluation's
-# 0.35), 1.06x on the dense terrain (2.82 against 3.00 ms); split and walked by rows, 0.78 ms. So it is off by default;
-# TERRASIM_WARP_SPLIT_FUSED=1 turns it on (for a dense terrain).
+# cell at the soil update's own registers (``python -m benchmarks ptx``), which also bounds, per world, the window
+# cells ``cell_may_touch`` lets through by a box of rows and columns; then the stress evaluation and reduction of the
+# box's cells only (a wheel's contact is a band ~1/4 of its window long). The box holds every cell the first
+# launch's guard passed; the second launch guards each cell again, so a cell the two launches' roundings judged
+# differently lies within rounding of the guard's margins, where it carries no load to float32 precision. The sums
+# are the one pass's to float32 rounding (the box's cells are added in another order), the rut is the soil update's.
+# It takes the every-cell path out from under the stress evaluation's 128 registers (16 warps an SM): with no cell in
+# contact the one pass took 1.53x the soil update's time (``python -m benchmarks contact-share``, stop 22). An earlier
+# split that marked the cells one byte each and walked the whole window again ran 0.84x the one pass at 4096 worlds
+# (H100, stop 23). TERRASIM_WARP_SPLIT_FUSED=0 / 1 sets it.
 SPLIT_FUSED = os.environ.get("TERRASIM_WARP_SPLIT_FUSED", "0") != "0"
+# A box no cell has entered (``_boxes_for``): each of its four bounds grows by a min (see ``box_with``).
+BOX_EMPTY = 1 << 29
 
 # Whether the physics' ``if BRANCHES:`` work (the ops contract) compiles as branches or as its ``ops.where`` twin:
 # the branches skip work (the second part of a sample astride bottom dead centre, the braked shear laws of a driven
@@ -248,7 +251,6 @@ F3 = wp.array3d(dtype=wp.float32)
 I3 = wp.array3d(dtype=wp.int32)
 F2 = wp.array2d(dtype=wp.float32)
 I2 = wp.array2d(dtype=wp.int32)
-U1 = wp.array(dtype=wp.uint8)
 
 
 class WarpBackend(Backend):
@@ -274,7 +276,7 @@ class WarpBackend(Backend):
             {"contact": 0, "fused": 0}
         self.prefetch = {"rut": PREFETCH_RUT, "fused": PREFETCH_FUSED}  # (see PREFETCH_RUT)
         self.split_fused = SPLIT_FUSED  # (see SPLIT_FUSED)
-        self._marks = {}  # cells -> the split fused pass's marks, one byte a window cell (kept, as the partials)
+        self._boxes = {}  # worlds -> the split fused pass's boxes (``_boxes_for``)
 
     @property
     def device_solver(self):
@@ -297,7 +299,7 @@ class WarpBackend(Backend):
 
     def kernels(self, samples: int):
         """The shells for ``samples`` sub-cells, built once: contact, rut, fused contact + rut, the split fused
-        pass's two launches (``marking_rut``, ``marked``) and the fold of the reductions' shares (``finish``)."""
+        pass's two launches (``bounding_rut``, ``boxed``) and the fold of the reductions' shares (``finish``)."""
         # a walk's kernel holds only its own work: the band walk's estimate is compiled in where it is the walk
         band_contact, band_fused = self.strips["contact"] < 0, self.strips["fused"] < 0
         prefetch_rut, prefetch_fused = self.prefetch["rut"], self.prefetch["fused"]
@@ -309,7 +311,7 @@ class WarpBackend(Backend):
         cell_loads, column_of = bodies.loads, bodies.column_of
         contact_columns = bodies.contact_columns
         contribution, cell_leave_rut = bodies.contribution, bodies.leave_rut
-        may_touch, cell_contact, no_contact = bodies.may_touch, bodies.contact, bodies.no_contact
+        may_touch, no_contact = bodies.may_touch, bodies.no_contact
         Column = OPS.vector_type(L.COLUMN_COUNT)
         sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
         Contribution = OPS.vector_type(count)
@@ -409,18 +411,29 @@ class WarpBackend(Backend):
             reduce_block(acc, w, block, lane, partial)
 
         @wp.func
-        def mark_of(column: Column, tyre: WheelRow, cell_size: float) -> wp.uint8:
-            return wp.uint8(wp.where(may_touch(column, tyre, cell_size) > 0.0, 1, 0))
+        def box_with(box: wp.vec4i, jj: int, ii: int) -> wp.vec4i:
+            # a box of window cells as (first column, -last column, first row, -last row): all four bounds grow by
+            # a min, so the blocks of a world merge theirs by atomic minima, in any order
+            return wp.vec4i(wp.min(box[0], ii), wp.min(box[1], -ii), wp.min(box[2], jj), wp.min(box[3], -jj))
 
-        def rut_kernel_for(mark: bool):
-            # the soil update; where ``mark``, it also writes each cell's ``cell_may_touch`` to ``marks`` (one byte a
-            # window cell, row by row: the split fused pass's first launch), else ``marks`` is not touched
+        @wp.func
+        def merge_box(box: wp.vec4i, w: int, lane: int, boxes: I2):
+            # the block's box (a tile reduction), merged into world w's by one atomic minimum a bound
+            least = wp.tile_reduce(wp.min, wp.tile(box), axis=1)
+            if lane == 0:
+                for q in range(4):
+                    wp.atomic_min(boxes, w, q, least[q])
+
+        def rut_kernel_for(bound: bool):
+            # the soil update; where ``bound``, it also grows world w's row of ``boxes`` (``box_with``) over the
+            # cells ``cell_may_touch`` lets through (the split fused pass's first launch), else ``boxes`` is not
+            # touched
             @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS,
                        cuda_max_registers=MAX_REGISTERS_RUT)
             def rut_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                            sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
                            height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
-                           displaced_out: F3, count_y: int, count_x: int, cells_per_block: int, marks: U1):
+                           displaced_out: F3, count_y: int, count_x: int, cells_per_block: int, boxes: I2):
                 # blocks as the fused pass's (consecutive threads on consecutive cells along x, a thread on several
                 # cells of one world): the launch splits the thread index, in 64 bits, once per thread, not per cell
                 w, block, lane = wp.tid()
@@ -428,7 +441,7 @@ class WarpBackend(Backend):
                 last = wp.min(first + cells_per_block, count_y * count_x)
                 world = world_of(w, height_initial, soil_index, soil_table, height, height_out, window)
                 tyre = wheel_of(w, wheel)
-                marks_start = w * count_y * count_x
+                box = wp.vec4i(BOX_EMPTY, BOX_EMPTY, BOX_EMPTY, BOX_EMPTY)
                 if prefetch_rut:  # the next cell's loads before this one's work (PREFETCH_RUT)
                     jj, ii = _divide(wp.min(first + lane, last - 1), count_x)
                     loads, sid = cell_loads(world, jj, ii, height_initial, soil_index, height, sinkage_max, displaced)
@@ -439,8 +452,9 @@ class WarpBackend(Backend):
                         column = column_of(world, tyre, jj, ii, loads, sid, cell_size, height_initial, soil_table)
                         cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
                                        height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
-                        if mark:
-                            marks[marks_start + k] = mark_of(column, tyre, cell_size)
+                        if bound:
+                            if may_touch(column, tyre, cell_size) > 0.0:
+                                box = box_with(box, jj, ii)
                         jj, ii, loads, sid = jj_next, ii_next, loads_next, sid_next
                 else:
                     for k in range(first + lane, last, wp.block_dim()):
@@ -449,37 +463,41 @@ class WarpBackend(Backend):
                                              height, sinkage_max, displaced)
                         cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
                                        height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
-                        if mark:
-                            marks[marks_start + k] = mark_of(column, tyre, cell_size)
+                        if bound:
+                            if may_touch(column, tyre, cell_size) > 0.0:
+                                box = box_with(box, jj, ii)
+                if bound:
+                    merge_box(box, w, lane, boxes)
 
             return rut_kernel
 
-        rut_kernel, marking_rut_kernel = rut_kernel_for(False), rut_kernel_for(True)
+        rut_kernel, bounding_rut_kernel = rut_kernel_for(False), rut_kernel_for(True)
 
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS,
-                   cuda_max_registers=MAX_REGISTERS_MARKED)
-        def marked_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
-                          sinkage_max: F3, displaced: F3, wheel: F2, window: I2, count_y: int, count_x: int,
-                          cells_per_block: int, strip: int, partial: F3, marks: U1):
-            # The split fused pass's second launch: the stress evaluation and reduction of the cells the soil update
-            # marked, walked and shared as ``fused_kernel`` walks them, so that each thread adds the same
-            # contributions in the same order; the cells not marked add ``no_contact()`` without loading a thing.
+                   cuda_max_registers=MAX_REGISTERS_BOXED)
+        def boxed_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
+                         sinkage_max: F3, displaced: F3, wheel: F2, window: I2, count_y: int, count_x: int,
+                         cells_per_block: int, strip: int, partial: F3, boxes: I2):
+            # The split fused pass's second launch: the stress evaluation and reduction of the cells in world w's
+            # box, row by row, shared evenly among the world's blocks (the box is known on the device only; the
+            # launch's shape, ``cells_per_block`` and ``strip`` are the window's, and only the block count is read)
             w, block, lane = wp.tid()
-            first = block * cells_per_block
-            last = wp.min(first + cells_per_block, count_y * count_x)
+            first_x = boxes[w, 0]
+            first_y = boxes[w, 2]
+            width = wp.max(1 - boxes[w, 1] - first_x, 0)  # (an empty box: BOX_EMPTY both ways, no cell)
+            cells = width * wp.max(1 - boxes[w, 3] - first_y, 0)
+            share = (cells + partial.shape[1] - 1) // partial.shape[1]
+            first = block * share
+            last = wp.min(first + share, cells)
             world = world_of(w, height_initial, soil_index, soil_table, height, height, window)
             tyre = wheel_of(w, wheel)
-            lo, hi = walk_columns(band_fused, world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
-                                  soil_table, height, sinkage_max, displaced)
-            marks_start = w * count_y * count_x
-            acc = start()
+            # what the cells outside the box add (a pressure and slippage of 0 to the maxima, as in the one pass)
+            acc = combine(start(), no_contact())
             for k in range(first + lane, last, wp.block_dim()):
-                jj, ii = cell_at(k, count_y, count_x, strip, lo, hi)
-                c = no_contact()
-                if marks[marks_start + jj * count_x + ii] != wp.uint8(0):
-                    c = cell_contact(cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index,
-                                                 soil_table, height, sinkage_max, displaced), tyre, cell_size)
-                acc = combine(acc, c)
+                row, rest = _divide(k, width)
+                column = cell_column(world, tyre, first_y + row, first_x + rest, cell_size, height_initial,
+                                     soil_index, soil_table, height, sinkage_max, displaced)
+                acc = combine(acc, contribution(column, tyre, cell_size))
             reduce_block(acc, w, block, lane, partial)
 
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS,
@@ -522,7 +540,7 @@ class WarpBackend(Backend):
             reduce_block(acc, w, block, lane, partial)
 
         self._kernels[key] = types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel,
-                                                   marking_rut=marking_rut_kernel, marked=marked_kernel,
+                                                   bounding_rut=bounding_rut_kernel, boxed=boxed_kernel,
                                                    finish=finish_kernel)
         return self._kernels[key]
 
@@ -588,22 +606,21 @@ class WarpBackend(Backend):
         return out.numpy().astype(float)
 
     def leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> None:
-        self._launch_rut(self.kernels(samples).rut, arguments, out, self._marks_for(0))
+        self._launch_rut(self.kernels(samples).rut, arguments, out, self._boxes_for(1))
 
-    def _launch_rut(self, kernel, a: LaunchArguments, out: LaunchArguments, marks) -> None:
+    def _launch_rut(self, kernel, a: LaunchArguments, out: LaunchArguments, boxes) -> None:
         worlds, count_y, count_x = a.window_shape
         cells_per_block, blocks = self._blocks(a, CELLS_PER_BLOCK_RUT)
         wp.launch_tiled(kernel, dim=(worlds, blocks), device=self._device, block_dim=self.block_dim,
                         inputs=self._state_inputs(a, rut=True) + _state_outputs(out) + [
-                            count_y, count_x, cells_per_block, marks])
+                            count_y, count_x, cells_per_block, boxes])
 
-    def _marks_for(self, cells: int):
-        """The split fused pass's marks for ``cells`` window cells in all (at least one byte: the plain soil update
-        takes one it never writes), kept between launches."""
-        cells = max(cells, 1)
-        if cells not in self._marks:
-            self._marks[cells] = wp.zeros(cells, dtype=wp.uint8, device=self._device)
-        return self._marks[cells]
+    def _boxes_for(self, worlds: int):
+        """The split fused pass's boxes, one row of four bounds a world (``box_with``), kept between launches as
+        the partials; the plain soil update takes one it never touches."""
+        if worlds not in self._boxes:
+            self._boxes[worlds] = wp.zeros((worlds, 4), dtype=wp.int32, device=self._device)
+        return self._boxes[worlds]
 
     def contact_and_leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> np.ndarray:
         sums = self.from_numpy(_reduction_start(arguments.window_shape[0]))
@@ -612,17 +629,17 @@ class WarpBackend(Backend):
 
     def launch_fused(self, a: LaunchArguments, out: LaunchArguments, samples: int, sums) -> None:
         kernels = self.kernels(samples)
-        cells = a.window_shape[0] * a.window_shape[1] * a.window_shape[2]
         if _writes_what_it_reads(a, out):
             # An update in place: the stress evaluation first, then the soil update, which reads only the cell it
             # writes. (The fused pass's band walk reads the axle's column once per thread, which another block may
             # have written by then, and the split's second launch would read the state the first one wrote.)
             self.launch_contact(a, samples, sums)
             self.leave_rut(a, out, samples)
-        elif self.split_fused and cells < 2**31:  # (see SPLIT_FUSED; the marks take int32 indices)
-            marks = self._marks_for(cells)
-            self._launch_rut(kernels.marking_rut, a, out, marks)
-            self._tiled_launch(kernels, kernels.marked, a, self._state_inputs(a, rut=False), sums, [marks], "fused")
+        elif self.split_fused:  # (see SPLIT_FUSED)
+            boxes = self._boxes_for(a.window_shape[0])
+            boxes.fill_(BOX_EMPTY)
+            self._launch_rut(kernels.bounding_rut, a, out, boxes)
+            self._tiled_launch(kernels, kernels.boxed, a, self._state_inputs(a, rut=False), sums, [boxes], "fused")
         else:
             self._tiled_launch(kernels, kernels.fused, a, self._state_inputs(a, rut=True), sums, _state_outputs(out),
                                "fused")

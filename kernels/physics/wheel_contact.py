@@ -483,6 +483,31 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         return value
 
     @ops.func
+    def exit_slip_sinkage(column: Column, tyre: WheelRow, sigma: float) -> float:
+        """The slip sinkage c0 sigma^c1 |j|max^c2 a wheel in steady rolling leaves in a column that bears ``sigma``
+        at bottom dead centre (analytic wheel, SS1); the wheel table's slip-sinkage switch applies after."""
+        radius = tyre[L.WHEEL_RADIUS]
+        axle = tyre[L.WHEEL_AXLE_HEIGHT]
+        kappa = tyre[L.WHEEL_KAPPA]
+        surface = column[L.COLUMN_SURFACE]
+        rebound = column[L.COLUMN_REBOUND_REAR]
+        # Slip sinkage from this column's largest |j|: at the exit, or at the braking peak (analytic wheel, SS1). At
+        # the exit, theta = -theta_r where the rim has risen by the rebound, eq 10 needs the angle swept from there
+        # to the entry, theta_f + theta_r, and the two sines: one atan2 for the sum (``swept_angle``), not an acos
+        # each. Both angles come from their versines, 1 - cos: at the entry the column's surface above the rim's
+        # lowest point, at the exit the rebound, in radii; sin = sqrt(v (2 - v)) has no cancellation at shallow
+        # contact, where 1 - cos^2 would lose most of its digits in float32.
+        fall = ops.min(ops.max((surface - (axle - radius)) / radius, 0.0), 2.0)  # 1 - cos theta_f
+        rise = ops.min(ops.max(rebound / radius, 0.0), 2.0)  # 1 - cos theta_r
+        sin_entry = ops.sqrt(fall * (2.0 - fall))
+        sin_exit = ops.sqrt(rise * (2.0 - rise))
+        slippage_exit = laws.slippage_swept(swept_angle(1.0 - fall, sin_entry, 1.0 - rise, sin_exit), sin_entry,
+                                            -sin_exit, kappa, radius)
+        slippage_most = ops.max(ops.abs(slippage_exit), braked_peak_slippage(kappa, 1.0 - fall, radius))
+        return laws.slip_sinkage(sigma, slippage_most, column[L.COLUMN_SLIP_COEFFICIENT],
+                                 column[L.COLUMN_SLIP_PRESSURE_EXPONENT], column[L.COLUMN_SLIP_SLIPPAGE_EXPONENT])
+
+    @ops.func
     def cell_leave_rut(
         column: Column,
         world: World,
@@ -506,9 +531,6 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         recovery (rebound) and the slip sinkage (a rut of depth s - u). Other cells are copied unchanged."""
         i, j, plane, _ = cell_index(world, jj, ii, height_initial)  # (the column's cover holds the on-grid test)
         ws = world[L.WORLD_STATE]
-        radius = tyre[L.WHEEL_RADIUS]
-        axle = tyre[L.WHEEL_AXLE_HEIGHT]
-        kappa = tyre[L.WHEEL_KAPPA]
         memory = column[L.COLUMN_MEMORY]
         surface = column[L.COLUMN_SURFACE]
 
@@ -521,22 +543,14 @@ def make_wheel_contact(ops, laws, samples: int = 2):
         pressed = in_track * ops.where(sigma > 0.0, 1.0, 0.0)
         memory_new = column[L.COLUMN_MEMORY_REAR]  # max(memory, bottom depth)
         rebound = column[L.COLUMN_REBOUND_REAR]
-        # Slip sinkage from this column's largest |j|: at the exit, or at the braking peak (analytic wheel, SS1). At
-        # the exit, theta = -theta_r where the rim has risen by the rebound, eq 10 needs the angle swept from there
-        # to the entry, theta_f + theta_r, and the two sines: one atan2 for the sum (``swept_angle``), not an acos
-        # each. Both angles come from their versines, 1 - cos: at the entry the column's surface above the rim's
-        # lowest point, at the exit the rebound, in radii; sin = sqrt(v (2 - v)) has no cancellation at shallow
-        # contact, where 1 - cos^2 would lose most of its digits in float32.
-        fall = ops.min(ops.max((surface - (axle - radius)) / radius, 0.0), 2.0)  # 1 - cos theta_f
-        rise = ops.min(ops.max(rebound / radius, 0.0), 2.0)  # 1 - cos theta_r
-        sin_entry = ops.sqrt(fall * (2.0 - fall))
-        sin_exit = ops.sqrt(rise * (2.0 - rise))
-        slippage_exit = laws.slippage_swept(swept_angle(1.0 - fall, sin_entry, 1.0 - rise, sin_exit), sin_entry,
-                                            -sin_exit, kappa, radius)
-        slippage_most = ops.max(ops.abs(slippage_exit), braked_peak_slippage(kappa, 1.0 - fall, radius))
-        slip_sinkage = laws.slip_sinkage(sigma, slippage_most, column[L.COLUMN_SLIP_COEFFICIENT],
-                                         column[L.COLUMN_SLIP_PRESSURE_EXPONENT],
-                                         column[L.COLUMN_SLIP_SLIPPAGE_EXPONENT])
+        # the slip sinkage only where the cell is pressed and the wheel sinks by slip (the device shells skip its
+        # trigonometry and powers elsewhere: the rows beside the track, a step's cells outside [rut_from, rut_to))
+        slip_sinkage = 0.0
+        if BRANCHES:
+            if pressed * tyre[L.WHEEL_SLIP_SINKAGE] > 0.0:
+                slip_sinkage = exit_slip_sinkage(column, tyre, sigma)
+        else:
+            slip_sinkage = exit_slip_sinkage(column, tyre, sigma)
         slip_total = column[L.COLUMN_DISPLACED] + pressed * tyre[L.WHEEL_SLIP_SINKAGE] * slip_sinkage
         new_height = column[L.COLUMN_GROUND] - slip_total - memory_new + rebound
         # Worlds write their own state, or one shared terrain when their windows tile it (many wheels, one ground).
