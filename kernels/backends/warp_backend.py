@@ -62,12 +62,14 @@ STRIP_FUSED = int(os.environ.get("TERRASIM_WARP_STRIP_FUSED", -1))
 # for the two reductions and the split fused pass's boxed launch, so 4 blocks of 128 threads fit an SM (ptxas's own
 # choice sways between 124 and 152 as the code around the cell loop changes; the fused pass spills 8 bytes at 128,
 # ``python -m benchmarks ptx``: the cap made it 1.06x faster on an H100; 96 and 80 spill 148 and 296 bytes and ran it
-# 0.87x and 0.72x), the soil update's own choice (64 now). TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED / _BOXED /
-# _RUT set them, 0 leaves them to the compiler (which took 96 for the stress evaluation at ca6ca6a: time both).
+# 0.87x and 0.72x), and 72 for the soil update: 7 blocks an SM for the split fused pass's first launch, which takes
+# 76 uncapped and spills 40 bytes at 64 (its box's tile reductions and guard), while the plain soil update keeps its
+# own 64 under it. TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED / _BOXED / _RUT set them, 0 leaves them to the
+# compiler (which took 96 for the stress evaluation at ca6ca6a: time both).
 MAX_REGISTERS_CONTACT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_CONTACT", 128)) or None
 MAX_REGISTERS_FUSED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_FUSED", 128)) or None
 MAX_REGISTERS_BOXED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_BOXED", 128)) or None
-MAX_REGISTERS_RUT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_RUT", 0)) or None
+MAX_REGISTERS_RUT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_RUT", 72)) or None
 _INDEX = {name: L.CONTRIBUTION_FIELDS.index(name) for name in L.CONTRIBUTION_FIELDS}
 
 
@@ -418,11 +420,12 @@ class WarpBackend(Backend):
 
         @wp.func
         def merge_box(box: wp.vec4i, w: int, lane: int, boxes: I2):
-            # the block's box (a tile reduction), merged into world w's by one atomic minimum a bound
-            least = wp.tile_reduce(wp.min, wp.tile(box), axis=1)
-            if lane == 0:
-                for q in range(4):
-                    wp.atomic_min(boxes, w, q, least[q])
+            # the block's box (a tile reduction a bound: 4 registers fewer than one of the vector, 76 a thread in
+            # all), merged into world w's by one atomic minimum a bound
+            for q in range(4):
+                least = wp.tile_min(wp.tile(box[q]))
+                if lane == 0:
+                    wp.atomic_min(boxes, w, q, least[0])
 
         def rut_kernel_for(bound: bool):
             # the soil update; where ``bound``, it also grows world w's row of ``boxes`` (``box_with``) over the
