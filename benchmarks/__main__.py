@@ -22,6 +22,7 @@ SUITES = {
     "sweep-scaling": "benchmarks.sweep_scaling",
     "ptx": "benchmarks.ptx_census",
     "contact-share": "benchmarks.contact_share",
+    "fused-split": "benchmarks.fused_split",
 }
 
 

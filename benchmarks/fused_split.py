@@ -1,0 +1,70 @@
+"""Fused split: Warp's fused pass as one launch and split by the contact guard (``SPLIT_FUSED``), side by side in one
+run, with the soil update alone and the device's copy bandwidth: the roofline's 4096 worlds (1024 on the CPU or with
+``--quick``) driven and braked, and its dense terrain. The two ways alternate, three rounds each, so that a clock or
+thermal drift during the run falls on both; each round is the median of its repeats, and the row keeps the median
+of the rounds."""
+
+from __future__ import annotations
+
+import statistics
+
+import numpy as np
+
+from benchmarks.roofline import BYTES, KAPPA_BRAKED, KAPPA_DRIVEN, _arguments_for_tiles, _copy_bandwidth, _tiled_terrain
+from benchmarks.timing import median_time
+
+ROUNDS = 3
+
+
+def run(quick: bool = False, devices=("cpu", "cuda:0")) -> list[dict]:
+    from benchmarks.grid_kernels import _backends
+    from terrasim.kernels.backends.base import reduction_start
+    from terrasim.kernels.grid_wheel import flat_patch_wheel
+    from terrasim.kernels.terrain import state_for_worlds
+    from terrasim.scene import load_soil, load_vehicle
+
+    soil, wheel = load_soil("front"), load_vehicle().front_wheel
+    cell = wheel.radius / 50
+    axle = wheel.radius - 0.017
+    rows = []
+    for backend in _backends(("warp",), devices):
+        gpu = str(backend.device).startswith("cuda")
+        bandwidth = _copy_bandwidth(backend, 1024 if gpu else 256)
+        device_name = backend.device_name()
+        rows.append({"suite": "fused-split", "case": "device copy", "backend": backend.name, "device": device_name,
+                     "GB_per_s": bandwidth / 1e9})
+        worlds = 4096 if gpu and not quick else 1024
+        dense = 8192 if gpu else 512
+        probe = flat_patch_wheel(backend, soil, wheel, cell)
+        cases = []
+        for kappa, name in ((KAPPA_DRIVEN, "driven"), (KAPPA_BRAKED, "braked")):
+            a = probe._arguments(probe.state, probe._wheel_table(np.full(worlds, axle), np.full(worlds, kappa), worlds))
+            cases.append((f"{worlds} worlds, {name}", a, a.with_state(state_for_worlds(backend, probe.state, worlds))))
+        model, state, tiled, tiles = _tiled_terrain(backend, soil, wheel, cell, dense)
+        a = _arguments_for_tiles(tiled, axle, KAPPA_DRIVEN, tiles)
+        cases.append((f"dense {dense} x {dense} terrain ({a.window_shape[0]} windows)", a,
+                      a.with_state(state_for_worlds(backend, state, 1))))
+        for label, a, out in cases:
+            cells = a.window_shape[0] * a.window_shape[1] * a.window_shape[2]
+            sums = backend.from_numpy(reduction_start(a.window_shape[0]))
+            times = {"soil update": [], "fused, one pass": [], "fused, split": []}
+            for _ in range(ROUNDS):
+                for way, split in (("fused, one pass", False), ("fused, split", True)):
+                    backend.split_fused = split
+                    times[way].append(median_time(lambda: backend.launch_fused(a, out, 2, sums),
+                                                  repeats=20 if gpu else 3, sync=backend.synchronize))
+                times["soil update"].append(median_time(lambda: backend.leave_rut(a, out, 2), repeats=20 if gpu else 3,
+                                                        sync=backend.synchronize))
+            backend.split_fused = False
+            for way, samples in times.items():
+                seconds = statistics.median(samples)
+                achieved = BYTES["fused"] * cells / seconds
+                rows.append({"suite": "fused-split", "case": f"{way}, {label}", "backend": backend.name,
+                             "device": device_name, "cells": cells, "seconds": seconds,
+                             "cells_per_second": cells / seconds, "bytes_per_cell": BYTES["fused"],
+                             "fraction_of_copy": achieved / bandwidth,
+                             "rounds_ms": " ".join(f"{1e3 * s:.3f}" for s in samples)})
+            rows.append({"suite": "fused-split", "case": f"split / one pass (speed), {label}", "backend": backend.name,
+                         "device": device_name,
+                         "ratio": statistics.median(times["fused, one pass"]) / statistics.median(times["fused, split"])})
+    return rows
