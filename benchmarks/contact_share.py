@@ -9,10 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from benchmarks.roofline import KAPPA_DRIVEN, _contact
+from benchmarks.roofline import CELLS_PER_RADIUS, KAPPA_DRIVEN, SINKAGE, _contact, sizes
 from benchmarks.timing import median_time
 
-SINKAGE_PRESSING = 0.017  # m, the roofline's axle height below R
 CLEARANCE_LIFTED = 0.005  # m, the rim's lowest point above the flat surface: no cell in contact
 
 
@@ -27,13 +26,13 @@ def run(quick: bool = False, names=("warp", "taichi"), devices=("cpu", "cuda:0")
     rows = []
     for backend in _backends([n for n in names if n != "numpy"], devices):
         gpu = str(backend.device).startswith("cuda")
-        worlds = 4096 if gpu and not quick else 1024
+        worlds, _ = sizes(gpu, quick)
         device_name = backend.device_name() if hasattr(backend, "device_name") else backend.device
-        probe = flat_patch_wheel(backend, soil, wheel, wheel.radius / 50)
+        probe = flat_patch_wheel(backend, soil, wheel, wheel.radius / CELLS_PER_RADIUS)
         out_state = state_for_worlds(backend, probe.state, worlds)
         sums = backend.from_numpy(reduction_start(worlds))
         times = {}
-        for state, axle in (("pressing", wheel.radius - SINKAGE_PRESSING), ("lifted", wheel.radius + CLEARANCE_LIFTED)):
+        for state, axle in (("pressing", wheel.radius - SINKAGE), ("lifted", wheel.radius + CLEARANCE_LIFTED)):
             table = probe._wheel_table(np.full(worlds, axle), np.full(worlds, KAPPA_DRIVEN), worlds)
             arguments = probe._arguments(probe.state, table)
             target = arguments.with_state(out_state)

@@ -1,8 +1,8 @@
 """Fused split: Warp's fused pass as one launch and split by the contact guard (``SPLIT_FUSED``), side by side in one
 run, with the soil update alone and the device's copy bandwidth: the roofline's 4096 worlds (1024 on the CPU or with
-``--quick``) driven and braked, and its dense terrain. The two ways alternate, three rounds each, so that a clock or
-thermal drift during the run falls on both; each round is the median of its repeats, and the row keeps the median
-of the rounds."""
+``--quick``) driven and braked, and its dense terrain (``roofline.sizes``). The two ways alternate, three rounds
+each, so that a clock or thermal drift during the run falls on both; each round is the median of its repeats, and the
+row keeps the median of the rounds."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import statistics
 
 import numpy as np
 
-from benchmarks.roofline import BYTES, KAPPA_BRAKED, KAPPA_DRIVEN, _arguments_for_tiles, _copy_bandwidth, _tiled_terrain
+from benchmarks.roofline import (BYTES, CELLS_PER_RADIUS, KAPPA_BRAKED, KAPPA_DRIVEN, SINKAGE, _arguments_for_tiles,
+                                 _copy_bandwidth, _tiled_terrain, sizes)
 from benchmarks.timing import median_time
 
 ROUNDS = 3
@@ -24,8 +25,8 @@ def run(quick: bool = False, devices=("cpu", "cuda:0")) -> list[dict]:
     from terrasim.scene import load_soil, load_vehicle
 
     soil, wheel = load_soil("front"), load_vehicle().front_wheel
-    cell = wheel.radius / 50
-    axle = wheel.radius - 0.017
+    cell = wheel.radius / CELLS_PER_RADIUS
+    axle = wheel.radius - SINKAGE
     rows = []
     for backend in _backends(("warp",), devices):
         gpu = str(backend.device).startswith("cuda")
@@ -33,8 +34,8 @@ def run(quick: bool = False, devices=("cpu", "cuda:0")) -> list[dict]:
         device_name = backend.device_name()
         rows.append({"suite": "fused-split", "case": "device copy", "backend": backend.name, "device": device_name,
                      "GB_per_s": bandwidth / 1e9})
-        worlds = 4096 if gpu and not quick else 1024
-        dense = 8192 if gpu else 512
+        worlds, dense = sizes(gpu, quick)
+        repeats = 20 if gpu else 3
         probe = flat_patch_wheel(backend, soil, wheel, cell)
         cases = []
         for kappa, name in ((KAPPA_DRIVEN, "driven"), (KAPPA_BRAKED, "braked")):
@@ -51,18 +52,18 @@ def run(quick: bool = False, devices=("cpu", "cuda:0")) -> list[dict]:
             for _ in range(ROUNDS):
                 for way, split in (("fused, one pass", False), ("fused, split", True)):
                     backend.split_fused = split
-                    times[way].append(median_time(lambda: backend.launch_fused(a, out, 2, sums),
-                                                  repeats=20 if gpu else 3, sync=backend.synchronize))
-                times["soil update"].append(median_time(lambda: backend.leave_rut(a, out, 2), repeats=20 if gpu else 3,
+                    times[way].append(median_time(lambda: backend.launch_fused(a, out, 2, sums), repeats=repeats,
+                                                  sync=backend.synchronize))
+                times["soil update"].append(median_time(lambda: backend.leave_rut(a, out, 2), repeats=repeats,
                                                         sync=backend.synchronize))
             backend.split_fused = False
             for way, samples in times.items():
                 seconds = statistics.median(samples)
-                achieved = BYTES["fused"] * cells / seconds
+                moved = BYTES["rut" if way == "soil update" else "fused"]
                 rows.append({"suite": "fused-split", "case": f"{way}, {label}", "backend": backend.name,
                              "device": device_name, "cells": cells, "seconds": seconds,
-                             "cells_per_second": cells / seconds, "bytes_per_cell": BYTES["fused"],
-                             "fraction_of_copy": achieved / bandwidth,
+                             "cells_per_second": cells / seconds, "bytes_per_cell": moved,
+                             "fraction_of_copy": moved * cells / seconds / bandwidth,
                              "rounds_ms": " ".join(f"{1e3 * s:.3f}" for s in samples)})
             rows.append({"suite": "fused-split", "case": f"split / one pass (speed), {label}", "backend": backend.name,
                          "device": device_name,

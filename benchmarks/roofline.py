@@ -17,6 +17,13 @@ from benchmarks.timing import median_time
 
 BYTES = {"contact": 5 * 4, "rut": 12 * 4, "fused": 12 * 4}
 KAPPA_DRIVEN, KAPPA_BRAKED = 0.8, 1.25  # travel ratios of the kernel rows: 20 % slip driven, -20 % skid braked
+SINKAGE = 0.017  # m, the kernel rows' axle height below R: the wheel presses a band about a quarter of its window
+CELLS_PER_RADIUS = 50  # the kernel rows' cell size is R / 50
+
+
+def sizes(gpu: bool, quick: bool) -> tuple[int, int]:
+    """(worlds of the batched rows, cells along a side of the dense terrain) on a GPU or a CPU."""
+    return (4096 if gpu and not quick else 1024), (8192 if gpu else (512 if quick else 1024))
 
 
 def _copy_bandwidth(backend, megabytes: int) -> float:
@@ -86,8 +93,8 @@ def run(quick: bool = False, names=("numpy", "warp", "taichi"), devices=("cpu", 
     from terrasim.scene import load_soil, load_vehicle
 
     soil, wheel = load_soil("front"), load_vehicle().front_wheel
-    cell = wheel.radius / 50
-    axle, kappa = wheel.radius - 0.017, KAPPA_DRIVEN
+    cell = wheel.radius / CELLS_PER_RADIUS
+    axle, kappa = wheel.radius - SINKAGE, KAPPA_DRIVEN
     rows = []
     for backend in _backends(names, devices):
         gpu = str(backend.device).startswith("cuda")
@@ -95,12 +102,11 @@ def run(quick: bool = False, names=("numpy", "warp", "taichi"), devices=("cpu", 
         device_name = backend.device_name() if hasattr(backend, "device_name") else backend.device
         rows.append({"suite": "roofline", "case": "device copy", "backend": backend.name, "device": device_name,
                      "GB_per_s": bandwidth / 1e9})
-        many = 4096 if gpu and not quick else 1024
-        sizes = [("one wheel", 1, None), (f"{many} worlds", many, None)]
-        dense = 8192 if gpu else (512 if quick else 1024)
+        many, dense = sizes(gpu, quick)
+        problems = [("one wheel", 1, None), (f"{many} worlds", many, None)]
         if backend.name != "numpy" or quick:
-            sizes.append((f"dense {dense} x {dense} terrain", None, dense))
-        for label, worlds, terrain_cells in sizes:
+            problems.append((f"dense {dense} x {dense} terrain", None, dense))
+        for label, worlds, terrain_cells in problems:
             if backend.name == "numpy" and (worlds or 0) > 64:
                 continue
             if terrain_cells:
