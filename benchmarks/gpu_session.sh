@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # One GPU session on the lent device machine (see README "GPU"): install the carried wheels, then run the part named
 # by $1 (tests [limit] [paths under the repo], bench [limit], roofline [limit] [backends] [tag], baseline DIR [limit]
-# [backends], no-fast-math [limit], walks, profile [limit], source [limit] [kernels], variants LIMIT SETTINGS...,
-# contact-share [limit] [backends] or extra [limits]) with its output under $OUT. Each step has its own time limit so
+# [backends], no-fast-math [limit], walks, fused-split [limits], profile [limit], source [limit] [kernels],
+# variants LIMIT SETTINGS..., contact-share [limit] [backends] or extra [limits]) with its output under $OUT. Each
+# step has its own time limit so a call returns its files.
 # a call returns its files.
 set -u
 R=$PWD
@@ -133,6 +134,15 @@ case "$1" in
       (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$OUT/v") >> "$OUT/variants.txt" 2>&1; rm -rf "$OUT/v"
     done
     grep -v "one wheel |\|device copy" "$OUT/variants.txt" ;;
+  fused-split)
+    # Warp's fused pass as one launch and split (SPLIT_FUSED), side by side, then the contact guard's tests (the
+    # split's among them) on CUDA; $2, $3: their limits
+    export PYTHONPATH=/tmp/site:$R
+    timeout "${2:-200}" python3 -m benchmarks fused-split --devices cuda:0 --out "$OUT/fused_split" \
+      > "$OUT/fused_split.txt" 2>&1; tail -24 "$OUT/fused_split.txt"
+    TERRASIM_TEST_BACKENDS=numpy,warp-cpu,warp-cuda timeout "${3:-150}" python3 -m pytest -q -n 8 -p no:cacheprovider \
+      --rootdir="$R" -c "$R/pyproject.toml" "$R/tests/test_contact_guard.py" > "$OUT/tests_guard.txt" 2>&1
+    tail -4 "$OUT/tests_guard.txt" ;;
   contact-share)
     # what the cells in contact cost each cell kernel (wheel pressing beside wheel lifted clear), $3: the backends
     export PYTHONPATH=/tmp/site:$R

@@ -185,6 +185,7 @@ def test_warp_split_fused_pass_is_the_one_pass(backend, front_soil, paper_wheel,
     cells within rounding of its margin: a box that dropped cells in contact would fail the sums."""
     if not hasattr(backend, "split_fused"):
         pytest.skip("only Warp's shells split the fused pass")
+    from terrasim.kernels.backends.warp_backend import BOX_EMPTY
     for name in ("split_fused", "strips", "prefetch"):  # put back after the test
         monkeypatch.setattr(backend, name, getattr(backend, name))
     reference = NumpyBackend()
@@ -219,7 +220,14 @@ def test_warp_split_fused_pass_is_the_one_pass(backend, front_soil, paper_wheel,
                 assert np.array_equal(split_pass[0][:, L.SUM_COUNT:], one_pass[0][:, L.SUM_COUNT:]), (walk, prefetch)
                 for field_one, field_split in zip(one_pass[1:], split_pass[1:]):
                     assert np.array_equal(field_one, field_split), (walk, prefetch)
-                boxes = backend.to_numpy(backend._boxes_for(worlds))
+                # the pass leaves its boxes empty; its first launch alone grows them again, to be read
+                boxes = backend._boxes_for(worlds)
+                assert np.all(backend.to_numpy(boxes) == BOX_EMPTY)
+                backend._launch_rut(backend.kernels(2).bounding_rut, a, a.with_state(state_for_worlds(
+                    backend, state, worlds)), boxes)
+                boxes_read = backend.to_numpy(boxes).copy()  # (on the CPU a view of the array, which the fill empties)
+                boxes.fill_(BOX_EMPTY)
+                boxes = boxes_read
                 for world in range(worlds):
                     rows, columns = np.nonzero(guard[world])
                     if rows.size == 0:  # an empty box: no cell

@@ -620,9 +620,11 @@ class WarpBackend(Backend):
 
     def _boxes_for(self, worlds: int):
         """The split fused pass's boxes, one row of four bounds a world (``box_with``), kept between launches as
-        the partials; the plain soil update takes one it never touches."""
+        the partials, and empty (``BOX_EMPTY``) between passes: each split pass empties them after its last read.
+        The plain soil update takes one it never touches."""
         if worlds not in self._boxes:
-            self._boxes[worlds] = wp.zeros((worlds, 4), dtype=wp.int32, device=self._device)
+            boxes = self._boxes[worlds] = wp.empty((worlds, 4), dtype=wp.int32, device=self._device)
+            boxes.fill_(BOX_EMPTY)
         return self._boxes[worlds]
 
     def contact_and_leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> np.ndarray:
@@ -640,9 +642,12 @@ class WarpBackend(Backend):
             self.leave_rut(a, out, samples)
         elif self.split_fused:  # (see SPLIT_FUSED)
             boxes = self._boxes_for(a.window_shape[0])
-            boxes.fill_(BOX_EMPTY)
             self._launch_rut(kernels.bounding_rut, a, out, boxes)
             self._tiled_launch(kernels, kernels.boxed, a, self._state_inputs(a, rut=False), sums, [boxes], "fused")
+            # Emptied behind the launches, not ahead of them: queued after them the memset costs the device a few
+            # microseconds, where ahead of them the device sat idle for the next launch's host latency. A pass cut
+            # short leaves a box too large, never too small (the bounds grow by minima), so it stays correct.
+            boxes.fill_(BOX_EMPTY)
         else:
             self._tiled_launch(kernels, kernels.fused, a, self._state_inputs(a, rut=True), sums, _state_outputs(out),
                                "fused")
