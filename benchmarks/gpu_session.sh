@@ -4,7 +4,6 @@
 # [backends], no-fast-math [limit], walks, fused-split [limits], profile [limit], source [limit] [kernels],
 # variants LIMIT SETTINGS..., contact-share [limit] [backends] or extra [limits]) with its output under $OUT. Each
 # step has its own time limit so a call returns its files.
-# a call returns its files.
 set -u
 R=$PWD
 ls /tmp/site >/dev/null 2>&1 || (cd /tmp/gw && for f in *.part00; do cat "${f%.part00}".part* > "${f%.part00}"; done \
