@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from benchmarks.roofline import CELLS_PER_RADIUS, SINKAGE
 from benchmarks.timing import median_time
 
 BYTES_PER_CELL_CONTACT = 4 * 6  # reads: height_initial, soil_index, height, sinkage_max, sinkage_slip (+ table hits)
@@ -35,12 +36,12 @@ def run(quick: bool = False, names=("numpy", "warp", "taichi"), devices=("cpu", 
     rows = []
     world_counts = (1, 16) if quick else (1, 64, 1024)
     for backend in _backends(names, devices):
-        patch = flat_patch_wheel(backend, soil, wheel, wheel.radius / 50)
+        patch = flat_patch_wheel(backend, soil, wheel, wheel.radius / CELLS_PER_RADIUS)
         cells_per_world = patch.window_cells[0] * patch.window_cells[1]
         for worlds in world_counts:
             if backend.name == "numpy" and worlds > 64:
                 continue
-            heights = np.full(worlds, wheel.radius - 0.017)
+            heights = np.full(worlds, wheel.radius - SINKAGE)
             kappas = np.full(worlds, 0.8)
             seconds = median_time(lambda: patch.resultants(heights, kappas), repeats=3 if quick else 7,
                                   sync=backend.synchronize)

@@ -5,6 +5,8 @@ import sys
 
 import numpy as np
 
+from benchmarks.roofline import CELLS_PER_RADIUS, KAPPA_DRIVEN, SINKAGE
+
 
 def main(backend_name: str = "warp", device: str = "cuda:0", worlds: int = 4096) -> None:
     from terrasim.kernels.backends.base import reduction_start
@@ -15,8 +17,8 @@ def main(backend_name: str = "warp", device: str = "cuda:0", worlds: int = 4096)
 
     backend = get_backend(backend_name, device)
     soil, wheel = load_soil("front"), load_vehicle().front_wheel
-    probe = flat_patch_wheel(backend, soil, wheel, wheel.radius / 50)
-    table = probe._wheel_table(np.full(worlds, wheel.radius - 0.017), np.full(worlds, 0.8), worlds)
+    probe = flat_patch_wheel(backend, soil, wheel, wheel.radius / CELLS_PER_RADIUS)  # the roofline's rows
+    table = probe._wheel_table(np.full(worlds, wheel.radius - SINKAGE), np.full(worlds, KAPPA_DRIVEN), worlds)
     arguments = probe._arguments(probe.state, table)
     out = arguments.with_state(state_for_worlds(backend, probe.state, worlds))
     sums = backend.from_numpy(reduction_start(worlds))

@@ -11,6 +11,7 @@ import time
 import numpy as np
 
 from benchmarks.grid_kernels import _backends
+from benchmarks.roofline import CELLS_PER_RADIUS
 
 
 def run(quick: bool = False, names=("warp", "taichi"), devices=("cpu", "cuda:0"), sizes=None) -> list[dict]:
@@ -22,7 +23,7 @@ def run(quick: bool = False, names=("warp", "taichi"), devices=("cpu", "cuda:0")
     for backend in _backends(names, devices):
         cpu = backend.device == "cpu"
         batch_sizes = sizes or ((1, 16) if quick else ((1, 16, 256) if cpu else (1, 16, 256, 4096)))
-        patch = flat_patch_wheel(backend, soil, wheel, wheel.radius / 50)
+        patch = flat_patch_wheel(backend, soil, wheel, wheel.radius / CELLS_PER_RADIUS)
         rng = np.random.default_rng(7)
         patch.solve(np.array([1470.0]), np.array([0.1]))  # compile and warm up
         loop_count = 8 if cpu else 32
