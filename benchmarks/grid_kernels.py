@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from benchmarks.roofline import CELLS_PER_RADIUS, SINKAGE
+from benchmarks.roofline import CELLS_PER_RADIUS, KAPPA_DRIVEN, SINKAGE
 from benchmarks.timing import median_time
 
 BYTES_PER_CELL_CONTACT = 4 * 6  # reads: height_initial, soil_index, height, sinkage_max, sinkage_slip (+ table hits)
@@ -42,7 +42,7 @@ def run(quick: bool = False, names=("numpy", "warp", "taichi"), devices=("cpu", 
             if backend.name == "numpy" and worlds > 64:
                 continue
             heights = np.full(worlds, wheel.radius - SINKAGE)
-            kappas = np.full(worlds, 0.8)
+            kappas = np.full(worlds, KAPPA_DRIVEN)
             seconds = median_time(lambda: patch.resultants(heights, kappas), repeats=3 if quick else 7,
                                   sync=backend.synchronize)
             cells = worlds * cells_per_world
