@@ -221,13 +221,12 @@ def test_warp_split_fused_pass_is_the_one_pass(backend, front_soil, paper_wheel,
                 for field_one, field_split in zip(one_pass[1:], split_pass[1:]):
                     assert np.array_equal(field_one, field_split), (walk, prefetch)
                 # the pass leaves its boxes empty; its first launch alone grows them again, to be read
-                boxes = backend._boxes_for(worlds)
-                assert np.all(backend.to_numpy(boxes) == BOX_EMPTY)
+                device_boxes = backend._boxes_for(worlds)
+                assert np.all(backend.to_numpy(device_boxes) == BOX_EMPTY)
                 backend._launch_rut(backend.kernels(2).bounding_rut, a, a.with_state(state_for_worlds(
-                    backend, state, worlds)), boxes)
-                boxes_read = backend.to_numpy(boxes).copy()  # (on the CPU a view of the array, which the fill empties)
-                boxes.fill_(BOX_EMPTY)
-                boxes = boxes_read
+                    backend, state, worlds)), device_boxes)
+                boxes = backend.to_numpy(device_boxes).copy()  # (on the CPU a view of the array, which the fill empties)
+                device_boxes.fill_(BOX_EMPTY)
                 for world in range(worlds):
                     rows, columns = np.nonzero(guard[world])
                     if rows.size == 0:  # an empty box: no cell
