@@ -225,7 +225,8 @@ def test_warp_split_fused_pass_is_the_one_pass(backend, front_soil, paper_wheel,
                 assert np.all(backend.to_numpy(device_boxes) == BOX_EMPTY)
                 backend._launch_rut(backend.kernels(2).bounding_rut, a, a.with_state(state_for_worlds(
                     backend, state, worlds)), device_boxes)
-                boxes = backend.to_numpy(device_boxes).copy()  # (on the CPU a view of the array, which the fill empties)
+                # a copy: on the CPU to_numpy is a view of the array, which the fill below empties
+                boxes = backend.to_numpy(device_boxes).copy()
                 device_boxes.fill_(BOX_EMPTY)
                 for world in range(worlds):
                     rows, columns = np.nonzero(guard[world])
