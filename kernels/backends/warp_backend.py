@@ -431,8 +431,9 @@ class WarpBackend(Backend):
             # the soil update; where ``bound``, it also grows world w's row of ``boxes`` (``box_with``) over the
             # cells ``cell_may_touch`` lets through (the split fused pass's first launch), else ``boxes`` is not
             # touched
+            # (named apart, so a profiler's kernel filter tells the two launches apart)
             @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS,
-                       cuda_max_registers=MAX_REGISTERS_RUT)
+                       cuda_max_registers=MAX_REGISTERS_RUT, name="bounding_rut_kernel" if bound else "rut_kernel")
             def rut_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
                            sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
                            height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
