@@ -46,7 +46,12 @@ BLOCKS_PER_SM = 8
 FAST_MATH = os.environ.get("TERRASIM_WARP_FAST_MATH", "1") != "0"
 # TERRASIM_WARP_LINEINFO=1 compiles the cell kernels with line info, for a profiler's source view (``gpu_session.sh
 # source``): the same machine code, each instruction tagged with its line of the generated CUDA.
-KERNEL_OPTIONS = {"fast_math": FAST_MATH, "lineinfo": os.environ.get("TERRASIM_WARP_LINEINFO", "0") == "1"}
+# TERRASIM_WARP_GRID_STRIDE=0 compiles them as Warp's lean launches, without the grid-stride loop around a thread's
+# body: ptxas (sm_90, ``python -m benchmarks ptx``) then gives 0.77x and 0.80x the instructions of the stress
+# evaluation and the fused pass, but more registers and spills (the fused pass 48 bytes against 8): untimed on a GPU,
+# so off.
+KERNEL_OPTIONS = {"fast_math": FAST_MATH, "lineinfo": os.environ.get("TERRASIM_WARP_LINEINFO", "0") == "1",
+                  "default_grid_stride": os.environ.get("TERRASIM_WARP_GRID_STRIDE", "1") != "0"}
 # How a block's threads walk a window on CUDA (``cell_at``): in strips of ``strip`` window columns, each strip row by
 # row (strips as long as the window: the row walk; strips of 1: the column walk), or (-1) the band walk: the columns
 # in contact first (``contact_columns``), then the rest, each part row by row. The cells in contact are a band across
