@@ -49,6 +49,7 @@ def run(quick: bool = False, devices=("cpu", "cuda:0")) -> list[dict]:
             cells = a.window_shape[0] * a.window_shape[1] * a.window_shape[2]
             sums = backend.from_numpy(reduction_start(a.window_shape[0]))
             times = {"soil update": [], "fused, one pass": [], "fused, split": []}
+            setting = backend.split_fused  # put back after the case: the default decides by the grids' size
             for _ in range(ROUNDS):
                 for way, split in (("fused, one pass", False), ("fused, split", True)):
                     backend.split_fused = split
@@ -56,7 +57,7 @@ def run(quick: bool = False, devices=("cpu", "cuda:0")) -> list[dict]:
                                                   sync=backend.synchronize))
                 times["soil update"].append(median_time(lambda: backend.leave_rut(a, out, 2), repeats=repeats,
                                                         sync=backend.synchronize))
-            backend.split_fused = False
+            backend.split_fused = setting
             for way, samples in times.items():
                 seconds = statistics.median(samples)
                 moved = BYTES["rut" if way == "soil update" else "fused"]

@@ -16,9 +16,24 @@ case "$1" in
   tests)
     timeout 120 python3 -m terrasim doctor > "$OUT/doctor.txt" 2>&1
     paths=("$R/tests"); [ $# -ge 3 ] && paths=("${@:3}") && paths=("${paths[@]/#/$R/}")
-    TERRASIM_TEST_BACKENDS=numpy,warp-cpu,warp-cuda,taichi-cuda timeout "${2:-380}" python3 -m pytest -q -n 12 \
-      -p no:cacheprovider --rootdir="$R" -c "$R/pyproject.toml" "${paths[@]}" > "$OUT/tests.txt" 2>&1
-    tail -5 "$OUT/tests.txt"; cat "$OUT/doctor.txt" | tail -12 ;;
+    # where each third-party module comes from (the machine's own environment or the carried wheels in /tmp/site)
+    python3 -c "import importlib
+for m in ('cv2', 'pydantic', 'scipy', 'pandas', 'pyarrow', 'matplotlib', 'trimesh', 'hypothesis', 'ray', 'warp',
+          'taichi'):
+    try: module = importlib.import_module(m); print(m, getattr(module, '__version__', '?'), module.__file__)
+    except Exception as error: print(m, 'missing:', error)" > "$OUT/modules.txt" 2>&1
+    export TERRASIM_TEST_BACKENDS=numpy,warp-cpu,warp-cuda,taichi-cuda
+    options=(-p no:cacheprovider --rootdir="$R" -c "$R/pyproject.toml")
+    python3 -m pytest -q --collect-only "${options[@]}" "${paths[@]}" 2>/dev/null | grep "::" > "$OUT/collected.txt"
+    # -v names each test as it ends, so a run cut off by its limit still says which tests never ended
+    timeout -k 10 "${2:-380}" python3 -m pytest -v -n 12 --durations=25 "${options[@]}" "${paths[@]}" \
+      > "$OUT/tests.txt" 2>&1
+    pkill -f "[p]ytest" 2>/dev/null  # the workers of a run cut off outlive it, and would load the GPU for later steps
+    grep -o "\(PASSED\|FAILED\|SKIPPED\|XFAIL\|XPASS\|ERROR\) [^ ]*tests/[^ ]*" "$OUT/tests.txt" \
+      | sed "s#^[A-Z]* .*\(tests/\)#\1#" | sort > "$OUT/ended.txt"
+    sed "s#.*\(tests/\)#\1#" "$OUT/collected.txt" | sort | comm -23 - "$OUT/ended.txt" > "$OUT/unended.txt"
+    tail -5 "$OUT/tests.txt"; echo "collected $(wc -l < "$OUT/collected.txt"), never ended $(wc -l < "$OUT/unended.txt"):"
+    head -40 "$OUT/unended.txt"; cat "$OUT/modules.txt"; tail -12 "$OUT/doctor.txt" ;;
   bench)
     # the tables (CSV with the device name kept; the JSON is the same rows)
     export PYTHONPATH=/tmp/site:$R

@@ -237,6 +237,31 @@ def test_warp_split_fused_pass_is_the_one_pass(backend, front_soil, paper_wheel,
                     assert np.all(np.abs(boxes[world] - want) <= 1), (world, boxes[world], want)
 
 
+def test_the_split_is_the_default_only_on_cuda_over_grids_larger_than_the_l2(front_soil, paper_wheel):
+    """``SPLIT_FUSED`` "auto": the split ran 1.10x the one pass where the windows read their state from DRAM (the
+    dense 8192 x 8192 terrain) and 0.97x where every world reads one small patch (from L2), and slower on the CPU; so
+    by default it runs on CUDA over grids larger than ``SPLIT_FUSED_MIN_INPUT_BYTES`` only. A setting of 0 or 1
+    decides alone, and any other is refused by name."""
+    import types
+
+    from terrasim.kernels.backends import warp_backend
+    from terrasim.kernels.registry import get_backend
+
+    splits, least = warp_backend.splits_fused_pass, warp_backend.SPLIT_FUSED_MIN_INPUT_BYTES
+    # the benchmarks' two layouts: seven grids of the dense terrain, one patch read by 9 worlds
+    names = ("height_initial", "soil_index", "height", "sinkage_max", "pressure_max", "recovery", "displaced")
+    dense = types.SimpleNamespace(**dict.fromkeys(names, types.SimpleNamespace(size=8192 * 8192)))
+    _, _, patch = _batch(front_soil, paper_wheel, get_backend("warp", "cpu"), False)
+    assert warp_backend._grid_bytes(dense) == 7 * 4 * 8192 * 8192 > least > warp_backend._grid_bytes(patch)
+    assert splits("auto", True, warp_backend._grid_bytes(dense))
+    assert not splits("auto", True, warp_backend._grid_bytes(patch))
+    assert not splits("auto", True, least) and splits("auto", True, least + 1)
+    assert not splits("auto", False, warp_backend._grid_bytes(dense))  # the CPU: never by default
+    assert splits(True, False, 0) and not splits(False, True, warp_backend._grid_bytes(dense))
+    with pytest.raises(ValueError, match="TERRASIM_WARP_SPLIT_FUSED='yes'; accepted: auto, 0, 1"):
+        warp_backend._split_fused_setting("yes")
+
+
 def test_warp_fused_pass_in_place(backend, front_soil, paper_wheel, monkeypatch):
     """A fused pass whose state out is its state in (an update in place) runs the stress evaluation and then the soil
     update (the one pass's band walk and the split would read cells already written), split or not: the same rut as

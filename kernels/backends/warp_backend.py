@@ -48,8 +48,9 @@ FAST_MATH = os.environ.get("TERRASIM_WARP_FAST_MATH", "1") != "0"
 # source``): the same machine code, each instruction tagged with its line of the generated CUDA.
 # TERRASIM_WARP_GRID_STRIDE=0 compiles them as Warp's lean launches, without the grid-stride loop around a thread's
 # body: ptxas (sm_90, ``python -m benchmarks ptx``) then gives 0.77x and 0.80x the instructions of the stress
-# evaluation and the fused pass, but more registers and spills (the fused pass 48 bytes against 8): untimed on a GPU,
-# so off.
+# evaluation and the fused pass, but more registers and spills (the fused pass 48 bytes against 8), and on an H100
+# (one call, 6eb9fb9) it ran slower everywhere: the fused pass 0.80x at 4096 worlds (0.717 against 0.571 ms), the soil
+# update 0.88x, one wheel solve 0.59x (0.875 against 0.518 ms). So it stays off.
 KERNEL_OPTIONS = {"fast_math": FAST_MATH, "lineinfo": os.environ.get("TERRASIM_WARP_LINEINFO", "0") == "1",
                   "default_grid_stride": os.environ.get("TERRASIM_WARP_GRID_STRIDE", "1") != "0"}
 # How a block's threads walk a window on CUDA (``cell_at``): in strips of ``strip`` window columns, each strip row by
@@ -208,8 +209,32 @@ PREFETCH_FUSED = os.environ.get("TERRASIM_WARP_PREFETCH_FUSED", "0") != "0"
 # It takes the every-cell path out from under the stress evaluation's 128 registers (16 warps an SM): with no cell in
 # contact the one pass took 1.53x the soil update's time (``python -m benchmarks contact-share``, stop 22). An earlier
 # split that marked the cells one byte each and walked the whole window again ran 0.84x the one pass at 4096 worlds
-# (H100, stop 23). TERRASIM_WARP_SPLIT_FUSED=0 / 1 sets it.
-SPLIT_FUSED = os.environ.get("TERRASIM_WARP_SPLIT_FUSED", "0") != "0"
+# (H100, stop 23). Timed on an H100 (``python -m benchmarks fused-split --devices cuda:0``, one call, 6eb9fb9), this
+# split ran 1.10x the one pass on the dense 8192 x 8192 terrain, whose windows read their state from DRAM, but 0.97x
+# at 4096 worlds reading one small patch (from L2). So by default ("auto") it runs on CUDA where the grids the pass
+# reads are larger than ``SPLIT_FUSED_MIN_INPUT_BYTES`` (256 MiB, five times an H100's L2), and never on the CPU,
+# where a block is one thread (0.77-0.94x). TERRASIM_WARP_SPLIT_FUSED = auto / 0 / 1 and
+# TERRASIM_WARP_SPLIT_FUSED_MIN_INPUT_BYTES set them.
+SPLIT_FUSED_SETTINGS = {"auto": "auto", "0": False, "1": True}
+SPLIT_FUSED_MIN_INPUT_BYTES = int(os.environ.get("TERRASIM_WARP_SPLIT_FUSED_MIN_INPUT_BYTES", 256 << 20))
+
+
+def _split_fused_setting(value: str):
+    if value not in SPLIT_FUSED_SETTINGS:
+        raise ValueError(f"TERRASIM_WARP_SPLIT_FUSED={value!r}; accepted: " + ", ".join(SPLIT_FUSED_SETTINGS))
+    return SPLIT_FUSED_SETTINGS[value]
+
+
+SPLIT_FUSED = _split_fused_setting(os.environ.get("TERRASIM_WARP_SPLIT_FUSED", "auto"))
+
+
+def splits_fused_pass(setting, is_cuda: bool, input_bytes: int) -> bool:
+    """Whether a fused pass reading ``input_bytes`` of grids runs split (see SPLIT_FUSED): ``setting`` True or False
+    decides; "auto" splits on CUDA only, and only where the grids are too large to stay in the GPU's L2."""
+    if setting == "auto":
+        return is_cuda and input_bytes > SPLIT_FUSED_MIN_INPUT_BYTES
+    return bool(setting)
+
 # A box no cell has entered (``_boxes_for``): each of its four bounds grows by a min (see ``box_with``).
 BOX_EMPTY = 1 << 29
 
@@ -282,7 +307,7 @@ class WarpBackend(Backend):
         self.strips = {"contact": STRIP_CONTACT, "fused": STRIP_FUSED} if self._device.is_cuda else \
             {"contact": 0, "fused": 0}
         self.prefetch = {"rut": PREFETCH_RUT, "fused": PREFETCH_FUSED}  # (see PREFETCH_RUT)
-        self.split_fused = SPLIT_FUSED  # (see SPLIT_FUSED)
+        self.split_fused = SPLIT_FUSED  # "auto", True or False (see SPLIT_FUSED, ``splits_fused_pass``)
         self._boxes = {}  # worlds -> the split fused pass's boxes (``_boxes_for``)
 
     @property
@@ -646,7 +671,7 @@ class WarpBackend(Backend):
             # have written by then, and the split's second launch would read the state the first one wrote.)
             self.launch_contact(a, samples, sums)
             self.leave_rut(a, out, samples)
-        elif self.split_fused:  # (see SPLIT_FUSED)
+        elif splits_fused_pass(self.split_fused, self._device.is_cuda, _grid_bytes(a)):  # (see SPLIT_FUSED)
             boxes = self._boxes_for(a.window_shape[0])
             self._launch_rut(kernels.bounding_rut, a, out, boxes)
             self._tiled_launch(kernels, kernels.boxed, a, self._state_inputs(a, rut=False), sums, [boxes], "fused")
@@ -752,6 +777,12 @@ def _contiguous_grids(arrays) -> None:
         if array.size >= 2**32:
             raise ValueError(f"a grid array of shape {array.shape} holds {array.size} cells; the Warp cell kernels "
                              f"take fewer than 2**32 (split the worlds into batches)")
+
+
+def _grid_bytes(a: LaunchArguments) -> int:
+    """The bytes of the grids a fused pass reads (all of them, whatever part its windows cover)."""
+    grids = (a.height_initial, a.soil_index, a.height, a.sinkage_max, a.pressure_max, a.recovery, a.displaced)
+    return sum(grid.size * 4 for grid in grids)  # float32 and int32
 
 
 def _writes_what_it_reads(a: LaunchArguments, out: LaunchArguments) -> bool:
