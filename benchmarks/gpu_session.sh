@@ -4,6 +4,11 @@
 # [backends], no-fast-math [limit], walks, fused-split [limits], profile [limit], source [limit] [kernels],
 # variants LIMIT SETTINGS..., contact-share [limit] [backends] or extra [limits]) with its output under $OUT. Each
 # step has its own time limit so a call returns its files.
+# The wheels (the machine has no package registry): `../shared/tools/gpu-wheels taichi==1.7.4 warp-lang==1.20.1 dill
+# colorama rich markdown-it-py mdurl pygments trimesh opencv-python-headless pydantic pydantic-core annotated-types
+# typing-inspection typing-extensions` here, then one call a folder, back to back, each carrying its .gpu-wheels-N
+# with `mkdir -p /tmp/gw && cp .gpu-wheels-N/* /tmp/gw/`. (In December 2026 the machine had its own scipy, pandas,
+# pyarrow, matplotlib, hypothesis and an OpenCV, but no pydantic; `tests` writes where each module came from.)
 set -u
 R=$PWD
 ls /tmp/site >/dev/null 2>&1 || (cd /tmp/gw && for f in *.part00; do cat "${f%.part00}".part* > "${f%.part00}"; done \
