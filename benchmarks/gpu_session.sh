@@ -37,7 +37,8 @@ for m in ('cv2', 'pydantic', 'scipy', 'pandas', 'pyarrow', 'matplotlib', 'trimes
     grep -o "\(PASSED\|FAILED\|SKIPPED\|XFAIL\|XPASS\|ERROR\) [^ ]*tests/[^ ]*" "$OUT/tests.txt" \
       | sed "s#^[A-Z]* .*\(tests/\)#\1#" | sort > "$OUT/ended.txt"
     sed "s#.*\(tests/\)#\1#" "$OUT/collected.txt" | sort | comm -23 - "$OUT/ended.txt" > "$OUT/unended.txt"
-    tail -5 "$OUT/tests.txt"; echo "collected $(wc -l < "$OUT/collected.txt"), never ended $(wc -l < "$OUT/unended.txt"):"
+    tail -5 "$OUT/tests.txt"
+    echo "collected $(wc -l < "$OUT/collected.txt"), never ended $(wc -l < "$OUT/unended.txt"):"
     head -40 "$OUT/unended.txt"; cat "$OUT/modules.txt"; tail -12 "$OUT/doctor.txt" ;;
   bench)
     # the tables (CSV with the device name kept; the JSON is the same rows)

@@ -213,7 +213,7 @@ PREFETCH_FUSED = os.environ.get("TERRASIM_WARP_PREFETCH_FUSED", "0") != "0"
 # split ran 1.10x the one pass on the dense 8192 x 8192 terrain, whose windows read their state from DRAM, but 0.97x
 # at 4096 worlds reading one small patch (from L2). So by default ("auto") it runs on CUDA where the grids the pass
 # reads are larger than ``SPLIT_FUSED_MIN_INPUT_BYTES`` (256 MiB, five times an H100's L2), and never on the CPU,
-# where a block is one thread (0.77-0.94x). TERRASIM_WARP_SPLIT_FUSED = auto / 0 / 1 and
+# where a block is one thread (0.77-0.95x across stops). TERRASIM_WARP_SPLIT_FUSED = auto / 0 / 1 and
 # TERRASIM_WARP_SPLIT_FUSED_MIN_INPUT_BYTES set them.
 SPLIT_FUSED_SETTINGS = {"auto": "auto", "0": False, "1": True}
 SPLIT_FUSED_MIN_INPUT_BYTES = int(os.environ.get("TERRASIM_WARP_SPLIT_FUSED_MIN_INPUT_BYTES", 256 << 20))
@@ -779,16 +779,20 @@ def _contiguous_grids(arrays) -> None:
                              f"take fewer than 2**32 (split the worlds into batches)")
 
 
+def _grids_read(a: LaunchArguments) -> tuple:
+    """The grids a fused pass (and the soil update) reads."""
+    return a.height_initial, a.soil_index, a.height, a.sinkage_max, a.pressure_max, a.recovery, a.displaced
+
+
 def _grid_bytes(a: LaunchArguments) -> int:
     """The bytes of the grids a fused pass reads (all of them, whatever part its windows cover)."""
-    grids = (a.height_initial, a.soil_index, a.height, a.sinkage_max, a.pressure_max, a.recovery, a.displaced)
-    return sum(grid.size * 4 for grid in grids)  # float32 and int32
+    return sum(grid.size * 4 for grid in _grids_read(a))  # float32 and int32
 
 
 def _writes_what_it_reads(a: LaunchArguments, out: LaunchArguments) -> bool:
     """Whether the soil update of ``a`` would write into memory it reads (an update in place, or views that overlap):
     the grids' byte ranges, compared."""
-    read = (a.height_initial, a.soil_index, a.height, a.sinkage_max, a.pressure_max, a.recovery, a.displaced)
+    read = _grids_read(a)
     written = (out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced)
     return any(w.ptr < r.ptr + r.capacity and r.ptr < w.ptr + w.capacity for w in written for r in read)
 
