@@ -6,9 +6,10 @@
 # step has its own time limit so a call returns its files.
 # The wheels (the machine has no package registry): `../shared/tools/gpu-wheels taichi==1.7.4 warp-lang==1.20.1 dill
 # colorama rich markdown-it-py mdurl pygments trimesh opencv-python-headless pydantic pydantic-core annotated-types
-# typing-inspection typing-extensions` here, then one call a folder, back to back, each carrying its .gpu-wheels-N
-# with `mkdir -p /tmp/gw && cp .gpu-wheels-N/* /tmp/gw/`. (In December 2026 the machine had its own scipy, pandas,
-# pyarrow, matplotlib, hypothesis and an OpenCV, but no pydantic; `tests` writes where each module came from.)
+# typing-inspection typing-extensions pytest-timeout` here, then one call a folder, back to back, each carrying its
+# .gpu-wheels-N with `mkdir -p /tmp/gw && cp .gpu-wheels-N/* /tmp/gw/`. (In December 2026 the machine had its own
+# scipy, pandas, pyarrow, matplotlib, hypothesis and an OpenCV, but no pydantic; `tests` writes where each module came
+# from.)
 set -u
 R=$PWD
 ls /tmp/site >/dev/null 2>&1 || (cd /tmp/gw && for f in *.part00; do cat "${f%.part00}".part* > "${f%.part00}"; done \
@@ -23,19 +24,23 @@ case "$1" in
     paths=("$R/tests"); [ $# -ge 3 ] && paths=("${@:3}") && paths=("${paths[@]/#/$R/}")
     # where each third-party module comes from (the machine's own environment or the carried wheels in /tmp/site)
     python3 -c "import importlib
-for m in ('cv2', 'pydantic', 'scipy', 'pandas', 'pyarrow', 'matplotlib', 'trimesh', 'hypothesis', 'ray', 'warp',
-          'taichi'):
+for m in ('cv2', 'pydantic', 'scipy', 'pandas', 'pyarrow', 'matplotlib', 'trimesh', 'hypothesis', 'ray',
+          'pytest_timeout', 'xdist', 'warp', 'taichi'):
     try: module = importlib.import_module(m); print(m, getattr(module, '__version__', '?'), module.__file__)
     except Exception as error: print(m, 'missing:', error)" > "$OUT/modules.txt" 2>&1
     export TERRASIM_TEST_BACKENDS=numpy,warp-cpu,warp-cuda,taichi-cuda
     options=(-p no:cacheprovider --rootdir="$R" -c "$R/pyproject.toml")
     python3 -m pytest -q --collect-only "${options[@]}" "${paths[@]}" 2>/dev/null | grep "::" > "$OUT/collected.txt"
     # -v names each test as it ends, so a run cut off by its limit still says which tests never ended
-    timeout -k 10 "${2:-380}" python3 -m pytest -v -n 12 --durations=25 "${options[@]}" "${paths[@]}" \
+    # a test that hangs fails after $TEST_TIMEOUT s with its stack (pytest-timeout), and the rest go on
+    timeout -k 10 "${2:-380}" python3 -m pytest -v -n 12 --durations=25 -o timeout="${TEST_TIMEOUT:-120}" \
+      "${options[@]}" "${paths[@]}" \
       > "$OUT/tests.txt" 2>&1
     pkill -f "[p]ytest" 2>/dev/null  # the workers of a run cut off outlive it, and would load the GPU for later steps
-    grep -o "\(PASSED\|FAILED\|SKIPPED\|XFAIL\|XPASS\|ERROR\) [^ ]*tests/[^ ]*" "$OUT/tests.txt" \
-      | sed "s#^[A-Z]* .*\(tests/\)#\1#" | sort > "$OUT/ended.txt"
+    # a worker's "[gwN] [ P%] OUTCOME path::id" lines; ids may hold spaces; a Taichi log line may trail on the line
+    grep -E "^\[gw[0-9]+\] \[ *[0-9]+%\] (PASSED|FAILED|SKIPPED|XFAIL|XPASS|ERROR) " "$OUT/tests.txt" \
+      | sed -E 's#^[^]]*\] \[[^]]*\] [A-Z]+ [^ ]*(tests/)#\1#; s# \[[WIE] [0-9/]+ .*$##; s# +$##' | sort \
+      > "$OUT/ended.txt"
     sed "s#.*\(tests/\)#\1#" "$OUT/collected.txt" | sort | comm -23 - "$OUT/ended.txt" > "$OUT/unended.txt"
     tail -5 "$OUT/tests.txt"
     echo "collected $(wc -l < "$OUT/collected.txt"), never ended $(wc -l < "$OUT/unended.txt"):"

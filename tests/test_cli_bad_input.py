@@ -77,8 +77,10 @@ def test_resuming_a_folder_that_holds_another_scenes_run_is_refused(tmp_path, ca
     (["wheel", "--slip", "0:nan:0.01"], "--slip"),
     (["wheel", "--slip", "0:inf:0.1"], "--slip"),
     (["wheel", "--slip", "0:0.4:1e-9"], "--slip"),  # 4e8 points: a hang, not a curve
-    (["wheel", "--model", "grid", "--backend", "numpy", "--cell-size", "1e-5"], "--cell-size"),  # 31 GiB
-    (["rig", "--cell-size", "1e-5", "--slip", "0.1"], "--cell-size"),  # the rig names its options, not its arguments
+    # 1 um cells need more memory than any machine has (26 TiB for NumPy's window, 6 TiB of the rig's terrain); at
+    # 10 um the rig's 63 GiB fit the GPU machine's 128 GiB host, which then ran 30 000 steps of a 6e8-cell window
+    (["wheel", "--model", "grid", "--backend", "numpy", "--cell-size", "1e-6"], "--cell-size"),
+    (["rig", "--cell-size", "1e-6", "--slip", "0.1"], "--cell-size"),  # the rig names its options, not its arguments
     (["rig", "--distance", "500", "--slip", "0.1"], "--distance"),
     (["run", "muro1997-4wd", "--max-steps", "-1"], "--max-steps"),
     (["run", "muro1997-4wd", "--checkpoint-every", "0"], "--checkpoint-every"),
