@@ -12,7 +12,10 @@ from terrasim.errors import InputError
 TERRAIN_BYTES_PER_CELL = 2 * 7 * 8
 # NumPy evaluates a wheel's window at once: ~60 float64 temporaries per cell sample.
 NUMPY_BYTES_PER_SAMPLE = 60 * 8
-MEMORY_SHARE = 0.8  # of the machine's physical memory, the most one grid may plan for
+MEMORY_SHARE = 0.8  # of the machine's physical memory (or a GPU's), the most one grid may plan for
+# Per terrain cell and world on a GPU (float32 and int32): the model's initial height and soil index, the state's five
+# fields and the five a soil update writes beside them.
+DEVICE_BYTES_PER_CELL = 4 * (2 + 2 * 5)
 
 
 def physical_memory() -> float:
@@ -23,9 +26,21 @@ def physical_memory() -> float:
         return 8.0 * 2**30
 
 
+def cuda_memory(ordinal: int = 0) -> float:
+    """CUDA device ``ordinal``'s total memory [bytes], as Warp reads it from the driver (Taichi has no query; both
+    address the same devices)."""
+    import warp as wp
+
+    return float(wp.get_cuda_device(ordinal).total_memory)
+
+
 def check_fits(field: str, value: object, need_bytes: float, what: str, limit_bytes: float | None = None) -> None:
     """Raise ``InputError`` on ``field`` when ``need_bytes`` exceed the limit (default: ``MEMORY_SHARE`` of RAM)."""
     limit = MEMORY_SHARE * physical_memory() if limit_bytes is None else limit_bytes
     if need_bytes > limit:
         raise InputError(field, value, f"a value for which {what} fits in memory: it would need "
-                         f"{need_bytes / 2**30:.1f} GiB, the limit is {limit / 2**30:.1f} GiB")
+                         f"{_size(need_bytes)}, the limit is {_size(limit)}")
+
+
+def _size(size_bytes: float) -> str:
+    return f"{size_bytes / 2**30:.1f} GiB" if size_bytes >= 2**30 else f"{size_bytes / 2**20:.1f} MiB"

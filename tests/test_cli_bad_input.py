@@ -136,6 +136,33 @@ def test_a_terrain_too_fine_for_memory_is_an_input_error_before_it_is_allocated(
         build_terrain(get_backend("numpy"), length=1.0, width=1.0, cell_size=1e-5, soils=[load_soil("front")])
 
 
+def test_a_terrain_too_large_for_the_gpu_is_refused_before_it_is_allocated(monkeypatch):
+    """On a GPU the grids live in its memory (48 B a cell and world), which may hold less than the host: a terrain past
+    0.8 of it is refused naming the cell size, counting every world, before any array is made on the device."""
+    from terrasim.kernels.memory import DEVICE_BYTES_PER_CELL
+    from terrasim.kernels.registry import get_backend
+    from terrasim.kernels.terrain import build_terrain
+    from terrasim.scene import load_soil
+
+    backend, soil = get_backend("numpy"), load_soil("front")
+    monkeypatch.setattr(backend, "device_memory", lambda: 64 * 2**20)  # a 64 MiB GPU: a 51.2 MiB limit
+    one_world = np.zeros((1000, 1000))  # 1 m x 1 m at 1 mm: 45.8 MiB a world
+    assert 1e6 * DEVICE_BYTES_PER_CELL < 0.8 * 64 * 2**20 < 2e6 * DEVICE_BYTES_PER_CELL
+    model, state = build_terrain(backend, length=1.0, width=1.0, cell_size=1e-3, soils=[soil], height=one_world)
+    assert state.worlds == 1
+    with pytest.raises(InputError, match=r"terrain.cell_size = 0.001: .*1000 x 1000 cells, 2 worlds\) on numpy.*"
+                                         r"need 91.6 MiB, the limit is 51.2 MiB"):
+        build_terrain(backend, length=1.0, width=1.0, cell_size=1e-3, soils=[soil], height=np.stack([one_world] * 2))
+
+
+def test_a_backend_reports_its_gpu_memory_only_on_cuda(backend):
+    memory = backend.device_memory()
+    if "cuda" in backend.describe():
+        assert memory > 2**30  # every CUDA GPU we run on has more than 1 GiB
+    else:
+        assert memory is None
+
+
 def test_a_quoted_override_key_is_one_key():
     from terrasim.scene.scene import parse_override
 

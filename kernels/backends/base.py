@@ -158,6 +158,11 @@ class Backend(abc.ABC):
     def pointwise(self, law: str, *arrays: np.ndarray) -> np.ndarray:
         """Evaluate one law of ``laws`` elementwise on host arrays (parity tests)."""
 
+    def device_memory(self) -> float | None:
+        """The memory of the GPU the arrays live on [bytes]; None where they live in the host's (checked against
+        its physical memory)."""
+        return None
+
     def describe(self) -> str:
         return f"{self.name} on {self.device} ({np.dtype(self.dtype).name})"
 

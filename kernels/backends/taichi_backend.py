@@ -227,6 +227,11 @@ class TaichiBackend(Backend):
     def device_name(self) -> str:
         return "taichi " + self.device
 
+    def device_memory(self) -> float | None:
+        from terrasim.kernels.memory import cuda_memory
+
+        return cuda_memory(0) if self.device == "cuda" else None  # Taichi runs on the first visible GPU
+
     def kernels(self, samples: int):
         """The shells for ``samples`` sub-cells, built once: contact and fused contact + rut (each folding its
         reduction's shares in the same call), rut, and the passes ``_solve_kernel`` strings together."""

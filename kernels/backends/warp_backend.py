@@ -317,6 +317,9 @@ class WarpBackend(Backend):
     def device_name(self) -> str:
         return self._device.name
 
+    def device_memory(self) -> float | None:
+        return float(self._device.total_memory) if self._device.is_cuda else None
+
     def from_numpy(self, array, integer=False):
         return wp.array(np.ascontiguousarray(array, dtype=np.int32 if integer else np.float32), device=self._device)
 
