@@ -157,3 +157,55 @@ def test_each_wheel_is_drawn_on_the_rut_it_leaves(runs):
         behind = int((last[f"{axle}_x_m"] - 0.03) / cell)  # 3 cm behind the axle: its rut, written at the exit
         floor = track[behind]
         assert abs(wheel.bounds[0, 2] - (floor - last[f"recovery_{axle}_m"])) < 0.3e-3, axle
+
+
+def test_the_3d_view_draws_the_nearest_surface_whatever_the_order():
+    """The depth buffer: where a near triangle overlaps a far one the near one shows, whichever comes first; outside
+    them the picture is white; a triangle's colour at its centroid is the mean of its corners' (interpolation)."""
+    from terrasim.render.raster import rasterise
+
+    far = np.array([[[2.0, 2.0], [60.0, 2.0], [2.0, 60.0]]])
+    near = np.array([[[10.0, 10.0], [40.0, 10.0], [10.0, 40.0]]])
+    red, blue = np.array([0.0, 0.0, 255.0]), np.array([255.0, 0.0, 0.0])
+    for order in ((far, near), (near, far)):
+        screen = np.concatenate(order)
+        inverse_depth = np.array([[1.0] * 3 if tri is near else [0.5] * 3 for tri in order])
+        colours = np.stack([np.tile(blue if tri is near else red, (3, 1)) for tri in order])
+        image = rasterise(screen, inverse_depth, colours, 64, 64)
+        assert image[15, 15].tolist() == [255, 0, 0]  # near (blue) over far
+        assert image[50, 5].tolist() == [0, 0, 255]  # far alone
+        assert image[62, 62].tolist() == [255, 255, 255]  # neither
+    # a triangle nearer at one corner than the far one, farther at the others: they cross inside, each shows where
+    # it is the nearer
+    tilted = np.array([[1.0, 0.25, 0.25]])
+    image = rasterise(np.concatenate([near, far]), np.concatenate([tilted, [[0.5] * 3]]),
+                      np.stack([np.tile(blue, (3, 1)), np.tile(red, (3, 1))]), 64, 64)
+    assert image[11, 11].tolist() == [255, 0, 0] and image[11, 38].tolist() == [0, 0, 255]
+    corners = np.array([[[0.0, 0.0, 0.0], [90.0, 0.0, 0.0], [0.0, 0.0, 180.0]]])
+    image = rasterise(np.array([[[0.0, 0.0], [60.0, 0.0], [0.0, 60.0]]]), np.ones((1, 3)), corners, 64, 64)
+    np.testing.assert_allclose(image[20, 20].astype(float), [30.0, 0.0, 60.0], atol=5.0)  # the centroid (20, 20)
+
+
+def test_the_3d_view_stretches_the_relief_so_the_rut_shows_without_burying_the_wheel():
+    from terrasim.render.raster import auto_relief
+
+    assert auto_relief(0.005, 0.15) == 4.0  # a 5 mm rut under a 15 cm wheel: stretched to the most, x4
+    assert auto_relief(0.015, 0.15) == 2.5  # drawn at 37.5 mm, a quarter of the radius
+    assert auto_relief(0.0406, 0.15) == 1.0  # deep already: as it is
+    assert auto_relief(0.0, 0.15) == 1.0 and auto_relief(float("nan"), 0.15) == 1.0  # no rut
+
+
+def test_the_3d_view_shows_both_wheels_the_rut_and_the_colour_bar(runs, tmp_path):
+    """The wheels (grey) fill the middle of the picture with the rut beside them (the colour map's colours), and the
+    colour bar sits at the right; nothing is cut off at the frame's edges but the terrain."""
+    written = render_run(runs / "memory", tmp_path, products=["view3d"], progress=False)
+    image = cv2.imread(written["view3d"])
+    grey = (np.ptp(image.astype(int), axis=2) < 8) & (image[..., 0] > 60) & (image[..., 0] < 200)
+    grey[:50] = False  # the title's anti-aliased letters
+    rows, columns = np.nonzero(grey[:, : image.shape[1] - 200])  # the wheels (the colour bar's labels aside)
+    assert grey.mean() > 0.1
+    assert rows.min() > 0.08 * image.shape[0] and rows.max() < 0.95 * image.shape[0]
+    assert columns.min() > 0.05 * image.shape[1] and columns.max() < 0.9 * image.shape[1]
+    coloured = np.ptp(image.astype(int), axis=2) > 40
+    assert coloured[:, : image.shape[1] - 200].mean() > 0.05  # the terrain, coloured by rut depth
+    assert coloured[80:300, image.shape[1] - 120: image.shape[1] - 60].mean() > 0.1  # the colour bar

@@ -72,12 +72,13 @@ def top_view(values: np.ndarray, *, cell_size: float, vmin: float, vmax: float, 
         cv2.circle(canvas, to_pixel(*axle), max(2, scale), WHITE, 1, cv2.LINE_AA)
 
     cv2.putText(canvas, title, (MARGIN_LEFT, 28), FONT, 0.55, BLACK, 1, cv2.LINE_AA)
-    _colour_bar(canvas, MARGIN_LEFT + map_w + 16, MARGIN_TOP, bar_h, vmin, vmax, cmap, unit)
+    draw_colour_bar(canvas, MARGIN_LEFT + map_w + 16, MARGIN_TOP, bar_h, vmin, vmax, cmap, unit)
     _scale_bar(canvas, MARGIN_LEFT, MARGIN_TOP + bar_h + 22, pixels_per_metre, map_w)
     return canvas
 
 
-def _colour_bar(canvas, left, top, height, vmin, vmax, cmap, unit):
+def draw_colour_bar(canvas, left, top, height, vmin, vmax, cmap, unit):
+    """A vertical colour bar of ``cmap`` from ``vmin`` (bottom) to ``vmax``, five ticks and ``unit`` over it."""
     ramp = np.linspace(255, 0, height).astype(np.uint8)[:, None]
     bar = cv2.applyColorMap(np.repeat(ramp, BAR_WIDTH, axis=1), cmap)
     canvas[top:top + height, left:left + BAR_WIDTH] = bar

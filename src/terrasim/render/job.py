@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from terrasim import io
 from terrasim.errors import InputError, check_range
 from terrasim.render import fields
@@ -74,10 +76,15 @@ def render_run(folder, out=None, *, products=PRODUCTS, field: str | None = None,
         if "mesh" in products:
             written["mesh"] = [str(p) for p in write_meshes(out, run, colormap)]
         if "view3d" in products:
-            from terrasim.render.raster import render
+            from terrasim.render.raster import auto_relief, render
 
-            picture = render(terrain_mesh(run, colormap, vmin, vmax), wheel_meshes(run),
-                             title=f"{run['summary']['scene']['name']}: rut depth, relief x4")
+            low, high = fields.colour_range(run, "rut_depth", vmin, vmax)
+            vehicle = run["summary"]["vehicle"]
+            relief = auto_relief(float(np.nanmax(run["terrain"]["rut_depth_m"])),
+                                 min(vehicle["front_wheel_radius_m"], vehicle["rear_wheel_radius_m"]))
+            picture = render(terrain_mesh(run, colormap, vmin, vmax), wheel_meshes(run), relief=relief,
+                             title=f"{run['summary']['scene']['name']}: rut depth, relief x{relief:g}",
+                             colour_bar=(low, high, fields.colormap(colormap), fields.field("rut_depth").unit))
             write_png(out / "view3d.png", picture)
             written["view3d"] = str(out / "view3d.png")
     return written
