@@ -34,6 +34,16 @@ def cuda_memory(ordinal: int = 0) -> float:
     return float(wp.get_cuda_device(ordinal).total_memory)
 
 
+def check_fits_device(backend, field: str, value: object, cells: float, what: str) -> None:
+    """``check_fits`` against the GPU's memory for ``cells`` terrain cells (``DEVICE_BYTES_PER_CELL`` each) where
+    ``backend`` keeps its arrays on one: it may hold less than the host, and an allocation past it would fail inside
+    the backend."""
+    memory = backend.device_memory()
+    if memory is not None:
+        check_fits(field, value, cells * DEVICE_BYTES_PER_CELL, f"{what} on {backend.describe()}",
+                   MEMORY_SHARE * memory)
+
+
 def check_fits(field: str, value: object, need_bytes: float, what: str, limit_bytes: float | None = None) -> None:
     """Raise ``InputError`` on ``field`` when ``need_bytes`` exceed the limit (default: ``MEMORY_SHARE`` of RAM)."""
     limit = MEMORY_SHARE * physical_memory() if limit_bytes is None else limit_bytes

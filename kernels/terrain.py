@@ -16,7 +16,7 @@ import numpy as np
 from terrasim.analytic.soil import Soil
 from terrasim.errors import InputError, check_range
 from terrasim.kernels import layout as L
-from terrasim.kernels.memory import DEVICE_BYTES_PER_CELL, MEMORY_SHARE, TERRAIN_BYTES_PER_CELL, check_fits
+from terrasim.kernels.memory import TERRAIN_BYTES_PER_CELL, check_fits, check_fits_device
 
 STATE_FIELDS = ("height", "sinkage_max", "pressure_max", "recovery", "displaced")
 
@@ -126,8 +126,8 @@ def build_terrain(
     heights = np.zeros((1, count_y, count_x)) if height is None else _as_grid(height, count_y, count_x, "terrain.height")
     if not np.all(np.isfinite(heights)):
         raise InputError("terrain.height", "non-finite values", "finite heights in metres")
-    _check_fits_device(backend, "terrain.cell_size", cell_size, heights.shape[0] * float(count_x) * count_y,
-                       f"a {length:g} x {width:g} m terrain ({count_x} x {count_y} cells, {heights.shape[0]} worlds)")
+    check_fits_device(backend, "terrain.cell_size", cell_size, heights.shape[0] * float(count_x) * count_y,
+                      f"a {length:g} x {width:g} m terrain ({count_x} x {count_y} cells, {heights.shape[0]} worlds)")
     index = np.zeros((1, count_y, count_x), dtype=np.int32) if soil_index is None else \
         _as_grid(soil_index, count_y, count_x, "terrain.soil_map").astype(np.int32)
     if index.min() < 0 or index.max() >= len(soils):
@@ -155,7 +155,7 @@ def fresh_state(model: TerrainModel, heights: np.ndarray | None = None) -> Terra
 def state_for_worlds(backend, state: TerrainState, worlds: int) -> TerrainState:
     """A writable copy of ``state`` with ``worlds`` worlds (a shared state is repeated)."""
     cells = float(np.prod(state.height.shape[1:]))
-    _check_fits_device(backend, "worlds", worlds, worlds * cells, f"{worlds} worlds of {cells:.0f} cells")
+    check_fits_device(backend, "worlds", worlds, worlds * cells, f"{worlds} worlds of {cells:.0f} cells")
     arrays = {}
     for name, value in state.arrays().items():
         host = backend.to_numpy(value)
@@ -165,15 +165,6 @@ def state_for_worlds(backend, state: TerrainState, worlds: int) -> TerrainState:
             raise InputError("worlds", worlds, f"1 or {host.shape[0]} (the state's world count)")
         arrays[name] = backend.from_numpy(host)
     return TerrainState(**arrays)
-
-
-def _check_fits_device(backend, field: str, value, cells: float, what: str) -> None:
-    """On a GPU the grids live in its memory, which may be smaller than the host's: an allocation past it fails
-    inside the backend, so it is refused here first, naming the field that sized it."""
-    memory = backend.device_memory()
-    if memory is not None:
-        check_fits(field, value, cells * DEVICE_BYTES_PER_CELL, f"{what} on {backend.describe()}",
-                   MEMORY_SHARE * memory)
 
 
 def _as_grid(values, count_y: int, count_x: int, field: str) -> np.ndarray:

@@ -75,7 +75,9 @@ def frame_values(run: dict, name: str, index: int) -> np.ndarray:
 
 def colour_range(run: dict, name: str, vmin=None, vmax=None) -> tuple[float, float]:
     """A fixed range for a run, so all its frames (and runs compared with it) share one colour scale."""
-    if name in ("rut_depth", "height") and len(run["frames"]["height_m"]):
+    if vmin is not None and vmax is not None:  # given: no frame need be read
+        stack = None
+    elif name in ("rut_depth", "height") and len(run["frames"]["height_m"]):
         stack = np.stack([frame_values(run, name, i) for i in range(len(run["frames"]["time_s"]))])
         stack = np.concatenate([stack, final_values(run, name)[None]])
     else:

@@ -82,7 +82,7 @@ def render_run(folder, out=None, *, products=PRODUCTS, field: str | None = None,
             vehicle = run["summary"]["vehicle"]
             relief = auto_relief(float(np.nanmax(run["terrain"]["rut_depth_m"])),
                                  min(vehicle["front_wheel_radius_m"], vehicle["rear_wheel_radius_m"]))
-            picture = render(terrain_mesh(run, colormap, vmin, vmax), wheel_meshes(run), relief=relief,
+            picture = render(terrain_mesh(run, colormap, low, high), wheel_meshes(run), relief=relief,
                              title=f"{run['summary']['scene']['name']}: rut depth, relief x{relief:g}",
                              colour_bar=(low, high, fields.colormap(colormap), fields.field("rut_depth").unit))
             write_png(out / "view3d.png", picture)

@@ -49,16 +49,17 @@ def render(terrain: trimesh.Trimesh, wheels=(), *, size=(1600, 700), relief: flo
     shape = terrain.metadata["grid_shape"]
     grid = vertices[0].reshape(shape + (3,))
     rgb = terrain.visual.vertex_colors[:, :3].astype(float).reshape(shape + (3,))
-    corners, corner_rgb = _quads(grid, rgb)
+    corners, corner_rgb = _quads(grid), _quads(rgb)
     base = grid[..., 2].min() - 0.1 * np.ptp(framed[:, 2])  # a slab under the deepest rut
     for edge in (grid[0], grid[-1], grid[:, 0], grid[:, -1]):
         floor = edge * np.array([1.0, 1.0, 0.0]) + np.array([0.0, 0.0, base])
-        skirt, _ = _quads(np.stack([edge, floor]), np.zeros((2,) + edge.shape))
+        skirt = _quads(np.stack([edge, floor]))
         corners = np.concatenate([corners, skirt])
         corner_rgb = np.concatenate([corner_rgb, np.broadcast_to(SOIL_RGB, skirt.shape)])
     light = camera.light_on(np.cross(corners[:, 2] - corners[:, 0], corners[:, 3] - corners[:, 1]))
     corner_rgb = corner_rgb * light[:, None, None]
-    triangles, colours = [corners[:, [0, 1, 2]], corners[:, [0, 2, 3]]], [corner_rgb[:, [0, 1, 2]], corner_rgb[:, [0, 2, 3]]]
+    triangles = [corners[:, [0, 1, 2]], corners[:, [0, 2, 3]]]
+    colours = [corner_rgb[:, [0, 1, 2]], corner_rgb[:, [0, 2, 3]]]
     for wheel, points in zip(wheels, vertices[1:]):
         faces = points[wheel.faces]
         light = camera.light_on(np.cross(faces[:, 1] - faces[:, 0], faces[:, 2] - faces[:, 0]))
@@ -80,13 +81,11 @@ def render(terrain: trimesh.Trimesh, wheels=(), *, size=(1600, 700), relief: flo
     return image
 
 
-def _quads(grid: np.ndarray, rgb: np.ndarray):
-    """The corners (cells, 4, 3) of the quads between neighbouring points of ``grid`` (rows, columns, 3), in order
-    round each, and their colours from ``rgb`` (rows, columns, 3)."""
-    def corners_of(values):
-        return np.stack([values[:-1, :-1], values[:-1, 1:], values[1:, 1:], values[1:, :-1]], axis=2).reshape(
-            -1, 4, values.shape[-1])
-    return corners_of(grid), corners_of(rgb)
+def _quads(values: np.ndarray) -> np.ndarray:
+    """The corners (quads, 4, k), in order round each, of the quads between neighbouring entries of ``values``
+    (rows, columns, k): a grid's points or their colours."""
+    return np.stack([values[:-1, :-1], values[:-1, 1:], values[1:, 1:], values[1:, :-1]], axis=2).reshape(
+        -1, 4, values.shape[-1])
 
 
 class _Camera:
