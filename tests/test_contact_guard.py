@@ -154,7 +154,7 @@ def test_warp_soil_update_share_changes_no_bit(backend, front_soil, paper_wheel,
 
     for probe, a in _cases(front_soil, paper_wheel, backend, True):
         ruts = []
-        for share in (backend.block_dim, warp_backend.CELLS_PER_BLOCK_RUT, a.window_shape[1] * a.window_shape[2]):
+        for share in (backend.block_dims["rut"], warp_backend.CELLS_PER_BLOCK_RUT, a.window_shape[1] * a.window_shape[2]):
             monkeypatch.setattr(warp_backend, "CELLS_PER_BLOCK_RUT", share)
             rut = a.with_state(state_for_worlds(backend, probe.state, 1))
             backend.leave_rut(a, rut, 2)
@@ -224,7 +224,7 @@ def test_warp_split_fused_pass_is_the_one_pass(backend, front_soil, paper_wheel,
                 device_boxes = backend._boxes_for(worlds)
                 assert np.all(backend.to_numpy(device_boxes) == BOX_EMPTY)
                 backend._launch_rut(backend.kernels(2).bounding_rut, a, a.with_state(state_for_worlds(
-                    backend, state, worlds)), device_boxes)
+                    backend, state, worlds)), device_boxes, "split")
                 # a copy: on the CPU to_numpy is a view of the array, which the fill below empties
                 boxes = backend.to_numpy(device_boxes).copy()
                 device_boxes.fill_(BOX_EMPTY)
@@ -237,27 +237,20 @@ def test_warp_split_fused_pass_is_the_one_pass(backend, front_soil, paper_wheel,
                     assert np.all(np.abs(boxes[world] - want) <= 1), (world, boxes[world], want)
 
 
-def test_the_split_is_the_default_only_on_cuda_over_grids_larger_than_the_l2(front_soil, paper_wheel):
-    """``SPLIT_FUSED`` "auto": the split ran 1.10x the one pass where the windows read their state from DRAM (the
-    dense 8192 x 8192 terrain) and 0.97x where every world reads one small patch (from L2), and slower on the CPU; so
-    by default it runs on CUDA over grids larger than ``SPLIT_FUSED_MIN_INPUT_BYTES`` only. A setting of 0 or 1
-    decides alone, and any other is refused by name."""
-    import types
-
+def test_the_split_is_the_default_only_on_cuda_over_large_passes():
+    """``SPLIT_FUSED`` "auto": in blocks of 64 the split ran 1.18x the one pass on the dense 8192 x 8192 terrain and
+    1.04x at 4096 worlds, but 0.64x on one wheel, and slower on the CPU; so by default it runs on CUDA over passes
+    of more than ``SPLIT_FUSED_MIN_CELLS`` window cells only. A setting of 0 or 1 decides alone, and any other is
+    refused by name."""
     from terrasim.kernels.backends import warp_backend
-    from terrasim.kernels.registry import get_backend
 
-    splits, least = warp_backend.splits_fused_pass, warp_backend.SPLIT_FUSED_MIN_INPUT_BYTES
-    # the benchmarks' two layouts: seven grids of the dense terrain, one patch read by 9 worlds
-    names = ("height_initial", "soil_index", "height", "sinkage_max", "pressure_max", "recovery", "displaced")
-    dense = types.SimpleNamespace(**dict.fromkeys(names, types.SimpleNamespace(size=8192 * 8192)))
-    _, _, patch = _batch(front_soil, paper_wheel, get_backend("warp", "cpu"), False)
-    assert warp_backend._grid_bytes(dense) == 7 * 4 * 8192 * 8192 > least > warp_backend._grid_bytes(patch)
-    assert splits("auto", True, warp_backend._grid_bytes(dense))
-    assert not splits("auto", True, warp_backend._grid_bytes(patch))
+    splits, least = warp_backend.splits_fused_pass, warp_backend.SPLIT_FUSED_MIN_CELLS
+    one_wheel, batch, dense = 103 * 37, 4096 * 103 * 37, 17459 * 103 * 37  # the benchmarks' three sizes
+    assert one_wheel < least < batch < dense
+    assert splits("auto", True, batch) and splits("auto", True, dense) and not splits("auto", True, one_wheel)
     assert not splits("auto", True, least) and splits("auto", True, least + 1)
-    assert not splits("auto", False, warp_backend._grid_bytes(dense))  # the CPU: never by default
-    assert splits(True, False, 0) and not splits(False, True, warp_backend._grid_bytes(dense))
+    assert not splits("auto", False, dense)  # the CPU: never by default
+    assert splits(True, False, 0) and not splits(False, True, dense)
     with pytest.raises(ValueError, match="TERRASIM_WARP_SPLIT_FUSED='yes'; accepted: auto, 0, 1"):
         warp_backend._split_fused_setting("yes")
 

@@ -119,13 +119,16 @@ def test_mean_pressure_is_the_average_of_the_pressure_law():
             np.testing.assert_allclose(mean, average, rtol=1e-6, err_msg=f"run {start}..{end}, memory {memory}")
 
 
-def test_swept_angle_is_the_sum_of_the_two_angles_to_float32_resolution():
-    """``swept_angle`` (the soil update's theta_f + theta_r) from float32 cosines and sines: the sum for any two
-    angles in [0, pi], past pi too, and no worse at shallow contact, where acos of the sum's cosine lost 1e-4 of a
-    small angle: within 2 float32 ulps of pi plus 4 of the sum, and 4 of the sum below 0.02 rad."""
-    from terrasim.kernels.backends.numpy_backend import NumpyBackend
-
-    swept_angle = NumpyBackend().bodies(2).swept_angle
+def test_swept_angle_is_the_sum_of_the_two_angles_to_float32_resolution(backend):
+    """``swept_angle`` (the soil update's theta_f + theta_r) from float32 cosines and sines, on every backend (NumPy
+    with float32 inputs; Warp and Taichi through their polynomial atan2): the sum for any two angles in [0, pi], past
+    pi too, and no worse at shallow contact, where acos of the sum's cosine lost 1e-4 of a small angle: within 2
+    float32 ulps of pi plus 4 of the sum, and 4 of the sum below 0.02 rad."""
+    if np.dtype(backend.dtype) == np.float64:  # NumPy's body on float32 arrays: the same float32 arithmetic
+        swept_angle = backend.bodies(2).swept_angle
+    else:
+        def swept_angle(*arrays):
+            return backend.pointwise("swept_angle", *arrays).astype(np.float32)
     small = np.geomspace(1e-6, 1e-2, 40)
     angles = np.concatenate([[0.0], small, np.linspace(0.02, np.pi, 60)])
     a, b = (x.ravel() for x in np.meshgrid(angles, angles))

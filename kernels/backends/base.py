@@ -63,6 +63,9 @@ POINTWISE_LAWS = {
     "vertical_residual": 6,
 }
 RESULTANT_FUNCTIONS = ("entry_angle", "force_angle", "vertical_residual")
+# Per-cell bodies (physics/wheel_contact.py) with a pointwise shell too, for the tests of their arithmetic: name ->
+# number of arguments.
+POINTWISE_BODIES = {"swept_angle": 4}
 
 
 @dataclasses.dataclass
@@ -104,6 +107,14 @@ class Backend(abc.ABC):
     @functools.cached_property
     def resultants(self):
         return make_resultants(self.ops)
+
+    def pointwise_function(self, name: str):
+        """The compiled function a ``pointwise`` shell maps: a law, a wheel-level relation or a per-cell body."""
+        if name in RESULTANT_FUNCTIONS:
+            return getattr(self.resultants, name)
+        if name in POINTWISE_BODIES:
+            return getattr(self.bodies(2), name)
+        return getattr(self.laws, name)
 
     # An on-device wheel solve: None where the backend has none (NumPy: the host root finder is the reference).
     device_solver = None

@@ -7,7 +7,7 @@ import types
 import numpy as np
 
 from terrasim.kernels import layout as L
-from terrasim.kernels.backends.base import RESULTANT_FUNCTIONS, Backend, LaunchArguments
+from terrasim.kernels.backends.base import Backend, LaunchArguments
 
 
 def _vector_type(count: int):
@@ -101,6 +101,5 @@ class NumpyBackend(Backend):
                              out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced)
 
     def pointwise(self, law, *arrays):
-        functions = self.resultants if law in RESULTANT_FUNCTIONS else self.laws
         with np.errstate(invalid="ignore", divide="ignore"):
-            return np.asarray(getattr(functions, law)(*[np.asarray(a) for a in arrays]), dtype=float)
+            return np.asarray(self.pointwise_function(law)(*[np.asarray(a) for a in arrays]), dtype=float)

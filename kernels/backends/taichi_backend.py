@@ -16,9 +16,10 @@ import numpy as np
 
 from terrasim.errors import BackendUnavailableError
 from terrasim.kernels import layout as L
-from terrasim.kernels.backends.base import POINTWISE_LAWS, RESULTANT_FUNCTIONS, Backend, LaunchArguments
+from terrasim.kernels.backends.base import POINTWISE_BODIES, POINTWISE_LAWS, Backend, LaunchArguments
 from terrasim.kernels.backends.base import reduction_start as _reduction_start
 from terrasim.kernels.backends.multisection import DeviceSolver
+from terrasim.kernels.backends.polynomial_atan2 import make_atan2
 from terrasim.kernels.physics.section import make_section_round
 
 try:
@@ -112,7 +113,7 @@ OPS = types.SimpleNamespace(
     cos=ti.cos,
     asin=ti.asin,
     acos=ti.acos,
-    atan2=ti.atan2,
+    atan2=make_atan2(ti.func, ti.select, ti.abs, ti.min, ti.max),  # (as Warp's: see the module)
     exp=ti.exp,
     pow=ti.pow,
     real=_real,
@@ -440,12 +441,12 @@ class TaichiBackend(Backend):
                       out.pressure_max, out.recovery, out.displaced, count_y, count_x, lanes, sums)
 
     def pointwise(self, law, *arrays):
-        arity = POINTWISE_LAWS[law]
+        arity = {**POINTWISE_LAWS, **POINTWISE_BODIES}[law]
         if len(arrays) != arity:
             raise ValueError(f"{law} takes {arity} arrays")
         inputs = [self.from_numpy(np.asarray(a, dtype=np.float32).reshape(-1)) for a in arrays]
         out = self.zeros(inputs[0].shape)
-        function = getattr(self.resultants, law) if law in RESULTANT_FUNCTIONS else getattr(self.laws, law)
+        function = self.pointwise_function(law)
         if law in ("force_angle", "vertical_residual"):  # the reading code arrives as a float
             _CODED_MAPS[arity](function, *inputs, out)
         else:

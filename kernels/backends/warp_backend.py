@@ -14,9 +14,11 @@ import numpy as np
 
 from terrasim.errors import BackendUnavailableError
 from terrasim.kernels import layout as L
-from terrasim.kernels.backends.base import POINTWISE_LAWS, RESULTANT_FUNCTIONS, Backend, LaunchArguments
+from terrasim.kernels.backends.base import POINTWISE_BODIES, POINTWISE_LAWS, RESULTANT_FUNCTIONS, Backend, \
+    LaunchArguments
 from terrasim.kernels.backends.base import reduction_start as _reduction_start
 from terrasim.kernels.backends.multisection import DeviceSolver
+from terrasim.kernels.backends.polynomial_atan2 import make_atan2
 from terrasim.kernels.physics.laws import make_laws
 from terrasim.kernels.physics.wheel_contact import make_wheel_contact
 from terrasim.kernels.physics.section import make_section_round
@@ -38,6 +40,13 @@ CELLS_PER_BLOCK = int(os.environ.get("TERRASIM_WARP_CELLS_PER_BLOCK", 2048))
 # pass 0.94x). Any share gives the same bits. TERRASIM_WARP_CELLS_PER_BLOCK_RUT sets it.
 CELLS_PER_BLOCK_RUT = int(os.environ.get("TERRASIM_WARP_CELLS_PER_BLOCK_RUT", 512))
 BLOCK_DIM = int(os.environ.get("TERRASIM_WARP_BLOCK_DIM", 128))
+# Threads a block per launch: the stress evaluation ("contact", also the wheel solve's), the soil update ("rut"), the
+# fused pass ("fused") and the split fused pass's two launches ("split"). Blocks of 64 against 128, each timed beside
+# the other in one call (H200, stop 29): the stress evaluation 1.05x at 4096 worlds, 4096 wheel solves 1.07x, the
+# split fused pass 1.18x dense and 1.04x at 4096 worlds (32: 1.08x there, 0.97x dense); all of a launch at 64 made
+# the soil update 0.95x and the one fused pass 0.89x (H100). TERRASIM_WARP_BLOCK_DIM_<NAME> sets one.
+BLOCK_DIMS = {name: int(os.environ.get(f"TERRASIM_WARP_BLOCK_DIM_{name.upper()}", default))
+              for name, default in (("contact", 64), ("rut", BLOCK_DIM), ("fused", BLOCK_DIM), ("split", 64))}
 # A small problem (one wheel: ~4000 cells) is spread to about this many blocks per SM, down to one cell per thread,
 # instead of 2048 cells a block on two SMs; a large batch fills the GPU with whole blocks either way.
 BLOCKS_PER_SM = 8
@@ -210,13 +219,15 @@ PREFETCH_FUSED = os.environ.get("TERRASIM_WARP_PREFETCH_FUSED", "0") != "0"
 # contact the one pass took 1.53x the soil update's time (``python -m benchmarks contact-share``, stop 22). An earlier
 # split that marked the cells one byte each and walked the whole window again ran 0.84x the one pass at 4096 worlds
 # (H100, stop 23). Timed on an H100 (``python -m benchmarks fused-split --devices cuda:0``, one call, 6eb9fb9), this
-# split ran 1.10x the one pass on the dense 8192 x 8192 terrain, whose windows read their state from DRAM, but 0.97x
-# at 4096 worlds reading one small patch (from L2). So by default ("auto") it runs on CUDA where the grids the pass
-# reads are larger than ``SPLIT_FUSED_MIN_INPUT_BYTES`` (256 MiB, five times an H100's L2), and never on the CPU,
-# where a block is one thread (0.77-0.95x across stops). TERRASIM_WARP_SPLIT_FUSED = auto / 0 / 1 and
-# TERRASIM_WARP_SPLIT_FUSED_MIN_INPUT_BYTES set them.
+# split ran 1.10x the one pass on the dense 8192 x 8192 terrain but 0.97x at 4096 worlds, both launches in blocks of
+# 128 threads. In blocks of 64 (``BLOCK_DIMS["split"]``) it ran 1.18x the one pass dense and 1.04x at 4096 worlds
+# (H200, one call, stop 29: 3.00e10 against 2.54e10 and 2.87e10 cells/s), but 0.64x on one wheel's 3811 cells, where
+# two launches and the boxes' reset cost more than they save. So by default ("auto") it runs on CUDA where the pass
+# walks more than ``SPLIT_FUSED_MIN_CELLS`` window cells (2**20; between 3811 and 1.6e7 the crossover was not
+# timed), and never on the CPU, where a block is one thread (0.77-0.95x across stops). TERRASIM_WARP_SPLIT_FUSED =
+# auto / 0 / 1 and TERRASIM_WARP_SPLIT_FUSED_MIN_CELLS set them.
 SPLIT_FUSED_SETTINGS = {"auto": "auto", "0": False, "1": True}
-SPLIT_FUSED_MIN_INPUT_BYTES = int(os.environ.get("TERRASIM_WARP_SPLIT_FUSED_MIN_INPUT_BYTES", 256 << 20))
+SPLIT_FUSED_MIN_CELLS = int(os.environ.get("TERRASIM_WARP_SPLIT_FUSED_MIN_CELLS", 1 << 20))
 
 
 def _split_fused_setting(value: str):
@@ -228,11 +239,11 @@ def _split_fused_setting(value: str):
 SPLIT_FUSED = _split_fused_setting(os.environ.get("TERRASIM_WARP_SPLIT_FUSED", "auto"))
 
 
-def splits_fused_pass(setting, is_cuda: bool, input_bytes: int) -> bool:
-    """Whether a fused pass reading ``input_bytes`` of grids runs split (see SPLIT_FUSED): ``setting`` True or False
-    decides; "auto" splits on CUDA only, and only where the grids are too large to stay in the GPU's L2."""
+def splits_fused_pass(setting, is_cuda: bool, cells: int) -> bool:
+    """Whether a fused pass over ``cells`` window cells (all worlds') runs split (see SPLIT_FUSED): ``setting`` True
+    or False decides; "auto" splits on CUDA only, and only a pass large enough for its second launch to pay."""
     if setting == "auto":
-        return is_cuda and input_bytes > SPLIT_FUSED_MIN_INPUT_BYTES
+        return is_cuda and cells > SPLIT_FUSED_MIN_CELLS
     return bool(setting)
 
 # A box no cell has entered (``_boxes_for``): each of its four bounds grows by a min (see ``box_with``).
@@ -261,7 +272,7 @@ OPS = types.SimpleNamespace(
     cos=wp.cos,
     asin=wp.asin,
     acos=wp.acos,
-    atan2=wp.atan2,
+    atan2=make_atan2(wp.func, wp.where, wp.abs, wp.min, wp.max),  # (CUDA's atan2f divides in IEEE: see the module)
     exp=wp.exp,
     pow=wp.pow,
     real=_real,
@@ -302,7 +313,7 @@ class WarpBackend(Backend):
         self.ops = OPS
         self._kernels = {}
         self._partials = {}  # (worlds, blocks) -> the per-block shares of a reduction
-        self.block_dim = BLOCK_DIM if self._device.is_cuda else 1
+        self.block_dims = dict(BLOCK_DIMS) if self._device.is_cuda else dict.fromkeys(BLOCK_DIMS, 1)
         # the CPU's one thread per block walks along x (its cache lines); CUDA takes STRIP_CONTACT and STRIP_FUSED
         self.strips = {"contact": STRIP_CONTACT, "fused": STRIP_FUSED} if self._device.is_cuda else \
             {"contact": 0, "fused": 0}
@@ -594,33 +605,35 @@ class WarpBackend(Backend):
             self._kernels[key] = section_kernel
         return self._kernels[key]
 
-    def _blocks(self, a: LaunchArguments, most: int = CELLS_PER_BLOCK) -> tuple[int, int]:
-        """(window cells per block, blocks per world): up to ``most`` cells a block, fewer (down to one per thread)
-        where the worlds alone would leave the GPU's SMs idle. On the CPU a block is one thread: the largest share."""
+    def _blocks(self, a: LaunchArguments, block_dim: int, most: int = CELLS_PER_BLOCK) -> tuple[int, int]:
+        """(window cells per block, blocks per world): up to ``most`` cells a block of ``block_dim`` threads, fewer
+        (down to one per thread) where the worlds alone would leave the GPU's SMs idle. On the CPU a block is one
+        thread: the largest share."""
         worlds, count_y, count_x = a.window_shape
         cells = count_y * count_x
         cells_per_block = most
         if self._device.is_cuda:
             blocks_per_world = -(-BLOCKS_PER_SM * self._device.sm_count // worlds)
-            cells_per_block = min(max(-(-cells // blocks_per_world), self.block_dim), most)
+            cells_per_block = min(max(-(-cells // blocks_per_world), block_dim), most)
         return cells_per_block, -(-cells // cells_per_block)
 
     def _tiled_launch(self, kernels, kernel, a: LaunchArguments, inputs: list, sums, outputs: list,
-                      walk: str) -> None:
-        """A block-reduced launch over each world's window, (worlds, blocks per world) blocks of block_dim, each
-        block's share into a slot of its own, then folded into ``sums`` in block order. ``walk`` names the kernel's
-        strip width in ``self.strips``."""
+                      walk: str, threads: str) -> None:
+        """A block-reduced launch over each world's window, (worlds, blocks per world) blocks of
+        ``self.block_dims[threads]`` threads, each block's share into a slot of its own, then folded into ``sums`` in
+        block order. ``walk`` names the kernel's strip width in ``self.strips``."""
         worlds, count_y, count_x = a.window_shape
         strip = self.strips[walk]
         strip = count_x if strip == 0 else (-1 if strip < 0 else min(strip, count_x))
-        cells_per_block, blocks = self._blocks(a)
+        block_dim = self.block_dims[threads]
+        cells_per_block, blocks = self._blocks(a, block_dim)
         partial = self._partials.get((worlds, blocks))
         if partial is None:  # kept: a captured graph reuses it, and allocation cannot happen inside a capture
             partial = self._partials[(worlds, blocks)] = wp.zeros((worlds, blocks, L.CONTRIBUTION_COUNT),
                                                                   dtype=wp.float32, device=self._device)
         wp.launch_tiled(kernel, dim=(worlds, blocks), device=self._device,
                         inputs=inputs + [count_y, count_x, cells_per_block, strip],
-                        outputs=[partial] + outputs, block_dim=self.block_dim)
+                        outputs=[partial] + outputs, block_dim=block_dim)
         wp.launch(kernels.finish, dim=(worlds, L.CONTRIBUTION_COUNT), device=self._device, inputs=[partial],
                   outputs=[sums])
 
@@ -635,7 +648,8 @@ class WarpBackend(Backend):
 
     def launch_contact(self, a: LaunchArguments, samples: int, out) -> None:
         kernels = self.kernels(samples)
-        self._tiled_launch(kernels, kernels.contact, a, self._state_inputs(a, rut=False), out, [], "contact")
+        self._tiled_launch(kernels, kernels.contact, a, self._state_inputs(a, rut=False), out, [], "contact",
+                           "contact")
 
     def contact(self, arguments: LaunchArguments, samples: int) -> np.ndarray:
         out = self.from_numpy(_reduction_start(arguments.window_shape[0]))
@@ -643,12 +657,13 @@ class WarpBackend(Backend):
         return out.numpy().astype(float)
 
     def leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> None:
-        self._launch_rut(self.kernels(samples).rut, arguments, out, self._boxes_for(1))
+        self._launch_rut(self.kernels(samples).rut, arguments, out, self._boxes_for(1), "rut")
 
-    def _launch_rut(self, kernel, a: LaunchArguments, out: LaunchArguments, boxes) -> None:
+    def _launch_rut(self, kernel, a: LaunchArguments, out: LaunchArguments, boxes, threads: str) -> None:
         worlds, count_y, count_x = a.window_shape
-        cells_per_block, blocks = self._blocks(a, CELLS_PER_BLOCK_RUT)
-        wp.launch_tiled(kernel, dim=(worlds, blocks), device=self._device, block_dim=self.block_dim,
+        block_dim = self.block_dims[threads]
+        cells_per_block, blocks = self._blocks(a, block_dim, CELLS_PER_BLOCK_RUT)
+        wp.launch_tiled(kernel, dim=(worlds, blocks), device=self._device, block_dim=block_dim,
                         inputs=self._state_inputs(a, rut=True) + _state_outputs(out) + [
                             count_y, count_x, cells_per_block, boxes])
 
@@ -674,17 +689,18 @@ class WarpBackend(Backend):
             # have written by then, and the split's second launch would read the state the first one wrote.)
             self.launch_contact(a, samples, sums)
             self.leave_rut(a, out, samples)
-        elif splits_fused_pass(self.split_fused, self._device.is_cuda, _grid_bytes(a)):  # (see SPLIT_FUSED)
+        elif splits_fused_pass(self.split_fused, self._device.is_cuda, int(np.prod(a.window_shape))):  # SPLIT_FUSED
             boxes = self._boxes_for(a.window_shape[0])
-            self._launch_rut(kernels.bounding_rut, a, out, boxes)
-            self._tiled_launch(kernels, kernels.boxed, a, self._state_inputs(a, rut=False), sums, [boxes], "fused")
+            self._launch_rut(kernels.bounding_rut, a, out, boxes, "split")
+            self._tiled_launch(kernels, kernels.boxed, a, self._state_inputs(a, rut=False), sums, [boxes], "fused",
+                               "split")
             # Emptied behind the launches, not ahead of them: queued after them the memset costs the device a few
             # microseconds, where ahead of them the device sat idle for the next launch's host latency. A pass cut
             # short leaves a box too large, never too small (the bounds grow by minima), so it stays correct.
             boxes.fill_(BOX_EMPTY)
         else:
             self._tiled_launch(kernels, kernels.fused, a, self._state_inputs(a, rut=True), sums, _state_outputs(out),
-                               "fused")
+                               "fused", "fused")
 
     # --- gradients (Warp's tape) ---------------------------------------------------------------------------------
     def _gradient_kernels(self, samples: int):
@@ -761,12 +777,13 @@ class WarpBackend(Backend):
         return wheel_grads, soil_grads
 
     def pointwise(self, law, *arrays):
-        if len(arrays) != POINTWISE_LAWS[law]:
-            raise ValueError(f"{law} takes {POINTWISE_LAWS[law]} arrays")
+        arity = {**POINTWISE_LAWS, **POINTWISE_BODIES}[law]
+        if len(arrays) != arity:
+            raise ValueError(f"{law} takes {arity} arrays")
         if law in RESULTANT_FUNCTIONS:
             return _resultant_map(self, law, arrays)
         inputs = [self.from_numpy(np.asarray(a, dtype=np.float32).reshape(-1)) for a in arrays]
-        result = wp.map(getattr(self.laws, law), *inputs, device=self._device)
+        result = wp.map(self.pointwise_function(law), *inputs, device=self._device)
         return result.numpy().astype(float).reshape(np.shape(arrays[0]))
 
 
@@ -785,11 +802,6 @@ def _contiguous_grids(arrays) -> None:
 def _grids_read(a: LaunchArguments) -> tuple:
     """The grids a fused pass (and the soil update) reads."""
     return a.height_initial, a.soil_index, a.height, a.sinkage_max, a.pressure_max, a.recovery, a.displaced
-
-
-def _grid_bytes(a: LaunchArguments) -> int:
-    """The bytes of the grids a fused pass reads (all of them, whatever part its windows cover)."""
-    return sum(grid.size * 4 for grid in _grids_read(a))  # float32 and int32
 
 
 def _writes_what_it_reads(a: LaunchArguments, out: LaunchArguments) -> bool:
