@@ -108,6 +108,14 @@ class Backend(abc.ABC):
     def resultants(self):
         return make_resultants(self.ops)
 
+    @staticmethod
+    def pointwise_arity(name: str, arrays) -> int:
+        """The number of arrays ``pointwise`` of ``name`` takes, checked against those given."""
+        arity = {**POINTWISE_LAWS, **POINTWISE_BODIES}[name]
+        if len(arrays) != arity:
+            raise ValueError(f"{name} takes {arity} arrays")
+        return arity
+
     def pointwise_function(self, name: str):
         """The compiled function a ``pointwise`` shell maps: a law, a wheel-level relation or a per-cell body."""
         if name in RESULTANT_FUNCTIONS:

@@ -16,7 +16,7 @@ import numpy as np
 
 from terrasim.errors import BackendUnavailableError
 from terrasim.kernels import layout as L
-from terrasim.kernels.backends.base import POINTWISE_BODIES, POINTWISE_LAWS, Backend, LaunchArguments
+from terrasim.kernels.backends.base import Backend, LaunchArguments
 from terrasim.kernels.backends.base import reduction_start as _reduction_start
 from terrasim.kernels.backends.multisection import DeviceSolver
 from terrasim.kernels.backends.polynomial_atan2 import make_atan2
@@ -441,9 +441,7 @@ class TaichiBackend(Backend):
                       out.pressure_max, out.recovery, out.displaced, count_y, count_x, lanes, sums)
 
     def pointwise(self, law, *arrays):
-        arity = {**POINTWISE_LAWS, **POINTWISE_BODIES}[law]
-        if len(arrays) != arity:
-            raise ValueError(f"{law} takes {arity} arrays")
+        arity = self.pointwise_arity(law, arrays)
         inputs = [self.from_numpy(np.asarray(a, dtype=np.float32).reshape(-1)) for a in arrays]
         out = self.zeros(inputs[0].shape)
         function = self.pointwise_function(law)
