@@ -72,13 +72,13 @@ KERNEL_OPTIONS = {"fast_math": FAST_MATH, "lineinfo": os.environ.get("TERRASIM_W
 # them (``gpu_session.sh walks`` compares).
 STRIP_CONTACT = int(os.environ.get("TERRASIM_WARP_STRIP_CONTACT", 1))
 STRIP_FUSED = int(os.environ.get("TERRASIM_WARP_STRIP_FUSED", -1))
-# Registers a thread may use in the stress evaluation, the fused pass and the soil update (CUDA's __maxnreg__): 128
-# for the two reductions and the split fused pass's boxed launch, so 16 warps fit an SM (4 blocks of 128 threads, 8
-# of 64; ptxas's own choice sways between 124 and 152 as the code around the cell loop changes; the fused pass spills
-# 8 bytes at 128, ``python -m benchmarks ptx``: the cap made it 1.06x faster on an H100; 96 and 80 spill 148 and 296 bytes and ran it
-# 0.87x and 0.72x), and 72 for the soil update: 7 blocks an SM for the split fused pass's first launch, which takes
-# 76 uncapped and spills 40 bytes at 64 (its box's tile reductions and guard), while the plain soil update keeps its
-# own 64 under it. TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED / _BOXED / _RUT set them, 0 leaves them to the
+# Registers a thread may use in the stress evaluation, the fused pass and the soil update (CUDA's __maxnreg__): 128 for
+# the two reductions and the split fused pass's boxed launch, so 16 warps fit an SM (4 blocks of 128 threads, 8 of 64;
+# ptxas's own choice sways between 124 and 152 as the code around the cell loop changes; the fused pass spills 8 bytes
+# at 128, ``python -m benchmarks ptx``: the cap made it 1.06x faster on an H100; 96 and 80 spill 148 and 296 bytes and
+# ran it 0.87x and 0.72x), and 72 for the soil update: 7 blocks an SM for the split fused pass's first launch, which
+# takes 76 uncapped and spills 40 bytes at 64 (its box's tile reductions and guard), while the plain soil update keeps
+# its own 64 under it. TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED / _BOXED / _RUT set them, 0 leaves them to the
 # compiler (which took 96 for the stress evaluation at ca6ca6a: time both).
 MAX_REGISTERS_CONTACT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_CONTACT", 128)) or None
 MAX_REGISTERS_FUSED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_FUSED", 128)) or None
