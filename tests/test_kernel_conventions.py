@@ -98,3 +98,51 @@ def test_warp_band_walk_visits_each_cell_once():
         assert sorted(cells) == list(range(count_y * count_x)), (lo, hi)
         band = (hi - lo) * count_y
         assert np.all((columns.numpy()[:band] >= lo) & (columns.numpy()[:band] < hi)), (lo, hi)
+
+
+def test_warp_index_helpers_are_the_divisions_they_replace():
+    """Warp's shells skip integer divisions where they can: a thread's next cell a block's width on
+    (``_step_along_rows``, up to several rows' wraps a step) and a world's row of an array (``_world_row``: 0 for a
+    shared array, w for one with a row a world, the modulo otherwise) give divmod's and the modulo's values."""
+    import numpy as np
+    import warp as wp
+
+    from terrasim.kernels.backends import warp_backend
+
+    @wp.kernel
+    def walk(start: int, step: int, count_x: int, rows: wp.array(dtype=int), columns: wp.array(dtype=int)):
+        trip = wp.tid()
+        jj, ii = warp_backend._divide(start, count_x)
+        for _ in range(trip):
+            jj, ii = warp_backend._step_along_rows(jj, ii, step, count_x)
+        rows[trip] = jj
+        columns[trip] = ii
+
+    @wp.kernel
+    def world_rows(counts: wp.array(dtype=int), rows: wp.array2d(dtype=int)):
+        w, c = wp.tid()
+        rows[w, c] = warp_backend._world_row(w, counts[c])
+
+    trips = 12
+    for start, step, count_x in ((0, 1, 7), (5, 64, 103), (37, 128, 37), (3, 300, 7), (0, 64, 64)):
+        rows, columns = (wp.zeros(trips, dtype=int, device="cpu") for _ in range(2))
+        wp.launch(walk, dim=trips, inputs=[start, step, count_x, rows, columns], device="cpu")
+        expected = np.divmod(start + step * np.arange(trips), count_x)
+        assert np.array_equal(rows.numpy(), expected[0]) and np.array_equal(columns.numpy(), expected[1])
+    counts = np.array([1, 3, 16, 40, 41, 1000])
+    rows = wp.zeros((40, counts.size), dtype=int, device="cpu")
+    wp.launch(world_rows, dim=rows.shape, inputs=[wp.array(counts, dtype=int, device="cpu"), rows], device="cpu")
+    assert np.array_equal(rows.numpy(), np.arange(40)[:, None] % counts[None, :])
+
+
+def test_warp_cuda_blocks_are_whole_warps():
+    """The reductions' shares are reduced a warp at a time by shuffles (``_warp_sum``), with every lane of the warp
+    taking part: a CUDA block size that is not a whole number of warps is refused, naming its setting."""
+    import pytest
+
+    from terrasim.kernels.backends import warp_backend
+
+    assert warp_backend._check_block_dims({"contact": 64, "split": 32}) == {"contact": 64, "split": 32}
+    for threads in (16, 48, 2048):
+        with pytest.raises(ValueError, match=f"TERRASIM_WARP_BLOCK_DIM_SPLIT={threads}"):
+            warp_backend._check_block_dims({"contact": 64, "split": threads})

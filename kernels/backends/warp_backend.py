@@ -1,9 +1,9 @@
 """The NVIDIA Warp backend (the default): float32 arrays on ``cpu`` or ``cuda:N``; shells of a few lines each.
 
-Reductions are block-level: each block of threads reduces its share of a world's window with ``tile_sum`` /
-``tile_reduce`` and writes one value per block, folded in block order by a second launch (no atomics: the same
-solve gives the same bits). On the CPU a block is one thread looping over its cells; on CUDA a small problem takes
-small shares, so that it still spreads over the SMs. Cells ``cell_may_touch`` rules out skip the stress evaluation.
+Reductions are warp-level: each warp of a block reduces its share of a world's window by shuffles and writes one
+value per warp, folded in a fixed order by a second launch (no atomics: the same solve gives the same bits). On the
+CPU a block is one thread looping over its cells; on CUDA a small problem takes small shares, so that it still
+spreads over the SMs. Cells ``cell_may_touch`` rules out skip the stress evaluation.
 A wheel solve runs entirely on the device (``WarpDeviceSolver``, multisection), captured once as a CUDA graph.
 """
 
@@ -36,7 +36,9 @@ CELLS_PER_BLOCK = int(os.environ.get("TERRASIM_WARP_CELLS_PER_BLOCK", 2048))
 # The soil update reduces nothing, so its share is only a matter of scheduling: on an H100 (one call, 77ff2c1),
 # against 2048 cells, shares of 1024 ran it 1.06x as fast at 4096 worlds (1.09x dense), 512 1.13x (1.16x), 256 and
 # 128 less (1.06x, 0.84x); the two reductions lost with shorter shares (cdc6a5f, 1024: stress evaluation 0.84x, fused
-# pass 0.94x). Any share gives the same bits. TERRASIM_WARP_CELLS_PER_BLOCK_RUT sets it.
+# pass 0.94x). Nsight Compute (stop 30, beside 512 in one call each) timed the split's soil update at 1024 cells 1.03x
+# on an H200, but at 1024 and 2048 cells 0.94x and 0.83x on an H100. Any share gives the same bits.
+# TERRASIM_WARP_CELLS_PER_BLOCK_RUT sets it.
 CELLS_PER_BLOCK_RUT = int(os.environ.get("TERRASIM_WARP_CELLS_PER_BLOCK_RUT", 512))
 BLOCK_DIM = int(os.environ.get("TERRASIM_WARP_BLOCK_DIM", 128))
 # Threads a block per launch: the stress evaluation ("contact", also the wheel solve's), the soil update ("rut"), the
@@ -77,9 +79,9 @@ STRIP_FUSED = int(os.environ.get("TERRASIM_WARP_STRIP_FUSED", -1))
 # ptxas's own choice sways between 124 and 152 as the code around the cell loop changes; the fused pass spills 8 bytes
 # at 128, ``python -m benchmarks ptx``: the cap made it 1.06x faster on an H100; 96 and 80 spill 148 and 296 bytes and
 # ran it 0.87x and 0.72x), and 72 for the soil update: 7 blocks an SM for the split fused pass's first launch, which
-# takes 76 uncapped and spills 40 bytes at 64 (its box's tile reductions and guard), while the plain soil update keeps
-# its own 64 under it. TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED / _BOXED / _RUT set them, 0 leaves them to the
-# compiler (which took 96 for the stress evaluation at ca6ca6a: time both).
+# took 76 uncapped and spilled 40 bytes at 64 (its box and guard); the plain soil update takes 72 too since its world
+# rows branch (64 before: ``_world_row``). TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED / _BOXED / _RUT set them, 0
+# leaves them to the compiler (which took 96 for the stress evaluation at ca6ca6a: time both).
 MAX_REGISTERS_CONTACT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_CONTACT", 128)) or None
 MAX_REGISTERS_FUSED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_FUSED", 128)) or None
 MAX_REGISTERS_BOXED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_BOXED", 128)) or None
@@ -109,12 +111,72 @@ def _divide(n: int, d: int):
 
 
 @wp.func
+def _step_along_rows(jj: int, ii: int, step: int, count_x: int):
+    """(row, column) ``step`` cells on in a row-by-row walk of rows ``count_x`` long: a thread's next cell, a step
+    of a block's threads on, without ``_divide`` (a row or two wraps at most: a block is about a row's length)."""
+    column = ii + step
+    row = jj
+    while column >= count_x:
+        column -= count_x
+        row += 1
+    return row, column
+
+
+@wp.func
 def _world_row(w: int, count: int) -> int:
-    # w % count once per thread (``world_of``), by ``_divide``: five modulos a thread, each a software division.
-    # (When it ran per cell, branching around it, as Taichi's ``_world_row`` does, took the fused pass from 173 to
-    # 211 registers and 1.33e10 to 9.0e9 cells/s on an H200.)
-    quotient, remainder = _divide(w, count)
-    return remainder
+    # w % count once per thread (``world_of``): an array is either shared by all worlds (count 1: row 0) or holds a
+    # row per world (w < count: row w), so the division (``_divide``) is only the fallback of any other count. The
+    # branches are the block's (w is): five divisions a thread cost the soil update 30 of its 366 warp instructions
+    # per 32 cells (Nsight Compute, H200, stop 30). (When it ran per cell, branching around a division, as Taichi's
+    # ``_world_row`` does, it took the fused pass from 173 to 211 registers and 1.33e10 to 9.0e9 cells/s, H200.)
+    row = w
+    if count == 1:
+        row = 0
+    elif w >= count:
+        quotient, remainder = _divide(w, count)
+        row = remainder
+    return row
+
+
+# A warp's 32 lanes reduced by CUDA's warp intrinsics: five shuffle steps a float (a lane's total in lane 0, added
+# in a fixed order, so the same bits every run), one REDUX an integer minimum (sm_80 on; shuffles before). They
+# replace Warp's tile reductions, which stage a block's values through shared memory with barriers: the split soil
+# update's box (four ``tile_min``) took 42 of its 408 warp instructions per 32 cells, the reductions' shares 14 of the
+# boxed stress evaluation's 234 (Nsight Compute, H200, stop 30). Every lane of the warp must take part (the blocks
+# are whole warps on CUDA: ``_check_block_dims``); on the CPU a block is one thread, its own total.
+def _warp_steps(step: str) -> str:
+    return "".join(f"    {step.format(offset=offset)}\n" for offset in (16, 8, 4, 2, 1))
+
+
+@wp.func_native("#if defined(__CUDA_ARCH__)\n" + _warp_steps("value += __shfl_xor_sync(0xffffffffu, value, {offset});")
+                + "#endif\nreturn value;")
+def _warp_sum(value: float) -> float:
+    ...
+
+
+@wp.func_native("#if defined(__CUDA_ARCH__)\n"
+                + _warp_steps("value = fmaxf(value, __shfl_xor_sync(0xffffffffu, value, {offset}));")
+                + "#endif\nreturn value;")
+def _warp_max(value: float) -> float:
+    ...
+
+
+@wp.func_native("#if defined(__CUDA_ARCH__) && __CUDA_ARCH__ >= 800\nreturn __reduce_min_sync(0xffffffffu, value);\n"
+                "#elif defined(__CUDA_ARCH__)\n"
+                + _warp_steps("value = min(value, __shfl_xor_sync(0xffffffffu, value, {offset}));")
+                + "#endif\nreturn value;")
+def _warp_min(value: int) -> int:
+    ...
+
+
+WARP_LANES = 32
+
+
+@wp.func
+def _warp_slot(block: int, lane: int) -> int:
+    """The reduction slot of the warp that ``lane`` of ``block`` belongs to: a block's warps each write their own
+    (one slot a block on the CPU, whose blocks are one thread)."""
+    return block * wp.max(wp.block_dim() // WARP_LANES, 1) + lane // WARP_LANES
 
 
 # A grid array's element (row, j, i) at its flat offset, in unsigned 32 bits: the row's start (row times the cells of
@@ -311,8 +373,8 @@ class WarpBackend(Backend):
         self.dtype = np.float32
         self.ops = OPS
         self._kernels = {}
-        self._partials = {}  # (worlds, blocks) -> the per-block shares of a reduction
-        self.block_dims = dict(BLOCK_DIMS) if self._device.is_cuda else dict.fromkeys(BLOCK_DIMS, 1)
+        self._partials = {}  # (worlds, slots) -> the per-warp shares of a reduction
+        self.block_dims = _check_block_dims(BLOCK_DIMS) if self._device.is_cuda else dict.fromkeys(BLOCK_DIMS, 1)
         # the CPU's one thread per block walks along x (its cache lines); CUDA takes STRIP_CONTACT and STRIP_FUSED
         self.strips = {"contact": STRIP_CONTACT, "fused": STRIP_FUSED} if self._device.is_cuda else \
             {"contact": 0, "fused": 0}
@@ -360,38 +422,33 @@ class WarpBackend(Backend):
         Column = OPS.vector_type(L.COLUMN_COUNT)
         sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
         Contribution = OPS.vector_type(count)
-        Sums, Maxima = OPS.vector_type(sums), OPS.vector_type(count - sums)
         World, WheelRow = OPS.index_vector_type(L.WORLD_COUNT), OPS.vector_type(L.WHEEL_COLUMNS)
 
         @wp.func
         def reduce_block(acc: Contribution, w: int, block: int, lane: int, partial: F3):
-            # the block's share, written to its own slot: ``finish_kernel`` folds the blocks in a fixed order, so a
-            # solve gives the same bits every time (float atomics would add in whatever order the blocks finish)
-            # (the sums and the maxima in tiles of their own: each reduction then runs over its own fields only)
-            summed = Sums()
+            # each warp's share (``_warp_sum``, ``_warp_max``), written by its first lane to a slot of its own:
+            # ``finish_kernel`` folds the slots in a fixed order, so a solve gives the same bits every time (float
+            # atomics would add in whatever order the blocks finish)
+            total = Contribution()
             for q in range(sums):
-                summed[q] = acc[q]
-            largest = Maxima()
+                total[q] = _warp_sum(acc[q])
             for q in range(sums, count):
-                largest[q - sums] = acc[q]
-            total = wp.tile_sum(wp.tile(summed), axis=1)
-            most = wp.tile_reduce(wp.max, wp.tile(largest), axis=1)
-            if lane == 0:
-                for q in range(sums):
-                    partial[w, block, q] = total[q]
-                for q in range(sums, count):
-                    partial[w, block, q] = most[q - sums]
+                total[q] = _warp_max(acc[q])
+            if lane % WARP_LANES == 0:
+                slot = _warp_slot(block, lane)
+                for q in range(count):
+                    partial[w, slot, q] = total[q]
 
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
         def finish_kernel(partial: F3, out: F2):
             # the world's resultants, written over whatever ``out`` held
             w, q = wp.tid()
             value = wp.where(q < sums, 0.0, L.NO_SURFACE)
-            for block in range(partial.shape[1]):
+            for slot in range(partial.shape[1]):
                 if q < sums:
-                    value = value + partial[w, block, q]
+                    value = value + partial[w, slot, q]
                 else:
-                    value = wp.max(value, partial[w, block, q])
+                    value = wp.max(value, partial[w, slot, q])
             out[w, q] = value
 
         @wp.func
@@ -448,11 +505,13 @@ class WarpBackend(Backend):
             lo, hi = walk_columns(band_contact, world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
                                   soil_table, height, sinkage_max, displaced)
             acc = start()
-            for k in range(first + lane, last, wp.block_dim()):
+            k = first + lane
+            while k < last:  # (a while loop: see the soil update's)
                 jj, ii = cell_at(k, count_y, count_x, strip, lo, hi)
                 column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
                                      sinkage_max, displaced)
                 acc = combine(acc, contribution(column, tyre, cell_size))
+                k += wp.block_dim()
             reduce_block(acc, w, block, lane, partial)
 
         @wp.func
@@ -463,12 +522,13 @@ class WarpBackend(Backend):
 
         @wp.func
         def merge_box(box: wp.vec4i, w: int, lane: int, boxes: I2):
-            # the block's box (a tile reduction a bound: 4 registers fewer than one of the vector, 76 a thread in
-            # all), merged into world w's by one atomic minimum a bound
-            for q in range(4):
-                least = wp.tile_min(wp.tile(box[q]))
-                if lane == 0:
-                    wp.atomic_min(boxes, w, q, least[0])
+            # the warp's box (``_warp_min`` a bound), merged into world w's by its first lane, one atomic minimum a
+            # bound, where any of its cells entered it (most warps of a window lie clear of the contact)
+            least = wp.vec4i(_warp_min(box[0]), _warp_min(box[1]), _warp_min(box[2]), _warp_min(box[3]))
+            if lane % WARP_LANES == 0:
+                if least[0] < BOX_EMPTY:
+                    for q in range(4):
+                        wp.atomic_min(boxes, w, q, least[q])
 
         def rut_kernel_for(bound: bool):
             # the soil update; where ``bound``, it also grows world w's row of ``boxes`` (``box_with``) over the
@@ -489,11 +549,16 @@ class WarpBackend(Backend):
                 world = world_of(w, height_initial, soil_index, soil_table, height, height_out, window)
                 tyre = wheel_of(w, wheel)
                 box = wp.vec4i(BOX_EMPTY, BOX_EMPTY, BOX_EMPTY, BOX_EMPTY)
+                # A thread's cells, a block's width apart, by ``_step_along_rows``; a while loop, not a range, whose
+                # run-time step Warp tests for its sign at every trip. (A cell past the window's last row, the
+                # prefetch's after a thread's last, reads the grids at the clamped cell: ``cell_index``.)
+                stride = wp.block_dim()
+                k = first + lane
+                jj, ii = _divide(k, count_x)
                 if prefetch_rut:  # the next cell's loads before this one's work (PREFETCH_RUT)
-                    jj, ii = _divide(wp.min(first + lane, last - 1), count_x)
                     loads, sid = cell_loads(world, jj, ii, height_initial, soil_index, height, sinkage_max, displaced)
-                    for k in range(first + lane, last, wp.block_dim()):
-                        jj_next, ii_next = _divide(wp.min(k + wp.block_dim(), last - 1), count_x)
+                    while k < last:
+                        jj_next, ii_next = _step_along_rows(jj, ii, stride, count_x)
                         loads_next, sid_next = cell_loads(world, jj_next, ii_next, height_initial, soil_index, height,
                                                           sinkage_max, displaced)
                         column = column_of(world, tyre, jj, ii, loads, sid, cell_size, height_initial, soil_table)
@@ -503,9 +568,9 @@ class WarpBackend(Backend):
                             if may_touch(column, tyre, cell_size) > 0.0:
                                 box = box_with(box, jj, ii)
                         jj, ii, loads, sid = jj_next, ii_next, loads_next, sid_next
+                        k += stride
                 else:
-                    for k in range(first + lane, last, wp.block_dim()):
-                        jj, ii = _divide(k, count_x)
+                    while k < last:
                         column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table,
                                              height, sinkage_max, displaced)
                         cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
@@ -513,6 +578,8 @@ class WarpBackend(Backend):
                         if bound:
                             if may_touch(column, tyre, cell_size) > 0.0:
                                 box = box_with(box, jj, ii)
+                        jj, ii = _step_along_rows(jj, ii, stride, count_x)
+                        k += stride
                 if bound:
                     merge_box(box, w, lane, boxes)
 
@@ -533,18 +600,23 @@ class WarpBackend(Backend):
             first_y = boxes[w, 2]
             width = wp.max(1 - boxes[w, 1] - first_x, 0)  # (an empty box: BOX_EMPTY both ways, no cell)
             cells = width * wp.max(1 - boxes[w, 3] - first_y, 0)
-            share = (cells + partial.shape[1] - 1) // partial.shape[1]
+            blocks = partial.shape[1] // wp.max(wp.block_dim() // WARP_LANES, 1)  # (its slots are a warp's)
+            share = (cells + blocks - 1) // blocks
             first = block * share
             last = wp.min(first + share, cells)
             world = world_of(w, height_initial, soil_index, soil_table, height, height, window)
             tyre = wheel_of(w, wheel)
             # what the cells outside the box add (a pressure and slippage of 0 to the maxima, as in the one pass)
             acc = combine(start(), no_contact())
-            for k in range(first + lane, last, wp.block_dim()):
-                row, rest = _divide(k, width)
+            stride = wp.block_dim()
+            k = first + lane
+            row, rest = _divide(k, wp.max(width, 1))
+            while k < last:  # (as the soil update's walk)
                 column = cell_column(world, tyre, first_y + row, first_x + rest, cell_size, height_initial,
                                      soil_index, soil_table, height, sinkage_max, displaced)
                 acc = combine(acc, contribution(column, tyre, cell_size))
+                row, rest = _step_along_rows(row, rest, stride, width)
+                k += stride
             reduce_block(acc, w, block, lane, partial)
 
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS,
@@ -566,7 +638,8 @@ class WarpBackend(Backend):
             if prefetch_fused:  # the next cell's loads before this one's work (PREFETCH_FUSED)
                 jj, ii = cell_at(wp.min(first + lane, last - 1), count_y, count_x, strip, lo, hi)
                 loads, sid = cell_loads(world, jj, ii, height_initial, soil_index, height, sinkage_max, displaced)
-                for k in range(first + lane, last, wp.block_dim()):
+                k = first + lane
+                while k < last:  # (a while loop: see the soil update's)
                     jj_next, ii_next = cell_at(wp.min(k + wp.block_dim(), last - 1), count_y, count_x, strip, lo, hi)
                     loads_next, sid_next = cell_loads(world, jj_next, ii_next, height_initial, soil_index, height,
                                                       sinkage_max, displaced)
@@ -576,14 +649,17 @@ class WarpBackend(Backend):
                                      recovery, height_out, sinkage_max_out, pressure_max_out, recovery_out,
                                      displaced_out)
                     jj, ii, loads, sid = jj_next, ii_next, loads_next, sid_next
+                    k += wp.block_dim()
             else:
-                for k in range(first + lane, last, wp.block_dim()):
+                k = first + lane
+                while k < last:
                     jj, ii = cell_at(k, count_y, count_x, strip, lo, hi)
                     column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table,
                                          height, sinkage_max, displaced)
                     acc = fused_cell(acc, column, world, tyre, jj, ii, cell_size, height_initial, pressure_max,
                                      recovery, height_out, sinkage_max_out, pressure_max_out, recovery_out,
                                      displaced_out)
+                    k += wp.block_dim()
             reduce_block(acc, w, block, lane, partial)
 
         self._kernels[key] = types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel,
@@ -626,10 +702,11 @@ class WarpBackend(Backend):
         strip = count_x if strip == 0 else (-1 if strip < 0 else min(strip, count_x))
         block_dim = self.block_dims[threads]
         cells_per_block, blocks = self._blocks(a, block_dim)
-        partial = self._partials.get((worlds, blocks))
+        slots = blocks * max(block_dim // WARP_LANES, 1)  # a slot a warp (``reduce_block``)
+        partial = self._partials.get((worlds, slots))
         if partial is None:  # kept: a captured graph reuses it, and allocation cannot happen inside a capture
-            partial = self._partials[(worlds, blocks)] = wp.zeros((worlds, blocks, L.CONTRIBUTION_COUNT),
-                                                                  dtype=wp.float32, device=self._device)
+            partial = self._partials[(worlds, slots)] = wp.zeros((worlds, slots, L.CONTRIBUTION_COUNT),
+                                                                 dtype=wp.float32, device=self._device)
         wp.launch_tiled(kernel, dim=(worlds, blocks), device=self._device,
                         inputs=inputs + [count_y, count_x, cells_per_block, strip],
                         outputs=[partial] + outputs, block_dim=block_dim)
@@ -782,6 +859,15 @@ class WarpBackend(Backend):
         inputs = [self.from_numpy(np.asarray(a, dtype=np.float32).reshape(-1)) for a in arrays]
         result = wp.map(self.pointwise_function(law), *inputs, device=self._device)
         return result.numpy().astype(float).reshape(np.shape(arrays[0]))
+
+
+def _check_block_dims(block_dims: dict) -> dict:
+    """The block sizes of the CUDA launches: whole warps, as the warp reductions need (``_warp_sum``)."""
+    for name, threads in block_dims.items():
+        if threads < WARP_LANES or threads % WARP_LANES or threads > 1024:
+            raise ValueError(f"TERRASIM_WARP_BLOCK_DIM_{name.upper()}={threads}: CUDA blocks of the Warp cell kernels "
+                             f"take a multiple of {WARP_LANES} threads, {WARP_LANES} to 1024")
+    return dict(block_dims)
 
 
 def _contiguous_grids(arrays) -> None:
