@@ -30,7 +30,7 @@ except ImportError as error:  # pragma: no cover - warp-lang is a required depen
 wp.config.log_level = wp.LOG_WARNING  # no start-up banner or module-load lines in the user's output
 
 # The most window cells one block reduces (16 per thread at 128 threads), and its threads: each thread works out its
-# world, wheel and band once and takes part in one block reduction, so fewer, longer shares spend less on those
+# world, wheel and band once and takes part in one warp reduction, so fewer, longer shares spend less on those
 # (TERRASIM_WARP_CELLS_PER_BLOCK / _BLOCK_DIM set them, to time).
 CELLS_PER_BLOCK = int(os.environ.get("TERRASIM_WARP_CELLS_PER_BLOCK", 2048))
 # The soil update reduces nothing, so its share is only a matter of scheduling: on an H100 (one call, 77ff2c1),
@@ -76,12 +76,13 @@ STRIP_CONTACT = int(os.environ.get("TERRASIM_WARP_STRIP_CONTACT", 1))
 STRIP_FUSED = int(os.environ.get("TERRASIM_WARP_STRIP_FUSED", -1))
 # Registers a thread may use in the stress evaluation, the fused pass and the soil update (CUDA's __maxnreg__): 128 for
 # the two reductions and the split fused pass's boxed launch, so 16 warps fit an SM (4 blocks of 128 threads, 8 of 64;
-# ptxas's own choice sways between 124 and 152 as the code around the cell loop changes; the fused pass spills 8 bytes
-# at 128, ``python -m benchmarks ptx``: the cap made it 1.06x faster on an H100; 96 and 80 spill 148 and 296 bytes and
-# ran it 0.87x and 0.72x), and 72 for the soil update: 7 blocks an SM for the split fused pass's first launch, which
-# took 76 uncapped and spilled 40 bytes at 64 (its box and guard); the plain soil update takes 72 too since its world
-# rows branch (64 before: ``_world_row``). TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED / _BOXED / _RUT set them, 0
-# leaves them to the compiler (which took 96 for the stress evaluation at ca6ca6a: time both).
+# ptxas's own choice sways between 124 and 158 as the code around the cell loop changes; the fused pass spills 52 bytes
+# at 128 since its reduction shuffles (8 before, stop 30), ``python -m benchmarks ptx``: the cap made it 1.06x faster on
+# an H100; 96 and 80 spill 148 and 296 bytes and ran it 0.87x and 0.72x), and 72 for the soil update: 7 blocks an SM for
+# the split fused pass's first launch, which took 76 uncapped and spilled 40 bytes at 64 (its box and guard; 80 uncapped
+# and 8 bytes spilled at 72 since stop 30's warp minima); the plain soil update takes 72 too since its world rows branch
+# (64 before: ``_world_row``). TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED / _BOXED / _RUT set them, 0 leaves them to
+# the compiler (which took 96 for the stress evaluation at ca6ca6a: time both).
 MAX_REGISTERS_CONTACT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_CONTACT", 128)) or None
 MAX_REGISTERS_FUSED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_FUSED", 128)) or None
 MAX_REGISTERS_BOXED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_BOXED", 128)) or None
@@ -113,7 +114,8 @@ def _divide(n: int, d: int):
 @wp.func
 def _step_along_rows(jj: int, ii: int, step: int, count_x: int):
     """(row, column) ``step`` cells on in a row-by-row walk of rows ``count_x`` long: a thread's next cell, a step
-    of a block's threads on, without ``_divide`` (a row or two wraps at most: a block is about a row's length)."""
+    of a block's threads on, without ``_divide`` (a wrap a row: one or two for a window, whose rows are about a
+    block long; two or three for a box ~26 columns wide in blocks of 64)."""
     column = ii + step
     row = jj
     while column >= count_x:
@@ -695,8 +697,8 @@ class WarpBackend(Backend):
     def _tiled_launch(self, kernels, kernel, a: LaunchArguments, inputs: list, sums, outputs: list,
                       walk: str, threads: str) -> None:
         """A block-reduced launch over each world's window, (worlds, blocks per world) blocks of
-        ``self.block_dims[threads]`` threads, each block's share into a slot of its own, then folded into ``sums`` in
-        block order. ``walk`` names the kernel's strip width in ``self.strips``."""
+        ``self.block_dims[threads]`` threads, each warp's share into a slot of its own (block-major, warp-minor),
+        then folded into ``sums`` in slot order. ``walk`` names the kernel's strip width in ``self.strips``."""
         worlds, count_y, count_x = a.window_shape
         strip = self.strips[walk]
         strip = count_x if strip == 0 else (-1 if strip < 0 else min(strip, count_x))
@@ -865,8 +867,9 @@ def _check_block_dims(block_dims: dict) -> dict:
     """The block sizes of the CUDA launches: whole warps, as the warp reductions need (``_warp_sum``)."""
     for name, threads in block_dims.items():
         if threads < WARP_LANES or threads % WARP_LANES or threads > 1024:
-            raise ValueError(f"TERRASIM_WARP_BLOCK_DIM_{name.upper()}={threads}: CUDA blocks of the Warp cell kernels "
-                             f"take a multiple of {WARP_LANES} threads, {WARP_LANES} to 1024")
+            raise ValueError(f"TERRASIM_WARP_BLOCK_DIM_{name.upper()}={threads} (or TERRASIM_WARP_BLOCK_DIM, its "
+                             f"default): CUDA blocks of the Warp cell kernels take a multiple of {WARP_LANES} "
+                             f"threads, {WARP_LANES} to 1024")
     return dict(block_dims)
 
 
