@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # One GPU session on the lent device machine (see README "GPU"): install the carried wheels, then run the part named
 # by $1 (tests [limit] [paths under the repo], bench [limit], roofline [limit] [backends] [tag], baseline DIR [limit]
-# [backends], no-fast-math [limit], walks, fused-split [limits], profile [limit], source [limit] [kernels],
-# variants LIMIT SETTINGS..., contact-share [limit] [backends] or extra [limits]) with its output under $OUT. Each
-# step has its own time limit so a call returns its files.
+# [backends], no-fast-math [limit], walks, fused-split [limits], profile [limit], kernel-times TREE [SETTINGS...],
+# source [limit] [kernels], variants LIMIT SETTINGS..., contact-share [limit] [backends] or extra [limits]) with its
+# output under $OUT. Each step has its own time limit so a call returns its files.
 # The wheels (the machine has no package registry): `../shared/tools/gpu-wheels taichi==1.7.4 warp-lang==1.20.1 dill
 # colorama rich markdown-it-py mdurl pygments trimesh opencv-python-headless pydantic pydantic-core annotated-types
 # typing-inspection typing-extensions pytest-timeout` here, then one call a folder, back to back, each carrying its
@@ -118,7 +118,8 @@ for m in ('cv2', 'pydantic', 'scipy', 'pandas', 'pyarrow', 'matplotlib', 'trimes
     # "range_for"; its stress and fused kernels each run a second, the fold: 5 launches a round, 3 in Warp)
     export PYTHONPATH=/tmp/site:$R
     for backend in warp taichi; do
-      launches=3; names="contact|rut|fused"
+      # (Warp: the stress evaluation, the soil update, then the fused pass, split by default at 4096 worlds)
+      launches=4; names="contact|rut|fused|boxed"
       [ $backend = taichi ] && launches=5 && names="(contact|rut|fused).*range_for"
       timeout "${2:-150}" /usr/local/cuda/bin/ncu --section SpeedOfLight --section Occupancy --section LaunchStats \
         --section ComputeWorkloadAnalysis --section WarpStateStats --section MemoryWorkloadAnalysis \
@@ -127,6 +128,26 @@ for m in ('cv2', 'pydantic', 'scipy', 'pandas', 'pyarrow', 'matplotlib', 'trimes
         python3 -m benchmarks.kernel_probe $backend cuda:0 4096 > "$OUT/ncu_$backend.txt" 2>&1
       grep -E "^  [a-z_]|Duration|Throughput|Registers|Achieved Occ|Theoretical Occ|Warp Cycles|Issued Ipc|Block Size|Grid Size|Executed Ipc|Stall|Local|Executed Instructions  " "$OUT/ncu_$backend.txt" | cut -c1-140 | head -90
     done ;;
+  kernel-times)
+    # Nsight Compute's duration (locked clocks) and instructions of each Warp cell kernel (``benchmarks.kernel_times``),
+    # for the tree in $2 ("." this one, else a folder of an older commit: git archive COMMIT | tar -x -C DIR) under
+    # each of the TERRASIM_* settings in $3... ("" = the defaults): steadier than wall times for comparing changes
+    name=$(basename "$2"); B=/tmp/site
+    if [ "$2" != "." ]; then
+      B=/tmp/site_$name
+      ls $B >/dev/null 2>&1 || python3 -m pip install -q --no-index --no-deps --no-build-isolation --target $B \
+        "$R/$2" > /dev/null 2>&1
+    fi
+    metrics=gpu__time_duration.sum,smsp__inst_executed.sum,sm__warps_active.avg.pct_of_peak_sustained_active
+    tree=$2; shift 2; [ $# -eq 0 ] && set -- ""
+    for settings in "$@"; do
+      echo "## $tree ${settings:-defaults}" | tee -a "$OUT/kernel_times.txt"
+      env $settings PYTHONPATH=$B:/tmp/site:$R timeout 150 /usr/local/cuda/bin/ncu --csv \
+        --metrics $metrics,launch__registers_per_thread -k regex:"contact|rut|boxed|fused" \
+        python3 -m benchmarks.kernel_probe warp cuda:0 4096 > "$OUT/ncu.csv" 2> "$OUT/ncu.err"
+      (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.kernel_times "$OUT/ncu.csv") | tee -a "$OUT/kernel_times.txt"
+    done
+    rm -f "$OUT/ncu.csv" ;;
   source)
     # Nsight Compute's source counters of Warp's cell kernels (instructions executed and thread instructions per SASS
     # instruction, with the CUDA line each came from: lineinfo on), one launch each, and the generated CUDA files, whose

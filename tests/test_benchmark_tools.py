@@ -1,0 +1,30 @@
+"""The benchmark tools' parsers: what they read from a profiler's output is what it reported."""
+
+from __future__ import annotations
+
+
+def test_kernel_times_takes_each_kernels_last_launch():
+    """``benchmarks.kernel_times`` reads ncu's CSV (one row a launch and metric, numbers with thousands separators):
+    each kernel's last launch, its hash and suffix dropped, its instructions per 32 cells of the launch."""
+    from benchmarks.kernel_times import METRICS, summarise
+
+    header = ["ID", "Process ID", "Process Name", "Host Name", "Kernel Name", "Context", "Stream", "Block Size",
+              "Grid Size", "Device", "CC", "Section Name", "Metric Name", "Metric Unit", "Metric Value"]
+
+    def row(launch, kernel, metric, value):
+        return [str(launch), "1", "python3", "host", kernel, "1", "7", "(64, 1, 1)", "(8192, 1, 1)", "0", "9.0", "",
+                metric, "", value]
+
+    values = {0: ("1,000,000", "12,800", "40.5", "72"), 1: ("2,000,000", "25,600", "41.0", "72")}
+    lines = [header]
+    for launch, numbers in values.items():
+        for metric, value in zip(METRICS, numbers):
+            lines.append(row(launch, "bounding_rut_kernel_e36cbccc_cuda_kernel_forward", metric, value))
+    for metric, value in zip(METRICS, ("500,000", "6,400", "20.0", "123")):
+        lines.append(row(2, "WarpBackend__kernels__locals__boxed_kernel_66b6a713_cuda_kernel_forward", metric, value))
+    text = [",".join(f'"{cell}"' for cell in line) for line in lines]
+    table = summarise(text, cells=3200)
+    assert set(table) == {"bounding_rut_kernel", "boxed_kernel"}
+    assert table["bounding_rut_kernel"] == {"microseconds": 2000.0, "instructions per 32 cells": 256.0,
+                                            "active warps %": 41.0, "registers": 72.0}
+    assert table["boxed_kernel"]["microseconds"] == 500.0 and table["boxed_kernel"]["registers"] == 123.0
