@@ -14,8 +14,6 @@ from __future__ import annotations
 import csv
 import sys
 
-from benchmarks.source_profile import PROBE_CELLS
-
 METRICS = ("gpu__time_duration.sum", "smsp__inst_executed.sum", "sm__warps_active.avg.pct_of_peak_sustained_active",
            "launch__registers_per_thread")
 
@@ -29,7 +27,7 @@ def _kernel(name: str) -> str:
     return name.split("_cuda_kernel")[0].rsplit("_", 1)[0].split("__locals__")[-1]
 
 
-def summarise(lines, cells: int = PROBE_CELLS) -> dict[str, dict[str, float]]:
+def summarise(lines, cells: int) -> dict[str, dict[str, float]]:
     """kernel -> its last launch's metrics, from ncu's CSV rows (one row a launch and metric)."""
     rows = [row for row in csv.reader(lines) if len(row) > 10]
     if not rows:
@@ -47,6 +45,8 @@ def summarise(lines, cells: int = PROBE_CELLS) -> dict[str, dict[str, float]]:
 
 
 def main(argv: list[str]) -> int:
+    from benchmarks.source_profile import PROBE_CELLS
+
     cells = int(argv[1]) if len(argv) > 1 else PROBE_CELLS
     with open(argv[0], newline="") as handle:
         table = summarise(handle, cells)

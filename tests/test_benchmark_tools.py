@@ -1,12 +1,27 @@
-"""The benchmark tools' parsers: what they read from a profiler's output is what it reported."""
+"""The benchmark tools' parsers: what they read from a profiler's output is what it reported.
+
+``benchmarks/`` is a folder of the checkout, not of the installed package (CI tests the installed one), so the
+tools are loaded from their files."""
 
 from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+
+def _tool(name: str):
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"benchmark_tool_{name}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def test_kernel_times_takes_each_kernels_last_launch():
     """``benchmarks.kernel_times`` reads ncu's CSV (one row a launch and metric, numbers with thousands separators):
     each kernel's last launch, its hash and suffix dropped, its instructions per 32 cells of the launch."""
-    from benchmarks.kernel_times import METRICS, summarise
+    tool = _tool("kernel_times")
+    METRICS, summarise = tool.METRICS, tool.summarise
 
     header = ["ID", "Process ID", "Process Name", "Host Name", "Kernel Name", "Context", "Stream", "Block Size",
               "Grid Size", "Device", "CC", "Section Name", "Metric Name", "Metric Unit", "Metric Value"]
