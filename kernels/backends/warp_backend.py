@@ -7,6 +7,7 @@ spreads over the SMs. Cells ``cell_may_touch`` rules out skip the stress evaluat
 A wheel solve runs entirely on the device (``WarpDeviceSolver``, multisection), captured once as a CUDA graph.
 """
 
+import math
 import os
 import types
 
@@ -767,7 +768,7 @@ class WarpBackend(Backend):
             # have written by then, and the split's second launch would read the state the first one wrote.)
             self.launch_contact(a, samples, sums)
             self.leave_rut(a, out, samples)
-        elif splits_fused_pass(self.split_fused, self._device.is_cuda, int(np.prod(a.window_shape))):  # SPLIT_FUSED
+        elif splits_fused_pass(self.split_fused, self._device.is_cuda, math.prod(a.window_shape)):  # SPLIT_FUSED
             boxes = self._boxes_for(a.window_shape[0])
             self._launch_rut(kernels.bounding_rut, a, out, boxes, "split")
             self._tiled_launch(kernels, kernels.boxed, a, self._state_inputs(a, rut=False), sums, [boxes], "fused",
@@ -885,15 +886,10 @@ def _contiguous_grids(arrays) -> None:
                              f"take fewer than 2**32 (split the worlds into batches)")
 
 
-def _grids_read(a: LaunchArguments) -> tuple:
-    """The grids a fused pass (and the soil update) reads."""
-    return a.height_initial, a.soil_index, a.height, a.sinkage_max, a.pressure_max, a.recovery, a.displaced
-
-
 def _writes_what_it_reads(a: LaunchArguments, out: LaunchArguments) -> bool:
     """Whether the soil update of ``a`` would write into memory it reads (an update in place, or views that overlap):
     the grids' byte ranges, compared."""
-    read = _grids_read(a)
+    read = (a.height_initial, a.soil_index, a.height, a.sinkage_max, a.pressure_max, a.recovery, a.displaced)
     written = (out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced)
     return any(w.ptr < r.ptr + r.capacity and r.ptr < w.ptr + w.capacity for w in written for r in read)
 
