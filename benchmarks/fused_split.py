@@ -2,11 +2,13 @@
 run, with the soil update alone and the device's copy bandwidth: the roofline's 4096 worlds (1024 on the CPU or with
 ``--quick``) driven and braked, and its dense terrain (``roofline.sizes``). The two ways alternate, three rounds
 each, so that a clock or thermal drift during the run falls on both; each round is the median of its repeats, and the
-row keeps the median of the rounds."""
+row keeps the median of the rounds. Each way's row gives its host time too (its launches queued, the device's work
+not waited for)."""
 
 from __future__ import annotations
 
 import statistics
+import time
 
 import numpy as np
 
@@ -48,13 +50,16 @@ def run(quick: bool = False, devices=("cpu", "cuda:0")) -> list[dict]:
         for label, a, out in cases:
             cells = a.window_shape[0] * a.window_shape[1] * a.window_shape[2]
             sums = backend.from_numpy(reduction_start(a.window_shape[0]))
-            times = {"soil update": [], "fused, one pass": [], "fused, split": []}
+            ways = {"fused, one pass": False, "fused, split": True}
+            times = {way: [] for way in ["soil update", *ways]}
+            host = {way: [] for way in ways}
             setting = backend.split_fused  # put back after the case: the default decides by the grids' size
             for _ in range(ROUNDS):
-                for way, split in (("fused, one pass", False), ("fused, split", True)):
+                for way, split in ways.items():
                     backend.split_fused = split
                     times[way].append(median_time(lambda: backend.launch_fused(a, out, 2, sums), repeats=repeats,
                                                   sync=backend.synchronize))
+                    host[way].append(_host_time(lambda: backend.launch_fused(a, out, 2, sums), backend, repeats))
                 times["soil update"].append(median_time(lambda: backend.leave_rut(a, out, 2), repeats=repeats,
                                                         sync=backend.synchronize))
             backend.split_fused = setting
@@ -65,8 +70,21 @@ def run(quick: bool = False, devices=("cpu", "cuda:0")) -> list[dict]:
                              "device": device_name, "cells": cells, "seconds": seconds,
                              "cells_per_second": cells / seconds, "bytes_per_cell": moved,
                              "fraction_of_copy": moved * cells / seconds / bandwidth,
+                             "host_seconds": statistics.median(host[way]) if way in host else None,
                              "rounds_ms": " ".join(f"{1e3 * s:.3f}" for s in samples)})
             rows.append({"suite": "fused-split", "case": f"split / one pass (speed), {label}", "backend": backend.name,
                          "device": device_name,
                          "ratio": statistics.median(times["fused, one pass"]) / statistics.median(times["fused, split"])})
     return rows
+
+
+def _host_time(call, backend, repeats: int) -> float:
+    """The median host time of ``call()`` alone (its launches queued, the device synchronised outside the clock)."""
+    samples = []
+    for _ in range(repeats):
+        backend.synchronize()
+        begin = time.perf_counter()
+        call()
+        samples.append(time.perf_counter() - begin)
+    backend.synchronize()
+    return statistics.median(samples)

@@ -185,7 +185,8 @@ for m in ('cv2', 'pydantic', 'scipy', 'pandas', 'pyarrow', 'matplotlib', 'trimes
     # split's among them) on CUDA; $2, $3: their limits
     export PYTHONPATH=/tmp/site:$R
     timeout "${2:-200}" python3 -m benchmarks fused-split --devices cuda:0 --out "$OUT/fused_split" \
-      > "$OUT/fused_split.txt" 2>&1; tail -24 "$OUT/fused_split.txt"
+      > "$OUT/fused_split.txt" 2>&1
+    (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$OUT/fused_split") | tee "$OUT/fused_split_summary.txt"
     TERRASIM_TEST_BACKENDS=numpy,warp-cpu,warp-cuda timeout "${3:-150}" python3 -m pytest -q -n 8 -p no:cacheprovider \
       --rootdir="$R" -c "$R/pyproject.toml" "$R/tests/test_contact_guard.py" > "$OUT/tests_guard.txt" 2>&1
     tail -4 "$OUT/tests_guard.txt" ;;

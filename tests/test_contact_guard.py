@@ -206,6 +206,8 @@ def test_warp_split_fused_pass_is_the_one_pass(backend, front_soil, paper_wheel,
                 runs = []
                 for split in (False, True):
                     backend.split_fused = split
+                    for partial in backend._partials.values():  # no share of an earlier pass stands in for a world's
+                        partial.fill_(float("nan"))
                     out = a.with_state(state_for_worlds(backend, state, worlds))
                     sums = backend.contact_and_leave_rut(a, out, 2)
                     runs.append([sums] + [backend.to_numpy(x) for x in (

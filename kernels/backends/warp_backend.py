@@ -7,6 +7,7 @@ spreads over the SMs. Cells ``cell_may_touch`` rules out skip the stress evaluat
 A wheel solve runs entirely on the device (``WarpDeviceSolver``, multisection), captured once as a CUDA graph.
 """
 
+import collections
 import math
 import os
 import types
@@ -41,6 +42,10 @@ CELLS_PER_BLOCK = int(os.environ.get("TERRASIM_WARP_CELLS_PER_BLOCK", 2048))
 # on an H200, but at 1024 and 2048 cells 0.94x and 0.83x on an H100. Any share gives the same bits.
 # TERRASIM_WARP_CELLS_PER_BLOCK_RUT sets it.
 CELLS_PER_BLOCK_RUT = int(os.environ.get("TERRASIM_WARP_CELLS_PER_BLOCK_RUT", 512))
+# The split fused pass's stress evaluation walks a box of about a quarter of a window: its share is the window's, so
+# 4096 is one block a world of the benchmarks' 103 x 37 windows. Nsight Compute (H100, stop 30) timed that launch at
+# 162 against 174 us with 2048. TERRASIM_WARP_CELLS_PER_BLOCK_BOXED sets it.
+CELLS_PER_BLOCK_BOXED = int(os.environ.get("TERRASIM_WARP_CELLS_PER_BLOCK_BOXED", 4096))
 BLOCK_DIM = int(os.environ.get("TERRASIM_WARP_BLOCK_DIM", 128))
 # Threads a block per launch: the stress evaluation ("contact", also the wheel solve's), the soil update ("rut"), the
 # fused pass ("fused") and the split fused pass's two launches ("split"). Blocks of 64 against 128, each timed beside
@@ -286,7 +291,9 @@ PREFETCH_FUSED = os.environ.get("TERRASIM_WARP_PREFETCH_FUSED", "0") != "0"
 # split ran 1.10x the one pass on the dense 8192 x 8192 terrain but 0.97x at 4096 worlds, both launches in blocks of
 # 128 threads. In blocks of 64 (``BLOCK_DIMS["split"]``) it ran 1.18x the one pass dense and 1.04x at 4096 worlds
 # (H200, one call, stop 29: 3.00e10 against 2.54e10 and 2.87e10 cells/s), but 0.64x on one wheel's 3811 cells, where
-# two launches and the boxes' reset cost more than they save. So by default ("auto") it runs on CUDA where the pass
+# two launches and the boxes' reset cost more than they save. The worlds in chunks, each chunk's stress evaluation on
+# a second stream beside the next chunk's soil update, did not pay (H200, one call, stop 31, against one chunk at 4096
+# worlds: 2 chunks 0.97x; 4 and 8 chunks 0.92x and 0.83x with that stream at high priority, 0.96x and 0.96x without). So by default ("auto") it runs on CUDA where the pass
 # walks more than ``SPLIT_FUSED_MIN_CELLS`` window cells (2**20; between 3811 and 1.6e7 the crossover was not
 # timed), and never on the CPU, where a block is one thread (0.77-0.95x across stops). TERRASIM_WARP_SPLIT_FUSED =
 # auto / 0 / 1 and TERRASIM_WARP_SPLIT_FUSED_MIN_CELLS set them.
@@ -309,6 +316,14 @@ def splits_fused_pass(setting, is_cuda: bool, cells: int) -> bool:
     if setting == "auto":
         return is_cuda and cells > SPLIT_FUSED_MIN_CELLS
     return bool(setting)
+
+# Recorded launches kept for replay (``_launch``): packing a cell kernel's ~20 arguments took about 45 us of host
+# time a launch on the GPU machine, replaying a recorded one takes a few: the split fused pass's host time fell from
+# 196 us (four launches, H100, stop 30) to 46 us (three, H200, stop 31; ``python -m benchmarks fused-split``). A call
+# waited on at once (a root finder's round, a benchmark's) pays its first launch's host time in full. A root finder's
+# rounds repeat their launches (``GridWheel._arguments`` keeps its tables), so they replay. The kept launches hold
+# no array (``_launch``). TERRASIM_WARP_LAUNCH_CACHE sets how many are kept (0: none).
+LAUNCH_CACHE = int(os.environ.get("TERRASIM_WARP_LAUNCH_CACHE", 32))
 
 # A box no cell has entered (``_boxes_for``): each of its four bounds grows by a min (see ``box_with``).
 BOX_EMPTY = 1 << 29
@@ -376,6 +391,7 @@ class WarpBackend(Backend):
         self.dtype = np.float32
         self.ops = OPS
         self._kernels = {}
+        self._launches = collections.OrderedDict()  # recorded launches, the latest last (``_launch``)
         self._partials = {}  # (worlds, slots) -> the per-warp shares of a reduction
         self.block_dims = _check_block_dims(BLOCK_DIMS) if self._device.is_cuda else dict.fromkeys(BLOCK_DIMS, 1)
         # the CPU's one thread per block walks along x (its cache lines); CUDA takes STRIP_CONTACT and STRIP_FUSED
@@ -443,9 +459,12 @@ class WarpBackend(Backend):
                     partial[w, slot, q] = total[q]
 
         @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
-        def finish_kernel(partial: F3, out: F2):
-            # the world's resultants, written over whatever ``out`` held
+        def finish_kernel(partial: F3, out: F2, boxes: I2, empty_boxes: int):
+            # the world's resultants, written over whatever ``out`` held; where ``empty_boxes``, the split pass's
+            # boxes emptied after their last read (``_boxes_for``)
             w, q = wp.tid()
+            if empty_boxes != 0 and q < 4:
+                boxes[w, q] = BOX_EMPTY
             value = wp.where(q < sums, 0.0, L.NO_SURFACE)
             for slot in range(partial.shape[1]):
                 if q < sums:
@@ -700,21 +719,53 @@ class WarpBackend(Backend):
         """A block-reduced launch over each world's window, (worlds, blocks per world) blocks of
         ``self.block_dims[threads]`` threads, each warp's share into a slot of its own (block-major, warp-minor),
         then folded into ``sums`` in slot order. ``walk`` names the kernel's strip width in ``self.strips``."""
+        block_dim, blocks, shape, partial = self._reduction_shape(a, walk, threads)
+        self._launch(kernel, (a.window_shape[0], blocks), inputs + shape + [partial] + outputs, block_dim=block_dim)
+        self._finish(kernels, partial, sums)
+
+    def _reduction_shape(self, a: LaunchArguments, walk: str, threads: str, most: int = CELLS_PER_BLOCK):
+        """(threads a block, blocks a world, the kernel's window arguments (count_y, count_x, cells_per_block,
+        strip), the partials) of a block-reduced launch (``_tiled_launch``) of shares of at most ``most`` cells."""
         worlds, count_y, count_x = a.window_shape
         strip = self.strips[walk]
         strip = count_x if strip == 0 else (-1 if strip < 0 else min(strip, count_x))
         block_dim = self.block_dims[threads]
-        cells_per_block, blocks = self._blocks(a, block_dim)
+        cells_per_block, blocks = self._blocks(a, block_dim, most)
         slots = blocks * max(block_dim // WARP_LANES, 1)  # a slot a warp (``reduce_block``)
         partial = self._partials.get((worlds, slots))
         if partial is None:  # kept: a captured graph reuses it, and allocation cannot happen inside a capture
             partial = self._partials[(worlds, slots)] = wp.zeros((worlds, slots, L.CONTRIBUTION_COUNT),
                                                                  dtype=wp.float32, device=self._device)
-        wp.launch_tiled(kernel, dim=(worlds, blocks), device=self._device,
-                        inputs=inputs + [count_y, count_x, cells_per_block, strip],
-                        outputs=[partial] + outputs, block_dim=block_dim)
-        wp.launch(kernels.finish, dim=(worlds, L.CONTRIBUTION_COUNT), device=self._device, inputs=[partial],
-                  outputs=[sums])
+        return block_dim, blocks, [count_y, count_x, cells_per_block, strip], partial
+
+    def _finish(self, kernels, partial, sums, boxes=None) -> None:
+        """The fold of the reductions' shares into ``sums``; it empties ``boxes`` too, where given."""
+        empty = boxes is not None
+        self._launch(kernels.finish, (partial.shape[0], L.CONTRIBUTION_COUNT),
+                     [partial, sums, boxes if empty else self._boxes_for(1), int(empty)])
+
+    def _launch(self, kernel, dim: tuple, arguments: list, *, block_dim: int | None = None) -> None:
+        """``wp.launch`` of ``kernel`` (``wp.launch_tiled`` where ``block_dim`` is given) on the device's stream,
+        replayed from a recorded launch where one of the same kernel, shape and arguments was recorded
+        (LAUNCH_CACHE)."""
+        key = (kernel, dim, block_dim, _arguments_key(arguments))
+        launch = self._launches.get(key)
+        if launch is None:
+            if block_dim is None:
+                launch = wp.launch(kernel, dim=dim, inputs=arguments, device=self._device, record_cmd=True)
+            else:
+                launch = wp.launch_tiled(kernel, dim=dim, inputs=arguments, device=self._device, block_dim=block_dim,
+                                         record_cmd=True)
+            if LAUNCH_CACHE:
+                # Kept without its arguments (Warp keeps them only for its APIC capture, and takes None): the key
+                # is all that the launch packed, so it stands for any arrays of that key, and holds none alive.
+                launch.fwd_args = None
+                self._launches[key] = launch
+                while len(self._launches) > LAUNCH_CACHE:  # the least recently used first
+                    self._launches.popitem(last=False)
+        else:
+            self._launches.move_to_end(key)
+        launch.launch()
 
     def _state_inputs(self, a: LaunchArguments, *, rut: bool):
         grids = [a.height_initial, a.soil_index, a.height, a.sinkage_max, a.displaced]
@@ -739,12 +790,16 @@ class WarpBackend(Backend):
         self._launch_rut(self.kernels(samples).rut, arguments, out, self._boxes_for(1), "rut")
 
     def _launch_rut(self, kernel, a: LaunchArguments, out: LaunchArguments, boxes, threads: str) -> None:
+        block_dim, blocks, inputs = self._rut_shape(a, out, boxes, threads)
+        self._launch(kernel, (a.window_shape[0], blocks), inputs, block_dim=block_dim)
+
+    def _rut_shape(self, a: LaunchArguments, out: LaunchArguments, boxes, threads: str):
+        """(threads a block, blocks a world, the arguments) of a soil-update launch."""
         worlds, count_y, count_x = a.window_shape
         block_dim = self.block_dims[threads]
         cells_per_block, blocks = self._blocks(a, block_dim, CELLS_PER_BLOCK_RUT)
-        wp.launch_tiled(kernel, dim=(worlds, blocks), device=self._device, block_dim=block_dim,
-                        inputs=self._state_inputs(a, rut=True) + _state_outputs(out) + [
-                            count_y, count_x, cells_per_block, boxes])
+        inputs = self._state_inputs(a, rut=True) + _state_outputs(out) + [count_y, count_x, cells_per_block, boxes]
+        return block_dim, blocks, inputs
 
     def _boxes_for(self, worlds: int):
         """The split fused pass's boxes, one row of four bounds a world (``box_with``), kept between launches as
@@ -769,17 +824,22 @@ class WarpBackend(Backend):
             self.launch_contact(a, samples, sums)
             self.leave_rut(a, out, samples)
         elif splits_fused_pass(self.split_fused, self._device.is_cuda, math.prod(a.window_shape)):  # SPLIT_FUSED
-            boxes = self._boxes_for(a.window_shape[0])
-            self._launch_rut(kernels.bounding_rut, a, out, boxes, "split")
-            self._tiled_launch(kernels, kernels.boxed, a, self._state_inputs(a, rut=False), sums, [boxes], "fused",
-                               "split")
-            # Emptied behind the launches, not ahead of them: queued after them the memset costs the device a few
-            # microseconds, where ahead of them the device sat idle for the next launch's host latency. A pass cut
-            # short leaves a box too large, never too small (the bounds grow by minima), so it stays correct.
-            boxes.fill_(BOX_EMPTY)
+            self._launch_split(kernels, a, out, sums)
         else:
             self._tiled_launch(kernels, kernels.fused, a, self._state_inputs(a, rut=True), sums, _state_outputs(out),
                                "fused", "fused")
+
+    def _launch_split(self, kernels, a: LaunchArguments, out: LaunchArguments, sums) -> None:
+        """The split fused pass (SPLIT_FUSED): the soil update, which bounds each world's boxes, then the stress
+        evaluation of the boxes' cells, then the fold, which empties the boxes behind the launches (ahead of them the
+        device would sit idle for the next launch's host latency; a pass cut short leaves a box too large, never too
+        small, as the bounds grow by minima, so it stays correct)."""
+        boxes = self._boxes_for(a.window_shape[0])
+        self._launch_rut(kernels.bounding_rut, a, out, boxes, "split")
+        block_dim, blocks, shape, partial = self._reduction_shape(a, "fused", "split", CELLS_PER_BLOCK_BOXED)
+        self._launch(kernels.boxed, (a.window_shape[0], blocks),
+                     self._state_inputs(a, rut=False) + shape + [partial, boxes], block_dim=block_dim)
+        self._finish(kernels, partial, sums, boxes)
 
     # --- gradients (Warp's tape) ---------------------------------------------------------------------------------
     def _gradient_kernels(self, samples: int):
@@ -872,6 +932,19 @@ def _check_block_dims(block_dims: dict) -> dict:
                              f"default): CUDA blocks of the Warp cell kernels take a multiple of {WARP_LANES} "
                              f"threads, {WARP_LANES} to 1024")
     return dict(block_dims)
+
+
+def _arguments_key(arguments: list) -> tuple:
+    """What a launch packs of its arguments: an array's memory, shape, strides, type and gradient; a number's type and
+    value. Equal keys pack equal parameters, whichever array objects hold that memory now."""
+    key = []
+    for value in arguments:
+        if isinstance(value, wp.array):
+            key.append((value.ptr, value.shape, value.strides, value.dtype,
+                        value.grad.ptr if value.grad is not None else None))
+        else:
+            key.append((type(value), value.hex() if isinstance(value, float) else value))
+    return tuple(key)
 
 
 def _contiguous_grids(arrays) -> None:

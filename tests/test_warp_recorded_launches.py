@@ -1,0 +1,80 @@
+"""Warp replays recorded launches (``LAUNCH_CACHE``, ``WarpBackend._launch``) instead of packing a cell kernel's
+arguments again: a replay must be the launch it stands for. It reads its arrays' memory as that memory is when it
+runs, a launch whose arguments differ in any array or number is recorded apart, and a kept launch keeps no array
+alive."""
+
+from __future__ import annotations
+
+import gc
+import weakref
+
+import numpy as np
+import pytest
+
+from terrasim.kernels import layout as L
+from terrasim.kernels.terrain import state_for_worlds
+
+from .test_contact_guard import _batch
+
+
+def _fresh(backend, monkeypatch, call):
+    """``call()`` with nothing recorded kept: each launch packed anew."""
+    from terrasim.kernels.backends import warp_backend
+
+    with monkeypatch.context() as patch:
+        patch.setattr(warp_backend, "LAUNCH_CACHE", 0)
+        patch.setattr(backend, "_launches", type(backend._launches)())
+        return call()
+
+
+def test_warp_replays_only_the_launch_it_recorded(backend, front_soil, paper_wheel, monkeypatch):
+    if not hasattr(backend, "_launches"):
+        pytest.skip("only Warp's shells record launches")
+    from terrasim.kernels.backends import warp_backend
+
+    probe, state, a = _batch(front_soil, paper_wheel, backend, True)
+    worlds = a.window_shape[0]
+    first = backend.contact(a, 2)
+    assert backend._launches  # recorded, to be replayed
+    # the wheel table changed in place (as a root finder's rounds do): the replay reads the new table
+    table = backend.to_numpy(a.wheel).copy()
+    table[:, L.WHEEL_AXLE_HEIGHT] -= 0.01  # 10 mm deeper: more load
+    backend.assign(a.wheel, table)
+    replayed = backend.contact(a, 2)
+    assert np.all(replayed[:, L.CONTRIBUTION_FIELDS.index("contact_area")] >
+                  first[:, L.CONTRIBUTION_FIELDS.index("contact_area")])
+    assert np.array_equal(replayed, _fresh(backend, monkeypatch, lambda: backend.contact(a, 2)))
+    # another cell size (a number) and other state arrays (memory) are launches of their own; so is the fused pass
+    # into a second state, whose rut and sums are those of packed launches
+    coarse = a.__class__(**{**vars(a), "cell_size": a.cell_size * 1.5})
+    assert not np.array_equal(backend.contact(coarse, 2), replayed)
+    out = a.with_state(state_for_worlds(backend, state, worlds))
+    sums = backend.contact_and_leave_rut(a, out, 2)
+    for _ in range(2):  # the second time from the recorded launches
+        again = a.with_state(state_for_worlds(backend, state, worlds))
+        assert np.array_equal(backend.contact_and_leave_rut(a, again, 2), sums)
+        assert np.array_equal(backend.to_numpy(again.height), backend.to_numpy(out.height))
+    # the kept launches hold no array alive (a sweep's states would pile up), and the cache at most LAUNCH_CACHE
+    state_gone = weakref.ref(again.height)
+    del again
+    gc.collect()
+    assert state_gone() is None
+    monkeypatch.setattr(warp_backend, "LAUNCH_CACHE", 3)
+    for scale in (1.1, 1.2, 1.3):
+        backend.contact(a.__class__(**{**vars(a), "cell_size": a.cell_size * scale}), 2)
+    assert len(backend._launches) == 3
+
+
+def test_launch_keys_tell_apart_what_a_launch_packs():
+    """Two views of one memory with other shapes, two numbers of one value but another type, 0.0 and -0.0: keys apart;
+    the same array twice: one key."""
+    import warp as wp
+
+    from terrasim.kernels.backends.warp_backend import _arguments_key
+
+    memory = wp.zeros(12, dtype=wp.float32, device="cpu")
+    assert _arguments_key([memory]) == _arguments_key([memory])
+    assert _arguments_key([memory]) != _arguments_key([memory.reshape((3, 4))])
+    assert _arguments_key([memory.reshape((3, 4))]) != _arguments_key([memory.reshape((4, 3))])
+    assert _arguments_key([1]) != _arguments_key([1.0])
+    assert _arguments_key([0.0]) != _arguments_key([-0.0])
