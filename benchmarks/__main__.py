@@ -23,6 +23,7 @@ SUITES = {
     "ptx": "benchmarks.ptx_census",
     "contact-share": "benchmarks.contact_share",
     "fused-split": "benchmarks.fused_split",
+    "recorded-launches": "benchmarks.recorded_launches",
 }
 
 

@@ -9,13 +9,14 @@ from pathlib import Path
 
 
 def lines(folder: Path) -> list[str]:
-    """The folder's name, then case, backend, seconds, cells/s, fraction of copy, solves/s, host seconds and ratio of
-    each row (blank where a row has none)."""
+    """The folder's name, then case, backend, seconds, cells/s, fraction of copy, solves/s, host seconds, seconds
+    with launches packed anew and ratio of each row (blank where a row has none)."""
     rows = json.loads((folder / "results.json").read_text())["rows"]
     out = [f"== {folder.name}"]
     for row in rows:
         numbers = [f"{row[key]:.4g}" if isinstance(row.get(key), (int, float)) else "" for key in
-                   ("seconds", "cells_per_second", "fraction_of_copy", "solves_per_second", "host_seconds", "ratio")]
+                   ("seconds", "cells_per_second", "fraction_of_copy", "solves_per_second", "host_seconds",
+                                "packed_seconds", "ratio")]
         out.append(" | ".join([row.get("case", ""), row.get("backend", ""), *numbers]))
     return out
 
