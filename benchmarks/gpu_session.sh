@@ -2,8 +2,8 @@
 # One GPU session on the lent device machine (see README "GPU"): install the carried wheels, then run the part named
 # by $1 (tests [limit] [paths under the repo], bench [limit], roofline [limit] [backends] [tag], baseline DIR [limit]
 # [backends], no-fast-math [limit], walks, fused-split [limits], profile [limit], kernel-times TREE [SETTINGS...],
-# source [limit] [kernels], variants LIMIT SETTINGS..., contact-share [limit] [backends] or extra [limits]) with its
-# output under $OUT. Each step has its own time limit so a call returns its files.
+# source [limit] [kernels], variants LIMIT SETTINGS..., recorded-launches [limit], contact-share [limit] [backends] or
+# extra [limits]) with its output under $OUT. Each step has its own time limit so a call returns its files.
 # The wheels (the machine has no package registry): `../shared/tools/gpu-wheels taichi==1.7.4 warp-lang==1.20.1 dill
 # colorama rich markdown-it-py mdurl pygments trimesh opencv-python-headless pydantic pydantic-core annotated-types
 # typing-inspection typing-extensions pytest-timeout` here, then one call a folder, back to back, each carrying its
@@ -190,6 +190,12 @@ for m in ('cv2', 'pydantic', 'scipy', 'pandas', 'pyarrow', 'matplotlib', 'trimes
     TERRASIM_TEST_BACKENDS=numpy,warp-cpu,warp-cuda timeout "${3:-150}" python3 -m pytest -q -n 8 -p no:cacheprovider \
       --rootdir="$R" -c "$R/pyproject.toml" "$R/tests/test_contact_guard.py" > "$OUT/tests_guard.txt" 2>&1
     tail -4 "$OUT/tests_guard.txt" ;;
+  recorded-launches)
+    # Warp's launches replayed against packed anew, side by side (``benchmarks.recorded_launches``)
+    export PYTHONPATH=/tmp/site:$R
+    timeout "${2:-120}" python3 -m benchmarks recorded-launches --devices cuda:0 --out "$OUT/recorded_launches" \
+      > "$OUT/recorded_launches.txt" 2>&1
+    (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$OUT/recorded_launches") ;;
   contact-share)
     # what the cells in contact cost each cell kernel (wheel pressing beside wheel lifted clear), $3: the backends
     export PYTHONPATH=/tmp/site:$R
