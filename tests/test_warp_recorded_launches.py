@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from terrasim.kernels import layout as L
+from terrasim.kernels.grid_wheel import flat_patch_wheel
 from terrasim.kernels.terrain import state_for_worlds
 
 from .test_contact_guard import _batch
@@ -66,8 +67,8 @@ def test_warp_replays_only_the_launch_it_recorded(backend, front_soil, paper_whe
 
 
 def test_launch_keys_tell_apart_what_a_launch_packs():
-    """Two views of one memory with other shapes, two numbers of one value but another type, 0.0 and -0.0: keys apart;
-    the same array twice: one key."""
+    """Two views of one memory with other shapes, two numbers of one value but another type, 0.0 and -0.0 (Python's
+    and NumPy's): keys apart; the same array twice: one key; a vector: no key."""
     import warp as wp
 
     from terrasim.kernels.backends.warp_backend import _arguments_key
@@ -78,3 +79,13 @@ def test_launch_keys_tell_apart_what_a_launch_packs():
     assert _arguments_key([memory.reshape((3, 4))]) != _arguments_key([memory.reshape((4, 3))])
     assert _arguments_key([1]) != _arguments_key([1.0])
     assert _arguments_key([0.0]) != _arguments_key([-0.0])
+    assert _arguments_key([np.float32(0.0)]) != _arguments_key([np.float32(-0.0)])
+    assert _arguments_key([wp.vec3(1.0, 2.0, 3.0)]) is None  # a kind the key does not stand for: never kept
+
+
+def test_warp_launches_of_no_thread_are_skipped(backend, front_soil, paper_wheel):
+    """An empty batch launches no thread (Warp records no launch for it): no resultant, no error."""
+    if not hasattr(backend, "_launches"):
+        pytest.skip("only Warp's shells record launches")
+    probe = flat_patch_wheel(backend, front_soil, paper_wheel, paper_wheel.radius / 20)
+    assert probe.resultants(np.array([]), np.array([])).shape == (0, L.CONTRIBUTION_COUNT)

@@ -8,6 +8,7 @@ A wheel solve runs entirely on the device (``WarpDeviceSolver``, multisection), 
 """
 
 import collections
+import functools
 import math
 import os
 import types
@@ -293,10 +294,11 @@ PREFETCH_FUSED = os.environ.get("TERRASIM_WARP_PREFETCH_FUSED", "0") != "0"
 # (H200, one call, stop 29: 3.00e10 against 2.54e10 and 2.87e10 cells/s), but 0.64x on one wheel's 3811 cells, where
 # two launches and the boxes' reset cost more than they save. The worlds in chunks, each chunk's stress evaluation on
 # a second stream beside the next chunk's soil update, did not pay (H200, one call, stop 31, against one chunk at 4096
-# worlds: 2 chunks 0.97x; 4 and 8 chunks 0.92x and 0.83x with that stream at high priority, 0.96x and 0.96x without). So by default ("auto") it runs on CUDA where the pass
-# walks more than ``SPLIT_FUSED_MIN_CELLS`` window cells (2**20; between 3811 and 1.6e7 the crossover was not
-# timed), and never on the CPU, where a block is one thread (0.77-0.95x across stops). TERRASIM_WARP_SPLIT_FUSED =
-# auto / 0 / 1 and TERRASIM_WARP_SPLIT_FUSED_MIN_CELLS set them.
+# worlds: 2 chunks 0.97x; 4 and 8 chunks 0.92x and 0.83x with that stream at high priority, 0.96x and 0.96x
+# without). So by default ("auto") it runs on CUDA where the pass walks more than ``SPLIT_FUSED_MIN_CELLS`` window
+# cells (2**20; between 3811 and 1.6e7 the crossover was not timed), and never on the CPU, where a block is one thread
+# (0.77-0.95x across stops). TERRASIM_WARP_SPLIT_FUSED = auto / 0 / 1 and TERRASIM_WARP_SPLIT_FUSED_MIN_CELLS set
+# them.
 SPLIT_FUSED_SETTINGS = {"auto": "auto", "0": False, "1": True}
 SPLIT_FUSED_MIN_CELLS = int(os.environ.get("TERRASIM_WARP_SPLIT_FUSED_MIN_CELLS", 1 << 20))
 
@@ -322,7 +324,8 @@ def splits_fused_pass(setting, is_cuda: bool, cells: int) -> bool:
 # 196 us (four launches, H100, stop 30) to 46 us (three, H200, stop 31; ``python -m benchmarks fused-split``). A call
 # waited on at once (a root finder's round, a benchmark's) pays its first launch's host time in full. A root finder's
 # rounds repeat their launches (``GridWheel._arguments`` keeps its tables), so they replay. The kept launches hold
-# no array (``_launch``). TERRASIM_WARP_LAUNCH_CACHE sets how many are kept (0: none).
+# no array (``_launch``). TERRASIM_WARP_LAUNCH_CACHE sets how many are kept (0: none, each launch packed anew by a
+# plain ``wp.launch``, as before stop 31).
 LAUNCH_CACHE = int(os.environ.get("TERRASIM_WARP_LAUNCH_CACHE", 32))
 
 # A box no cell has entered (``_boxes_for``): each of its four bounds grows by a min (see ``box_with``).
@@ -747,22 +750,28 @@ class WarpBackend(Backend):
     def _launch(self, kernel, dim: tuple, arguments: list, *, block_dim: int | None = None) -> None:
         """``wp.launch`` of ``kernel`` (``wp.launch_tiled`` where ``block_dim`` is given) on the device's stream,
         replayed from a recorded launch where one of the same kernel, shape and arguments was recorded
-        (LAUNCH_CACHE)."""
-        key = (kernel, dim, block_dim, _arguments_key(arguments))
+        (LAUNCH_CACHE; 0: a plain launch each time)."""
+        options = {"dim": dim, "inputs": arguments, "device": self._device}
+        launcher = wp.launch if block_dim is None else functools.partial(wp.launch_tiled, block_dim=block_dim)
+        arguments_key = _arguments_key(arguments) if LAUNCH_CACHE else None
+        if arguments_key is None:  # nothing kept, or an argument the key cannot stand for
+            launcher(kernel, **options)
+            return
+        key = (kernel, dim, block_dim, arguments_key)
         launch = self._launches.get(key)
         if launch is None:
-            if block_dim is None:
-                launch = wp.launch(kernel, dim=dim, inputs=arguments, device=self._device, record_cmd=True)
-            else:
-                launch = wp.launch_tiled(kernel, dim=dim, inputs=arguments, device=self._device, block_dim=block_dim,
-                                         record_cmd=True)
-            if LAUNCH_CACHE:
-                # Kept without its arguments (Warp keeps them only for its APIC capture, and takes None): the key
-                # is all that the launch packed, so it stands for any arrays of that key, and holds none alive.
-                launch.fwd_args = None
-                self._launches[key] = launch
-                while len(self._launches) > LAUNCH_CACHE:  # the least recently used first
-                    self._launches.popitem(last=False)
+            launch = launcher(kernel, **options, record_cmd=True)
+            # (None: a launch of no thread, which Warp skips; a deterministic-mode launch needs its arguments)
+            if type(launch) is not wp.Launch:
+                if launch is not None:
+                    launch.launch()
+                return
+            # Kept without its arguments (a plain launch keeps them only for Warp's APIC capture, and takes None):
+            # the key is all that the launch packed, so it stands for any arrays of that key, and holds none alive.
+            launch.fwd_args = None
+            self._launches[key] = launch
+            while len(self._launches) > LAUNCH_CACHE:  # the least recently used first
+                self._launches.popitem(last=False)
         else:
             self._launches.move_to_end(key)
         launch.launch()
@@ -934,16 +943,21 @@ def _check_block_dims(block_dims: dict) -> dict:
     return dict(block_dims)
 
 
-def _arguments_key(arguments: list) -> tuple:
+def _arguments_key(arguments: list) -> tuple | None:
     """What a launch packs of its arguments: an array's memory, shape, strides, type and gradient; a number's type and
-    value. Equal keys pack equal parameters, whichever array objects hold that memory now."""
+    value (a float's bits, so 0.0 and -0.0 differ). Equal keys pack equal parameters, whichever array objects hold that
+    memory now. None where an argument is of another kind (a struct, a vector), which the key does not stand for."""
     key = []
     for value in arguments:
         if isinstance(value, wp.array):
             key.append((value.ptr, value.shape, value.strides, value.dtype,
                         value.grad.ptr if value.grad is not None else None))
+        elif isinstance(value, (float, np.floating)):
+            key.append((type(value), float(value).hex()))
+        elif isinstance(value, (int, np.integer)):
+            key.append((type(value), int(value)))
         else:
-            key.append((type(value), value.hex() if isinstance(value, float) else value))
+            return None
     return tuple(key)
 
 
