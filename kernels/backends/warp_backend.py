@@ -718,17 +718,11 @@ class WarpBackend(Backend):
         return cells_per_block, -(-cells // cells_per_block)
 
     def _tiled_launch(self, kernels, kernel, a: LaunchArguments, inputs: list, sums, outputs: list,
-                      walk: str, threads: str) -> None:
+                      walk: str, threads: str, most: int = CELLS_PER_BLOCK, boxes=None) -> None:
         """A block-reduced launch over each world's window, (worlds, blocks per world) blocks of
-        ``self.block_dims[threads]`` threads, each warp's share into a slot of its own (block-major, warp-minor),
-        then folded into ``sums`` in slot order. ``walk`` names the kernel's strip width in ``self.strips``."""
-        block_dim, blocks, shape, partial = self._reduction_shape(a, walk, threads)
-        self._launch(kernel, (a.window_shape[0], blocks), inputs + shape + [partial] + outputs, block_dim=block_dim)
-        self._finish(kernels, partial, sums)
-
-    def _reduction_shape(self, a: LaunchArguments, walk: str, threads: str, most: int = CELLS_PER_BLOCK):
-        """(threads a block, blocks a world, the kernel's window arguments (count_y, count_x, cells_per_block,
-        strip), the partials) of a block-reduced launch (``_tiled_launch``) of shares of at most ``most`` cells."""
+        ``self.block_dims[threads]`` threads sharing at most ``most`` cells, each warp's share into a slot of its own
+        (block-major, warp-minor), then folded into ``sums`` in slot order, the fold emptying ``boxes`` where given.
+        ``walk`` names the kernel's strip width in ``self.strips``."""
         worlds, count_y, count_x = a.window_shape
         strip = self.strips[walk]
         strip = count_x if strip == 0 else (-1 if strip < 0 else min(strip, count_x))
@@ -739,7 +733,9 @@ class WarpBackend(Backend):
         if partial is None:  # kept: a captured graph reuses it, and allocation cannot happen inside a capture
             partial = self._partials[(worlds, slots)] = wp.zeros((worlds, slots, L.CONTRIBUTION_COUNT),
                                                                  dtype=wp.float32, device=self._device)
-        return block_dim, blocks, [count_y, count_x, cells_per_block, strip], partial
+        self._launch(kernel, (worlds, blocks), inputs + [count_y, count_x, cells_per_block, strip, partial] + outputs,
+                     block_dim=block_dim)
+        self._finish(kernels, partial, sums, boxes)
 
     def _finish(self, kernels, partial, sums, boxes=None) -> None:
         """The fold of the reductions' shares into ``sums``; it empties ``boxes`` too, where given."""
@@ -799,16 +795,11 @@ class WarpBackend(Backend):
         self._launch_rut(self.kernels(samples).rut, arguments, out, self._boxes_for(1), "rut")
 
     def _launch_rut(self, kernel, a: LaunchArguments, out: LaunchArguments, boxes, threads: str) -> None:
-        block_dim, blocks, inputs = self._rut_shape(a, out, boxes, threads)
-        self._launch(kernel, (a.window_shape[0], blocks), inputs, block_dim=block_dim)
-
-    def _rut_shape(self, a: LaunchArguments, out: LaunchArguments, boxes, threads: str):
-        """(threads a block, blocks a world, the arguments) of a soil-update launch."""
         worlds, count_y, count_x = a.window_shape
         block_dim = self.block_dims[threads]
         cells_per_block, blocks = self._blocks(a, block_dim, CELLS_PER_BLOCK_RUT)
-        inputs = self._state_inputs(a, rut=True) + _state_outputs(out) + [count_y, count_x, cells_per_block, boxes]
-        return block_dim, blocks, inputs
+        self._launch(kernel, (worlds, blocks), self._state_inputs(a, rut=True) + _state_outputs(out) + [
+            count_y, count_x, cells_per_block, boxes], block_dim=block_dim)
 
     def _boxes_for(self, worlds: int):
         """The split fused pass's boxes, one row of four bounds a world (``box_with``), kept between launches as
@@ -845,10 +836,8 @@ class WarpBackend(Backend):
         small, as the bounds grow by minima, so it stays correct)."""
         boxes = self._boxes_for(a.window_shape[0])
         self._launch_rut(kernels.bounding_rut, a, out, boxes, "split")
-        block_dim, blocks, shape, partial = self._reduction_shape(a, "fused", "split", CELLS_PER_BLOCK_BOXED)
-        self._launch(kernels.boxed, (a.window_shape[0], blocks),
-                     self._state_inputs(a, rut=False) + shape + [partial, boxes], block_dim=block_dim)
-        self._finish(kernels, partial, sums, boxes)
+        self._tiled_launch(kernels, kernels.boxed, a, self._state_inputs(a, rut=False), sums, [boxes], "fused",
+                           "split", CELLS_PER_BLOCK_BOXED, boxes)
 
     # --- gradients (Warp's tape) ---------------------------------------------------------------------------------
     def _gradient_kernels(self, samples: int):
