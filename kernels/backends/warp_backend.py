@@ -18,7 +18,6 @@ import numpy as np
 from terrasim.errors import BackendUnavailableError
 from terrasim.kernels import layout as L
 from terrasim.kernels.backends.base import RESULTANT_FUNCTIONS, Backend, LaunchArguments
-from terrasim.kernels.backends.base import reduction_start as _reduction_start
 from terrasim.kernels.backends.multisection import DeviceSolver
 from terrasim.kernels.backends.polynomial_atan2 import make_atan2
 from terrasim.kernels.physics.laws import make_laws
@@ -787,9 +786,14 @@ class WarpBackend(Backend):
                            "contact")
 
     def contact(self, arguments: LaunchArguments, samples: int) -> np.ndarray:
-        out = self.from_numpy(_reduction_start(arguments.window_shape[0]))
+        out = self._sums_for(arguments.window_shape[0])
         self.launch_contact(arguments, samples, out)
         return out.numpy().astype(float)
+
+    def _sums_for(self, worlds: int):
+        """A new array for the worlds' resultants, uninitialised: the fold (``finish_kernel``) writes every entry,
+        its start values (``reduction_start``) included, so there is nothing to upload."""
+        return wp.empty((worlds, L.CONTRIBUTION_COUNT), dtype=wp.float32, device=self._device)
 
     def leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> None:
         self._launch_rut(self.kernels(samples).rut, arguments, out, self._boxes_for(1), "rut")
@@ -811,7 +815,7 @@ class WarpBackend(Backend):
         return self._boxes[worlds]
 
     def contact_and_leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> np.ndarray:
-        sums = self.from_numpy(_reduction_start(arguments.window_shape[0]))
+        sums = self._sums_for(arguments.window_shape[0])
         self.launch_fused(arguments, out, samples, sums)
         return sums.numpy().astype(float)
 
