@@ -181,10 +181,16 @@ WARP_LANES = 32
 
 
 @wp.func
+def _warps_per_block() -> int:
+    """A block's warps, each with a reduction slot of its own (one on the CPU, whose blocks are one thread); the
+    host's twin sizes the partials in ``_tiled_launch``."""
+    return wp.max(wp.block_dim() // WARP_LANES, 1)
+
+
+@wp.func
 def _warp_slot(block: int, lane: int) -> int:
-    """The reduction slot of the warp that ``lane`` of ``block`` belongs to: a block's warps each write their own
-    (one slot a block on the CPU, whose blocks are one thread)."""
-    return block * wp.max(wp.block_dim() // WARP_LANES, 1) + lane // WARP_LANES
+    """The reduction slot of the warp that ``lane`` of ``block`` belongs to: a block's warps each write their own."""
+    return block * _warps_per_block() + lane // WARP_LANES
 
 
 # A grid array's element (row, j, i) at its flat offset, in unsigned 32 bits: the row's start (row times the cells of
@@ -624,7 +630,7 @@ class WarpBackend(Backend):
             first_y = boxes[w, 2]
             width = wp.max(1 - boxes[w, 1] - first_x, 0)  # (an empty box: BOX_EMPTY both ways, no cell)
             cells = width * wp.max(1 - boxes[w, 3] - first_y, 0)
-            blocks = partial.shape[1] // wp.max(wp.block_dim() // WARP_LANES, 1)  # (its slots are a warp's)
+            blocks = partial.shape[1] // _warps_per_block()  # (its slots are a warp's)
             share = (cells + blocks - 1) // blocks
             first = block * share
             last = wp.min(first + share, cells)
@@ -727,7 +733,7 @@ class WarpBackend(Backend):
         strip = count_x if strip == 0 else (-1 if strip < 0 else min(strip, count_x))
         block_dim = self.block_dims[threads]
         cells_per_block, blocks = self._blocks(a, block_dim, most)
-        slots = blocks * max(block_dim // WARP_LANES, 1)  # a slot a warp (``reduce_block``)
+        slots = blocks * max(block_dim // WARP_LANES, 1)  # a slot a warp (``reduce_block``, ``_warps_per_block``)
         partial = self._partials.get((worlds, slots))
         if partial is None:  # kept: a captured graph reuses it, and allocation cannot happen inside a capture
             partial = self._partials[(worlds, slots)] = wp.zeros((worlds, slots, L.CONTRIBUTION_COUNT),
