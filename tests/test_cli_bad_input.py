@@ -226,9 +226,12 @@ def test_a_sweep_with_failed_rows_exits_1_with_one_line_a_chunk(monkeypatch, tmp
 
 
 def test_wheel_curves_without_a_single_solved_point_exit_1(tmp_path, capsys):
-    """100 kN on one wheel sinks it past its radius at every slip: the table says so, and so does the exit code."""
+    """100 kN on one wheel sinks it past its radius at every slip: the table says so, and so does the exit code;
+    the towed wheel, unsolved too, is reported as such, not with a skid it never had."""
     assert main(["wheel", "--load", "1e5", "--slip", "0.1", "--skid", "-0.1", "--out", str(tmp_path / "w")]) == 1
-    assert "no point solved" in capsys.readouterr().err
+    printed = capsys.readouterr()
+    assert "no point solved" in printed.err
+    assert "towed wheel not solved" in printed.out and "towed skid" not in printed.out
 
 
 def test_identify_on_curves_no_soil_can_give_ends_without_a_traceback(tmp_path, capsys):

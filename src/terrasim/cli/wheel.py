@@ -86,8 +86,10 @@ def run(args: argparse.Namespace) -> int:
     write_wheel_outputs(args.out, table, solutions if grid is None else {}, title)
     towed = table[table["mode"] == "towed"].iloc[0]
     pictures = "wheel_curves.png" + (", stress_distribution.png" if grid is None else "")
-    print(f"wrote {args.out}/wheel.csv ({len(table)} rows), {pictures}; "
-          f"towed skid {100 * towed['slip']:.2f} % ({towed['status']})")
+    # a towed solve that failed has no skid to give: its slip column holds no solution, so say so, not "0.00 %"
+    towed_text = (f"towed skid {100 * towed['slip']:.2f} % (ok)" if towed["status"] == "ok"
+                  else f"towed wheel not solved ({towed['status']})")
+    print(f"wrote {args.out}/wheel.csv ({len(table)} rows), {pictures}; {towed_text}")
     if not (table["status"] == "ok").any():  # curves without a single point are no result (some failed points are)
         statuses = ", ".join(f"{k} {v}" for k, v in table["status"].value_counts().items())
         print(f"terrasim wheel: failed: no point solved ({statuses}); see the status column", file=sys.stderr)
