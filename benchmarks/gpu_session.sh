@@ -20,7 +20,9 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > "$OUT/gpu
 cd /tmp
 case "$1" in
   tests)
-    timeout 120 python3 -m terrasim doctor > "$OUT/doctor.txt" 2>&1
+    # TEST_BACKENDS: another backend list (a call short of device time, without the Taichi wheels); NO_DOCTOR=1
+    # skips the doctor
+    [ "${NO_DOCTOR:-0}" = 1 ] || timeout 120 python3 -m terrasim doctor > "$OUT/doctor.txt" 2>&1
     paths=("$R/tests"); [ $# -ge 3 ] && paths=("${@:3}") && paths=("${paths[@]/#/$R/}")
     # where each third-party module comes from (the machine's own environment or the carried wheels in /tmp/site)
     python3 -c "import importlib
@@ -28,7 +30,7 @@ for m in ('cv2', 'pydantic', 'scipy', 'pandas', 'pyarrow', 'matplotlib', 'trimes
           'pytest_timeout', 'xdist', 'warp', 'taichi'):
     try: module = importlib.import_module(m); print(m, getattr(module, '__version__', '?'), module.__file__)
     except Exception as error: print(m, 'missing:', error)" > "$OUT/modules.txt" 2>&1
-    export TERRASIM_TEST_BACKENDS=numpy,warp-cpu,warp-cuda,taichi-cuda
+    export TERRASIM_TEST_BACKENDS=${TEST_BACKENDS:-numpy,warp-cpu,warp-cuda,taichi-cuda}
     options=(-p no:cacheprovider --rootdir="$R" -c "$R/pyproject.toml")
     python3 -m pytest -q --collect-only "${options[@]}" "${paths[@]}" 2>/dev/null | grep "::" > "$OUT/collected.txt"
     # -v names each test as it ends, so a run cut off by its limit still says which tests never ended
@@ -44,7 +46,7 @@ for m in ('cv2', 'pydantic', 'scipy', 'pandas', 'pyarrow', 'matplotlib', 'trimes
     sed "s#.*\(tests/\)#\1#" "$OUT/collected.txt" | sort | comm -23 - "$OUT/ended.txt" > "$OUT/unended.txt"
     tail -5 "$OUT/tests.txt"
     echo "collected $(wc -l < "$OUT/collected.txt"), never ended $(wc -l < "$OUT/unended.txt"):"
-    head -40 "$OUT/unended.txt"; cat "$OUT/modules.txt"; tail -12 "$OUT/doctor.txt" ;;
+    head -40 "$OUT/unended.txt"; cat "$OUT/modules.txt"; tail -12 "$OUT/doctor.txt" 2>/dev/null ;;
   bench)
     # the tables (CSV with the device name kept; the JSON is the same rows)
     export PYTHONPATH=/tmp/site:$R
