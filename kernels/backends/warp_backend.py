@@ -401,6 +401,7 @@ class WarpBackend(Backend):
         self._kernels = {}
         self._launches = collections.OrderedDict()  # recorded launches, the latest last (``_launch``)
         self._partials = {}  # (worlds, slots) -> the per-warp shares of a reduction
+        self._sums = {}  # worlds -> the resultants of a call waited on at once (``_sums_for``)
         self.block_dims = _check_block_dims(BLOCK_DIMS) if self._device.is_cuda else dict.fromkeys(BLOCK_DIMS, 1)
         # the CPU's one thread per block walks along x (its cache lines); CUDA takes STRIP_CONTACT and STRIP_FUSED
         self.strips = {"contact": STRIP_CONTACT, "fused": STRIP_FUSED} if self._device.is_cuda else \
@@ -797,9 +798,12 @@ class WarpBackend(Backend):
         return out.numpy().astype(float)
 
     def _sums_for(self, worlds: int):
-        """A new array for the worlds' resultants, uninitialised: the fold (``finish_kernel``) writes every entry,
-        its start values (``reduction_start``) included, so there is nothing to upload."""
-        return wp.empty((worlds, L.CONTRIBUTION_COUNT), dtype=wp.float32, device=self._device)
+        """The worlds' resultants for a call that copies them to the host at once (``contact``), kept between calls
+        as the partials, so the fold's launch repeats and replays. Never initialised: the fold (``finish_kernel``)
+        writes every entry, its start values (``reduction_start``) included, so there is nothing to upload."""
+        if worlds not in self._sums:
+            self._sums[worlds] = wp.empty((worlds, L.CONTRIBUTION_COUNT), dtype=wp.float32, device=self._device)
+        return self._sums[worlds]
 
     def leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> None:
         self._launch_rut(self.kernels(samples).rut, arguments, out, self._boxes_for(1), "rut")
