@@ -89,3 +89,32 @@ def test_warp_launches_of_no_thread_are_skipped(backend, front_soil, paper_wheel
         pytest.skip("only Warp's shells record launches")
     probe = flat_patch_wheel(backend, front_soil, paper_wheel, paper_wheel.radius / 20)
     assert probe.resultants(np.array([]), np.array([])).shape == (0, L.CONTRIBUTION_COUNT)
+
+
+@pytest.mark.parametrize("device_solve", [True, False], ids=["multisection", "host-root-finder"])
+def test_warp_repeated_solve_only_replays(backend, front_soil, paper_wheel, monkeypatch, device_solve):
+    """A second solve of the same wheel records no launch anew: every array a solve's launches take is kept between
+    calls (an array allocated per call would get a new address, miss its recorded key, and be packed and recorded
+    again, evicting others from the cache), and the solve's launches fit in LAUNCH_CACHE."""
+    if not hasattr(backend, "_launches"):
+        pytest.skip("only Warp's shells record launches")
+    import warp as wp
+
+    recorded = []
+    for name in ("launch", "launch_tiled"):
+        original = getattr(wp, name)
+
+        def counting(*args, _original=original, **kwargs):
+            if kwargs.get("record_cmd"):
+                recorded.append(args[0])
+            return _original(*args, **kwargs)
+
+        monkeypatch.setattr(wp, name, counting)
+    wheel = flat_patch_wheel(backend, front_soil, paper_wheel, paper_wheel.radius / 20)
+    wheel.device_solve = device_solve and backend.device_solver is not None
+    first = wheel.solve(np.full(1, 1470.0), np.full(1, 0.2))
+    assert recorded, "the first solve records its launches"
+    recorded.clear()
+    again = wheel.solve(np.full(1, 1470.0), np.full(1, 0.2))
+    assert recorded == [], f"{len(recorded)} launches recorded anew by a repeated solve"
+    assert np.array_equal(again.axle_height, first.axle_height)
