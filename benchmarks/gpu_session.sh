@@ -9,7 +9,11 @@
 # typing-inspection typing-extensions pytest-timeout` here, then one call a folder, back to back, each carrying its
 # .gpu-wheels-N with `mkdir -p /tmp/gw && cp .gpu-wheels-N/* /tmp/gw/`. (In December 2026 the machine had its own
 # scipy, pandas, pyarrow, matplotlib, hypothesis and an OpenCV, but no pydantic; `tests` writes where each module came
-# from.)
+# from.) Short of device time, Warp alone takes three transfers: regroup the folders (OpenCV and Taichi split across
+# 1 and 4; a wheel missing a part breaks the whole install) as .gpu-lean-1 (the small wheels of 1 and 2, none of
+# OpenCV, and Warp's part02), .gpu-lean-2 and -3 (Warp's part00 and part01), then run `NO_DOCTOR=1
+# TEST_BACKENDS=numpy,warp-cuda ... tests` (where test_doctor fails, rightly: Taichi is a required dependency) or
+# `roofline LIMIT warp`.
 set -u
 R=$PWD
 ls /tmp/site >/dev/null 2>&1 || (cd /tmp/gw && for f in *.part00; do cat "${f%.part00}".part* > "${f%.part00}"; done \
