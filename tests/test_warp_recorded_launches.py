@@ -91,6 +91,21 @@ def test_warp_launches_of_no_thread_are_skipped(backend, front_soil, paper_wheel
     assert probe.resultants(np.array([]), np.array([])).shape == (0, L.CONTRIBUTION_COUNT)
 
 
+@pytest.mark.parametrize("worlds", [0, 1, 7, 4096])
+def test_warp_block_shares_cover_each_window_on_a_gpu(worlds):
+    """The GPU's shares of a window (an H100's 132 SMs, blocks of 64, a 103 x 37 window) cover it exactly once and
+    give each thread a cell at least; an empty batch gets a share too (its launch has no thread), not a division by
+    zero worlds (which an empty batch raised on CUDA only, H100, stop 34)."""
+    warp_backend = pytest.importorskip("terrasim.kernels.backends.warp_backend")
+    cells, block_dim, most = 103 * 37, 64, 2048
+    cells_per_block, blocks = warp_backend.block_shares(worlds, cells, block_dim, most, sm_count=132)
+    assert block_dim <= cells_per_block <= most
+    assert (blocks - 1) * cells_per_block < cells <= blocks * cells_per_block
+    if worlds >= 1:  # enough blocks for the SMs while a share can still shrink
+        assert worlds * blocks >= min(warp_backend.BLOCKS_PER_SM * 132, worlds * -(-cells // block_dim))
+    assert warp_backend.block_shares(worlds, cells, block_dim, most, sm_count=None) == (most, -(-cells // most))
+
+
 @pytest.mark.parametrize("device_solve", [True, False], ids=["multisection", "host-root-finder"])
 def test_warp_repeated_solve_only_replays(backend, front_soil, paper_wheel, monkeypatch, device_solve):
     """A second solve of the same wheel records no launch anew: every array a solve's launches take is kept between

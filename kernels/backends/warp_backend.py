@@ -324,6 +324,19 @@ def splits_fused_pass(setting, is_cuda: bool, cells: int) -> bool:
         return is_cuda and cells > SPLIT_FUSED_MIN_CELLS
     return bool(setting)
 
+
+def block_shares(worlds: int, cells: int, block_dim: int, most: int, sm_count: int | None) -> tuple[int, int]:
+    """(window cells per block, blocks per world) for ``worlds`` windows of ``cells`` cells: up to ``most`` cells a
+    block of ``block_dim`` threads, fewer (down to one per thread) where the worlds alone would leave a GPU of
+    ``sm_count`` SMs idle. On the CPU (``sm_count`` None) a block is one thread: the largest share. An empty batch
+    (no world) gets the GPU's share of one world: its launch has no thread and is skipped."""
+    cells_per_block = most
+    if sm_count is not None:
+        blocks_per_world = -(-BLOCKS_PER_SM * sm_count // max(worlds, 1))
+        cells_per_block = min(max(-(-cells // blocks_per_world), block_dim), most)
+    return cells_per_block, -(-cells // cells_per_block)
+
+
 # Recorded launches kept for replay (``_launch``): packing a cell kernel's ~20 arguments took about 45 us of host
 # time a launch on the GPU machine, replaying a recorded one takes a few: the split fused pass's host time fell from
 # 196 us (four launches, H100, stop 30) to 46 us (three, H200, stop 31; ``python -m benchmarks fused-split``). A call
@@ -712,16 +725,10 @@ class WarpBackend(Backend):
         return self._kernels[key]
 
     def _blocks(self, a: LaunchArguments, block_dim: int, most: int = CELLS_PER_BLOCK) -> tuple[int, int]:
-        """(window cells per block, blocks per world): up to ``most`` cells a block of ``block_dim`` threads, fewer
-        (down to one per thread) where the worlds alone would leave the GPU's SMs idle. On the CPU a block is one
-        thread: the largest share."""
+        """``block_shares`` of this launch's windows on this device."""
         worlds, count_y, count_x = a.window_shape
-        cells = count_y * count_x
-        cells_per_block = most
-        if self._device.is_cuda:
-            blocks_per_world = -(-BLOCKS_PER_SM * self._device.sm_count // worlds)
-            cells_per_block = min(max(-(-cells // blocks_per_world), block_dim), most)
-        return cells_per_block, -(-cells // cells_per_block)
+        sm_count = self._device.sm_count if self._device.is_cuda else None
+        return block_shares(worlds, count_y * count_x, block_dim, most, sm_count)
 
     def _tiled_launch(self, kernels, kernel, a: LaunchArguments, inputs: list, sums, outputs: list,
                       walk: str, threads: str, most: int = CELLS_PER_BLOCK, boxes=None) -> None:
