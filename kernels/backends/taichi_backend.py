@@ -5,10 +5,13 @@ Reductions go by rows: each (world, window row) is shared by a few threads, its 
 cells t, t + lanes, ...; each accumulates its share in registers and writes it to a slot of its own, folded in slot
 order by a second pass of the same kernel (no atomics: the same solve gives the same bits). The CPU runs one lane
 per row. Cells ``cell_may_touch`` rules out skip the stress evaluation. The on-device wheel solve (multisection) is
-one kernel call for a GPU's few rounds, its passes queued by Taichi's runtime (Taichi has no graphs).
+one kernel call for a GPU's few rounds, its passes queued by Taichi's runtime (Taichi has no graphs). On CUDA, pow and
+sqrt are built from cheaper parts than libdevice's (``taichi_fast_math``), which Taichi calls whatever ``fast_math``
+says.
 """
 
 
+import functools
 import os
 import types
 
@@ -20,6 +23,7 @@ from terrasim.kernels.backends.base import Backend, LaunchArguments
 from terrasim.kernels.backends.base import reduction_start as _reduction_start
 from terrasim.kernels.backends.multisection import DeviceSolver
 from terrasim.kernels.backends.polynomial_atan2 import make_atan2
+from terrasim.kernels.backends.taichi_fast_math import fast_math_names, fast_ops
 from terrasim.kernels.physics.section import make_section_round
 
 try:
@@ -127,6 +131,14 @@ OPS = types.SimpleNamespace(
     array3d_i=ti.types.ndarray(dtype=ti.i32, ndim=3),
 )
 
+
+@functools.cache
+def cuda_ops(setting: str | None = None) -> types.SimpleNamespace:
+    """The CUDA shell's ``ops``: cheaper pow, sqrt, ... in place of libdevice's (``taichi_fast_math``; ``setting``
+    as TERRASIM_TAICHI_FAST_MATH). The CPU keeps ``OPS``, LLVM's own math."""
+    return types.SimpleNamespace(**{**vars(OPS), **fast_ops(fast_math_names(setting))})
+
+
 F3 = ti.types.ndarray(dtype=ti.f32, ndim=3)
 I3 = ti.types.ndarray(dtype=ti.i32, ndim=3)
 F2 = ti.types.ndarray(dtype=ti.f32, ndim=2)
@@ -201,7 +213,7 @@ class TaichiBackend(Backend):
         initialise(device)
         self.device = "cuda" if device.startswith("cuda") else "cpu"
         self.dtype = np.float32
-        self.ops = OPS
+        self.ops = cuda_ops() if self.device == "cuda" else OPS
         self._kernels = {}
         self._partials = {}  # shape -> the slots of a reduction's shares
         self.lanes = {"contact": LANES_CONTACT, "fused": LANES_FUSED}  # per row, on CUDA (``_lanes``)

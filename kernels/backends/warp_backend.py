@@ -57,8 +57,9 @@ BLOCK_DIMS = {name: int(os.environ.get(f"TERRASIM_WARP_BLOCK_DIM_{name.upper()}"
 # A small problem (one wheel: ~4000 cells) is spread to about this many blocks per SM, down to one cell per thread,
 # instead of 2048 cells a block on two SMs; a large batch fills the GPU with whole blocks either way.
 BLOCKS_PER_SM = 8
-# CUDA's fast intrinsics (__powf, __expf, __sinf, approximate division and sqrt: a few ulp) in the cell kernels, as
-# Taichi compiles by default; TERRASIM_WARP_FAST_MATH=0 turns them off (the CPU is never affected).
+# CUDA's fast intrinsics (__powf, __expf, __sinf, approximate division and sqrt: a few ulp) in the cell kernels
+# (Taichi's ``fast_math`` does not reach libdevice's functions: see ``taichi_fast_math``); TERRASIM_WARP_FAST_MATH=0
+# turns them off (the CPU is never affected).
 FAST_MATH = os.environ.get("TERRASIM_WARP_FAST_MATH", "1") != "0"
 # TERRASIM_WARP_LINEINFO=1 compiles the cell kernels with line info, for a profiler's source view (``gpu_session.sh
 # source``): the same machine code, each instruction tagged with its line of the generated CUDA.

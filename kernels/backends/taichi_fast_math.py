@@ -1,0 +1,66 @@
+"""Cheaper math for Taichi's CUDA shell. Taichi compiles pow, sqrt, sin, exp and the rest on CUDA to calls of
+libdevice's accurate functions (``__nv_powf``, ``__nv_sqrtf``, ``__nv_sinf``...) whatever ``fast_math`` says; Warp's
+fast math takes CUDA's intrinsics (``__powf``: two special-function instructions). In Nsight Compute (H200, 4096
+worlds) Taichi's kernels ran 2.1-2.5x the instructions of Warp's for the same cells at about the same issue rate, and
+the time followed the instructions. So the CUDA shell builds the costly ones from cheaper parts, each within a few
+float32 roundings of the float64 value (``tests/test_taichi_fast_math.py``):
+
+- ``pow``: exp(y log x). ``laws.power`` takes pow of max(base, 1e-30) only, so the base is always positive.
+- ``sqrt``: x rsqrt(x), rsqrt being libdevice's one approximate instruction; 0 stays 0 and a negative rounding
+  error gives 0 (libdevice: NaN).
+- ``sin`` (opt-in: it ran 0.79-0.98x the default in wall time, H200): whole turns off, folded into [-pi/2, pi/2] by
+  sin(pi - x) = sin(x), then the odd Taylor series to x^11 (within 6e-8 there): no reduction for huge angles, which
+  the rim never has.
+
+TERRASIM_TAICHI_FAST_MATH names the ones taken (comma-separated, default ``pow,sqrt``; ``none`` for libdevice
+throughout). Measured in ``kernels/README.md`` ("Fast math").
+"""
+
+import math
+import os
+
+import taichi as ti
+
+from terrasim.errors import InputError
+
+DEFAULT = "pow,sqrt"
+_PI, _HALF_PI, _TURN, _INVERSE_TURN = math.pi, 0.5 * math.pi, 2.0 * math.pi, 0.5 / math.pi
+# -1/3!, 1/5!, ... -1/11!: sin x = x + x^3 (S3 + x^2 (S5 + ...))
+_S3, _S5, _S7, _S9, _S11 = ((-1.0) ** k / math.factorial(2 * k + 1) for k in range(1, 6))
+
+
+def fast_math_names(setting: str | None = None) -> set[str]:
+    """The functions TERRASIM_TAICHI_FAST_MATH (or ``setting``) names; an unknown name is an error that lists them."""
+    setting = os.environ.get("TERRASIM_TAICHI_FAST_MATH", DEFAULT) if setting is None else setting
+    names = {name.strip() for name in setting.split(",") if name.strip()} - {"none"}
+    if names - set(FAST_FUNCTIONS):
+        raise InputError("TERRASIM_TAICHI_FAST_MATH", setting,
+                         "a comma-separated subset of " + ", ".join(sorted(FAST_FUNCTIONS)) + ", or none")
+    return names
+
+
+def fast_ops(names) -> dict:
+    """The ``ops`` entries for ``names``."""
+    return {name: FAST_FUNCTIONS[name] for name in names}
+
+
+@ti.func
+def _pow(base, exponent):
+    return ti.exp(exponent * ti.log(base))
+
+
+@ti.func
+def _sqrt(value):
+    clipped = ti.max(value, 0.0)
+    return clipped * ti.rsqrt(ti.max(clipped, 1e-30))
+
+
+@ti.func
+def _sine(angle):
+    x = angle - ti.floor(angle * _INVERSE_TURN + 0.5) * _TURN
+    x = ti.select(x > _HALF_PI, _PI - x, ti.select(x < -_HALF_PI, -_PI - x, x))
+    square = x * x
+    return x + x * square * ((((_S11 * square + _S9) * square + _S7) * square + _S5) * square + _S3)
+
+
+FAST_FUNCTIONS = {"pow": _pow, "sqrt": _sqrt, "sin": _sine}
