@@ -46,10 +46,13 @@ def _apply(backend, function, *arguments):
 def test_fast_pow_is_float32_accurate_over_the_bases_and_exponents_of_the_soil_laws(backend):
     fast = _taichi(backend)
     rng = np.random.default_rng(34)
-    # laws.power's bases: max(sinkage, 1e-30) (0 to 10 cm), pressure / modulus ratios; its exponents n, 1/n_u
-    base = np.concatenate([10.0 ** rng.uniform(-30, 1, 4000), rng.uniform(1e-4, 0.2, 4000)]).astype(np.float32)
+    # laws.power's bases: max(sinkage, 1e-30) (0 to 10 cm), pressure / modulus ratios, pressures (to 10 MPa); its
+    # exponents n, 1/n_u
+    base = np.concatenate([10.0 ** rng.uniform(-30, 7, 4000), rng.uniform(1e-4, 0.2, 4000)]).astype(np.float32)
     exponent = rng.uniform(0.1, 7.0, base.size).astype(np.float32)
     exact = np.power(base.astype(float), exponent.astype(float))
+    kept = exact < 1e30  # within float32's range
+    base, exponent, exact = base[kept], exponent[kept], exact[kept]
     result = _apply(backend, fast.FAST_FUNCTIONS["pow"], base, exponent)
     # exp(y log x) carries the rounding of y log x into the result: a relative error of eps per unit of |y log x|
     bound = 4 * FLOAT32_EPSILON * (2.0 + np.abs(exponent * np.log(base.astype(float))))
@@ -77,6 +80,19 @@ def test_fast_sine_is_float32_accurate_over_several_turns(backend):
     assert np.max(np.abs(result - exact)) <= 4 * FLOAT32_EPSILON * (1.0 + np.abs(angle).max() / np.pi)
     near = np.abs(angle) < np.pi
     assert np.max(np.abs(result - exact)[near]) <= 2 * FLOAT32_EPSILON
+
+
+def test_cuda_shell_takes_the_fast_functions_and_the_cpu_shell_llvm_math(backend):
+    # the laws, bodies, resultants and solve rounds are all built from backend.ops (Backend.laws and the rest)
+    fast = _taichi(backend)
+    from terrasim.kernels.backends import taichi_backend
+
+    if backend.device == "cuda":
+        chosen = fast.fast_math_names()
+        for name, function in fast.FAST_FUNCTIONS.items():
+            assert (getattr(backend.ops, name) is function) == (name in chosen)
+    else:
+        assert backend.ops is taichi_backend.OPS
 
 
 def test_fast_math_setting_names_known_functions_or_none(backend):

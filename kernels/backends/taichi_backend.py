@@ -213,6 +213,7 @@ class TaichiBackend(Backend):
         initialise(device)
         self.device = "cuda" if device.startswith("cuda") else "cpu"
         self.dtype = np.float32
+        fast_math_names()  # a bad TERRASIM_TAICHI_FAST_MATH is an error on the CPU too, not ignored
         self.ops = cuda_ops() if self.device == "cuda" else OPS
         self._kernels = {}
         self._partials = {}  # shape -> the slots of a reduction's shares

@@ -2,12 +2,13 @@
 libdevice's accurate functions (``__nv_powf``, ``__nv_sqrtf``, ``__nv_sinf``...) whatever ``fast_math`` says; Warp's
 fast math takes CUDA's intrinsics (``__powf``: two special-function instructions). In Nsight Compute (H200, 4096
 worlds) Taichi's kernels ran 2.1-2.5x the instructions of Warp's for the same cells at about the same issue rate, and
-the time followed the instructions. So the CUDA shell builds the costly ones from cheaper parts, each within a few
-float32 roundings of the float64 value (``tests/test_taichi_fast_math.py``):
+2.1-2.5x the time. So the CUDA shell builds the costly ones from cheaper parts, each within a few float32 roundings of
+the float64 value where the physics uses it (``tests/test_taichi_fast_math.py``):
 
 - ``pow``: exp(y log x). ``laws.power`` takes pow of max(base, 1e-30) only, so the base is always positive.
 - ``sqrt``: x rsqrt(x), rsqrt being libdevice's one approximate instruction; 0 stays 0 and a negative rounding
-  error gives 0 (libdevice: NaN).
+  error gives 0 (libdevice: NaN). Below 1e-30 (m^2, where the rim's arguments are about R^2) it gives x 1e15, within
+  1e-15 of the root.
 - ``sin`` (opt-in: it ran 0.79-0.98x the default in wall time, H200): whole turns off, folded into [-pi/2, pi/2] by
   sin(pi - x) = sin(x), then the odd Taylor series to x^11 (within 6e-8 there): no reduction for huge angles, which
   the rim never has.
