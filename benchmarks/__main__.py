@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import platform
 import sys
 from pathlib import Path
@@ -47,6 +48,9 @@ def main(argv=None) -> int:
         accepted = {k: v for k, v in options.items() if k in module.run.__code__.co_varnames}
         rows += module.run(quick=args.quick, **accepted)
     print_table(rows)
+    settings = run_meta(rows)["settings"]
+    if settings:  # a variant's table says what it is a variant of
+        print("settings: " + " ".join(f"{name}={value}" for name, value in settings.items()))
     if args.out:
         import pandas as pd
 
@@ -54,10 +58,29 @@ def main(argv=None) -> int:
 
         args.out.mkdir(parents=True, exist_ok=True)
         io.write_csv(args.out / "results.csv", pd.DataFrame(rows))
-        meta = {"python": sys.version.split()[0], "machine": platform.machine(), "processor": platform.processor(),
-                "devices": sorted({str(row.get("device")) for row in rows})}
-        io.write_json(args.out / "results.json", {"meta": meta, "rows": rows})
+        io.write_json(args.out / "results.json", {"meta": run_meta(rows), "rows": rows})
     return 0
+
+
+# the environment variables that change what a kernel runs (TERRASIM_* knobs) or on how many threads
+SETTING_PREFIXES = ("TERRASIM_", "TI_", "WARP_")
+
+
+def run_meta(rows: list[dict]) -> dict:
+    """What a run was measured on and under: Python, machine, devices, the installed backends' versions and every
+    setting that changes the kernels (a variant run's numbers are only comparable with its settings)."""
+    from importlib import metadata
+
+    versions = {}
+    for package in ("numpy", "warp-lang", "taichi"):
+        try:
+            versions[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            versions[package] = None
+    return {"python": sys.version.split()[0], "machine": platform.machine(), "processor": platform.processor(),
+            "devices": sorted({str(row.get("device")) for row in rows}), "versions": versions,
+            "settings": {name: value for name, value in sorted(os.environ.items())
+                         if name.startswith(SETTING_PREFIXES)}}
 
 
 def print_table(rows: list[dict]) -> None:

@@ -9,10 +9,11 @@ from pathlib import Path
 
 
 def lines(folder: Path) -> list[str]:
-    """The folder's name, then case, backend, seconds, cells/s, fraction of copy, solves/s, host seconds, seconds
+    """The folder's name and the settings of its run, then case, backend, seconds, cells/s, fraction of copy, solves/s, host seconds, seconds
     with launches packed anew and ratio of each row (blank where a row has none)."""
-    rows = json.loads((folder / "results.json").read_text())["rows"]
-    out = [f"== {folder.name}"]
+    results = json.loads((folder / "results.json").read_text())
+    rows, settings = results["rows"], results.get("meta", {}).get("settings", {})
+    out = [f"== {folder.name}" + "".join(f" {name}={value}" for name, value in settings.items())]
     for row in rows:
         numbers = [f"{row[key]:.4g}" if isinstance(row.get(key), (int, float)) else "" for key in
                    ("seconds", "cells_per_second", "fraction_of_copy", "solves_per_second", "host_seconds",

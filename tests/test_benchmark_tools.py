@@ -43,3 +43,32 @@ def test_kernel_times_takes_each_kernels_last_launch():
     assert table["bounding_rut_kernel"] == {"microseconds": 2000.0, "instructions per 32 cells": 256.0,
                                             "active warps %": 41.0, "registers": 72.0}
     assert table["boxed_kernel"]["microseconds"] == 500.0 and table["boxed_kernel"]["registers"] == 123.0
+
+
+def test_run_meta_records_the_kernel_settings_and_backend_versions(monkeypatch):
+    """A variant run (``TERRASIM_TAICHI_FAST_MATH=none``, ``TI_CPU_MAX_NUM_THREADS=1``...) is only comparable with its
+    settings: results.json keeps them, and the installed backends' versions, beside the devices."""
+    from importlib import metadata
+
+    monkeypatch.setenv("TERRASIM_TAICHI_FAST_MATH", "none")
+    monkeypatch.setenv("TI_CPU_MAX_NUM_THREADS", "1")
+    monkeypatch.setenv("UNRELATED_SETTING", "x")
+    meta = _tool("__main__").run_meta([{"device": "warp cuda:0"}, {"device": "taichi cuda"}])
+    assert meta["settings"]["TERRASIM_TAICHI_FAST_MATH"] == "none"
+    assert meta["settings"]["TI_CPU_MAX_NUM_THREADS"] == "1"
+    assert "UNRELATED_SETTING" not in meta["settings"]
+    assert meta["devices"] == ["taichi cuda", "warp cuda:0"]
+    assert meta["versions"]["warp-lang"] == metadata.version("warp-lang")
+
+
+def test_summary_heads_each_folder_with_its_settings(tmp_path):
+    import json
+
+    folder = tmp_path / "libdevice"
+    folder.mkdir()
+    row = {"case": "soil update, 4096 worlds", "backend": "taichi", "seconds": 6.9e-4, "cells_per_second": 2.26e10}
+    (folder / "results.json").write_text(json.dumps({"meta": {"settings": {"TERRASIM_TAICHI_FAST_MATH": "none"}},
+                                                     "rows": [row]}))
+    summary = _tool("summarise").lines(folder)
+    assert summary[0] == "== libdevice TERRASIM_TAICHI_FAST_MATH=none"
+    assert summary[1].startswith("soil update, 4096 worlds | taichi | 0.00069 | 2.26e+10")

@@ -17,6 +17,7 @@ import dataclasses
 import numpy as np
 from scipy.optimize import elementwise
 
+from terrasim.analytic.wheel import STATUS_OK as WHEEL_STATUS_OK  # the "solved" status of every wheel model
 from terrasim.errors import InputError
 from terrasim.vehicle.geometry import ECCENTRICITY_RANGE, STABLE_ECCENTRICITY, Layout, Vehicle
 from terrasim.vehicle.wheel_model import WheelModel
@@ -167,7 +168,7 @@ class _Evaluation:
             - (vehicle.pull_offset - 0.5 * wheelbase) * self.effort * np.sin(theta)
             + weight * np.sin(slope) * (vehicle.cg_height / np.cos(theta) + lever * np.sin(theta))
         )  # eq 9 / eq 26
-        wheels_ok = (front.status == "ok") & (rear.status == "ok")
+        wheels_ok = (front.status == WHEEL_STATUS_OK) & (rear.status == WHEEL_STATUS_OK)
         self.moment_residual = np.where(wheels_ok, moment, np.nan)
         self.wheels_ok = wheels_ok
 
@@ -294,7 +295,7 @@ class VehicleSolver:
             trial = _Evaluation(self, front_load, *params)
             for name, solution in (("front", trial.front), ("rear", trial.rear)):
                 status = np.asarray(solution.status, dtype=object).reshape(-1)
-                failed = status != "ok"
+                failed = status != WHEEL_STATUS_OK
                 words[failed] = [f"{name} wheel: {WHEEL_REASONS.get(s, s)}" for s in status[failed]]
         return words
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from terrasim.analytic.sensitivity import PARAMETERS as WHEEL_PARAMETERS
 from terrasim.errors import InputError
-from terrasim.vehicle.equilibrium import VehicleSolver, VehicleState, _Evaluation
+from terrasim.vehicle.equilibrium import STATUS_OK, WHEEL_STATUS_OK, VehicleSolver, VehicleState, _Evaluation
 
 VEHICLE_PARAMETERS = ("slope", "slip", "eccentricity", "pull_height")
 OUTPUTS = ("effort", "front_load", "rear_load", "total_sinkage", "inclination", "effort_front", "effort_rear")
@@ -45,7 +45,7 @@ def vehicle_sensitivities(solver: VehicleSolver, state: VehicleState, parameters
     vehicle, layout = solver.vehicle, solver.layout
     per_axle = vehicle.wheels_per_axle
     flat = lambda a: np.asarray(a, dtype=float).reshape(-1)  # noqa: E731
-    ok = np.asarray(state.status, dtype=object).reshape(-1) == "ok"
+    ok = np.asarray(state.status, dtype=object).reshape(-1) == STATUS_OK
     slope, slip = flat(state.slope), flat(state.slip)
     eccentricity, pull_height = flat(state.eccentricity), flat(state.pull_height)
     front_load = np.where(ok, flat(state.front_load), 0.5 * vehicle.weight)
@@ -68,7 +68,7 @@ def vehicle_sensitivities(solver: VehicleSolver, state: VehicleState, parameters
 
     def algebra(values):
         wheels = tuple(types.SimpleNamespace(**{f: values[f"{end}.{f}"] for f in WHEEL_FIELDS},
-                                             status=np.full(slope.shape, "ok", dtype=object))
+                                             status=np.full(slope.shape, WHEEL_STATUS_OK, dtype=object))
                        for end in ("front", "rear"))
         ev = _Evaluation(solver, values["front_load"], values["slope"], slip, values["eccentricity"],
                          values["pull_height"], rise, wheels=wheels)

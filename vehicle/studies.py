@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import elementwise
 
-from terrasim.vehicle.equilibrium import VehicleSolver, VehicleState
+from terrasim.vehicle.equilibrium import STATUS_OK, VehicleSolver, VehicleState
 from terrasim.vehicle.geometry import BRAKING_LAYOUTS, DRIVING_LAYOUTS, STABLE_ECCENTRICITY, Layout, Vehicle
 from terrasim.vehicle.wheel_model import WheelModel
 
@@ -131,7 +131,7 @@ def maximum_tractive_effort(study: Study, layout, slope, eccentricity, pull_heig
     best = np.argmax(effort, axis=-1)
     maximum = np.take_along_axis(effort, best[..., None], -1)[..., 0]
     at_slip = grid[best]
-    status = np.where(np.isfinite(maximum), "ok", state.status[..., 0])
+    status = np.where(np.isfinite(maximum), STATUS_OK, state.status[..., 0])
     interior = (best > 0) & (best < grid.size - 1) & np.isfinite(maximum)
     if np.any(interior):
         def negative_effort(slip, beta, e, h):

@@ -62,6 +62,7 @@ def analytic_check() -> dict:
     import numpy as np
 
     from terrasim.analytic import solve_towed_wheel, solve_wheel
+    from terrasim.analytic.wheel import STATUS_OK
     from terrasim.scene import load_soil, load_vehicle
 
     started = time.perf_counter()
@@ -69,7 +70,7 @@ def analytic_check() -> dict:
     solution = solve_wheel(soil, wheel, LOAD, np.array([SLIP, -SLIP]))
     towed = solve_towed_wheel(soil, wheel, LOAD)
     problems = []
-    if not (np.all(solution.status == "ok") and np.all(towed.status == "ok")):
+    if not (np.all(solution.status == STATUS_OK) and np.all(towed.status == STATUS_OK)):
         problems.append(f"status {list(solution.status)} towed {towed.status}")
     numbers = np.array([solution.sinkage, solution.torque, solution.effective_force]).ravel()
     if not np.all(np.isfinite(numbers)):
@@ -89,6 +90,7 @@ def grid_check(backend_name: str, device: str) -> dict:
     import numpy as np
 
     from terrasim.analytic import solve_wheel
+    from terrasim.analytic.wheel import STATUS_OK
     from terrasim.kernels import flat_patch_wheel, get_backend
     from terrasim.scene import load_soil, load_vehicle
 
@@ -107,7 +109,7 @@ def grid_check(backend_name: str, device: str) -> dict:
         sinkage_error = float(solved.sinkage[0] / analytic.sinkage - 1.0)
         torque_error = float(solved.torque[0] / analytic.torque - 1.0)
         problems = []
-        if str(solved.status[0]) != "ok":
+        if str(solved.status[0]) != STATUS_OK:
             problems.append(f"status {solved.status[0]}")
         if not (abs(sinkage_error) <= TOLERANCE and abs(torque_error) <= TOLERANCE):
             problems.append(f"grid vs analytic: sinkage {100 * sinkage_error:+.1f} %, torque {100 * torque_error:+.1f} %"

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from terrasim.analytic.wheel import PAPER_SPEED
+from terrasim.analytic.wheel import PAPER_SPEED, STATUS_OK
 from terrasim.cli.wheel import add_soil_law_arguments
 
 
@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     _figure(args.out / "rig.png", result, f"{soil.name} ({soil.law}, b {args.bekker_b}), W {args.load:g} N, "
                                           f"grid {1e3 * cell:g} mm")
     _print(result, backend)
-    failed = result.steady[result.steady["status"] != "ok"]
+    failed = result.steady[result.steady["status"] != STATUS_OK]
     return 1 if len(failed) else 0
 
 

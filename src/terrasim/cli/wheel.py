@@ -14,7 +14,7 @@ from pathlib import Path
 from terrasim import io
 from terrasim.analytic import Wheel, WheelOptions
 from terrasim.analytic.scm import soil_under_law
-from terrasim.analytic.wheel import PAPER_SPEED
+from terrasim.analytic.wheel import PAPER_SPEED, STATUS_OK
 from terrasim.errors import InputError, check_range, named_as
 from terrasim.scene import load_soil, load_vehicle
 from terrasim.wheel_curves import parse_range, wheel_curves
@@ -87,10 +87,10 @@ def run(args: argparse.Namespace) -> int:
     towed = table[table["mode"] == "towed"].iloc[0]
     pictures = "wheel_curves.png" + (", stress_distribution.png" if grid is None else "")
     # a towed solve that failed has no skid to give: its slip column holds no solution, so say so, not "0.00 %"
-    towed_text = (f"towed skid {100 * towed['slip']:.2f} % (ok)" if towed["status"] == "ok"
+    towed_text = (f"towed skid {100 * towed['slip']:.2f} % (ok)" if towed["status"] == STATUS_OK
                   else f"towed wheel not solved ({towed['status']})")
     print(f"wrote {args.out}/wheel.csv ({len(table)} rows), {pictures}; {towed_text}")
-    if not (table["status"] == "ok").any():  # curves without a single point are no result (some failed points are)
+    if not (table["status"] == STATUS_OK).any():  # curves without a single point are no result (some failed points are)
         statuses = ", ".join(f"{k} {v}" for k, v in table["status"].value_counts().items())
         print(f"terrasim wheel: failed: no point solved ({statuses}); see the status column", file=sys.stderr)
         return 1

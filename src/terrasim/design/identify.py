@@ -22,6 +22,7 @@ from scipy.optimize import least_squares
 
 from terrasim.analytic import Soil, Wheel, WheelOptions
 from terrasim.analytic.sensitivity import SOIL_PARAMETERS
+from terrasim.analytic.wheel import STATUS_OK
 from terrasim.errors import InputError
 
 MEASURED = ("effective_force", "sinkage", "torque")
@@ -106,7 +107,7 @@ class WheelModelFactory:
         count = len(curves.table)
         predictions = {name: np.full(count, np.nan) for name in curves.measured}
         gradients = {name: {p: np.full(count, np.nan) for p in parameters} for name in curves.measured}
-        status = np.full(count, "ok", dtype=object)
+        status = np.full(count, STATUS_OK, dtype=object)
         for wheel, rows in self.groups(curves):
             load = curves.table["load"].to_numpy()[rows]
             slip = curves.table["slip"].to_numpy()[rows]
@@ -170,7 +171,7 @@ def identify(curves: Curves, start: Soil, parameters=DEFAULT_FIT, model: WheelMo
     def residuals(theta):
         predictions, _, status = evaluate(theta, False)
         # a point that did not solve, or solved to no finite value, weighs as a large miss
-        parts = [np.nan_to_num(np.where(status == "ok", (predictions[n] - measured[n]) / scale[n], 1e3),
+        parts = [np.nan_to_num(np.where(status == STATUS_OK, (predictions[n] - measured[n]) / scale[n], 1e3),
                                nan=1e3, posinf=1e3, neginf=-1e3)[present[n]] for n in curves.measured]
         return np.concatenate(parts)
 
@@ -180,7 +181,7 @@ def identify(curves: Curves, start: Soil, parameters=DEFAULT_FIT, model: WheelMo
         columns = []
         for k, p in enumerate(parameters):
             # no finite derivative (e.g. a sinkage of 0, where the power law's slope is not finite): no direction
-            column = [np.nan_to_num(np.where(status == "ok", gradients[n][p] * values[k] / scale[n], 0.0),
+            column = [np.nan_to_num(np.where(status == STATUS_OK, gradients[n][p] * values[k] / scale[n], 0.0),
                                     nan=0.0, posinf=0.0, neginf=0.0)[present[n]] for n in curves.measured]
             columns.append(np.concatenate(column))
         return np.stack(columns, axis=1)
@@ -200,8 +201,8 @@ def identify(curves: Curves, start: Soil, parameters=DEFAULT_FIT, model: WheelMo
     J = jacobian(theta)
     report = _uncertainty(J, r, parameters, theta, curves)
     report.update(
-        converged=converged and bool(np.all(status == "ok")),
-        reason=reason if np.all(status == "ok") else f"{reason}; some points did not solve: {sorted(set(status))}",
+        converged=converged and bool(np.all(status == STATUS_OK)),
+        reason=reason if np.all(status == STATUS_OK) else f"{reason}; some points did not solve: {sorted(set(status))}",
         soil=final_soil, start=start, parameters=parameters, model=model.kind,
         rms_residual=float(np.sqrt(np.mean(r ** 2))), scale=scale, evaluations=counter["evaluations"],
         jacobians=counter["jacobians"], seconds=time.perf_counter() - started,

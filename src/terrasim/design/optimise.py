@@ -19,7 +19,7 @@ from scipy.optimize import minimize
 
 from terrasim.errors import InputError, check_range
 from terrasim.vehicle import studies
-from terrasim.vehicle.equilibrium import VehicleSolver
+from terrasim.vehicle.equilibrium import STATUS_OK, VehicleSolver
 from terrasim.vehicle.geometry import ECCENTRICITY_RANGE, STABLE_ECCENTRICITY, Layout, Vehicle
 from terrasim.vehicle.sensitivity import vehicle_sensitivities
 
@@ -123,7 +123,7 @@ def optimise(problem: Problem, start=None, tolerance: float = 1e-7, max_iteratio
     def negative(u):
         values = problem.design(low + u * span)
         value, slip, status, solver, state = problem.objective(values)
-        if status != "ok" or not np.isfinite(value):
+        if status != STATUS_OK or not np.isfinite(value):
             # A design without equilibrium (an axle lifting off): a wall the line search backs away from, worse
             # than anything seen; the search stays among designs that stand.
             if not last:
@@ -223,7 +223,7 @@ def _bisect_edge(problem, best, infeasible, low, span, evaluate, steps: int = 14
         middle = 0.5 * (inside + outside)
         values = problem.design(low + middle * span)
         value, _, status, _, _ = problem.objective(values)
-        if status == "ok" and np.isfinite(value):
+        if status == STATUS_OK and np.isfinite(value):
             inside = middle
         else:
             outside, nearest = middle, {**values, "status": status, "reason": nearest["reason"]}

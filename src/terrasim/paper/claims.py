@@ -15,6 +15,7 @@ import pandas as pd
 from terrasim.analytic import WheelOptions
 from terrasim.paper.studies import PaperResults
 from terrasim.vehicle import studies
+from terrasim.vehicle.equilibrium import STATUS_OK
 from terrasim.vehicle.geometry import STABLE_ECCENTRICITY
 from terrasim.vehicle.studies import PAPER_OPTIMUM, PAPER_SLOPE, Study
 from terrasim.vehicle.wheel_model import AnalyticWheelModel
@@ -246,7 +247,7 @@ def _sinkage_claims(results: PaperResults, study: Study) -> list[Claim]:
     if not all(grows):
         rearward = studies.effort_curves(study, ["4WB", "FWB"], -PAPER_SLOPE, -np.array([0.2, 0.3, 0.4]),
                                          eccentricity=STABLE_ECCENTRICITY)
-        trend = [bool(rows["status"].eq("ok").all() and np.all(np.diff(
+        trend = [bool(rows["status"].eq(STATUS_OK).all() and np.all(np.diff(
             rows.sort_values("slip", ascending=False)["total_sinkage_m"]) > 0))
             for _, rows in rearward.groupby("layout", sort=False)]
         note = (f"At the paper's e_opt = -1/6 both lift the rear axle off before -20 % skid ({solved[0]} and "

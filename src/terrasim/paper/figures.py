@@ -9,6 +9,7 @@ import numpy as np
 from terrasim import io
 from terrasim.paper.studies import PaperResults
 from terrasim.plots import paper as plots
+from terrasim.vehicle.equilibrium import STATUS_OK
 
 DRIVE = "beta = pi/36 rad, H = 35 cm"
 BRAKE = "beta = -pi/36 rad, H = 35 cm"
@@ -74,7 +75,7 @@ def _with_our_optimum(results: PaperResults):
     ours = results.tb20_vs_slope_our_optimum.copy()
     ours["layout"] = ours["layout"]
     paper = results.tb20_vs_slope
-    lifted = [layout for layout, rows in paper.groupby("layout") if (rows["status"] != "ok").any()]
+    lifted = [layout for layout, rows in paper.groupby("layout") if (rows["status"] != STATUS_OK).any()]
     extra = ours[ours["layout"].isin(lifted)].copy()
     if extra.empty:
         return paper

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from terrasim.plots.style import new_figure
+from terrasim.vehicle.equilibrium import STATUS_OK
 
 LINE = {"4WD": "-", "RWD": "--", "FWD": ":", "4WB": "-", "RWB": "--", "FWB": ":"}
 COLOUR = {"4WD": "C0", "RWD": "C3", "FWD": "C2", "4WB": "C0", "RWB": "C3", "FWB": "C2"}
@@ -27,7 +28,7 @@ def _stability_marks(axis):
 def _failed_marks(axis, rows, x_column):
     """Where a layout has no equilibrium (e.g. an axle lifts off): crosses in a strip along the foot of the axes,
     one row per layout (4WD/4WB lowest), not at a value of 0, which would read as data."""
-    failed = rows[rows["status"] != "ok"]
+    failed = rows[rows["status"] != STATUS_OK]
     if not failed.empty:
         layout = rows["layout"].iloc[0]
         height = 0.03 + 0.04 * ("4RF".index(layout[0]))  # axes fraction
@@ -70,7 +71,7 @@ def quantity_vs_slip(table, column, title, ylabel, *, scale, braking, ylim=None,
     """Figs 8-11 (against slip 0..40 %) and 13-16 (against skid -40..0 %)."""
     figure, axis = new_figure(size=(7, 5))
     for layout in _layouts(table):
-        rows = table[(table["layout"] == layout) & (table["status"] == "ok")]
+        rows = table[(table["layout"] == layout) & (table["status"] == STATUS_OK)]
         axis.plot(100 * rows["slip"], rows[column] * scale, LINE[layout], color=COLOUR[layout],
                   label=f"{layout} (e = {rows['eccentricity'].iloc[0]:+.3g})" if len(rows) else layout)
         _failed_marks(axis, table[table["layout"] == layout].assign(slip=lambda t: 100 * t["slip"]), "slip")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from terrasim.analytic.wheel import STATUS_OK
 from terrasim.plots.style import new_figure
 
 DISTRIBUTION_SLIPS = {"driving": (0.0, 0.1, 0.2, 0.4), "braking": (-0.1, -0.2, -0.4)}
@@ -61,7 +62,7 @@ def wheel_curves_figure(table, title: str):
     towed = table[table["mode"] == "towed"]
     # one colour a mode in every panel (driving C0, braking C3); the line style tells the quantity
     for mode, marker, colour in (("driving", "o", "C0"), ("braking", "s", "C3")):
-        rows = table[(table["mode"] == mode) & (table["status"] == "ok")]
+        rows = table[(table["mode"] == mode) & (table["status"] == STATUS_OK)]
         slip = 100 * rows["slip"]
         axes[0].plot(slip, rows["effective_force_N"] / 1e3, marker + "-", ms=3, color=colour, label=f"{mode}: T")
         axes[0].plot(slip, rows["driving_force_N"] / 1e3, marker + ":", ms=2, color=colour, label=f"{mode}: Q/R")
@@ -70,7 +71,7 @@ def wheel_curves_figure(table, title: str):
         axes[2].plot(slip, 100 * rows["sinkage_static_m"], marker + ":", ms=2, color=colour,
                      label=f"{mode}: static s0")
     for _, row in towed.iterrows():
-        if row["status"] == "ok":
+        if row["status"] == STATUS_OK:
             axes[0].plot(100 * row["slip"], row["effective_force_N"] / 1e3, "k*", ms=10, label="towed")
             axes[1].plot(100 * row["slip"], row["torque_Nm"], "k*", ms=10, label="towed (Q = 0)")
             axes[2].plot(100 * row["slip"], 100 * row["sinkage_m"], "k*", ms=10, label="towed")

@@ -18,6 +18,7 @@ import pandas as pd
 from terrasim import __version__, io
 from terrasim.errors import InputError
 from terrasim.simulation.traverse import FORMAT_VERSION, TraverseResult
+from terrasim.vehicle.equilibrium import STATUS_OK
 
 RUN_FILES = ("timeseries.parquet", "timeseries.csv", "terrain_final.npz", "frames.npz", "summary.json")
 
@@ -62,7 +63,7 @@ def steady_start(scene, solved) -> tuple[float, bool]:
 
 def summarise(scene, backend, result: TraverseResult, *, complete: bool) -> dict:
     series = result.timeseries
-    solved = series[series["status"] == "ok"]
+    solved = series[series["status"] == STATUS_OK]
     steady_from, reached = steady_start(scene, solved)
     steady = solved[solved["distance_m"] >= steady_from]
     vehicle = scene.vehicle

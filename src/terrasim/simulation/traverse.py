@@ -24,7 +24,7 @@ from terrasim.kernels.grid_wheel import GridWheel, flat_patch_wheel
 from terrasim.kernels.terrain import TerrainState, build_terrain
 from terrasim.scene.scene import Scene, default_start
 from terrasim.simulation import bulldozing
-from terrasim.vehicle.equilibrium import VehicleSolver
+from terrasim.vehicle.equilibrium import STATUS_OK, VehicleSolver
 from terrasim.vehicle.geometry import Layout
 
 FORMAT_VERSION = 1
@@ -116,7 +116,7 @@ def run_traverse(scene: Scene, backend, *, progress=None, should_stop=None, max_
                               front_load_hint=front_load_hint)
         row = _row(step, elapsed, travelled, rear_x, front_x, slope, solved)
         rows.append(row)
-        if solved.status[()] != "ok":
+        if solved.status[()] != STATUS_OK:
             status, reason = str(solved.status[()]), str(solved.reason[()])
             frames.append((elapsed, rear_x, front_x, backend.to_numpy(state.height)[0].copy()))  # where it stopped
             break

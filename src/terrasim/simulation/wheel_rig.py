@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from terrasim.analytic import DEFAULT_OPTIONS, Soil, Wheel, WheelOptions
+from terrasim.analytic.wheel import STATUS_OK
 from terrasim.errors import check_range
 from terrasim.kernels.grid_wheel import GridWheel, check_cell_size
 from terrasim.kernels.terrain import build_terrain
@@ -71,7 +72,7 @@ def run_wheel_rig(backend, soil: Soil, wheel: Wheel, load: float, slips, cell_si
                          **{f"{name}": float(np.asarray(getattr(solution, name))[k]) for name in REPORTED},
                          "bekker_width_m": float(np.asarray(solution.bekker_width)[k]),
                          "status": str(np.asarray(solution.status)[k])})
-        if not np.all(solution.status == "ok"):
+        if not np.all(solution.status == STATUS_OK):
             break
         # the rut where the exit point (a little behind bottom dead centre) passed in this step
         exits = x - wheel.radius * np.sin(np.asarray(solution.exit_angle, dtype=float))
@@ -87,10 +88,10 @@ def run_wheel_rig(backend, soil: Soil, wheel: Wheel, load: float, slips, cell_si
 def steady_state(table: pd.DataFrame, distance: float) -> pd.DataFrame:
     """Means (and spreads) over the last half of the travel, per slip; NaN where a slip did not get there."""
     start = table["x_m"].min()
-    late = table[(table["x_m"] - start >= 0.5 * distance) & (table["status"] == "ok")]
+    late = table[(table["x_m"] - start >= 0.5 * distance) & (table["status"] == STATUS_OK)]
     summary = late.groupby("slip")[list(REPORTED) + ["bekker_width_m"]].agg(["mean", "std"])
     summary.columns = [f"{name}_{stat}" for name, stat in summary.columns]
-    statuses = table.groupby("slip")["status"].agg(lambda s: "ok" if (s == "ok").all() else s[s != "ok"].iloc[0])
+    statuses = table.groupby("slip")["status"].agg(lambda s: STATUS_OK if (s == STATUS_OK).all() else s[s != STATUS_OK].iloc[0])
     return summary.reindex(statuses.index).assign(status=statuses).reset_index()
 
 

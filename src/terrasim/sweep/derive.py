@@ -7,13 +7,14 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from terrasim.vehicle.equilibrium import STATUS_OK
 from terrasim.vehicle.geometry import STABLE_ECCENTRICITY
 
 KEYS = ("model", "layout", "weight", "cell_size", "backend", "soil_mode", "samples")
 
 
 def _efforts(results: pd.DataFrame) -> pd.DataFrame:
-    rows = results[(results["output"] == "effort") & (results["status"] == "ok")]
+    rows = results[(results["output"] == "effort") & (results["status"] == STATUS_OK)]
     return rows.rename(columns={"value": "effort"})
 
 
