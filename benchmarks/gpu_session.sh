@@ -13,7 +13,8 @@
 # 1 and 4; a wheel missing a part breaks the whole install) as .gpu-lean-1 (the small wheels of 1 and 2, none of
 # OpenCV, and Warp's part02), .gpu-lean-2 and -3 (Warp's part00 and part01), then run `NO_DOCTOR=1
 # TEST_BACKENDS=numpy,warp-cuda ... tests` (where test_doctor fails, rightly: Taichi is a required dependency) or
-# `roofline LIMIT warp`.
+# `roofline LIMIT warp`. Taichi alone (no Warp, no OpenCV) fits one carry: the small wheels of 1 and 2 with Taichi's of
+# 4 make a 61.7 MB .gpu-lean-taichi (stop 35; the one call that tried it found too little device time left to start).
 set -u
 R=$PWD
 ls /tmp/site >/dev/null 2>&1 || (cd /tmp/gw && for f in *.part00; do cat "${f%.part00}".part* > "${f%.part00}"; done \
