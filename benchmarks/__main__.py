@@ -48,9 +48,9 @@ def main(argv=None) -> int:
         accepted = {k: v for k, v in options.items() if k in module.run.__code__.co_varnames}
         rows += module.run(quick=args.quick, **accepted)
     print_table(rows)
-    settings = run_meta(rows)["settings"]
-    if settings:  # a variant's table says what it is a variant of
-        print("settings: " + " ".join(f"{name}={value}" for name, value in settings.items()))
+    meta = run_meta(rows)
+    if meta["settings"]:  # a variant's table says what it is a variant of
+        print("settings: " + " ".join(f"{name}={value}" for name, value in meta["settings"].items()))
     if args.out:
         import pandas as pd
 
@@ -58,7 +58,7 @@ def main(argv=None) -> int:
 
         args.out.mkdir(parents=True, exist_ok=True)
         io.write_csv(args.out / "results.csv", pd.DataFrame(rows))
-        io.write_json(args.out / "results.json", {"meta": run_meta(rows), "rows": rows})
+        io.write_json(args.out / "results.json", {"meta": meta, "rows": rows})
     return 0
 
 

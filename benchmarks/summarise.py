@@ -9,8 +9,8 @@ from pathlib import Path
 
 
 def lines(folder: Path) -> list[str]:
-    """The folder's name and the settings of its run, then case, backend, seconds, cells/s, fraction of copy, solves/s, host seconds, seconds
-    with launches packed anew and ratio of each row (blank where a row has none)."""
+    """The folder's name and the settings of its run, then case, backend, seconds, cells/s, fraction of copy,
+    solves/s, host seconds, seconds with launches packed anew and ratio of each row (blank where a row has none)."""
     results = json.loads((folder / "results.json").read_text())
     rows, settings = results["rows"], results.get("meta", {}).get("settings", {})
     out = [f"== {folder.name}" + "".join(f" {name}={value}" for name, value in settings.items())]

@@ -1,10 +1,10 @@
 """Cheaper math for Taichi's CUDA shell. Taichi compiles sqrt, exp, sin and its other unary functions on CUDA to calls
 of libdevice's accurate functions (``__nv_sqrtf``, ``__nv_expf``, ``__nv_sinf``...) whatever ``fast_math`` says, and
 its pow ran as slowly (replacing it alone: stress evaluation 1.34x faster); Warp's fast math takes CUDA's intrinsics
-(``__powf``: two special-function instructions). In Nsight Compute (H200, 4096
-worlds) Taichi's kernels ran 2.1-2.5x the instructions of Warp's for the same cells at about the same issue rate, and
-2.1-2.5x the time. So the CUDA shell builds the costly ones from cheaper parts, each within a few float32 roundings of
-the float64 value where the physics uses it (``tests/test_taichi_fast_math.py``):
+(``__powf``: two special-function instructions). In Nsight Compute (H200, 4096 worlds) Taichi's kernels ran 2.1-2.5x
+the instructions of Warp's for the same cells at about the same issue rate, and 2.1-2.5x the time. So the CUDA shell
+builds the costly ones from cheaper parts, each within a few float32 roundings of the float64 value where the physics
+uses it (``tests/test_taichi_fast_math.py``):
 
 - ``pow``: exp(y log x). ``laws.power`` takes pow of max(base, 1e-30) only, so the base is always positive.
 - ``sqrt``: x rsqrt(x), rsqrt being libdevice's one approximate instruction; 0 stays 0 and a negative rounding

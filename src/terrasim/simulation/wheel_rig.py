@@ -91,7 +91,8 @@ def steady_state(table: pd.DataFrame, distance: float) -> pd.DataFrame:
     late = table[(table["x_m"] - start >= 0.5 * distance) & (table["status"] == STATUS_OK)]
     summary = late.groupby("slip")[list(REPORTED) + ["bekker_width_m"]].agg(["mean", "std"])
     summary.columns = [f"{name}_{stat}" for name, stat in summary.columns]
-    statuses = table.groupby("slip")["status"].agg(lambda s: STATUS_OK if (s == STATUS_OK).all() else s[s != STATUS_OK].iloc[0])
+    statuses = table.groupby("slip")["status"].agg(
+        lambda s: STATUS_OK if (s == STATUS_OK).all() else s[s != STATUS_OK].iloc[0])
     return summary.reindex(statuses.index).assign(status=statuses).reset_index()
 
 
