@@ -133,10 +133,10 @@ OPS = types.SimpleNamespace(
 
 
 @functools.cache
-def cuda_ops(setting: str | None = None) -> types.SimpleNamespace:
-    """The CUDA shell's ``ops``: cheaper pow, sqrt, ... in place of libdevice's (``taichi_fast_math``; ``setting``
-    as TERRASIM_TAICHI_FAST_MATH). The CPU keeps ``OPS``, LLVM's own math."""
-    return types.SimpleNamespace(**{**vars(OPS), **fast_ops(fast_math_names(setting))})
+def cuda_ops(fast_names: frozenset[str]) -> types.SimpleNamespace:
+    """The CUDA shell's ``ops``: cheaper pow, sqrt, ... in place of libdevice's for ``fast_names``
+    (``taichi_fast_math``). The CPU keeps ``OPS``, LLVM's own math."""
+    return types.SimpleNamespace(**{**vars(OPS), **fast_ops(fast_names)})
 
 
 F3 = ti.types.ndarray(dtype=ti.f32, ndim=3)
@@ -213,8 +213,8 @@ class TaichiBackend(Backend):
         initialise(device)
         self.device = "cuda" if device.startswith("cuda") else "cpu"
         self.dtype = np.float32
-        fast_math_names()  # a bad TERRASIM_TAICHI_FAST_MATH is an error on the CPU too, not ignored
-        self.ops = cuda_ops() if self.device == "cuda" else OPS
+        fast_names = frozenset(fast_math_names())  # read on the CPU too: a bad setting is an error, not ignored
+        self.ops = cuda_ops(fast_names) if self.device == "cuda" else OPS
         self._kernels = {}
         self._partials = {}  # shape -> the slots of a reduction's shares
         self.lanes = {"contact": LANES_CONTACT, "fused": LANES_FUSED}  # per row, on CUDA (``_lanes``)
