@@ -27,7 +27,7 @@ def test_scene_runs_and_its_outputs_load(tmp_path, name):
     out = tmp_path / name
     assert main(["run", name, "--out", str(out), "--max-steps", "3", "--quiet"]) == 0
     run = read_run(out)
-    assert run["summary"]["complete"] and run["summary"]["status"] in ("complete", "immobilised")
+    assert run["summary"]["complete"] and run["summary"]["status"] in ("max-steps", "immobilised")
     series = run["timeseries"]
     assert len(series) == 4 and (series["status"] == "ok").all()
     assert np.all(np.isfinite(series[["front_load_N", "rear_load_N", "effective_effort_N"]].to_numpy()))

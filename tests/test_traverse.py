@@ -115,3 +115,28 @@ def test_the_summary_reports_the_steady_state_only_past_the_start_up(traverse):
     assert np.ptp(steady["effective_effort_N"]) < 1e-3 * abs(steady["effective_effort_N"].mean())
     start_short, reached_short = steady_start(scene, solved[solved["distance_m"] < 0.85])
     assert not reached_short and start_short == pytest.approx(solved["distance_m"].iloc[len(solved[solved["distance_m"] < 0.85]) // 2])
+
+
+def test_a_vehicle_that_cannot_pull_on_level_ground_is_not_said_to_fail_a_slope(tmp_path, capsys):
+    """Issue 35: T_D < 0 on level ground reads "cannot pull on level ground", not "cannot climb this slope" (the
+    RWD at zero slip: its towed front wheel's resistance exceeds the rear wheel's thrust)."""
+    from terrasim.cli import main
+
+    code = main(["run", "muro1997-rwd", "--out", str(tmp_path / "run"), "--quiet", "--set", "terrain.slope=0",
+                 "--set", "drive.slip=0.0", "--set", "run.stop_when_immobilised=true"])
+    printed = capsys.readouterr().out
+    assert code == 0 and "immobilised" in printed
+    assert "cannot pull on level ground" in printed and "slope" not in printed.split("(")[1]
+
+
+def test_a_run_cut_short_by_max_steps_says_so(tmp_path, capsys):
+    """Issue 35: a ``--max-steps`` run is not reported "complete": its status is ``max-steps`` and the line says how
+    many of the scene's steps it ran."""
+    from terrasim.cli import main
+    from terrasim.io import read_json
+
+    code = main(["run", "muro1997-4wd", "--out", str(tmp_path / "run"), "--quiet", "--max-steps", "3"])
+    printed = capsys.readouterr().out
+    summary = read_json(tmp_path / "run" / "summary.json", "summary", "JSON")
+    assert code == 0 and summary["status"] == "max-steps" and summary["complete"]
+    assert "max-steps" in printed and "3 of 400 steps" in printed and ": complete" not in printed

@@ -32,6 +32,7 @@ STATUS_UNSTABLE = "unstable"
 # than 0.1 % of W counts as lifted off: a grid wheel cannot resolve the millimetre-fraction sinkage of such a load);
 # W_f is converged to 1e-12 of W (the moment residual then sits near 1e-12 of W D, far below the 1e-8 asked for).
 LOAD_MARGIN = 1e-3
+INCLINATION_SOURCES = ("sinkages", "axles")
 RESOLVED_LOAD_MARGINS = (1e-2, 5e-2)  # inner bracket ends tried where a grid wheel cannot resolve LOAD_MARGIN
 WHEEL_REASONS = {  # a wheel model's status -> words for the vehicle's reason
     "sinkage-exceeds-radius": "sinks beyond its radius",
@@ -144,10 +145,15 @@ class _Evaluation:
         radius_front, radius_rear = vehicle.front_wheel.radius, vehicle.rear_wheel.radius
         wheelbase = vehicle.wheelbase
 
-        # eq 1: front axle at R_f - s_f above the original surface, rear at R_r - (s_f - u_f + s_r); see muro_model 4.2.
-        # terrain_rise (0 on a plane) is how much higher the undeformed surface is under the front wheel than under
-        # the rear: a bump or a change of slope pitches the vehicle too.
-        rise = (radius_front - front.recovery + rear.sinkage - radius_rear + terrain_rise) / wheelbase
+        if solver.inclination_from == "axles":
+            # both wheels on one grid: their axles where they stand (the whole sinkage s = s0 + s_s below the
+            # static balance's axle), which is eq 1 when the rear runs in the rut the front leaves now
+            rise = (_whole_axle(front) - _whole_axle(rear)) / wheelbase
+        else:
+            # eq 1: front axle at R_f - s_f above the original surface, rear at R_r - (s_f - u_f + s_r); see
+            # muro_model 4.2. terrain_rise (0 on a plane) is how much higher the undeformed surface is under the
+            # front wheel than under the rear: a bump or a change of slope pitches the vehicle too.
+            rise = (radius_front - front.recovery + rear.sinkage - radius_rear + terrain_rise) / wheelbase
         self.inclination = np.arcsin(np.clip(rise, -1.0, 1.0))
         self.total_sinkage = front.sinkage - front.recovery + rear.sinkage - rear.recovery  # eq 2
 
@@ -173,6 +179,12 @@ class _Evaluation:
         self.wheels_ok = wheels_ok
 
 
+def _whole_axle(solution) -> np.ndarray:
+    """A grid wheel's axle height [m] in its grid's frame, the slip sinkage included (the static balance's axle
+    stands a slip sinkage higher)."""
+    return solution.axle_height - solution.sinkage_slip
+
+
 class VehicleSolver:
     """The vehicle of one layout over a front and a rear wheel model.
 
@@ -180,11 +192,18 @@ class VehicleSolver:
         vehicle: dimensions (Table 2).
         layout: 4WD/RWD/FWD or 4WB/RWB/FWB.
         front_model, rear_model: wheel models of one front and one rear wheel (the rear on the rear soil).
+        inclination_from: how theta_t is found: ``"sinkages"``, eq 1 (the rear runs in the rut the front leaves
+            now: the paper's steady state); ``"axles"``, from the two axle heights of wheels on one grid (a
+            traverse, where the rear meets a rut the front left a wheelbase earlier, on other soil or ground).
     """
 
-    def __init__(self, vehicle: Vehicle, layout: Layout, front_model: WheelModel, rear_model: WheelModel):
+    def __init__(self, vehicle: Vehicle, layout: Layout, front_model: WheelModel, rear_model: WheelModel,
+                 inclination_from: str = "sinkages"):
+        if inclination_from not in INCLINATION_SOURCES:
+            raise InputError("inclination_from", inclination_from, "one of " + ", ".join(INCLINATION_SOURCES))
         self.vehicle, self.layout = vehicle, Layout(layout)
         self.front_model, self.rear_model = front_model, rear_model
+        self.inclination_from = inclination_from
 
     def solve(self, slope, slip, eccentricity=None, pull_height=None, *, require_stable: bool = False,
               terrain_rise=0.0, front_load_hint=None) -> VehicleState:

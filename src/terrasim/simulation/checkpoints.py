@@ -27,7 +27,7 @@ def save(folder, digest: str, checkpoint: Checkpoint) -> None:
     meta = {"digest": digest, "step": checkpoint.step, "rear_x": checkpoint.rear_x, "front_x": checkpoint.front_x,
             "inclination": checkpoint.inclination, "elapsed": checkpoint.elapsed,
             "front_load_hint": checkpoint.front_load_hint, "rows": checkpoint.rows, "volume": checkpoint.volume,
-            "frame_meta": [[t, r, f] for t, r, f, _ in checkpoint.frames]}
+            "rut_written": checkpoint.rut_written, "frame_meta": [[t, r, f] for t, r, f, _ in checkpoint.frames]}
     frames = np.stack([h for *_, h in checkpoint.frames]) if checkpoint.frames else np.zeros((0, 1, 1))
     arrays = {f"state_{k}": v for k, v in checkpoint.state.items()}
     io.write_npz(Path(folder) / NAME, meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8), frames=frames,
@@ -46,10 +46,13 @@ def _read(path: Path, folder, digest: str) -> Checkpoint:
         meta = json.loads(bytes(data["meta"]).decode())
         if meta["digest"] != digest:
             raise InputError("--resume", str(folder), "a folder holding a run of the same scene and overrides")
+        if "rut_written" not in meta:
+            raise InputError("--resume", str(folder), "a checkpoint of this terrasim version (this one predates the "
+                             f"continuous rut and cannot continue: delete {path} to start the run again)")
         frames = [(t, r, f, data["frames"][k]) for k, (t, r, f) in enumerate(meta["frame_meta"])]
         state = {k.removeprefix("state_"): data[k] for k in data.files if k.startswith("state_")}
     return Checkpoint(meta["step"], meta["rear_x"], meta["front_x"], meta["inclination"], meta["elapsed"],
-                      meta["front_load_hint"], meta["rows"], frames, state, meta["volume"])
+                      meta["front_load_hint"], meta["rows"], frames, state, meta["volume"], meta["rut_written"])
 
 
 def written_summary(folder) -> dict | None:

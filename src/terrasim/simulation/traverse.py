@@ -28,6 +28,7 @@ from terrasim.vehicle.equilibrium import STATUS_OK, VehicleSolver
 from terrasim.vehicle.geometry import Layout
 
 FORMAT_VERSION = 1
+LEVEL = 1e-6  # |slope| [rad] below which the ground is called level in messages
 
 
 @dataclasses.dataclass
@@ -44,6 +45,7 @@ class Checkpoint:
     frames: list  # (time, rear x, front x, height (ny, nx))
     state: dict  # state arrays (ny, nx)
     volume: dict
+    rut_written: dict  # {"front": x, "rear": x}: how far along x each wheel has written its rut [m]
 
 
 @dataclasses.dataclass
@@ -81,10 +83,12 @@ def run_traverse(scene: Scene, backend, *, progress=None, should_stop=None, max_
                                  soils=scene.soils, soil_index=scene.soil_index, height=scene.heights)
     track_y = 0.5 * terrain.width
     step_length = spec.run.step_length or cell
-    count = int(np.ceil(spec.run.distance / step_length - 1e-9))
-    if max_steps is not None:
-        count = min(count, max_steps)
+    full_count = int(np.ceil(spec.run.distance / step_length - 1e-9))
+    count = full_count if max_steps is None else min(full_count, max_steps)
     paper_rear = None
+    # memory mode: both wheels on this grid, the pitch from where their axles stand; paper mode's rear wheel stands
+    # on a patch of its own, so eq 1 (and the undeformed ground's rise) pitch the vehicle
+    inclination_from = "axles" if spec.drive.soil_mode == "memory" else "sinkages"
     if spec.drive.soil_mode == "paper":
         paper_rear = flat_patch_wheel(backend, scene.rear_soil, vehicle.rear_wheel, cell, options, spec.run.samples)
     centre_heights = scene.heights[scene.heights.shape[0] // 2]
@@ -98,6 +102,7 @@ def run_traverse(scene: Scene, backend, *, progress=None, should_stop=None, max_
     volume = bulldozing.VolumeLedger()
     started = time.perf_counter()
     front_load_hint = None
+    rut_written = None  # set at step 0: each wheel's exit point, where its rut starts
     first = 0
     if resume is not None:
         first, rear_x, front_x, inclination, elapsed = resume.step, resume.rear_x, resume.front_x, resume.inclination, \
@@ -105,13 +110,14 @@ def run_traverse(scene: Scene, backend, *, progress=None, should_stop=None, max_
         front_load_hint, rows, frames = resume.front_load_hint, list(resume.rows), list(resume.frames)
         state = TerrainState(**{name: backend.from_numpy(value[None]) for name, value in resume.state.items()})
         volume = bulldozing.VolumeLedger(**resume.volume)
+        rut_written = dict(resume.rut_written)
     for step in range(first, count + 1):
         travelled = rear_x - start
         slip = spec.drive.slip_at(travelled)
         slope = float(terrain.slope_at(0.5 * (rear_x + front_x)))
         front = GridWheel(model, state, vehicle.front_wheel, (front_x, track_y), options, spec.run.samples)
         rear = paper_rear or GridWheel(model, state, vehicle.rear_wheel, (rear_x, track_y), options, spec.run.samples)
-        solver = VehicleSolver(vehicle, layout, front, rear)
+        solver = VehicleSolver(vehicle, layout, front, rear, inclination_from=inclination_from)
         solved = solver.solve(slope, slip, terrain_rise=surface_at(front_x) - surface_at(rear_x),
                               front_load_hint=front_load_hint)
         row = _row(step, elapsed, travelled, rear_x, front_x, slope, solved)
@@ -123,16 +129,19 @@ def run_traverse(scene: Scene, backend, *, progress=None, should_stop=None, max_
         front_load_hint = float(solved.front_load)
         verdict = str(solved.verdict[()])
         if verdict in ("cannot-climb", "slides") and spec.run.stop_when_immobilised:
-            status = "immobilised"
-            reason = ("T_D < 0: the vehicle cannot climb this slope at the commanded slip" if verdict == "cannot-climb"
-                      else "T_B > 0: the brakes cannot hold the vehicle on this slope")
+            status, reason = "immobilised", _immobilised_reason(verdict, slope)
+        # Each wheel writes its rut where its exit point (theta = -theta_r, a few mm behind bottom dead centre)
+        # passed since its last write: cells still in the exit contact keep carrying the wheel, as in steady
+        # rolling. The stretch starts where the last one ended, so no cell is skipped when the exit point jumps
+        # (an exit angle that changes with the soil, a front axle that moves with the inclination).
+        front_exit = front_x - vehicle.front_wheel.radius * np.sin(float(solved.wheel_front.exit_angle[0]))
+        rear_exit = rear_x - vehicle.rear_wheel.radius * np.sin(float(solved.wheel_rear.exit_angle[0]))
+        if rut_written is None:
+            rut_written = {"front": front_exit, "rear": rear_exit}
+        front_passed, rear_passed = _passed(rut_written, "front", front_exit), _passed(rut_written, "rear", rear_exit)
         if step > 0:
-            # Each wheel writes its rut where its exit point (theta = -theta_r, a few mm behind bottom dead centre)
-            # passed in this step: cells still in the exit contact keep carrying the wheel, as in steady rolling.
             previous = state
-            front_exit = front_x - vehicle.front_wheel.radius * np.sin(float(solved.wheel_front.exit_angle[0]))
-            rear_exit = rear_x - vehicle.rear_wheel.radius * np.sin(float(solved.wheel_rear.exit_angle[0]))
-            state = front.leave_rut(solved.wheel_front, passed=(front_exit - step_length, front_exit), state=state)
+            state = front.leave_rut(solved.wheel_front, passed=front_passed, state=state)
             rear_solution = solved.wheel_rear
             if paper_rear is not None:  # the rear wheel's rut, at its sinkage below the grid's present surface
                 rear_real = GridWheel(model, state, vehicle.rear_wheel, (rear_x, track_y), options, spec.run.samples)
@@ -140,7 +149,7 @@ def run_traverse(scene: Scene, backend, *, progress=None, should_stop=None, max_
                 rear_solution = dataclasses.replace(
                     rear_solution, axle_height=surface + vehicle.rear_wheel.radius - rear_solution.sinkage_static)
                 rear = rear_real
-            state = rear.leave_rut(rear_solution, passed=(rear_exit - step_length, rear_exit), state=state)
+            state = rear.leave_rut(rear_solution, passed=rear_passed, state=state)
             if spec.bulldozing.enabled:
                 state = bulldozing.redistribute(backend, model, previous, state, spec.bulldozing, track_y,
                                                 max(vehicle.front_wheel.width, vehicle.rear_wheel.width),
@@ -162,8 +171,10 @@ def run_traverse(scene: Scene, backend, *, progress=None, should_stop=None, max_
         if on_checkpoint and (step + 1) % checkpoint_every == 0 and step < count:
             on_checkpoint(Checkpoint(step + 1, rear_x, front_x, inclination, elapsed, front_load_hint, list(rows),
                                      list(frames), {k: v[0] for k, v in state.to_numpy(backend).items()},
-                                     dataclasses.asdict(volume)))
+                                     dataclasses.asdict(volume), dict(rut_written)))
     seconds = time.perf_counter() - started
+    if status == "complete" and count < full_count:
+        status, reason = "max-steps", f"stopped at max_steps = {count}: {count} of {full_count} steps run"
     final = {name: value[0] for name, value in state.to_numpy(backend).items()}
     volume.close(scene.heights, final["height"], cell)
     times, rears, fronts, heights = zip(*frames)
@@ -174,6 +185,22 @@ def run_traverse(scene: Scene, backend, *, progress=None, should_stop=None, max_
         status=status, reason=reason, volume=volume.summary(), seconds=seconds,
         steps_per_second=len(rows) / seconds if seconds > 0 else float("nan"),
     )
+
+
+def _immobilised_reason(verdict: str, slope: float) -> str:
+    """Why a vehicle is immobilised, in the words of where it is (a slope up or down, or level ground)."""
+    if verdict == "slides":
+        return "T_B > 0: the brakes cannot hold the vehicle on this slope"
+    where = "climb this slope" if slope > LEVEL else "pull on level ground" if slope >= -LEVEL else "pull down this slope"
+    return f"T_D < 0: the vehicle cannot {where} at the commanded slip (its resistance exceeds its thrust)"
+
+
+def _passed(written: dict, wheel: str, exit_x: float) -> tuple[float, float]:
+    """The stretch along x [m] a wheel's exit point passed since its last write, and the new written end. An exit
+    point that moved back (a growing exit angle) writes nothing and leaves the end where it was."""
+    start = written[wheel]
+    written[wheel] = max(start, exit_x)
+    return start, written[wheel]
 
 
 def _row(step, elapsed, travelled, rear_x, front_x, slope, solved) -> dict:
