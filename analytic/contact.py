@@ -1,6 +1,6 @@
 """The stress distribution around a rigid wheel at a given static sinkage and travel ratio, and its integrals.
 
-Geometry (muro_model 3.1-3.2): theta is the central angle from bottom dead centre, positive towards the direction of
+Geometry (docs/model.md §5.1): theta is the central angle from bottom dead centre, positive towards the direction of
 travel; the wheel touches the soil from the exit angle -theta_r to the entry angle theta_f,
 theta_f = arccos(1 - s0/R), theta_r = arccos(1 - u/R), u the recovery. The front part (0 <= theta <= theta_f) loads
 virgin soil; the rear part (-theta_r <= theta < 0) unloads it along the unloading curve from the rebounded surface.

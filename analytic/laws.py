@@ -5,7 +5,7 @@ mirror these laws in a backend-neutral source, and ``tests/test_kernel_laws.py``
 integrals (``analytic.contact``) and the vehicle build on these functions only.
 
 References: T. Muro, J. Terramechanics 34(1) 37-55, 1997 (equation numbers below); Bekker's plate law; Janosi and
-Hanamoto's shear curve as Muro writes it; ``muro_model.md`` for the readings of the garbled equations.
+Hanamoto's shear curve as Muro writes it; ``docs/model.md`` §5 for the readings of the garbled equations.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import numpy as np
 
 
 def pressure_loading(sinkage, modulus, exponent):
-    """Bekker's plate law on virgin soil: sigma = k z^n [Pa] (plate loading test of Table 1; muro_model 3.3.1).
+    """Bekker's plate law on virgin soil: sigma = k z^n [Pa] (plate loading test of Table 1; docs/model.md §5.2).
 
     Args:
         sinkage: z, depth below the surface the soil had before this loading [m]; negative means no contact.
@@ -25,7 +25,7 @@ def pressure_loading(sinkage, modulus, exponent):
 
 
 def recovery(pressure_max, unloading_modulus, unloading_exponent):
-    """Rebound u of the surface when the soil is unloaded from sigma_max to zero [m] (muro_model 3.3.2).
+    """Rebound u of the surface when the soil is unloaded from sigma_max to zero [m] (docs/model.md §5.3).
 
     The unloading curve sigma = k_u z'^n_u, z' measured from the rebounded surface, must meet the loading curve at
     the largest pressure carried: k_u u^n_u = sigma_max, hence u = (sigma_max / k_u)^(1/n_u).
@@ -34,7 +34,7 @@ def recovery(pressure_max, unloading_modulus, unloading_exponent):
 
 
 def pressure_unloading(gap, unloading_modulus, unloading_exponent):
-    """Unloading / reloading curve: sigma = k_u z'^n_u [Pa] (muro_model 3.3.2).
+    """Unloading / reloading curve: sigma = k_u z'^n_u [Pa] (docs/model.md §5.3, §7.3).
 
     Args:
         gap: z', depth below the rebounded surface, z - (z_max - u) [m]; negative means no contact.
@@ -161,7 +161,7 @@ def shear_strength(pressure_normal, cohesion, friction):
 
 
 def reverse_onset_slippage(slippage_peak, shear_rate):
-    """j_q, the slippage at which the untraction branch reaches zero stress (eqs 15, 16; muro_model 3.5 U1).
+    """j_q, the slippage at which the untraction branch reaches zero stress (eqs 15, 16; docs/model.md §5.5 U1).
 
     Unloading from (j_p, tau_p) runs at the initial stiffness of the Janosi-Hanamoto curve, a tau_max, so it reaches
     tau = 0 at j_q = j_p - tau_p / (a tau_max) = j_p - (1 - exp(-a j_p)) / a.
@@ -180,7 +180,7 @@ def shear_stress(slippage_now, slippage_peak, strength, shear_rate):
     - traction (eq 11 driving, eq 14 braking), while the slippage is still rising, j >= j_p:
       tau = tau_max (1 - exp(-a j));
     - untraction (eq 15), after the peak while j_q < j < j_p: linear unloading at the initial stiffness of the
-      Janosi-Hanamoto curve, tau = a tau_max (j - j_q) (reading U1 of muro_model 3.5, with the stiffness of the
+      Janosi-Hanamoto curve, tau = a tau_max (j - j_q) (reading U1 of docs/model.md §5.5, with the stiffness of the
       current normal stress so that |tau| < tau_max holds by construction);
     - reciprocal reverse traction (eq 16), j <= j_q: tau = -tau_max (1 - exp(a (j - j_q))).
     Eq 17 (skid below cos theta_f - 1, slippage negative from the entry) is the case j_p = 0, j_q = 0.
@@ -233,7 +233,7 @@ def damped_pressure(pressure, damping, sinking_speed):
 
 
 def slip_sinkage(pressure_max, slippage_max, coefficient, pressure_exponent, slippage_exponent):
-    """Sinkage added by slippage, s_s = c0 sigma_max^c1 |j|max^c2 [m] (plate slip-sinkage test; muro_model 3.10 SS1).
+    """Sinkage added by slippage, s_s = c0 sigma_max^c1 |j|max^c2 [m] (slip-sinkage test; docs/model.md §5.10 SS1).
 
     Args:
         pressure_max: the largest normal pressure under the wheel [Pa].

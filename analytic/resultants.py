@@ -1,4 +1,4 @@
-"""Wheel-level relations between a wheel's contact resultants and its forces (eqs 5, 12, 18; muro_model 3.8, 3.9).
+"""Wheel-level relations between a wheel's contact resultants and its forces (eqs 5, 12, 18; docs/model.md §5.6-5.9).
 
 They do not care how the resultants were integrated: the analytic wheel feeds them tanh-sinh quadratures of the
 stress distribution, the grid wheel (``terrasim.kernels``) sums over cells. One definition serves both.
@@ -10,7 +10,7 @@ import numpy as np
 
 
 def force_angle(reading: str, normal_vertical, normal_moment, normal_horizontal, entry_angle):
-    """theta_e, where the wheel's forces act (muro_model 3.8) [rad].
+    """theta_e, where the wheel's forces act (docs/model.md §5.8) [rad].
 
     ``centroid``: sin(theta_e) = int(sigma cos sin) / int(sigma cos), the centroid of the vertical normal pressure;
     ``entry``: theta_e = theta_f (the text read literally); ``resultant``: the direction of the normal-stress
@@ -26,7 +26,7 @@ def force_angle(reading: str, normal_vertical, normal_moment, normal_horizontal,
 
 
 def vertical_residual(reading: str, normal_vertical, shear_vertical, driving_force, angle, load):
-    """Vertical balance that fixes the sinkage (muro_model 3.9): reaction minus load [N].
+    """Vertical balance that fixes the sinkage (docs/model.md §5.9): reaction minus load [N].
 
     ``paper``: B R int(sigma cos) = W - (Q/R) sin(theta_e); ``exact``: B R int(sigma cos + tau sin) = W;
     ``normal``: B R int(sigma cos) = W.

@@ -1,7 +1,7 @@
 """Chrono SCM's soil law (the Soil Contact Model of Project Chrono), stated under SCM's own parameter names, and how it
 maps onto the laws Muro's wheel already evaluates.
 
-SCM, per soil column (node) under a contact, SI:
+SCM, per soil column (node) under a contact, SI (docs/model.md §8):
 
 - S1 elastic trial:  sigma_e = K (z - z_p), z the sinkage below the undeformed surface, z_p the plastic sinkage;
 - S2 plastic yield:  where sigma_e exceeds the yield pressure sigma_y (the largest pressure the column has carried),

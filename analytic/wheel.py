@@ -2,11 +2,11 @@
 
 One wheel carries a load W normal to the terrain (an axle is two of them side by side; ``terrasim.vehicle`` builds
 on that). For a signed slip (driving slip i >= 0, braking skid i_b <= 0) the solver finds the static sinkage s0 at
-which the vertical reaction balances W (muro_model 3.9), then reports
+which the vertical reaction balances W (docs/model.md §5.9), then reports
 
 - torque Q (eqs 12, 18), driving force Q/R, compaction resistance L (eq 19) and the effective force
   T = (Q/R) cos(theta_e) - L (eq 5 without the slope term W tan(beta), which belongs to the vehicle);
-- the sinkage s = s0 + s_s with the slip sinkage s_s of the plate slip-sinkage test (muro_model 3.10, reading SS1),
+- the sinkage s = s0 + s_s with the slip sinkage s_s of the plate slip-sinkage test (docs/model.md §5.10, reading SS1),
   the recovery u behind the wheel, and the entry and exit angles;
 - the stress distributions sigma(theta), tau(theta), j(theta) on request.
 
@@ -50,7 +50,7 @@ TOWED_SKID_LOWS = (-0.6, -0.5, -0.4, -0.33, -0.25, -0.2, -0.15, -0.1, -0.05)  # 
 
 @dataclasses.dataclass(frozen=True)
 class WheelOptions:
-    """Readings of the paper that are choices (muro_model 3.8-3.10 and section 6). Defaults = assumption set A.
+    """Readings of the paper that are choices (docs/model.md §5.8-5.10, open in §9). Defaults = set A (§1.3).
 
     Attributes:
         force_angle: where the wheel's resultant acts in eqs 5-7 and in the normal reaction W - (Q/R) sin(theta_e):

@@ -4,7 +4,7 @@
 # [backends], no-fast-math [limit], walks, fused-split [limits], profile [limit], kernel-times TREE [SETTINGS...],
 # source [limit] [kernels], variants LIMIT SETTINGS..., recorded-launches [limit], contact-share [limit] [backends] or
 # extra [limits]) with its output under $OUT. Each step has its own time limit so a call returns its files.
-# The wheels (the machine has no package registry): `../shared/tools/gpu-wheels taichi==1.7.4 warp-lang==1.20.1 dill
+# The wheels (the machine has no package registry): the workspace tool `gpu-wheels taichi==1.7.4 warp-lang==1.20.1 dill
 # colorama rich markdown-it-py mdurl pygments trimesh opencv-python-headless pydantic pydantic-core annotated-types
 # typing-inspection typing-extensions pytest-timeout` here, then one call a folder, back to back, each carrying its
 # .gpu-wheels-N with `mkdir -p /tmp/gw && cp .gpu-wheels-N/* /tmp/gw/`. (In December 2026 the machine had its own

@@ -92,7 +92,7 @@ def wheel_quantities(sums, axle_height, slip, load, soil, wheel: Wheel, options:
     """The wheel-level quantities of one grid wheel per world, from its reduced resultants (host, float64, SI).
 
     A pure function of its inputs, so that ``terrasim.kernels.gradients`` can differentiate it; the wheel-level
-    relations are the analytic module's (eqs 5, 19 and the readings of muro_model 3.8, 3.9).
+    relations are the analytic module's (eqs 5, 19 and the readings of docs/model.md §5.8, §5.9).
     """
     radius, width = wheel.radius, wheel.width
     kappa = analytic_laws.travel_ratio(slip)

@@ -40,7 +40,7 @@ def test_the_three_shear_states_have_their_closed_forms(slippage, expected, stat
 
 def test_the_shear_law_and_its_slope_are_continuous_where_the_states_meet():
     """At j_p the untraction line meets the traction curve (in value); at j_q it meets the reverse curve in value
-    and slope, the reverse curve's initial stiffness a tau_max (the reading U1 of muro_model 3.5)."""
+    and slope, the reverse curve's initial stiffness a tau_max (the reading U1 of docs/model.md §5.5)."""
     step = 1e-9
     for joint in (PEAK, ONSET):
         below = laws.shear_stress(np.array([joint - 2 * step, joint - step]), PEAK, STRENGTH, RATE)

@@ -51,7 +51,7 @@ def test_vertical_balance_holds_against_independent_quadrature(front_soil, paper
 
 @pytest.mark.parametrize("balance", ["exact", "normal"])
 def test_alternative_vertical_balances_hold(front_soil, paper_wheel, balance):
-    """The other readings of the vertical balance (muro_model 3.9) are solved to the same 1e-6 of W."""
+    """The other readings of the vertical balance (docs/model.md §5.9) are solved to the same 1e-6 of W."""
     options = WheelOptions(vertical_balance=balance)
     solution = solve_wheel(front_soil, paper_wheel, PAPER_WHEEL_LOAD, np.concatenate([SLIPS, SKIDS]), options)
     assert np.all(solution.ok)
@@ -64,13 +64,13 @@ def test_towed_wheel_has_no_torque(front_soil, paper_wheel):
     towed = solve_towed_wheel(front_soil, paper_wheel, np.array([PAPER_WHEEL_LOAD]))
     assert towed.status[0] == "ok"
     assert abs(towed.torque[0]) < 1e-6 * abs(driven.torque)
-    # muro_model 3.11: pure rolling skid of a 2.94 kN axle about -5.4 %, inside the three-state regime.
+    # docs/model.md §5.11: the towed skid at 1.47 kN per wheel is about -5.5 %, inside the three-state regime.
     assert -0.08 < towed.slip[0] < -0.03
     assert 1.0 + towed.slip[0] > np.cos(towed.entry_angle[0])
 
 
 def test_towed_skid_grows_with_load(front_soil, paper_wheel):
-    """A heavier towed wheel sinks deeper and needs more skid to cancel its torque (muro_model 3.11: -3.9 .. -7.1 %)."""
+    """A heavier towed wheel sinks deeper and needs more skid to cancel its torque (docs/model.md §5.11)."""
     towed = solve_towed_wheel(front_soil, paper_wheel, np.array([1000.0, 1470.0, 2000.0]))
     assert np.all(np.diff(towed.slip) < 0.0)
 
@@ -175,7 +175,7 @@ def test_static_sinkage_matches_bekker_rigid_wheel_limit(front_soil):
 
 
 def test_recovery_restores_continuity_at_bottom_dead_centre(front_soil, paper_wheel):
-    """u is the rebound that makes the unloading curve meet sigma_m: k_u u^n_u = k s0^n (muro_model 3.3.2)."""
+    """u is the rebound that makes the unloading curve meet sigma_m: k_u u^n_u = k s0^n (docs/model.md §5.3)."""
     solution = solve_wheel(front_soil, paper_wheel, PAPER_WHEEL_LOAD, 0.2)
     k_u = front_soil.unloading_modulus(paper_wheel.width)
     np.testing.assert_allclose(k_u * solution.recovery ** front_soil.n_unload, solution.pressure_max, rtol=1e-10)
@@ -193,7 +193,7 @@ def test_vectorised_call_equals_pointwise_calls(front_soil, paper_wheel):
 
 
 def test_entry_angle_option_changes_only_the_force_angle(front_soil, paper_wheel):
-    """The literal reading theta_e = theta_f (muro_model 3.8) gives a smaller effective force than the centroid."""
+    """The literal reading theta_e = theta_f (docs/model.md §5.8) gives a smaller effective force than the centroid."""
     centroid = solve_wheel(front_soil, paper_wheel, PAPER_WHEEL_LOAD, 0.2)
     entry = solve_wheel(front_soil, paper_wheel, PAPER_WHEEL_LOAD, 0.2, WheelOptions(force_angle="entry"))
     np.testing.assert_allclose(entry.force_angle, entry.entry_angle)

@@ -17,6 +17,7 @@ def test_paper_command_writes_the_interface(tmp_path):
     assert {"beta_max_4wd", "e_opt_rwd", "tdmax_order", "tb20_order"} <= set(claims["claim"])
     report = (out / "report.md").read_text()
     assert "beta_max_4wd" in report and "| claim |" in report
+    assert "docs/model.md §1.3" in report  # where the readings it names are documented
     for name in ("traction_vs_slip", "tdmax_vs_eccentricity", "tdmax_vs_slope", "braking_vs_skid",
                  "tb20_vs_eccentricity", "tb20_vs_slope"):
         table = pd.read_csv(out / f"{name}.csv")

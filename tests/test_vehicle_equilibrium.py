@@ -138,12 +138,12 @@ def test_every_balance_holds_in_solved_states(paper_vehicle, analytic_models, la
 
 
 def test_hard_braking_with_g_forward_lifts_the_rear_axle(paper_vehicle, analytic_models):
-    """muro_model 4.6: at e = -1/6 on beta = -pi/36, eq 9 unloads the rear axle completely once |T_B| > 2.5 kN."""
+    """docs/model.md §6.6: at e = -1/6 on beta = -pi/36, eq 9 unloads the rear axle completely once |T_B| > 2.5 kN."""
     state = VehicleSolver(paper_vehicle, Layout("4WB"), *analytic_models).solve(-np.pi / 36, [-0.1, -0.3], -1 / 6)
     assert list(state.status) == ["ok", "lift-off"]
     assert "rear axle" in state.reason[1]
     assert np.isnan(state.effort[1]) and np.isfinite(state.effort[0])
-    # muro_model 4.6: W_f = 4110 N + 0.7 |T_B| (eq 9 with the pitch theta left out), below W cos(beta) = 5858 N
+    # docs/model.md §6.6: W_f = 4110 N + 0.7 |T_B| (eq 9 with the pitch theta left out), below W cos(beta) = 5858 N
     # while the rear axle carries load. The solved front load follows it to within the pitch's share (theta ~ 0.01-
     # 0.02 rad here: measured 0.2-0.8 % of W), at three skids up to the edge of lift-off.
     state = VehicleSolver(paper_vehicle, Layout("4WB"), *analytic_models).solve(-np.pi / 36, [-0.05, -0.1, -0.15],

@@ -144,7 +144,7 @@ class _Evaluation:
         radius_front, radius_rear = vehicle.front_wheel.radius, vehicle.rear_wheel.radius
         wheelbase = vehicle.wheelbase
 
-        # eq 1: front axle at R_f - s_f above the original surface, rear at R_r - (s_f - u_f + s_r); see muro_model 4.2.
+        # eq 1: front axle at R_f - s_f above the original surface, rear at R_r - (s_f - u_f + s_r): docs/model.md §6.2.
         # terrain_rise (0 on a plane) is how much higher the undeformed surface is under the front wheel than under
         # the rear: a bump or a change of slope pitches the vehicle too.
         rise = (radius_front - front.recovery + rear.sinkage - radius_rear + terrain_rise) / wheelbase

@@ -1,6 +1,6 @@
 """The two-axle vehicle of Muro (1997), Table 2 and Figs 1-6, in SI.
 
-Frame and signs (muro_model 4.1): x along the terrain in the direction of travel; theta_t, the inclination of the
+Frame and signs (docs/model.md §6.1): x along the terrain in the direction of travel; theta_t, the inclination of the
 axle line Of-Or to the terrain, positive nose up. G sits (D/2 - e D) ahead of the rear axle and h_g above the axle
 line, so e > 0 moves G rearward; level and without pull the front axle carries W (1/2 - e). F, where the effective
 tractive or braking effort T acts, is L behind the central axis and H above the axle line.

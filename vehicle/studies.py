@@ -2,7 +2,7 @@
 
 Each table has one row per solved state, a ``layout`` column, SI units in the column names and a ``status`` (with a
 ``reason``) for states that have no answer (an axle that lifts off, a wheel that sinks beyond its radius).
-Maximum efforts are taken over the slip range the paper plots, 0 to 40 % (muro_model 4.7 step 7): on a coarse slip
+Maximum efforts are taken over the slip range the paper plots, 0 to 40 % (docs/model.md §6.8): on a coarse slip
 grid, refined by a bracketed minimiser wherever the maximum falls inside the range.
 """
 

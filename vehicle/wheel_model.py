@@ -33,7 +33,7 @@ class WheelModel(Protocol):
 
 class AnalyticWheelModel:
     """Muro's analytic wheel on one soil. The rear wheel gets the rear (compacted) soil of Table 1 and loads the rut
-    surface as fresh soil (reading R1 of muro_model 3.3.4), so ``upstream`` is not needed."""
+    surface as fresh soil (reading R1 of docs/model.md §6.7), so ``upstream`` is not needed."""
 
     def __init__(self, soil: Soil, wheel: Wheel, options: WheelOptions = DEFAULT_OPTIONS):
         self.soil, self.wheel, self.options = soil, wheel, options

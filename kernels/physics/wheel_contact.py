@@ -15,9 +15,9 @@ one cell from the arrays (NumPy, Warp's tape). Each cell samples the rim at ``sa
 midpoint): the exit contact is only a few millimetres long, and one sample per cell resolves it poorly (see
 ``README``).
 
-The steady-rolling assumption: every cell behind bottom dead centre was pressed to the depth the rim reaches at
-bottom dead centre as the wheel rolled over it, so its memory is max(state memory, that depth); cells ahead keep the
-memory the state holds (virgin soil, or the rut of a wheel that ran before).
+The steady-rolling assumption (docs/model.md §7.4): every cell behind bottom dead centre was pressed to the depth
+the rim reaches at bottom dead centre as the wheel rolled over it, so its memory is max(state memory, that depth);
+cells ahead keep the memory the state holds (virgin soil, or the rut of a wheel that ran before).
 """
 
 

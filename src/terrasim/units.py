@@ -73,7 +73,7 @@ def slip_sinkage_coefficient_to_si(c0_paper: float, c1: float, c2: float) -> flo
     """Slip-sinkage coefficient of s_s = c0 p^c1 j^c2: from (s cm, p kPa, j cm) to (s m, p Pa, j m).
 
     s_m = 0.01 c0 (p_Pa / 1000)^c1 (100 j_m)^c2, so c0_SI = c0 * 0.01 * 1000^-c1 * 100^c2
-    (unit m^(1-c2) Pa^-c1). The stress unit (kPa) is the reading of ``muro_model.md`` 1.2 / 3.10.
+    (unit m^(1-c2) Pa^-c1). The stress unit (kPa) is the reading of docs/model.md §3.5.
     """
     return c0_paper * METRE_PER_CM * PASCAL_PER_KPA ** (-c1) * CM_PER_METRE**c2
 

@@ -16,9 +16,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, type=Path, help="output folder")
     parser.add_argument("--quick", action="store_true", help="coarse grids (a smoke run, not the paper's resolution)")
     parser.add_argument("--workers", type=int, default=None, help="worker processes (default: CPU count, at most 4)")
-    parser.add_argument("--force-angle", default="centroid", choices=["centroid", "entry", "resultant"])
-    parser.add_argument("--vertical-balance", default="paper", choices=["paper", "exact", "normal"])
-    parser.add_argument("--no-slip-sinkage", action="store_true")
+    parser.add_argument("--force-angle", default="centroid", choices=["centroid", "entry", "resultant"],
+                        help="where the wheel force acts in eq 5 (docs/model.md §5.8)")
+    parser.add_argument("--vertical-balance", default="paper", choices=["paper", "exact", "normal"],
+                        help="vertical balance that fixes the sinkage (docs/model.md §5.9)")
+    parser.add_argument("--no-slip-sinkage", action="store_true", help="no slip sinkage (docs/model.md §5.10)")
 
 
 def run(args: argparse.Namespace) -> int:

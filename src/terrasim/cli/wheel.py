@@ -28,10 +28,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--radius", type=float, default=None, help="wheel radius [m] (default: Table 2 front wheel)")
     parser.add_argument("--width", type=float, default=None, help="wheel width [m] (default: Table 2 front wheel)")
     parser.add_argument("--force-angle", default="centroid", choices=["centroid", "entry", "resultant"],
-                        help="where the wheel force acts in eq 5 (muro_model 3.8)")
+                        help="where the wheel force acts in eq 5 (docs/model.md §5.8)")
     parser.add_argument("--vertical-balance", default="paper", choices=["paper", "exact", "normal"],
-                        help="vertical balance that fixes the sinkage (muro_model 3.9)")
-    parser.add_argument("--no-slip-sinkage", action="store_true", help="report the static sinkage only")
+                        help="vertical balance that fixes the sinkage (docs/model.md §5.9)")
+    parser.add_argument("--no-slip-sinkage", action="store_true",
+                        help="report the static sinkage only (docs/model.md §5.10)")
     parser.add_argument("--model", default="analytic", choices=["analytic", "grid"],
                         help="the analytic wheel, or the wheel evaluated cell by cell on a soil grid")
     parser.add_argument("--backend", default="warp", choices=["numpy", "warp", "taichi"], help="grid kernel backend")

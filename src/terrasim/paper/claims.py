@@ -116,7 +116,7 @@ def _optimum_claims(results: PaperResults) -> list[Claim]:
             note = (f"At skid -20 % our {layout.value} lifts its rear axle off for e <= {lifted.max():+.2f} "
                     f"(eq 9 moves 0.7 |T_B| onto the front axle, and |T_B-20| = {abs(effort) / 1e3:.2f} kN at "
                     f"e = {ours:+.2f} exceeds the {layout.value} rear axle load there); the largest braking effort with "
-                    "both axles on the ground is at the lift-off boundary. muro_model.md 6, item 4: Muro's braking "
+                    "both axles on the ground is at the lift-off boundary. docs/model.md §9.3: Muro's braking "
                     "efforts at e = -1/6 must have been below 2.5 kN, for a reason the paper does not show.")
         elif not passed:
             table = results.tdmax_vs_eccentricity
@@ -125,7 +125,7 @@ def _optimum_claims(results: PaperResults) -> list[Claim]:
             note = (f"T_Dmax against e is flat near the optimum: {at_paper:.0f} N at the paper's e = {paper:+.2f} "
                     f"against {at_ours:.0f} N at ours ({100 * (at_ours - at_paper) / at_ours:.2f} % apart). The "
                     "optimum's position is sensitive to readings that move T_Dmax by a fraction of a per cent "
-                    "(muro_model 5.6 finds the 4WD optimum 'flat and interior near -0.1 to -1/6').")
+                    "(docs/model.md §9.9).")
         out.append(Claim(f"e_opt_{layout.value.lower()}", f"conclusion {4 if braking else 3}: optimum eccentricity "
                          f"of {layout.value} ({what}, H = 35 cm, within -1/6 <= e <= 1/6)", _fmt_e(paper),
                          _fmt_e(ours), f"+-{ECCENTRICITY_TOLERANCE}", passed, note))
@@ -181,9 +181,10 @@ def _slope_claims(results: PaperResults) -> list[Claim]:
         error = abs(ours - paper) / paper if np.isfinite(ours) else np.inf
         note = ""
         if error > BETA_MAX_TOLERANCE:
-            note = (f"{100 * error:.0f} % above the paper. muro_model 5.6 finds every reading of the rear wheel in the "
-                    "rut and of slip sinkage that keeps the other claims gives FWD beta_max >= 0.019 pi (R2, the "
-                    "preconsolidation memory, gives 0.028 pi); we keep reading R1 and report the difference.")
+            note = (f"{100 * error:.0f} % above the paper. The rear wheel loads the front wheel's rut as fresh soil "
+                    "(reading R1, docs/model.md §6.7); Table 1's rear column barely matters there, and a compaction "
+                    "memory (R2) would move FWD further away (docs/model.md §9.6); we keep R1 and report the "
+                    "difference.")
         ours_at_ours = results.beta_max_our_optimum[layout]
         out.append(Claim(f"beta_max_{layout.lower()}", f"conclusion 9 / abstract: the steepest slope {layout} can climb "
                          f"(T_Dmax = 0) at e_opt = {_fmt_e(PAPER_OPTIMUM[_layout(layout)])}, H = 35 cm",
@@ -253,7 +254,7 @@ def _sinkage_claims(results: PaperResults, study: Study) -> list[Claim]:
         note = (f"At the paper's e_opt = -1/6 both lift the rear axle off before -20 % skid ({solved[0]} and "
                 f"{solved[1]} states solved there), so the trend cannot be read at e_opt. At e = +1/6, where both axles "
                 f"stay down to -40 %, the total sinkage {'does' if all(trend) else 'does not'} increase from -20 to "
-                f"-40 % (4WB {trend[0]}, FWB {trend[1]}).")
+                f"-40 % (4WB {trend[0]}, FWB {trend[1]}; docs/model.md §9.3).")
     out.append(Claim("sinkage_4wb_fwb_rise_with_skid", "conclusion 8 / Fig 16: total sinkage of 4WB and FWB increases "
                      "with skid beyond -20 %", "increasing", f"4WB {grows[0]}, FWB {grows[1]} (solved skids beyond "
                      f"-20 %: {solved[0]}, {solved[1]})", "strictly increasing with |skid| on -20..-40 %", all(grows),
@@ -272,7 +273,7 @@ def _sinkage_claims(results: PaperResults, study: Study) -> list[Claim]:
         note = (f"Our RWB rear wheel is braked, and the slip sinkage s_s = c0 sigma^c1 |j|^c2 (reading SS1, applied to "
                 f"|j| in braking) grows with |skid|. Without slip sinkage the RWB total sinkage varies by only "
                 f"{100 * dry_variation:.1f} % over -10..-40 %: the paper's slip sinkage evidently does not act in braking "
-                "the way SS1 assumes (muro_model 3.10 leaves this open).")
+                "the way SS1 assumes (docs/model.md §5.10, §9.4).")
     out.append(Claim("sinkage_rwb_insensitive", "conclusion 8: total sinkage of RWB does not vary with skid",
                      "constant", f"{100 * sinkage[window].min():.2f}..{100 * sinkage[window].max():.2f} cm over -10..-40 %"
                      f" ({100 * variation:.0f} %)", f"range < {100 * INSENSITIVE:.0f} % of the mean",

@@ -18,7 +18,11 @@ def report_markdown(claims: pd.DataFrame, results: PaperResults, *, seconds: flo
         "terrain\", J. Terramechanics 34(1) 37-55, 1997. Analytic wheel (`terrasim.analytic`), vehicle equilibrium "
         f"(`terrasim.vehicle`), terrasim {__version__}. Run time {seconds:.1f} s with {workers} worker process(es).",
         "",
-        f"**{passed} of {len(claims)} claims reproduce** within the stated tolerances. Readings of the paper: {readings}.",
+        f"**{passed} of {len(claims)} claims reproduce** within the stated tolerances. Readings of the paper "
+        f"(docs/model.md §1.3): {readings}.",
+        "",
+        "How the paper was read, equation by equation, and what each open reading does to these claims: "
+        "`docs/model.md` (§9), installed with the package as `terrasim/docs/model.md`.",
         "",
         "| claim | description | paper | ours | tolerance | passed |",
         "|---|---|---|---|---|---|",
