@@ -150,8 +150,8 @@ class _Evaluation:
             # static balance's axle), which is eq 1 when the rear runs in the rut the front leaves now
             rise = (_whole_axle(front) - _whole_axle(rear)) / wheelbase
         else:
-            # eq 1: front axle at R_f - s_f above the original surface, rear at R_r - (s_f - u_f + s_r); see
-            # muro_model 4.2. terrain_rise (0 on a plane) is how much higher the undeformed surface is under the
+            # eq 1: front axle at R_f - s_f above the original surface, rear at R_r - (s_f - u_f + s_r);
+            # docs/model.md §6.2. terrain_rise (0 on a plane) is how much higher the undeformed surface is under the
             # front wheel than under the rear: a bump or a change of slope pitches the vehicle too.
             rise = (radius_front - front.recovery + rear.sinkage - radius_rear + terrain_rise) / wheelbase
         self.inclination = np.arcsin(np.clip(rise, -1.0, 1.0))
