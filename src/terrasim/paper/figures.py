@@ -4,12 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from terrasim import io
 from terrasim.paper.studies import PaperResults
 from terrasim.plots import paper as plots
-from terrasim.vehicle.equilibrium import STATUS_OK
 
 DRIVE = "beta = pi/36 rad, H = 35 cm"
 BRAKE = "beta = -pi/36 rad, H = 35 cm"
@@ -17,6 +14,11 @@ BRAKE = "beta = -pi/36 rad, H = 35 cm"
 
 def write_figures(folder: Path, results: PaperResults) -> list[Path]:
     """Draw every figure; returns the paths written."""
+    return [io.save_figure(folder / name, figure) for name, figure in draw_figures(results).items()]
+
+
+def draw_figures(results: PaperResults) -> dict:
+    """Every figure (Matplotlib ``Figure``) under its file name; the caller saves or closes them."""
     r = results
     figures = {
         "fig07.png": plots.effort_vs_eccentricity(
@@ -38,11 +40,11 @@ def write_figures(folder: Path, results: PaperResults) -> list[Path]:
             "s (cm)", scale=100.0, braking=False, ylim=(0.0, 7.0), downward=True),
         "fig12.png": plots.effort_vs_eccentricity(
             r.tb20_vs_eccentricity, "effective_braking_effort_N",
-            f"Fig 12. T_B-20 (braking effort at skid -20 %) against e\n{BRAKE}; x = axle lifts off",
+            f"Fig 12. T_B-20 (braking effort at skid -20 %) against e\n{BRAKE}",
             "T_B-20 (kN)", (-3.5, 0.5)),
         "fig13.png": plots.quantity_vs_slip(
             r.braking_vs_skid, "effective_braking_effort_N",
-            f"Fig 13. Effective braking effort T_B against skid\n{BRAKE}, e = e_opt; x = axle lifts off", "T_B (kN)",
+            f"Fig 13. Effective braking effort T_B against skid\n{BRAKE}, e = e_opt", "T_B (kN)",
             scale=1e-3, braking=True, ylim=(-3.5, 1.0)),
         "fig14.png": plots.quantity_vs_slip(
             r.braking_vs_skid, "sinkage_front_m", f"Fig 14. Sinkage of the front wheel s_f\n{BRAKE}, e = e_opt",
@@ -58,32 +60,11 @@ def write_figures(folder: Path, results: PaperResults) -> list[Path]:
             "Fig 17. T_Dmax against slope angle beta\nH = 35 cm, e = e_opt; dots: beta_max",
             "T_Dmax (kN)", braking=False, ylim=(-2.0, 1.0), beta_max=r.beta_max_paper_optimum),
         "fig18.png": plots.effort_vs_slope(
-            _with_our_optimum(r), "effective_braking_effort_N",
-            "Fig 18. T_B-20 against slope angle beta\nH = 35 cm, e = e_opt (dash-dot: at our e_opt)",
-            "T_B-20 (kN)", braking=True, ylim=(-3.5, 0.5)),
+            r.tb20_vs_slope, "effective_braking_effort_N",
+            "Fig 18. T_B-20 against slope angle beta\nH = 35 cm, e = e_opt; dash-dot: at our e_opt, where the paper's "
+            "has no equilibrium", "T_B-20 (kN)", braking=True, ylim=(-3.5, 0.5), ours=r.tb20_vs_slope_our_optimum),
     }
-    written = []
-    for name, figure in figures.items():
-        written.append(io.save_figure(folder / name, figure))
-    return written
+    return figures
 
 
-def _with_our_optimum(results: PaperResults):
-    """Fig 18 at the paper's e_opt, plus our braking e_opt for layouts that lift off there (label 'ours')."""
-    import pandas as pd
-
-    ours = results.tb20_vs_slope_our_optimum.copy()
-    ours["layout"] = ours["layout"]
-    paper = results.tb20_vs_slope
-    lifted = [layout for layout, rows in paper.groupby("layout") if (rows["status"] != STATUS_OK).any()]
-    extra = ours[ours["layout"].isin(lifted)].copy()
-    if extra.empty:
-        return paper
-    extra["layout"] = extra["layout"] + " (ours)"
-    for name in extra["layout"].unique():
-        base = name.split(" ")[0]
-        plots.LINE[name], plots.COLOUR[name] = "-.", plots.COLOUR[base]
-    return pd.concat([paper, extra], ignore_index=True)
-
-
-__all__ = ["write_figures", "np"]
+__all__ = ["draw_figures", "write_figures"]
