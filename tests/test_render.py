@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 
 import cv2
@@ -196,16 +197,78 @@ def test_the_3d_view_stretches_the_relief_so_the_rut_shows_without_burying_the_w
 
 
 def test_the_3d_view_shows_both_wheels_the_rut_and_the_colour_bar(runs, tmp_path):
-    """The wheels (grey) fill the middle of the picture with the rut beside them (the colour map's colours), and the
-    colour bar sits at the right; nothing is cut off at the frame's edges but the terrain."""
+    """The wheels (grey) stand whole inside the picture with the rut beside them (the colour map's colours), and
+    the colour bar sits at the right. (The whole strip is framed, so the wheels are a few per cent of the picture.)"""
     written = render_run(runs / "memory", tmp_path, products=["view3d"], progress=False)
     image = cv2.imread(written["view3d"])
     grey = (np.ptp(image.astype(int), axis=2) < 8) & (image[..., 0] > 60) & (image[..., 0] < 200)
     grey[:50] = False  # the title's anti-aliased letters
     rows, columns = np.nonzero(grey[:, : image.shape[1] - 200])  # the wheels (the colour bar's labels aside)
-    assert grey.mean() > 0.1
+    assert grey.mean() > 0.02
     assert rows.min() > 0.08 * image.shape[0] and rows.max() < 0.95 * image.shape[0]
     assert columns.min() > 0.05 * image.shape[1] and columns.max() < 0.9 * image.shape[1]
     coloured = np.ptp(image.astype(int), axis=2) > 40
     assert coloured[:, : image.shape[1] - 200].mean() > 0.05  # the terrain, coloured by rut depth
     assert coloured[80:300, image.shape[1] - 120: image.shape[1] - 60].mean() > 0.1  # the colour bar
+
+
+@pytest.mark.parametrize("low, high", [(-0.04, 40.6), (0.0, 40.59), (-3.2, 7.9), (0.0, 0.37), (-12.0, -1.5)])
+def test_colour_bar_ticks_are_round_numbers_where_they_point(monkeypatch, low, high):
+    """Ticks read 0, 10, 20 (not 10.1, 20.3), never "-0.0" (a range from -0.04 mm), evenly spaced by 1, 2, 2.5 or
+    5 x 10^k, inside the range, each at its value's height on the bar."""
+    from terrasim.render import image
+
+    written, real = [], cv2.putText
+    monkeypatch.setattr(cv2, "putText", lambda canvas, text, org, *rest, **options: (
+        written.append((text, org)), real(canvas, text, org, *rest, **options))[1])
+    top, height = 40, 200
+    image.draw_colour_bar(np.full((300, 200, 3), 255, np.uint8), 10, top, height, low, high, cv2.COLORMAP_VIRIDIS, "mm")
+    ticks = [(text, org) for text, org in written if text != "mm"]
+    labels = [text for text, _ in ticks]
+    assert not [text for text in labels if re.fullmatch(r"-0(\.0*)?", text)], labels
+    values = np.array([float(text) for text in labels])
+    assert len(values) >= 3, labels
+    steps = np.diff(np.sort(values))
+    step = steps[0]
+    np.testing.assert_allclose(steps, step, rtol=1e-9, err_msg=str(labels))
+    assert any(np.isclose(step / 10 ** np.floor(np.log10(step)), m) for m in (1.0, 2.0, 2.5, 5.0)), labels
+    np.testing.assert_allclose(values / step, np.round(values / step), atol=1e-9, err_msg=str(labels))
+    assert values.min() >= low - 1e-9 and values.max() <= high + 1e-9, labels
+    for value, (_, org) in zip(values, ticks):
+        assert abs(org[1] - 4 - (top + (1.0 - (value - low) / (high - low)) * (height - 1))) <= 1.0, (value, org)
+
+
+def test_the_3d_view_frames_the_whole_terrain_strip(runs, tmp_path):
+    """The strip ran off the bottom left with 30 % of the picture empty on the right: the terrain and wheels span
+    most of the picture's width and height (title and colour bar aside) and touch none of its edges."""
+    written = render_run(runs / "memory", tmp_path, products=["view3d"], progress=False)
+    image = cv2.imread(written["view3d"])
+    height, width = image.shape[:2]
+    drawn = np.any(image < 245, axis=2)
+    drawn[:50] = False  # the title
+    drawn[:, width - 160:] = False  # the colour bar and its labels
+    rows, columns = np.nonzero(drawn)
+    assert rows.min() > 50 and rows.max() < height - 4, (rows.min(), rows.max())
+    assert columns.min() > 4 and columns.max() < width - 164, (columns.min(), columns.max())
+    assert np.ptp(columns) > 0.8 * (width - 160), np.ptp(columns)
+    assert np.ptp(rows) > 0.7 * (height - 50), np.ptp(rows)
+
+
+@pytest.mark.parametrize("mode", ["memory", "paper"])
+def test_profiles_say_which_soil_mode_each_line_is(runs, mode):
+    """The run's s (its soil mode) beside the analytic vehicle's, which is always the paper's mode (rear wheel on
+    the compacted soil of Table 1): each legend entry says which."""
+    import matplotlib.pyplot as plt
+
+    from terrasim.render.views import profiles_figure
+
+    figure = profiles_figure(read_run(runs / mode))
+    try:
+        labels = [text.get_text() for legend in figure.legends + [a.get_legend() for a in figure.axes if a.get_legend()]
+                  for text in legend.get_texts()]
+        run_line = [label for label in labels if "this run" in label]
+        analytic = [label for label in labels if "analytic" in label]
+        assert run_line and all(f"{mode} mode" in label for label in run_line), labels
+        assert analytic and all("paper mode" in label and "compacted" in label for label in analytic), labels
+    finally:
+        plt.close(figure)

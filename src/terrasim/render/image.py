@@ -78,20 +78,36 @@ def top_view(values: np.ndarray, *, cell_size: float, vmin: float, vmax: float, 
 
 
 def draw_colour_bar(canvas, left, top, height, vmin, vmax, cmap, unit):
-    """A vertical colour bar of ``cmap`` from ``vmin`` (bottom) to ``vmax``, five ticks and ``unit`` over it."""
+    """A vertical colour bar of ``cmap`` from ``vmin`` (bottom) to ``vmax``, round ticks and ``unit`` over it."""
     ramp = np.linspace(255, 0, height).astype(np.uint8)[:, None]
     bar = cv2.applyColorMap(np.repeat(ramp, BAR_WIDTH, axis=1), cmap)
     canvas[top:top + height, left:left + BAR_WIDTH] = bar
     cv2.rectangle(canvas, (left, top), (left + BAR_WIDTH - 1, top + height - 1), BLACK, 1)
-    span = vmax - vmin
-    # one precision for every tick (22.7, 17.0, 11.4, 5.7, 0.0; not 22.7, 17, 11.4, 5.68): three figures of the span
-    decimals = int(np.clip(2 - np.floor(np.log10(span)), 0, 6)) if span > 0 else 3
-    for fraction in np.linspace(0.0, 1.0, 5):
-        y = int(round(top + (1.0 - fraction) * (height - 1)))
+    for value, label in colour_bar_ticks(vmin, vmax):
+        y = int(round(top + (1.0 - (value - vmin) / (vmax - vmin)) * (height - 1)))
         cv2.line(canvas, (left + BAR_WIDTH, y), (left + BAR_WIDTH + 4, y), BLACK, 1)
-        value = vmin + fraction * span
-        cv2.putText(canvas, f"{value:.{decimals}f}", (left + BAR_WIDTH + 7, y + 4), FONT, 0.4, BLACK, 1, cv2.LINE_AA)
+        cv2.putText(canvas, label, (left + BAR_WIDTH + 7, y + 4), FONT, 0.4, BLACK, 1, cv2.LINE_AA)
     cv2.putText(canvas, unit, (left, top - 8), FONT, 0.45, BLACK, 1, cv2.LINE_AA)
+
+
+def colour_bar_ticks(vmin: float, vmax: float) -> list[tuple[float, str]]:
+    """(value, label) of round ticks inside [vmin, vmax]: Matplotlib's MaxNLocator (1, 2, 2.5 or 5 x 10^k apart),
+    one precision for all (0.0, 2.5, 5.0), and zero written without a sign (a range from -0.04 mm gave "-0.0")."""
+    from matplotlib.ticker import MaxNLocator
+
+    slack = 1e-9 * (vmax - vmin)
+    for bins in range(5, 11):  # more bins only where a narrow range holds fewer than three ticks
+        ticks = MaxNLocator(nbins=bins, steps=[1, 2, 2.5, 5, 10]).tick_values(vmin, vmax)
+        ticks = ticks[(ticks >= vmin - slack) & (ticks <= vmax + slack)]
+        if len(ticks) >= 3:
+            break
+    if len(ticks) < 2:  # a range too narrow for two round numbers: its ends
+        return [(float(value), f"{value:.3g}") for value in (vmin, vmax)]
+    step = float(np.min(np.diff(ticks)))
+    decimals = next(d for d in range(10) if abs(step * 10**d - round(step * 10**d)) < 1e-6 * step * 10**d)
+    labels = [f"{value:.{decimals}f}" for value in ticks]
+    return [(float(value), f"{0.0:.{decimals}f}" if float(label) == 0.0 else label)
+            for value, label in zip(ticks, labels)]
 
 
 def _scale_bar(canvas, left, y, pixels_per_metre, map_width):

@@ -16,8 +16,10 @@ import trimesh
 
 SUPERSAMPLE = 2  # pixels a side drawn per output pixel, averaged down (anti-aliased edges)
 CHUNK_SAMPLES = 2**21  # pixel tests per batch of triangles (~150 MB of temporaries)
-NEAR = 0.05  # faces nearer the eye than this fraction of its distance to the wheels are dropped
-FILL = 0.8  # of the frame the wheels' outline spans, the narrower way
+NEAR = 0.05  # faces nearer the eye than this fraction of its distance to the scene are dropped
+FILL = 0.94  # of the free frame (title and colour bar aside) the scene's outline spans, the fuller way
+TITLE_SPACE, BAR_SPACE, EDGE = 48, 140, 12  # pixels kept for the title, for the colour bar and its labels, at the edges
+AZIMUTHS_DEG = np.arange(-170.0, -99.0, 2.5)  # behind the vehicle and to its right: the one that fills the frame best
 SOIL_RGB = np.array([176.0, 156.0, 120.0])  # the terrain block's sides: sand
 RUT_SHARE = 0.25  # of the wheel radius the deepest rut is drawn at, where the soil's own depth shows too little
 
@@ -31,26 +33,35 @@ def auto_relief(deepest_rut: float, radius: float) -> float:
 
 
 def render(terrain: trimesh.Trimesh, wheels=(), *, size=(1600, 700), relief: float = 4.0, elevation_deg: float = 35.0,
-           azimuth_deg: float = -140.0, title: str = "", colour_bar=None) -> np.ndarray:
+           azimuth_deg: float | None = None, title: str = "", colour_bar=None) -> np.ndarray:
     """BGR image of the terrain (its relief scaled by ``relief``) and the wheels (moved, not stretched, so they still
-    touch the scaled rut), seen from behind and to one side of them, the wheels framed to fill the picture. The
-    terrain's vertex colours blend across each face (a rut wall runs from the surface's colour to the floor's).
-    ``colour_bar``: (low, high, OpenCV colormap, unit) of the terrain's vertex colours, drawn at the right."""
+    touch the scaled rut), seen from behind and to one side of them: the whole terrain block and the wheels framed
+    to fill the picture beside the title and the colour bar, from the azimuth (``AZIMUTHS_DEG``, unless given)
+    whose outline fills it most. The terrain's vertex colours blend across each face (a rut wall runs from the
+    surface's colour to the floor's). ``colour_bar``: (low, high, OpenCV colormap, unit) of the terrain's vertex
+    colours, drawn at the right."""
     vertices = [terrain.vertices * np.array([1.0, 1.0, relief])]
     for wheel in wheels:
         centre_z = 0.5 * (wheel.vertices[:, 2].max() + wheel.vertices[:, 2].min())
         radius = 0.5 * (wheel.vertices[:, 2].max() - wheel.vertices[:, 2].min())
         vertices.append(wheel.vertices + np.array([0.0, 0.0, relief * (centre_z - radius) + radius - centre_z]))
-    framed = np.concatenate(vertices[1:]) if wheels else vertices[0]
-    camera = _Camera(framed, size, np.radians(elevation_deg), np.radians(azimuth_deg))
+    shape = terrain.metadata["grid_shape"]
+    grid = vertices[0].reshape(shape + (3,))
+    points = np.concatenate(vertices)
+    base = grid[..., 2].min() - 0.1 * np.ptp(points[:, 2])  # a slab under the deepest rut
+    floor = np.array([[x, y, base] for x in grid[0, [0, -1], 0] for y in grid[[0, -1], 0, 1]])
+    framed = np.concatenate([points, floor])  # the whole block (its floor corners too) and the wheels
+    width, height = size
+    free = (EDGE, TITLE_SPACE if title else EDGE, width - (BAR_SPACE if colour_bar is not None else EDGE),
+            height - EDGE)  # left, top, right, bottom
+    choices = AZIMUTHS_DEG if azimuth_deg is None else [azimuth_deg]
+    camera = max((_Camera(framed, free, np.radians(elevation_deg), np.radians(a)) for a in choices),
+                 key=lambda c: c.filled)
 
     # the terrain as quads split in two, one normal per cell (from its diagonals): the halves of a rut wall shade
     # alike; skirts close it into a block, so a rut wall is not seen through the open side of the surface
-    shape = terrain.metadata["grid_shape"]
-    grid = vertices[0].reshape(shape + (3,))
     rgb = terrain.visual.vertex_colors[:, :3].astype(float).reshape(shape + (3,))
     corners, corner_rgb = _quads(grid), _quads(rgb)
-    base = grid[..., 2].min() - 0.1 * np.ptp(framed[:, 2])  # a slab under the deepest rut
     for edge in (grid[0], grid[-1], grid[:, 0], grid[:, -1]):
         floor = edge * np.array([1.0, 1.0, 0.0]) + np.array([0.0, 0.0, base])
         skirt = _quads(np.stack([edge, floor]))
@@ -67,7 +78,6 @@ def render(terrain: trimesh.Trimesh, wheels=(), *, size=(1600, 700), relief: flo
         triangles.append(faces)
         colours.append(np.repeat(face_rgb[:, None], 3, axis=1))  # flat: a wheel's faces are its facets
     screen, inverse_depth, keep = camera.project(np.concatenate(triangles))
-    width, height = size
     image = rasterise(screen[keep] * SUPERSAMPLE, inverse_depth[keep], np.concatenate(colours)[keep][..., ::-1],
                       width * SUPERSAMPLE, height * SUPERSAMPLE)
     image = cv2.resize(image, (width, height), interpolation=cv2.INTER_AREA)
@@ -90,9 +100,11 @@ def _quads(values: np.ndarray) -> np.ndarray:
 
 class _Camera:
     """A pinhole camera looking at the centre of ``framed`` (points) from ``elevation`` above the ground and
-    ``azimuth`` about it, at the distance and focal length that make their outline fill ``FILL`` of the frame."""
+    ``azimuth`` about it, at the distance and focal length that make their outline span ``FILL`` of the ``free``
+    rectangle (left, top, right, bottom pixels) the fuller way, centred in it; ``filled``: the share of the
+    rectangle the outline's bounding box covers."""
 
-    def __init__(self, framed: np.ndarray, size, elevation: float, azimuth: float):
+    def __init__(self, framed: np.ndarray, free, elevation: float, azimuth: float):
         low, high = framed.min(axis=0), framed.max(axis=0)
         centre, extent = 0.5 * (low + high), float(np.linalg.norm(high - low))
         direction = np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth),
@@ -105,14 +117,17 @@ class _Camera:
         self.near = NEAR * 2.5 * extent
         self.light = direction + np.array([0.0, 0.0, 0.8])
         self.light /= np.linalg.norm(self.light)
-        width, height = size
+        left, top, right, bottom = free
         relative = framed - self.eye
         depth = relative @ self.forward
         across, upward = (relative @ self.right) / depth, (relative @ self.up) / depth
-        self.focal = FILL * min(width / max(np.ptp(across), 1e-9), height / max(np.ptp(upward), 1e-9))
-        # the outline's centre at the frame's
-        self.offset = np.array([width / 2 - self.focal * 0.5 * (across.min() + across.max()),
-                                height / 2 + self.focal * 0.5 * (upward.min() + upward.max())])
+        spans = np.array([max(np.ptp(across), 1e-9), max(np.ptp(upward), 1e-9)])
+        room = np.array([right - left, bottom - top], float)
+        self.focal = FILL * float(np.min(room / spans))
+        self.filled = float(np.prod(self.focal * spans / room))
+        # the outline's centre at the free rectangle's
+        self.offset = np.array([0.5 * (left + right) - self.focal * 0.5 * (across.min() + across.max()),
+                                0.5 * (top + bottom) + self.focal * 0.5 * (upward.min() + upward.max())])
 
     def project(self, points: np.ndarray):
         """Pixel coordinates (..., 2), the inverse depth (...) (linear across a face on the screen) and, per face

@@ -7,6 +7,10 @@ import numpy as np
 from terrasim.render import fields
 from terrasim.render.image import Footprint, top_view
 
+# what the rear wheel rolls on in each soil mode (simulation/traverse.py)
+SOIL_MODES = {"memory": "rear wheel in the front wheel's rut",
+              "paper": "rear wheel on a fresh patch of Table 1's compacted soil"}
+
 
 def _wheel_footprints(run: dict, rear_x: float, front_x: float, time: float):
     """Contact footprints of both wheels at a moment: from the recorded sinkages (entry) and the wheel sizes."""
@@ -63,22 +67,29 @@ def profiles_figure(run: dict):
     rear_start, rear_end = float(series["rear_x_m"].iloc[0]), float(series["rear_x_m"].iloc[-1])
     cut_x = rear_start + 0.8 * (rear_end - rear_start)  # late in the rear's travel: past the start-up (its spike)
     column = int(np.clip(round(cut_x / cell - 0.5), 0, rut.shape[1] - 1))
-    figure, axes = new_figure(2, 1, size=(10, 7))
-    axes[0].plot(x, rut[row], color="C0", label="rut depth on the track centre")
-    axes[1].plot(y, rut[:, column], color="C0", label=f"rut depth across the track at x = {cut_x:.2f} m")
+    figure, axes = new_figure(2, 1, size=(10, 8))
+    axes[0].plot(x, rut[row], color="C0", label="rut depth on the track centre (top)")
+    axes[1].plot(y, rut[:, column], color="C0", label=f"rut depth across the track at x = {cut_x:.2f} m (bottom)")
     axes[0].axvspan(rear_start, rear_end, color="0.9", label="rear axle travel")  # before the legend: it is listed
     steady = summary["results"].get("steady_total_sinkage_m")
     analytic = summary.get("analytic", {}).get("total_sinkage_m")
+    mode = summary["soil_mode"]
     for axis in axes:
         if steady is not None:
             note = ", run ended before steady state" if summary["results"].get("steady_reached") is False else ""
-            axis.axhline(1e3 * steady, color="C1", ls="--", label=f"s of eq 2, this run ({1e3 * steady:.1f} mm{note})")
-        if analytic is not None:
-            axis.axhline(1e3 * analytic, color="C3", ls=":", label=f"s of eq 2, analytic vehicle ({1e3 * analytic:.1f} mm)")
+            axis.axhline(1e3 * steady, color="C1", ls="--", label=f"s of eq 2, this run ({mode} mode: "
+                         f"{SOIL_MODES.get(mode, mode)}): {1e3 * steady:.1f} mm{note}")
+        if analytic is not None:  # outputs.analytic_reference: always the paper's soils, whatever the run's mode
+            axis.axhline(1e3 * analytic, color="C3", ls=":", label=f"s of eq 2, analytic vehicle (paper mode: "
+                         f"{SOIL_MODES['paper']}): {1e3 * analytic:.1f} mm")
         axis.invert_yaxis()
         axis.set_ylabel("rut depth (mm)")
-        axis.legend(fontsize=8)
     axes[0].set_xlabel("x along the terrain (m)")
     axes[1].set_xlabel("y across the terrain (m)")
-    figure.suptitle(f"{summary['scene']['name']}: rut profiles ({summary['soil_mode']} mode)")
+    entries = {}  # one legend for both panels, under them, off the profiles: the profiles first
+    for axis in axes:
+        entries.update(zip(*reversed(axis.get_legend_handles_labels())))
+    entries = dict(sorted(entries.items(), key=lambda entry: not entry[0].startswith("rut depth")))
+    figure.legend(list(entries.values()), list(entries), loc="outside lower center", fontsize=8, frameon=False)
+    figure.suptitle(f"{summary['scene']['name']}: rut profiles of a {mode}-mode run")
     return figure
