@@ -72,10 +72,11 @@ def test_gif_and_side_by_side(runs, tmp_path):
 
 
 def test_mesh_loads_back_with_the_rut_at_its_lowest_vertex(runs, rendered):
+    """PLY and OBJ in the simulator's frame (Z-up): x along the track, y across, z the surface height."""
     run = read_run(runs / "memory")
     height = run["terrain"]["height_m"]
     cell = float(run["terrain"]["cell_size_m"])
-    for path in [p for p in rendered["mesh"] if "/terrain." in p]:
+    for path in [p for p in rendered["mesh"] if "/terrain." in p and not p.endswith(".glb")]:
         mesh = trimesh.load(path, force="mesh", process=False)
         assert len(mesh.vertices) == height.size
         np.testing.assert_allclose(mesh.bounds[0, :2], [0.5 * cell, 0.5 * cell], atol=1e-6)
@@ -84,8 +85,43 @@ def test_mesh_loads_back_with_the_rut_at_its_lowest_vertex(runs, rendered):
         lowest = mesh.vertices[np.argmin(mesh.vertices[:, 2])]
         j, i = np.unravel_index(np.argmin(height), height.shape)
         np.testing.assert_allclose(lowest, [(i + 0.5) * cell, (j + 0.5) * cell, height.min()], atol=1e-6)
-    with_wheels = trimesh.load([p for p in rendered["mesh"] if p.endswith("terrain_and_wheels.glb")][0], force="mesh")
+    with_wheels = trimesh.load(next(p for p in rendered["mesh"] if p.endswith("terrain_and_wheels.ply")), force="mesh")
     assert len(with_wheels.vertices) > height.size  # the two cylinders are there
+
+
+def test_the_glb_is_y_up_with_the_track_along_z_as_gltf_wants(runs, rendered):
+    """glTF 2.0 is +Y up, +Z forward, right-handed, metres. The GLB's terrain spans the track's length along Z and
+    its width along X, and only its relief along Y; the rut is its lowest point in Y; its triangles face +Y; the
+    wheels stand on it, their tops a wheel's height above it in +Y, their axles across the track (along X) at their
+    x along Z. (The Z-up file had the track's width along Y and the wheels' tops 0.13 m up.)"""
+    run = read_run(runs / "memory")
+    height = run["terrain"]["height_m"]
+    cell = float(run["terrain"]["cell_size_m"])
+    ny, nx = height.shape
+    terrain = trimesh.load(next(p for p in rendered["mesh"] if p.endswith("/terrain.glb")), force="mesh", process=False)
+    low, high = terrain.bounds
+    np.testing.assert_allclose([low[1], high[1]], [height.min(), height.max()], atol=1e-6)  # Y: the relief alone
+    np.testing.assert_allclose([low[2], high[2]], [0.5 * cell, (nx - 0.5) * cell], atol=1e-6)  # Z: along the track
+    np.testing.assert_allclose([low[0], high[0]], [0.5 * cell, (ny - 0.5) * cell], atol=1e-6)  # X: across it
+    j, i = np.unravel_index(np.argmin(height), height.shape)
+    lowest = terrain.vertices[np.argmin(terrain.vertices[:, 1])]
+    np.testing.assert_allclose(lowest, [(j + 0.5) * cell, height.min(), (i + 0.5) * cell], atol=1e-6)
+    assert abs((j + 0.5) * cell - run["summary"]["track_y_m"]) < 0.05  # the rut: a dip in Y on the wheels' track
+    assert height[0, i] - height.min() > 5e-3  # 5 mm and more below the untouched surface beside the track
+    assert (terrain.face_normals[:, 1] > 0.0).all()  # a rotation, not a mirror: every triangle faces up
+
+    vehicle, last = run["summary"]["vehicle"], run["timeseries"].iloc[-1]
+    whole = trimesh.load(next(p for p in rendered["mesh"] if p.endswith("terrain_and_wheels.glb")), force="mesh",
+                         process=False)
+    wheels = whole.vertices[len(terrain.vertices):]
+    for axle, wheel in (("front", "front_wheel"), ("rear", "rear_wheel")):
+        radius, width = vehicle[f"{wheel}_radius_m"], vehicle[f"{wheel}_width_m"]
+        rim = wheels[np.abs(wheels[:, 2] - last[f"{axle}_x_m"]) <= radius + 1e-6]
+        np.testing.assert_allclose(np.ptp(rim, axis=0), [width, 2 * radius, 2 * radius], rtol=1e-3)
+        np.testing.assert_allclose(rim[:, 0].mean(), run["summary"]["track_y_m"], atol=1e-6)  # on the track
+        surface = float(np.interp(last[f"{axle}_x_m"], (np.arange(nx) + 0.5) * cell, height[ny // 2]))
+        assert rim[:, 1].max() > surface + 1.5 * radius, axle  # upright: the top well above the soil in +Y
+        assert surface - 0.2 * radius < rim[:, 1].min() < surface, axle  # its bottom sunk into it, a sinkage deep
 
 
 def test_rendering_twice_gives_identical_images(runs, tmp_path):

@@ -1,5 +1,11 @@
 """The deformed terrain as a triangle mesh (trimesh), coloured by rut depth, and the wheels as cylinders at their
-final positions: PLY, OBJ and GLB that any 3-D viewer opens."""
+final positions: PLY, OBJ and GLB that any 3-D viewer opens. Metres in every file.
+
+Axes. The meshes built here, and the PLY and OBJ files, are in the simulator's frame: x along the terrain (the
+direction of travel), y across it (the vehicle's left), z up (right-handed, Z-up). The GLB is glTF 2.0, whose frame
+is +Y up, +Z forward, +X left (right-handed): it is written rotated into it, x -> +Z, y -> +X, z -> +Y (a rotation,
+so the triangles keep their winding and the terrain's normals point up), and opens upright in any glTF viewer.
+"""
 
 from __future__ import annotations
 
@@ -12,15 +18,23 @@ import trimesh
 from terrasim import io
 from terrasim.render import fields
 
+# the simulator's frame (x travel, y left, z up) into glTF's (+Z forward, +X left, +Y up): a proper rotation
+Z_UP_TO_GLTF = np.array([[0.0, 1.0, 0.0, 0.0],
+                         [0.0, 0.0, 1.0, 0.0],
+                         [1.0, 0.0, 0.0, 0.0],
+                         [0.0, 0.0, 0.0, 1.0]])
+
 
 def terrain_mesh(run: dict, colour: str = "viridis", vmin=None, vmax=None) -> trimesh.Trimesh:
-    """One vertex per cell centre at its final surface height; two triangles per quad; vertex colours by rut depth."""
+    """One vertex per cell centre at its final surface height; two triangles per quad; vertex colours by rut depth.
+    In the simulator's frame (Z-up)."""
     terrain = run["terrain"]
     height = terrain["height_m"]
     cell = float(terrain["cell_size_m"])
+    origin_x, origin_y = (float(v) for v in terrain["origin_m"])  # where the wheels' x are measured from too
     ny, nx = height.shape
-    x = (np.arange(nx) + 0.5) * cell
-    y = (np.arange(ny) + 0.5) * cell
+    x = (np.arange(nx) + 0.5) * cell + origin_x
+    y = (np.arange(ny) + 0.5) * cell + origin_y
     xx, yy = np.meshgrid(x, y)
     vertices = np.column_stack([xx.ravel(), yy.ravel(), height.ravel()])
     index = np.arange(ny * nx).reshape(ny, nx)
@@ -55,7 +69,7 @@ def drawn_axle_heights(run: dict, last) -> tuple[float, float]:
 
 def wheel_meshes(run: dict) -> list[trimesh.Trimesh]:
     """The two wheels as grey cylinders (axis across the track) at their last recorded positions (``drawn_axle_
-    heights``)."""
+    heights``), in the simulator's frame (Z-up)."""
     summary, last = run["summary"], run["timeseries"].iloc[-1]
     vehicle = summary["vehicle"]
     axle_front, axle_rear = drawn_axle_heights(run, last)
@@ -75,12 +89,16 @@ def wheel_meshes(run: dict) -> list[trimesh.Trimesh]:
 
 
 def write_meshes(folder: Path, run: dict, colour: str = "viridis", formats=("ply", "obj", "glb")) -> list[Path]:
-    """terrain.<fmt> (the terrain alone) and terrain_and_wheels.<fmt>, for each format."""
+    """terrain.<fmt> (the terrain alone) and terrain_and_wheels.<fmt>, for each format: PLY and OBJ Z-up (the
+    simulator's frame), GLB Y-up (glTF's, ``Z_UP_TO_GLTF``)."""
     terrain = terrain_mesh(run, colour)
     combined = trimesh.util.concatenate([terrain, *wheel_meshes(run)])
     written = []
     for fmt in formats:
         for name, mesh in (("terrain", terrain), ("terrain_and_wheels", combined)):
+            if fmt == "glb":
+                mesh = mesh.copy()
+                mesh.apply_transform(Z_UP_TO_GLTF)
             path = Path(folder) / f"{name}.{fmt}"
             data = mesh.export(file_type=fmt)
             io.write_atomic(path, lambda temporary, data=data: temporary.write_bytes(
