@@ -140,6 +140,38 @@ def test_paper_studies_run_as_grid_sweeps_and_agree_with_analytic(tmp_path):
     assert (tmp_path / "beta" / "tdmax_4WD.png").exists()
 
 
+def test_the_smallest_shipped_sweep_plots_without_derived_tables(local, tmp_path, capsys):
+    """sweep-coarse derives nothing (no tdmax.parquet): --plot draws T_D (its one slip) over e x slope per layout from
+    results.parquet, which every sweep writes; a folder without it is refused, naming --plot."""
+    import cv2
+
+    assert not (local / "tdmax.parquet").exists()
+    assert main(["sweep", "--plot", str(local)]) == 0
+    printed = capsys.readouterr().out
+    for layout in ("4WD", "RWD", "FWD"):
+        assert f"plot: {local / f'tdmax_{layout}.png'}" in printed
+        image = cv2.imread(str(local / f"tdmax_{layout}.png"))
+        assert image.shape[1] > 1500 and len(np.unique(image.reshape(-1, 3), axis=0)) > 200  # two colour maps
+    assert main(["sweep", "--plot", str(tmp_path)]) == 2
+    assert "--plot" in (error := capsys.readouterr().err) and "results.parquet is missing" in error
+
+
+def test_a_wheel_sweep_plots_its_outputs_against_the_slip(tmp_path, capsys):
+    """A wheel sweep has no T_D: --plot draws each output against its most-swept axis (the slip here)."""
+    folder = tmp_path / "wheel"
+    run_sweep("sweep-coarse", folder, overrides=COARSE + ["sweep.kind='wheel'", "sweep.models=['analytic']",
+                                                          "sweep.outputs=['sinkage', 'torque']",
+                                                          "sweep.axes={slip=[0.0, 0.1, 0.2], load=[1000.0, 1470.0]}"],
+              show_progress=False)
+    assert main(["sweep", "--plot", str(folder)]) == 0
+    assert f"plot: {folder / 'outputs.png'}" in capsys.readouterr().out
+    import cv2
+
+    pixels = cv2.imread(str(folder / "outputs.png"))[..., ::-1].reshape(-1, 3).astype(int)
+    for colour in ((31, 119, 180), (255, 127, 14)):  # a line for each load (Matplotlib's C0 and C1)
+        assert (np.abs(pixels - colour).sum(axis=1) < 30).sum() > 500, colour
+
+
 def test_a_failing_scenario_is_recorded_and_the_sweep_goes_on(tmp_path):
     manifest = run_sweep("sweep-coarse", tmp_path / "braking", show_progress=False, overrides=COARSE + [
         "sweep.axes.layout=['4WB']", "sweep.axes.slope=[-0.0872664626]", "drive.layout='4WB'", "drive.slip=-0.3",

@@ -29,10 +29,16 @@ BATCH_AXES = ("eccentricity", "pull_height", "slope", "slip", "load")
 GROUP_AXES = ("layout", "weight", "cell_size", "backend", "soil_mode", "samples")
 SOIL_AXES = tuple(f"soil.{f.name}" for f in dataclasses.fields(Soil) if f.name != "name")
 AXES = BATCH_AXES + GROUP_AXES + SOIL_AXES
-VEHICLE_OUTPUTS = ("effort", "effort_front", "effort_rear", "front_load", "rear_load", "sinkage_front", "sinkage_rear",
-                   "total_sinkage", "inclination", "slip_front", "slip_rear", "torque_front", "torque_rear")
-WHEEL_OUTPUTS = ("sinkage", "sinkage_static", "entry_angle", "torque", "driving_force", "compaction_resistance",
-                 "effective_force", "recovery")
+# each output's SI unit (the value column holds SI; "-" dimensionless), for plots and tables
+VEHICLE_OUTPUT_UNITS = {
+    "effort": "N", "effort_front": "N", "effort_rear": "N", "front_load": "N", "rear_load": "N", "sinkage_front": "m",
+    "sinkage_rear": "m", "total_sinkage": "m", "inclination": "rad", "slip_front": "-", "slip_rear": "-",
+    "torque_front": "N m", "torque_rear": "N m"}
+WHEEL_OUTPUT_UNITS = {
+    "sinkage": "m", "sinkage_static": "m", "entry_angle": "rad", "torque": "N m", "driving_force": "N",
+    "compaction_resistance": "N", "effective_force": "N", "recovery": "m"}
+VEHICLE_OUTPUTS = tuple(VEHICLE_OUTPUT_UNITS)
+WHEEL_OUTPUTS = tuple(WHEEL_OUTPUT_UNITS)
 DERIVED = ("tdmax", "e_opt", "beta_max")
 MAX_AXIS_VALUES = 100_000
 
