@@ -31,35 +31,35 @@ def run(args: argparse.Namespace) -> int:
 
 def _print(report: dict) -> None:
     from rich.console import Console
-    from rich.table import Table
+
+    from terrasim.cli.tables import new_table, print_table
 
     console = Console()
-    packages = Table(title="installed", title_justify="left")
-    for column in ("package", "version", "for"):
-        packages.add_column(column)
+    packages = new_table("installed", ("package", "version", "for"))
     packages.add_row("python", report["versions"]["python"], "")
     for name, purpose in diagnostics.PACKAGES.items():
         version = report["versions"][name]
         packages.add_row(name, version or "[yellow]not installed", purpose)
-    console.print(packages)
+    print_table(packages, console)
     gpus = report["cuda_devices"]
     console.print(f"CUDA devices: {', '.join(f'cuda:{k} {name}' for k, name in enumerate(gpus)) or 'none found'}")
 
-    checks = Table(title=f"self-check: wheel at W = {diagnostics.LOAD:.0f} N, slip {diagnostics.SLIP}, "
-                         f"grid R/{diagnostics.CELL_FRACTION} vs analytic", title_justify="left")
-    for column in ("check", "result", "sinkage", "torque", "solve", "total"):
-        checks.add_column(column)
+    # the analytic wheel's sinkage and torque; each grid wheel's as its relative difference from them
+    checks = new_table(f"self-check: wheel at W = {diagnostics.LOAD:.0f} N, slip {diagnostics.SLIP}, "
+                       f"grid R/{diagnostics.CELL_FRACTION} vs analytic (Δ: the grid's relative difference)",
+                       ("check", "result", "sinkage [mm]", "torque [N m]", "Δ sinkage [%]", "Δ torque [%]",
+                        "solve [ms]", "total [s]"))
     analytic = report["analytic"]
-    checks.add_row("analytic wheel", _verdict(analytic), f"{1e3 * analytic['sinkage_m']:.2f} mm",
-                   f"{analytic['torque_Nm']:.1f} N m", "", f"{analytic['seconds']:.2f} s")
+    checks.add_row("analytic wheel", _verdict(analytic), f"{1e3 * analytic['sinkage_m']:.2f}",
+                   f"{analytic['torque_Nm']:.1f}", "", "", "", f"{analytic['seconds']:.2f}")
     for check in report["grid"]:
         if check.get("skipped") or not check["ok"]:
-            checks.add_row(check["check"], _verdict(check), "", "", "", f"{check.get('seconds', 0):.2f} s")
+            checks.add_row(check["check"], _verdict(check), "", "", "", "", "", f"{check.get('seconds', 0):.2f}")
             continue
-        checks.add_row(check["check"], _verdict(check), f"{100 * check['sinkage_error']:+.2f} %",
-                       f"{100 * check['torque_error']:+.2f} %", f"{1e3 * check['solve_seconds']:.1f} ms",
-                       f"{check['seconds']:.2f} s")
-    console.print(checks)
+        checks.add_row(check["check"], _verdict(check), "", "", f"{100 * check['sinkage_error']:+.2f}",
+                       f"{100 * check['torque_error']:+.2f}", f"{1e3 * check['solve_seconds']:.1f}",
+                       f"{check['seconds']:.2f}")
+    print_table(checks, console)
     for check in [report["analytic"], *report["grid"]]:
         for problem in check.get("problems", []):
             console.print(f"[{'yellow' if check.get('skipped') else 'red'}]{check['check']}: {problem}")

@@ -76,20 +76,20 @@ def run(args: argparse.Namespace) -> int:
 
 def _print(report: dict, start) -> None:
     from rich.console import Console
-    from rich.table import Table
 
-    table = Table(title=f"identify ({report['model']} wheel): rms residual {report['rms_residual']:.3g} of the "
-                        f"curves' rms, {report['evaluations']} evaluations + {report['jacobians']} Jacobians",
-                  title_justify="left")
-    for column in ("constant", "start", "fitted (SI)", "relative std", "identifiable"):
-        table.add_column(column)
+    from terrasim.cli.tables import new_table, print_table, soil_units
+
+    table = new_table(f"identify ({report['model']} wheel): rms residual {report['rms_residual']:.3g} of the "
+                      f"curves' rms, {report['evaluations']} evaluations + {report['jacobians']} Jacobians",
+                      ("constant", "unit (SI)", "start [unit]", "fitted [unit]", "relative std [%]", "identifiable"))
+    units = soil_units()
     for name in report["parameters"]:
         std = report["relative_std"][name]
-        table.add_row(name, f"{getattr(start, name):.5g}", f"{report['values'][name]:.5g}",
-                      "-" if not np.isfinite(std) else f"{100 * std:.2f} %",
+        table.add_row(name, units.get(name, "SI"), f"{getattr(start, name):.5g}", f"{report['values'][name]:.5g}",
+                      "-" if not np.isfinite(std) else f"{100 * std:.2f}",
                       "yes" if report["identifiable"][name] else "[yellow]no")
     console = Console()
-    console.print(table)
+    print_table(table, console)
     for note in report["notes"]:
         console.print(f"[yellow]note: {note}")
     console.print(("[green]converged: " if report["converged"] else "[red]not converged: ") + report["reason"])

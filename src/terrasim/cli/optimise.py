@@ -99,12 +99,15 @@ def _models(model: str, scene):
 
 def _report(result: dict, variables) -> None:
     from rich.console import Console
-    from rich.table import Table
 
-    table = Table(title=f"optimise {result['objective']}: {result['layout']} on {result['slope_rad']:.4f} rad "
-                        f"({result['model']} wheels)", title_justify="left")
-    for column in ("method", *variables, result["objective"] + " [N]", "equilibria solved", "note"):
-        table.add_column(column)
+    from terrasim.cli.tables import new_table, print_table, symbol_and_unit
+    from terrasim.design.optimise import VARIABLES
+
+    symbols = [symbol_and_unit(VARIABLES[name][1]) for name in variables]  # e [-], H [m], B [m]
+    table = new_table(f"optimise {result['objective']}: {result['layout']} on {result['slope_rad']:.4f} rad "
+                      f"({result['model']} wheels)",
+                      ("method", *(f"{symbol} [{unit}]" for symbol, unit in symbols), result["objective"] + " [N]",
+                       "equilibria solved [-]", "note"))
     design = result["design"]
     table.add_row("gradient (L-BFGS-B)", *(f"{design[v]:.4f}" for v in variables), f"{result['objective_N']:.2f}",
                   str(result["equilibria"]), "converged" if result["converged"] else "NOT converged (see json)")
@@ -112,7 +115,7 @@ def _report(result: dict, variables) -> None:
     if grid:
         table.add_row(f"grid search, step {grid['step']:g}", f"{grid['eccentricity']:.4f}",
                       f"{grid['objective_N']:.2f}", str(grid["equilibria"]), f"{grid['points']} values of e")
-    Console().print(table)
+    print_table(table)
     if result["verdict"] == "no equilibrium":
         Console(stderr=True).print("[bold]verdict: no equilibrium[/]: no design the search tried stands on this "
                                    f"slope ({result['message']})")

@@ -104,17 +104,15 @@ def _progress(quiet: bool):
 
 
 def _print(result, backend) -> None:
-    from rich.console import Console
-    from rich.table import Table
+    from terrasim.cli.tables import new_table, print_table
 
-    table = Table(title=f"steady state ({result.steps} steps, {1e3 * result.seconds_per_step:.1f} ms per step, "
-                        f"{backend.describe()})", title_justify="left")
-    for column in ("slip", "sinkage [mm]", "pull T [N]", "torque Q [N m]", "b [mm]", "status"):
-        table.add_column(column)
+    table = new_table(f"steady state ({result.steps} steps, {1e3 * result.seconds_per_step:.1f} ms per step, "
+                      f"{backend.describe()})",
+                      ("slip [-]", "sinkage [mm]", "pull T [N]", "torque Q [N m]", "b [mm]", "status"))
     for row in result.steady.itertuples():
         table.add_row(f"{row.slip:g}", f"{1e3 * row.sinkage_mean:.3f}", f"{row.effective_force_mean:.1f}",
                       f"{row.torque_mean:.2f}", f"{1e3 * row.bekker_width_m_mean:.1f}", row.status)
-    Console().print(table)
+    print_table(table)
 
 
 def _figure(path: Path, result, title: str) -> None:
