@@ -35,7 +35,7 @@ def headers(printed: str) -> list[list[str]]:
 
 def printed_by(arguments: list[str], tmp_path) -> str:
     done = subprocess.run([sys.executable, "-m", "terrasim", *arguments], cwd=tmp_path, capture_output=True,
-                          text=True, env={**os.environ, "COLUMNS": "80"}, timeout=300)
+                          text=True, env={**os.environ, "COLUMNS": "80"}, timeout=300, check=False)
     assert done.returncode == 0, done.stderr
     return done.stdout
 

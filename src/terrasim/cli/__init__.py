@@ -25,6 +25,7 @@ COMMANDS = {
     "rig": ("rig", "a single-wheel test rig on the grid: constant speed and slip, steady sinkage, pull, torque"),
     "identify": ("identify", "fit soil constants to measured wheel curves (least squares with gradients)"),
     "doctor": ("doctor", "check the install: versions, backends, devices and a short physics self-check"),
+    "scene-keys": ("scene_keys", "every key a scene file takes (--set KEY=VALUE): type, unit, range, default, meaning"),
 }
 
 

@@ -1,6 +1,9 @@
 """The schema of a scene file (``scenes/*.toml``): terrain, soils, vehicle, drive, run, outputs. SI throughout;
 a key in other units says so (``slope_deg``). Unknown keys, wrong types, out-of-range or inconsistent values are
 errors that name the field, before any work starts.
+
+Each key's meaning is its ``description`` and its unit ``json_schema_extra["unit"]`` ("-" for a pure number):
+``terrasim scene-keys`` and docs/scenes.md are generated from them (``terrasim.scene.keys``).
 """
 
 from __future__ import annotations
@@ -18,33 +21,41 @@ Pair = Annotated[list[float], Field(min_length=2, max_length=2)]  # TOML arrays 
 
 
 class SceneInfo(StrictModel):
-    name: str = Field(min_length=1)
-    description: str = ""
+    """The scene's name and what it shows."""
+
+    name: str = Field(min_length=1, description="the scene's name, in reports and run summaries")
+    description: str = Field(default="", description="one line on what the scene shows")
 
 
 class Feature(StrictModel):
     """A shape added to the undeformed surface: a smooth bump (cosine), a ditch (negative bump), or a ramp."""
 
-    kind: Literal["bump", "ditch", "ramp"]
-    x: float  # centre (bump, ditch) or start (ramp) along the terrain [m]
-    length: float = Field(gt=0.0)  # [m]
-    height: float = Field(gt=0.0, le=1.0)  # bump height, ditch depth, ramp rise [m]
+    kind: Literal["bump", "ditch", "ramp"] = Field(description="a cosine bump, a cosine ditch, or a linear ramp")
+    x: float = Field(description="centre (bump, ditch) or start (ramp) along the terrain",
+                     json_schema_extra={"unit": "m"})
+    length: float = Field(gt=0.0, description="length along the terrain (a ramp rises over it, then stays)",
+                          json_schema_extra={"unit": "m"})
+    height: float = Field(gt=0.0, le=1.0, description="bump height, ditch depth or ramp rise",
+                          json_schema_extra={"unit": "m"})
 
 
 class HeightMap(StrictModel):
     """A height map file beside the scene: a PNG (grey levels 0..max scaled to [0, scale] m) or a .npy array [m],
     resampled to the grid (rows = y, columns = x)."""
 
-    file: str = Field(min_length=1)
-    scale: float = Field(default=1.0, gt=0.0, le=10.0)  # [m] for a full-white PNG pixel; multiplies a .npy
+    file: str = Field(min_length=1, description="a PNG or .npy file, relative to the scene file's folder")
+    scale: float = Field(default=1.0, gt=0.0, le=10.0, description="the height of a full-white PNG pixel; a factor "
+                         "on a .npy's heights", json_schema_extra={"unit": "m"})
 
 
 class SoilPatch(StrictModel):
     """A region of another soil: x (and y) intervals in metres from the terrain's corner."""
 
-    soil: str | SoilFile
-    x: Pair
-    y: Pair | None = None
+    soil: str | SoilFile = Field(description="the patch's soil: a soil name or an inline soil table")
+    x: Pair = Field(description="[low, high] along the terrain, from its start: the cells whose centres lie from low "
+                    "(included) to high (excluded)", json_schema_extra={"unit": "m"})
+    y: Pair | None = Field(default=None, description="[low, high] across the terrain, from its edge, the same way "
+                           "(unset: all across)", json_schema_extra={"unit": "m"})
 
     @model_validator(mode="after")
     def _ordered(self):
@@ -58,16 +69,25 @@ class TerrainSpec(StrictModel):
     """The soil grid. x runs along the slope (travel), y across; one wheel track wide (the axle's two wheels are
     taken as equal: the vehicle model is planar)."""
 
-    length: float = Field(gt=0.0, le=1000.0)  # [m]
-    width: float = Field(gt=0.0, le=100.0)  # [m]
-    cell_size: float = Field(gt=0.0, le=1.0)  # [m]
-    slope: float | None = Field(default=None, gt=-math.pi / 2, lt=math.pi / 2)  # [rad], uphill positive
-    slope_deg: float | None = Field(default=None, gt=-90.0, lt=90.0)  # the same in degrees
-    slope_profile: list[Pair] | None = None  # [[x [m], slope [rad]], ...], linear between points
-    features: list[Feature] = Field(default_factory=list)
-    height_map: HeightMap | None = None
-    soil: str | SoilFile = "muro1997-loose"
-    patches: list[SoilPatch] = Field(default_factory=list)
+    length: float = Field(gt=0.0, le=1000.0, description="length along the slope (the direction of travel); it "
+                          "holds the vehicle (wheelbase + 2 R) and its run", json_schema_extra={"unit": "m"})
+    width: float = Field(gt=0.0, le=100.0, description="width across the slope, at least a wheel's width",
+                         json_schema_extra={"unit": "m"})
+    cell_size: float = Field(gt=0.0, le=1.0, description="grid cell edge: at most R/5 of the smaller wheel, >= 2 "
+                             "cells across, <= 2e8 cells", json_schema_extra={"unit": "m"})
+    slope: float | None = Field(default=None, gt=-math.pi / 2, lt=math.pi / 2, description="inclination, uphill > 0 "
+                                "(one of slope, slope_deg, slope_profile; none: level)",
+                                json_schema_extra={"unit": "rad"})
+    slope_deg: float | None = Field(default=None, gt=-90.0, lt=90.0, description="the inclination in degrees, "
+                                    "instead of slope", json_schema_extra={"unit": "deg"})
+    slope_profile: list[Pair] | None = Field(default=None, description="[[x, slope], ...]: the slope [rad] against "
+                                             "x [m], linear between >= 2 points of increasing x, |slope| < pi/2",
+                                             json_schema_extra={"unit": "m, rad"})
+    features: list[Feature] = Field(default_factory=list, description="shapes added to the undeformed surface")
+    height_map: HeightMap | None = Field(default=None, description="a height map added to the undeformed surface")
+    soil: str | SoilFile = Field(default="muro1997-loose", description="the terrain's soil: a soil name "
+                                 "(scenes/soils/*.toml, or an alias such as front) or an inline soil table")
+    patches: list[SoilPatch] = Field(default_factory=list, description="regions of another soil")
 
     @model_validator(mode="after")
     def _one_slope(self):
@@ -101,28 +121,43 @@ class TerrainSpec(StrictModel):
 class VehicleSpec(StrictModel):
     """A vehicle of the library by name, with any dimension overridden (SI)."""
 
-    name: str = "muro1997"
-    eccentricity: float | None = Field(default=None, ge=ECCENTRICITY_RANGE[0], le=ECCENTRICITY_RANGE[1])
-    pull_height: float | None = Field(default=None, ge=0.0, le=10.0)  # H [m]
-    cg_height: float | None = Field(default=None, ge=0.0, le=10.0)  # h_g [m]
-    weight: float | None = Field(default=None, gt=0.0)  # W [N]
-    speed: float | None = Field(default=None, gt=0.0, le=10.0)  # peripheral speed R omega [m/s]
-    inline: VehicleFile | None = None  # a whole vehicle table instead of a library name
+    name: str = Field(default="muro1997", description="a vehicle of the library (scenes/vehicles/*.toml)")
+    eccentricity: float | None = Field(default=None, ge=ECCENTRICITY_RANGE[0], le=ECCENTRICITY_RANGE[1],
+                                       description="e, the centre of gravity's offset behind the wheelbase's middle, "
+                                       "a fraction of the wheelbase (unset: the vehicle's)",
+                                       json_schema_extra={"unit": "-"})
+    pull_height: float | None = Field(default=None, ge=0.0, le=10.0, description="H, the drawbar pull's height "
+                                      "(unset: the vehicle's)", json_schema_extra={"unit": "m"})
+    cg_height: float | None = Field(default=None, ge=0.0, le=10.0, description="h_g, the centre of gravity's height "
+                                    "(unset: the vehicle's)", json_schema_extra={"unit": "m"})
+    weight: float | None = Field(default=None, gt=0.0, description="W, the vehicle's weight (unset: the vehicle's)",
+                                 json_schema_extra={"unit": "N"})
+    speed: float | None = Field(default=None, gt=0.0, le=10.0, description="peripheral speed R omega of the wheels "
+                                "(unset: the vehicle's)", json_schema_extra={"unit": "m/s"})
+    inline: VehicleFile | None = Field(default=None, description="a whole vehicle table instead of a library name")
 
 
 class ScheduleStep(StrictModel):
-    x: float  # from this distance travelled [m]
-    slip: float = Field(gt=-1.0, lt=1.0)
+    """A slip from a distance travelled on."""
+
+    x: float = Field(description="from this distance travelled by the rear axle on", json_schema_extra={"unit": "m"})
+    slip: float = Field(gt=-1.0, lt=1.0, description="the slip (a skid < 0 when braking) from x on",
+                        json_schema_extra={"unit": "-"})
 
 
 class DriveSpec(StrictModel):
     """Layout and control: a constant slip (skid), or a schedule of slips against distance."""
 
-    layout: Literal["4WD", "RWD", "FWD", "4WB", "RWB", "FWB"]
-    slip: float | None = Field(default=None, gt=-1.0, lt=1.0)
-    schedule: list[ScheduleStep] | None = None
-    soil_mode: Literal["paper", "memory"] = "memory"
-    rear_soil: str | SoilFile = "muro1997-compacted"  # the rear wheel's soil in paper mode
+    layout: Literal["4WD", "RWD", "FWD", "4WB", "RWB", "FWB"] = Field(
+        description="which axles drive (D) or brake (B): four-wheel, rear or front")
+    slip: float | None = Field(default=None, gt=-1.0, lt=1.0, description="the constant slip: in [0, 1) driving, a "
+                               "skid in (-1, 0] braking (one of slip and schedule)", json_schema_extra={"unit": "-"})
+    schedule: list[ScheduleStep] | None = Field(default=None, description="slips against distance, instead of slip "
+                                                "(the first step's slip until its x)")
+    soil_mode: Literal["paper", "memory"] = Field(default="memory", description="memory: the rear wheel meets the rut "
+                                                  "the front wheel left; paper: it meets rear_soil, as in the paper")
+    rear_soil: str | SoilFile = Field(default="muro1997-compacted", description="the rear wheel's soil in paper mode: "
+                                      "a soil name or an inline soil table")
 
     @model_validator(mode="after")
     def _control(self):
@@ -149,39 +184,54 @@ class DriveSpec(StrictModel):
 class BulldozingSpec(StrictModel):
     """Soil the wheel displaces, put on berms beside (and ahead of) the rut. Off by default."""
 
-    enabled: bool = False
-    compaction_fraction: float = Field(default=0.7, ge=0.0, le=1.0)  # share of the rut volume that is compaction
-    berm_width: float = Field(default=0.02, gt=0.0, le=1.0)  # each side of the track [m]
-    ahead_fraction: float = Field(default=0.0, ge=0.0, le=1.0)  # share of the displaced soil pushed ahead
+    enabled: bool = Field(default=False, description="put the displaced soil on berms")
+    compaction_fraction: float = Field(default=0.7, ge=0.0, le=1.0, description="the share of the rut's volume that "
+                                       "is compaction (the rest is displaced)", json_schema_extra={"unit": "-"})
+    berm_width: float = Field(default=0.02, gt=0.0, le=1.0, description="each berm's width, either side of the track",
+                              json_schema_extra={"unit": "m"})
+    ahead_fraction: float = Field(default=0.0, ge=0.0, le=1.0, description="the share of the displaced soil pushed "
+                                  "ahead of the wheel", json_schema_extra={"unit": "-"})
 
 
 class RunSpec(StrictModel):
     """The traverse: where it starts, how far, step length, frames, backend."""
 
-    start: float | None = Field(default=None, ge=0.0)  # rear axle start along the terrain [m] (default: R + margin)
-    distance: float = Field(gt=0.0, le=1000.0)  # distance travelled by the rear axle [m]
-    step_length: float | None = Field(default=None, gt=0.0, le=1.0)  # travel per step [m] (default: cell size)
-    frame_every: int = Field(default=10, ge=1, le=100000)  # a surface frame every this many steps
-    backend: Literal["numpy", "warp", "taichi"] = "warp"
-    device: str = "cpu"
-    samples: int = Field(default=4, ge=1, le=16)  # sub-cells per cell along x (kernels/README.md: aliasing)
-    # Stop when the vehicle cannot climb (T_D < 0) or its brakes cannot hold it (T_B > 0). Off: keep driving at the
-    # commanded slip and record the verdict each step (the paper's operating points, where T_D < 0 means a push).
-    stop_when_immobilised: bool = True
+    start: float | None = Field(default=None, ge=0.0, description="the rear axle's start along the terrain (unset: "
+                                "its radius and two cells from the start)", json_schema_extra={"unit": "m"})
+    distance: float = Field(gt=0.0, le=1000.0, description="distance travelled by the rear axle; the front wheel "
+                            "stays on the terrain", json_schema_extra={"unit": "m"})
+    step_length: float | None = Field(default=None, gt=0.0, le=1.0, description="travel per step, >= a fifth of a "
+                                      "cell (unset: one cell)", json_schema_extra={"unit": "m"})
+    frame_every: int = Field(default=10, ge=1, le=100000, description="a saved surface frame every this many steps",
+                             json_schema_extra={"unit": "steps"})
+    backend: Literal["numpy", "warp", "taichi"] = Field(default="warp", description="the grid kernels' backend")
+    device: str = Field(default="cpu", description="cpu, cuda or cuda:N")
+    samples: int = Field(default=4, ge=1, le=16, description="sub-cells per cell along x, against aliasing "
+                         "(kernels/README.md)", json_schema_extra={"unit": "-"})
+    # Off: keep driving at the commanded slip and record the verdict each step (the paper's operating points)
+    stop_when_immobilised: bool = Field(default=True, description="stop when the vehicle cannot climb (T_D < 0) or "
+                                        "its brakes cannot hold it (T_B > 0); false: record T_D < 0 as a push needed")
 
 
 class RenderSpec(StrictModel):
-    """Rendering defaults for ``terrasim render`` and ``terrasim run --render`` (issue 6 reads these)."""
+    """Rendering defaults for ``terrasim render`` and ``terrasim run --render``."""
 
-    field: str = "rut_depth"
-    colormap: str = "viridis"
-    vmin: float | None = None
-    vmax: float | None = None
-    fps: int = Field(default=12, ge=1, le=120)
-    scale: int = Field(default=3, ge=1, le=20)  # pixels per cell
+    field: str = Field(default="rut_depth", description="the field drawn: rut_depth, height, sinkage_max, "
+                       "pressure_max, recovery or displaced (terrasim render --field)")
+    colormap: str = Field(default="viridis", description="viridis, magma, inferno, plasma or cividis")
+    vmin: float | None = Field(default=None, description="the colour range's low end, in the field's display unit "
+                               "(mm, kPa; unset: the run's)", json_schema_extra={"unit": "mm | kPa"})
+    vmax: float | None = Field(default=None, description="the colour range's high end, above vmin (unset: the run's)",
+                               json_schema_extra={"unit": "mm | kPa"})
+    fps: int = Field(default=12, ge=1, le=120, description="the video's frame rate",
+                     json_schema_extra={"unit": "1/s"})
+    scale: int = Field(default=3, ge=1, le=20, description="pixels a cell in images and videos",
+                       json_schema_extra={"unit": "px"})
 
 
 class SceneFile(StrictModel):
+    """A scene file: its tables."""
+
     scene: SceneInfo
     terrain: TerrainSpec
     vehicle: VehicleSpec = Field(default_factory=VehicleSpec)
@@ -189,7 +239,8 @@ class SceneFile(StrictModel):
     run: RunSpec
     bulldozing: BulldozingSpec = Field(default_factory=BulldozingSpec)
     render: RenderSpec = Field(default_factory=RenderSpec)
-    sweep: dict | None = None  # read by ``terrasim sweep`` (its own schema)
+    sweep: dict | None = Field(default=None, description="read by terrasim sweep, with its own schema "
+                               "(terrasim.sweep.spec.SweepSpec)")
 
     @model_validator(mode="after")
     def _run_fits(self):

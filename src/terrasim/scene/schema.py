@@ -3,6 +3,9 @@
 Files say which units they are written in (``units = "paper"`` or ``"SI"``); these models validate the numbers as
 written, then convert them to the SI dataclasses the physics reads (``Soil``, ``Vehicle``), through
 ``terrasim.units`` only. Unknown keys, wrong types and out-of-range values are errors that name the field.
+
+Each key's meaning is its ``description``; its unit ``json_schema_extra["unit"]`` is "paper | SI" where the
+file's ``units`` decide it ("-" for a pure number). docs/scenes.md is generated from them.
 """
 
 from __future__ import annotations
@@ -27,33 +30,41 @@ class StrictModel(BaseModel):
 class PressureCurve(StrictModel):
     """p = (k_c / b + k_phi) z^n. Paper units: k_c in N cm^-(n+1), k_phi in N cm^-(n+2); SI: N m^-(n+1), N m^-(n+2)."""
 
-    k_c: float = Field(ge=0.0)
-    k_phi: float = Field(ge=0.0)
-    n: float = Field(gt=0.0, le=2.0)
+    k_c: float = Field(ge=0.0, description="k_c, the cohesive modulus", json_schema_extra={
+        "unit": "N cm^-(n+1) | N m^-(n+1)"})
+    k_phi: float = Field(ge=0.0, description="k_phi, the frictional modulus", json_schema_extra={
+        "unit": "N cm^-(n+2) | N m^-(n+2)"})
+    n: float = Field(gt=0.0, le=2.0, description="n, the sinkage exponent", json_schema_extra={"unit": "-"})
 
 
 class ShearCurve(StrictModel):
     """tau = (m_c + m_f sigma)(1 - exp(-a j)). Paper: m_c in kPa, a in cm^-1; SI: Pa, m^-1."""
 
-    m_c: float = Field(ge=0.0)
-    m_f: float = Field(ge=0.0, le=5.0)
-    a: float = Field(gt=0.0)
+    m_c: float = Field(ge=0.0, description="m_c, the cohesive term of the shear strength",
+                       json_schema_extra={"unit": "kPa | Pa"})
+    m_f: float = Field(ge=0.0, le=5.0, description="m_f, the frictional term (tan phi)",
+                       json_schema_extra={"unit": "-"})
+    a: float = Field(gt=0.0, description="a, the rate constant of the shear curve (1/K)",
+                     json_schema_extra={"unit": "cm^-1 | m^-1"})
 
 
 class SlipSinkageCurve(StrictModel):
     """s_s = c0 p^c1 j^c2. Paper: s_s and j in cm, p in kPa; SI: m and Pa. k0, n0 are kept as data only."""
 
-    k0: float | None = Field(default=None, ge=0.0)
-    n0: float | None = Field(default=None, gt=0.0)
-    c0: float = Field(ge=0.0)
-    c1: float = Field(ge=0.0, le=5.0)
-    c2: float = Field(ge=0.0, le=5.0)
+    k0: float | None = Field(default=None, ge=0.0, description="k0, the traction plate's static sinkage modulus "
+                             "(data only)", json_schema_extra={"unit": "N cm^-(n0+2) | N m^-(n0+2)"})
+    n0: float | None = Field(default=None, gt=0.0, description="n0, its exponent (data only)",
+                             json_schema_extra={"unit": "-"})
+    c0: float = Field(ge=0.0, description="c0 of s_s = c0 p^c1 j^c2", json_schema_extra={
+        "unit": "cm^(1-c2) kPa^-c1 | m^(1-c2) Pa^-c1"})
+    c1: float = Field(ge=0.0, le=5.0, description="c1, the pressure exponent", json_schema_extra={"unit": "-"})
+    c2: float = Field(ge=0.0, le=5.0, description="c2, the slippage exponent", json_schema_extra={"unit": "-"})
 
 
 class UnresolvedValues(StrictModel):
     """Printed values whose meaning is not known; carried as data, used by no equation."""
 
-    values: list[float] = Field(default_factory=list)
+    values: list[float] = Field(default_factory=list, description="values printed without a known meaning")
 
 
 class ScmParameters(StrictModel):
@@ -61,14 +72,18 @@ class ScmParameters(StrictModel):
     Kc [Pa/m^(n-1)], n; Mohr cohesion [Pa] and friction angle [deg]; Janosi J [m]; elastic K [Pa/m] (> Kphi);
     damping R [Pa s/m]."""
 
-    Bekker_Kphi: float = Field(ge=0.0)
-    Bekker_Kc: float = Field(ge=0.0)
-    Bekker_n: float = Field(gt=0.0, le=2.0)
-    Mohr_cohesion: float = Field(ge=0.0)
-    Mohr_friction: float = Field(gt=0.0, lt=90.0)
-    Janosi_shear: float = Field(gt=0.0)
-    elastic_K: float = Field(gt=0.0)
-    damping_R: float = Field(default=0.0, ge=0.0)
+    Bekker_Kphi: float = Field(ge=0.0, description="Bekker's frictional modulus", json_schema_extra={"unit": "Pa/m^n"})
+    Bekker_Kc: float = Field(ge=0.0, description="Bekker's cohesive modulus", json_schema_extra={"unit": "Pa/m^(n-1)"})
+    Bekker_n: float = Field(gt=0.0, le=2.0, description="Bekker's sinkage exponent", json_schema_extra={"unit": "-"})
+    Mohr_cohesion: float = Field(ge=0.0, description="Mohr-Coulomb cohesion", json_schema_extra={"unit": "Pa"})
+    Mohr_friction: float = Field(gt=0.0, lt=90.0, description="Mohr-Coulomb friction angle",
+                                 json_schema_extra={"unit": "deg"})
+    Janosi_shear: float = Field(gt=0.0, description="Janosi-Hanamoto shear deformation modulus",
+                                json_schema_extra={"unit": "m"})
+    elastic_K: float = Field(gt=0.0, description="elastic unloading stiffness, above Bekker_Kphi",
+                             json_schema_extra={"unit": "Pa/m"})
+    damping_R: float = Field(default=0.0, ge=0.0, description="viscous damping of the normal stress",
+                             json_schema_extra={"unit": "Pa s/m"})
 
     @model_validator(mode="after")
     def _elastic_above_plastic(self):
@@ -83,18 +98,23 @@ class SoilFile(StrictModel):
     constants (``[loading]``, ``[unloading]``, ``[shear]``, ``[slip_sinkage]``), or ``law = "scm"`` and an ``[scm]``
     table under Chrono SCM's names (SI)."""
 
-    name: str = Field(min_length=1)
-    aliases: list[str] = Field(default_factory=list)
-    description: str = ""
-    source: str = ""
-    units: UnitSystem
-    law: Literal["muro", "scm"] = "muro"
-    loading: PressureCurve | None = None
-    unloading: PressureCurve | None = None
-    shear: ShearCurve | None = None
-    slip_sinkage: SlipSinkageCurve | None = None
-    scm: ScmParameters | None = None
-    unresolved: UnresolvedValues | None = None
+    name: str = Field(min_length=1, description="the soil's name, in reports")
+    aliases: list[str] = Field(default_factory=list, description="other names it is found by (front, rear)")
+    description: str = Field(default="", description="one line on the soil")
+    source: str = Field(default="", description="where its constants come from")
+    units: UnitSystem = Field(description="the units its numbers are written in: paper (N, cm, kPa) or SI")
+    law: Literal["muro", "scm"] = Field(default="muro", description="Muro's constants (loading, unloading, shear, "
+                                        "slip_sinkage) or Chrono SCM's (scm, SI)")
+    loading: PressureCurve | None = Field(default=None, description="plate loading test, p = (k_c / b + k_phi) z^n "
+                                          "(Muro: required)")
+    unloading: PressureCurve | None = Field(default=None, description="plate unloading and reloading test, the same "
+                                            "form from the rebounded surface (Muro: required)")
+    shear: ShearCurve | None = Field(default=None, description="plate traction test, tau = (m_c + m_f sigma)(1 - "
+                                     "exp(-a j)) (Muro: required)")
+    slip_sinkage: SlipSinkageCurve | None = Field(default=None, description="plate slip-sinkage test, s_s = c0 p^c1 "
+                                                  "j^c2 (unset: no slip sinkage)")
+    scm: ScmParameters | None = Field(default=None, description="SCM's constants, law = scm only")
+    unresolved: UnresolvedValues | None = Field(default=None, description="printed values no equation uses")
 
     @model_validator(mode="after")
     def _tables_of_the_law(self):
@@ -159,8 +179,8 @@ class SoilFile(StrictModel):
 class WheelDimensions(StrictModel):
     """Radius and width. Paper: cm; SI: m."""
 
-    radius: float = Field(gt=0.0)
-    width: float = Field(gt=0.0)
+    radius: float = Field(gt=0.0, description="the wheel's radius R", json_schema_extra={"unit": "cm | m"})
+    width: float = Field(gt=0.0, description="the wheel's width B", json_schema_extra={"unit": "cm | m"})
 
 
 class VehicleFile(StrictModel):
@@ -169,18 +189,25 @@ class VehicleFile(StrictModel):
     Paper units: weight in kN, lengths in cm, speed in cm/s. SI: N, m, m/s. ``eccentricity`` is dimensionless.
     """
 
-    name: str = Field(min_length=1)
-    description: str = ""
-    source: str = ""
-    units: UnitSystem
-    weight: float = Field(gt=0.0)
-    wheelbase: float = Field(gt=0.0)
-    wheels_per_axle: int = Field(ge=1, le=8)
-    eccentricity: float = Field(ge=ECCENTRICITY_RANGE[0], le=ECCENTRICITY_RANGE[1])
-    cg_height: float = Field(ge=0.0)
-    pull_offset: float
-    pull_height: float = Field(ge=0.0)
-    speed: float = Field(gt=0.0)
+    name: str = Field(min_length=1, description="the vehicle's name, in reports")
+    description: str = Field(default="", description="one line on the vehicle")
+    source: str = Field(default="", description="where its dimensions come from")
+    units: UnitSystem = Field(description="the units its numbers are written in: paper (kN, cm, cm/s) or SI")
+    weight: float = Field(gt=0.0, description="W, the vehicle's weight", json_schema_extra={"unit": "kN | N"})
+    wheelbase: float = Field(gt=0.0, description="D, between the axles", json_schema_extra={"unit": "cm | m"})
+    wheels_per_axle: int = Field(ge=1, le=8, description="wheels on each axle, all alike (the model is planar)",
+                                 json_schema_extra={"unit": "-"})
+    eccentricity: float = Field(ge=ECCENTRICITY_RANGE[0], le=ECCENTRICITY_RANGE[1], description="e, the centre of "
+                                "gravity's offset behind the wheelbase's middle, a fraction of D",
+                                json_schema_extra={"unit": "-"})
+    cg_height: float = Field(ge=0.0, description="h_g, the centre of gravity's height above the axles' line",
+                             json_schema_extra={"unit": "cm | m"})
+    pull_offset: float = Field(description="L, where the drawbar pull acts, behind the vehicle's middle",
+                               json_schema_extra={"unit": "cm | m"})
+    pull_height: float = Field(ge=0.0, description="H, the drawbar pull's height above the axles' line",
+                               json_schema_extra={"unit": "cm | m"})
+    speed: float = Field(gt=0.0, description="the wheels' peripheral speed R omega", json_schema_extra={
+        "unit": "cm/s | m/s"})
     front_wheel: WheelDimensions
     rear_wheel: WheelDimensions
 

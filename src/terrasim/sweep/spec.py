@@ -44,10 +44,15 @@ MAX_AXIS_VALUES = 100_000
 
 
 class Range(StrictModel):
-    start: float
-    stop: float
-    step: float | None = None
-    count: int | None = Field(default=None, ge=1, le=MAX_AXIS_VALUES)
+    """An axis's values as a range: start to stop (included) by step, or count values evenly spaced."""
+
+    start: float = Field(description="the first value", json_schema_extra={"unit": "the axis's"})
+    stop: float = Field(description="the last value (reached, or not passed, by step)",
+                        json_schema_extra={"unit": "the axis's"})
+    step: float | None = Field(default=None, description="the spacing, leading from start to stop (one of step and "
+                               "count)", json_schema_extra={"unit": "the axis's"})
+    count: int | None = Field(default=None, ge=1, le=MAX_AXIS_VALUES, description="how many values, evenly spaced "
+                              "(one of step and count)", json_schema_extra={"unit": "-"})
 
     @model_validator(mode="after")
     def _one(self):
@@ -71,16 +76,31 @@ AxisValues = list[float] | list[str] | Range
 
 
 class SweepSpec(StrictModel):
-    """``[sweep]`` of a scene file."""
+    """The ``[sweep]`` table of a scene file, read by ``terrasim sweep``: the axes swept (every combination a
+    scenario, the rest of the scene as it is), the models solved and the outputs recorded."""
 
-    kind: Literal["vehicle", "wheel"] = "vehicle"
-    models: list[Literal["grid", "analytic"]] = Field(default_factory=lambda: ["grid", "analytic"], min_length=1)
-    axes: dict[str, AxisValues] = Field(default_factory=dict)
-    points: list[dict[str, float | str]] = Field(default_factory=list)
-    outputs: list[str] | None = None
-    derived: list[Literal["tdmax", "e_opt", "beta_max"]] = Field(default_factory=list)
-    chunk_size: int = Field(default=256, ge=1, le=1_000_000)
-    memory_limit_gb: float | None = Field(default=None, gt=0.0)  # refuse a sweep estimated above this
+    kind: Literal["vehicle", "wheel"] = Field(default="vehicle", description="the vehicle's equilibrium on a slope, "
+                                              "or one wheel (the front) at a load and slip")
+    models: list[Literal["grid", "analytic"]] = Field(default_factory=lambda: ["grid", "analytic"], min_length=1,
+                                                      description="the wheel models solved, side by side")
+    axes: dict[str, AxisValues] = Field(default_factory=dict, description="the swept axes: every combination of "
+                                        "their values is a scenario", json_schema_extra={
+                                            "key": "axis", "keys": list(AXES),  # the entries' names (docs)
+                                            "entry": "an axis's values: an array, or a range table (start, stop, "
+                                                     "step or count)"})
+    points: list[dict[str, float | str]] = Field(default_factory=list, description="explicit points, each a table "
+                                                 "of axis values (e.g. a layout with its own eccentricity), each "
+                                                 "swept over the axes")
+    outputs: list[str] | None = Field(default=None, description="the quantities recorded (unset: all of the "
+                                      "kind's): vehicle " + ", ".join(VEHICLE_OUTPUTS) + "; wheel "
+                                      + ", ".join(WHEEL_OUTPUTS))
+    derived: list[Literal["tdmax", "e_opt", "beta_max"]] = Field(default_factory=list, description="tables derived "
+                                                                 "when the sweep ends (vehicle sweeps)")
+    chunk_size: int = Field(default=256, ge=1, le=1_000_000, description="scenarios solved together in one chunk "
+                            "(the unit of work, of resuming and of a Ray task)", json_schema_extra={"unit": "-"})
+    memory_limit_gb: float | None = Field(default=None, gt=0.0, description="refuse a sweep whose chunk is "
+                                          "estimated above this (unset: a share of the machine's memory)",
+                                          json_schema_extra={"unit": "GiB"})
 
     @model_validator(mode="after")
     def _names(self):
