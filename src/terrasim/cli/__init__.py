@@ -19,6 +19,7 @@ COMMANDS = {
     "run": ("run", "run a scene: a vehicle traverse on the soil grid, tables and ruts out"),
     "sweep": ("sweep", "a sweep of a scene: batched scenarios, resumable results, local or Ray"),
     "render": ("render", "render a saved run: rut images, profiles, videos, meshes (off-screen)"),
+    "report": ("report", "one self-contained HTML page of a run or sweep folder: plots, images, the rut video"),
     "paper": ("paper", "regenerate Muro (1997): Figs 7-18, study tables, report.md claim by claim"),
     "wheel": ("wheel", "one wheel: driving and braking curves, the towed wheel, stress distributions"),
     "optimise": ("optimise", "the best design by gradients: e (H, wheel width) for the largest T_Dmax on a slope"),

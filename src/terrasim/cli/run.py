@@ -30,6 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--checkpoint-every", type=int, default=25, help="steps between checkpoints")
     parser.add_argument("--render", default=None, metavar="WHAT",
                         help="render after the run: image,profiles,video,mesh,view3d (or all) into DIR/render")
+    parser.add_argument("--report", action="store_true", help="write DIR/report.html after the run (terrasim report)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -57,6 +58,10 @@ def run(args: argparse.Namespace) -> int:
         for kind, path in render_run(args.out, products=products, progress=not args.quiet).items():
             if kind != "video_stats":
                 print(f"{kind}: {path}")
+    if args.report and summary["complete"]:
+        from terrasim.report import write_report
+
+        print(f"report: {write_report(args.out)}")
     return 0 if summary["complete"] else 1
 
 
