@@ -19,6 +19,7 @@ import pandas as pd
 import pytest
 
 from terrasim.cli import main
+from terrasim.errors import InputError
 from terrasim.report import write_report
 from terrasim.scene.scene_schema import RenderSpec
 from terrasim.simulation.outputs import read_run
@@ -187,11 +188,18 @@ def test_sweep_report_has_the_table_with_units_and_the_plots(sweeps, tmp_path, c
     assert not list((sweeps / "tdmax").glob("*.png"))  # drawn in a scratch copy: the sweep folder is as it was
 
 
-def test_sweep_report_without_plots_shows_the_table_and_a_notice(sweeps, tmp_path, capsys):
+def test_sweep_report_without_plots_shows_the_table_and_a_notice(sweeps, tmp_path, capsys, monkeypatch):
+    """A sweep whose plots cannot be drawn still gets its page: the table, and one line saying why."""
+    import terrasim.sweep.plot
+
+    def refuse(folder):
+        raise InputError("--plot", str(folder), "a finished sweep")
+
+    monkeypatch.setattr(terrasim.sweep.plot, "plot_sweep", refuse)
     assert main(["report", str(sweeps / "plain"), "--out", str(tmp_path / "plain.html")]) == 0
     page = (tmp_path / "plain.html").read_text()
     assert "<th>effort (N)</th>" in page and not elements(page).of("img")
-    assert page.count('class="notice">No plots for this sweep: they need a finished vehicle sweep with derived') == 1
+    assert page.count('class="notice">No plots for this sweep: they need a finished sweep.') == 1
 
 
 def test_an_interrupted_run_is_reported_as_such(run_folder, tmp_path, capsys):
