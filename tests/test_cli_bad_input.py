@@ -21,18 +21,18 @@ CURVES = Path(__file__).resolve().parents[1] / "scenes" / "curves" / "muro1997-f
 
 
 @pytest.mark.parametrize("axis, value, accepted", [
-    ("eccentricity", "[5.0]", "less than or equal to 0.3"),
-    ("slope", "[1.6]", "less than 1.57"),
-    ("pull_height", "[-3.0]", "greater than or equal to 0"),
-    ("weight", "[0.0]", "greater than 0"),
-    ("eccentricity", '["abc"]', "a valid number"),
-    ("cell_size", "[0.5]", "a number in (0, 0.03]"),  # the grid wheel's R/5
-    ("samples", "[0]", "greater than or equal to 1"),
-    ("samples", "[2.5]", "a valid integer"),
-    ("backend", '["cuda"]', "'numpy', 'warp' or 'taichi'"),
-    ("soil_mode", '["foo"]', "'paper' or 'memory'"),
-    ('"soil.n"', "[-1.0]", "a number in (0, 2]"),
-    ("load", "[-5.0]", "a number > 0"),
+    ("eccentricity", "[5.0]", "accepted <= 0.3, as the scene's vehicle.eccentricity"),
+    ("slope", "[1.6]", "accepted < 1.5708"),
+    ("pull_height", "[-3.0]", "accepted >= 0"),
+    ("weight", "[0.0]", "accepted > 0"),
+    ("eccentricity", '["abc"]', "accepted a number"),
+    ("cell_size", "[0.5]", "accepted a number in (0, 0.03]"),  # the grid wheel's R/5
+    ("samples", "[0]", "accepted >= 1"),
+    ("samples", "[2.5]", "accepted an integer"),
+    ("backend", '["cuda"]', "accepted one of 'numpy', 'warp' or 'taichi'"),
+    ("soil_mode", '["foo"]', "accepted one of 'paper' or 'memory'"),
+    ('"soil.n"', "[-1.0]", "accepted a number in (0, 2]"),
+    ("load", "[-5.0]", "accepted a number > 0"),
 ])
 def test_a_sweep_axis_value_out_of_range_is_refused_before_any_scenario(tmp_path, capsys, axis, value, accepted):
     """The scene field's own rules (as ``terrasim run`` applies them), not a row of errors after the work."""
@@ -244,3 +244,28 @@ def test_identify_on_curves_no_soil_can_give_ends_without_a_traceback(tmp_path, 
     error = capsys.readouterr().err
     assert code in (0, 1) and "internal error" not in error and "Traceback" not in error
     assert json.loads((tmp_path / "fit" / "identify.json").read_text())["rms_residual"] is not None
+
+
+def test_an_input_error_shows_numpy_values_as_plain_numbers():
+    """The user typed 1.5, not np.float64(1.5): NumPy scalars and arrays are shown as the numbers they hold."""
+    assert str(InputError("slip", np.float64(1.5), "in (-1, 1)")) == "slip = 1.5: accepted in (-1, 1)"
+    assert str(InputError("samples", np.int32(0), ">= 1")) == "samples = 0: accepted >= 1"
+    pair = (np.float64(0.25), np.array([1.0, 2.0]))
+    assert str(InputError("x", pair, "...")) == "x = (0.25, [1.0, 2.0]): accepted ..."
+
+
+@pytest.mark.parametrize("override, expected", [
+    ("drive.slip=1.5", "drive.slip = 1.5: accepted < 1"),
+    ("drive.slip=-1.5", "drive.slip = -1.5: accepted > -1"),
+    ("vehicle.eccentricity=0.5", "vehicle.eccentricity = 0.5: accepted <= 0.3"),
+    ("vehicle.eccentricity='abc'", "vehicle.eccentricity = 'abc': accepted a number"),
+    ("drive.layout='AWD'", "drive.layout = 'AWD': accepted one of '4WD', 'RWD', 'FWD', '4WB', 'RWB' or 'FWB'"),
+    ("drive.slip=-0.2", "drive = '{...}': accepted slips in [0, 1) for 4WD, a driving layout (got [-0.2])"),
+    ("terrain.slope_deg=5",
+     "terrain = '{...}': accepted one of slope, slope_deg, slope_profile (got slope, slope_deg)"),
+])
+def test_a_scene_field_out_of_range_says_what_is_accepted_in_words_that_read_after_accepted(capsys, override,
+                                                                                               expected):
+    """Each problem line reads "FIELD = VALUE: accepted WHAT", WHAT a phrase (< 1), not pydantic's "less than 1"."""
+    assert main(["run", "muro1997-4wd", "--check", "--set", override]) == 2
+    assert f"  {expected}\n" in capsys.readouterr().err

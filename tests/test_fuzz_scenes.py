@@ -29,10 +29,10 @@ SCENES = [path for path in shipped_scenes() if not path.stem.startswith("sweep-"
 SOILS = Path(shipped_scenes()[0]).parent / "soils"
 PROFILE = hypothesis_profile(300)
 # One problem: "terrasim run: invalid input: FIELD = VALUE: accepted WHAT"; several (a scene file's validation):
-# "terrasim run: invalid input: FILE: N invalid field(s)" then one "  FIELD = VALUE: WHAT" line per problem.
+# "terrasim run: invalid input: FILE: N invalid field(s)" then one "  FIELD = VALUE: accepted WHAT" line per problem.
 MESSAGE = re.compile(r"^terrasim run: invalid input: (?P<field>\S.*?) = (?P<value>.+?): accepted (?P<accepted>.+)$")
 HEADER = re.compile(r"^terrasim run: invalid input: .+: (?P<count>\d+) invalid field\(s\)$")
-PROBLEM = re.compile(r"^  (?P<field>\S+) = (?P<value>.+?): (?P<accepted>.+)$")
+PROBLEM = re.compile(r"^  (?P<field>\S+) = (?P<value>.+?): accepted (?P<accepted>.+)$")
 
 
 def _inlined(path: Path) -> dict:

@@ -263,7 +263,7 @@ def test_bad_scm_parameters_are_refused_naming_the_field(field, value, expected)
 
 
 @pytest.mark.parametrize("field,value,expected", [
-    ("elastic_K", "1e6", "scm = '{...}': elastic_K = 1e+06 must exceed Bekker_Kphi"),
+    ("elastic_K", "1e6", "scm = '{...}': accepted elastic_K > Bekker_Kphi = 2e+06 Pa/m"),
     ("Mohr_friction", "95.0", "Mohr_friction"),
     ("damping_R", "-3e4", "damping_R"),
 ])

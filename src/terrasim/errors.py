@@ -30,7 +30,23 @@ class InputError(TerrasimError, ValueError):
         self.field = field
         self.value = value
         self.accepted = accepted
-        super().__init__(f"{field} = {value!r}: accepted {accepted}")
+        super().__init__(f"{field} = {shown(value)}: accepted {accepted}")
+
+
+def shown(value: object) -> str:
+    """A value as the user wrote it: ``1.5``, ``'abc'``, ``[0.1, 0.2]``; a NumPy scalar or array as the plain number
+    or list it holds (its repr, ``np.float64(1.5)``, names a type the user never typed)."""
+    return repr(_plain(value))
+
+
+def _plain(value: object) -> object:
+    if hasattr(value, "dtype") and hasattr(value, "tolist"):  # a NumPy scalar or array (without importing NumPy)
+        return value.tolist()
+    if isinstance(value, (list, tuple)):
+        return type(value)(_plain(item) for item in value)
+    if isinstance(value, dict):
+        return {key: _plain(item) for key, item in value.items()}
+    return value
 
 
 @contextlib.contextmanager

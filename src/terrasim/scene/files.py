@@ -14,7 +14,7 @@ from typing import Annotated, TypeVar
 
 from pydantic import BaseModel, ConfigDict, TypeAdapter, ValidationError
 
-from terrasim.errors import InputError
+from terrasim.errors import InputError, shown
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -25,7 +25,8 @@ Model = TypeVar("Model", bound=BaseModel)
 
 
 class SceneError(InputError):
-    """One or more invalid fields of a data file; the message lists each as ``field = value: accepted ...``."""
+    """One or more invalid fields of a data file; the message lists each as ``field = value: accepted ...``, as an
+    ``InputError`` words one."""
 
     def __init__(self, source: str, problems: list[tuple[str, object, str]]):
         self.source = source
@@ -33,7 +34,7 @@ class SceneError(InputError):
         field, value, accepted = problems[0]
         super().__init__(field, value, accepted)
         lines = [f"{source}: {len(problems)} invalid field(s)"]
-        lines += [f"  {field} = {value!r}: {accepted}" for field, value, accepted in problems]
+        lines += [f"  {field} = {shown(value)}: accepted {accepted}" for field, value, accepted in problems]
         self.args = ("\n".join(lines),)
 
     def __str__(self) -> str:
@@ -108,10 +109,35 @@ def check_field(field: str, value, model: type[BaseModel], name: str, source: st
 
 
 def accepted_text(item: dict) -> str:
-    """What pydantic's error ``item`` says is accepted, in our words (``greater than 0``, not ``Input should be ...``)."""
+    """What pydantic's error ``item`` says is accepted, as a phrase that reads after "accepted" (``> 0``, ``< 1``, ``a
+    number``), not pydantic's sentence (``Input should be less than 1``)."""
+    kind, context = item["type"], item.get("ctx") or {}
+    if kind in _BOUNDS:
+        symbol, key = _BOUNDS[kind]
+        return f"{symbol} {_number(context[key])}"
+    if kind in _PHRASES:
+        return _PHRASES[kind]
+    if kind == "literal_error":
+        return f"one of {context['expected']}"
+    if kind in ("too_short", "too_long"):
+        count = context["min_length" if kind == "too_short" else "max_length"]
+        return f"{'at least' if kind == 'too_short' else 'at most'} {count} item{'s' if count != 1 else ''}"
     message = item["msg"]
-    if message.startswith("Input should be "):
-        message = message[len("Input should be "):]
-    if message.startswith("Value error, "):  # a model validator's own message
-        message = message[len("Value error, "):]
+    for prefix in ("Input should be ", "Value error, ", "Assertion failed, "):  # a model validator's own phrase
+        message = message.removeprefix(prefix)
     return message
+
+
+# pydantic's bound errors: the comparison the value failed, and the key of its bound in the error's ctx
+_BOUNDS = {"greater_than": (">", "gt"), "greater_than_equal": (">=", "ge"), "less_than": ("<", "lt"),
+           "less_than_equal": ("<=", "le")}
+_PHRASES = {
+    "float_parsing": "a number", "float_type": "a number", "int_parsing": "an integer", "int_type": "an integer",
+    "int_from_float": "an integer", "finite_number": "a finite number", "bool_parsing": "true or false",
+    "bool_type": "true or false", "string_type": "text (a quoted string)", "list_type": "a list",
+    "dict_type": "a table", "model_type": "a table", "model_attributes_type": "a table",
+}
+
+
+def _number(value) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)

@@ -50,7 +50,7 @@ class SoilPatch(StrictModel):
     def _ordered(self):
         for name, interval in (("x", self.x), ("y", self.y)):
             if interval is not None and not interval[0] < interval[1]:
-                raise ValueError(f"{name} must be an interval [low, high] with low < high, got {list(interval)}")
+                raise ValueError(f"an interval [low, high] with low < high for {name} (got {list(interval)})")
         return self
 
 
@@ -73,17 +73,18 @@ class TerrainSpec(StrictModel):
     def _one_slope(self):
         given = [name for name in ("slope", "slope_deg", "slope_profile") if getattr(self, name) is not None]
         if len(given) > 1:
-            raise ValueError(f"give one of slope, slope_deg, slope_profile (got {', '.join(given)})")
+            raise ValueError(f"one of slope, slope_deg, slope_profile (got {', '.join(given)})")
         if self.slope_profile is not None:
             xs = [x for x, _ in self.slope_profile]
             if len(xs) < 2 or any(b <= a for a, b in zip(xs, xs[1:])):
-                raise ValueError("slope_profile needs >= 2 points with increasing x")
+                raise ValueError("a slope_profile of >= 2 points with increasing x")
             if any(abs(beta) >= math.pi / 2 for _, beta in self.slope_profile):
-                raise ValueError("slope_profile slopes must lie in (-pi/2, pi/2) rad")
+                raise ValueError("slope_profile slopes in (-pi/2, pi/2) rad")
         if self.cell_size * 2 > min(self.length, self.width):
-            raise ValueError(f"cell_size {self.cell_size} m leaves fewer than 2 cells across the terrain")
+            raise ValueError(f"a cell_size that leaves at least 2 cells across the terrain ({self.cell_size} m leaves "
+                             "fewer)")
         if self.length / self.cell_size * self.width / self.cell_size > 2e8:
-            raise ValueError("more than 2e8 cells: use a larger cell_size or a smaller terrain")
+            raise ValueError("at most 2e8 cells (this terrain has more: use a larger cell_size or a smaller terrain)")
         return self
 
     def slope_at(self, x):
@@ -127,13 +128,13 @@ class DriveSpec(StrictModel):
     @model_validator(mode="after")
     def _control(self):
         if (self.slip is None) == (self.schedule is None):
-            raise ValueError("give exactly one of slip and schedule")
+            raise ValueError("exactly one of slip and schedule")
         braking = self.layout.endswith("B")
         slips = [self.slip] if self.slip is not None else [step.slip for step in self.schedule]
         if braking and any(s > 0.0 for s in slips):
-            raise ValueError(f"{self.layout} brakes: skids must lie in (-1, 0], got {slips}")
+            raise ValueError(f"skids in (-1, 0] for {self.layout}, a braking layout (got {slips})")
         if not braking and any(s < 0.0 for s in slips):
-            raise ValueError(f"{self.layout} drives: slips must lie in [0, 1), got {slips}")
+            raise ValueError(f"slips in [0, 1) for {self.layout}, a driving layout (got {slips})")
         return self
 
     def slip_at(self, distance: float) -> float:
@@ -194,5 +195,5 @@ class SceneFile(StrictModel):
     @model_validator(mode="after")
     def _run_fits(self):
         if self.run.step_length is not None and self.run.step_length < 0.2 * self.terrain.cell_size:
-            raise ValueError(f"run.step_length {self.run.step_length} m is below a fifth of a cell")
+            raise ValueError(f"a run.step_length of at least a fifth of a cell ({self.run.step_length} m is less)")
         return self

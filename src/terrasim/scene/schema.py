@@ -73,8 +73,8 @@ class ScmParameters(StrictModel):
     @model_validator(mode="after")
     def _elastic_above_plastic(self):
         if self.elastic_K <= self.Bekker_Kphi:
-            raise ValueError(f"elastic_K = {self.elastic_K:g} must exceed Bekker_Kphi = {self.Bekker_Kphi:g} Pa/m "
-                             "(SCM's elastic range lies above the plastic one)")
+            raise ValueError(f"elastic_K > Bekker_Kphi = {self.Bekker_Kphi:g} Pa/m (SCM's elastic range lies above the "
+                             f"plastic one; elastic_K = {self.elastic_K:g})")
         return self
 
 
@@ -100,19 +100,19 @@ class SoilFile(StrictModel):
     def _tables_of_the_law(self):
         if self.law == "scm":
             if self.scm is None:
-                raise ValueError("law = 'scm' needs an [scm] table (Bekker_Kphi, Bekker_Kc, Bekker_n, Mohr_cohesion, "
+                raise ValueError("an [scm] table for law = 'scm' (Bekker_Kphi, Bekker_Kc, Bekker_n, Mohr_cohesion, "
                                  "Mohr_friction, Janosi_shear, elastic_K, damping_R)")
             if self.units != "SI":
-                raise ValueError("an SCM soil is written in SI units (units = 'SI'), as SCM takes them")
+                raise ValueError("units = 'SI' for an SCM soil (as SCM takes them)")
             extra = [name for name in ("loading", "unloading", "shear", "slip_sinkage") if getattr(self, name)]
             if extra:
-                raise ValueError(f"an SCM soil has no [{extra[0]}] table: its constants are in [scm]")
+                raise ValueError(f"no [{extra[0]}] table in an SCM soil (its constants are in [scm])")
         else:
             missing = [name for name in ("loading", "unloading", "shear") if getattr(self, name) is None]
             if missing:
-                raise ValueError(f"a Muro soil needs a [{missing[0]}] table (or law = 'scm' and an [scm] table)")
+                raise ValueError(f"a [{missing[0]}] table for a Muro soil (or law = 'scm' and an [scm] table)")
             if self.scm is not None:
-                raise ValueError("an [scm] table needs law = 'scm'")
+                raise ValueError("law = 'scm' with an [scm] table")
         return self
 
     def to_soil(self) -> Soil:

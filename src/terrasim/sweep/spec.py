@@ -46,12 +46,12 @@ class Range(StrictModel):
     @model_validator(mode="after")
     def _one(self):
         if (self.step is None) == (self.count is None):
-            raise ValueError("a range needs exactly one of step and count")
+            raise ValueError("a range with exactly one of step and count")
         if self.step is not None and (self.step == 0 or (self.stop - self.start) * self.step < 0):
-            raise ValueError(f"step {self.step} does not lead from {self.start} to {self.stop}")
+            raise ValueError(f"a non-zero step that leads from {self.start} to {self.stop} (not {self.step})")
         if self.step is not None and (self.stop - self.start) / self.step + 1 > MAX_AXIS_VALUES:
-            raise ValueError(f"step {self.step} from {self.start} to {self.stop} gives more than {MAX_AXIS_VALUES} "
-                             "values (count's limit too)")
+            raise ValueError(f"at most {MAX_AXIS_VALUES} values, count's limit too (step {self.step} from {self.start} "
+                             f"to {self.stop} gives more than {MAX_AXIS_VALUES} values)")
         return self
 
     def values(self) -> list[float]:
@@ -81,18 +81,19 @@ class SweepSpec(StrictModel):
         named = set(self.axes) | {key for point in self.points for key in point}
         unknown = sorted(named - set(AXES))
         if unknown:
-            raise ValueError(f"unknown sweep axis {unknown[0]!r}; axes are: {', '.join(AXES)}")
+            raise ValueError(f"axes among {', '.join(AXES)} (unknown sweep axis {unknown[0]!r})")
         for name, values in self.axes.items():
             if not isinstance(values, Range) and len(values) == 0:
-                raise ValueError(f"axis {name!r} is empty")
+                raise ValueError(f"at least one value on each axis (axis {name!r} is empty)")
             if isinstance(values, Range) and not values.values():
-                raise ValueError(f"axis {name!r}: the range holds no values")
+                raise ValueError(f"at least one value on each axis (the range of axis {name!r} holds none)")
         allowed = VEHICLE_OUTPUTS if self.kind == "vehicle" else WHEEL_OUTPUTS
         for output in self.outputs or []:
             if output not in allowed:
-                raise ValueError(f"unknown output {output!r} for a {self.kind} sweep; outputs are: {', '.join(allowed)}")
+                raise ValueError(f"outputs of a {self.kind} sweep among {', '.join(allowed)} (unknown output "
+                                 f"{output!r})")
         if self.kind == "wheel" and self.derived:
-            raise ValueError("derived outputs (tdmax, e_opt, beta_max) need a vehicle sweep")
+            raise ValueError("a vehicle sweep for derived outputs (tdmax, e_opt, beta_max)")
         return self
 
     def output_names(self) -> tuple[str, ...]:
