@@ -52,6 +52,15 @@ def check_cell_size(field: str, cell_size, radius: float) -> float:
     except InputError as error:
         raise InputError(field, cell_size, f"{error.accepted}: R/5 for a wheel of radius {radius:g} m (a coarser "
                          "grid cannot resolve the contact)") from None
+def check_window_fits(backend, wheel: Wheel, cell_size: float, samples: int) -> None:
+    """On the NumPy backend, which evaluates a wheel's whole window at once, that evaluation fits in memory (an
+    ``InputError`` on ``terrain.cell_size`` otherwise); the other backends reduce the window cell by cell."""
+    if backend.name == "numpy":
+        window = (2.0 * wheel.radius / cell_size + 3) * (wheel.width / cell_size + 3)
+        check_fits("terrain.cell_size", cell_size, window * samples * NUMPY_BYTES_PER_SAMPLE,
+                   f"NumPy's evaluation of a {window:.3g}-cell wheel window")
+
+
 # A solved point must close its vertical balance to this fraction of its load. Each sample carries the mean pressure
 # over its stretch of rim, so the balance varies continuously with the axle height and the root finder closes it to
 # float32 precision (~1e-7 W). A contact spanning only a few samples (a light load on stiff soil: 0.1 mm of sinkage,
@@ -180,10 +189,7 @@ class GridWheel:
             raise InputError("wheel.width", wheel.width, f"<= the terrain width {model.width:g} m")
         if self.samples < 1 or self.samples > 16:
             raise InputError("samples", self.samples, "an integer in [1, 16]")
-        if self.backend.name == "numpy":  # it evaluates the whole window at once
-            window = (2.0 * wheel.radius / model.cell_size + 3) * (wheel.width / model.cell_size + 3)
-            check_fits("terrain.cell_size", model.cell_size, window * self.samples * NUMPY_BYTES_PER_SAMPLE,
-                       f"NumPy's evaluation of a {window:.3g}-cell wheel window")
+        check_window_fits(self.backend, wheel, model.cell_size, self.samples)
 
     def _window(self):
         model, wheel = self.model, self.wheel

@@ -115,19 +115,13 @@ def build_terrain(
 ) -> tuple[TerrainModel, TerrainState]:
     """A terrain of ``length`` x ``width`` metres: flat (or ``height`` (ny, nx) or (worlds, ny, nx)), one soil or a
     soil map (``soil_index`` into ``soils``), and its fresh state (no memory, nothing displaced)."""
-    check_range("terrain.cell_size", cell_size, low=0.0, low_open=True)
-    check_range("terrain.length", length, low=cell_size)
-    check_range("terrain.width", width, low=cell_size)
     if not soils:
         raise InputError("terrain.soils", soils, "at least one soil")
-    count_x, count_y = int(round(length / cell_size)), int(round(width / cell_size))
-    check_fits("terrain.cell_size", cell_size, float(count_x) * count_y * TERRAIN_BYTES_PER_CELL,
-               f"a {length:g} x {width:g} m terrain ({count_x} x {count_y} cells)")
+    worlds = np.shape(height)[0] if height is not None and np.ndim(height) == 3 else 1
+    count_x, count_y = check_terrain_fits(backend, length=length, width=width, cell_size=cell_size, worlds=worlds)
     heights = np.zeros((1, count_y, count_x)) if height is None else _as_grid(height, count_y, count_x, "terrain.height")
     if not np.all(np.isfinite(heights)):
         raise InputError("terrain.height", "non-finite values", "finite heights in metres")
-    check_fits_device(backend, "terrain.cell_size", cell_size, heights.shape[0] * float(count_x) * count_y,
-                      f"a {length:g} x {width:g} m terrain ({count_x} x {count_y} cells, {heights.shape[0]} worlds)")
     index = np.zeros((1, count_y, count_x), dtype=np.int32) if soil_index is None else \
         _as_grid(soil_index, count_y, count_x, "terrain.soil_map").astype(np.int32)
     if index.min() < 0 or index.max() >= len(soils):
@@ -140,6 +134,22 @@ def build_terrain(
         soils=tuple(soils), slope=float(slope),
     )
     return model, fresh_state(model, heights)
+
+
+def check_terrain_fits(backend, *, length: float, width: float, cell_size: float, worlds: int = 1) -> tuple[int, int]:
+    """The cell counts (x, y) of a ``length`` x ``width`` m terrain of ``cell_size`` cells, checked to fit the host's
+    memory and (``worlds`` of it) the GPU's where ``backend`` has one, before anything is allocated: an
+    ``InputError`` on ``terrain.cell_size`` otherwise. ``build_terrain`` runs it, and so does a run's preparation."""
+    check_range("terrain.cell_size", cell_size, low=0.0, low_open=True)
+    check_range("terrain.length", length, low=cell_size)
+    check_range("terrain.width", width, low=cell_size)
+    count_x, count_y = int(round(length / cell_size)), int(round(width / cell_size))
+    check_fits("terrain.cell_size", cell_size, float(count_x) * count_y * TERRAIN_BYTES_PER_CELL,
+               f"a {length:g} x {width:g} m terrain ({count_x} x {count_y} cells)")
+    check_fits_device(backend, "terrain.cell_size", cell_size, worlds * float(count_x) * count_y,
+                      f"a {length:g} x {width:g} m terrain ({count_x} x {count_y} cells, {worlds} "
+                      f"world{'s' if worlds != 1 else ''})")
+    return count_x, count_y
 
 
 def fresh_state(model: TerrainModel, heights: np.ndarray | None = None) -> TerrainState:

@@ -269,3 +269,27 @@ def test_a_scene_field_out_of_range_says_what_is_accepted_in_words_that_read_aft
     """Each problem line reads "FIELD = VALUE: accepted WHAT", WHAT a phrase (< 1), not pydantic's "less than 1"."""
     assert main(["run", "muro1997-4wd", "--check", "--set", override]) == 2
     assert f"  {expected}\n" in capsys.readouterr().err
+
+
+def test_run_check_makes_the_memory_checks_the_run_makes_and_the_run_makes_them_before_any_output(
+        monkeypatch, tmp_path, capsys):
+    """On a machine of 4 GiB (limit 3.2 GiB), 0.1 mm cells over muro1997-4wd's 2.9 x 0.16 m need 4.8 GiB: --check
+    refuses it as the run does (it said "valid"), and the run refuses it before its folder or a progress line."""
+    from terrasim.kernels import memory
+
+    monkeypatch.setattr(memory, "physical_memory", lambda: 4.0 * 2**30)
+    expected = ("terrain.cell_size = 0.0001: accepted a value for which a 2.9 x 0.16 m terrain (29000 x 1600 cells) "
+                "fits in memory: it would need 4.8 GiB, the limit is 3.2 GiB")
+    assert main(["run", "muro1997-4wd", "--check", "--set", "terrain.cell_size=1e-4"]) == 2
+    printed = capsys.readouterr()
+    assert expected in printed.err and "valid" not in printed.out
+    out = tmp_path / "run"
+    assert main(["run", "muro1997-4wd", "--out", str(out), "--set", "terrain.cell_size=1e-4"]) == 2
+    printed = capsys.readouterr()
+    assert expected in printed.err and "step" not in printed.err + printed.out
+    assert not out.exists()
+
+
+def test_run_check_validates_the_run_options_too(capsys):
+    assert main(["run", "muro1997-4wd", "--check", "--max-steps", "0"]) == 2
+    assert "--max-steps = 0: accepted a number >= 1" in capsys.readouterr().err

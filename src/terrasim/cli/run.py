@@ -36,16 +36,18 @@ def run(args: argparse.Namespace) -> int:
     from terrasim.render.job import parse_products, render_run
     from terrasim.simulation.run import run_scene
 
-    products = parse_products(args.render) if args.render else None  # validated before the run
+    # the options first, for --check too: it answers what the run would
+    products = parse_products(args.render) if args.render else None
+    max_steps = None if args.max_steps is None else int(check_range("--max-steps", args.max_steps, low=1))
+    checkpoint_every = int(check_range("--checkpoint-every", args.checkpoint_every, low=1))
     if args.check:
         return _check(args)
     if args.out is None:
         raise InputError("--out", None, "an output folder (or --check to validate the scene only)")
 
-    max_steps = None if args.max_steps is None else int(check_range("--max-steps", args.max_steps, low=1))
     summary = run_scene(args.scene, args.out, overrides=args.overrides, backend_name=args.backend, device=args.device,
                         max_steps=max_steps, show_progress=not args.quiet, resume=args.resume,
-                        checkpoint_every=int(check_range("--checkpoint-every", args.checkpoint_every, low=1)))
+                        checkpoint_every=checkpoint_every)
     results = summary["results"]
     print(f"wrote {args.out}: {summary['status']}{' (' + summary['reason'] + ')' if summary['reason'] else ''}; "
           f"{results.get('steps', 0)} steps, steady T = {_shown(results.get('steady_effective_effort_N'), 1, '.0f')} N, "

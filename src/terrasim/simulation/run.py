@@ -6,24 +6,39 @@ import signal
 from pathlib import Path
 
 from terrasim import io
-from terrasim.kernels.registry import get_backend
-from terrasim.scene.scene import load_scene
 from terrasim.errors import InputError
+from terrasim.kernels.grid_wheel import check_window_fits
+from terrasim.kernels.registry import get_backend
+from terrasim.kernels.terrain import check_terrain_fits
+from terrasim.scene.scene import load_scene
 from terrasim.simulation import checkpoints
 from terrasim.simulation.outputs import write_run
 from terrasim.simulation.traverse import run_traverse
 
 
 def prepare(scene_path, overrides=None, backend_name=None, device=None):
-    """Everything checked before a run starts: the scene (validated, overrides applied, terrain built from its
-    height map and patches) and its backend on its device. Raises ``InputError`` naming the field."""
+    """Everything a run checks before it starts, for the run and for ``terrasim run --check`` alike: the scene
+    (validated, overrides applied, terrain built from its height map and patches), its backend on its device, and
+    that the run's grids fit in memory (the host's, and the GPU's on CUDA). Raises ``InputError`` naming the field;
+    after it returns, a run fails only by the physics or the machine."""
     overrides = list(overrides or [])
     if backend_name:
         overrides.append(f'run.backend="{backend_name}"')
     if device:
         overrides.append(f'run.device="{device}"')
     scene = load_scene(scene_path, overrides)
-    return scene, get_backend(scene.spec.run.backend, scene.spec.run.device)
+    backend = get_backend(scene.spec.run.backend, scene.spec.run.device)
+    _check_memory(scene, backend)
+    return scene, backend
+
+
+def _check_memory(scene, backend) -> None:
+    """The memory checks the traverse's grids make when they are built (``build_terrain``, ``GridWheel``), made here
+    first, before the output folder or a progress bar exists."""
+    terrain, samples = scene.spec.terrain, scene.spec.run.samples
+    check_terrain_fits(backend, length=terrain.length, width=terrain.width, cell_size=terrain.cell_size)
+    for wheel in (scene.vehicle.front_wheel, scene.vehicle.rear_wheel):
+        check_window_fits(backend, wheel, terrain.cell_size, samples)
 
 
 def run_scene(scene_path, out: Path, *, overrides=None, backend_name=None, device=None, max_steps=None,
