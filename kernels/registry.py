@@ -1,7 +1,8 @@
 """One place that picks a backend and device: ``get_backend("warp", "cuda:0")``. Never a silent fallback.
 
 Backends are built once per (name, device) and cached, so Warp code generation and Taichi's process-global runtime
-are set up once.
+are set up once; their libraries start inside ``start_up_output.quiet_start`` (their banners hidden unless the entry
+point shows them).
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ import functools
 import importlib
 
 from terrasim.errors import BackendUnavailableError, InputError
+from terrasim.kernels.start_up_output import quiet_start
 
 BACKENDS = {
     "numpy": ("terrasim.kernels.backends.numpy_backend", "NumpyBackend"),
@@ -32,11 +34,12 @@ def _normalise_device(device: str) -> str:
 @functools.cache
 def _cached(name: str, device: str):
     module_name, class_name = BACKENDS[name]
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as error:
-        raise BackendUnavailableError(f"backend {name!r} is not installed: {error}") from error
-    return getattr(module, class_name)(device)
+    with quiet_start():  # the library's banner and driver notices (start_up_output says which)
+        try:
+            module = importlib.import_module(module_name)
+        except ImportError as error:
+            raise BackendUnavailableError(f"backend {name!r} is not installed: {error}") from error
+        return getattr(module, class_name)(device)
 
 
 def get_backend(name: str = DEFAULT_BACKEND, device: str = DEFAULT_DEVICE):

@@ -44,13 +44,12 @@ def versions() -> dict[str, str | None]:
 
 def cuda_devices() -> list[str]:
     """Names of the CUDA devices Warp sees ([] without a driver or GPU)."""
-    import contextlib
-    import io
+    from terrasim.kernels.start_up_output import quiet_start
 
     try:
         import warp as wp
 
-        with contextlib.redirect_stdout(io.StringIO()):  # Warp's start-up banner would break --json
+        with quiet_start():  # Warp's start-up banner and driver notice would break --json
             wp.init()
         return [wp.get_device(f"cuda:{k}").name for k in range(wp.get_cuda_device_count())]
     except Exception:  # noqa: BLE001 - any failure here means: no usable CUDA device

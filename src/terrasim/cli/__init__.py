@@ -71,9 +71,21 @@ def _check_out(out) -> None:
         raise InputError("--out", str(out), "a folder (new or existing); this path is a file")
 
 
+def _library_start_up_output() -> None:
+    """Warp's driver warning and Taichi's banners only with TERRASIM_DEBUG set: the CLI reads the environment and
+    tells the kernels (``start_up_output``), which never read it."""
+    from terrasim.kernels import start_up_output
+
+    debug = bool(os.environ.get("TERRASIM_DEBUG"))
+    if not debug:  # Taichi's own switch for the banner it prints on import (child processes inherit it)
+        os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
+    start_up_output.show(debug)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = _join_negative_values(sys.argv[1:] if argv is None else list(argv))
     args = build_parser().parse_args(argv)
+    _library_start_up_output()
     try:
         _check_out(getattr(args, "out", None))
         return int(args._run(args) or EXIT_OK)
