@@ -31,6 +31,45 @@ def _normalise_device(device: str) -> str:
     return device
 
 
+def cuda_device_count() -> int | None:
+    """How many CUDA devices this machine has, as its driver tells Warp (0 without a driver or a GPU; None when Warp
+    is not installed, so nothing can be said before a backend is asked). Taichi has no such query; both see the same
+    devices."""
+    try:
+        import warp as wp
+    except ImportError:
+        return None
+    with quiet_start():
+        wp.init()
+    return int(wp.get_cuda_device_count())
+
+
+def check_device(name: str = DEFAULT_BACKEND, device: str = DEFAULT_DEVICE, here: bool = True) -> str:
+    """The device ``device`` for the backend ``name``, normalised (``cuda`` -> ``cuda:0``), if this machine has it
+    (``here``; else only its spelling is checked, for work that runs on other machines); else an ``InputError`` on
+    ``device`` that names what it has. Nothing is built: a sweep checks its chunks' device this way before any of
+    them runs."""
+    name = (name or DEFAULT_BACKEND).lower()
+    if name not in BACKENDS:
+        raise InputError("backend", name, "one of " + ", ".join(BACKENDS))
+    given, device = device, _normalise_device(device)
+    if name == "numpy" and device != "cpu":
+        raise InputError("device", given, "cpu (the numpy backend runs on the CPU only)")
+    if device != "cpu" and here:
+        count = cuda_device_count()
+        if count is not None and int(device[5:]) >= count:
+            raise InputError("device", given, devices_here(count))
+    return device
+
+
+def devices_here(count: int) -> str:
+    """The devices of a machine with ``count`` CUDA devices, as an accepted-phrase."""
+    if count == 0:
+        return "cpu (no CUDA device on this machine)"
+    return "cpu, " + ", ".join(f"cuda:{k}" for k in range(count)) + f" (the CUDA device{'s' if count > 1 else ''} " \
+        "on this machine)"
+
+
 @functools.cache
 def _cached(name: str, device: str):
     module_name, class_name = BACKENDS[name]
@@ -43,14 +82,12 @@ def _cached(name: str, device: str):
 
 
 def get_backend(name: str = DEFAULT_BACKEND, device: str = DEFAULT_DEVICE):
-    """The backend ``name`` (numpy, warp, taichi) on ``device`` (cpu, cuda, cuda:N)."""
-    name = (name or DEFAULT_BACKEND).lower()
-    if name not in BACKENDS:
-        raise InputError("backend", name, "one of " + ", ".join(BACKENDS))
-    device = _normalise_device(device)
-    if name == "numpy" and device != "cpu":
-        raise InputError("device", device, "cpu (the numpy backend runs on the CPU only)")
-    return _cached(name, device)
+    """The backend ``name`` (numpy, warp, taichi) on ``device`` (cpu, cuda, cuda:N).
+
+    A device this machine does not have is an ``InputError`` (``check_device``), raised before anything is built;
+    a backend that is not installed, or that cannot use a device the machine has (Taichi falling back to the CPU),
+    is a ``BackendUnavailableError``: a failure of the install, not of the input."""
+    return _cached((name or DEFAULT_BACKEND).lower(), check_device(name, device))
 
 
 def parse_backend(text: str):

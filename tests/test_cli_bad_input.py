@@ -293,3 +293,23 @@ def test_run_check_makes_the_memory_checks_the_run_makes_and_the_run_makes_them_
 def test_run_check_validates_the_run_options_too(capsys):
     assert main(["run", "muro1997-4wd", "--check", "--max-steps", "0"]) == 2
     assert "--max-steps = 0: accepted a number >= 1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("arguments, expected", [
+    (["run", "muro1997-4wd", "--device", "cuda:0"], "--device = 'cuda:0'"),
+    (["run", "muro1997-4wd", "--set", 'run.device="cuda"'], "run.device = 'cuda'"),
+    (["sweep", SWEEP, "--device", "cuda", "--quiet"], "--device = 'cuda'"),
+    (["rig", "--device", "cuda:0", "--quiet"], "--device = 'cuda:0'"),
+    (["wheel", "--model", "grid", "--device", "cuda:0"], "--device = 'cuda:0'"),
+])
+def test_a_cuda_device_this_machine_lacks_is_invalid_input_before_any_work(monkeypatch, tmp_path, capsys, arguments,
+                                                                           expected):
+    """Exit 2 (it was 1, "failed"), naming the option or scene field, the value and what this machine has; a
+    machine without a GPU is simulated (its driver reports 0 devices), so the test runs the same on one with."""
+    from terrasim.kernels import registry
+
+    monkeypatch.setattr(registry, "cuda_device_count", lambda: 0)
+    out = tmp_path / "out"
+    assert main([*arguments, "--out", str(out)]) == 2
+    assert f"invalid input: {expected}: accepted cpu (no CUDA device on this machine)\n" in capsys.readouterr().err
+    assert not out.exists()

@@ -7,7 +7,7 @@ import pytest
 from scipy import integrate
 
 from terrasim.analytic import WheelOptions, laws, solve_towed_wheel, solve_wheel
-from terrasim.errors import BackendUnavailableError, InputError
+from terrasim.errors import InputError
 from terrasim.kernels.grid_wheel import GridWheel
 from terrasim.kernels.registry import get_backend
 from terrasim.kernels.terrain import build_terrain
@@ -174,14 +174,17 @@ def test_bad_grid_input_is_named(front_soil, paper_wheel):
         get_backend("numpy", "cuda:0")
 
 
-def test_absent_cuda_is_an_error_not_a_fallback():
-    """Asking for CUDA where there is none raises BackendUnavailableError (this machine has no GPU)."""
-    import warp as wp
+def test_a_cuda_device_this_machine_lacks_is_an_input_error_not_a_fallback(monkeypatch):
+    """Asking for a device the machine does not have is invalid input naming what it has, before any backend is
+    built (its driver's count is simulated: 0 devices, then 2)."""
+    from terrasim.kernels import registry
 
-    if wp.is_cuda_available():
-        pytest.skip("this machine has CUDA; the error path is exercised on CPU-only machines")
-    with pytest.raises(BackendUnavailableError, match="CUDA"):
-        get_backend("warp", "cuda:0")
+    monkeypatch.setattr(registry, "cuda_device_count", lambda: 0)
+    with pytest.raises(InputError, match=r"^device = 'cuda': accepted cpu \(no CUDA device on this machine\)$"):
+        get_backend("warp", "cuda")
+    monkeypatch.setattr(registry, "cuda_device_count", lambda: 2)
+    with pytest.raises(InputError, match=r"^device = 'cuda:2': accepted cpu, cuda:0, cuda:1 \(the CUDA devices on "):
+        get_backend("taichi", "cuda:2")
 
 
 @pytest.mark.parametrize("candidates", [None, 1, 7, 17], ids=["auto", "bisection", "7-section", "17-section"])

@@ -44,14 +44,13 @@ def versions() -> dict[str, str | None]:
 
 def cuda_devices() -> list[str]:
     """Names of the CUDA devices Warp sees ([] without a driver or GPU)."""
-    from terrasim.kernels.start_up_output import quiet_start
+    from terrasim.kernels.registry import cuda_device_count
 
     try:
+        count = cuda_device_count()  # Warp started quietly: its banner and driver notice would break --json
         import warp as wp
 
-        with quiet_start():  # Warp's start-up banner and driver notice would break --json
-            wp.init()
-        return [wp.get_device(f"cuda:{k}").name for k in range(wp.get_cuda_device_count())]
+        return [wp.get_device(f"cuda:{k}").name for k in range(count or 0)]
     except Exception:  # noqa: BLE001 - any failure here means: no usable CUDA device
         return []
 

@@ -88,10 +88,12 @@ def _models(model: str, scene):
 
         return lambda vehicle: (AnalyticWheelModel(scene.soils[0], vehicle.front_wheel),
                                 AnalyticWheelModel(scene.rear_soil, vehicle.rear_wheel))
+    from terrasim.errors import named_as
     from terrasim.kernels.registry import get_backend
     from terrasim.kernels.vehicle_models import grid_wheel_models
 
-    backend = get_backend("warp", scene.spec.run.device)
+    with named_as({"device": "run.device"}):
+        backend = get_backend("warp", scene.spec.run.device)
     cell, samples = scene.spec.terrain.cell_size, scene.spec.run.samples
     return lambda vehicle: grid_wheel_models(backend, vehicle, scene.soils[0], scene.rear_soil, cell, "paper",
                                              samples=samples)

@@ -39,7 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 # run_wheel_rig's argument -> the option that gives it
 RIG_OPTIONS = {"load": "--load", "cell_size": "--cell-size", "terrain.cell_size": "--cell-size",
-               "distance": "--distance", "step_length": "--step"}
+               "distance": "--distance", "step_length": "--step", "backend": "--backend", "device": "--device"}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -66,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
     if slips.size == 0:
         raise InputError("--slip", args.slip, "at least one slip")
     options = WheelOptions(speed=check_range("--speed", args.speed, low=0.0, high=100.0, low_open=True))
-    backend = get_backend(args.backend, args.device)
+    with named_as(RIG_OPTIONS):
+        backend = get_backend(args.backend, args.device)
     cell = check_range("--cell-size", args.cell_size, low=0.0, low_open=True)
 
     with named_as(RIG_OPTIONS), _progress(args.quiet) as progress:

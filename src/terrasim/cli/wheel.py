@@ -75,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
     if args.model == "grid":
         from terrasim.kernels import flat_patch_wheel, get_backend
 
-        backend = get_backend(args.backend, args.device)
+        with named_as({"backend": "--backend", "device": "--device"}):
+            backend = get_backend(args.backend, args.device)
         cell_size = wheel.radius / 50 if args.cell_size is None else check_range(
             "--cell-size", args.cell_size, low=0.0, low_open=True)
         with named_as({"terrain.cell_size": "--cell-size"}):  # the patch's (R/5, the memory it takes)

@@ -6,7 +6,7 @@ import signal
 from pathlib import Path
 
 from terrasim import io
-from terrasim.errors import InputError
+from terrasim.errors import InputError, named_as
 from terrasim.kernels.grid_wheel import check_window_fits
 from terrasim.kernels.registry import get_backend
 from terrasim.kernels.terrain import check_terrain_fits
@@ -27,7 +27,10 @@ def prepare(scene_path, overrides=None, backend_name=None, device=None):
     if device:
         overrides.append(f'run.device="{device}"')
     scene = load_scene(scene_path, overrides)
-    backend = get_backend(scene.spec.run.backend, scene.spec.run.device)
+    # the registry's error names the option the user typed, or the scene's field
+    with named_as({"backend": "--backend" if backend_name else "run.backend",
+                   "device": "--device" if device else "run.device"}):
+        backend = get_backend(scene.spec.run.backend, scene.spec.run.device)
     _check_memory(scene, backend)
     return scene, backend
 

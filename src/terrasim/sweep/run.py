@@ -13,8 +13,9 @@ from pathlib import Path
 import pandas as pd
 
 from terrasim import io
-from terrasim.errors import InputError, check_range
+from terrasim.errors import InputError, check_range, named_as
 from terrasim.kernels.memory import check_fits
+from terrasim.kernels.registry import check_device
 from terrasim.scene.files import validate
 from terrasim.scene.scene import load_scene
 from terrasim.sweep import derive as derived_outputs
@@ -67,6 +68,17 @@ def _check_memory(plan: SweepPlan) -> None:
     check_fits("sweep.chunk_size", plan.spec.chunk_size, peak, "a chunk (use smaller chunks)", limit)
 
 
+def _check_devices(sweep: SweepPlan, field: str, here: bool) -> None:
+    """Each grid chunk's backend on the sweep's device, before the first chunk (where a device the machine lacks
+    would only be a row of errors). On a Ray cluster at an address the devices are its machines': only the
+    spelling is checked then."""
+    if "grid" not in sweep.spec.models:
+        return
+    with named_as({"device": field}):
+        for backend in sorted({str(chunk.group["backend"]) for chunk in sweep.chunks}):
+            check_device(backend, sweep.device, here=here)
+
+
 def run_sweep(scene_path, out: Path, *, overrides=None, executor: str = "local", resume: bool = False,
               ray_address: str | None = None, device: str | None = None, chunk_size: int | None = None,
               show_progress: bool = True, max_chunks: int | None = None, workers: int | None = None) -> dict:
@@ -74,6 +86,7 @@ def run_sweep(scene_path, out: Path, *, overrides=None, executor: str = "local",
     if executor not in ("local", "ray"):
         raise InputError("--executor", executor, "local or ray")
     sweep = plan(scene_path, overrides, device=device, chunk_size=chunk_size)
+    _check_devices(sweep, "--device" if device else "run.device", here=executor == "local" or not ray_address)
     store = SweepStore(out)
     with io.OutputLock(out):
         manifest = store.prepare(sweep.digest, resume)
