@@ -313,3 +313,39 @@ def test_a_cuda_device_this_machine_lacks_is_invalid_input_before_any_work(monke
     assert main([*arguments, "--out", str(out)]) == 2
     assert f"invalid input: {expected}: accepted cpu (no CUDA device on this machine)\n" in capsys.readouterr().err
     assert not out.exists()
+
+
+def _curves_with(tmp_path, bad_row: str) -> Path:
+    """The shipped curves (a comment block, the header, 135 rows) with data row 6 replaced by ``bad_row``."""
+    lines = CURVES.read_text().splitlines()
+    header = next(k for k, line in enumerate(lines) if line.startswith("slip,"))
+    lines[header + 6] = bad_row
+    path = tmp_path / "curves.csv"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_identify_names_the_line_the_column_and_the_value_of_a_bad_slip(tmp_path, capsys):
+    """Slip 1.5 on line 10 (data row 6): that line and value, not row 0's slip of -0.3 as np.float64(-0.3)."""
+    path = _curves_with(tmp_path, "1.5,1000,0.08,0.15,-200.0,0.02,-20.0")
+    line = path.read_text().splitlines().index("1.5,1000,0.08,0.15,-200.0,0.02,-20.0") + 1
+    assert main(["identify", str(path), "--out", str(tmp_path / "fit")]) == 2
+    error = capsys.readouterr().err
+    assert f"{path} line {line}: slip = 1.5: accepted in (-1, 1)\n" in error
+    assert "np.float64" not in error and not (tmp_path / "fit").exists()
+
+
+def test_identify_refuses_a_nan_unless_asked_to_skip_its_row(tmp_path, capsys):
+    """A NaN was dropped silently; now it is refused by line and column, or, with --skip-bad-rows, left out and
+    counted, in the output and in identify.json."""
+    path = _curves_with(tmp_path, "0.05,1000,0.08,0.15,nan,0.02,-20.0")
+    line = path.read_text().splitlines().index("0.05,1000,0.08,0.15,nan,0.02,-20.0") + 1
+    assert main(["identify", str(path), "--out", str(tmp_path / "fit")]) == 2
+    assert f"{path} line {line}: effective_force = nan: accepted a finite number (SI)\n" in capsys.readouterr().err
+    assert main(["identify", str(path), "--out", str(tmp_path / "fit"), "--skip-bad-rows"]) == 0
+    assert (f"skipped 1 row with a bad value (--skip-bad-rows): {path} line {line}: effective_force = nan"
+            in capsys.readouterr().err)
+    report = json.loads((tmp_path / "fit" / "identify.json").read_text())
+    assert report["skipped_rows"] == [{"row": f"{path} line {line}: effective_force", "value": "nan",
+                                       "accepted": "a finite number (SI)"}]
+    assert len((tmp_path / "fit" / "fit.csv").read_text().splitlines()) == 1 + 134  # a header, 135 rows but one

@@ -333,8 +333,8 @@ def test_identify_command_writes_a_soil_file_scenes_can_read(tmp_path, front_soi
 BAD_CURVES = {
     "no slip column": ("load,sinkage\n1470,0.02\n", "slip"),
     "nothing measured": ("slip,load\n0.1,1470\n0.2,1470\n", "at least one of"),
-    "not a number": ("slip,effective_force\n0.1,12.5\n0.2,lots\n", "effective_force[row 2]"),
-    "slip out of range": ("slip,effective_force\n0.1,12.5\n1.5,20\n", "(-1, 1)"),
+    "not a number": ("slip,effective_force\n0.1,12.5\n0.2,lots\n", "line 3: effective_force = 'lots'"),
+    "slip out of range": ("slip,effective_force\n0.1,12.5\n1.5,20\n", "line 3: slip = 1.5: accepted in (-1, 1)"),
     "too few points": ("slip,effective_force\n0.1,12.5\n0.2,20\n", "more than the 5 constants"),
     "negative load": ("slip,load,effective_force\n0.1,-5,12.5\n0.2,1470,20\n", "load"),
 }

@@ -1,9 +1,12 @@
 """Fit soil constants to measured wheel curves by least squares with gradients.
 
 Usage: terrasim identify CURVES.csv --out DIR [--soil front] [--fit k_c,k_phi,n,friction,shear_rate]
-       [--load 1470] [--radius 0.15] [--width 0.10] [--model analytic|grid] [--max-evaluations 200]
+       [--load 1470] [--radius 0.15] [--width 0.10] [--model analytic|grid] [--max-evaluations 200] [--skip-bad-rows]
 CURVES.csv: SI columns slip and at least one of effective_force [N], sinkage [m], torque [N m]; optional load [N],
-width and radius [m] per row (else the options). --soil gives the starting values and the constants not fitted.
+width and radius [m] per row (else the options). An empty measured cell means "not measured at that slip"; a value
+that is not a finite number in its range (nan, inf, a slip of 1.5) is refused, naming its line in the file, its
+column and the value, unless --skip-bad-rows leaves such rows out (and says how many). --soil gives the starting
+values and the constants not fitted.
 Writes DIR/identify.json (fitted constants, relative uncertainty, correlations, what the data cannot resolve),
 DIR/fitted_soil.toml (a soil file scenes can use), DIR/fit.csv and DIR/fit.png (measured against fitted curves and
 the residuals). Exit code 1 when the fit does not converge (the last iterate and the reason are written and printed).
@@ -13,11 +16,12 @@ Try it: terrasim identify scenes/curves/muro1997-front-synthetic.csv --out resul
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
 
-from terrasim.errors import TerrasimError
+from terrasim.errors import TerrasimError, shown
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -31,6 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", default="analytic", choices=["analytic", "grid"],
                         help="analytic wheel (finite-difference sensitivities) or grid wheel (Warp tape, R/25)")
     parser.add_argument("--max-evaluations", type=int, default=200, help="the fit's budget of model evaluations")
+    parser.add_argument("--skip-bad-rows", action="store_true",
+                        help="leave out rows with a value that is not a finite number in its range (nan, inf, a slip "
+                             "of 1.5), and say how many, instead of refusing the file")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -48,7 +55,9 @@ def run(args: argparse.Namespace) -> int:
     if args.width is not None:
         wheel = dataclasses.replace(wheel, width=check_range("--width", args.width, low=0.0, low_open=True))
     load = None if args.load is None else check_range("--load", args.load, low=0.0, low_open=True)
-    curves = read_curves(args.curves, load, wheel)
+    curves = read_curves(args.curves, load, wheel, skip_bad_rows=args.skip_bad_rows)
+    if curves.skipped:
+        print(_skipped_text(curves.skipped), file=sys.stderr)
     parameters = tuple(name.strip() for name in args.fit.split(",") if name.strip())
     model = WheelModelFactory(kind=args.model)
     if args.model == "grid":
@@ -62,7 +71,9 @@ def run(args: argparse.Namespace) -> int:
     io.write_csv(args.out / "fit.csv", report["predictions"])
     summary = {key: value for key, value in report.items() if key not in ("predictions", "soil", "start")}
     summary.update(curves=str(args.curves), start_soil=start.name,
-                   fitted_soil={name: getattr(fitted, name) for name in parameters})
+                   fitted_soil={name: getattr(fitted, name) for name in parameters},
+                   skipped_rows=[{"row": where, "value": shown(value), "accepted": accepted}
+                                 for where, value, accepted in curves.skipped])
     io.write_json(args.out / "identify.json", summary)
     io.write_text(args.out / "fitted_soil.toml",
                   soil_toml(fitted, f"fitted by terrasim identify to {args.curves.name} ({args.model} wheel)"))
@@ -72,6 +83,14 @@ def run(args: argparse.Namespace) -> int:
         raise TerrasimError(f"the fit did not converge: {report['reason']}; last iterate "
                             f"{ {k: round(v, 6) for k, v in report['values'].items()} }")
     return 0
+
+
+def _skipped_text(skipped, listed: int = 5) -> str:
+    """The rows --skip-bad-rows left out: how many, and the first few as a refusal would have named them."""
+    named = [f"{where} = {shown(value)} (accepted {accepted})" for where, value, accepted in skipped[:listed]]
+    more = f"; and {len(skipped) - listed} more" if len(skipped) > listed else ""
+    return (f"terrasim identify: skipped {len(skipped)} row{'s' if len(skipped) != 1 else ''} with a bad value "
+            f"(--skip-bad-rows): " + "; ".join(named) + more)
 
 
 def _print(report: dict, start) -> None:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -37,24 +38,43 @@ class Curves:
 
     table: pd.DataFrame
     measured: tuple  # which of MEASURED the file has
+    skipped: tuple = ()  # (where, value, accepted) of each row left out (``skip_bad_rows``)
 
     @property
     def count(self) -> int:
         return int(sum(self.table[name].notna().sum() for name in self.measured))
 
 
-def read_curves(path, load=None, wheel: Wheel | None = None) -> Curves:
-    """Read and check a curve file; ``load`` and ``wheel`` fill the columns a file does not have."""
+def read_curves(path, load=None, wheel: Wheel | None = None, skip_bad_rows: bool = False) -> Curves:
+    """Read and check a curve file; ``load`` and ``wheel`` fill the columns a file does not have. A bad value is
+    named by its line in the file (``curves.csv line 7: slip = 1.5``), as an editor numbers the lines."""
     try:
-        table = pd.read_csv(path, comment="#")
+        # every cell as its text (a value is shown as written); only an empty cell is missing, "nan" is a value
+        table = pd.read_csv(path, comment="#", dtype=str, keep_default_na=False, na_values=[""])
+        text = Path(path).read_text(encoding="utf-8", errors="replace")
     except FileNotFoundError:
         raise InputError("curves", str(path), "an existing CSV file") from None
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as error:
         raise InputError("curves", str(path), f"a CSV file ({error})") from None
-    return check_curves(table, load, wheel, source=str(path))
+    return check_curves(table, load, wheel, source=str(path), lines=_data_lines(text, len(table)),
+                        skip_bad_rows=skip_bad_rows)
 
 
-def check_curves(table: pd.DataFrame, load=None, wheel: Wheel | None = None, source: str = "curves") -> Curves:
+def _data_lines(text: str, rows: int) -> list[int] | None:
+    """The file's line number of each data row: the lines pandas reads (not blank, not a comment) after the header;
+    None where they do not add up (a quoted field across lines): the rows are then numbered instead."""
+    lines = [number for number, line in enumerate(text.splitlines(), start=1) if line.split("#", 1)[0].strip()]
+    return lines[1:] if len(lines) == rows + 1 else None
+
+
+def check_curves(table: pd.DataFrame, load=None, wheel: Wheel | None = None, source: str = "curves",
+                 lines: list[int] | None = None, skip_bad_rows: bool = False) -> Curves:
+    """Check measured curves (a file's, or a table's); returns them with the SI columns as numbers.
+
+    An empty cell of a measured column means "not measured there" (the row's other measurements count); any other
+    value that is not a finite number in its range (``nan``, ``inf``, ``lots``, a slip of 1.5) is an ``InputError``
+    naming the row (``lines[k]``, the file's line, else ``row k + 1``), the column and the value, unless
+    ``skip_bad_rows``: such rows are then left out, and listed in ``Curves.skipped``."""
     table = table.copy()
     table.columns = [str(c).strip() for c in table.columns]
     if "slip" not in table.columns:
@@ -68,23 +88,44 @@ def check_curves(table: pd.DataFrame, load=None, wheel: Wheel | None = None, sou
             if value is None:
                 raise InputError(f"{source}: {name}", "missing", f"a '{name}' column or the --{name} option")
             table[name] = value
-    for name in ("slip", "load", "width", "radius", *measured):
-        numbers = pd.to_numeric(table[name], errors="coerce")
-        bad = numbers.isna() & table[name].notna() | (numbers.isin([np.inf, -np.inf]))
-        if bad.any():
-            row = int(np.flatnonzero(bad.to_numpy())[0])
-            raise InputError(f"{source}: {name}[row {row + 1}]", table[name].iloc[row], "a finite number (SI)")
-        table[name] = numbers
-    for name in ("slip", "load", "width", "radius"):
-        if table[name].isna().any():
-            row = int(np.flatnonzero(table[name].isna().to_numpy())[0])
-            raise InputError(f"{source}: {name}[row {row + 1}]", "empty", "a number")
-    if ((table["slip"] <= -1.0) | (table["slip"] >= 1.0)).any():
-        raise InputError(f"{source}: slip", table["slip"].min(), "slips in (-1, 1)")
-    for name in ("load", "width", "radius"):
-        if (table[name] <= 0.0).any():
-            raise InputError(f"{source}: {name}", float(table[name].min()), "> 0")
-    return Curves(table.reset_index(drop=True), measured)
+    table = table.reset_index(drop=True)
+    columns = ("slip", "load", "width", "radius", *measured)
+    numbers = {name: pd.to_numeric(table[name].map(_stripped), errors="coerce") for name in columns}
+    problems = {}  # row -> (where, value, accepted) of its first bad value
+    for row in range(len(table)):
+        for name in columns:
+            problem = _problem(name, table[name].iloc[row], numbers[name].iloc[row])
+            if problem is not None:
+                where = f"{source} line {lines[row]}" if lines is not None else f"{source} row {row + 1}"
+                problems[row] = (f"{where}: {name}", *problem)
+                break
+    if problems and not skip_bad_rows:
+        raise InputError(*problems[min(problems)])
+    kept = [row for row in range(len(table)) if row not in problems]
+    for name in columns:
+        table[name] = numbers[name]
+    return Curves(table.iloc[kept].reset_index(drop=True), measured, tuple(problems[row] for row in sorted(problems)))
+
+
+def _stripped(value):
+    return value.strip() if isinstance(value, str) else value
+
+
+# the accepted interval of each column that has one (the measured columns take any finite number)
+_RANGES = {"slip": ("in (-1, 1)", lambda v: -1.0 < v < 1.0), "load": ("> 0", lambda v: v > 0.0),
+           "width": ("> 0", lambda v: v > 0.0), "radius": ("> 0", lambda v: v > 0.0)}
+
+
+def _problem(name: str, text, number) -> tuple[object, str] | None:
+    """(value as shown, accepted) when a cell is bad, else None. An empty cell is bad only where a value is needed."""
+    if pd.isna(text) or (isinstance(text, str) and not text.strip()):
+        return None if name in MEASURED else ("empty", "a number (SI)")
+    if not np.isfinite(number):  # no number (shown as written: 'lots'), or not a finite one (nan, inf)
+        unreadable = np.isnan(number) and str(text).strip().lower() != "nan"
+        return (_stripped(text) if unreadable else float(number)), "a finite number (SI)"
+    if name in _RANGES and not _RANGES[name][1](float(number)):
+        return float(number), _RANGES[name][0]
+    return None
 
 
 @dataclasses.dataclass
