@@ -349,3 +349,20 @@ def test_identify_refuses_a_nan_unless_asked_to_skip_its_row(tmp_path, capsys):
     assert report["skipped_rows"] == [{"row": f"{path} line {line}: effective_force", "value": "nan",
                                        "accepted": "a finite number (SI)"}]
     assert len((tmp_path / "fit" / "fit.csv").read_text().splitlines()) == 1 + 134  # a header, 135 rows but one
+
+
+ANALYTIC_SWEEP = ["--set", "sweep.models=['analytic']", "--set", "sweep.axes.layout=['4WD']"]
+
+
+def test_a_ray_sweep_without_ray_is_refused_before_anything_is_written(monkeypatch, tmp_path, capsys):
+    """Ray is a test extra, so its absence is simulated (its import fails). The refusal names --executor (exit 2)
+    and leaves no folder: the retry into the same folder, locally, runs (it was refused: a manifest.json was left)."""
+    import sys
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError
+    out = tmp_path / "sweep"
+    assert main(["sweep", SWEEP, "--out", str(out), "--quiet", "--executor", "ray", *ANALYTIC_SWEEP]) == 2
+    assert ("invalid input: --executor = 'ray': accepted local, or ray once Ray is installed (pip install "
+            "'terrasim[cluster]'; it is not installed here)") in capsys.readouterr().err
+    assert not out.exists()
+    assert main(["sweep", SWEEP, "--out", str(out), "--quiet", *ANALYTIC_SWEEP]) == 0

@@ -6,16 +6,19 @@ from __future__ import annotations
 
 import time
 
-from terrasim.errors import BackendUnavailableError, InputError
+from terrasim.errors import InputError
 
 
 def connect(address: str | None, num_cpus: int | None = None, num_gpus: int | None = None):
     """Ray at ``address``, or a local cluster of this machine (``num_cpus`` CPU workers, ``num_gpus`` GPUs: default
-    all it has). A GPU task declares one GPU, so a local cluster of N GPUs runs N chunks at once."""
+    all it has). A GPU task declares one GPU, so a local cluster of N GPUs runs N chunks at once. A sweep connects
+    before it writes anything: Ray missing or a cluster that does not answer is an ``InputError``, the folder
+    untouched."""
     try:
         import ray
-    except ImportError as error:
-        raise BackendUnavailableError("--executor ray needs Ray: pip install 'terrasim[cluster]'") from error
+    except ImportError:
+        raise InputError("--executor", "ray", "local, or ray once Ray is installed (pip install 'terrasim[cluster]'; "
+                         "it is not installed here)") from None
     if address:
         _check_answers(address)
     if ray.is_initialized():

@@ -87,6 +87,8 @@ def run_sweep(scene_path, out: Path, *, overrides=None, executor: str = "local",
         raise InputError("--executor", executor, "local or ray")
     sweep = plan(scene_path, overrides, device=device, chunk_size=chunk_size)
     _check_devices(sweep, "--device" if device else "run.device", here=executor == "local" or not ray_address)
+    # Ray (installed, and its cluster answering) before the folder is touched: a retry then finds it as it was
+    ray = _connect_ray(ray_address, workers, sweep.device) if executor == "ray" else None
     store = SweepStore(out)
     with io.OutputLock(out):
         manifest = store.prepare(sweep.digest, resume)
@@ -115,7 +117,7 @@ def run_sweep(scene_path, out: Path, *, overrides=None, executor: str = "local",
             store.write_manifest(manifest)
 
         execute = _execute_ray if executor == "ray" else _execute_local
-        execute(pending, arguments, sweep.device, finished, show_progress, (ray_address, workers),
+        execute(pending, arguments, sweep.device, finished, show_progress, ray,
                 total=sum(len(c.scenarios) for c in sweep.chunks), already=sum(
                     len(c.scenarios) for c in sweep.chunks if c.key in done))
         complete = store.done() >= {chunk.key for chunk in sweep.chunks}
@@ -146,7 +148,15 @@ def _progress(show, total, already):
     return progress, task
 
 
-def _execute_local(pending, arguments, device, finished, show, cluster, total, already):
+def _connect_ray(address, workers, device):
+    """Ray at ``address``, or a local cluster of ``workers`` CPUs (GPUs on CUDA)."""
+    from terrasim.sweep.ray_executor import connect
+
+    gpu = device.startswith("cuda")
+    return connect(address, num_cpus=None if gpu else workers, num_gpus=workers if gpu else None)
+
+
+def _execute_local(pending, arguments, device, finished, show, ray, total, already):
     progress, task = _progress(show, total, already)
     with progress:
         for chunk in pending:
@@ -156,14 +166,11 @@ def _execute_local(pending, arguments, device, finished, show, cluster, total, a
             progress.advance(task, len(chunk.scenarios))
 
 
-def _execute_ray(pending, arguments, device, finished, show, cluster, total, already):
-    """Chunks as Ray tasks, each declaring what it needs (one GPU on CUDA, else one CPU); Ray schedules them.
-    ``cluster``: (address, workers): a running cluster, or a local one of ``workers`` CPUs (or GPUs on CUDA)."""
-    from terrasim.sweep.ray_executor import connect, submit
+def _execute_ray(pending, arguments, device, finished, show, ray, total, already):
+    """Chunks as Ray tasks on the connected ``ray``, each declaring what it needs (one GPU on CUDA, else one CPU);
+    Ray schedules them."""
+    from terrasim.sweep.ray_executor import submit
 
-    address, workers = cluster
-    gpu = device.startswith("cuda")
-    ray = connect(address, num_cpus=None if gpu else workers, num_gpus=workers if gpu else None)
     progress, task = _progress(show, total, already)
     with progress:
         futures = submit(ray, pending, arguments, device)
