@@ -366,3 +366,25 @@ def test_a_ray_sweep_without_ray_is_refused_before_anything_is_written(monkeypat
             "'terrasim[cluster]'; it is not installed here)") in capsys.readouterr().err
     assert not out.exists()
     assert main(["sweep", SWEEP, "--out", str(out), "--quiet", *ANALYTIC_SWEEP]) == 0
+
+
+def test_a_resume_with_another_chunk_size_says_that_is_what_differs(tmp_path, capsys):
+    """It said the folder "holds a sweep of another scene or spec". Chunks are what a resume continues (and a grid
+    chunk's numbers depend on its batch in their last bits), so the chunk size is refused by name, with the folder's;
+    any other difference is named too."""
+    out = tmp_path / "sweep"
+    assert main(["sweep", SWEEP, "--out", str(out), "--quiet", "--chunk-size", "16", *ANALYTIC_SWEEP]) == 0
+    capsys.readouterr()
+    assert main(["sweep", SWEEP, "--out", str(out), "--quiet", "--resume", "--chunk-size", "8", *ANALYTIC_SWEEP]) == 2
+    assert (f"invalid input: --chunk-size = 8: accepted 16, the chunk size of the sweep in {out} (a resume continues "
+            "its chunks), or a new --out for chunks of 8\n") in capsys.readouterr().err
+    assert main(["sweep", SWEEP, "--out", str(out), "--quiet", "--resume", *ANALYTIC_SWEEP,
+                 "--set", "sweep.chunk_size=8"]) == 2  # the scene's own chunk size: its field
+    assert "invalid input: sweep.chunk_size = 8: accepted 16, the chunk size" in capsys.readouterr().err
+    assert main(["sweep", SWEEP, "--out", str(out), "--quiet", "--resume", "--chunk-size", "16", *ANALYTIC_SWEEP,
+                 "--set", "sweep.axes.slope=[0.1]"]) == 2
+    assert "(this one holds a sweep that differs in sweep.axes; without --resume" in capsys.readouterr().err
+    assert main(["sweep", SWEEP, "--out", str(out), "--quiet", "--resume", "--chunk-size", "16", *ANALYTIC_SWEEP,
+                 "--set", "vehicle.weight=6000"]) == 2
+    assert ("(this one holds a sweep that differs in the scene ('sweep-coarse': its file or its --set overrides); "
+            "without --resume" in capsys.readouterr().err)

@@ -91,11 +91,13 @@ def run_sweep(scene_path, out: Path, *, overrides=None, executor: str = "local",
     ray = _connect_ray(ray_address, workers, sweep.device) if executor == "ray" else None
     store = SweepStore(out)
     with io.OutputLock(out):
-        manifest = store.prepare(sweep.digest, resume)
+        scene = {"name": sweep.scene.name, "source": sweep.scene.source, "hash": sweep.scene.digest(),
+                 "hash_without_sweep": _hash_without_sweep(sweep.scene)}
+        spec = sweep.spec.model_dump(mode="json")
+        manifest = store.prepare(sweep.digest, resume, scene, spec,
+                                 "--chunk-size" if chunk_size is not None else "sweep.chunk_size")
         manifest.update({
-            "digest": sweep.digest, "scene": {"name": sweep.scene.name, "source": sweep.scene.source,
-                                               "hash": sweep.scene.digest()},
-            "spec": sweep.spec.model_dump(mode="json"), "scenarios": sweep.scenario_count,
+            "digest": sweep.digest, "scene": scene, "spec": spec, "scenarios": sweep.scenario_count,
             "chunks_total": len(sweep.chunks), "executor": executor, "device": sweep.device,
             "backends": sorted({str(c.group["backend"]) for c in sweep.chunks}),
         })
@@ -126,6 +128,15 @@ def run_sweep(scene_path, out: Path, *, overrides=None, executor: str = "local",
         manifest["complete"] = complete
         store.write_manifest(manifest)
     return manifest
+
+
+def _hash_without_sweep(scene) -> str:
+    """The scene's hash without its [sweep] table (whose changes the spec names one by one)."""
+    import hashlib
+    import json
+
+    data = {key: value for key, value in scene.data.items() if key != "sweep"}
+    return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()
 
 
 def _finish(store: SweepStore, sweep: SweepPlan, manifest: dict) -> None:

@@ -37,8 +37,10 @@ class SweepStore:
             return set()
         return {path.stem.removeprefix("chunk-") for path in self.parts.glob("chunk-*.parquet")}
 
-    def prepare(self, digest: str, resume: bool) -> dict:
-        """Check the folder fits this sweep; returns the manifest to continue (new or resumed)."""
+    def prepare(self, digest: str, resume: bool, scene: dict | None = None, spec: dict | None = None,
+                chunk_field: str = "sweep.chunk_size") -> dict:
+        """Check the folder fits this sweep (``digest``, of ``scene`` {name, hash} and ``spec``, the sweep table as
+        JSON); returns the manifest to continue (new or resumed). A resume of another sweep says what differs."""
         io.check_folder_kind(self.folder, "sweep")
         io.remove_partials(self.folder)
         io.remove_partials(self.parts)
@@ -46,8 +48,7 @@ class SweepStore:
         if existing is not None and not resume:
             raise InputError("--out", str(self.folder), "an empty folder, or --resume to continue the sweep in it")
         if existing is not None and existing.get("digest") != digest:
-            raise InputError("--resume", str(self.folder), "a folder of the same sweep (this one holds a sweep of "
-                             f"another scene or spec: {existing.get('scene', {}).get('name')})")
+            _refuse_another_sweep(self.folder, existing, scene or {}, spec or {}, chunk_field)
         if existing is None and resume and self.done():
             raise InputError("--resume", str(self.folder), "a folder with a manifest.json")
         return existing or {}
@@ -76,6 +77,29 @@ class SweepStore:
             return pd.DataFrame()
         return pd.concat([io.read_checked(path, pd.read_parquet, "--resume", "a chunk of this sweep (Parquet)")
                           for path in paths], ignore_index=True)
+
+
+def _refuse_another_sweep(folder: Path, existing: dict, scene: dict, spec: dict, chunk_field: str) -> None:
+    """The InputError for a resume into a folder of another sweep, naming what differs. A chunk size alone is
+    refused on its own field: chunks are the unit a resume continues (each finished one is a part file), and the
+    grid's numbers depend on a chunk's batch in their last float32 bits, so other chunks would not give the same
+    table."""
+    old_spec = existing.get("spec", {})
+    changed = sorted(key for key in set(old_spec) | set(spec) if old_spec.get(key) != spec.get(key))
+    old_scene = existing.get("scene", {})
+    # the scene apart from its [sweep] table, whose changes are the spec's (a manifest before it: the whole scene)
+    key = "hash_without_sweep" if "hash_without_sweep" in old_scene else "hash"
+    same_scene = old_scene.get(key) == scene.get(key)
+    if changed == ["chunk_size"] and same_scene:
+        raise InputError(chunk_field, spec["chunk_size"], f"{old_spec['chunk_size']}, the chunk size of the sweep in "
+                         f"{folder} (a resume continues its chunks), or a new --out for chunks of {spec['chunk_size']}")
+    differences = [f"sweep.{key}" for key in changed]
+    if not same_scene:
+        there, here = old_scene.get("name"), scene.get("name")
+        differences.insert(0, f"the scene ({there!r} there, {here!r} here)" if there != here else
+                           f"the scene ({here!r}: its file or its --set overrides)")
+    raise InputError("--resume", str(folder), "a folder of the same sweep (this one holds a sweep that differs in "
+                     f"{', '.join(differences) or 'its digest'}; without --resume, a new --out)")
 
 
 def now() -> str:
