@@ -388,3 +388,16 @@ def test_a_resume_with_another_chunk_size_says_that_is_what_differs(tmp_path, ca
                  "--set", "vehicle.weight=6000"]) == 2
     assert ("(this one holds a sweep that differs in the scene ('sweep-coarse': its file or its --set overrides); "
             "without --resume" in capsys.readouterr().err)
+
+
+def test_a_run_that_ends_before_its_steady_state_says_how_far_it_went_and_where_that_state_begins(tmp_path,
+                                                                                                  capsys):
+    """0.2 m of muro1997-4wd: the note gave the second half's start (0.1 m) as the distance travelled."""
+    out = tmp_path / "run"
+    assert main(["run", "muro1997-4wd", "--out", str(out), "--quiet", "--set", "run.distance=0.2"]) == 0
+    results = json.loads((out / "summary.json").read_text())["results"]
+    assert results["steady_reached"] is False and results["distance_m"] == pytest.approx(0.2)
+    settled = 2.0 * 0.5 + 0.15  # 2 D + R of Table 2's vehicle: the rear wheel in the front wheel's steady rut
+    assert (f"note: the run ended at 0.200 m travelled, before its steady state (from {settled:.3f} m, the rear wheel "
+            "in the front wheel's steady rut): the steady values above are the means from 0.100 m, start-up "
+            "included\n") in capsys.readouterr().out

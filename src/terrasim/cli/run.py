@@ -53,13 +53,20 @@ def run(args: argparse.Namespace) -> int:
           f"{results.get('steps', 0)} steps, steady T = {_shown(results.get('steady_effective_effort_N'), 1, '.0f')} N, "
           f"rut {_shown(results.get('max_rut_depth_m'), 1e3, '.1f')} mm, {summary['timing']['seconds']:.1f} s")
     if results.get("steady_reached") is False:
-        print(f"note: the run ended before its steady state ({results['steady_from_m']:.2f} m travelled, rear wheel in "
-              "the front wheel's steady rut): the steady values above include the start-up")
+        print(_before_steady_note(results))
     if products and summary["complete"]:
         for kind, path in render_run(args.out, products=products, progress=not args.quiet).items():
             if kind != "video_stats":
                 print(f"{kind}: {path}")
     return 0 if summary["complete"] else 1
+
+
+def _before_steady_note(results: dict) -> str:
+    """Where a run stopped short of its steady state, where that state begins, and what the steady values are then."""
+    settled = results.get("steady_state_from_m")
+    begins = f" (from {settled:.3f} m, the rear wheel in the front wheel's steady rut)" if settled is not None else ""
+    return (f"note: the run ended at {results['distance_m']:.3f} m travelled, before its steady state{begins}: the "
+            f"steady values above are the means from {results['steady_from_m']:.3f} m, start-up included")
 
 
 def _shown(value, scale: float, spec: str) -> str:

@@ -42,6 +42,13 @@ def write_run(folder: Path, scene, backend, result: TraverseResult, *, complete:
     return summary
 
 
+def settled_distance(scene) -> float:
+    """The distance travelled [m] from which a run of ``scene`` can be in steady state (``steady_start``): 2 D + R in
+    memory mode, 0 in paper mode."""
+    vehicle = scene.vehicle
+    return 2.0 * vehicle.wheelbase + vehicle.rear_wheel.radius if scene.spec.drive.soil_mode == "memory" else 0.0
+
+
 def steady_start(scene, solved) -> tuple[float, bool]:
     """The distance travelled [m] from which a run is in steady state, and whether it got there.
 
@@ -52,8 +59,7 @@ def steady_start(scene, solved) -> tuple[float, bool]:
     run's second half, whose mean is what a short run reports."""
     if not len(solved):
         return 0.0, False
-    vehicle = scene.vehicle
-    settled = 2.0 * vehicle.wheelbase + vehicle.rear_wheel.radius if scene.spec.drive.soil_mode == "memory" else 0.0
+    settled = settled_distance(scene)
     last = float(solved["distance_m"].iloc[-1])
     half = float(solved["distance_m"].iloc[len(solved) // 2]) if len(solved) > 4 else float(solved["distance_m"].iloc[0])
     if settled <= last:
@@ -74,6 +80,7 @@ def summarise(scene, backend, result: TraverseResult, *, complete: bool) -> dict
             # False: the run ended before the rear wheel ran in the front wheel's steady rut; the steady_* values
             # are then its second half's, start-up included
             "steady_reached": reached,
+            "steady_state_from_m": settled_distance(scene),  # where the steady state begins (reached or not)
             "steps": int(len(series)),
             "distance_m": float(series["distance_m"].iloc[-1]),
             "time_s": float(series["time_s"].iloc[-1]),
