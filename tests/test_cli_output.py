@@ -54,3 +54,16 @@ def test_a_library_start_that_fails_still_says_what_it_printed(capfd):
         raise RuntimeError("no device")
     printed = capfd.readouterr()
     assert "driver error 36" in printed.err and "[lib] starting" in printed.err
+
+
+@pytest.mark.parametrize("arguments", [["doctor", "--json", "--backend", "numpy"], ["run", "muro1997-4wd", "--check"]])
+def test_a_closed_stdout_ends_the_command_quietly(arguments):
+    """`terrasim doctor --json | head` printed "failed: [Errno 32] Broken pipe": the reader's going away is no
+    failure of ours. The command ends with SIGPIPE's conventional status (128 + 13) and says nothing."""
+    environment = {k: v for k, v in os.environ.items() if k != "TERRASIM_DEBUG"}
+    process = subprocess.Popen([sys.executable, "-m", "terrasim", *arguments], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, env=environment)
+    process.stdout.close()  # the reader is gone before the first line: every write to stdout meets EPIPE
+    error = process.stderr.read().decode()
+    assert process.wait(timeout=300) == 141, error
+    assert error == ""

@@ -1,7 +1,8 @@
 """The ``terrasim`` command.
 
 Usage: terrasim <command> [options]; ``terrasim <command> --help`` for each. Exit codes: 0 success, 2 invalid input
-(the message on stderr names the field, the value and what is accepted), 1 a failure during the run.
+(the message on stderr names the field, the value and what is accepted), 1 a failure during the run, 141 the reader
+of the output went away (a pipe closed early, as in ``| head``).
 """
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 
 from terrasim import __version__
@@ -82,13 +84,33 @@ def _library_start_up_output() -> None:
     start_up_output.show(debug)
 
 
+def _output_closed() -> int:
+    """The reader of our output went away (``terrasim doctor --json | head``): end quietly, with the status a Unix
+    tool killed by SIGPIPE has (128 + 13 = 141: the output was cut short, so not 0; a shell pipeline reports the
+    reader's status unless ``pipefail`` asks for ours), without dying by the signal (Python ignores it and raises
+    BrokenPipeError instead). stdout and stderr then point at /dev/null, so that Python's own flush at exit has
+    nowhere to fail, as Python's documentation on SIGPIPE (the signal module) advises."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            os.dup2(devnull, stream.fileno())
+        except (AttributeError, OSError, ValueError):  # a stream without a descriptor (captured): nothing to flush
+            pass
+    os.close(devnull)
+    return 128 + signal.SIGPIPE
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = _join_negative_values(sys.argv[1:] if argv is None else list(argv))
     args = build_parser().parse_args(argv)
     _library_start_up_output()
     try:
         _check_out(getattr(args, "out", None))
-        return int(args._run(args) or EXIT_OK)
+        code = int(args._run(args) or EXIT_OK)
+        sys.stdout.flush()  # a reader gone shows here, not in Python's flush at exit
+        return code
+    except BrokenPipeError:  # before OSError: not a failure of the command
+        return _output_closed()
     except InputError as error:
         print(f"terrasim {args.command}: invalid input: {error}", file=sys.stderr)
         return EXIT_INVALID_INPUT
