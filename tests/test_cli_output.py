@@ -67,3 +67,63 @@ def test_a_closed_stdout_ends_the_command_quietly(arguments):
     error = process.stderr.read().decode()
     assert process.wait(timeout=300) == 141, error
     assert error == ""
+
+
+# "LABEL: 120/300 steps (40 %), " then "2.1 steps/s, 1 min 25 s left", "2.1 steps/s, done in 2 min 23 s", or, before
+# the count first moves, "12 s so far"
+LINE = (r"(?P<label>[\w-]+): (?P<done>\d+)/(?P<total>\d+) (?P<units>\w+) \((?P<share>\d+) %\), "
+        r"(?:[\d.e+]+ (?P=units)/s, (?:(?:\d+ min )?[\d.]+ s left|done in (?:\d+ min )?[\d.]+ s)|[\d.]+ s so far)")
+
+
+def test_progress_lines_where_stderr_is_not_a_terminal():
+    """A line every every_s while the count moves or not, the rate and time left in it, and a last one: done."""
+    import io
+    import re
+    import time
+
+    from terrasim.progress import Progress
+
+    stream = io.StringIO()  # not a terminal
+    with Progress("rwd-soft-patch", total=10, units="steps", stream=stream, every_s=0.05) as progress:
+        for step in range(10):
+            time.sleep(0.02)
+            progress.update(step + 1)
+        time.sleep(0.15)  # the count stands: the line still comes
+    lines = stream.getvalue().splitlines()
+    assert len(lines) >= 3, lines
+    assert all(re.fullmatch(LINE, line) for line in lines) and any(" left" in line for line in lines), lines
+    assert re.fullmatch(LINE, lines[-1]) and lines[-1].startswith("rwd-soft-patch: 10/10 steps (100 %), ")
+    assert " done in " in lines[-1] and lines[-2].startswith("rwd-soft-patch: 10/10 steps")  # while it stood
+    quiet = io.StringIO()
+    with Progress("x", total=3, stream=quiet, every_s=0.0, show=False) as progress:
+        progress.update(3)
+    assert quiet.getvalue() == ""
+
+
+def test_a_piped_run_prints_progress_lines_on_stderr_and_only_results_on_stdout(tmp_path):
+    """`terrasim run ... 2>log`: plain lines in the log every --progress-every seconds (0.2 here; 5 s by default),
+    none with --quiet; stdout holds the results alone."""
+    import re
+
+    arguments = ("run", "muro1997-4wd", "--set", "run.distance=0.15", "--progress-every", "0.2")
+    done = terrasim(*arguments, "--out", str(tmp_path / "run"))
+    assert done.returncode == 0, done.stderr
+    lines = [line for line in done.stderr.splitlines() if line.startswith("muro1997-4wd: ")]
+    assert len(lines) >= 2 and all(re.fullmatch(LINE, line) for line in lines), done.stderr
+    assert lines[-1].startswith("muro1997-4wd: 31/31 steps (100 %)") and " done in " in lines[-1]
+    assert done.stdout.startswith("wrote ") and "steps/s" not in done.stdout
+    quiet = terrasim(*arguments, "--out", str(tmp_path / "quiet"), "--quiet")
+    assert quiet.returncode == 0 and "steps/s" not in quiet.stderr + quiet.stdout
+
+
+def test_a_piped_sweep_prints_its_chunks_as_progress_lines_on_stderr(tmp_path, capsys):
+    import re
+
+    from terrasim.cli import main
+
+    assert main(["sweep", "sweep-coarse", "--out", str(tmp_path / "sweep"), "--progress-every", "0.01",
+                 "--chunk-size", "1", "--set", "sweep.models=['analytic']", "--set", "sweep.axes.layout=['4WD']"]) == 0
+    printed = capsys.readouterr()
+    lines = [line for line in printed.err.splitlines() if line.startswith("sweep: ")]
+    assert len(lines) >= 2 and all(re.fullmatch(LINE, line) for line in lines), printed.err
+    assert " done in " in lines[-1] and printed.out.startswith("wrote ") and "scenarios/s" not in printed.out

@@ -73,6 +73,14 @@ def _check_out(out) -> None:
         raise InputError("--out", str(out), "a folder (new or existing); this path is a file")
 
 
+def _configure_progress(every_s) -> None:
+    """A command's --progress-every: the seconds between plain progress lines (where stderr is not a terminal)."""
+    from terrasim import progress
+    from terrasim.errors import check_range
+
+    progress.configure(None if every_s is None else check_range("--progress-every", every_s, low=0.0, low_open=True))
+
+
 def _library_start_up_output() -> None:
     """Warp's driver warning and Taichi's banners only with TERRASIM_DEBUG set: the CLI reads the environment and
     tells the kernels (``start_up_output``), which never read it."""
@@ -106,6 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     _library_start_up_output()
     try:
         _check_out(getattr(args, "out", None))
+        _configure_progress(getattr(args, "progress_every", None))
         code = int(args._run(args) or EXIT_OK)
         sys.stdout.flush()  # a reader gone shows here, not in Python's flush at exit
         return code

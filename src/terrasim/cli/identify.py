@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from terrasim.errors import TerrasimError, shown
+from terrasim.progress import Progress
+from terrasim.progress import add_arguments as add_progress_arguments
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,6 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--skip-bad-rows", action="store_true",
                         help="leave out rows with a value that is not a finite number in its range (nan, inf, a slip "
                              "of 1.5), and say how many, instead of refusing the file")
+    add_progress_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -64,8 +67,9 @@ def run(args: argparse.Namespace) -> int:
         from terrasim.kernels.registry import get_backend
 
         model.backend = get_backend("warp")
-    report = identify(curves, start, parameters, model,
-                      max_evaluations=int(check_range("--max-evaluations", args.max_evaluations, low=1)))
+    max_evaluations = int(check_range("--max-evaluations", args.max_evaluations, low=1))
+    with Progress("identify", units="model evaluations", show=not args.quiet) as counted:
+        report = identify(curves, start, parameters, model, max_evaluations=max_evaluations, progress=counted.update)
     fitted = dataclasses.replace(report["soil"], name=f"{start.name}-fitted")
     args.out.mkdir(parents=True, exist_ok=True)
     io.write_csv(args.out / "fit.csv", report["predictions"])

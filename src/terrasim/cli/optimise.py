@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from terrasim.errors import InputError, TerrasimError
+from terrasim.progress import Progress
+from terrasim.progress import add_arguments as add_progress_arguments
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,6 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--compare-grid", type=float, default=None, metavar="STEP",
                         help="also run the paper study's grid search over e with this step, and compare")
     parser.add_argument("--max-iterations", type=int, default=50, help="the optimiser's budget of iterations")
+    add_progress_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -64,7 +67,9 @@ def run(args: argparse.Namespace) -> int:
                       {k: v for k, v in fixed.items() if k != "width" or "width" in variables})
     if args.compare_grid is not None:  # before the search, not after it
         check_grid_step(problem, args.compare_grid)
-    result = optimise(problem, max_iterations=int(check_range("--max-iterations", args.max_iterations, low=1)))
+    max_iterations = int(check_range("--max-iterations", args.max_iterations, low=1))
+    with Progress("optimise", units="designs", show=not args.quiet) as counted:
+        result = optimise(problem, max_iterations=max_iterations, progress=counted.update)
     if args.compare_grid is not None:
         grid = Problem(vehicle, problem.models, problem.layout, slope, variables, bounds, dict(problem.fixed))
         result["grid_search"] = grid_search(grid, float(args.compare_grid))

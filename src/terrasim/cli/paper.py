@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from terrasim.progress import add_arguments as add_progress_arguments
 from terrasim.analytic import WheelOptions
 
 
@@ -19,6 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--force-angle", default="centroid", choices=["centroid", "entry", "resultant"])
     parser.add_argument("--vertical-balance", default="paper", choices=["paper", "exact", "normal"])
     parser.add_argument("--no-slip-sinkage", action="store_true")
+    add_progress_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -30,7 +32,8 @@ def run(args: argparse.Namespace) -> int:
     options = WheelOptions(force_angle=args.force_angle, vertical_balance=args.vertical_balance,
                            slip_sinkage=not args.no_slip_sinkage)
     resolution = Resolution.quick() if args.quick else Resolution.paper()
-    _, claims, seconds = run_paper(args.out, resolution=resolution, workers=workers, options=options)
+    _, claims, seconds = run_paper(args.out, resolution=resolution, workers=workers, options=options,
+                                   show_progress=not args.quiet)
     print(f"wrote {args.out}: fig07..fig18.png, report.md, claims.csv; {int(claims['passed'].sum())}/{len(claims)} "
           f"claims reproduce; {seconds:.1f} s")
     return 0

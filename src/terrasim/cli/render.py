@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from terrasim.progress import add_arguments as add_progress_arguments
 from terrasim.render.fields import COLORMAPS, FIELDS
 
 
@@ -25,6 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gif", action="store_true", help="a GIF instead of an MP4")
     parser.add_argument("--compare", type=Path, default=None, help="a second run, side by side in the video")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default RUN_FOLDER/render)")
+    add_progress_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -32,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
 
     written = render_run(args.run_folder, args.out, products=parse_products(args.what, "--what"), field=args.field,
                          colormap=args.colormap, vmin=args.vmin, vmax=args.vmax, fps=args.fps, scale=args.scale,
-                         gif=args.gif, compare=args.compare)
+                         gif=args.gif, compare=args.compare, progress=not args.quiet)
     for kind, path in written.items():
         if kind != "video_stats":
             print(f"{kind}: {path}")

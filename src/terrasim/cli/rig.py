@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from terrasim.progress import Progress
+from terrasim.progress import add_arguments as add_progress_arguments
 from terrasim.analytic.wheel import PAPER_SPEED, STATUS_OK
 from terrasim.cli.wheel import add_soil_law_arguments
 
@@ -34,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--backend", default="warp", choices=["numpy", "warp", "taichi"], help="kernel backend")
     parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
     parser.add_argument("--out", required=True, type=Path, help="output folder")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_progress_arguments(parser)
 
 
 # run_wheel_rig's argument -> the option that gives it
@@ -91,17 +93,12 @@ def run(args: argparse.Namespace) -> int:
 def _progress(quiet: bool):
     import contextlib
 
-    if quiet:
-        return contextlib.nullcontext(None)
-    from rich.progress import Progress
-
     @contextlib.contextmanager
-    def bar():
-        with Progress(transient=True) as progress:
-            task = progress.add_task("rig", total=None)
-            yield lambda done, total: progress.update(task, completed=done, total=total)
+    def steps():
+        with Progress("rig", units="steps", show=not quiet, transient=True) as shown:
+            yield lambda done, total: shown.update(done, total=total)
 
-    return bar()
+    return steps()
 
 
 def _print(result, backend) -> None:

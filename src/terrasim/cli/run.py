@@ -12,6 +12,7 @@ import argparse
 import math
 from pathlib import Path
 
+from terrasim.progress import add_arguments as add_progress_arguments
 from terrasim.errors import InputError, check_range
 
 
@@ -25,7 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--backend", default=None, choices=["numpy", "warp", "taichi"], help="kernel backend")
     parser.add_argument("--device", default=None, help="cpu, cuda or cuda:N")
     parser.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (smoke runs)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_progress_arguments(parser)
     parser.add_argument("--resume", action="store_true", help="continue an interrupted run from its checkpoint")
     parser.add_argument("--checkpoint-every", type=int, default=25, help="steps between checkpoints")
     parser.add_argument("--render", default=None, metavar="WHAT",

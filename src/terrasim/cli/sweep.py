@@ -12,6 +12,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from terrasim.progress import add_arguments as add_progress_arguments
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene", nargs="?", help="scene .toml with a [sweep] table, or a shipped scene's name")
@@ -25,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--chunk-size", type=int, default=None, help="scenarios per batched chunk (default: the spec's)")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument("--plot", type=Path, default=None, metavar="DIR", help="draw the standard plots of a finished sweep")
-    parser.add_argument("--quiet", action="store_true")
+    add_progress_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -176,8 +176,9 @@ class WheelModelFactory:
 
 
 def identify(curves: Curves, start: Soil, parameters=DEFAULT_FIT, model: WheelModelFactory | None = None,
-             max_evaluations: int = 200) -> dict:
-    """Least-squares fit of ``parameters`` (names of ``Soil`` fields) from ``start``; returns the report."""
+             max_evaluations: int = 200, progress=None) -> dict:
+    """Least-squares fit of ``parameters`` (names of ``Soil`` fields) from ``start``; returns the report.
+    ``progress(count)`` after each model evaluation (with or without sensitivities)."""
     parameters = tuple(parameters)
     if not parameters:
         raise InputError("--fit", "", "at least one soil constant: " + ", ".join(SOIL_PARAMETERS))
@@ -205,6 +206,8 @@ def identify(curves: Curves, start: Soil, parameters=DEFAULT_FIT, model: WheelMo
         key = (tuple(np.round(theta, 15)), with_gradient)
         if key not in cache:
             counter["jacobians" if with_gradient else "evaluations"] += 1
+            if progress:
+                progress(counter["evaluations"] + counter["jacobians"])
             cache.clear()
             cache[key] = model.evaluate(soil_at(theta), curves, parameters, with_gradient)
         return cache[key]

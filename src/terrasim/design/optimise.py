@@ -109,8 +109,9 @@ class Problem:
         return np.array([sign * float(sens[name]) for name in self.variables])
 
 
-def optimise(problem: Problem, start=None, tolerance: float = 1e-7, max_iterations: int = 50) -> dict:
-    """Maximise the objective over the design variables (L-BFGS-B on variables scaled to [0, 1])."""
+def optimise(problem: Problem, start=None, tolerance: float = 1e-7, max_iterations: int = 50, progress=None) -> dict:
+    """Maximise the objective over the design variables (L-BFGS-B on variables scaled to [0, 1]);
+    ``progress(designs)`` after each design evaluated."""
     low = np.array([problem.bounds[name][0] for name in problem.variables])
     high = np.array([problem.bounds[name][1] for name in problem.variables])
     span = high - low
@@ -123,6 +124,9 @@ def optimise(problem: Problem, start=None, tolerance: float = 1e-7, max_iteratio
     def negative(u):
         values = problem.design(low + u * span)
         value, slip, status, solver, state = problem.objective(values)
+        evaluated[0] += 1
+        if progress:
+            progress(evaluated[0])
         if status != STATUS_OK or not np.isfinite(value):
             # A design without equilibrium (an axle lifting off): a wall the line search backs away from, worse
             # than anything seen; the search stays among designs that stand.
@@ -137,6 +141,7 @@ def optimise(problem: Problem, start=None, tolerance: float = 1e-7, max_iteratio
         return -value, -gradient
 
     infeasible = []
+    evaluated = [0]
 
     try:
         found = minimize(negative, (x0 - low) / span, jac=True, method="L-BFGS-B", bounds=[(0.0, 1.0)] * len(low),

@@ -33,17 +33,15 @@ def default_workers() -> int:
 def run_paper(out: Path, *, resolution: Resolution = Resolution.paper(), workers: int | None = None,
               options: WheelOptions = DEFAULT_OPTIONS, show_progress: bool = True):
     """Write the whole paper into ``out``; returns (results, claims table)."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    from terrasim.progress import Progress
 
     workers = default_workers() if workers is None else workers
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     study = paper_study(options)
     started = time.perf_counter()
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                  TimeElapsedColumn(), disable=not show_progress, transient=False) as progress:
-        task = progress.add_task("paper: studies", total=task_count() + 3)
-        advance = lambda name: progress.update(task, advance=1, description=f"paper: {name}")  # noqa: E731
+    with Progress("paper", total=task_count() + 3, units="parts", show=show_progress) as progress:
+        advance = lambda name: progress.advance(detail=name)  # noqa: E731 - the part just done
         results = run_studies(study, resolution, workers=workers, progress=advance)
         for name, table in results.tables().items():
             io.write_csv(out / f"{name}.csv", table)

@@ -34,7 +34,7 @@ def write_video(path: Path, runs: list[dict], name: str = "rut_depth", colour: s
     """Write an .mp4 or .gif; returns {frames, width, height, seconds}."""
     import time
 
-    from rich.progress import Progress
+    from terrasim.progress import Progress
 
     path = Path(path)
     suffix = path.suffix.lower()
@@ -42,8 +42,8 @@ def write_video(path: Path, runs: list[dict], name: str = "rut_depth", colour: s
         raise InputError("video", str(path), "a file ending in .mp4 or .gif")
     count = max(len(run["frames"]["time_s"]) for run in runs)
     started = time.perf_counter()
-    with Progress(disable=not progress, transient=True) as bar, io.atomic_path(path) as temporary:
-        task = bar.add_task(f"encoding {path.name}", total=count)
+    with Progress(f"encoding {path.name}", total=count, units="frames", show=progress, transient=True) as bar, \
+            io.atomic_path(path) as temporary:
         if suffix == ".mp4":
             writer = None
             for frame in frames_of(runs, name, colour, scale, vmin, vmax, labels):
@@ -54,7 +54,7 @@ def write_video(path: Path, runs: list[dict], name: str = "rut_depth", colour: s
                     if not writer.isOpened():
                         raise RuntimeError("OpenCV could not open an MPEG-4 writer")
                 writer.write(frame)
-                bar.advance(task)
+                bar.advance()
             writer.release()
         else:
             from PIL import Image
@@ -62,7 +62,7 @@ def write_video(path: Path, runs: list[dict], name: str = "rut_depth", colour: s
             images = []
             for frame in frames_of(runs, name, colour, scale, vmin, vmax, labels):
                 images.append(Image.fromarray(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)))
-                bar.advance(task)
+                bar.advance()
             images[0].save(temporary, format="GIF", save_all=True, append_images=images[1:],
                            duration=int(1000 / fps), loop=0)
             size = images[0].size

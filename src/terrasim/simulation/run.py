@@ -89,14 +89,12 @@ def run_scene(scene_path, out: Path, *, overrides=None, backend_name=None, devic
 
 
 def _run_with_progress(scene, backend, stop, max_steps, show_progress, resume=None, save=None, every=25):
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    from terrasim.progress import Progress
 
-    with Progress(TextColumn(f"[bold]{scene.name}"), BarColumn(), TextColumn("step {task.completed}/{task.total}"),
-                  TimeElapsedColumn(), TimeRemainingColumn(), disable=not show_progress) as progress:
-        task = progress.add_task("run", total=None)
+    with Progress(scene.name, units="steps", show=show_progress, completed=resume.step if resume else 0) as progress:
 
         def report(step, count):
-            progress.update(task, completed=step + 1, total=count + 1)
+            progress.update(step + 1, total=count + 1)
 
         try:
             return run_traverse(scene, backend, progress=report, should_stop=lambda: stop["requested"],

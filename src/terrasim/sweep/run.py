@@ -151,12 +151,9 @@ def _finish(store: SweepStore, sweep: SweepPlan, manifest: dict) -> None:
 
 
 def _progress(show, total, already):
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    from terrasim.progress import Progress
 
-    progress = Progress(TextColumn("[bold]sweep"), BarColumn(), TextColumn("{task.completed}/{task.total} scenarios"),
-                        TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), disable=not show)
-    task = progress.add_task("sweep", total=total, completed=already)
-    return progress, task
+    return Progress("sweep", total=total, units="scenarios", show=show, completed=already)
 
 
 def _connect_ray(address, workers, device):
@@ -168,13 +165,12 @@ def _connect_ray(address, workers, device):
 
 
 def _execute_local(pending, arguments, device, finished, show, ray, total, already):
-    progress, task = _progress(show, total, already)
-    with progress:
+    with _progress(show, total, already) as progress:
         for chunk in pending:
             started = time.perf_counter()
             table = evaluate_chunk(*arguments, chunk, device)
             finished(chunk, table, time.perf_counter() - started)
-            progress.advance(task, len(chunk.scenarios))
+            progress.advance(len(chunk.scenarios))
 
 
 def _execute_ray(pending, arguments, device, finished, show, ray, total, already):
@@ -182,8 +178,7 @@ def _execute_ray(pending, arguments, device, finished, show, ray, total, already
     Ray schedules them."""
     from terrasim.sweep.ray_executor import submit
 
-    progress, task = _progress(show, total, already)
-    with progress:
+    with _progress(show, total, already) as progress:
         futures = submit(ray, pending, arguments, device)
         waiting = dict(futures)
         while waiting:
@@ -192,7 +187,7 @@ def _execute_ray(pending, arguments, device, finished, show, ray, total, already
                 chunk = waiting.pop(reference)
                 table, seconds = ray.get(reference)
                 finished(chunk, table, seconds)
-                progress.advance(task, len(chunk.scenarios))
+                progress.advance(len(chunk.scenarios))
 
 
 def read_results(folder) -> pd.DataFrame:
