@@ -31,10 +31,11 @@ def _normalise_device(device: str) -> str:
     return device
 
 
+@functools.cache
 def cuda_device_count() -> int | None:
     """How many CUDA devices this machine has, as its driver tells Warp (0 without a driver or a GPU; None when Warp
     is not installed, so nothing can be said before a backend is asked). Taichi has no such query; both see the same
-    devices."""
+    devices. Asked once a process (a sweep asks before each chunk)."""
     try:
         import warp as wp
     except ImportError:
