@@ -70,9 +70,10 @@ def test_a_closed_stdout_ends_the_command_quietly(arguments):
 
 
 # "LABEL: 120/300 steps (40 %), " then "2.1 steps/s, 1 min 25 s left", "2.1 steps/s, done in 2 min 23 s", or, before
-# the count first moves, "12 s so far"
-LINE = (r"(?P<label>[\w-]+): (?P<done>\d+)/(?P<total>\d+) (?P<units>\w+) \((?P<share>\d+) %\), "
-        r"(?:[\d.e+]+ (?P=units)/s, (?:(?:\d+ min )?[\d.]+ s left|done in (?:\d+ min )?[\d.]+ s)|[\d.]+ s so far)")
+# the count first moves, "12 s so far" (and "LABEL: 0 steps, 0.2 s so far" while the total is not known yet)
+TIME = r"(?:\d+ min )?[\d.]+ s"
+LINE = (rf"(?P<label>[\w-]+): \d+(?:/\d+)? (?P<units>\w+)(?: \(\d+ %\))?, "
+        rf"(?:[\d.e+]+ (?P=units)/s, )?(?:{TIME} left|done in {TIME}|{TIME} so far)")
 
 
 def test_progress_lines_where_stderr_is_not_a_terminal():
