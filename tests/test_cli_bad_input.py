@@ -21,18 +21,18 @@ CURVES = Path(__file__).resolve().parents[1] / "scenes" / "curves" / "muro1997-f
 
 
 @pytest.mark.parametrize("axis, value, accepted", [
-    ("eccentricity", "[5.0]", "less than or equal to 0.3"),
-    ("slope", "[1.6]", "less than 1.57"),
-    ("pull_height", "[-3.0]", "greater than or equal to 0"),
-    ("weight", "[0.0]", "greater than 0"),
-    ("eccentricity", '["abc"]', "a valid number"),
-    ("cell_size", "[0.5]", "a number in (0, 0.03]"),  # the grid wheel's R/5
-    ("samples", "[0]", "greater than or equal to 1"),
-    ("samples", "[2.5]", "a valid integer"),
-    ("backend", '["cuda"]', "'numpy', 'warp' or 'taichi'"),
-    ("soil_mode", '["foo"]', "'paper' or 'memory'"),
-    ('"soil.n"', "[-1.0]", "a number in (0, 2]"),
-    ("load", "[-5.0]", "a number > 0"),
+    ("eccentricity", "[5.0]", "accepted <= 0.3, as the scene's vehicle.eccentricity"),
+    ("slope", "[1.6]", "accepted < 1.5708"),
+    ("pull_height", "[-3.0]", "accepted >= 0"),
+    ("weight", "[0.0]", "accepted > 0"),
+    ("eccentricity", '["abc"]', "accepted a number"),
+    ("cell_size", "[0.5]", "accepted a number in (0, 0.03]"),  # the grid wheel's R/5
+    ("samples", "[0]", "accepted >= 1"),
+    ("samples", "[2.5]", "accepted an integer"),
+    ("backend", '["cuda"]', "accepted one of 'numpy', 'warp' or 'taichi'"),
+    ("soil_mode", '["foo"]', "accepted one of 'paper' or 'memory'"),
+    ('"soil.n"', "[-1.0]", "accepted a number in (0, 2]"),
+    ("load", "[-5.0]", "accepted a number > 0"),
 ])
 def test_a_sweep_axis_value_out_of_range_is_refused_before_any_scenario(tmp_path, capsys, axis, value, accepted):
     """The scene field's own rules (as ``terrasim run`` applies them), not a row of errors after the work."""
@@ -244,3 +244,160 @@ def test_identify_on_curves_no_soil_can_give_ends_without_a_traceback(tmp_path, 
     error = capsys.readouterr().err
     assert code in (0, 1) and "internal error" not in error and "Traceback" not in error
     assert json.loads((tmp_path / "fit" / "identify.json").read_text())["rms_residual"] is not None
+
+
+def test_an_input_error_shows_numpy_values_as_plain_numbers():
+    """The user typed 1.5, not np.float64(1.5): NumPy scalars and arrays are shown as the numbers they hold."""
+    assert str(InputError("slip", np.float64(1.5), "in (-1, 1)")) == "slip = 1.5: accepted in (-1, 1)"
+    assert str(InputError("samples", np.int32(0), ">= 1")) == "samples = 0: accepted >= 1"
+    pair = (np.float64(0.25), np.array([1.0, 2.0]))
+    assert str(InputError("x", pair, "...")) == "x = (0.25, [1.0, 2.0]): accepted ..."
+
+
+@pytest.mark.parametrize("override, expected", [
+    ("drive.slip=1.5", "drive.slip = 1.5: accepted < 1"),
+    ("drive.slip=-1.5", "drive.slip = -1.5: accepted > -1"),
+    ("vehicle.eccentricity=0.5", "vehicle.eccentricity = 0.5: accepted <= 0.3"),
+    ("vehicle.eccentricity='abc'", "vehicle.eccentricity = 'abc': accepted a number"),
+    ("drive.layout='AWD'", "drive.layout = 'AWD': accepted one of '4WD', 'RWD', 'FWD', '4WB', 'RWB' or 'FWB'"),
+    ("drive.slip=-0.2", "drive = '{...}': accepted slips in [0, 1) for 4WD, a driving layout (got [-0.2])"),
+    ("terrain.slope_deg=5",
+     "terrain = '{...}': accepted one of slope, slope_deg, slope_profile (got slope, slope_deg)"),
+])
+def test_a_scene_field_out_of_range_says_what_is_accepted_in_words_that_read_after_accepted(capsys, override,
+                                                                                               expected):
+    """Each problem line reads "FIELD = VALUE: accepted WHAT", WHAT a phrase (< 1), not pydantic's "less than 1"."""
+    assert main(["run", "muro1997-4wd", "--check", "--set", override]) == 2
+    assert f"  {expected}\n" in capsys.readouterr().err
+
+
+def test_run_check_makes_the_memory_checks_the_run_makes_and_the_run_makes_them_before_any_output(
+        monkeypatch, tmp_path, capsys):
+    """On a machine of 4 GiB (limit 3.2 GiB), 0.1 mm cells over muro1997-4wd's 2.9 x 0.16 m need 4.8 GiB: --check
+    refuses it as the run does (it said "valid"), and the run refuses it before its folder or a progress line."""
+    from terrasim.kernels import memory
+
+    monkeypatch.setattr(memory, "physical_memory", lambda: 4.0 * 2**30)
+    expected = ("terrain.cell_size = 0.0001: accepted a value for which a 2.9 x 0.16 m terrain (29000 x 1600 cells) "
+                "fits in memory: it would need 4.8 GiB, the limit is 3.2 GiB")
+    assert main(["run", "muro1997-4wd", "--check", "--set", "terrain.cell_size=1e-4"]) == 2
+    printed = capsys.readouterr()
+    assert expected in printed.err and "valid" not in printed.out
+    out = tmp_path / "run"
+    assert main(["run", "muro1997-4wd", "--out", str(out), "--set", "terrain.cell_size=1e-4"]) == 2
+    printed = capsys.readouterr()
+    assert expected in printed.err and "step" not in printed.err + printed.out
+    assert not out.exists()
+
+
+def test_run_check_validates_the_run_options_too(capsys):
+    assert main(["run", "muro1997-4wd", "--check", "--max-steps", "0"]) == 2
+    assert "--max-steps = 0: accepted a number >= 1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("arguments, expected", [
+    (["run", "muro1997-4wd", "--device", "cuda:0"], "--device = 'cuda:0'"),
+    (["run", "muro1997-4wd", "--set", 'run.device="cuda"'], "run.device = 'cuda'"),
+    (["sweep", SWEEP, "--device", "cuda", "--quiet"], "--device = 'cuda'"),
+    (["rig", "--device", "cuda:0", "--quiet"], "--device = 'cuda:0'"),
+    (["wheel", "--model", "grid", "--device", "cuda:0"], "--device = 'cuda:0'"),
+])
+def test_a_cuda_device_this_machine_lacks_is_invalid_input_before_any_work(monkeypatch, tmp_path, capsys, arguments,
+                                                                           expected):
+    """Exit 2 (it was 1, "failed"), naming the option or scene field, the value and what this machine has; a
+    machine without a GPU is simulated (its driver reports 0 devices), so the test runs the same on one with."""
+    from terrasim.kernels import registry
+
+    monkeypatch.setattr(registry, "cuda_device_count", lambda: 0)
+    out = tmp_path / "out"
+    assert main([*arguments, "--out", str(out)]) == 2
+    assert f"invalid input: {expected}: accepted cpu (no CUDA device on this machine)\n" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def _curves_with(tmp_path, bad_row: str) -> Path:
+    """The shipped curves (a comment block, the header, 135 rows) with data row 6 replaced by ``bad_row``."""
+    lines = CURVES.read_text().splitlines()
+    header = next(k for k, line in enumerate(lines) if line.startswith("slip,"))
+    lines[header + 6] = bad_row
+    path = tmp_path / "curves.csv"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_identify_names_the_line_the_column_and_the_value_of_a_bad_slip(tmp_path, capsys):
+    """Slip 1.5 on line 10 (data row 6): that line and value, not row 0's slip of -0.3 as np.float64(-0.3)."""
+    path = _curves_with(tmp_path, "1.5,1000,0.08,0.15,-200.0,0.02,-20.0")
+    line = path.read_text().splitlines().index("1.5,1000,0.08,0.15,-200.0,0.02,-20.0") + 1
+    assert main(["identify", str(path), "--out", str(tmp_path / "fit")]) == 2
+    error = capsys.readouterr().err
+    assert f"{path} line {line}: slip = 1.5: accepted in (-1, 1)\n" in error
+    assert "np.float64" not in error and not (tmp_path / "fit").exists()
+
+
+def test_identify_refuses_a_nan_unless_asked_to_skip_its_row(tmp_path, capsys):
+    """A NaN was dropped silently; now it is refused by line and column, or, with --skip-bad-rows, left out and
+    counted, in the output and in identify.json."""
+    path = _curves_with(tmp_path, "0.05,1000,0.08,0.15,nan,0.02,-20.0")
+    line = path.read_text().splitlines().index("0.05,1000,0.08,0.15,nan,0.02,-20.0") + 1
+    assert main(["identify", str(path), "--out", str(tmp_path / "fit")]) == 2
+    assert f"{path} line {line}: effective_force = nan: accepted a finite number (SI)\n" in capsys.readouterr().err
+    assert main(["identify", str(path), "--out", str(tmp_path / "fit"), "--skip-bad-rows"]) == 0
+    assert (f"skipped 1 row with a bad value (--skip-bad-rows): {path} line {line}: effective_force = nan"
+            in capsys.readouterr().err)
+    report = json.loads((tmp_path / "fit" / "identify.json").read_text())
+    assert report["skipped_rows"] == [{"row": f"{path} line {line}: effective_force", "value": "nan",
+                                       "accepted": "a finite number (SI)"}]
+    assert len((tmp_path / "fit" / "fit.csv").read_text().splitlines()) == 1 + 134  # a header, 135 rows but one
+
+
+ANALYTIC_SWEEP = ["--set", "sweep.models=['analytic']", "--set", "sweep.axes.layout=['4WD']"]
+
+
+def test_a_ray_sweep_without_ray_is_refused_before_anything_is_written(monkeypatch, tmp_path, capsys):
+    """Ray is a test extra, so its absence is simulated (its import fails). The refusal names --executor (exit 2)
+    and leaves no folder: the retry into the same folder, locally, runs (it was refused: a manifest.json was left)."""
+    import sys
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError
+    out = tmp_path / "sweep"
+    assert main(["sweep", SWEEP, "--out", str(out), "--quiet", "--executor", "ray", *ANALYTIC_SWEEP]) == 2
+    assert ("invalid input: --executor = 'ray': accepted local, or ray once Ray is installed (pip install "
+            "'terrasim[cluster]'; it is not installed here)") in capsys.readouterr().err
+    assert not out.exists()
+    assert main(["sweep", SWEEP, "--out", str(out), "--quiet", *ANALYTIC_SWEEP]) == 0
+
+
+def test_a_resume_with_another_chunk_size_says_that_is_what_differs(tmp_path, capsys):
+    """It said the folder "holds a sweep of another scene or spec". Chunks are what a resume continues (and a grid
+    chunk's numbers depend on its batch in their last bits), so the chunk size is refused by name, with the folder's;
+    any other difference is named too."""
+    out = tmp_path / "sweep"
+    assert main(["sweep", SWEEP, "--out", str(out), "--quiet", "--chunk-size", "16", *ANALYTIC_SWEEP]) == 0
+    capsys.readouterr()
+    assert main(["sweep", SWEEP, "--out", str(out), "--quiet", "--resume", "--chunk-size", "8", *ANALYTIC_SWEEP]) == 2
+    assert (f"invalid input: --chunk-size = 8: accepted 16, the chunk size of the sweep in {out} (a resume continues "
+            "its chunks), or a new --out for chunks of 8\n") in capsys.readouterr().err
+    assert main(["sweep", SWEEP, "--out", str(out), "--quiet", "--resume", *ANALYTIC_SWEEP,
+                 "--set", "sweep.chunk_size=8"]) == 2  # the scene's own chunk size: its field
+    assert "invalid input: sweep.chunk_size = 8: accepted 16, the chunk size" in capsys.readouterr().err
+    assert main(["sweep", SWEEP, "--out", str(out), "--quiet", "--resume", "--chunk-size", "16", *ANALYTIC_SWEEP,
+                 "--set", "sweep.axes.slope=[0.1]"]) == 2
+    assert "(this one holds a sweep that differs in sweep.axes; without --resume" in capsys.readouterr().err
+    assert main(["sweep", SWEEP, "--out", str(out), "--quiet", "--resume", "--chunk-size", "16", *ANALYTIC_SWEEP,
+                 "--set", "vehicle.weight=6000"]) == 2
+    assert ("(this one holds a sweep that differs in the scene ('sweep-coarse': its file or its --set overrides); "
+            "without --resume" in capsys.readouterr().err)
+
+
+def test_a_run_that_ends_before_its_steady_state_says_how_far_it_went_and_where_that_state_begins(tmp_path,
+                                                                                                  capsys):
+    """0.2 m of muro1997-4wd: the note gave the second half's start (0.1 m) as the distance travelled."""
+    out = tmp_path / "run"
+    assert main(["run", "muro1997-4wd", "--out", str(out), "--quiet", "--set", "run.distance=0.2"]) == 0
+    results = json.loads((out / "summary.json").read_text())["results"]
+    assert results["steady_reached"] is False and results["distance_m"] == pytest.approx(0.2)
+    settled = 2.0 * 0.5 + 0.15  # 2 D + R of Table 2's vehicle: the rear wheel in the front wheel's steady rut
+    assert (f"note: the run ended at 0.200 m travelled, before its steady state (from {settled:.3f} m, the rear wheel "
+            "in the front wheel's steady rut): the steady values above are the means from 0.100 m, start-up "
+            "included\n") in capsys.readouterr().out

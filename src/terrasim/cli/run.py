@@ -12,6 +12,7 @@ import argparse
 import math
 from pathlib import Path
 
+from terrasim.progress import add_arguments as add_progress_arguments
 from terrasim.errors import InputError, check_range
 
 
@@ -25,7 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--backend", default=None, choices=["numpy", "warp", "taichi"], help="kernel backend")
     parser.add_argument("--device", default=None, help="cpu, cuda or cuda:N")
     parser.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (smoke runs)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_progress_arguments(parser)
     parser.add_argument("--resume", action="store_true", help="continue an interrupted run from its checkpoint")
     parser.add_argument("--checkpoint-every", type=int, default=25, help="steps between checkpoints")
     parser.add_argument("--render", default=None, metavar="WHAT",
@@ -37,23 +38,24 @@ def run(args: argparse.Namespace) -> int:
     from terrasim.render.job import parse_products, render_run
     from terrasim.simulation.run import run_scene
 
-    products = parse_products(args.render) if args.render else None  # validated before the run
+    # the options first, for --check too: it answers what the run would
+    products = parse_products(args.render) if args.render else None
+    max_steps = None if args.max_steps is None else int(check_range("--max-steps", args.max_steps, low=1))
+    checkpoint_every = int(check_range("--checkpoint-every", args.checkpoint_every, low=1))
     if args.check:
         return _check(args)
     if args.out is None:
         raise InputError("--out", None, "an output folder (or --check to validate the scene only)")
 
-    max_steps = None if args.max_steps is None else int(check_range("--max-steps", args.max_steps, low=1))
     summary = run_scene(args.scene, args.out, overrides=args.overrides, backend_name=args.backend, device=args.device,
                         max_steps=max_steps, show_progress=not args.quiet, resume=args.resume,
-                        checkpoint_every=int(check_range("--checkpoint-every", args.checkpoint_every, low=1)))
+                        checkpoint_every=checkpoint_every)
     results = summary["results"]
     print(f"wrote {args.out}: {summary['status']}{' (' + summary['reason'] + ')' if summary['reason'] else ''}; "
           f"{results.get('steps', 0)} steps, steady T = {_shown(results.get('steady_effective_effort_N'), 1, '.0f')} N, "
           f"rut {_shown(results.get('max_rut_depth_m'), 1e3, '.1f')} mm, {summary['timing']['seconds']:.1f} s")
     if results.get("steady_reached") is False:
-        print(f"note: the run ended before its steady state ({results['steady_from_m']:.2f} m travelled, rear wheel in "
-              "the front wheel's steady rut): the steady values above include the start-up")
+        print(_before_steady_note(results))
     if products and summary["complete"]:
         for kind, path in render_run(args.out, products=products, progress=not args.quiet).items():
             if kind != "video_stats":
@@ -63,6 +65,14 @@ def run(args: argparse.Namespace) -> int:
 
         print(f"report: {write_report(args.out)}")
     return 0 if summary["complete"] else 1
+
+
+def _before_steady_note(results: dict) -> str:
+    """Where a run stopped short of its steady state, where that state begins, and what the steady values are then."""
+    settled = results.get("steady_state_from_m")
+    begins = f" (from {settled:.3f} m, the rear wheel in the front wheel's steady rut)" if settled is not None else ""
+    return (f"note: the run ended at {results['distance_m']:.3f} m travelled, before its steady state{begins}: the "
+            f"steady values above are the means from {results['steady_from_m']:.3f} m, start-up included")
 
 
 def _shown(value, scale: float, spec: str) -> str:

@@ -60,7 +60,7 @@ def write_video(path: Path, runs: list[dict], name: str = "rut_depth", colour: s
     """Write an .mp4 or .gif; returns {frames, width, height, seconds}."""
     import time
 
-    from rich.progress import Progress
+    from terrasim.progress import Progress
 
     path = Path(path)
     suffix = path.suffix.lower()
@@ -69,18 +69,18 @@ def write_video(path: Path, runs: list[dict], name: str = "rut_depth", colour: s
     count = max(len(run["frames"]["time_s"]) for run in runs)
     encoder = h264_encoder() if suffix == ".mp4" else None  # before any work: a missing encoder writes nothing
     started = time.perf_counter()
-    with Progress(disable=not progress, transient=True) as bar, io.atomic_path(path) as temporary:
-        task = bar.add_task(f"encoding {path.name}", total=count)
+    with Progress(f"encoding {path.name}", total=count, units="frames", show=progress, transient=True) as bar, \
+            io.atomic_path(path) as temporary:
         if suffix == ".mp4":
             size = _write_h264(temporary, encoder, frames_of(runs, name, colour, scale, vmin, vmax, labels), fps,
-                               lambda: bar.advance(task))
+                               bar.advance)
         else:
             from PIL import Image
 
             images = []
             for frame in frames_of(runs, name, colour, scale, vmin, vmax, labels):
                 images.append(Image.fromarray(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)))
-                bar.advance(task)
+                bar.advance()
             images[0].save(temporary, format="GIF", save_all=True, append_images=images[1:],
                            duration=int(1000 / fps), loop=0)
             size = images[0].size

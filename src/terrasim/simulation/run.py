@@ -6,24 +6,42 @@ import signal
 from pathlib import Path
 
 from terrasim import io
+from terrasim.errors import InputError, named_as
+from terrasim.kernels.grid_wheel import check_window_fits
 from terrasim.kernels.registry import get_backend
+from terrasim.kernels.terrain import check_terrain_fits
 from terrasim.scene.scene import load_scene
-from terrasim.errors import InputError
 from terrasim.simulation import checkpoints
 from terrasim.simulation.outputs import write_run
 from terrasim.simulation.traverse import run_traverse
 
 
 def prepare(scene_path, overrides=None, backend_name=None, device=None):
-    """Everything checked before a run starts: the scene (validated, overrides applied, terrain built from its
-    height map and patches) and its backend on its device. Raises ``InputError`` naming the field."""
+    """Everything a run checks before it starts, for the run and for ``terrasim run --check`` alike: the scene
+    (validated, overrides applied, terrain built from its height map and patches), its backend on its device, and
+    that the run's grids fit in memory (the host's, and the GPU's on CUDA). Raises ``InputError`` naming the field;
+    after it returns, a run fails only by the physics or the machine."""
     overrides = list(overrides or [])
     if backend_name:
         overrides.append(f'run.backend="{backend_name}"')
     if device:
         overrides.append(f'run.device="{device}"')
     scene = load_scene(scene_path, overrides)
-    return scene, get_backend(scene.spec.run.backend, scene.spec.run.device)
+    # the registry's error names the option the user typed, or the scene's field
+    with named_as({"backend": "--backend" if backend_name else "run.backend",
+                   "device": "--device" if device else "run.device"}):
+        backend = get_backend(scene.spec.run.backend, scene.spec.run.device)
+    _check_memory(scene, backend)
+    return scene, backend
+
+
+def _check_memory(scene, backend) -> None:
+    """The memory checks the traverse's grids make when they are built (``build_terrain``, ``GridWheel``), made here
+    first, before the output folder or a progress bar exists."""
+    terrain, samples = scene.spec.terrain, scene.spec.run.samples
+    check_terrain_fits(backend, length=terrain.length, width=terrain.width, cell_size=terrain.cell_size)
+    for wheel in (scene.vehicle.front_wheel, scene.vehicle.rear_wheel):
+        check_window_fits(backend, wheel, terrain.cell_size, samples)
 
 
 def run_scene(scene_path, out: Path, *, overrides=None, backend_name=None, device=None, max_steps=None,
@@ -71,14 +89,12 @@ def run_scene(scene_path, out: Path, *, overrides=None, backend_name=None, devic
 
 
 def _run_with_progress(scene, backend, stop, max_steps, show_progress, resume=None, save=None, every=25):
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    from terrasim.progress import Progress
 
-    with Progress(TextColumn(f"[bold]{scene.name}"), BarColumn(), TextColumn("step {task.completed}/{task.total}"),
-                  TimeElapsedColumn(), TimeRemainingColumn(), disable=not show_progress) as progress:
-        task = progress.add_task("run", total=None)
+    with Progress(scene.name, units="steps", show=show_progress, completed=resume.step if resume else 0) as progress:
 
         def report(step, count):
-            progress.update(task, completed=step + 1, total=count + 1)
+            progress.update(step + 1, total=count + 1)
 
         try:
             return run_traverse(scene, backend, progress=report, should_stop=lambda: stop["requested"],

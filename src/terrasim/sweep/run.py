@@ -13,8 +13,9 @@ from pathlib import Path
 import pandas as pd
 
 from terrasim import io
-from terrasim.errors import InputError, check_range
+from terrasim.errors import InputError, check_range, named_as
 from terrasim.kernels.memory import check_fits
+from terrasim.kernels.registry import check_device
 from terrasim.scene.files import validate
 from terrasim.scene.scene import load_scene
 from terrasim.sweep import derive as derived_outputs
@@ -67,6 +68,17 @@ def _check_memory(plan: SweepPlan) -> None:
     check_fits("sweep.chunk_size", plan.spec.chunk_size, peak, "a chunk (use smaller chunks)", limit)
 
 
+def _check_devices(sweep: SweepPlan, field: str, here: bool) -> None:
+    """Each grid chunk's backend on the sweep's device, before the first chunk (where a device the machine lacks
+    would only be a row of errors). On a Ray cluster at an address the devices are its machines': only the
+    spelling is checked then."""
+    if "grid" not in sweep.spec.models:
+        return
+    with named_as({"device": field}):
+        for backend in sorted({str(chunk.group["backend"]) for chunk in sweep.chunks}):
+            check_device(backend, sweep.device, here=here)
+
+
 def run_sweep(scene_path, out: Path, *, overrides=None, executor: str = "local", resume: bool = False,
               ray_address: str | None = None, device: str | None = None, chunk_size: int | None = None,
               show_progress: bool = True, max_chunks: int | None = None, workers: int | None = None) -> dict:
@@ -74,13 +86,18 @@ def run_sweep(scene_path, out: Path, *, overrides=None, executor: str = "local",
     if executor not in ("local", "ray"):
         raise InputError("--executor", executor, "local or ray")
     sweep = plan(scene_path, overrides, device=device, chunk_size=chunk_size)
+    _check_devices(sweep, "--device" if device else "run.device", here=executor == "local" or not ray_address)
+    # Ray (installed, and its cluster answering) before the folder is touched: a retry then finds it as it was
+    ray = _connect_ray(ray_address, workers, sweep.device) if executor == "ray" else None
     store = SweepStore(out)
     with io.OutputLock(out):
-        manifest = store.prepare(sweep.digest, resume)
+        scene = {"name": sweep.scene.name, "source": sweep.scene.source, "hash": sweep.scene.digest(),
+                 "hash_without_sweep": _hash_without_sweep(sweep.scene)}
+        spec = sweep.spec.model_dump(mode="json")
+        manifest = store.prepare(sweep.digest, resume, scene, spec,
+                                 "--chunk-size" if chunk_size is not None else "sweep.chunk_size")
         manifest.update({
-            "digest": sweep.digest, "scene": {"name": sweep.scene.name, "source": sweep.scene.source,
-                                               "hash": sweep.scene.digest()},
-            "spec": sweep.spec.model_dump(mode="json"), "scenarios": sweep.scenario_count,
+            "digest": sweep.digest, "scene": scene, "spec": spec, "scenarios": sweep.scenario_count,
             "chunks_total": len(sweep.chunks), "executor": executor, "device": sweep.device,
             "backends": sorted({str(c.group["backend"]) for c in sweep.chunks}),
         })
@@ -102,7 +119,7 @@ def run_sweep(scene_path, out: Path, *, overrides=None, executor: str = "local",
             store.write_manifest(manifest)
 
         execute = _execute_ray if executor == "ray" else _execute_local
-        execute(pending, arguments, sweep.device, finished, show_progress, (ray_address, workers),
+        execute(pending, arguments, sweep.device, finished, show_progress, ray,
                 total=sum(len(c.scenarios) for c in sweep.chunks), already=sum(
                     len(c.scenarios) for c in sweep.chunks if c.key in done))
         complete = store.done() >= {chunk.key for chunk in sweep.chunks}
@@ -111,6 +128,15 @@ def run_sweep(scene_path, out: Path, *, overrides=None, executor: str = "local",
         manifest["complete"] = complete
         store.write_manifest(manifest)
     return manifest
+
+
+def _hash_without_sweep(scene) -> str:
+    """The scene's hash without its [sweep] table (whose changes the spec names one by one)."""
+    import hashlib
+    import json
+
+    data = {key: value for key, value in scene.data.items() if key != "sweep"}
+    return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()
 
 
 def _finish(store: SweepStore, sweep: SweepPlan, manifest: dict) -> None:
@@ -125,34 +151,34 @@ def _finish(store: SweepStore, sweep: SweepPlan, manifest: dict) -> None:
 
 
 def _progress(show, total, already):
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    from terrasim.progress import Progress
 
-    progress = Progress(TextColumn("[bold]sweep"), BarColumn(), TextColumn("{task.completed}/{task.total} scenarios"),
-                        TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), disable=not show)
-    task = progress.add_task("sweep", total=total, completed=already)
-    return progress, task
+    return Progress("sweep", total=total, units="scenarios", show=show, completed=already)
 
 
-def _execute_local(pending, arguments, device, finished, show, cluster, total, already):
-    progress, task = _progress(show, total, already)
-    with progress:
+def _connect_ray(address, workers, device):
+    """Ray at ``address``, or a local cluster of ``workers`` CPUs (GPUs on CUDA)."""
+    from terrasim.sweep.ray_executor import connect
+
+    gpu = device.startswith("cuda")
+    return connect(address, num_cpus=None if gpu else workers, num_gpus=workers if gpu else None)
+
+
+def _execute_local(pending, arguments, device, finished, show, ray, total, already):
+    with _progress(show, total, already) as progress:
         for chunk in pending:
             started = time.perf_counter()
             table = evaluate_chunk(*arguments, chunk, device)
             finished(chunk, table, time.perf_counter() - started)
-            progress.advance(task, len(chunk.scenarios))
+            progress.advance(len(chunk.scenarios))
 
 
-def _execute_ray(pending, arguments, device, finished, show, cluster, total, already):
-    """Chunks as Ray tasks, each declaring what it needs (one GPU on CUDA, else one CPU); Ray schedules them.
-    ``cluster``: (address, workers): a running cluster, or a local one of ``workers`` CPUs (or GPUs on CUDA)."""
-    from terrasim.sweep.ray_executor import connect, submit
+def _execute_ray(pending, arguments, device, finished, show, ray, total, already):
+    """Chunks as Ray tasks on the connected ``ray``, each declaring what it needs (one GPU on CUDA, else one CPU);
+    Ray schedules them."""
+    from terrasim.sweep.ray_executor import submit
 
-    address, workers = cluster
-    gpu = device.startswith("cuda")
-    ray = connect(address, num_cpus=None if gpu else workers, num_gpus=workers if gpu else None)
-    progress, task = _progress(show, total, already)
-    with progress:
+    with _progress(show, total, already) as progress:
         futures = submit(ray, pending, arguments, device)
         waiting = dict(futures)
         while waiting:
@@ -161,7 +187,7 @@ def _execute_ray(pending, arguments, device, finished, show, cluster, total, alr
                 chunk = waiting.pop(reference)
                 table, seconds = ray.get(reference)
                 finished(chunk, table, seconds)
-                progress.advance(task, len(chunk.scenarios))
+                progress.advance(len(chunk.scenarios))
 
 
 def read_results(folder) -> pd.DataFrame:
