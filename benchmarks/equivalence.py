@@ -5,7 +5,7 @@
 
 ``run`` writes ``OUT/paper/claims.csv`` (``terrasim paper``) and ``OUT/scenes/NAME/`` (``terrasim run NAME``) for each
 shipped scene, with the installed terrasim; ``compare`` prints, file by file, the largest relative difference of
-every numeric column (timings left out) and exits 1 where one exceeds ``--rtol`` or a text column differs. A
+every numeric column (timings and file paths left out) and exits 1 where one exceeds ``--rtol`` or a text column differs. A
 refactoring that claims no behaviour change runs ``run`` on the commit before it and after it, then ``compare``.
 """
 
@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-TIMING_KEYS = ("timing", "seconds", "steps_per_second", "written", "versions", "provenance", "created")
+# what differs between two runs of the same results: timings, versions, where the scene file lay
+IGNORED_KEYS = ("timing", "seconds", "steps_per_second", "written", "versions", "provenance", "created", "source")
 
 
 def shipped_scenes() -> list[str]:
@@ -71,7 +72,7 @@ def _flatten(data, prefix="") -> dict:
     if isinstance(data, dict):
         out = {}
         for key, value in data.items():
-            if key in TIMING_KEYS:
+            if key in IGNORED_KEYS:
                 continue
             out.update(_flatten(value, f"{prefix}{key}."))
         return out

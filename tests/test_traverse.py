@@ -140,3 +140,26 @@ def test_a_run_cut_short_by_max_steps_says_so(tmp_path, capsys):
     summary = read_json(tmp_path / "run" / "summary.json", "summary", "JSON")
     assert code == 0 and summary["status"] == "max-steps" and summary["complete"]
     assert "max-steps" in printed and "3 of 400 steps" in printed and ": complete" not in printed
+
+
+def test_a_traverse_stepped_checkpointed_and_resumed_gives_the_uninterrupted_rows():
+    """``Traverse`` steps the run; its checkpoint after 6 steps, resumed in a new ``Traverse``, reaches the rows,
+    frames and final terrain of the run that never stopped, bit for bit (the state it carries is all there is)."""
+    from terrasim.simulation.traverse import Traverse
+
+    scene = load_scene("muro1997-4wd", OVERRIDES + ["run.distance=0.09", "run.frame_every=4"])
+    backend = get_backend("warp")
+    whole = run_traverse(scene, backend)
+    first = Traverse(scene, backend)
+    for _ in range(6):
+        first.step()
+    assert not first.done and first.state.worlds == 1 and first.state.terrain.worlds == 1
+    resumed = Traverse.resume(scene, backend, first.checkpoint())
+    while not resumed.done:
+        resumed.step()
+    result = resumed.result()
+    assert result.status == whole.status == "complete" and len(result.timeseries) == len(whole.timeseries) == 13
+    np.testing.assert_array_equal(result.timeseries.select_dtypes("number").to_numpy(),
+                                  whole.timeseries.select_dtypes("number").to_numpy())
+    np.testing.assert_array_equal(result.frames_height, whole.frames_height)
+    np.testing.assert_array_equal(result.final_state["height"], whole.final_state["height"])

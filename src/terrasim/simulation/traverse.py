@@ -3,10 +3,11 @@
 Each step the rear axle advances by the step length (at the vehicle speed V = kappa R omega, with R omega the
 peripheral speed of Table 2), the front axle one wheelbase ahead; the vehicle's quasi-static equilibrium (eqs 1-9,
 20-32) is solved with both wheels on the grid as it is now; then each wheel writes its rut over the stretch its
-bottom dead centre passed in this step (``GridWheel.leave_rut``). So the rear wheel meets the rut the front wheel
+exit point passed since its last write (``GridWheel.leave_rut``). So the rear wheel meets the rut the front wheel
 left one wheelbase earlier (``memory`` mode), or, in ``paper`` mode, the rear (compacted) soil of Table 1 on a fresh
 patch while still writing its rut into the grid. Terrain can change under the vehicle: the slope (a slope profile),
-the surface (bumps, ditches, height maps: they pitch the vehicle through ``terrain_rise``), and the soil (patches).
+the surface (bumps, ditches, height maps: the axles stand on them, and in paper mode eq 1 takes their rise,
+``terrain_rise``), and the soil (patches). ``Traverse`` steps it; ``run_traverse`` is the loop around it.
 
 The axle's two wheels are taken as equal: the grid holds one wheel track and each wheel carries half the axle load.
 """
@@ -69,122 +70,224 @@ class TraverseResult:
     steps_per_second: float
 
 
+@dataclasses.dataclass
+class TraverseState:
+    """What a traverse carries from one step to the next: per world, arrays with a leading world dimension (one
+    world for ``terrasim run``; the batched traverse holds many), the terrain's state on the backend."""
+
+    step: int  # the next step to solve
+    rear_x: np.ndarray  # (worlds,) rear axle along the terrain [m]
+    front_x: np.ndarray  # (worlds,) front axle [m]
+    inclination: np.ndarray  # (worlds,) theta_t of the last solve [rad]
+    elapsed: np.ndarray  # (worlds,) time travelled [s]
+    front_load_hint: np.ndarray  # (worlds,) the last solve's W_f, where the next one starts [N]; NaN before any
+    rut_written: np.ndarray  # (worlds, 2) how far along x the front, rear wheel wrote their rut [m]; NaN before any
+    terrain: TerrainState  # (worlds, ny, nx)
+
+    @property
+    def worlds(self) -> int:
+        return int(self.rear_x.shape[0])
+
+
+class Traverse:
+    """The scene's vehicle driving along its terrain, a step at a time.
+
+    ``step()`` solves the vehicle's equilibrium where it stands (both wheels on the grid as it is now), lets each
+    wheel leave its rut, records the step's row (and a frame every ``run.frame_every`` steps) and advances the rear
+    axle by the step length; ``done`` once the run has ended (its distance, ``max_steps``, an immobilised vehicle
+    or an equilibrium that does not exist). ``checkpoint()`` holds everything needed to go on, and
+    ``Traverse.resume(scene, backend, checkpoint)`` goes on to the result an uninterrupted run gives.
+    """
+
+    def __init__(self, scene: Scene, backend, *, max_steps: int | None = None):
+        spec, vehicle = scene.spec, scene.vehicle
+        terrain = spec.terrain
+        self.scene, self.backend = scene, backend
+        self.options = WheelOptions()
+        self.layout = Layout(spec.drive.layout)
+        self.model, terrain_state = build_terrain(backend, length=terrain.length, width=terrain.width,
+                                                  cell_size=terrain.cell_size, soils=scene.soils,
+                                                  soil_index=scene.soil_index, height=scene.heights)
+        self.track_y = 0.5 * terrain.width
+        self.step_length = spec.run.step_length or terrain.cell_size
+        self.full_count = int(np.ceil(spec.run.distance / self.step_length - 1e-9))
+        self.count = self.full_count if max_steps is None else min(self.full_count, max_steps)
+        # memory mode: both wheels on this grid, the pitch from where their axles stand; paper mode's rear wheel
+        # stands on a patch of its own, so eq 1 (and the undeformed ground's rise) pitch the vehicle
+        self.inclination_from = "axles" if spec.drive.soil_mode == "memory" else "sinkages"
+        self.paper_rear = None
+        if spec.drive.soil_mode == "paper":
+            self.paper_rear = flat_patch_wheel(backend, scene.rear_soil, vehicle.rear_wheel, terrain.cell_size,
+                                               self.options, spec.run.samples)
+        self._centre_heights = scene.heights[scene.heights.shape[0] // 2]
+        self._x_cells = (np.arange(self.model.cell_count_x) + 0.5) * terrain.cell_size
+        self.start = default_start(scene)
+        one = lambda value: np.array([value], dtype=float)
+        self.state = TraverseState(step=0, rear_x=one(self.start), front_x=one(self.start + vehicle.wheelbase),
+                                   inclination=one(0.0), elapsed=one(0.0), front_load_hint=one(np.nan),
+                                   rut_written=np.full((1, 2), np.nan), terrain=terrain_state)
+        self.rows, self.frames = [], []  # frames: (time, rear x, front x, height (ny, nx))
+        self.volume = bulldozing.VolumeLedger()
+        self.status, self.reason = None, ""  # None while running
+        self._started = time.perf_counter()
+
+    @classmethod
+    def resume(cls, scene: Scene, backend, checkpoint: Checkpoint, *, max_steps: int | None = None) -> Traverse:
+        """The traverse at ``checkpoint``, to go on from there."""
+        traverse = cls(scene, backend, max_steps=max_steps)
+        one = lambda value: np.array([np.nan if value is None else value], dtype=float)
+        rut = checkpoint.rut_written
+        traverse.state = TraverseState(
+            step=checkpoint.step, rear_x=one(checkpoint.rear_x), front_x=one(checkpoint.front_x),
+            inclination=one(checkpoint.inclination), elapsed=one(checkpoint.elapsed),
+            front_load_hint=one(checkpoint.front_load_hint), rut_written=np.array([[rut["front"], rut["rear"]]]),
+            terrain=TerrainState(**{name: backend.from_numpy(value[None]) for name, value in checkpoint.state.items()}))
+        traverse.rows, traverse.frames = list(checkpoint.rows), list(checkpoint.frames)
+        traverse.volume = bulldozing.VolumeLedger(**checkpoint.volume)
+        return traverse
+
+    @property
+    def done(self) -> bool:
+        return self.status is not None
+
+    def checkpoint(self) -> Checkpoint:
+        """Everything needed to go on from here (host data; one world)."""
+        state = self.state
+        hint = float(state.front_load_hint[0])
+        return Checkpoint(state.step, float(state.rear_x[0]), float(state.front_x[0]), float(state.inclination[0]),
+                          float(state.elapsed[0]), None if np.isnan(hint) else hint, list(self.rows),
+                          list(self.frames), {k: v[0] for k, v in state.terrain.to_numpy(self.backend).items()},
+                          dataclasses.asdict(self.volume),
+                          {"front": float(state.rut_written[0, 0]), "rear": float(state.rut_written[0, 1])})
+
+    def stop(self, status: str, reason: str) -> None:
+        """End the run here (``interrupted``: stopped from outside)."""
+        self.status, self.reason = status, reason
+
+    def step(self) -> dict:
+        """Solve, leave the ruts, record and advance one step; returns the step's row."""
+        state = self.state
+        step, rear_x, front_x = state.step, float(state.rear_x[0]), float(state.front_x[0])
+        front, rear, solved, slip, slope = self._solve(rear_x, front_x)
+        row = _row(step, float(state.elapsed[0]), rear_x - self.start, rear_x, front_x, slope, solved)
+        self.rows.append(row)
+        if solved.status[()] != STATUS_OK:
+            self.stop(str(solved.status[()]), str(solved.reason[()]))
+            self._frame()  # where it stopped
+            return row
+        state.front_load_hint[0] = float(solved.front_load)
+        verdict = str(solved.verdict[()])
+        if verdict in ("cannot-climb", "slides") and self.scene.spec.run.stop_when_immobilised:
+            self.stop("immobilised", _immobilised_reason(verdict, slope))
+        self._leave_ruts(front, rear, solved, step, rear_x, front_x)
+        if step % self.scene.spec.run.frame_every == 0 or self.done or step == self.count:
+            self._frame()
+        if self.done:
+            return row
+        if step == self.count:
+            self.stop("complete" if self.count == self.full_count else "max-steps",
+                      "" if self.count == self.full_count else
+                      f"stopped at max_steps = {self.count}: {self.count} of {self.full_count} steps run")
+            return row
+        self._advance(float(solved.inclination), slip)
+        return row
+
+    def _solve(self, rear_x: float, front_x: float):
+        """The vehicle's equilibrium with its axles at rear_x, front_x on the terrain as it is now."""
+        spec, vehicle = self.scene.spec, self.scene.vehicle
+        model, terrain, samples = self.model, self.state.terrain, spec.run.samples
+        slip = spec.drive.slip_at(rear_x - self.start)
+        slope = float(spec.terrain.slope_at(0.5 * (rear_x + front_x)))
+        front = GridWheel(model, terrain, vehicle.front_wheel, (front_x, self.track_y), self.options, samples)
+        rear = self.paper_rear or GridWheel(model, terrain, vehicle.rear_wheel, (rear_x, self.track_y), self.options,
+                                            samples)
+        solver = VehicleSolver(vehicle, self.layout, front, rear, inclination_from=self.inclination_from)
+        hint = float(self.state.front_load_hint[0])
+        solved = solver.solve(slope, slip, terrain_rise=self._surface_at(front_x) - self._surface_at(rear_x),
+                              front_load_hint=None if np.isnan(hint) else hint)
+        return front, rear, solved, slip, slope
+
+    def _surface_at(self, x: float) -> float:
+        """The undeformed surface on the track's centre line at x [m]."""
+        return float(np.interp(x, self._x_cells, self._centre_heights))
+
+    def _leave_ruts(self, front, rear, solved, step: int, rear_x: float, front_x: float) -> None:
+        """Each wheel writes its rut where its exit point (theta = -theta_r, a few mm behind bottom dead centre)
+        passed since its last write: cells still in the exit contact keep carrying the wheel, as in steady rolling.
+        The stretch starts where the last one ended, so no cell is skipped when the exit point jumps (an exit angle
+        that changes with the soil, a front axle that moves with the inclination)."""
+        state, vehicle, spec = self.state, self.scene.vehicle, self.scene.spec
+        exits = (front_x - vehicle.front_wheel.radius * np.sin(float(solved.wheel_front.exit_angle[0])),
+                 rear_x - vehicle.rear_wheel.radius * np.sin(float(solved.wheel_rear.exit_angle[0])))
+        written = state.rut_written[0]
+        if np.isnan(written).any():  # the first step: each rut starts at its wheel's exit point
+            written[:] = exits
+        front_passed, rear_passed = (_passed(written, wheel, exit_x) for wheel, exit_x in enumerate(exits))
+        if step == 0:
+            return
+        previous = terrain = state.terrain
+        terrain = front.leave_rut(solved.wheel_front, passed=front_passed, state=terrain)
+        rear_solution = solved.wheel_rear
+        if self.paper_rear is not None:  # the rear wheel's rut, at its sinkage below the grid's present surface
+            rear = GridWheel(self.model, terrain, vehicle.rear_wheel, (rear_x, self.track_y), self.options,
+                             spec.run.samples)
+            rear_solution = dataclasses.replace(rear_solution, axle_height=rear.surface_ahead(terrain)
+                                                + vehicle.rear_wheel.radius - rear_solution.sinkage_static)
+        terrain = rear.leave_rut(rear_solution, passed=rear_passed, state=terrain)
+        if spec.bulldozing.enabled:
+            terrain = bulldozing.redistribute(self.backend, self.model, previous, terrain, spec.bulldozing,
+                                              self.track_y, max(vehicle.front_wheel.width, vehicle.rear_wheel.width),
+                                              front_x + vehicle.front_wheel.radius, self.volume)
+        state.terrain = terrain
+
+    def _frame(self) -> None:
+        state = self.state
+        self.frames.append((float(state.elapsed[0]), float(state.rear_x[0]), float(state.front_x[0]),
+                            self.backend.to_numpy(state.terrain.height)[0].copy()))
+
+    def _advance(self, inclination: float, slip: float) -> None:
+        """The rear axle a step on, at the vehicle's speed V = kappa R omega; the front axle a wheelbase ahead."""
+        state, vehicle = self.state, self.scene.vehicle
+        state.inclination[0] = inclination
+        state.elapsed[0] += self.step_length / (float(laws.travel_ratio(slip)) * vehicle.speed)
+        state.rear_x[0] += self.step_length
+        state.front_x[0] = state.rear_x[0] + vehicle.wheelbase * np.cos(inclination)
+        state.step += 1
+
+    def result(self) -> TraverseResult:
+        """Everything the run produced (host arrays)."""
+        seconds = time.perf_counter() - self._started
+        final = {name: value[0] for name, value in self.state.terrain.to_numpy(self.backend).items()}
+        self.volume.close(self.scene.heights, final["height"], self.model.cell_size)
+        times, rears, fronts, heights = zip(*self.frames)
+        return TraverseResult(
+            timeseries=pd.DataFrame(self.rows), frames_height=np.stack(heights), frames_time=np.array(times),
+            frames_rear_x=np.array(rears), frames_front_x=np.array(fronts), final_state=final,
+            height_initial=self.scene.heights, soil_index=self.scene.soil_index, cell_size=self.model.cell_size,
+            origin=(0.0, 0.0), status=self.status or "interrupted", reason=self.reason, volume=self.volume.summary(),
+            seconds=seconds, steps_per_second=len(self.rows) / seconds if seconds > 0 else float("nan"))
+
+
 def run_traverse(scene: Scene, backend, *, progress=None, should_stop=None, max_steps: int | None = None,
                  resume: Checkpoint | None = None, on_checkpoint=None, checkpoint_every: int = 25) -> TraverseResult:
     """Drive the scene's vehicle along its terrain. ``progress(step, count)`` after each step; ``should_stop()``
     ends the run early (status ``interrupted``); ``max_steps`` shortens it (smoke tests). ``on_checkpoint(c)``
     receives a ``Checkpoint`` every ``checkpoint_every`` steps; ``resume`` continues from one, to the same result."""
-    spec, vehicle = scene.spec, scene.vehicle
-    terrain = spec.terrain
-    cell = terrain.cell_size
-    layout = Layout(spec.drive.layout)
-    options = WheelOptions()
-    model, state = build_terrain(backend, length=terrain.length, width=terrain.width, cell_size=cell,
-                                 soils=scene.soils, soil_index=scene.soil_index, height=scene.heights)
-    track_y = 0.5 * terrain.width
-    step_length = spec.run.step_length or cell
-    full_count = int(np.ceil(spec.run.distance / step_length - 1e-9))
-    count = full_count if max_steps is None else min(full_count, max_steps)
-    paper_rear = None
-    # memory mode: both wheels on this grid, the pitch from where their axles stand; paper mode's rear wheel stands
-    # on a patch of its own, so eq 1 (and the undeformed ground's rise) pitch the vehicle
-    inclination_from = "axles" if spec.drive.soil_mode == "memory" else "sinkages"
-    if spec.drive.soil_mode == "paper":
-        paper_rear = flat_patch_wheel(backend, scene.rear_soil, vehicle.rear_wheel, cell, options, spec.run.samples)
-    centre_heights = scene.heights[scene.heights.shape[0] // 2]
-    x_cells = (np.arange(model.cell_count_x) + 0.5) * cell
-    surface_at = lambda x: float(np.interp(x, x_cells, centre_heights))  # noqa: E731 - undeformed, on the track
-
-    start = default_start(scene)
-    rows, frames = [], []
-    rear_x, front_x = start, start + vehicle.wheelbase
-    inclination, elapsed, status, reason = 0.0, 0.0, "complete", ""
-    volume = bulldozing.VolumeLedger()
-    started = time.perf_counter()
-    front_load_hint = None
-    rut_written = None  # set at step 0: each wheel's exit point, where its rut starts
-    first = 0
-    if resume is not None:
-        first, rear_x, front_x, inclination, elapsed = resume.step, resume.rear_x, resume.front_x, resume.inclination, \
-            resume.elapsed
-        front_load_hint, rows, frames = resume.front_load_hint, list(resume.rows), list(resume.frames)
-        state = TerrainState(**{name: backend.from_numpy(value[None]) for name, value in resume.state.items()})
-        volume = bulldozing.VolumeLedger(**resume.volume)
-        rut_written = dict(resume.rut_written)
-    for step in range(first, count + 1):
-        travelled = rear_x - start
-        slip = spec.drive.slip_at(travelled)
-        slope = float(terrain.slope_at(0.5 * (rear_x + front_x)))
-        front = GridWheel(model, state, vehicle.front_wheel, (front_x, track_y), options, spec.run.samples)
-        rear = paper_rear or GridWheel(model, state, vehicle.rear_wheel, (rear_x, track_y), options, spec.run.samples)
-        solver = VehicleSolver(vehicle, layout, front, rear, inclination_from=inclination_from)
-        solved = solver.solve(slope, slip, terrain_rise=surface_at(front_x) - surface_at(rear_x),
-                              front_load_hint=front_load_hint)
-        row = _row(step, elapsed, travelled, rear_x, front_x, slope, solved)
-        rows.append(row)
-        if solved.status[()] != STATUS_OK:
-            status, reason = str(solved.status[()]), str(solved.reason[()])
-            frames.append((elapsed, rear_x, front_x, backend.to_numpy(state.height)[0].copy()))  # where it stopped
-            break
-        front_load_hint = float(solved.front_load)
-        verdict = str(solved.verdict[()])
-        if verdict in ("cannot-climb", "slides") and spec.run.stop_when_immobilised:
-            status, reason = "immobilised", _immobilised_reason(verdict, slope)
-        # Each wheel writes its rut where its exit point (theta = -theta_r, a few mm behind bottom dead centre)
-        # passed since its last write: cells still in the exit contact keep carrying the wheel, as in steady
-        # rolling. The stretch starts where the last one ended, so no cell is skipped when the exit point jumps
-        # (an exit angle that changes with the soil, a front axle that moves with the inclination).
-        front_exit = front_x - vehicle.front_wheel.radius * np.sin(float(solved.wheel_front.exit_angle[0]))
-        rear_exit = rear_x - vehicle.rear_wheel.radius * np.sin(float(solved.wheel_rear.exit_angle[0]))
-        if rut_written is None:
-            rut_written = {"front": front_exit, "rear": rear_exit}
-        front_passed, rear_passed = _passed(rut_written, "front", front_exit), _passed(rut_written, "rear", rear_exit)
-        if step > 0:
-            previous = state
-            state = front.leave_rut(solved.wheel_front, passed=front_passed, state=state)
-            rear_solution = solved.wheel_rear
-            if paper_rear is not None:  # the rear wheel's rut, at its sinkage below the grid's present surface
-                rear_real = GridWheel(model, state, vehicle.rear_wheel, (rear_x, track_y), options, spec.run.samples)
-                surface = rear_real.surface_ahead(state)
-                rear_solution = dataclasses.replace(
-                    rear_solution, axle_height=surface + vehicle.rear_wheel.radius - rear_solution.sinkage_static)
-                rear = rear_real
-            state = rear.leave_rut(rear_solution, passed=rear_passed, state=state)
-            if spec.bulldozing.enabled:
-                state = bulldozing.redistribute(backend, model, previous, state, spec.bulldozing, track_y,
-                                                max(vehicle.front_wheel.width, vehicle.rear_wheel.width),
-                                                front_x + vehicle.front_wheel.radius, volume)
-        if step % spec.run.frame_every == 0 or status != "complete" or step == count:
-            frames.append((elapsed, rear_x, front_x, backend.to_numpy(state.height)[0].copy()))
+    traverse = Traverse(scene, backend, max_steps=max_steps) if resume is None else \
+        Traverse.resume(scene, backend, resume, max_steps=max_steps)
+    while not traverse.done:
+        step = traverse.state.step
+        traverse.step()
         if progress:
-            progress(step, count)
-        if status != "complete":
+            progress(step, traverse.count)
+        if traverse.done:
             break
         if should_stop and should_stop():
-            status, reason = "interrupted", "stopped before the end of the run"
+            traverse.stop("interrupted", "stopped before the end of the run")
             break
-        inclination = float(solved.inclination)
-        speed = float(laws.travel_ratio(slip)) * vehicle.speed  # V = kappa R omega
-        elapsed += step_length / speed
-        rear_x += step_length
-        front_x = rear_x + vehicle.wheelbase * np.cos(inclination)
-        if on_checkpoint and (step + 1) % checkpoint_every == 0 and step < count:
-            on_checkpoint(Checkpoint(step + 1, rear_x, front_x, inclination, elapsed, front_load_hint, list(rows),
-                                     list(frames), {k: v[0] for k, v in state.to_numpy(backend).items()},
-                                     dataclasses.asdict(volume), dict(rut_written)))
-    seconds = time.perf_counter() - started
-    if status == "complete" and count < full_count:
-        status, reason = "max-steps", f"stopped at max_steps = {count}: {count} of {full_count} steps run"
-    final = {name: value[0] for name, value in state.to_numpy(backend).items()}
-    volume.close(scene.heights, final["height"], cell)
-    times, rears, fronts, heights = zip(*frames)
-    return TraverseResult(
-        timeseries=pd.DataFrame(rows), frames_height=np.stack(heights), frames_time=np.array(times),
-        frames_rear_x=np.array(rears), frames_front_x=np.array(fronts), final_state=final,
-        height_initial=scene.heights, soil_index=scene.soil_index, cell_size=cell, origin=(0.0, 0.0),
-        status=status, reason=reason, volume=volume.summary(), seconds=seconds,
-        steps_per_second=len(rows) / seconds if seconds > 0 else float("nan"),
-    )
+        if on_checkpoint and traverse.state.step % checkpoint_every == 0:
+            on_checkpoint(traverse.checkpoint())
+    return traverse.result()
 
 
 def _immobilised_reason(verdict: str, slope: float) -> str:
@@ -195,16 +298,16 @@ def _immobilised_reason(verdict: str, slope: float) -> str:
     return f"T_D < 0: the vehicle cannot {where} at the commanded slip (its resistance exceeds its thrust)"
 
 
-def _passed(written: dict, wheel: str, exit_x: float) -> tuple[float, float]:
-    """The stretch along x [m] a wheel's exit point passed since its last write, and the new written end. An exit
-    point that moved back (a growing exit angle) writes nothing and leaves the end where it was."""
-    start = written[wheel]
+def _passed(written: np.ndarray, wheel: int, exit_x: float) -> tuple[float, float]:
+    """The stretch along x [m] a wheel's exit point passed since its last write (``written[wheel]``, which moves to
+    its new end). An exit point that moved back (a growing exit angle) writes nothing."""
+    start = float(written[wheel])
     written[wheel] = max(start, exit_x)
-    return start, written[wheel]
+    return start, float(written[wheel])
 
 
 def _row(step, elapsed, travelled, rear_x, front_x, slope, solved) -> dict:
-    value = lambda name: float(np.asarray(getattr(solved, name)))  # noqa: E731
+    value = lambda name: float(np.asarray(getattr(solved, name)))
     return {
         "step": step, "time_s": elapsed, "distance_m": travelled, "rear_x_m": rear_x, "front_x_m": front_x,
         "slope_rad": slope, "slip": value("slip"), "front_load_N": value("front_load"), "rear_load_N": value("rear_load"),
@@ -228,4 +331,4 @@ def _axle(solution) -> float:
     return float(np.asarray(axle).reshape(-1)[0]) if axle is not None else float("nan")
 
 
-__all__ = ["run_traverse", "TraverseResult", "Checkpoint", "FORMAT_VERSION", "TerrainState"]
+__all__ = ["FORMAT_VERSION", "Checkpoint", "TerrainState", "Traverse", "TraverseResult", "TraverseState", "run_traverse"]
