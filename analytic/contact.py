@@ -16,7 +16,7 @@ import dataclasses
 
 import numpy as np
 
-from terrasim.analytic import laws
+from terrasim.analytic import laws, resultants
 from terrasim.analytic.quadrature import DEFAULT_RULE, Rule
 from terrasim.analytic.soil import Soil, Wheel
 
@@ -87,10 +87,10 @@ def contact_state(sinkage_static, kappa, soil: Soil, wheel: Wheel, speed: float 
     radius = wheel.radius
     modulus = soil.loading_modulus(wheel.width)
     unloading_modulus = soil.unloading_modulus(wheel.width)
-    entry_angle = np.arccos(np.clip(1.0 - sinkage_static / radius, -1.0, 1.0))
+    entry_angle = resultants.entry_angle(sinkage_static, radius)
     pressure_max = laws.pressure_loading(sinkage_static, modulus, soil.n)
     rebound = laws.recovery(pressure_max, unloading_modulus, soil.n_unload)
-    exit_angle = np.arccos(np.clip(1.0 - rebound / radius, -1.0, 1.0))
+    exit_angle = resultants.exit_angle(rebound, radius)
 
     peak_angle = np.minimum(laws.peak_angle(kappa), entry_angle)
     braking = kappa > 1.0

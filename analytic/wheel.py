@@ -24,18 +24,13 @@ import numpy as np
 from scipy import special
 from scipy.optimize import elementwise
 
-from terrasim.analytic import contact, laws, resultants
+from terrasim.analytic import contact, laws, wheel_outputs
 from terrasim.analytic.soil import Soil, Wheel
+from terrasim.analytic.wheel_outputs import STATUS_OK, STATUS_TOO_SOFT
 from terrasim.errors import InputError, check_range
 
-STATUS_OK = "ok"
-STATUS_TOO_SOFT = "sinkage-exceeds-radius"
 STATUS_NO_CONVERGENCE = "no-convergence"
 STATUS_NO_TOWED_EQUILIBRIUM = "no-towed-equilibrium"
-# The unloading curve meets the loading curve at sigma_m; for most soils it lies far above it, but at high enough
-# pressure a soft unloading curve (small n_u) rebounds more than the soil sank: the rut would stand above the surface.
-# That is outside the soil model, so the point is flagged rather than clamped.
-STATUS_REBOUND_EXCEEDS_SINKAGE = "rebound-exceeds-sinkage"
 
 # Convergence of the root finds: sinkage to 1e-12 relative (the vertical balance then holds to ~1e-10 of W), the
 # towed skid to 1e-12 absolute (|Q| ~ 1e-10 of the driven torque). Tighter only chases rounding noise.
@@ -161,24 +156,16 @@ def validate_operating_point(load, slip) -> tuple[np.ndarray, np.ndarray]:
     return load, slip
 
 
-def _forces(sinkage_static, kappa, soil: Soil, wheel: Wheel, options: WheelOptions):
-    """Contact state, integrals, force angle and wheel forces at a static sinkage (no equilibrium imposed)."""
+def _contact(sinkage_static, kappa, soil: Soil, wheel: Wheel, options: WheelOptions):
+    """Contact state and integrals at a static sinkage (no equilibrium imposed)."""
     state = contact.contact_state(sinkage_static, kappa, soil, wheel, options.speed)
-    totals = contact.integrate(state, soil, wheel)
-    angle = resultants.force_angle(options.force_angle, totals.normal_vertical, totals.normal_moment,
-                                   totals.normal_horizontal, state.entry_angle)
-    return state, totals, angle, totals.torque / wheel.radius
-
-
-def _vertical_residual(totals, angle, driving_force, load, options: WheelOptions):
-    return resultants.vertical_residual(options.vertical_balance, totals.normal_vertical, totals.shear_vertical,
-                                        driving_force, angle, load)
+    return state, contact.integrate(state, soil, wheel)
 
 
 def vertical_residual(sinkage_static, kappa, load, soil: Soil, wheel: Wheel, options: WheelOptions = DEFAULT_OPTIONS):
     """Residual of the vertical balance [N] at a static sinkage: the function whose root is the equilibrium."""
-    _, totals, force_angle, driving_force = _forces(sinkage_static, kappa, soil, wheel, options)
-    return _vertical_residual(totals, force_angle, driving_force, load, options)
+    state, totals = _contact(sinkage_static, kappa, soil, wheel, options)
+    return wheel_outputs.balance(totals, state.entry_angle, load, wheel.radius, options).vertical_residual
 
 
 def solve_wheel(
@@ -245,65 +232,16 @@ def _solve_sinkage(kappa, load, soil, wheel, options):
 
 
 def _solution_at(sinkage_static, slip, load, status, soil, wheel, options) -> WheelSolution:
-    """Every reported quantity at the solved static sinkage (NaN where the solve failed)."""
-    good = status == STATUS_OK
-    safe_sinkage = np.where(good, sinkage_static, 0.5 * wheel.radius)
-    kappa = laws.travel_ratio(slip)
-    state, totals, force_angle, driving_force = _forces(safe_sinkage, kappa, soil, wheel, options)
-    modulus = soil.loading_modulus(wheel.width)
-
-    compaction_resistance = wheel.width * laws.compaction_work(safe_sinkage, 0.0, modulus, soil.n)  # eq 19
-    effective_force = resultants.effective_force(driving_force, force_angle, compaction_resistance)
-    sinkage_slip = np.zeros_like(safe_sinkage)
-    if options.slip_sinkage:
-        exit_slippage = laws.slippage(-state.exit_angle, state.entry_angle, kappa, wheel.radius)
-        slippage_max = np.maximum(np.abs(exit_slippage), np.where(kappa > 1.0, state.slippage_peak, 0.0))
-        sinkage_slip = laws.slip_sinkage(
-            state.pressure_max,
-            slippage_max,
-            soil.slip_sinkage_coefficient,
-            soil.slip_sinkage_pressure_exponent,
-            soil.slip_sinkage_slippage_exponent,
-        )
-    residual = _vertical_residual(totals, force_angle, driving_force, load, options)
-    sinkage = safe_sinkage + sinkage_slip
-    status = flag_outside_model(status, safe_sinkage, sinkage, state.recovery, wheel.radius)
-    good = status == STATUS_OK
-    nan_where_failed = lambda a: np.where(good, a, np.nan)  # noqa: E731
-    return WheelSolution(
-        load=load,
-        slip=slip,
-        sinkage=nan_where_failed(sinkage),
-        sinkage_static=nan_where_failed(safe_sinkage),
-        sinkage_slip=nan_where_failed(sinkage_slip),
-        recovery=nan_where_failed(state.recovery),
-        entry_angle=nan_where_failed(state.entry_angle),
-        exit_angle=nan_where_failed(state.exit_angle),
-        force_angle=nan_where_failed(force_angle),
-        pressure_max=nan_where_failed(state.pressure_max),
-        torque=nan_where_failed(totals.torque),
-        driving_force=nan_where_failed(driving_force),
-        compaction_resistance=nan_where_failed(compaction_resistance),
-        effective_force=nan_where_failed(effective_force),
-        normal_reaction=nan_where_failed(totals.normal_vertical),
-        vertical_residual=nan_where_failed(residual),
-        status=status,
-        soil=soil,
-        wheel=wheel,
-        options=options,
-    )
-
-
-def flag_outside_model(status, sinkage_static, sinkage, recovery, radius) -> np.ndarray:
-    """Flag solved points that lie outside the model (shared by the analytic and the grid wheel).
-
-    The slip sinkage can carry a wheel that the soil held statically past its radius (large skids), and the rebound
-    can exceed the sinkage (see ``STATUS_REBOUND_EXCEEDS_SINKAGE``; the contact arc of eqs 10-19 is drawn at s0, so
-    theta_r <= theta_f needs u <= s0). Both are flagged, never reported as numbers.
-    """
-    status = np.where((status == STATUS_OK) & (sinkage >= radius), STATUS_TOO_SOFT, status)
-    status = np.where((status == STATUS_OK) & (recovery > sinkage_static), STATUS_REBOUND_EXCEEDS_SINKAGE, status)
-    return np.asarray(status, dtype=object)
+    """Every reported quantity at the solved static sinkage (NaN where the solve failed), by the relations the grid
+    wheel reports with too (``wheel_outputs.quantities``)."""
+    safe_sinkage = np.where(status == STATUS_OK, sinkage_static, 0.5 * wheel.radius)
+    state, totals = _contact(safe_sinkage, laws.travel_ratio(slip), soil, wheel, options)
+    compaction_resistance = wheel.width * laws.compaction_work(safe_sinkage, 0.0, soil.loading_modulus(wheel.width),
+                                                               soil.n)  # eq 19
+    reported = wheel_outputs.quantities(
+        safe_sinkage, totals, compaction_resistance=compaction_resistance, pressure_max=state.pressure_max, slip=slip,
+        load=load, soil=soil, radius=wheel.radius, bekker_width=wheel.width, options=options, status=status)
+    return WheelSolution(load=load, slip=slip, **reported, soil=soil, wheel=wheel, options=options)
 
 
 def solve_towed_wheel(soil: Soil, wheel: Wheel, load, options: WheelOptions = DEFAULT_OPTIONS) -> WheelSolution:
@@ -337,9 +275,8 @@ def _towed_newton(load, soil, wheel, options, iterations: int = 30):
     scale_force, scale_torque = load, load * wheel.radius
 
     def residuals(sinkage, skid, weight):
-        kappa = laws.travel_ratio(skid)
-        _, totals, force_angle, driving_force = _forces(sinkage, kappa, soil, wheel, options)
-        vertical = _vertical_residual(totals, force_angle, driving_force, weight, options)
+        state, totals = _contact(sinkage, laws.travel_ratio(skid), soil, wheel, options)
+        vertical = wheel_outputs.balance(totals, state.entry_angle, weight, wheel.radius, options).vertical_residual
         return vertical, totals.torque
 
     sinkage = bekker_sinkage_estimate(load, soil, wheel)

@@ -4,7 +4,7 @@ protocol as the analytic wheel (``terrasim.vehicle.wheel_model``).
 A solve finds, for each world, the axle height at which the summed vertical reaction balances the load: a bracketing
 root find (SciPy's vectorised Chandrupatla over all worlds) whose every evaluation is one kernel launch and one
 reduction. The resultants then go through the same wheel-level relations as the analytic wheel
-(``terrasim.analytic.resultants``), so both report the same quantities. ``leave_rut`` writes what the wheel in
+(``terrasim.analytic.wheel_outputs``), so both report the same quantities. ``leave_rut`` writes what the wheel in
 steady rolling leaves behind into a new ``TerrainState``: compaction memory, largest pressure, recovery, slip sinkage.
 """
 
@@ -19,7 +19,8 @@ import numpy as np
 from scipy.optimize import elementwise
 
 from terrasim.analytic import laws as analytic_laws
-from terrasim.analytic import resultants
+from terrasim.analytic import resultants, wheel_outputs
+from terrasim.analytic.contact import ContactIntegrals
 from terrasim.analytic.soil import Wheel
 from terrasim.analytic.wheel import (
     DEFAULT_OPTIONS,
@@ -30,11 +31,11 @@ from terrasim.analytic.wheel import (
     WheelOptions,
     WheelSolution,
     bekker_sinkage_estimate,
-    flag_outside_model,
     towed_skid_bracket,
     validate_operating_point,
     with_status,
 )
+from terrasim.analytic.wheel_outputs import QUANTITIES  # noqa: F401 - kernels.gradients reads it from here
 from terrasim.errors import InputError, check_range
 from terrasim.kernels import layout as L
 from terrasim.kernels.backends.base import LaunchArguments
@@ -85,58 +86,33 @@ class GridWheelSolution(WheelSolution):
         raise NotImplementedError("the grid wheel has no analytic stress profile; read the state arrays instead")
 
 
-QUANTITIES = ("sinkage", "sinkage_static", "sinkage_slip", "recovery", "entry_angle", "exit_angle", "force_angle",
-              "pressure_max", "torque", "driving_force", "compaction_resistance", "effective_force", "normal_reaction",
-              "vertical_residual")
-
-
 def met_surface(sums, axle_height, radius):
     """The surface the wheel meets (the highest touching surface), or its axle-less bottom where none touches."""
     surface = sums[:, L.CONTRIBUTION_FIELDS.index("entry_surface")]
     return np.where(surface > 0.5 * L.NO_SURFACE, surface, axle_height - radius)
 
 
+def contact_integrals(sums) -> ContactIntegrals:
+    """The reduced sums of one wheel per world as the analytic wheel's contact integrals (docs/model.md §7.5)."""
+    return ContactIntegrals(**{field.name: sums[:, L.CONTRIBUTION_FIELDS.index(field.name)]
+                               for field in dataclasses.fields(ContactIntegrals)})
+
+
 def wheel_quantities(sums, axle_height, slip, load, soil, wheel: Wheel, options: WheelOptions,
-                     bekker_width=None) -> dict:
+                     bekker_width=None, status=None) -> dict:
     """The wheel-level quantities of one grid wheel per world, from its reduced resultants (host, float64, SI).
 
-    A pure function of its inputs, so that ``terrasim.kernels.gradients`` can differentiate it; the wheel-level
-    relations are the analytic module's (eqs 5, 19 and the readings of docs/model.md §5.8, §5.9).
+    The analytic wheel's relations (``analytic.wheel_outputs.quantities``) at the sinkage below the surface met;
+    ``status`` as there: None gives the plain numbers, a pure function of the inputs that
+    ``terrasim.kernels.gradients`` differentiates; the solve's status gives the flagged, NaN-masked report.
     """
-    radius, width = wheel.radius, wheel.width
-    kappa = analytic_laws.travel_ratio(slip)
+    radius = wheel.radius
     get = lambda name: sums[:, L.CONTRIBUTION_FIELDS.index(name)]  # noqa: E731
-    surface = met_surface(sums, axle_height, radius)
-    sinkage_static = surface - (axle_height - radius)
-    entry = np.arccos(1.0 - np.clip(sinkage_static, 0.0, radius) / radius)
-    pressure_max = get("pressure_max")
-    bekker_width = width if bekker_width is None else bekker_width
-    rebound = analytic_laws.recovery(pressure_max, soil.unloading_modulus(bekker_width), soil.n_unload)
-    exit_angle = np.arccos(np.clip(1.0 - rebound / radius, -1.0, 1.0))
-    driving_force = get("torque") / radius
-    angle = resultants.force_angle(options.force_angle, get("normal_vertical"), get("normal_moment"),
-                                   get("normal_horizontal"), entry)
-    compaction = get("compaction_resistance")
-    slip_sinkage = np.zeros_like(sinkage_static)
-    if options.slip_sinkage:
-        # |j|max in closed form (exit, or the braking peak), as the analytic wheel and the rut kernel take it;
-        # the sampled maximum of the cells would undershoot it by up to a quarter cell of rim travel.
-        exit_slippage = analytic_laws.slippage(-exit_angle, entry, kappa, radius)
-        peak = np.minimum(analytic_laws.peak_angle(kappa), entry)
-        peak_slippage = np.where(kappa > 1.0, analytic_laws.slippage(np.maximum(peak, 0.0), entry, kappa, radius), 0.0)
-        slippage_max = np.maximum(np.abs(exit_slippage), peak_slippage)
-        slip_sinkage = analytic_laws.slip_sinkage(pressure_max, slippage_max, soil.slip_sinkage_coefficient,
-                                                  soil.slip_sinkage_pressure_exponent,
-                                                  soil.slip_sinkage_slippage_exponent)
-    residual = resultants.vertical_residual(options.vertical_balance, get("normal_vertical"), get("shear_vertical"),
-                                            driving_force, angle, load)
-    return {
-        "sinkage": sinkage_static + slip_sinkage, "sinkage_static": sinkage_static, "sinkage_slip": slip_sinkage,
-        "recovery": rebound, "entry_angle": entry, "exit_angle": exit_angle, "force_angle": angle,
-        "pressure_max": pressure_max, "torque": get("torque"), "driving_force": driving_force,
-        "compaction_resistance": compaction, "effective_force": resultants.effective_force(driving_force, angle, compaction),
-        "normal_reaction": get("normal_vertical"), "vertical_residual": residual,
-    }
+    sinkage_static = met_surface(sums, axle_height, radius) - (axle_height - radius)
+    return wheel_outputs.quantities(
+        sinkage_static, contact_integrals(sums), compaction_resistance=get("compaction_resistance"),
+        pressure_max=get("pressure_max"), slip=slip, load=load, soil=soil, radius=radius,
+        bekker_width=wheel.width if bekker_width is None else bekker_width, options=options, status=status)
 
 
 class GridWheel:
@@ -251,17 +227,9 @@ class GridWheel:
 
     def _residual(self, axle_height, kappa, load, state: TerrainState):
         sums = self.resultants(axle_height, kappa, state)
-        get = lambda name: sums[:, L.CONTRIBUTION_FIELDS.index(name)]  # noqa: E731
-        driving_force = get("torque") / self.wheel.radius
-        angle = resultants.force_angle(self.options.force_angle, get("normal_vertical"), get("normal_moment"),
-                                       get("normal_horizontal"), self._entry_angle(sums, axle_height))
-        return resultants.vertical_residual(self.options.vertical_balance, get("normal_vertical"),
-                                            get("shear_vertical"), driving_force, angle, load)
-
-    def _entry_angle(self, sums, axle_height):
-        sinkage = np.clip(met_surface(sums, axle_height, self.wheel.radius) - (axle_height - self.wheel.radius), 0.0,
-                          self.wheel.radius)
-        return np.arccos(1.0 - sinkage / self.wheel.radius)
+        radius = self.wheel.radius
+        entry = resultants.entry_angle(met_surface(sums, axle_height, radius) - (axle_height - radius), radius)
+        return wheel_outputs.balance(contact_integrals(sums), entry, load, radius, self.options).vertical_residual
 
     def surface_ahead(self, state: TerrainState | None = None) -> np.ndarray:
         """The highest present surface in the wheel's track ahead of its axle, per world [m]: where a wheel set down
@@ -453,13 +421,11 @@ class GridWheel:
         if sums is None:
             sums = self.resultants(safe_axle, analytic_laws.travel_ratio(slip), state)
         soil = self.soil
-        q = wheel_quantities(sums, safe_axle, slip, load, soil, self.wheel, self.options, self._bekker_width_now())
-        status = flag_outside_model(status, q["sinkage_static"], q["sinkage"], q["recovery"], self.wheel.radius)
-        good = status == STATUS_OK
-        nan = lambda a: np.where(good, a, np.nan)  # noqa: E731
+        reported = wheel_quantities(sums, safe_axle, slip, load, soil, self.wheel, self.options,
+                                    self._bekker_width_now(), status)
         return GridWheelSolution(
-            load=load, slip=slip, **{name: nan(q[name]) for name in QUANTITIES}, status=status,
-            soil=soil, wheel=self.wheel, options=self.options, axle_height=nan(axle), grid_wheel=self,
+            load=load, slip=slip, **reported, soil=soil, wheel=self.wheel, options=self.options,
+            axle_height=np.where(reported["status"] == STATUS_OK, axle, np.nan), grid_wheel=self,
             bekker_width=np.broadcast_to(self._bekker_width_now(), np.shape(load)).copy(),
         )
 

@@ -70,7 +70,7 @@ def _reference(law, arrays):
     balances = {0.0: "paper", 1.0: "exact", 2.0: "normal"}
     if law == "entry_angle":
         surface, axle, radius = arrays
-        return np.arccos(1.0 - np.clip(surface - (axle - radius), 0.0, radius) / radius)
+        return resultants.entry_angle(surface - (axle - radius), radius)
     if law == "force_angle":
         code, *rest = arrays
         return np.array([resultants.force_angle(names[c], *values) for c, *values in zip(code, *rest)], dtype=float)

@@ -1,7 +1,7 @@
 """Wheel-level relations on the device: the mirror of ``terrasim.analytic.resultants`` for a wheel solve that never
 leaves the GPU (one bisection step per world reads its reduced contributions and moves its bracket).
 
-``tests/test_kernel_resultants.py`` checks these against the analytic relations on every backend.
+``tests/test_kernel_laws.py`` checks these against the analytic relations on every backend.
 """
 
 import types
@@ -17,7 +17,8 @@ def make_resultants(ops) -> types.SimpleNamespace:
 
     @ops.func
     def entry_angle(entry_surface: float, axle_height: float, radius: float) -> float:
-        """theta_f = acos(1 - s0/R), s0 the sinkage below the surface met (0 where nothing touches)."""
+        """theta_f = acos(1 - s0/R) (docs/model.md §5.1), s0 the sinkage below the surface met (0 where nothing
+        touches), clipped to [0, R]: ``analytic.resultants.entry_angle`` of the host's ``grid_wheel.met_surface``."""
         touched = ops.where(entry_surface > 0.5 * L.NO_SURFACE, 1.0, 0.0)
         sinkage = touched * ops.min(ops.max(entry_surface - (axle_height - radius), 0.0), radius)
         return ops.acos(1.0 - sinkage / radius)

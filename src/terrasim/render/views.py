@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from terrasim.analytic.resultants import entry_angle
 from terrasim.render import fields
 from terrasim.render.image import Footprint, top_view
 
@@ -22,7 +23,7 @@ def _wheel_footprints(run: dict, rear_x: float, front_x: float, time: float):
     for x, radius, width, sinkage in ((front_x, vehicle["front_wheel_radius_m"], vehicle["front_wheel_width_m"],
                                        row["sinkage_front_m"]), (rear_x, vehicle["rear_wheel_radius_m"],
                                                                  vehicle["rear_wheel_width_m"], row["sinkage_rear_m"])):
-        entry = np.arccos(np.clip(1.0 - min(float(sinkage), radius) / radius, -1.0, 1.0)) if np.isfinite(sinkage) else 0.0
+        entry = float(entry_angle(float(sinkage), radius)) if np.isfinite(sinkage) else 0.0
         feet.append(Footprint(back=x - 0.02 * radius, front=x + radius * np.sin(entry), y=y, width=width))
     return feet, [(rear_x, y), (front_x, y)]
 
