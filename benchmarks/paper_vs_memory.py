@@ -8,8 +8,8 @@ import numpy as np
 
 def run(quick: bool = False, cell_size: float = 0.005) -> list[dict]:
     from terrasim.kernels.registry import get_backend
-    from terrasim.kernels.vehicle_models import grid_wheel_models
     from terrasim.scene import load_soil, load_vehicle
+    from terrasim.simulation.vehicle_models import grid_wheel_models
     from terrasim.vehicle.equilibrium import VehicleSolver
     from terrasim.vehicle.geometry import Layout
     from terrasim.vehicle.wheel_model import AnalyticWheelModel

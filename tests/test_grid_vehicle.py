@@ -9,7 +9,7 @@ from scipy import integrate
 
 from terrasim.analytic import WheelOptions, laws
 from terrasim.kernels.registry import get_backend
-from terrasim.kernels.vehicle_models import grid_wheel_models
+from terrasim.simulation.vehicle_models import grid_wheel_models
 from terrasim.vehicle.equilibrium import VehicleSolver
 from terrasim.vehicle.geometry import Layout
 from terrasim.vehicle.studies import PAPER_OPTIMUM

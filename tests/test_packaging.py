@@ -3,6 +3,7 @@ stays light (neither Warp nor Taichi)."""
 
 from __future__ import annotations
 
+import ast
 import subprocess
 import sys
 from pathlib import Path
@@ -44,15 +45,6 @@ def test_import_terrasim_loads_neither_warp_nor_taichi(tmp_path):
     assert output.strip() == "False"
 
 
-def test_analytic_never_imports_kernels():
-    """The ground truth stays independent of what it checks: no kernels, Warp or Taichi imports in analytic/."""
-    import re
-
-    banned = re.compile(r"^\s*(from|import)\s+(terrasim\.kernels|warp|taichi)\b", re.MULTILINE)
-    for source in (ROOT / "analytic").rglob("*.py"):
-        assert not banned.search(source.read_text()), source
-
-
 def test_the_checkout_root_does_not_shadow_the_installed_package():
     """Child processes (``python -m terrasim``, Ray workers) start with the checkout root first on sys.path; a
     ``terrasim/`` folder there would hide the installed package and its mapped sub-packages (the source lives under
@@ -69,3 +61,98 @@ def test_shipped_data_files_are_in_the_installed_package():
     scenes = resources.files("terrasim.scenes")
     assert any(entry.name.endswith(".toml") for entry in scenes.iterdir())
     assert any(entry.name.endswith(".csv") for entry in scenes.joinpath("curves").iterdir())
+
+
+def _module_of(path: Path, root: Path, mapping: dict[str, str]) -> tuple[str, bool]:
+    """The dotted name a source file is imported under (pyproject's package-dir), and whether it is a package."""
+    relative_path = path.resolve().relative_to(root.resolve()).as_posix()
+    for package, folder in sorted(mapping.items(), key=lambda item: -len(item[1])):
+        prefix = folder.rstrip("/") + "/"
+        if relative_path.startswith(prefix):
+            parts = relative_path[len(prefix):].removesuffix(".py").split("/")
+            if parts[-1] == "__init__":
+                return ".".join([package, *parts[:-1]]), True
+            return ".".join([package, *parts]), False
+    raise AssertionError(f"{relative_path} is under no package-dir of pyproject.toml")
+
+
+# the checkout's folders also import bare (``import kernels`` from the root): ruff bans it, the rules below see it
+BARE = {"kernels": "terrasim.kernels", "vehicle": "terrasim.vehicle", "analytic": "terrasim.analytic"}
+
+
+def _unbare(name: str) -> str:
+    head, _, rest = name.partition(".")
+    return BARE[head] + (f".{rest}" if rest else "") if head in BARE else name
+
+
+def _called_name(call: ast.Call) -> str:
+    return getattr(call.func, "attr", getattr(call.func, "id", ""))
+
+
+def imported_modules(path: Path, root: Path = ROOT, mapping: dict[str, str] | None = None) -> set[str]:
+    """Every module a file imports, at any depth of the file (inside functions, under TYPE_CHECKING): ``from a
+    import b`` counts as both ``a`` and ``a.b`` (b may be a sub-module), relative imports resolved, and
+    ``importlib.import_module("...")`` with a literal name."""
+    module, is_package = _module_of(path, root, mapping or _pyproject()["tool"]["setuptools"]["package-dir"])
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = module.split(".")
+                anchor = parts[: len(parts) - node.level + (1 if is_package else 0)]
+                base = ".".join([*anchor, base] if base else anchor)
+            found.add(base)
+            found.update(f"{base}.{alias.name}" for alias in node.names if alias.name != "*")
+        elif isinstance(node, ast.Call) and _called_name(node) == "import_module" and node.args \
+                and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str):
+            found.add(node.args[0].value)
+    return {_unbare(name) for name in found}
+
+
+def _within(name: str, package: str) -> bool:
+    return name == package or name.startswith(package + ".")
+
+
+# (the folder whose files are checked, the packages they may not import, why)
+LAYERS = [
+    ("kernels", ("terrasim.vehicle", "terrasim.simulation", "terrasim.scene", "terrasim.cli"),
+     "the grid kernels know wheels and soil, not vehicles, scenes, runs or the command line"),
+    ("analytic", ("terrasim.kernels", "terrasim.vehicle", "terrasim.simulation", "terrasim.cli", "warp", "taichi"),
+     "the ground truth stays independent of what it checks and of what is built on it"),
+]
+
+
+def layer_offences(folder: Path, banned: tuple[str, ...], root: Path = ROOT,
+                   mapping: dict[str, str] | None = None) -> list[str]:
+    return sorted(f"{source.relative_to(root).as_posix()} imports {name}" for source in folder.rglob("*.py")
+                  for name in imported_modules(source, root, mapping) if any(_within(name, b) for b in banned))
+
+
+def test_each_layer_imports_only_the_layers_below_it():
+    """Parsed imports, not a grep: a lazy import inside a function counts as much as one at the top."""
+    offences = [f"{line} ({why})" for folder, banned, why in LAYERS for line in layer_offences(ROOT / folder, banned)]
+    assert not offences, "\n".join(offences)
+
+
+def test_the_layer_scan_sees_every_form_of_import(tmp_path):
+    """Absolute, from-, relative, bare, nested, TYPE_CHECKING and import_module imports of a banned package are all
+    reported (so the test above can fail); a name that merely starts like one (terrasim.scenes) is not."""
+    forms = {"absolute.py": "import terrasim.vehicle.geometry\n",
+             "from_package.py": "from terrasim import scene\n",
+             "relative.py": "def f():\n    from ..simulation import run\n",
+             "bare.py": "import vehicle\n",
+             "dynamic.py": "import importlib\nimportlib.import_module('terrasim.cli.wheel')\n",
+             "typing_only.py": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+                               "    from terrasim.cli import main\n",
+             "allowed.py": "import terrasim.scenes\nfrom terrasim.errors import InputError\nfrom . import terrain\n"}
+    fake = tmp_path / "kernels"
+    fake.mkdir()
+    for name, text in forms.items():
+        (fake / name).write_text(text)
+    banned = {folder: b for folder, b, _ in LAYERS}["kernels"]
+    mapping = {"terrasim": "src/terrasim", "terrasim.kernels": "kernels"}
+    offenders = {line.split(" ")[0] for line in layer_offences(fake, banned, tmp_path, mapping)}
+    assert offenders == {f"kernels/{name}" for name in forms if name != "allowed.py"}

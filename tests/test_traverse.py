@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from terrasim.kernels.registry import get_backend
-from terrasim.kernels.vehicle_models import grid_wheel_models
 from terrasim.scene.scene import load_scene
 from terrasim.simulation.traverse import run_traverse
+from terrasim.simulation.vehicle_models import grid_wheel_models
 from terrasim.vehicle.equilibrium import VehicleSolver
 from terrasim.vehicle.geometry import Layout
 

@@ -95,7 +95,7 @@ def _models(model: str, scene):
                                 AnalyticWheelModel(scene.rear_soil, vehicle.rear_wheel))
     from terrasim.errors import named_as
     from terrasim.kernels.registry import get_backend
-    from terrasim.kernels.vehicle_models import grid_wheel_models
+    from terrasim.simulation.vehicle_models import grid_wheel_models
 
     with named_as({"device": "run.device"}):
         backend = get_backend("warp", scene.spec.run.device)

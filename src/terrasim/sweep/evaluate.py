@@ -93,7 +93,7 @@ def _wheel_models(model, group, vehicle, front_soil, rear_soil, device, front_on
         return front if front_only else (front, AnalyticWheelModel(rear_soil, vehicle.rear_wheel))
     from terrasim.kernels.grid_wheel import flat_patch_wheel
     from terrasim.kernels.registry import get_backend
-    from terrasim.kernels.vehicle_models import grid_wheel_models
+    from terrasim.simulation.vehicle_models import grid_wheel_models
 
     backend = get_backend(str(group["backend"]), device)
     cell, samples = float(group["cell_size"]), int(group["samples"])

@@ -16,8 +16,8 @@ from terrasim.vehicle.geometry import Vehicle
 SOIL_MODES = ("paper", "memory")
 
 
-def grid_wheel_models(backend, vehicle: Vehicle, front_soil: Soil, rear_soil: Soil, cell_size: float, mode: str = "paper",
-                      options: WheelOptions = DEFAULT_OPTIONS, samples: int = DEFAULT_SAMPLES):
+def grid_wheel_models(backend, vehicle: Vehicle, front_soil: Soil, rear_soil: Soil, cell_size: float,
+                      mode: str = "paper", options: WheelOptions = DEFAULT_OPTIONS, samples: int = DEFAULT_SAMPLES):
     """(front, rear) wheel models on the grid for ``terrasim.vehicle.equilibrium.VehicleSolver``."""
     if mode not in SOIL_MODES:
         raise InputError("drive.soil_mode", mode, "paper or memory")
@@ -25,5 +25,6 @@ def grid_wheel_models(backend, vehicle: Vehicle, front_soil: Soil, rear_soil: So
     if mode == "paper":
         rear = flat_patch_wheel(backend, rear_soil, vehicle.rear_wheel, cell_size, options, samples)
     else:
-        rear = GridWheel(front.model, front.state, vehicle.rear_wheel, front.position, options, samples, use_upstream=True)
+        rear = GridWheel(front.model, front.state, vehicle.rear_wheel, front.position, options, samples,
+                         use_upstream=True)
     return front, rear
