@@ -64,7 +64,8 @@ def test_shipped_data_files_are_in_the_installed_package():
 
 
 def _module_of(path: Path, root: Path, mapping: dict[str, str]) -> tuple[str, bool]:
-    """The dotted name a source file is imported under (pyproject's package-dir), and whether it is a package."""
+    """The dotted name a source file is imported under (pyproject's package-dir, else its path from the root), and
+    whether it is a package."""
     relative_path = path.resolve().relative_to(root.resolve()).as_posix()
     for package, folder in sorted(mapping.items(), key=lambda item: -len(item[1])):
         prefix = folder.rstrip("/") + "/"
@@ -73,7 +74,8 @@ def _module_of(path: Path, root: Path, mapping: dict[str, str]) -> tuple[str, bo
             if parts[-1] == "__init__":
                 return ".".join([package, *parts[:-1]]), True
             return ".".join([package, *parts]), False
-    raise AssertionError(f"{relative_path} is under no package-dir of pyproject.toml")
+    parts = relative_path.removesuffix(".py").split("/")  # outside the package (benchmarks/): run from the root
+    return (".".join(parts[:-1]), True) if parts[-1] == "__init__" else (".".join(parts), False)
 
 
 # the checkout's folders also import bare (``import kernels`` from the root): ruff bans it, the rules below see it
@@ -116,24 +118,34 @@ def _within(name: str, package: str) -> bool:
     return name == package or name.startswith(package + ".")
 
 
-# (the folder whose files are checked, the packages they may not import, why)
+# (the folders whose files are checked, files and folders among them that are exempt, the packages they may not
+# import, why)
 LAYERS = [
-    ("kernels", ("terrasim.vehicle", "terrasim.simulation", "terrasim.scene", "terrasim.cli"),
+    (("kernels",), (), ("terrasim.vehicle", "terrasim.simulation", "terrasim.scene", "terrasim.cli"),
      "the grid kernels know wheels and soil, not vehicles, scenes, runs or the command line"),
-    ("analytic", ("terrasim.kernels", "terrasim.vehicle", "terrasim.simulation", "terrasim.cli", "warp", "taichi"),
+    (("analytic",), (),
+     ("terrasim.kernels", "terrasim.vehicle", "terrasim.simulation", "terrasim.cli", "warp", "taichi"),
      "the ground truth stays independent of what it checks and of what is built on it"),
+    (("src", "analytic", "kernels", "vehicle", "scenes", "docs", "benchmarks"),
+     ("src/terrasim/cli", "src/terrasim/__main__.py"),
+     ("terrasim.cli",), "the command line is the top layer: the library under it never reaches up into it"),
 ]
 
 
-def layer_offences(folder: Path, banned: tuple[str, ...], root: Path = ROOT,
-                   mapping: dict[str, str] | None = None) -> list[str]:
-    return sorted(f"{source.relative_to(root).as_posix()} imports {name}" for source in folder.rglob("*.py")
+def layer_offences(folders, exempt, banned, root: Path = ROOT, mapping: dict[str, str] | None = None) -> list[str]:
+    def is_exempt(source: Path) -> bool:
+        where = source.relative_to(root).as_posix().removesuffix(".py")
+        return any(where == place.removesuffix(".py") or where.startswith(place + "/") for place in exempt)
+
+    sources = [source for folder in folders for source in (root / folder).rglob("*.py") if not is_exempt(source)]
+    return sorted(f"{source.relative_to(root).as_posix()} imports {name}" for source in sources
                   for name in imported_modules(source, root, mapping) if any(_within(name, b) for b in banned))
 
 
 def test_each_layer_imports_only_the_layers_below_it():
     """Parsed imports, not a grep: a lazy import inside a function counts as much as one at the top."""
-    offences = [f"{line} ({why})" for folder, banned, why in LAYERS for line in layer_offences(ROOT / folder, banned)]
+    offences = [f"{line} ({why})" for folders, exempt, banned, why in LAYERS
+                for line in layer_offences(folders, exempt, banned)]
     assert not offences, "\n".join(offences)
 
 
@@ -152,7 +164,25 @@ def test_the_layer_scan_sees_every_form_of_import(tmp_path):
     fake.mkdir()
     for name, text in forms.items():
         (fake / name).write_text(text)
-    banned = {folder: b for folder, b, _ in LAYERS}["kernels"]
+    folders, exempt, banned, _ = next(rule for rule in LAYERS if rule[0] == ("kernels",))
     mapping = {"terrasim": "src/terrasim", "terrasim.kernels": "kernels"}
-    offenders = {line.split(" ")[0] for line in layer_offences(fake, banned, tmp_path, mapping)}
+    offenders = {line.split(" ")[0] for line in layer_offences(folders, exempt, banned, tmp_path, mapping)}
     assert offenders == {f"kernels/{name}" for name in forms if name != "allowed.py"}
+
+
+def test_only_the_command_line_and_main_may_import_it(tmp_path):
+    """The command-line rule exempts src/terrasim/cli/ and __main__.py, and nothing else: a library module or a
+    benchmark that imports terrasim.cli is reported."""
+    files = {"src/terrasim/cli/run.py": "from terrasim.cli.wheel import run\n",
+             "src/terrasim/__main__.py": "from terrasim.cli import main\n",
+             "src/terrasim/paper/run.py": "def f():\n    from terrasim.cli.wheel import write_wheel_outputs\n",
+             "src/terrasim/climate.py": "from terrasim import cli\n",
+             "benchmarks/timing.py": "import terrasim.cli\n"}
+    for name, text in files.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(text)
+    folders, exempt, banned, _ = next(rule for rule in LAYERS if rule[2] == ("terrasim.cli",))
+    mapping = {"terrasim": "src/terrasim"}
+    folders = [folder for folder in folders if (tmp_path / folder).is_dir()]
+    offenders = {line.split(" ")[0] for line in layer_offences(folders, exempt, banned, tmp_path, mapping)}
+    assert offenders == {"src/terrasim/paper/run.py", "src/terrasim/climate.py", "benchmarks/timing.py"}

@@ -1,4 +1,5 @@
-"""The single-wheel job behind ``terrasim wheel``: driving and braking curves and the towed wheel, as a table.
+"""The single-wheel job behind ``terrasim wheel`` (and the wheel of ``terrasim paper``): driving and braking curves
+and the towed wheel, as a table, and the files that hold them (``write_wheel_outputs``).
 
 The table has one row per operating point with the stable columns of the ``wheel.csv`` interface, SI units in the
 column names. The same table comes out of the analytic wheel and (with ``model="grid"``) the grid wheel, so the two
@@ -7,9 +8,12 @@ can be compared line by line.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 
+from terrasim import io
 from terrasim.analytic import DEFAULT_OPTIONS, Soil, Wheel, WheelOptions, WheelSolution, solve_towed_wheel, solve_wheel
 from terrasim.errors import InputError
 
@@ -123,3 +127,15 @@ def wheel_curves(
     solutions["towed"] = solve_towed(np.array([load], dtype=float))
     table = pd.concat([solution_table(s, mode) for mode, s in solutions.items()], ignore_index=True)
     return table[WHEEL_COLUMNS + EXTRA_COLUMNS], solutions
+
+
+def write_wheel_outputs(folder: Path, table: pd.DataFrame, solutions, title: str) -> None:
+    """``folder``/wheel.csv, wheel_curves.png and (where there are ``solutions``) stress_distribution.png."""
+    from terrasim.plots.wheel import stress_distribution_figure, wheel_curves_figure  # matplotlib: only when drawing
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    io.write_csv(folder / "wheel.csv", table)
+    io.save_figure(folder / "wheel_curves.png", wheel_curves_figure(table, title))
+    if solutions:
+        io.save_figure(folder / "stress_distribution.png", stress_distribution_figure(solutions, title))

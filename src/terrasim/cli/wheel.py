@@ -11,13 +11,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from terrasim import io
 from terrasim.analytic import Wheel, WheelOptions
 from terrasim.analytic.scm import soil_under_law
 from terrasim.analytic.wheel import PAPER_SPEED, STATUS_OK
 from terrasim.errors import InputError, check_range, named_as
 from terrasim.scene import load_soil, load_vehicle
-from terrasim.wheel_curves import parse_range, wheel_curves
+from terrasim.wheel_curves import parse_range, wheel_curves, write_wheel_outputs
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -97,13 +96,3 @@ def run(args: argparse.Namespace) -> int:
         print(f"terrasim wheel: failed: no point solved ({statuses}); see the status column", file=sys.stderr)
         return 1
     return 0
-
-
-def write_wheel_outputs(folder: Path, table, solutions, title: str) -> None:
-    from terrasim.plots.wheel import stress_distribution_figure, wheel_curves_figure
-
-    folder.mkdir(parents=True, exist_ok=True)
-    io.write_csv(folder / "wheel.csv", table)
-    io.save_figure(folder / "wheel_curves.png", wheel_curves_figure(table, title))
-    if solutions:
-        io.save_figure(folder / "stress_distribution.png", stress_distribution_figure(solutions, title))

@@ -60,8 +60,7 @@ def run_paper(out: Path, *, resolution: Resolution = Resolution.paper(), workers
 
 
 def _write_wheel(folder: Path, study: Study, resolution: Resolution) -> None:
-    from terrasim.cli.wheel import write_wheel_outputs
-    from terrasim.wheel_curves import wheel_curves
+    from terrasim.wheel_curves import wheel_curves, write_wheel_outputs
 
     model = study.front_model
     slips = resolution.slips()
