@@ -1,7 +1,8 @@
 """Wheel-level relations on the device: the mirror of ``terrasim.analytic.resultants`` for a wheel solve that never
 leaves the GPU (one bisection step per world reads its reduced contributions and moves its bracket).
 
-``tests/test_kernel_resultants.py`` checks these against the analytic relations on every backend.
+``tests/test_kernel_laws.py::test_kernel_law_matches_analytic_law`` checks these (its ``entry_angle``,
+``force_angle`` and ``vertical_residual`` cases) against the analytic relations on every backend.
 """
 
 import types
