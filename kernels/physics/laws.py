@@ -1,23 +1,23 @@
-"""Muro's laws for the grid kernels: the mirror of ``terrasim.analytic.laws``, one function per law.
+"""Muro's laws for the grid kernels: the mirror of ``terrasim.analytic.laws``, one function per law, each of the
+same name and arguments as its analytic twin.
 
-``tests/test_kernel_laws.py`` evaluates each function on every backend against the analytic law it mirrors.
+They are built on the kernel-only forms of ``sampled_laws.py`` (the laws given what a cell computes once), which
+``make_laws`` returns in the same namespace: the shells and ``wheel_contact`` take one ``laws``.
+``tests/test_kernel_laws.py`` evaluates each mirror on every backend against the analytic law it mirrors.
 """
 
 
 import types
 
-from terrasim.analytic.laws import MEAN_PRESSURE_MIN_SPAN
+from terrasim.kernels.physics.sampled_laws import make_sampled_laws
 
 
 def make_laws(ops) -> types.SimpleNamespace:
-    """The laws compiled for ``ops`` (a backend's math namespace)."""
-
-    @ops.func
-    def power(base: float, exponent: float) -> float:
-        """max(base, 0)^exponent (0^0 = 1) without evaluating pow at 0: Warp's adjoint of pow(0, y) is a NaN
-        (log 0 times 0), which would poison every gradient the tape takes through a cell out of contact."""
-        # selects, not products with 0/1 flags: the same values, two instructions a power fewer on a GPU
-        return ops.where(base > 0.0, ops.pow(ops.max(base, 1e-30), exponent), ops.where(exponent == 0.0, 1.0, 0.0))
+    """The laws compiled for ``ops`` (a backend's math namespace), and the kernel-only forms they are built on."""
+    forms = make_sampled_laws(ops)
+    power, excess_pressure, slippage_swept = forms.power, forms.excess_pressure, forms.slippage_swept
+    virgin_series, rebound_work = forms.virgin_series, forms.rebound_work
+    mean_pressure_at_memory = forms.mean_pressure_at_memory
 
     @ops.func
     def pressure_loading(sinkage: float, modulus: float, exponent: float) -> float:
@@ -35,28 +35,12 @@ def make_laws(ops) -> types.SimpleNamespace:
         return unloading_modulus * power(gap, unloading_exponent)
 
     @ops.func
-    def excess_pressure(excess: float, sinkage_max: float, rebound: float, modulus: float, exponent: float,
-                        unloading_modulus: float, unloading_exponent: float) -> float:
-        """``pressure`` at z = z_max + e, given the memory's rebound u: one power, of the branch that applies
-        (k (z_max + e)^n past the memory, k_u (e + u)^n_u on the reloading curve)."""
-        virgin = excess >= 0.0
-        base = ops.where(virgin, sinkage_max + excess, excess + rebound)
-        return ops.where(virgin, modulus, unloading_modulus) * power(base, ops.where(virgin, exponent,
-                                                                                      unloading_exponent))
-
-    @ops.func
     def pressure(sinkage: float, sinkage_max: float, modulus: float, exponent: float, unloading_modulus: float,
                  unloading_exponent: float) -> float:
         """Loading past the memory, else the unloading/reloading curve anchored at it (analytic.laws.pressure)."""
         rebound = recovery(pressure_loading(sinkage_max, modulus, exponent), unloading_modulus, unloading_exponent)
         return excess_pressure(sinkage - sinkage_max, sinkage_max, rebound, modulus, exponent, unloading_modulus,
                                unloading_exponent)
-
-    @ops.func
-    def slippage_swept(swept: float, sine_entry: float, sine_angle: float, kappa: float, radius: float) -> float:
-        """Eqs 10, 13 from their parts: the angle the rim swept from theta to the entry, theta_f - theta, and the
-        sines of the two angles (a shell that has them, or the swept angle without either angle, saves the trig)."""
-        return radius * (swept - kappa * (sine_entry - sine_angle))
 
     @ops.func
     def slippage(angle: float, entry_angle: float, kappa: float, radius: float) -> float:
@@ -135,14 +119,6 @@ def make_laws(ops) -> types.SimpleNamespace:
         return reloading + compaction_work(sinkage, sinkage_max, modulus, exponent)
 
     @ops.func
-    def virgin_series(pressure_yield: float, excess: float, sinkage_max: float, exponent: float) -> float:
-        """Eq 19's work past the memory by its series, k z_max^n e (1 + n r/2 + n (n-1) r^2/6) with r = e/z_max
-        (clipped to [0, 1e-2], where the series is used; analytic.laws.virgin_work)."""
-        small = ops.min(ops.max(excess / ops.max(sinkage_max, 1e-30), 0.0), 1e-2)
-        return pressure_yield * excess * (1.0 + 0.5 * exponent * small + exponent * (exponent - 1.0) * small * small
-                                          / 6.0)
-
-    @ops.func
     def virgin_work(sinkage_max: float, excess: float, modulus: float, exponent: float) -> float:
         """k int z^n dz from z_max to z_max + e, by its series where e << z_max (analytic.laws.virgin_work)."""
         e = ops.max(excess, 0.0)
@@ -150,47 +126,6 @@ def make_laws(ops) -> types.SimpleNamespace:
         series = virgin_series(pressure_loading(sinkage_max, modulus, exponent), e, sinkage_max, exponent)
         direct = compaction_work(sinkage_max + e, sinkage_max, modulus, exponent)
         return ops.where(ratio < 1e-2, series, direct)
-
-    @ops.func
-    def rebound_work(rebound: float, unloading_modulus: float, unloading_exponent: float) -> float:
-        """k_u u^(n_u+1) / (n_u+1): the reloading curve's integral from the rebounded surface to the memory."""
-        return unloading_modulus * power(rebound, unloading_exponent + 1.0) / (unloading_exponent + 1.0)
-
-    @ops.func
-    def excess_integral(excess: float, sinkage_max: float, pressure_yield: float, rebound: float,
-                        reloading_work: float, modulus: float, exponent: float, unloading_modulus: float,
-                        unloading_exponent: float) -> float:
-        """``pressure_integral`` at z = z_max + e, given the memory's yield pressure k z_max^n, rebound u and
-        ``rebound_work``: one power, of the branch that applies. Past the memory, eq 19's work by its series where
-        e << z_max, as ``virgin_work`` (k z_max^(n+1) is z_max times the yield pressure)."""
-        virgin = excess >= 0.0
-        base = ops.where(virgin, sinkage_max + excess, excess + rebound)
-        value = power(base, ops.where(virgin, exponent, unloading_exponent) + 1.0)
-        reloading = unloading_modulus * value / (unloading_exponent + 1.0)
-        ratio = excess / ops.max(sinkage_max, 1e-30)
-        series = virgin_series(pressure_yield, excess, sinkage_max, exponent)
-        direct = ops.max(modulus * value - sinkage_max * pressure_yield, 0.0) / (exponent + 1.0)
-        return ops.where(virgin, reloading_work + ops.where(ratio < 1e-2, series, direct), reloading)
-
-    @ops.func
-    def mean_pressure_at_memory(excess_a: float, excess_b: float, sinkage_max: float, pressure_yield: float,
-                                rebound: float, reloading_work: float, modulus: float, exponent: float,
-                                unloading_modulus: float, unloading_exponent: float) -> float:
-        """``mean_pressure`` given the memory's yield pressure, rebound and ``rebound_work`` (a cell computes them
-        once for all its samples): three powers."""
-        span = excess_b - excess_a
-        distance_a = ops.where(excess_a >= 0.0, sinkage_max + excess_a, excess_a + rebound)
-        distance_b = ops.where(excess_b >= 0.0, sinkage_max + excess_b, excess_b + rebound)
-        close = ops.where(ops.abs(span) <= MEAN_PRESSURE_MIN_SPAN * ops.max(ops.min(distance_a, distance_b), 0.0),
-                          1.0, 0.0)
-        integral_a = excess_integral(excess_a, sinkage_max, pressure_yield, rebound, reloading_work, modulus,
-                                     exponent, unloading_modulus, unloading_exponent)
-        integral_b = excess_integral(excess_b, sinkage_max, pressure_yield, rebound, reloading_work, modulus,
-                                     exponent, unloading_modulus, unloading_exponent)
-        mean = (integral_b - integral_a) / (close + (1.0 - close) * span)
-        middle = excess_pressure(0.5 * (excess_a + excess_b), sinkage_max, rebound, modulus, exponent,
-                                 unloading_modulus, unloading_exponent)
-        return close * middle + (1.0 - close) * mean
 
     @ops.func
     def mean_pressure(excess_a: float, excess_b: float, sinkage_max: float, modulus: float, exponent: float,
@@ -203,13 +138,12 @@ def make_laws(ops) -> types.SimpleNamespace:
                                        exponent, unloading_modulus, unloading_exponent)
 
     return types.SimpleNamespace(
+        **vars(forms),
         pressure_loading=pressure_loading, recovery=recovery, pressure_unloading=pressure_unloading,
-        pressure=pressure, slippage=slippage, slippage_swept=slippage_swept, peak_angle=peak_angle,
-        shear_strength=shear_strength,
+        pressure=pressure, slippage=slippage, peak_angle=peak_angle, shear_strength=shear_strength,
         reverse_onset_slippage=reverse_onset_slippage, shear_stress=shear_stress, slip_sinkage=slip_sinkage,
         shear_stress_scm=shear_stress_scm, janosi_traction=janosi_traction, scm_reverse_shear=scm_reverse_shear,
         damped_pressure=damped_pressure,
         compaction_work=compaction_work, pressure_integral=pressure_integral, mean_pressure=mean_pressure,
-        virgin_work=virgin_work, virgin_series=virgin_series, excess_pressure=excess_pressure, rebound_work=rebound_work,
-        excess_integral=excess_integral, mean_pressure_at_memory=mean_pressure_at_memory,
+        virgin_work=virgin_work,
     )
