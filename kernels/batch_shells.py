@@ -1,0 +1,232 @@
+"""The batched traverse's per-world procedures (``physics/batch_step``) launched over a batch's worlds: in NumPy on
+the host (``HostShells``: where the tables live in host memory, any CPU backend), or as one Warp or Taichi kernel each
+on the device (``WarpShells``, ``TaichiShells``: a GPU step then never waits for the host inside its Newton steps).
+
+Each shell has the procedures' names (``place``, ``update``, ``finish``, ``place_ruts``, ``advance``,
+``conditions``), called with the world count first and then the procedure's arguments after ``w``; ``array``,
+``zeros`` and ``host`` move the tables in and out.
+"""
+
+from __future__ import annotations
+
+import functools
+import types
+
+import numpy as np
+
+from terrasim.kernels.physics import batch_step as B
+from terrasim.kernels.physics.laws import make_laws
+from terrasim.kernels.physics.resultants import make_resultants
+
+PROCEDURES = ("place", "update", "finish", "place_ruts", "advance", "conditions")
+
+
+def _procedures(ops):
+    return B.make_batch_step(ops, make_laws(ops), make_resultants(ops))
+
+
+class HostShells:
+    """The procedures in NumPy over every world's index at once, on host tables (float64)."""
+
+    device = False
+
+    def __init__(self):
+        from terrasim.kernels.backends.numpy_backend import OPS
+
+        ops = types.SimpleNamespace(**vars(OPS), floor_index=lambda x: np.floor(x).astype(np.int64))
+        self.procedures = _procedures(ops)
+
+    def array(self, values: np.ndarray, integer: bool = False) -> np.ndarray:
+        return np.array(values, dtype=np.int64 if integer else float)
+
+    def host(self, array) -> np.ndarray:
+        return array
+
+    def __getattr__(self, name):
+        if name not in PROCEDURES:
+            raise AttributeError(name)
+        procedure = getattr(self.procedures, name)
+
+        def run(worlds: int, *arguments):
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                procedure(np.arange(worlds), *arguments)
+
+        return run
+
+
+@functools.cache
+def _warp_kernels(ops_key: int):
+    """The procedures as Warp kernels, one a procedure, compiled once per ``ops``."""
+    import warp as wp
+
+    ops = _WARP_OPS[ops_key]
+    p = _procedures(ops)
+    F2, I2, I3, F3 = wp.array2d(dtype=wp.float32), wp.array2d(dtype=wp.int32), wp.array3d(dtype=wp.int32), \
+        wp.array3d(dtype=wp.float32)
+    place, update, finish, place_ruts, advance, conditions = (p.place, p.update, p.finish, p.place_ruts, p.advance,
+                                                              p.conditions)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def place_kernel(worlds: int, cell_size: float, vehicle: F2, motion: F2, unknowns: F2, wheel: F2, window: I2):
+        place(wp.tid(), worlds, cell_size, vehicle, motion, unknowns, wheel, window)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def update_kernel(worlds: int, cell_size: float, vehicle: F2, motion: F2, unknowns: F2, delta: F2, sums: F2,
+                      soil_index: I3, soil_table: F3):
+        update(wp.tid(), worlds, cell_size, vehicle, motion, unknowns, delta, sums, soil_index, soil_table)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def finish_kernel(worlds: int, cell_size: float, vehicle: F2, motion: F2, unknowns: F2, sums: F2, soil_index: I3,
+                      soil_table: F3, output: F2):
+        finish(wp.tid(), worlds, cell_size, vehicle, motion, unknowns, sums, soil_index, soil_table, output)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def place_ruts_kernel(worlds: int, cell_size: float, vehicle: F2, motion: F2, unknowns: F2, wheel: F2,
+                          window: I2):
+        place_ruts(wp.tid(), worlds, cell_size, vehicle, motion, unknowns, wheel, window)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def advance_kernel(vehicle: F2, motion: F2, slips: F2, slopes: F2, cell_size: float):
+        advance(wp.tid(), vehicle, motion, slips, slopes, cell_size)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def conditions_kernel(vehicle: F2, motion: F2, slips: F2, slopes: F2, cell_size: float):
+        conditions(wp.tid(), vehicle, motion, slips, slopes, cell_size)
+
+    return types.SimpleNamespace(place=place_kernel, update=update_kernel, finish=finish_kernel,
+                                 place_ruts=place_ruts_kernel, advance=advance_kernel, conditions=conditions_kernel)
+
+
+_WARP_OPS = {}
+
+
+class WarpShells:
+    """The procedures as Warp kernels over the worlds, on the backend's device (float32 tables)."""
+
+    device = True
+
+    def __init__(self, backend):
+        import warp as wp
+
+        @wp.func
+        def floor_index(x: float) -> int:
+            return int(wp.floor(x))
+
+        key = id(backend.ops)
+        _WARP_OPS.setdefault(key, types.SimpleNamespace(**vars(backend.ops), floor_index=floor_index))
+        self.backend, self.kernels, self._wp = backend, _warp_kernels(key), wp
+
+    def array(self, values: np.ndarray, integer: bool = False):
+        return self.backend.from_numpy(values, integer=integer)
+
+    def host(self, array) -> np.ndarray:
+        return self.backend.to_numpy(array).astype(float)
+
+    def __getattr__(self, name):
+        if name not in PROCEDURES:
+            raise AttributeError(name)
+        kernel = getattr(self.kernels, name)
+        device = self.backend._device
+
+        def run(worlds: int, *arguments):
+            inputs = [worlds, *arguments] if name not in ("advance", "conditions") else list(arguments)
+            self._wp.launch(kernel, dim=worlds, inputs=inputs, device=device)
+
+        return run
+
+
+@functools.cache
+def _taichi_kernels(ops_key: int):
+    """The procedures as Taichi kernels, one a procedure, built once per ``ops``."""
+    import taichi as ti
+
+    ops = _TAICHI_OPS[ops_key]
+    p = _procedures(ops)
+    F2, I2 = ti.types.ndarray(dtype=ti.f32, ndim=2), ti.types.ndarray(dtype=ti.i32, ndim=2)
+    I3, F3 = ti.types.ndarray(dtype=ti.i32, ndim=3), ti.types.ndarray(dtype=ti.f32, ndim=3)
+    place, update, finish, place_ruts, advance, conditions = (p.place, p.update, p.finish, p.place_ruts, p.advance,
+                                                              p.conditions)
+
+    @ti.kernel
+    def place_kernel(worlds: ti.i32, cell_size: ti.f32, vehicle: F2, motion: F2, unknowns: F2, wheel: F2,
+                     window: I2):
+        for w in range(worlds):
+            place(w, worlds, cell_size, vehicle, motion, unknowns, wheel, window)
+
+    @ti.kernel
+    def update_kernel(worlds: ti.i32, cell_size: ti.f32, vehicle: F2, motion: F2, unknowns: F2, delta: F2, sums: F2,
+                      soil_index: I3, soil_table: F3):
+        for w in range(worlds):
+            update(w, worlds, cell_size, vehicle, motion, unknowns, delta, sums, soil_index, soil_table)
+
+    @ti.kernel
+    def finish_kernel(worlds: ti.i32, cell_size: ti.f32, vehicle: F2, motion: F2, unknowns: F2, sums: F2,
+                      soil_index: I3, soil_table: F3, output: F2):
+        for w in range(worlds):
+            finish(w, worlds, cell_size, vehicle, motion, unknowns, sums, soil_index, soil_table, output)
+
+    @ti.kernel
+    def place_ruts_kernel(worlds: ti.i32, cell_size: ti.f32, vehicle: F2, motion: F2, unknowns: F2, wheel: F2,
+                          window: I2):
+        for w in range(worlds):
+            place_ruts(w, worlds, cell_size, vehicle, motion, unknowns, wheel, window)
+
+    @ti.kernel
+    def advance_kernel(worlds: ti.i32, vehicle: F2, motion: F2, slips: F2, slopes: F2, cell_size: ti.f32):
+        for w in range(worlds):
+            advance(w, vehicle, motion, slips, slopes, cell_size)
+
+    @ti.kernel
+    def conditions_kernel(worlds: ti.i32, vehicle: F2, motion: F2, slips: F2, slopes: F2, cell_size: ti.f32):
+        for w in range(worlds):
+            conditions(w, vehicle, motion, slips, slopes, cell_size)
+
+    return types.SimpleNamespace(place=place_kernel, update=update_kernel, finish=finish_kernel,
+                                 place_ruts=place_ruts_kernel, advance=advance_kernel, conditions=conditions_kernel)
+
+
+_TAICHI_OPS = {}
+
+
+class TaichiShells:
+    """The procedures as Taichi kernels over the worlds, on Taichi's device (float32 tables)."""
+
+    device = True
+
+    def __init__(self, backend):
+        import taichi as ti
+
+        @ti.func
+        def floor_index(x):
+            return ti.cast(ti.floor(x), ti.i32)
+
+        key = id(backend.ops)
+        _TAICHI_OPS.setdefault(key, types.SimpleNamespace(**vars(backend.ops), floor_index=floor_index))
+        self.backend, self.kernels = backend, _taichi_kernels(key)
+
+    def array(self, values: np.ndarray, integer: bool = False):
+        return self.backend.from_numpy(values, integer=integer)
+
+    def host(self, array) -> np.ndarray:
+        return self.backend.to_numpy(array).astype(float)
+
+    def __getattr__(self, name):
+        if name not in PROCEDURES:
+            raise AttributeError(name)
+        kernel = getattr(self.kernels, name)
+
+        def run(worlds: int, *arguments):
+            kernel(worlds, *arguments)
+
+        return run
+
+
+def shells_for(backend, on_device: bool | None = None):
+    """The shells of ``backend``: on the device where it is a GPU (or ``on_device``), else on the host."""
+    on_device = str(backend.device).startswith("cuda") if on_device is None else on_device
+    if not on_device or backend.name == "numpy":
+        return HostShells()
+    return WarpShells(backend) if backend.name == "warp" else TaichiShells(backend)
+
+
+__all__ = ["HostShells", "TaichiShells", "WarpShells", "shells_for"]
