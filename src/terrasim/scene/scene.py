@@ -14,9 +14,10 @@ import numpy as np
 from terrasim.analytic.soil import Soil
 from terrasim.errors import InputError
 from terrasim.scene.files import read_toml, tomllib, validate
-from terrasim.scene.library import load_vehicle, scenes_folder, soil_file
-from terrasim.scene.scene_schema import SceneFile, TerrainSpec
-from terrasim.scene.schema import SoilFile
+from terrasim.scene.library import load_vehicle, scenes_folder
+from terrasim.scene.roughness import check_roughness_under_wheel
+from terrasim.scene.scene_schema import SceneFile
+from terrasim.scene.world import World, build_world, check_world, resolve_soil
 from terrasim.vehicle.geometry import Vehicle
 
 
@@ -28,10 +29,16 @@ class Scene:
     source: str
     data: dict  # the raw (overridden) TOML, for the run's summary and its hash
     vehicle: Vehicle
-    soils: list[Soil]  # soil types of the grid; index 0 is the terrain's soil
+    soils: list[Soil]  # soil types of the grid; index 0 is the terrain's soil (as given: see world.World)
     rear_soil: Soil
     heights: np.ndarray  # undeformed surface (ny, nx) [m]
     soil_index: np.ndarray  # (ny, nx) into ``soils``
+    folder: Path = Path(".")  # where a relative height map file lies
+
+    def world(self, seed: int | None = None) -> World:
+        """This scene's terrain grids drawn with ``seed`` (None: ``terrain.seed``, the ones this scene holds): one
+        world of a batch."""
+        return build_world(self.spec.terrain, seed, self.folder)
 
     @property
     def name(self) -> str:
@@ -105,32 +112,11 @@ def resolve_scene(data: dict, source: str, folder: Path) -> Scene:
     path = Path(source)
     spec = validate(SceneFile, data, source=source)
     vehicle = _vehicle(spec)
-    front_soil = _soil(spec.terrain.soil, "terrain.soil")
-    soils = [front_soil]
-    soil_names = {front_soil.name: 0}
-    count_x, count_y = _cells(spec.terrain)
-    soil_index = np.zeros((count_y, count_x), dtype=np.int32)
-    for number, patch in enumerate(spec.terrain.patches):
-        soil = _soil(patch.soil, f"terrain.patches[{number}].soil")
-        index = soil_names.setdefault(soil.name, len(soils))
-        if index == len(soils):
-            soils.append(soil)
-        soil_index[_patch_mask(spec.terrain, patch, count_x, count_y)] = index
-    heights = _heights(spec.terrain, Path(folder), count_x, count_y)
-    scene = Scene(spec=spec, source=str(path), data=data, vehicle=vehicle, soils=soils,
-                  rear_soil=_soil(spec.drive.rear_soil, "drive.rear_soil"), heights=heights, soil_index=soil_index)
-    _check_fits(scene)
-    return scene
-
-
-def _cells(terrain: TerrainSpec) -> tuple[int, int]:
-    return int(round(terrain.length / terrain.cell_size)), int(round(terrain.width / terrain.cell_size))
-
-
-def _soil(value, field: str) -> Soil:
-    if isinstance(value, SoilFile):
-        return value.to_soil()
-    return soil_file(value, field).to_soil()
+    rear_soil = resolve_soil(spec.drive.rear_soil, "drive.rear_soil")
+    _check_fits(spec, vehicle)
+    world = build_world(spec.terrain, spec.terrain.seed, folder)
+    return Scene(spec=spec, source=str(path), data=data, vehicle=vehicle, soils=world.soils, rear_soil=rear_soil,
+                 heights=world.heights, soil_index=world.soil_index, folder=Path(folder))
 
 
 def _vehicle(spec: SceneFile) -> Vehicle:
@@ -141,58 +127,9 @@ def _vehicle(spec: SceneFile) -> Vehicle:
     return vehicle.replace(**changes) if changes else vehicle
 
 
-def _patch_mask(terrain: TerrainSpec, patch, count_x: int, count_y: int) -> np.ndarray:
-    x = (np.arange(count_x) + 0.5) * terrain.cell_size
-    y = (np.arange(count_y) + 0.5) * terrain.cell_size
-    in_x = (x >= patch.x[0]) & (x < patch.x[1])
-    in_y = np.ones(count_y, bool) if patch.y is None else (y >= patch.y[0]) & (y < patch.y[1])
-    return in_y[:, None] & in_x[None, :]
-
-
-def _heights(terrain: TerrainSpec, folder: Path, count_x: int, count_y: int) -> np.ndarray:
-    x = (np.arange(count_x) + 0.5) * terrain.cell_size
-    profile = np.zeros(count_x)
-    for feature in terrain.features:
-        if feature.kind == "ramp":
-            profile += feature.height * np.clip((x - feature.x) / feature.length, 0.0, 1.0)
-        else:
-            shape = 0.5 * (1.0 + np.cos(np.clip(2.0 * (x - feature.x) / feature.length, -1.0, 1.0) * np.pi))
-            profile += (1.0 if feature.kind == "bump" else -1.0) * feature.height * shape
-    heights = np.tile(profile, (count_y, 1))
-    if terrain.height_map is not None:
-        heights = heights + _read_height_map(terrain.height_map, folder, count_x, count_y)
-    return heights
-
-
-def _read_height_map(height_map, folder: Path, count_x: int, count_y: int) -> np.ndarray:
-    """A PNG or .npy height map resampled to the grid; a file that does not load is an error naming it."""
-    import cv2
-
-    path = (folder / height_map.file) if not Path(height_map.file).is_absolute() else Path(height_map.file)
-    if not path.is_file():
-        raise InputError("terrain.height_map.file", height_map.file, f"an existing file (looked for {path})")
-    if path.suffix.lower() == ".npy":
-        try:
-            values = np.load(path, allow_pickle=False)
-        except (ValueError, OSError) as error:
-            raise InputError("terrain.height_map.file", height_map.file, f"a NumPy .npy array ({error})") from None
-        if values.ndim != 2 or not np.issubdtype(values.dtype, np.number) or not np.all(np.isfinite(values)):
-            raise InputError("terrain.height_map.file", height_map.file, "a 2-D array of finite heights in metres")
-        values = values.astype(float) * height_map.scale
-    else:
-        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-        if image is None:
-            raise InputError("terrain.height_map.file", height_map.file, "a readable image (PNG) or a .npy array")
-        if image.ndim == 3:
-            image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-        full = 65535.0 if image.dtype == np.uint16 else 255.0
-        values = image.astype(float) / full * height_map.scale
-    return cv2.resize(values, (count_x, count_y), interpolation=cv2.INTER_LINEAR)
-
-
-def _check_fits(scene: Scene) -> None:
-    """The vehicle and its run fit on the terrain (before any work starts)."""
-    terrain, run, vehicle = scene.spec.terrain, scene.spec.run, scene.vehicle
+def _check_fits(spec: SceneFile, vehicle: Vehicle) -> None:
+    """The vehicle and its run fit on the terrain, and its wheels on the roughness (before any work starts)."""
+    terrain, run = spec.terrain, spec.run
     radius = max(vehicle.front_wheel.radius, vehicle.rear_wheel.radius)
     footprint = vehicle.wheelbase + 2.0 * radius
     if footprint > terrain.length:
@@ -201,9 +138,14 @@ def _check_fits(scene: Scene) -> None:
         raise InputError("terrain.width", terrain.width, f">= the wheel width {vehicle.front_wheel.width:g} m")
     from terrasim.kernels.grid_wheel import check_cell_size
 
+    smaller = min(vehicle.front_wheel.radius, vehicle.rear_wheel.radius)
     # R/5 of the smaller wheel: each wheel's grid model checks its own too, later
-    check_cell_size("terrain.cell_size", terrain.cell_size, min(vehicle.front_wheel.radius, vehicle.rear_wheel.radius))
-    start = default_start(scene)
+    check_cell_size("terrain.cell_size", terrain.cell_size, smaller)
+    check_world(terrain)
+    if terrain.roughness is not None:
+        check_roughness_under_wheel(terrain.roughness, cell_size=terrain.cell_size, length=terrain.length,
+                                    radius=smaller)
+    start = _start(spec, vehicle)
     end = start + run.distance + vehicle.wheelbase + radius
     if end > terrain.length + 1e-9:
         raise InputError("run.distance", run.distance, f"<= {terrain.length - start - vehicle.wheelbase - radius:g} m "
@@ -212,6 +154,10 @@ def _check_fits(scene: Scene) -> None:
 
 def default_start(scene: Scene) -> float:
     """Where the rear axle starts: as given, or one radius plus two cells from the terrain's start."""
-    if scene.spec.run.start is not None:
-        return scene.spec.run.start
-    return scene.vehicle.rear_wheel.radius + 2.0 * scene.spec.terrain.cell_size
+    return _start(scene.spec, scene.vehicle)
+
+
+def _start(spec: SceneFile, vehicle: Vehicle) -> float:
+    if spec.run.start is not None:
+        return spec.run.start
+    return vehicle.rear_wheel.radius + 2.0 * spec.terrain.cell_size

@@ -48,6 +48,42 @@ class HeightMap(StrictModel):
                          "on a .npy's heights", json_schema_extra={"unit": "m"})
 
 
+class Roughness(StrictModel):
+    """A random rough surface added to the undeformed surface (``terrasim.scene.roughness``): a Gaussian random field
+    of a given RMS height and correlation length, its covariance Gaussian or exponential, or ISO 8608's road profile
+    PSD of a road class. Drawn from the terrain's seed."""
+
+    kind: Literal["gaussian", "exponential", "iso8608"] = Field(description="gaussian: covariance rms^2 exp(-(r/l)^2); "
+                                                                "exponential: rms^2 exp(-r/l); iso8608: the PSD "
+                                                                "G_d(n) = G_d(n0) (n/n0)^-2 of road_class")
+    rms: float | None = Field(default=None, ge=0.0, le=1.0, description="the RMS height (gaussian, exponential), at "
+                              "most the smaller wheel's radius", json_schema_extra={"unit": "m"})
+    correlation_length: float | None = Field(default=None, gt=0.0, le=1000.0, description="l, the lag at which the "
+                                             "height's autocorrelation falls to 1/e (gaussian, exponential): from 2 "
+                                             "cells to the terrain's length", json_schema_extra={"unit": "m"})
+    road_class: Literal["A", "B", "C", "D", "E", "F", "G", "H"] | None = Field(
+        default=None, description="the ISO 8608 road class (iso8608): G_d(n0) = 16e-6 m^3 (A) to 262144e-6 m^3 (H) at "
+        "n0 = 0.1 cycles/m, from one wave over the terrain's length to the grid's Nyquist frequency")
+
+
+SoilConstant = Literal["k_c", "k_phi", "k_c_unload", "k_phi_unload", "cohesion", "friction", "shear_rate"]
+
+
+class SoilVariation(StrictModel):
+    """Soil constants multiplied, cell by cell, by a lognormal random field of mean 1 (``terrasim.scene.soil_fields``),
+    quantised into equally likely classes (soils of the grid's soil table). Drawn from the terrain's seed."""
+
+    constants: Annotated[list[SoilConstant], Field(min_length=1)] = Field(
+        description="the soil constants multiplied, all by the same field (SI names, as the sweep's soil axes)")
+    cov: float = Field(gt=0.0, le=1.0, description="the multiplier's coefficient of variation (its standard deviation; "
+                       "its mean is 1)", json_schema_extra={"unit": "-"})
+    correlation_length: float = Field(gt=0.0, le=1000.0, description="the correlation length of the multiplier's "
+                                      "logarithm (Gaussian covariance): from 2 cells to the terrain's length",
+                                      json_schema_extra={"unit": "m"})
+    classes: int = Field(default=16, ge=2, le=64, description="the equally likely classes the field is quantised "
+                         "into, each a soil of the grid", json_schema_extra={"unit": "-"})
+
+
 class SoilPatch(StrictModel):
     """A region of another soil: x (and y) intervals in metres from the terrain's corner."""
 
@@ -88,6 +124,12 @@ class TerrainSpec(StrictModel):
     soil: str | SoilFile = Field(default="muro1997-loose", description="the terrain's soil: a soil name "
                                  "(scenes/soils/*.toml, or an alias such as front) or an inline soil table")
     patches: list[SoilPatch] = Field(default_factory=list, description="regions of another soil")
+    roughness: Roughness | None = Field(default=None, description="a random rough surface added to the undeformed "
+                                        "surface")
+    soil_variation: SoilVariation | None = Field(default=None, description="a random variation of soil constants over "
+                                                 "the terrain, on the terrain's soil and the patches'")
+    seed: int = Field(default=0, ge=0, description="the seed of the terrain's random parts: the roughness and the soil "
+                      "variation draw from independent streams of it", json_schema_extra={"unit": "-"})
 
     @model_validator(mode="after")
     def _one_slope(self):
