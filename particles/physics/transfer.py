@@ -1,0 +1,190 @@
+"""One explicit MLS-MPM step (Hu et al. 2018, "A moving least squares material point method with displacement
+discontinuity and two-way rigid body coupling", SIGGRAPH, section 4 and its 88-line reference), as four bodies a
+shell runs over particles, nodes, particles and the bodies:
+
+1. ``scatter`` (particle to grid): a particle of mass m, velocity v, affine velocity C and Kirchhoff stress tau adds
+   to node i, at x_i - x_p = d, with weight w
+
+       m_i += w m,    (m v)_i += w (m v + dt f_ext + (m C - dt V0 (4 / h^2) tau) d)                      (eq. M1)
+
+   (the stress term is MLS-MPM's force -V0 tau grad w, exact for the quadratic B-spline's D = h^2 / 4 I).
+2. ``node`` (grid update): v_i = (m v)_i / m_i + dt g, damped by 1 / (1 + dt zeta) where a virtual soil test asks
+   for it, then each rigid body's boundary (``boundary.collide``, eq. B1) and the bin's walls. The impulse a body
+   gives a node is added to the body's exchange: force -m_i (v_after - v_before) / dt and its moment about the
+   body's centre.
+3. ``gather`` (grid to particle): v_p = sum w v_i, C = (4 / h^2) sum w v_i d^T, x += dt v_p,
+   F <- (I + dt C) F, then the constitutive update (``constitutive.update``), which also gives the stress of the next
+   scatter.                                                                                               (eq. M2)
+4. ``advance_bodies`` (one thread): each body's free axes move under the exchanged force and its load, in float64
+   (a wheel's centre moves by ~1e-8 m a step, below float32's resolution at 0.2 m); the step's record is written.
+"""
+
+
+def make_transfer(ops, layout, weights, constitutive, boundary):
+    L = layout
+    Vec3, Mat3 = ops.vec3_type, ops.mat3_type
+    Step = ops.vector_type(L.STEP_COUNT)
+    Material = ops.vector_type(L.MATERIAL_COUNT)
+
+    @ops.func
+    def origin_of(step: Step) -> Vec3:
+        return Vec3(step[L.STEP_ORIGIN_X], step[L.STEP_ORIGIN_X + 1], step[L.STEP_ORIGIN_X + 2])
+
+    @ops.func
+    def scatter(p: int, position: ops.particles_vec3, velocity: ops.particles_vec3, affine: ops.particles_mat3,
+                stress: ops.particles_mat3, load: ops.particles_vec3, step: Step, grid_momentum: ops.grid_vec3,
+                grid_mass: ops.grid_f):
+        """eq. M1 for particle p."""
+        dt = step[L.STEP_DT]
+        h = step[L.STEP_CELL_SIZE]
+        mass = step[L.STEP_PARTICLE_MASS]
+        i, j, k, f = weights.stencil(position[p], origin_of(step), 1.0 / h)
+        wx = weights.axis_weights(f[0])
+        wy = weights.axis_weights(f[1])
+        wz = weights.axis_weights(f[2])
+        moment = mass * affine[p] - (dt * step[L.STEP_PARTICLE_VOLUME] * 4.0 / (h * h)) * stress[p]
+        momentum = mass * velocity[p]
+        if step[L.STEP_LOADS] > 0.5:
+            momentum = momentum + dt * load[p]
+        for a in range(3):
+            for b in range(3):
+                for c in range(3):
+                    weight = weights.pick(wx, a) * weights.pick(wy, b) * weights.pick(wz, c)
+                    ops.atomic_add_vec3(grid_momentum, i + a, j + b, k + c,
+                                        weight * (momentum + moment @ weights.offset(a, b, c, f, h)))
+                    ops.atomic_add_scalar(grid_mass, i + a, j + b, k + c, weight * mass)
+
+    @ops.func
+    def body_contact(b: int, x: Vec3, v: Vec3, mass: float, dt: float, bodies: ops.table_d,
+                     exchange: ops.table_f) -> Vec3:
+        """Body b's boundary at a node at x of velocity v and mass m: the velocity it leaves (eq. B1) and, added to
+        the body's exchange, the force and moment the node puts on the body."""
+        centre = Vec3(ops.narrow(bodies[b, L.BODY_CENTRE_X]), ops.narrow(bodies[b, L.BODY_CENTRE_X + 1]),
+                      ops.narrow(bodies[b, L.BODY_CENTRE_X + 2]))
+        size = Vec3(ops.narrow(bodies[b, L.BODY_SIZE_X]), ops.narrow(bodies[b, L.BODY_SIZE_X + 1]),
+                    ops.narrow(bodies[b, L.BODY_SIZE_X + 2]))
+        r = x - centre
+        distance = 0.0
+        normal = Vec3(0.0, 0.0, 1.0)
+        if bodies[b, L.BODY_SHAPE] < 0.5:
+            distance, normal = boundary.cylinder_distance(r, size[0], size[1])
+        else:
+            distance, normal = boundary.box_distance(r, size)
+        held = v
+        if distance < ops.narrow(bodies[b, L.BODY_BAND]):
+            body_velocity = boundary.rigid_velocity(
+                r, Vec3(ops.narrow(bodies[b, L.BODY_VELOCITY_X]), ops.narrow(bodies[b, L.BODY_VELOCITY_X + 1]),
+                        ops.narrow(bodies[b, L.BODY_VELOCITY_X + 2])), ops.narrow(bodies[b, L.BODY_OMEGA]))
+            held = boundary.collide(v, body_velocity, normal, ops.narrow(bodies[b, L.BODY_FRICTION]))
+            force = (mass / dt) * (v - held)
+            moment = ops.cross(r, force)
+            ops.atomic_add_table(exchange, b, L.EXCHANGE_FORCE_X, force[0])
+            ops.atomic_add_table(exchange, b, L.EXCHANGE_FORCE_X + 1, force[1])
+            ops.atomic_add_table(exchange, b, L.EXCHANGE_FORCE_X + 2, force[2])
+            ops.atomic_add_table(exchange, b, L.EXCHANGE_TORQUE_X, moment[0])
+            ops.atomic_add_table(exchange, b, L.EXCHANGE_TORQUE_X + 1, moment[1])
+            ops.atomic_add_table(exchange, b, L.EXCHANGE_TORQUE_X + 2, moment[2])
+        return held
+
+    @ops.func
+    def walls(v: Vec3, i: int, j: int, k: int, nx: int, ny: int, nz: int, step: Step) -> Vec3:
+        """The bin's six walls, ``wall_nodes`` nodes thick, each with its friction (eq. B1)."""
+        n = int(step[L.STEP_WALL_NODES] + 0.5)
+        mu = L.STEP_FRICTION_X_LOW
+        held = v
+        if i < n:
+            held = boundary.wall(held, Vec3(1.0, 0.0, 0.0), step[mu])
+        if i >= nx - n:
+            held = boundary.wall(held, Vec3(-1.0, 0.0, 0.0), step[mu + 1])
+        if j < n:
+            held = boundary.wall(held, Vec3(0.0, 1.0, 0.0), step[mu + 2])
+        if j >= ny - n:
+            held = boundary.wall(held, Vec3(0.0, -1.0, 0.0), step[mu + 3])
+        if k < n:
+            held = boundary.wall(held, Vec3(0.0, 0.0, 1.0), step[mu + 4])
+        if k >= nz - n:
+            held = boundary.wall(held, Vec3(0.0, 0.0, -1.0), step[mu + 5])
+        return held
+
+    @ops.func
+    def node(i: int, j: int, k: int, grid_momentum: ops.grid_vec3, grid_mass: ops.grid_f, step: Step,
+             bodies: ops.table_d, exchange: ops.table_f) -> Vec3:
+        """The velocity node (i, j, k) gives back to the particles (step 2)."""
+        mass = grid_mass[i, j, k]
+        v = Vec3(0.0, 0.0, 0.0)
+        if mass > 0.0:
+            dt = step[L.STEP_DT]
+            h = step[L.STEP_CELL_SIZE]
+            gravity = Vec3(step[L.STEP_GRAVITY_X], step[L.STEP_GRAVITY_X + 1], step[L.STEP_GRAVITY_X + 2])
+            v = (grid_momentum[i, j, k] * (1.0 / mass) + dt * gravity) * (1.0 / (1.0 + dt * step[L.STEP_DAMPING]))
+            x = origin_of(step) + Vec3(ops.real(i) * h, ops.real(j) * h, ops.real(k) * h)
+            for b in range(bodies.shape[0]):
+                if bodies[b, L.BODY_CONTACT] > 0.5:
+                    v = body_contact(b, x, v, mass, dt, bodies, exchange)
+            v = walls(v, i, j, k, grid_mass.shape[0], grid_mass.shape[1], grid_mass.shape[2], step)
+        return v
+
+    @ops.func
+    def gather(p: int, position: ops.particles_vec3, velocity: ops.particles_vec3, affine: ops.particles_mat3,
+               deformation: ops.particles_mat3, stress: ops.particles_mat3, loose: ops.particles_f,
+               dilation: ops.particles_f, step: Step, material: Material, grid_velocity: ops.grid_vec3):
+        """eq. M2 for particle p, and its constitutive update."""
+        dt = step[L.STEP_DT]
+        h = step[L.STEP_CELL_SIZE]
+        origin = origin_of(step)
+        i, j, k, f = weights.stencil(position[p], origin, 1.0 / h)
+        wx = weights.axis_weights(f[0])
+        wy = weights.axis_weights(f[1])
+        wz = weights.axis_weights(f[2])
+        v = Vec3(0.0, 0.0, 0.0)
+        spread = Mat3(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        for a in range(3):
+            for b in range(3):
+                for c in range(3):
+                    weight = weights.pick(wx, a) * weights.pick(wy, b) * weights.pick(wz, c)
+                    node_velocity = grid_velocity[i + a, j + b, k + c]
+                    v += weight * node_velocity
+                    spread += weight * ops.outer(node_velocity, weights.offset(a, b, c, f, h))
+        gradient = (4.0 / (h * h)) * spread
+        moved = position[p] + dt * v
+        # a particle stays where its stencil lies on the lattice (the walls keep it there; this guards the memory)
+        lo = 1.0 * h
+        position[p] = Vec3(
+            ops.min(ops.max(moved[0], origin[0] + lo), origin[0] + ops.real(grid_velocity.shape[0] - 2) * h),
+            ops.min(ops.max(moved[1], origin[1] + lo), origin[1] + ops.real(grid_velocity.shape[1] - 2) * h),
+            ops.min(ops.max(moved[2], origin[2] + lo), origin[2] + ops.real(grid_velocity.shape[2] - 2) * h))
+        velocity[p] = v
+        affine[p] = gradient
+        identity = Mat3(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+        elastic, loose_after, dilation_after, tau = constitutive.update(
+            (identity + dt * gradient) @ deformation[p], loose[p], dilation[p], material)
+        deformation[p] = elastic
+        loose[p] = loose_after
+        dilation[p] = dilation_after
+        stress[p] = tau
+
+    @ops.func
+    def advance_bodies(record: int, time: ops.float64, step: Step, bodies: ops.table_d, exchange: ops.table_f,
+                       records: ops.records_d):
+        """Step 4: the free axes of each body under the exchanged force and its load (semi-implicit Euler, float64),
+        the prescribed ones at their velocity; the step's record; the exchange cleared for the next step."""
+        dt = ops.wide(step[L.STEP_DT])
+        for b in range(bodies.shape[0]):
+            for a in range(3):
+                if bodies[b, L.BODY_FREE_X + a] > 0.5:
+                    bodies[b, L.BODY_VELOCITY_X + a] = bodies[b, L.BODY_VELOCITY_X + a] + dt * (
+                        ops.wide(exchange[b, L.EXCHANGE_FORCE_X + a]) + bodies[b, L.BODY_LOAD_X + a]) \
+                        / bodies[b, L.BODY_MASS]
+                bodies[b, L.BODY_CENTRE_X + a] = bodies[b, L.BODY_CENTRE_X + a] + dt * bodies[b, L.BODY_VELOCITY_X + a]
+            if record >= 0:
+                records[record, b, L.RECORD_TIME] = time
+                for a in range(3):
+                    records[record, b, L.RECORD_CENTRE_X + a] = bodies[b, L.BODY_CENTRE_X + a]
+                    records[record, b, L.RECORD_VELOCITY_X + a] = bodies[b, L.BODY_VELOCITY_X + a]
+                    records[record, b, L.RECORD_FORCE_X + a] = ops.wide(exchange[b, L.EXCHANGE_FORCE_X + a])
+                    records[record, b, L.RECORD_TORQUE_X + a] = ops.wide(exchange[b, L.EXCHANGE_TORQUE_X + a])
+            for a in range(6):
+                exchange[b, a] = 0.0
+
+    return ops.namespace(scatter=scatter, node=node, gather=gather, advance_bodies=advance_bodies,
+                         body_contact=body_contact, walls=walls)

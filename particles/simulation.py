@@ -1,0 +1,81 @@
+"""``ParticleRun``: a model, a backend and a state, stepped in chunks; the bodies' records and the particles read back
+between chunks."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from terrasim.errors import TerrasimError
+from terrasim.particles import layout as L
+from terrasim.particles.state import new_state
+
+
+class ParticleRun:
+    """Steps a ``ParticleModel``'s particles on ``backend``. ``load``: external forces on the particles (n, 3) [N]."""
+
+    def __init__(self, backend, model, position: np.ndarray, velocity: np.ndarray | None = None,
+                 load: np.ndarray | None = None):
+        self.backend, self.model = backend, model
+        self.state = new_state(backend, model, position, velocity, load)
+        self._step = model.step_vector(loads=load is not None)
+        self._material = np.asarray(model.material.constants(), dtype=np.float64)
+        self._capacity = 1
+        self.fastest = 0.0  # the largest particle speed seen at a chunk's end [m/s]
+
+    @property
+    def time(self) -> float:
+        return self.state.steps * self.model.dt
+
+    def run(self, steps: int, record: bool = True) -> np.ndarray:
+        """Take ``steps`` steps; the bodies' records of each (steps, bodies, ``layout.RECORD_FIELDS``), host
+        float64 (empty where ``record`` is False)."""
+        backend, state, dt = self.backend, self.state, self.model.dt
+        if record and steps > self._capacity:
+            self._capacity = steps
+            table_rows = self.model.body_table().shape[0]
+            state.bodies.records = backend.array(np.zeros((steps, table_rows, L.RECORD_COUNT)), "d")
+        for n in range(steps):
+            backend.clear_grid(state.grid)
+            backend.scatter(state.particles, self._step, state.grid)
+            backend.node(state.grid, self._step, state.bodies)
+            backend.advance_bodies(n if record else -1, (state.steps + 1) * dt, self._step, state.bodies)
+            backend.gather(state.particles, self._step, self._material, state.grid)
+            state.steps += 1
+        if not record:
+            return np.zeros((0, self.model.body_table().shape[0], L.RECORD_COUNT))
+        return self.backend.to_numpy(state.bodies.records)[:steps].copy()
+
+    def particles(self) -> dict:
+        """Host copies of the particle arrays (position, velocity, affine, deformation, stress, loose, dilation)."""
+        p = self.state.particles
+        names = ("position", "velocity", "affine", "deformation", "stress", "loose", "dilation")
+        return {name: self.backend.to_numpy(getattr(p, name)) for name in names}
+
+    def grid_mass(self) -> np.ndarray:
+        """The nodes' mass of the last step's scatter (nx, ny, nz) [kg]."""
+        return self.backend.to_numpy(self.state.grid.mass)
+
+    def bodies(self) -> np.ndarray:
+        """The bodies' table now (bodies, ``layout.BODY_FIELDS``), float64."""
+        return self.backend.to_numpy(self.state.bodies.table)
+
+    def set_body(self, index: int, **fields) -> None:
+        """Change fields of body ``index`` (``layout.BODY_FIELDS`` names: ``load_z=-1470.0``, ``velocity_x=0.1``)."""
+        table = self.bodies()
+        for name, value in fields.items():
+            table[index, L.BODY_FIELDS.index(name)] = value
+        self.backend.assign(self.state.bodies.table, table)
+
+    def set_loads(self, load: np.ndarray) -> None:
+        """Replace the particles' external forces (n, 3) [N] (a run made with ``load``)."""
+        self.backend.assign(self.state.particles.load, load)
+
+    def check_speeds(self) -> float:
+        """The particles' largest speed now; a ``TerrasimError`` where it is above the model's ``speed_bound`` (the
+        CFL limit it chose the step with no longer holds)."""
+        speed = float(np.sqrt((self.backend.to_numpy(self.state.particles.velocity) ** 2).sum(axis=1)).max())
+        self.fastest = max(self.fastest, speed)
+        if self.model.speed_bound > 0.0 and speed > self.model.speed_bound:
+            raise TerrasimError(f"a particle moved at {speed:.3g} m/s, above the {self.model.speed_bound:.3g} m/s "
+                                "the time step's CFL limit assumed (raise speed_bound)")
+        return speed
