@@ -164,7 +164,7 @@ class WarpParticles(ParticleBackend):
         return wp.array(values, dtype=_DTYPES[kind], device=self._wp_device)
 
     def to_numpy(self, array):
-        return array.numpy()
+        return array.numpy().copy()  # on the CPU ``numpy()`` is a view of the array, which later launches change
 
     def assign(self, array, values):
         array.assign(np.ascontiguousarray(values, dtype=np.float64 if array.dtype == wp.float64 else np.float32))
