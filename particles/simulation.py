@@ -66,6 +66,10 @@ class ParticleRun:
             table[index, L.BODY_FIELDS.index(name)] = value
         self.backend.assign(self.state.bodies.table, table)
 
+    def set_damping(self, rate: float) -> None:
+        """The grid's velocity damping rate from the next step on [1/s] (0: none)."""
+        self._step[L.STEP_DAMPING] = float(rate)
+
     def set_loads(self, load: np.ndarray) -> None:
         """Replace the particles' external forces (n, 3) [N] (a run made with ``load``)."""
         self.backend.assign(self.state.particles.load, load)

@@ -1,0 +1,213 @@
+"""A single-wheel rig in the particles: ``run_particle_wheel`` settles a bin of sand, lowers the wheel onto it under
+its load, drives it at the slip's omega and returns sinkage, drawbar pull and torque along the travel.
+
+Phases (the model's step is the same throughout):
+1. settle: the sand alone under gravity, its first mode damped critically (grid damping 2 omega_1, omega_1 =
+   pi c / 2 D), for ``settle_time`` (default 12 D / c: about 8 time constants);
+2. lower: the wheel at rest in x, its load ramped from 0 to W over the first half of ``lower_time``, then held; the
+   damping stays on (the sinkage is quasi-static);
+3. drive: no damping; V and omega (eq. R1) for the travel ``distance``.
+
+Forces are the soil's on the wheel from the momentum its nodes exchange each step (``physics/transfer.py``):
+drawbar pull F_x (forward positive), the driving torque -T_y (T the soil's moment about the axle), vertical force
+F_z. Sinkage is the settled surface's height less the rim's lowest point. After every chunk of steps the run checks
+the particles' speed against the CFL bound, the rim's clearance of the floor, and how deep the deepest particle centre
+lies inside the rim (``summary["deepest_inside_rim"]``, negative: none inside). Each output row is the mean over a
+``window`` of time (stated in the table), steps weighted equally; ``steady`` is the mean over the last half of the
+travel.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+import pandas as pd
+
+from terrasim.errors import InputError, TerrasimError, check_range
+from terrasim.particles import layout as L
+from terrasim.particles.backends import get_particle_backend
+from terrasim.particles.material import SandMaterial
+from terrasim.particles.model import GRAVITY, Lattice, ParticleModel, seed_box
+from terrasim.particles.simulation import ParticleRun
+from terrasim.particles.time_step import free_fall_speed
+from terrasim.particles.wheel import ParticleWheel
+
+WINDOW = 0.05  # s: the forces' averaging window
+CHUNK = 200  # steps between host read-backs (the CFL check, progress)
+
+
+@dataclasses.dataclass
+class ParticleWheelResult:
+    """``table``: one row per window (phase, time [s], travel [m], sinkage [m], drawbar_pull [N], torque [N m],
+    vertical_force [N], steps); ``steady``: the drive's last-half means; ``summary``: the run's numbers;
+    ``particles``: positions and velocities at the end; ``picture``: the slice's PNG where asked."""
+
+    table: pd.DataFrame
+    steady: dict
+    summary: dict
+    particles: dict
+    picture: object = None
+
+
+def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMaterial | None = None,
+                       cell_size: float = 0.02, bin_size=(0.7, 0.2, 0.12), distance: float = 0.2,
+                       particles_per_axis: int = 2, settle_time: float | None = None, lower_time: float = 0.2,
+                       window: float = WINDOW, backend: str = "warp", device: str = "cpu", seed: int = 0,
+                       picture=None, contact: bool = True, progress=None) -> ParticleWheelResult:
+    """Sinkage, drawbar pull and torque of ``wheel`` driven over a bin of ``material`` (``bin_size`` = length,
+    width, depth [m]; the wheel starts a cell and R from the x-low wall). ``picture``: a PNG path for the slice
+    through the wheel's mid-plane at the end. ``contact`` False lets the wheel pass through the sand (the test of
+    the boundary). ``progress(phase, fraction)`` is called between chunks."""
+    wheel = wheel or ParticleWheel()
+    material = material or SandMaterial()
+    check_range("cell_size", cell_size, low=0.0, high=wheel.radius / 4.0, low_open=True)
+    check_range("distance", distance, low=0.0, low_open=True)
+    check_range("lower_time", lower_time, low=0.0, low_open=True)
+    check_range("window", window, low=0.0, low_open=True)
+    margin = 2.0 * cell_size
+    wheel.check_bin(bin_size, distance, margin)
+    wheel.check_stiffness(material)
+    length, width, depth = (float(v) for v in bin_size)
+    headroom = 0.5 * wheel.radius
+    lattice = Lattice.around((length, width, depth), cell_size, headroom=headroom)
+    speed_bound = max(2.0 * wheel.rim_speed, free_fall_speed(GRAVITY, depth + headroom))
+    mode = math.pi * material.wave_speed / (2.0 * depth)  # the settling column's first mode [rad/s]
+    model = ParticleModel(lattice, material, particles_per_axis, damping=2.0 * mode, bodies=(wheel.body(
+        (0.0, 0.5 * width, depth + 2.0 * wheel.radius), cell_size, rolling=False, load_share=0.0, contact=False),),
+        speed_bound=speed_bound)
+    settle_time = 12.0 * depth / material.wave_speed if settle_time is None else check_range(
+        "settle_time", settle_time, low=0.0, low_open=True)
+    position = seed_box(lattice.inner_low, lattice.inner_low + np.array([length, width, depth]), cell_size,
+                        particles_per_axis, seed=seed)
+    run = ParticleRun(get_particle_backend(backend, device), model, position)
+    started = time.perf_counter()
+    report = progress or (lambda phase, fraction: None)
+
+    # 1. settle
+    _advance(run, settle_time, lambda fraction: report("settle", fraction))
+    settled = run.particles()["position"]
+    top = position[:, 2] > depth - cell_size / particles_per_axis
+    surface = depth + float((settled[top, 2] - position[top, 2]).mean())
+
+    # 2. lower: load ramped over half the time, then held
+    start_x = margin + wheel.radius
+    run.set_body(0, **_body_fields(wheel.body((start_x, 0.5 * width, surface + wheel.radius), cell_size,
+                                              rolling=False, load_share=0.0, contact=contact)))
+    records, deepest = [], [-np.inf]
+    ramp_chunks = 10
+    ramp_steps = max(int(round(0.5 * lower_time / model.dt / ramp_chunks)), 1)
+    for chunk in range(ramp_chunks):
+        run.set_body(0, load_z=-wheel.load * (chunk + 1) / ramp_chunks)
+        records.append(("lower", run.run(ramp_steps)))
+        run.check_speeds()
+        deepest[0] = max(deepest[0], rim_penetration(run.particles()["position"], run.bodies()[0]))
+        report("lower", 0.5 * (chunk + 1) / ramp_chunks)
+    records.append(("lower", _advance(run, 0.5 * lower_time, lambda fraction: report("lower", 0.5 + 0.5 * fraction),
+                                      record=True, deepest=deepest)))
+
+    # 3. drive
+    run.set_damping(0.0)
+    run.set_body(0, velocity_x=wheel.speed, omega=wheel.omega)
+    records.append(("drive", _advance(run, distance / wheel.speed, lambda fraction: report("drive", fraction),
+                                      record=True, deepest=deepest)))
+    wall = time.perf_counter() - started
+    end = run.particles()
+
+    table = _windows(records, window, surface, wheel, start_x, model.dt)
+    drive = table[table["phase"] == "drive"]
+    last_half = drive[drive["travel"] >= 0.5 * distance]
+    steady = {name: float(last_half[name].mean()) for name in ("sinkage", "drawbar_pull", "torque",
+                                                               "vertical_force")}
+    summary = {"backend": backend, "device": device, "particles": int(position.shape[0]), "cell_size": cell_size,
+               "particles_per_cell": particles_per_axis ** 3, "lattice": list(lattice.shape), "dt": model.dt,
+               "steps": run.state.steps, "wall_time_s": wall,
+               "particle_steps_per_s": position.shape[0] * run.state.steps / wall, "surface": surface,
+               "window_s": window, "fastest_particle": run.fastest, "speed_bound": speed_bound,
+               "omega": wheel.omega, "slip": wheel.slip, "load": wheel.load,
+               "deepest_inside_rim": deepest[0]}
+    path = None
+    if picture is not None:
+        from terrasim.particles.picture import draw_slice
+
+        path = draw_slice(picture, end["position"], end["velocity"], run.bodies()[0], cell_size,
+                          title=f"slip {wheel.slip:g}, t = {run.time:.2f} s, slice |y - y_wheel| < h")
+    return ParticleWheelResult(table, steady, summary, {"position": end["position"], "velocity": end["velocity"],
+                                                        "initial": position, "wheel": run.bodies()[0]}, path)
+
+
+def _body_fields(body) -> dict:
+    row = body.row()
+    return {name: float(row[index]) for index, name in enumerate(L.BODY_FIELDS)}
+
+
+def rim_penetration(position: np.ndarray, wheel_row: np.ndarray) -> float:
+    """How deep the deepest particle centre lies inside the rim (within the wheel's width) [m]; negative: the
+    nearest one's distance outside."""
+    centre = wheel_row[L.BODY_CENTRE_X:L.BODY_CENTRE_X + 3]
+    beside = np.abs(position[:, 1] - centre[1]) < wheel_row[L.BODY_SIZE_X + 1]
+    if not beside.any():
+        return -np.inf
+    radial = np.hypot(position[beside, 0] - centre[0], position[beside, 2] - centre[2])
+    return float(wheel_row[L.BODY_SIZE_X] - radial.min())
+
+
+def _advance(run: ParticleRun, duration: float, report, record: bool = False, deepest: list | None = None):
+    """Run for ``duration`` in chunks, checking the CFL bound and the wheel's clearance of the floor after each,
+    and keeping the deepest ``rim_penetration`` in ``deepest[0]``; the records where asked."""
+    steps = max(int(round(duration / run.model.dt)), 1)
+    done, parts = 0, []
+    while done < steps:
+        count = min(CHUNK, steps - done)
+        part = run.run(count, record=record)
+        if record:
+            parts.append(part)
+        done += count
+        run.check_speeds()
+        if deepest is not None:
+            deepest[0] = max(deepest[0], rim_penetration(run.particles()["position"], run.bodies()[0]))
+        _check_floor(run)
+        report(done / steps)
+
+    return np.concatenate(parts) if parts else np.zeros((0, 1, L.RECORD_COUNT))
+
+
+def _check_floor(run: ParticleRun) -> None:
+    """A ``TerrasimError`` once the rim comes within two cells of the bin's floor: the sand has not carried the load
+    (for a cohesionless sand the wheel's bearing capacity, ~ gamma z N_q + gamma B N_gamma / 2, is ~13 kPa at
+    23.5 degrees against the ~120 kPa 1470 N on a 10 cm rim needs), and what follows is the floor's, not the soil's."""
+    body = run.bodies()[0]
+    if body[L.BODY_CONTACT] < 0.5:
+        return
+    rim = body[L.BODY_CENTRE_X + 2] - body[L.BODY_SIZE_X]
+    floor = run.model.lattice.inner_low[2] + 2.0 * run.model.lattice.cell_size
+    if rim < floor:
+        raise TerrasimError(f"the wheel sank to the bin's floor (rim at {rim:.3f} m) at t = {run.time:.3f} s: the sand "
+                            "does not carry its load; give it cohesion, a lighter load or a deeper bin")
+
+
+def _windows(records, window: float, surface: float, wheel: ParticleWheel, start_x: float, dt: float):
+    """Per-window means of the wheel's records (body 0), each phase on its own."""
+    rows = []
+    for phase in ("lower", "drive"):
+        parts = [r[:, 0, :] for name, r in records if name == phase and len(r)]
+        if not parts:
+            continue
+        data = np.concatenate(parts)
+        t = data[:, L.RECORD_TIME]
+        bins = np.floor((t - t[0] + 0.5 * dt) / window).astype(int)
+        for b in np.unique(bins):
+            chosen = data[bins == b]
+            rows.append({
+                "phase": phase, "time": float(chosen[:, L.RECORD_TIME].mean()),
+                "travel": float(chosen[:, L.RECORD_CENTRE_X].mean() - start_x),
+                "sinkage": float(surface - (chosen[:, L.RECORD_CENTRE_X + 2].mean() - wheel.radius)),
+                "drawbar_pull": float(chosen[:, L.RECORD_FORCE_X].mean()),
+                "torque": float(-chosen[:, L.RECORD_TORQUE_X + 1].mean()),
+                "vertical_force": float(chosen[:, L.RECORD_FORCE_X + 2].mean()),
+                "steps": int(len(chosen))})
+    if not rows:
+        raise InputError("distance", 0.0, "a travel of at least one step")
+    return pd.DataFrame(rows)
