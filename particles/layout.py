@@ -14,7 +14,6 @@ STEP_FIELDS = (
     "damping",           # grid velocity damping rate [1/s] (0: none; the virtual soil tests' quasi-static loading)
     "wall_nodes",        # nodes of each face of the lattice that are bin wall (as a float)
     "friction_x_low", "friction_x_high", "friction_y_low", "friction_y_high", "friction_z_low", "friction_z_high",
-    "loads",             # 1 where the particles carry external forces (the virtual soil tests' confinement), else 0
 )
 MATERIAL_FIELDS = (
     "shear_modulus",     # mu [Pa]
@@ -53,8 +52,7 @@ RECORD_COUNT = len(RECORD_FIELDS)
 
 # The columns the physics reads by name (checked against the tuples above at import).
 STEP_DT, STEP_CELL_SIZE, STEP_ORIGIN_X, STEP_GRAVITY_X = 0, 1, 2, 5
-STEP_PARTICLE_MASS, STEP_PARTICLE_VOLUME, STEP_DAMPING, STEP_WALL_NODES, STEP_FRICTION_X_LOW, STEP_LOADS = \
-    8, 9, 10, 11, 12, 18
+STEP_PARTICLE_MASS, STEP_PARTICLE_VOLUME, STEP_DAMPING, STEP_WALL_NODES, STEP_FRICTION_X_LOW = 8, 9, 10, 11, 12
 MATERIAL_SHEAR_MODULUS, MATERIAL_LAME, MATERIAL_FRICTION_SLOPE, MATERIAL_APEX = 0, 1, 2, 3
 MATERIAL_DILATANCY_SLOPE, MATERIAL_DILATION_LIMIT = 4, 5
 BODY_SHAPE, BODY_CENTRE_X, BODY_SIZE_X, BODY_VELOCITY_X, BODY_OMEGA, BODY_FRICTION = 0, 1, 4, 7, 10, 11

@@ -23,9 +23,9 @@ from terrasim.particles.time_step import choose_time_step
 WALL_NODES = 3
 GRAVITY = 9.81  # m/s^2
 SHAPES = {"cylinder": L.BODY_CYLINDER, "box": L.BODY_BOX}
-# Device memory a particle and a node take in the arrays (position, velocity, C, F, stress, loose, dilation, load;
+# Device memory a particle and a node take in the arrays (position, velocity, C, F, stress, loose, dilation;
 # momentum and mass) [bytes]
-BYTES_PER_PARTICLE = 4 * (3 + 3 + 9 + 9 + 9 + 1 + 1 + 3)
+BYTES_PER_PARTICLE = 4 * (3 + 3 + 9 + 9 + 9 + 1 + 1)
 BYTES_PER_NODE = 4 * (3 + 1)
 
 
@@ -40,9 +40,10 @@ class Lattice:
 
     def __post_init__(self):
         check_range("cell_size", self.cell_size, low=0.0, low_open=True)
-        if len(self.shape) != 3 or min(self.shape) < 2 * self.wall_nodes + 2:
+        if len(self.shape) != 3 or min(self.shape) < 2 * self.wall_nodes:
             raise InputError("lattice.shape", tuple(self.shape),
-                             f"three node counts of at least {2 * self.wall_nodes + 2} (walls of {self.wall_nodes})")
+                             f"three node counts of at least {2 * self.wall_nodes} (walls of {self.wall_nodes} and a "
+                             "cell between their faces)")
 
     @classmethod
     def around(cls, size, cell_size: float, headroom: float = 0.0) -> Lattice:
@@ -133,12 +134,12 @@ class ParticleModel:
     def particle_mass(self) -> float:
         return self.material.density * self.particle_volume
 
-    def step_vector(self, loads: bool = False) -> np.ndarray:
+    def step_vector(self) -> np.ndarray:
         """The step's constants (``layout.STEP_FIELDS``)."""
         lattice = self.lattice
         return np.array([self.dt, lattice.cell_size, *lattice.origin, *self.gravity, self.particle_mass,
-                         self.particle_volume, self.damping, float(lattice.wall_nodes), *self.wall_friction,
-                         1.0 if loads else 0.0], dtype=np.float64)
+                         self.particle_volume, self.damping, float(lattice.wall_nodes), *self.wall_friction],
+                        dtype=np.float64)
 
     def body_table(self) -> np.ndarray:
         return np.stack([body.row() for body in (self.bodies or (NO_BODY,))])

@@ -98,7 +98,7 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
                                               rolling=False, load_share=0.0, contact=contact)))
     records, deepest = [], [-np.inf]
     ramp_chunks = 10
-    ramp_steps = max(int(round(0.5 * lower_time / model.dt / ramp_chunks)), 1)
+    ramp_steps = max(round(0.5 * lower_time / model.dt / ramp_chunks), 1)
     for chunk in range(ramp_chunks):
         run.set_body(0, load_z=-wheel.load * (chunk + 1) / ramp_chunks)
         records.append(("lower", run.run(ramp_steps)))
@@ -157,7 +157,7 @@ def rim_penetration(position: np.ndarray, wheel_row: np.ndarray) -> float:
 def _advance(run: ParticleRun, duration: float, report, record: bool = False, deepest: list | None = None):
     """Run for ``duration`` in chunks, checking the CFL bound and the wheel's clearance of the floor after each,
     and keeping the deepest ``rim_penetration`` in ``deepest[0]``; the records where asked."""
-    steps = max(int(round(duration / run.model.dt)), 1)
+    steps = max(round(duration / run.model.dt), 1)
     done, parts = 0, []
     while done < steps:
         count = min(CHUNK, steps - done)
@@ -207,7 +207,7 @@ def _windows(records, window: float, surface: float, wheel: ParticleWheel, start
                 "drawbar_pull": float(chosen[:, L.RECORD_FORCE_X].mean()),
                 "torque": float(-chosen[:, L.RECORD_TORQUE_X + 1].mean()),
                 "vertical_force": float(chosen[:, L.RECORD_FORCE_X + 2].mean()),
-                "steps": int(len(chosen))})
+                "steps": len(chosen)})
     if not rows:
         raise InputError("distance", 0.0, "a travel of at least one step")
     return pd.DataFrame(rows)

@@ -11,13 +11,12 @@ from terrasim.particles.state import new_state
 
 
 class ParticleRun:
-    """Steps a ``ParticleModel``'s particles on ``backend``. ``load``: external forces on the particles (n, 3) [N]."""
+    """Steps a ``ParticleModel``'s particles on ``backend``, from ``position`` (n, 3), at rest unless ``velocity``."""
 
-    def __init__(self, backend, model, position: np.ndarray, velocity: np.ndarray | None = None,
-                 load: np.ndarray | None = None):
+    def __init__(self, backend, model, position: np.ndarray, velocity: np.ndarray | None = None):
         self.backend, self.model = backend, model
-        self.state = new_state(backend, model, position, velocity, load)
-        self._step = model.step_vector(loads=load is not None)
+        self.state = new_state(backend, model, position, velocity)
+        self._step = model.step_vector()
         self._material = np.asarray(model.material.constants(), dtype=np.float64)
         self._capacity = 1
         self.fastest = 0.0  # the largest particle speed seen at a chunk's end [m/s]
@@ -69,10 +68,6 @@ class ParticleRun:
     def set_damping(self, rate: float) -> None:
         """The grid's velocity damping rate from the next step on [1/s] (0: none)."""
         self._step[L.STEP_DAMPING] = float(rate)
-
-    def set_loads(self, load: np.ndarray) -> None:
-        """Replace the particles' external forces (n, 3) [N] (a run made with ``load``)."""
-        self.backend.assign(self.state.particles.load, load)
 
     def check_speeds(self) -> float:
         """The particles' largest speed now; a ``TerrasimError`` where it is above the model's ``speed_bound`` (the

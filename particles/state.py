@@ -13,7 +13,7 @@ from terrasim.particles import layout as L
 @dataclasses.dataclass
 class ParticleArrays:
     """Per particle: position, velocity, affine velocity C, elastic F, Kirchhoff stress, the volume gained out of
-    contact (``loose``), the plastic log-volume of dilatancy, and an external force (``load``)."""
+    contact (``loose``) and the plastic log-volume of dilatancy."""
 
     count: int
     position: object
@@ -23,7 +23,6 @@ class ParticleArrays:
     stress: object
     loose: object
     dilation: object
-    load: object
 
 
 @dataclasses.dataclass
@@ -54,7 +53,7 @@ class ParticleState:
 
 
 def new_state(backend, model, position: np.ndarray, velocity: np.ndarray | None = None,
-              load: np.ndarray | None = None, records: int = 1) -> ParticleState:
+              records: int = 1) -> ParticleState:
     """A state of particles at ``position`` (n, 3), at rest unless ``velocity`` is given, stress-free (F = I)."""
     count = position.shape[0]
     zeros3 = np.zeros((count, 3), dtype=np.float32)
@@ -63,7 +62,7 @@ def new_state(backend, model, position: np.ndarray, velocity: np.ndarray | None 
         count, backend.array(position, "vec3"), backend.array(zeros3 if velocity is None else velocity, "vec3"),
         backend.array(np.zeros((count, 3, 3)), "mat3"), backend.array(identity, "mat3"),
         backend.array(np.zeros((count, 3, 3)), "mat3"), backend.array(np.zeros(count), "f"),
-        backend.array(np.zeros(count), "f"), backend.array(zeros3 if load is None else load, "vec3"))
+        backend.array(np.zeros(count), "f"))
     shape = tuple(int(n) for n in model.lattice.shape)
     grid = GridArrays(shape, backend.array(np.zeros(shape + (3,)), "grid_vec3"), backend.array(np.zeros(shape), "f"))
     table = model.body_table()

@@ -4,6 +4,7 @@ stability limit and an input above it is refused, and Warp and Taichi agree on t
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -36,7 +37,7 @@ def layers(position0, particles, height, count=8):
     z0 = position0[:, 2].astype(float)
     edges = np.linspace(0.0, height, count + 1)
     heights, stresses = [], []
-    for low, high in zip(edges[:-1], edges[1:]):
+    for low, high in itertools.pairwise(edges):
         chosen = (z0 >= low) & (z0 < high)
         heights.append(z0[chosen].mean())
         stresses.append(particles["stress"][chosen].astype(float).mean(axis=0))
@@ -113,7 +114,7 @@ def test_a_column_whose_at_rest_state_is_outside_the_cone_yields_onto_it():
     material = SandMaterial(young_modulus=1.0e6, poisson_ratio=0.3)
     run, position = column(height=height, material=material)
     run.run(400, record=False)
-    heights, stresses = layers(position, run.particles(), height)
+    _, stresses = layers(position, run.particles(), height)
     a = material.cone().slope
     expected = (3.0 - math.sqrt(3.0) * a) / (3.0 + 2.0 * math.sqrt(3.0) * a)
     ratio = stresses[1:7, 0, 0] / stresses[1:7, 2, 2]

@@ -147,11 +147,10 @@ def _kernels(serial_scatter: bool):
 
     @ti.kernel
     def scatter(position: o.particles_vec3, velocity: o.particles_vec3, affine: o.particles_mat3,
-                stress: o.particles_mat3, load: o.particles_vec3, step: Step, grid_momentum: o.grid_vec3,
-                grid_mass: o.grid_f):
+                stress: o.particles_mat3, step: Step, grid_momentum: o.grid_vec3, grid_mass: o.grid_f):
         ti.loop_config(serialize=serial_scatter)
         for p in range(position.shape[0]):
-            transfer.scatter(p, position, velocity, affine, stress, load, step, grid_momentum, grid_mass)
+            transfer.scatter(p, position, velocity, affine, stress, step, grid_momentum, grid_mass)
 
     @ti.kernel
     def node(grid_momentum: o.grid_vec3, grid_mass: o.grid_f, step: Step, bodies: o.table_d, exchange: o.table_f):
@@ -232,7 +231,7 @@ class TaichiParticles(ParticleBackend):
         ti.sync()
 
     def scatter(self, particles, step, grid):
-        self._k.scatter(particles.position, particles.velocity, particles.affine, particles.stress, particles.load,
+        self._k.scatter(particles.position, particles.velocity, particles.affine, particles.stress,
                         self._k.Step(*step), grid.momentum, grid.mass)
 
     def node(self, grid, step, bodies):

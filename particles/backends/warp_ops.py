@@ -109,10 +109,9 @@ def _kernels():
 
     @wp.kernel(module="unique", enable_backward=False)
     def scatter(position: o.particles_vec3, velocity: o.particles_vec3, affine: o.particles_mat3,
-                stress: o.particles_mat3, load: o.particles_vec3, step: Step, grid_momentum: o.grid_vec3,
-                grid_mass: o.grid_f):
+                stress: o.particles_mat3, step: Step, grid_momentum: o.grid_vec3, grid_mass: o.grid_f):
         p = wp.tid()
-        transfer.scatter(p, position, velocity, affine, stress, load, step, grid_momentum, grid_mass)
+        transfer.scatter(p, position, velocity, affine, stress, step, grid_momentum, grid_mass)
 
     @wp.kernel(module="unique", enable_backward=False)
     def node(grid_momentum: o.grid_vec3, grid_mass: o.grid_f, step: Step, bodies: o.table_d, exchange: o.table_f):
@@ -180,8 +179,8 @@ class WarpParticles(ParticleBackend):
 
     def scatter(self, particles, step, grid):
         self._launch(self._k.scatter, particles.count,
-                     [particles.position, particles.velocity, particles.affine, particles.stress, particles.load,
-                      self._k.Step(*step), grid.momentum, grid.mass])
+                     [particles.position, particles.velocity, particles.affine, particles.stress, self._k.Step(*step),
+                      grid.momentum, grid.mass])
 
     def node(self, grid, step, bodies):
         self._launch(self._k.node, grid.shape, [grid.momentum, grid.mass, self._k.Step(*step), bodies.table,

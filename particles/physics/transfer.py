@@ -5,7 +5,7 @@ shell runs over particles, nodes, particles and the bodies:
 1. ``scatter`` (particle to grid): a particle of mass m, velocity v, affine velocity C and Kirchhoff stress tau adds
    to node i, at x_i - x_p = d, with weight w
 
-       m_i += w m,    (m v)_i += w (m v + dt f_ext + (m C - dt V0 (4 / h^2) tau) d)                      (eq. M1)
+       m_i += w m,    (m v)_i += w (m v + (m C - dt V0 (4 / h^2) tau) d)                                 (eq. M1)
 
    (the stress term is MLS-MPM's force -V0 tau grad w, exact for the quadratic B-spline's D = h^2 / 4 I).
 2. ``node`` (grid update): v_i = (m v)_i / m_i + dt g, damped by 1 / (1 + dt zeta) where a virtual soil test asks
@@ -32,8 +32,7 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
 
     @ops.func
     def scatter(p: int, position: ops.particles_vec3, velocity: ops.particles_vec3, affine: ops.particles_mat3,
-                stress: ops.particles_mat3, load: ops.particles_vec3, step: Step, grid_momentum: ops.grid_vec3,
-                grid_mass: ops.grid_f):
+                stress: ops.particles_mat3, step: Step, grid_momentum: ops.grid_vec3, grid_mass: ops.grid_f):
         """eq. M1 for particle p."""
         dt = step[L.STEP_DT]
         h = step[L.STEP_CELL_SIZE]
@@ -44,8 +43,6 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
         wz = weights.axis_weights(f[2])
         moment = mass * affine[p] - (dt * step[L.STEP_PARTICLE_VOLUME] * 4.0 / (h * h)) * stress[p]
         momentum = mass * velocity[p]
-        if step[L.STEP_LOADS] > 0.5:
-            momentum = momentum + dt * load[p]
         for a in range(3):
             for b in range(3):
                 for c in range(3):
