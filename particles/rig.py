@@ -52,21 +52,34 @@ class ParticleWheelResult:
     picture: object = None
 
 
-def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMaterial | None = None,
-                       cell_size: float = 0.02, bin_size=(0.7, 0.2, 0.12), distance: float = 0.2,
-                       particles_per_axis: int = 2, settle_time: float | None = None, lower_time: float = 0.2,
-                       window: float = WINDOW, backend: str = "warp", device: str = "cpu", seed: int = 0,
-                       picture=None, contact: bool = True, progress=None) -> ParticleWheelResult:
-    """Sinkage, drawbar pull and torque of ``wheel`` driven over a bin of ``material`` (``bin_size`` = length,
-    width, depth [m]; the wheel starts a cell and R from the x-low wall). ``picture``: a PNG path for the slice
-    through the wheel's mid-plane at the end. ``contact`` False lets the wheel pass through the sand (the test of
-    the boundary). ``progress(phase, fraction)`` is called between chunks."""
+@dataclasses.dataclass(frozen=True)
+class ParticleWheelSetup:
+    """What ``prepare_particle_wheel`` checked and built: the model, the bin, the phases' times."""
+
+    wheel: ParticleWheel
+    material: SandMaterial
+    model: ParticleModel
+    bin_size: tuple
+    distance: float
+    settle_time: float
+    lower_time: float
+    window: float
+    margin: float
+
+
+def prepare_particle_wheel(wheel: ParticleWheel | None = None, material: SandMaterial | None = None,
+                           cell_size: float = 0.02, bin_size=(0.7, 0.2, 0.12), distance: float = 0.2,
+                           particles_per_axis: int = 2, settle_time: float | None = None, lower_time: float = 0.2,
+                           window: float = WINDOW) -> ParticleWheelSetup:
+    """Every check of a wheel run (an ``InputError`` naming the field, before any work) and its model."""
     wheel = wheel or ParticleWheel()
     material = material or SandMaterial()
     check_range("cell_size", cell_size, low=0.0, high=wheel.radius / 4.0, low_open=True)
     check_range("distance", distance, low=0.0, low_open=True)
     check_range("lower_time", lower_time, low=0.0, low_open=True)
     check_range("window", window, low=0.0, low_open=True)
+    if len(bin_size) != 3:
+        raise InputError("bin", tuple(bin_size), "three sizes: length, width, depth [m]")
     margin = 2.0 * cell_size
     wheel.check_bin(bin_size, distance, margin)
     wheel.check_stiffness(material)
@@ -80,6 +93,25 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
         speed_bound=speed_bound)
     settle_time = 12.0 * depth / material.wave_speed if settle_time is None else check_range(
         "settle_time", settle_time, low=0.0, low_open=True)
+    return ParticleWheelSetup(wheel, material, model, (length, width, depth), distance, settle_time, lower_time,
+                              window, margin)
+
+
+def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMaterial | None = None,
+                       cell_size: float = 0.02, bin_size=(0.7, 0.2, 0.12), distance: float = 0.2,
+                       particles_per_axis: int = 2, settle_time: float | None = None, lower_time: float = 0.2,
+                       window: float = WINDOW, backend: str = "warp", device: str = "cpu", seed: int = 0,
+                       picture=None, contact: bool = True, progress=None) -> ParticleWheelResult:
+    """Sinkage, drawbar pull and torque of ``wheel`` driven over a bin of ``material`` (``bin_size`` = length,
+    width, depth [m]; the wheel starts a margin of two cells and R from the x-low wall). ``picture``: a PNG path
+    for the slice through the wheel's mid-plane at the end. ``contact`` False lets the wheel pass through the sand
+    (the test of the boundary). ``progress(phase, fraction)`` is called between chunks."""
+    setup = prepare_particle_wheel(wheel, material, cell_size, bin_size, distance, particles_per_axis, settle_time,
+                                   lower_time, window)
+    wheel, material, model = setup.wheel, setup.material, setup.model
+    length, width, depth = setup.bin_size
+    settle_time, margin, lattice = setup.settle_time, setup.margin, model.lattice
+    speed_bound = model.speed_bound
     position = seed_box(lattice.inner_low, lattice.inner_low + np.array([length, width, depth]), cell_size,
                         particles_per_axis, seed=seed)
     run = ParticleRun(get_particle_backend(backend, device), model, position)

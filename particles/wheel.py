@@ -79,11 +79,11 @@ class ParticleWheel:
         travel plus a margin at each end, narrower than B plus a margin each side, or shallower than R / 2."""
         length, width, depth = bin_size
         need = 2.0 * self.radius + distance + 2.0 * margin
-        if length < need:
+        if length < need - 1e-9:  # (sums of decimals: 0.3 + 0.1 + 0.08 > 0.48)
             raise InputError("bin.length", length, f">= {need:g} m (2 R + travel {distance:g} m + 2 x {margin:g} m)")
-        if width < self.width + 2.0 * margin:
+        if width < self.width + 2.0 * margin - 1e-9:
             raise InputError("bin.width", width, f">= {self.width + 2.0 * margin:g} m (B + 2 x {margin:g} m)")
-        if depth < 0.5 * self.radius:
+        if depth < 0.5 * self.radius - 1e-9:
             raise InputError("bin.depth", depth, f">= {0.5 * self.radius:g} m (R / 2)")
 
     def check_stiffness(self, material) -> None:

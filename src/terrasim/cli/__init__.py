@@ -26,6 +26,7 @@ COMMANDS = {
     "wheel": ("wheel", "one wheel: driving and braking curves, the towed wheel, stress distributions"),
     "optimise": ("optimise", "the best design by gradients: e (H, wheel width) for the largest T_Dmax on a slope"),
     "rig": ("rig", "a single-wheel test rig on the grid: constant speed and slip, steady sinkage, pull, torque"),
+    "particle-rig": ("particle_rig", "the rig in a particle soil (MLS-MPM sand): sinkage, pull, torque, a picture"),
     "identify": ("identify", "fit soil constants to measured wheel curves (least squares with gradients)"),
     "doctor": ("doctor", "check the install: versions, backends, devices and a short physics self-check"),
     "scene-keys": ("scene_keys", "every key a scene file takes (--set KEY=VALUE): type, unit, range, default, meaning"),

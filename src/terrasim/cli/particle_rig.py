@@ -1,0 +1,134 @@
+"""A single-wheel rig in the particle soil (MLS-MPM sand, ``terrasim.particles``): the bin settled, the wheel lowered
+under its load, then driven at constant speed and the slip's omega; sinkage, drawbar pull and torque along the
+travel, one run per slip. A first look: on the CPU keep the cell coarse (2 cm) and the travel short.
+
+Usage: terrasim particle-rig --slip 0.2 [--soil front --cohesion 10000 --young-modulus 1e7 --fit plane_strain]
+       [--load 1470 --speed 0.0707 --rim-friction 0.434] [--cell-size 0.02 --bin 0.7,0.2,0.12 --distance 0.2]
+       [--backend warp|taichi --device cpu|cuda:0] --out DIR
+The sand takes the soil's friction angle (atan m_f) and, unless --cohesion is given, its cohesion m_c. Writes
+DIR/particle_rig.csv (the means over each --window of time, every slip), DIR/steady.csv (the means over the last
+half of the travel), DIR/summary.json and DIR/slip_<i>.png (the particles of the wheel's mid-plane at the end,
+coloured by speed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from terrasim.progress import add_arguments as add_progress_arguments
+
+# prepare_particle_wheel's argument -> the option that gives it
+OPTIONS = {"cell_size": "--cell-size", "distance": "--distance", "window": "--window", "bin.length": "--bin (length)",
+           "bin.width": "--bin (width)", "bin.depth": "--bin (depth)", "bin": "--bin", "wheel.load": "--load",
+           "wheel.speed": "--speed", "wheel.slip": "--slip", "wheel.friction": "--rim-friction",
+           "material.young_modulus": "--young-modulus", "material.poisson_ratio": "--poisson-ratio",
+           "material.cohesion": "--cohesion", "material.dilatancy_angle": "--dilatancy", "material.fit": "--fit",
+           "material.density": "--density", "material.friction_angle": "--soil", "backend": "--backend",
+           "device": "--device", "dt": "--cell-size"}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--slip", default="0.2", help="comma-separated slips, in (-1, 1); one run each")
+    parser.add_argument("--soil", default="front", help="shipped soil name or a soil .toml (its m_f and m_c)")
+    parser.add_argument("--cohesion", type=float, default=None, help="the sand's cohesion [Pa] (default: m_c)")
+    parser.add_argument("--young-modulus", type=float, default=1.0e7, help="[Pa]")
+    parser.add_argument("--poisson-ratio", type=float, default=0.3)
+    parser.add_argument("--density", type=float, default=1520.0, help="[kg/m^3] (Table 1's front soil)")
+    parser.add_argument("--dilatancy", type=float, default=0.0, help="dilatancy angle [degrees]")
+    parser.add_argument("--fit", default="plane_strain", choices=["plane_strain", "triaxial_compression"],
+                        help="the stress path the Drucker-Prager cone matches Mohr-Coulomb's phi on")
+    parser.add_argument("--load", type=float, default=1470.0, help="load on the wheel [N] (its weight)")
+    parser.add_argument("--speed", type=float, default=0.0707, help="travel speed [m/s] (Table 2's 7.07 cm/s)")
+    parser.add_argument("--rim-friction", type=float, default=0.434, help="Coulomb coefficient soil-rim")
+    parser.add_argument("--cell-size", type=float, default=0.02, help="lattice spacing [m]")
+    parser.add_argument("--bin", default="0.7,0.2,0.12", help="bin length,width,depth [m]")
+    parser.add_argument("--distance", type=float, default=0.2, help="travel [m]")
+    parser.add_argument("--window", type=float, default=0.05, help="averaging window of the forces [s]")
+    parser.add_argument("--backend", default="warp", help="warp or taichi")
+    parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
+    parser.add_argument("--out", required=True, type=Path, help="output folder")
+    add_progress_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from terrasim import io
+    from terrasim.errors import InputError, check_range, named_as
+    from terrasim.particles.backends import get_particle_backend
+    from terrasim.particles.material import SandMaterial
+    from terrasim.particles.rig import prepare_particle_wheel, run_particle_wheel
+    from terrasim.particles.wheel import ParticleWheel
+    from terrasim.scene import load_soil
+
+    soil = load_soil(args.soil, field="--soil")
+    slips = _numbers("--slip", args.slip, "comma-separated slips in (-1, 1), e.g. 0.1,0.2")
+    bin_size = _numbers("--bin", args.bin, "length,width,depth [m], e.g. 0.7,0.2,0.12")
+    if not slips:
+        raise InputError("--slip", args.slip, "at least one slip")
+    check_range("--dilatancy", args.dilatancy, low=0.0, high=math.degrees(soil.friction_angle))  # (degrees here)
+    with named_as(OPTIONS):
+        material = SandMaterial(density=args.density, young_modulus=args.young_modulus,
+                                poisson_ratio=args.poisson_ratio, friction_angle=soil.friction_angle,
+                                cohesion=soil.cohesion if args.cohesion is None else args.cohesion,
+                                dilatancy_angle=math.radians(args.dilatancy), fit=args.fit)
+        wheels = [ParticleWheel(load=args.load, speed=args.speed, slip=slip, friction=args.rim_friction)
+                  for slip in slips]
+        for wheel in wheels:  # every check before any work and before the folder exists
+            prepare_particle_wheel(wheel, material, args.cell_size, bin_size, args.distance, window=args.window)
+        get_particle_backend(args.backend, args.device)
+
+    import pandas as pd
+
+    from terrasim.progress import Progress
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    tables, steady, summaries = [], [], []
+    with Progress("particle-rig", total=100 * len(wheels), units="%", show=not args.quiet,
+                  transient=True) as shown:
+        for k, wheel in enumerate(wheels):
+            def report(phase, fraction, k=k):
+                share = {"settle": (0.0, 0.05), "lower": (0.05, 0.25), "drive": (0.25, 1.0)}[phase]
+                shown.update(round(100 * (k + share[0] + fraction * (share[1] - share[0]))), detail=phase)
+
+            with named_as(OPTIONS):
+                result = run_particle_wheel(wheel, material, args.cell_size, bin_size, args.distance,
+                                            window=args.window, backend=args.backend, device=args.device,
+                                            picture=args.out / f"slip_{k}.png", progress=report)
+            tables.append(result.table.assign(slip=wheel.slip))
+            steady.append({"slip": wheel.slip, **result.steady})
+            summaries.append(result.summary)
+    io.write_csv(args.out / "particle_rig.csv", pd.concat(tables, ignore_index=True))
+    io.write_csv(args.out / "steady.csv", pd.DataFrame(steady))
+    io.write_json(args.out / "summary.json", {
+        "soil": soil.name, "material": {"density": material.density, "young_modulus": material.young_modulus,
+                                        "poisson_ratio": material.poisson_ratio,
+                                        "friction_angle_deg": math.degrees(material.friction_angle),
+                                        "cohesion": material.cohesion, "fit": material.fit,
+                                        "dilatancy_deg": args.dilatancy},
+        "runs": summaries})
+    _print(steady, summaries)
+    return 0
+
+
+def _numbers(option: str, text: str, accepted: str) -> list[float]:
+    from terrasim.errors import InputError
+
+    try:
+        return [float(item) for item in text.split(",") if item.strip()]
+    except ValueError:
+        raise InputError(option, text, accepted) from None
+
+
+def _print(steady, summaries) -> None:
+    from terrasim.cli.tables import new_table, print_table
+
+    first = summaries[0]
+    table = new_table(f"particle wheel, last half of the travel ({first['particles']} particles, h "
+                      f"{1e3 * first['cell_size']:g} mm, {first['backend']} on {first['device']}, "
+                      f"{first['particle_steps_per_s']:.3g} particle-steps/s)",
+                      ("slip [-]", "sinkage [mm]", "pull [N]", "torque [N m]", "vertical [N]"))
+    for row in steady:
+        table.add_row(f"{row['slip']:g}", f"{1e3 * row['sinkage']:.1f}", f"{row['drawbar_pull']:.1f}",
+                      f"{row['torque']:.2f}", f"{row['vertical_force']:.0f}")
+    print_table(table)

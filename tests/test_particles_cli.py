@@ -1,0 +1,58 @@
+"""``terrasim particle-rig``: bad input is refused before any work (exit 2, the option named, no folder), and a
+coarse run writes its tables, summary and picture and prints the steady values."""
+
+from __future__ import annotations
+
+import json
+
+import pandas as pd
+import pytest
+
+from terrasim.cli import main
+
+COARSE = ["--cell-size", "0.02", "--bin", "0.42,0.18,0.08", "--distance", "0.04", "--load", "500",
+          "--cohesion", "5000", "--speed", "0.2", "--quiet"]
+
+
+@pytest.mark.parametrize("options, words", [
+    (["--slip", "1.0"], "--slip = 1.0: accepted a number in (-1, 1)"),
+    (["--slip", "a,b"], "--slip = 'a,b': accepted comma-separated slips"),
+    (["--bin", "0.3,0.18,0.08"], "--bin (length) = 0.3: accepted >= 0.42 m (2 R + travel"),
+    (["--young-modulus", "1e5"], "the sinkage would be mostly elastic"),
+    (["--cell-size", "0.05"], "--cell-size = 0.05: accepted a number in (0, 0.0375]"),
+    (["--backend", "numpy"], "--backend = 'numpy': accepted one of warp, taichi"),
+    (["--fit", "cubic"], "invalid choice: 'cubic'"),
+    (["--dilatancy", "40"], "--dilatancy = 40.0: accepted a number in [0, 23.4608]"),
+])
+def test_bad_input_is_refused_before_any_work(tmp_path, capsys, options, words):
+    out = tmp_path / "rig"
+    arguments = ["particle-rig", "--out", str(out)] + COARSE
+    for option, value in zip(options[::2], options[1::2]):  # the case's value replaces COARSE's
+        if option in arguments:
+            arguments[arguments.index(option) + 1] = value
+        else:
+            arguments += [option, value]
+    code = main(arguments) if options[0] != "--fit" else _parse_error(arguments)
+    assert code == 2
+    assert words in capsys.readouterr().err
+    assert not out.exists()
+
+
+def _parse_error(arguments) -> int:
+    with pytest.raises(SystemExit) as caught:
+        main(arguments)
+    return caught.value.code
+
+
+def test_a_coarse_run_writes_the_rig_outputs(tmp_path, capsys):
+    out = tmp_path / "rig"
+    assert main(["particle-rig", "--slip", "0.2", "--out", str(out)] + COARSE) == 0
+    printed = capsys.readouterr().out
+    assert "sinkage [mm]" in printed and "particle-steps/s" in printed and "0.2" in printed
+    table = pd.read_csv(out / "particle_rig.csv")
+    assert set(table["phase"]) == {"lower", "drive"} and (table["slip"] == 0.2).all()
+    steady = pd.read_csv(out / "steady.csv")
+    assert steady["vertical_force"].iloc[0] == pytest.approx(500.0, rel=0.15)  # the sand carries the wheel
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["runs"][0]["deepest_inside_rim"] <= 0.0 and summary["material"]["cohesion"] == 5000.0
+    assert (out / "slip_0.png").stat().st_size > 10_000
