@@ -25,6 +25,7 @@ SUITES = {
     "contact-share": "benchmarks.contact_share",
     "fused-split": "benchmarks.fused_split",
     "recorded-launches": "benchmarks.recorded_launches",
+    "particles": "benchmarks.particles",
 }
 
 

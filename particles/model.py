@@ -107,7 +107,7 @@ class ParticleModel:
 
     lattice: Lattice
     material: SandMaterial = dataclasses.field(default_factory=SandMaterial)
-    particles_per_axis: int = 2  # particles per cell along each axis (2: 8 a cell)
+    particles_per_axis: int | tuple = 2  # particles per cell along each axis, or along x, y, z (2: 8 a cell)
     gravity: tuple = (0.0, 0.0, -GRAVITY)
     damping: float = 0.0  # 1/s
     wall_friction: tuple = (0.0, 0.0, 0.0, 0.0, 0.5, 0.5)  # x low, x high, y low, y high, z low (floor), z high
@@ -116,8 +116,10 @@ class ParticleModel:
     dt: float | None = None
 
     def __post_init__(self):
-        if not isinstance(self.particles_per_axis, int) or not 1 <= self.particles_per_axis <= 4:
-            raise InputError("particles_per_axis", self.particles_per_axis, "an integer in [1, 4]")
+        counts = per_axis(self.particles_per_axis)
+        if len(counts) != 3 or not all(isinstance(c, int) and 1 <= c <= 4 for c in counts):
+            raise InputError("particles_per_axis", self.particles_per_axis,
+                             "an integer in [1, 4], or three (along x, y, z)")
         check_range("damping", self.damping, low=0.0)
         check_range("speed_bound", self.speed_bound, low=0.0)
         if len(self.wall_friction) != 6 or min(self.wall_friction) < 0.0:
@@ -128,7 +130,11 @@ class ParticleModel:
     @property
     def particle_volume(self) -> float:
         """V0: a particle's share of the volume it was seeded in [m^3]."""
-        return (self.lattice.cell_size / self.particles_per_axis) ** 3
+        return self.lattice.cell_size ** 3 / self.particles_per_cell
+
+    @property
+    def particles_per_cell(self) -> int:
+        return int(np.prod(per_axis(self.particles_per_axis)))
 
     @property
     def particle_mass(self) -> float:
@@ -145,22 +151,28 @@ class ParticleModel:
         return np.stack([body.row() for body in (self.bodies or (NO_BODY,))])
 
     def check_fits(self, count: int, memory: float | None) -> None:
-        """An ``InputError`` on the particle count where the arrays would not fit ``memory`` [bytes] (None: no
-        check), before anything is allocated."""
-        need = count * BYTES_PER_PARTICLE + int(np.prod(self.lattice.shape)) * BYTES_PER_NODE
-        if memory is not None and need > 0.8 * memory:
-            raise InputError("particles", count, f"at most {int((0.8 * memory - need + count * BYTES_PER_PARTICLE) / BYTES_PER_PARTICLE)} "
-                             f"on this device ({memory / 2**30:.1f} GiB; {BYTES_PER_PARTICLE} B a particle)")
+        """An ``InputError`` on the particle count where the arrays would take more than 80 % of ``memory`` [bytes]
+        (None: no check), before anything is allocated."""
+        nodes = int(np.prod(self.lattice.shape)) * BYTES_PER_NODE
+        if memory is not None and count * BYTES_PER_PARTICLE + nodes > 0.8 * memory:
+            room = max(int((0.8 * memory - nodes) // BYTES_PER_PARTICLE), 0)
+            raise InputError("particles", count, f"at most {room} on this device (80 % of its "
+                             f"{memory / 2**30:.1f} GiB; {BYTES_PER_PARTICLE} B a particle)")
 
 
-def seed_box(low, high, cell_size: float, per_axis: int = 2, jitter: float = 0.5, seed: int = 0) -> np.ndarray:
-    """Particle positions filling the box [low, high): a lattice of spacing h / per_axis, each particle moved
-    within its own sub-cell by up to ``jitter`` of the spacing (uniform, from ``seed``: the same seed gives the
-    same particles). float32, (n, 3)."""
+def per_axis(count) -> tuple:
+    """Particles per cell along x, y, z from one count for all three or a triple."""
+    return (count,) * 3 if isinstance(count, int) else tuple(count)
+
+
+def seed_box(low, high, cell_size: float, count=2, jitter: float = 0.5, seed: int = 0) -> np.ndarray:
+    """Particle positions filling the box [low, high): a lattice of spacing h / count along each axis (``count``
+    one number or three), each particle moved within its own sub-cell by up to ``jitter`` of the spacing (uniform,
+    from ``seed``: the same seed gives the same particles). float32, (n, 3)."""
     low, high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
-    spacing = cell_size / per_axis
+    spacing = cell_size / np.asarray(per_axis(count), dtype=np.float64)
     counts = np.maximum(np.round((high - low) / spacing).astype(int), 0)
-    axes = [low[a] + (np.arange(counts[a]) + 0.5) * spacing for a in range(3)]
+    axes = [low[a] + (np.arange(counts[a]) + 0.5) * spacing[a] for a in range(3)]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
     rng = np.random.default_rng(seed)
     grid += (rng.random(grid.shape) - 0.5) * jitter * spacing

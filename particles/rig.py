@@ -30,7 +30,7 @@ from terrasim.errors import InputError, TerrasimError, check_range
 from terrasim.particles import layout as L
 from terrasim.particles.backends import get_particle_backend
 from terrasim.particles.material import SandMaterial
-from terrasim.particles.model import GRAVITY, Lattice, ParticleModel, seed_box
+from terrasim.particles.model import GRAVITY, Lattice, ParticleModel, per_axis, seed_box
 from terrasim.particles.simulation import ParticleRun
 from terrasim.particles.time_step import free_fall_speed
 from terrasim.particles.wheel import ParticleWheel
@@ -69,7 +69,7 @@ class ParticleWheelSetup:
 
 def prepare_particle_wheel(wheel: ParticleWheel | None = None, material: SandMaterial | None = None,
                            cell_size: float = 0.02, bin_size=(0.7, 0.2, 0.12), distance: float = 0.2,
-                           particles_per_axis: int = 2, settle_time: float | None = None, lower_time: float = 0.2,
+                           particles_per_axis=2, settle_time: float | None = None, lower_time: float = 0.2,
                            window: float = WINDOW) -> ParticleWheelSetup:
     """Every check of a wheel run (an ``InputError`` naming the field, before any work) and its model."""
     wheel = wheel or ParticleWheel()
@@ -99,7 +99,7 @@ def prepare_particle_wheel(wheel: ParticleWheel | None = None, material: SandMat
 
 def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMaterial | None = None,
                        cell_size: float = 0.02, bin_size=(0.7, 0.2, 0.12), distance: float = 0.2,
-                       particles_per_axis: int = 2, settle_time: float | None = None, lower_time: float = 0.2,
+                       particles_per_axis=2, settle_time: float | None = None, lower_time: float = 0.2,
                        window: float = WINDOW, backend: str = "warp", device: str = "cpu", seed: int = 0,
                        picture=None, contact: bool = True, progress=None) -> ParticleWheelResult:
     """Sinkage, drawbar pull and torque of ``wheel`` driven over a bin of ``material`` (``bin_size`` = length,
@@ -121,7 +121,7 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
     # 1. settle
     _advance(run, settle_time, lambda fraction: report("settle", fraction))
     settled = run.particles()["position"]
-    top = position[:, 2] > depth - cell_size / particles_per_axis
+    top = position[:, 2] > depth - cell_size / per_axis(particles_per_axis)[2]
     surface = depth + float((settled[top, 2] - position[top, 2]).mean())
 
     # 2. lower: load ramped over half the time, then held
@@ -154,7 +154,7 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
     steady = {name: float(last_half[name].mean()) for name in ("sinkage", "drawbar_pull", "torque",
                                                                "vertical_force")}
     summary = {"backend": backend, "device": device, "particles": int(position.shape[0]), "cell_size": cell_size,
-               "particles_per_cell": particles_per_axis ** 3, "lattice": list(lattice.shape), "dt": model.dt,
+               "particles_per_cell": model.particles_per_cell, "lattice": list(lattice.shape), "dt": model.dt,
                "steps": run.state.steps, "wall_time_s": wall,
                "particle_steps_per_s": position.shape[0] * run.state.steps / wall, "surface": surface,
                "window_s": window, "fastest_particle": run.fastest, "speed_bound": speed_bound,
