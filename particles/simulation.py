@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from terrasim.errors import TerrasimError
+from terrasim.errors import BackendUnavailableError, TerrasimError
 from terrasim.particles import layout as L
 from terrasim.particles.state import new_state
 
@@ -15,6 +15,7 @@ class ParticleRun:
 
     def __init__(self, backend, model, position: np.ndarray, velocity: np.ndarray | None = None):
         self.backend, self.model = backend, model
+        self._runtime = backend.runtime()
         self.state = new_state(backend, model, position, velocity)
         self._step = model.step_vector()
         self._material = np.asarray(model.material.constants(), dtype=np.float64)
@@ -29,6 +30,10 @@ class ParticleRun:
         """Take ``steps`` steps; the bodies' records of each (steps, bodies, ``layout.RECORD_FIELDS``), host
         float64 (empty where ``record`` is False)."""
         backend, state, dt = self.backend, self.state, self.model.dt
+        if backend.runtime() is not self._runtime:  # say so, not Taichi's "argument not found"
+            raise BackendUnavailableError(f"{backend.name}'s runtime was restarted after this run's arrays were made "
+                                          "(the grid kernels' Taichi backend calls ti.init when it starts): start it "
+                                          "before the particles, or run them on warp")
         if record and steps > self._capacity:
             self._capacity = steps
             table_rows = self.model.body_table().shape[0]

@@ -178,3 +178,37 @@ def test_warp_and_taichi_agree_on_a_collapsing_column():
     assert np.quantile(stress_difference, 0.99) < 5e-3 * np.abs(a["stress"]).max()
     moved = np.abs(a["position"] - position).max()
     assert moved > CELL  # far more than the difference
+
+
+def test_a_restarted_taichi_runtime_is_reported_not_a_crash(tmp_path):
+    """A second ``ti.init`` (the grid kernels' Taichi backend does one when it starts after the particles) frees the
+    particles' arrays: the run says so and what to do; a run made afterwards works. In a child process, so that the
+    restart touches no other test's Taichi state."""
+    import subprocess
+    import sys
+
+    script = """
+import taichi as ti
+from terrasim.particles.backends import get_particle_backend
+from terrasim.particles.material import SandMaterial
+from terrasim.particles.model import Lattice, ParticleModel, seed_box
+from terrasim.particles.simulation import ParticleRun
+backend = get_particle_backend("taichi", "cpu")
+lattice = Lattice.around((0.04, 0.04, 0.04), 0.01)
+model = ParticleModel(lattice, SandMaterial(young_modulus=1e6), speed_bound=1.0)
+make = lambda: ParticleRun(backend, model, seed_box(lattice.inner_low, lattice.inner_low + 0.04, 0.01))
+old = make()
+old.run(2)
+ti.init(arch=ti.cpu, default_fp=ti.f32)
+try:
+    old.run(2)
+except Exception as error:
+    print(type(error).__name__, error)
+fresh = make()
+fresh.run(2)
+print("fresh run", fresh.state.steps)
+"""
+    output = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=tmp_path,
+                            timeout=300, check=True).stdout
+    assert "BackendUnavailableError taichi's runtime was restarted after this run's arrays were made" in output
+    assert "fresh run 2" in output

@@ -61,6 +61,11 @@ class ParticleBackend(abc.ABC):
     def synchronize(self) -> None:
         """Wait for queued work (a no-op on the CPU)."""
 
+    def runtime(self) -> object:
+        """What the arrays made now live in; arrays made under another runtime are gone (only Taichi's changes:
+        a second ``ti.init`` frees every array of the first)."""
+        return None
+
     # --- the launches of one step (physics/transfer.py's steps 1-4) ----------------------------------------------
     def clear_grid(self, grid) -> None:
         """Zero the nodes' momentum and mass before a scatter."""

@@ -230,6 +230,9 @@ class TaichiParticles(ParticleBackend):
     def synchronize(self):
         ti.sync()
 
+    def runtime(self):
+        return ti.lang.impl.get_runtime().prog
+
     def scatter(self, particles, step, grid):
         self._k.scatter(particles.position, particles.velocity, particles.affine, particles.stress,
                         self._k.Step(*step), grid.momentum, grid.mass)
