@@ -3,7 +3,6 @@ the boundary off they fill it), the soil carries its load, and the rig's outputs
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from terrasim.errors import InputError
