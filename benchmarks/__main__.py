@@ -1,6 +1,6 @@
 """Run benchmark suites and print one table.
 
-Usage: python -m benchmarks [analytic ...] [--quick] [--out DIR]
+Usage: python -m benchmarks [analytic ...] [--quick] [--out DIR] [--schedule field=value,...]
 """
 
 from __future__ import annotations
@@ -28,27 +28,62 @@ SUITES = {
 }
 
 
+def _schedule_help() -> str:
+    """The schedule fields, what each controls and its defaults on the CPU and on CUDA, for ``--help``."""
+    from terrasim.kernels.schedule import TaichiSchedule, WarpSchedule, field_docs
+
+    lines = ["--schedule fields (field: CPU default / CUDA default; docs/performance.md says why):"]
+    for kind in (WarpSchedule, TaichiSchedule):
+        cpu, cuda = kind.default_for("cpu"), kind.default_for("cuda:0")
+        lines.append(f"  {kind.__name__}:")
+        for field, doc in field_docs(kind).items():
+            values = [_shown(getattr(schedule, field)) for schedule in (cpu, cuda)]
+            lines.append(f"    {field}: {' / '.join(values)}. {doc}")
+    return "\n".join(lines)
+
+
+def _shown(value) -> str:
+    if isinstance(value, tuple):
+        return "+".join(value) or "none"
+    return "none" if value is None else str(value).lower() if isinstance(value, bool) else str(value)
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
+    from terrasim.errors import InputError
+
+    parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0],
+                                     epilog=_schedule_help(), formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("suites", nargs="*", default=list(SUITES), choices=[[], *SUITES], help="suites to run")
     parser.add_argument("--quick", action="store_true", help="fewer repeats and smaller problems")
     parser.add_argument("--out", type=Path, help="also write results.csv and results.json here")
     parser.add_argument("--backends", default=None, help="comma-separated subset of numpy,warp,taichi")
     parser.add_argument("--devices", default=None, help="comma-separated devices, e.g. cpu or cuda:0 (Taichi holds one per"
                         " process)")
+    parser.add_argument("--schedule", default=None, help="field=value,... of the backends' schedules, each backend "
+                        "taking the fields its schedule has (a variant of the defaults; the fields are listed below)")
     args = parser.parse_args(argv)
     options = {}
     if args.backends:
         options["names"] = tuple(args.backends.split(","))
     if args.devices:
         options["devices"] = tuple(args.devices.split(","))
+    if args.schedule:
+        options["schedule"] = args.schedule
+        try:  # every field and value checked before any suite runs
+            from benchmarks.backends import schedules
+
+            schedules(args.schedule, options.get("names", ("numpy", "warp", "taichi")),
+                      options.get("devices", ("cpu", "cuda:0")))
+        except InputError as error:
+            print(f"python -m benchmarks: {error}", file=sys.stderr)
+            return 2
     rows = []
     for suite in args.suites or list(SUITES):
         module = importlib.import_module(SUITES[suite])
         accepted = {k: v for k, v in options.items() if k in module.run.__code__.co_varnames}
         rows += module.run(quick=args.quick, **accepted)
     print_table(rows)
-    meta = run_meta(rows)
+    meta = run_meta(rows, args.schedule)
     if meta["settings"]:  # a variant's table says what it is a variant of
         print("settings: " + " ".join(f"{name}={value}" for name, value in meta["settings"].items()))
     if args.out:
@@ -62,13 +97,13 @@ def main(argv=None) -> int:
     return 0
 
 
-# the environment variables that change what a kernel runs (TERRASIM_* knobs) or on how many threads
-SETTING_PREFIXES = ("TERRASIM_", "TI_", "WARP_")
+# the environment variables that change on how many threads a library runs its kernels
+SETTING_PREFIXES = ("TI_", "WARP_")
 
 
-def run_meta(rows: list[dict]) -> dict:
-    """What a run was measured on and under: Python, machine, devices, the installed backends' versions and every
-    setting that changes the kernels (a variant run's numbers are only comparable with its settings)."""
+def run_meta(rows: list[dict], schedule: str | None = None) -> dict:
+    """What a run was measured on and under: Python, machine, devices, the installed backends' versions, the
+    ``--schedule`` and the libraries' settings (a variant run's numbers are only comparable with its settings)."""
     from importlib import metadata
 
     versions = {}
@@ -77,10 +112,11 @@ def run_meta(rows: list[dict]) -> dict:
             versions[package] = metadata.version(package)
         except metadata.PackageNotFoundError:
             versions[package] = None
+    settings = {name: value for name, value in sorted(os.environ.items()) if name.startswith(SETTING_PREFIXES)}
+    if schedule:
+        settings = {"schedule": schedule, **settings}
     return {"python": sys.version.split()[0], "machine": platform.machine(), "processor": platform.processor(),
-            "devices": sorted({str(row.get("device")) for row in rows}), "versions": versions,
-            "settings": {name: value for name, value in sorted(os.environ.items())
-                         if name.startswith(SETTING_PREFIXES)}}
+            "devices": sorted({str(row.get("device")) for row in rows}), "versions": versions, "settings": settings}
 
 
 def print_table(rows: list[dict]) -> None:

@@ -15,8 +15,8 @@ from benchmarks.timing import median_time
 CLEARANCE_LIFTED = 0.005  # m, the rim's lowest point above the flat surface: no cell in contact
 
 
-def run(quick: bool = False, names=("warp", "taichi"), devices=("cpu", "cuda:0")) -> list[dict]:
-    from benchmarks.grid_kernels import _backends
+def run(quick: bool = False, names=("warp", "taichi"), devices=("cpu", "cuda:0"), schedule=None) -> list[dict]:
+    from benchmarks.backends import backends as _backends
     from terrasim.kernels.backends.base import reduction_start
     from terrasim.kernels.grid_wheel import flat_patch_wheel
     from terrasim.kernels.terrain import state_for_worlds
@@ -24,7 +24,7 @@ def run(quick: bool = False, names=("warp", "taichi"), devices=("cpu", "cuda:0")
 
     soil, wheel = load_soil("front"), load_vehicle().front_wheel
     rows = []
-    for backend in _backends([n for n in names if n != "numpy"], devices):
+    for backend in _backends([n for n in names if n != "numpy"], devices, schedule):
         gpu = str(backend.device).startswith("cuda")
         worlds, _ = sizes(gpu, quick)
         device_name = backend.device_name() if hasattr(backend, "device_name") else backend.device

@@ -1,4 +1,4 @@
-"""Fused split: Warp's fused pass as one launch and split by the contact guard (``SPLIT_FUSED``), side by side in one
+"""Fused split: Warp's fused pass as one launch and split by the contact guard (``split_fused``), side by side in one
 run, with the soil update alone and the device's copy bandwidth: the roofline's 4096 worlds (1024 on the CPU or with
 ``--quick``) driven and braked, and its dense terrain (``roofline.sizes``). The two ways alternate, three rounds
 each, so that a clock or thermal drift during the run falls on both; each round is the median of its repeats, and the
@@ -19,8 +19,11 @@ from benchmarks.timing import median_time
 ROUNDS = 3
 
 
-def run(quick: bool = False, devices=("cpu", "cuda:0")) -> list[dict]:
-    from benchmarks.grid_kernels import _backends
+def run(quick: bool = False, devices=("cpu", "cuda:0"), schedule=None) -> list[dict]:
+    import dataclasses
+
+    from benchmarks.backends import backends as _backends
+    from terrasim.kernels.registry import get_backend
     from terrasim.kernels.backends.base import reduction_start
     from terrasim.kernels.grid_wheel import flat_patch_wheel
     from terrasim.kernels.terrain import state_for_worlds
@@ -30,7 +33,7 @@ def run(quick: bool = False, devices=("cpu", "cuda:0")) -> list[dict]:
     cell = wheel.radius / CELLS_PER_RADIUS
     axle = wheel.radius - SINKAGE
     rows = []
-    for backend in _backends(("warp",), devices):
+    for backend in _backends(("warp",), devices, schedule):
         gpu = str(backend.device).startswith("cuda")
         bandwidth = _copy_bandwidth(backend, 1024 if gpu else 256)
         device_name = backend.device_name()
@@ -50,19 +53,17 @@ def run(quick: bool = False, devices=("cpu", "cuda:0")) -> list[dict]:
         for label, a, out in cases:
             cells = a.window_shape[0] * a.window_shape[1] * a.window_shape[2]
             sums = backend.from_numpy(reduction_start(a.window_shape[0]))
-            ways = {"fused, one pass": False, "fused, split": True}
+            ways = {way: get_backend("warp", backend.device, dataclasses.replace(backend.schedule, split_fused=split))
+                    for way, split in (("fused, one pass", "never"), ("fused, split", "always"))}
             times = {way: [] for way in ["soil update", *ways]}
             host = {way: [] for way in ways}
-            setting = backend.split_fused  # put back after the case: the default decides by the grids' size
             for _ in range(ROUNDS):
-                for way, split in ways.items():
-                    backend.split_fused = split
-                    times[way].append(median_time(lambda: backend.launch_fused(a, out, 2, sums), repeats=repeats,
+                for way, by in ways.items():
+                    times[way].append(median_time(lambda: by.launch_fused(a, out, 2, sums), repeats=repeats,
                                                   sync=backend.synchronize))
-                    host[way].append(_host_time(lambda: backend.launch_fused(a, out, 2, sums), backend, repeats))
+                    host[way].append(_host_time(lambda: by.launch_fused(a, out, 2, sums), backend, repeats))
                 times["soil update"].append(median_time(lambda: backend.leave_rut(a, out, 2), repeats=repeats,
                                                         sync=backend.synchronize))
-            backend.split_fused = setting
             for way, samples in times.items():
                 seconds = statistics.median(samples)
                 moved = BYTES["rut" if way == "soil update" else "fused"]

@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # One GPU session on the lent device machine (see README "GPU"): install the carried wheels, then run the part named
-# by $1 (tests [limit] [paths under the repo], bench [limit], roofline [limit] [backends] [tag], baseline DIR [limit]
-# [backends], no-fast-math [limit], walks, fused-split [limits], profile [limit], kernel-times TREE [SETTINGS...],
-# source [limit] [kernels], variants LIMIT SETTINGS..., recorded-launches [limit], contact-share [limit] [backends] or
-# extra [limits]) with its output under $OUT. Each step has its own time limit so a call returns its files.
+# by $1 (tests [limit] [paths under the repo], bench [limit], roofline [limit] [backends] [tag] [schedule], baseline
+# DIR [limit] [backends], no-fast-math [limit], walks, fused-split [limits], profile [limit], kernel-times TREE
+# [SETTINGS...], source [limit] [kernels], variants LIMIT SCHEDULES..., recorded-launches [limit], contact-share
+# [limit] [backends] or extra [limits]) with its output under $OUT. Each step has its own time limit so a call
+# returns its files. A variant is a schedule, ``field=value,...`` (``python -m benchmarks --help`` lists the fields).
 # The wheels (the machine has no package registry): the workspace tool `gpu-wheels taichi==1.7.4 warp-lang==1.20.1 dill
 # colorama rich markdown-it-py mdurl pygments trimesh opencv-python-headless pydantic pydantic-core annotated-types
 # typing-inspection typing-extensions pytest-timeout` here, then one call a folder, back to back, each carrying its
@@ -62,62 +63,61 @@ for m in ('cv2', 'pydantic', 'scipy', 'pandas', 'pyarrow', 'matplotlib', 'trimes
     done ;;
   roofline)
     # this tree's roofline alone, one summary line per row in roofline[_TAG].txt (to set beside baselines in one
-    # call); $3: the backends (default "warp taichi"), $4: a tag for the file (a variant run under TERRASIM_* settings)
+    # call); $3: the backends (default "warp taichi"), $4: a tag for the file, $5: its schedule (a variant)
     export PYTHONPATH=/tmp/site:$R
     tag=${4:+_$4}
     for backend in ${3:-warp taichi}; do
       timeout "${2:-100}" python3 -m benchmarks roofline --devices cuda:0 --backends $backend --out "$OUT/r/$backend" \
-        > /dev/null 2>&1
+        ${5:+--schedule "$5"} > /dev/null 2>&1
     done
     (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$OUT"/r/*) > "$OUT/roofline$tag.txt" 2>&1
     rm -rf "$OUT/r"; grep -v "one wheel |\|device copy" "$OUT/roofline$tag.txt" ;;
   baseline)
-    # $2: a source tree of an older commit (git archive COMMIT | tar -x -C DIR), its roofline beside this one's,
-    # one summary line per row in baseline_DIR.txt; this tree's benchmarks drive the older package, so both runs have
-    # the same rows; $4: the backends (default "warp taichi")
-    name=$(basename "$2"); B=/tmp/site_$name
+    # $2: a source tree of an older commit (git archive COMMIT | tar -x -C DIR), its roofline beside this one's in
+    # one call, one summary line per row in baseline_DIR.txt: each tree's own benchmarks drive its own package (the
+    # older tree's from its folder, its package installed in /tmp/site_DIR), backend by backend, the older first;
+    # the roofline's rows keep their names across trees; $3: each run's limit, $4: the backends ("warp taichi")
+    name=$(basename "$2"); B=/tmp/site_$name; T=$(cd "$R/$2" && pwd)
     ls $B >/dev/null 2>&1 || python3 -m pip install -q --no-index --no-deps --no-build-isolation --target $B \
-      "$R/$2" > /dev/null 2>&1
+      "$T" > /dev/null 2>&1
     for backend in ${4:-warp taichi}; do
-      PYTHONPATH=$B:/tmp/site:$R timeout "${3:-150}" python3 -m benchmarks roofline --devices cuda:0 \
-        --backends $backend --out "$OUT/b/${name}_$backend" > /dev/null 2>&1
+      (cd "$T" && PYTHONPATH=$B:/tmp/site:$T timeout "${3:-150}" python3 -m benchmarks roofline --devices cuda:0 \
+        --backends $backend --out "$OUT/b/${name}_$backend" > /dev/null 2>&1)
+      (cd "$R" && PYTHONPATH=/tmp/site:$R timeout "${3:-150}" python3 -m benchmarks roofline --devices cuda:0 \
+        --backends $backend --out "$OUT/b/this_$backend" > /dev/null 2>&1)
     done
-    (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$OUT"/b/*) > "$OUT/baseline_$name.txt" 2>&1
+    (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$OUT"/b/${name}_* "$OUT"/b/this_*) \
+      > "$OUT/baseline_$name.txt" 2>&1
     rm -rf "$OUT/b"; grep -v "one wheel |\|device copy" "$OUT/baseline_$name.txt" ;;
   no-fast-math)
     # the Warp roofline without CUDA's fast intrinsics, to show what they bring (same machine, same call)
     export PYTHONPATH=/tmp/site:$R
-    TERRASIM_WARP_FAST_MATH=0 timeout "${2:-150}" python3 -m benchmarks roofline --devices cuda:0 --backends warp \
+    timeout "${2:-150}" python3 -m benchmarks roofline --devices cuda:0 --backends warp --schedule fast_math=false \
       --out "$OUT/no_fast_math" > "$OUT/no_fast_math.txt" 2>&1; tail -14 "$OUT/no_fast_math.txt" ;;
   walks)
     # the walks of a window beside the defaults, in one call: Warp's walks for the stress and fused kernels
-    # (TERRASIM_WARP_STRIP_CONTACT / _FUSED: 0 = whole rows, 1 = columns, -1 = the band walk, n = strips), register
-    # caps (TERRASIM_WARP_MAX_REGISTERS_*, 0 = the compiler's choice), Taichi's lanes per row (TERRASIM_TAICHI_LANES_*),
-    # then 64 multisection candidates (TERRASIM_SECTION_*) for the single solve; one summary line per row in
-    # walks.txt, written as each variant ends
+    # (walk_contact / walk_fused: rows, columns or band), register caps (max_registers_*, none = the compiler's
+    # choice), Taichi's lanes per row (lanes_*), then 64 multisection candidates (section_*) for the single solve;
+    # one summary line per row in walks.txt, written as each variant ends
     export PYTHONPATH=/tmp/site:$R
     summary() { (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$1") >> "$OUT/walks.txt" 2>&1; rm -rf "$1"; }
-    for pair in "1 -1" "1 0" "-1 -1" "1 8" "0 0"; do
-      set -- $pair
-      TERRASIM_WARP_STRIP_CONTACT=$1 TERRASIM_WARP_STRIP_FUSED=$2 timeout 100 python3 -m benchmarks roofline \
-        --devices cuda:0 --backends warp --out "$OUT/strip_$1_$2" > /dev/null 2>&1; summary "$OUT/strip_$1_$2"
+    variant() {  # $1: a folder name, $2: the backends, $3: the schedule
+      timeout 100 python3 -m benchmarks roofline --devices cuda:0 --backends "$2" --schedule "$3" --out "$OUT/$1" \
+        > /dev/null 2>&1; summary "$OUT/$1"
+    }
+    for pair in "columns band" "columns rows" "band band" "rows rows"; do
+      set -- $pair; variant "walk_$1_$2" warp "walk_contact=$1,walk_fused=$2"
     done
-    # register caps (contact, fused, soil update; 0 = ptxas's choice, the defaults are 128, 128 and ptxas's 72): the
-    # compiler's own, the soil update at 64 (8 blocks an SM instead of 7), the two reductions at 96 (5 blocks, spills)
-    for triple in "0 0 0" "128 128 64" "96 96 0"; do
+    # register caps (contact, fused, soil update; the defaults are 128, 128 and 72): the compiler's own, the soil
+    # update at 64 (8 blocks an SM instead of 7), the two reductions at 96 (5 blocks, spills)
+    for triple in "none none none" "128 128 64" "96 96 none"; do
       set -- $triple
-      TERRASIM_WARP_MAX_REGISTERS_CONTACT=$1 TERRASIM_WARP_MAX_REGISTERS_FUSED=$2 TERRASIM_WARP_MAX_REGISTERS_RUT=$3 \
-        timeout 100 python3 -m benchmarks roofline --devices cuda:0 --backends warp --out "$OUT/registers_$1_$2_$3" \
-        > /dev/null 2>&1
-      summary "$OUT/registers_$1_$2_$3"
+      variant "registers_$1_$2_$3" warp "max_registers_contact=$1,max_registers_fused=$2,max_registers_rut=$3"
     done
     for pair in "1 8" "1 1" "8 8" "1 32"; do
-      set -- $pair
-      TERRASIM_TAICHI_LANES_CONTACT=$1 TERRASIM_TAICHI_LANES_FUSED=$2 timeout 100 python3 -m benchmarks roofline \
-        --devices cuda:0 --backends taichi --out "$OUT/lanes_$1_$2" > /dev/null 2>&1; summary "$OUT/lanes_$1_$2"
+      set -- $pair; variant "lanes_$1_$2" taichi "lanes_contact=$1,lanes_fused=$2"
     done
-    TERRASIM_SECTION_CANDIDATES=64 TERRASIM_SECTION_CELLS=262144 timeout 100 python3 -m benchmarks roofline \
-      --devices cuda:0 --backends warp,taichi --out "$OUT/section64" > /dev/null 2>&1; summary "$OUT/section64"
+    variant section64 warp,taichi "section_candidates=64,section_cells=262144"
     grep -v "one wheel |\|device copy" "$OUT/walks.txt" ;;
   profile)
     # Nsight Compute on the cell kernels' second launches: speed of light, occupancy, launch, compute, warp-stall and
@@ -137,21 +137,24 @@ for m in ('cv2', 'pydantic', 'scipy', 'pandas', 'pyarrow', 'matplotlib', 'trimes
     done ;;
   kernel-times)
     # Nsight Compute's duration (locked clocks) and instructions of each Warp cell kernel (``benchmarks.kernel_times``),
-    # for the tree in $2 ("." this one, else a folder of an older commit: git archive COMMIT | tar -x -C DIR) under
-    # each of the TERRASIM_* settings in $3... ("" = the defaults): steadier than wall times for comparing changes
-    name=$(basename "$2"); B=/tmp/site
+    # for the tree in $2 ("." this one, else a folder of an older commit: git archive COMMIT | tar -x -C DIR), each
+    # tree's own ``kernel_probe`` driving its own package, under each of $3... ("" = the defaults): this tree takes a
+    # schedule (field=value,...), an older tree of TERRASIM_* environment settings those; steadier than wall times
+    name=$(basename "$2"); B=/tmp/site; T=$R
     if [ "$2" != "." ]; then
-      B=/tmp/site_$name
+      B=/tmp/site_$name; T=$(cd "$R/$2" && pwd)
       ls $B >/dev/null 2>&1 || python3 -m pip install -q --no-index --no-deps --no-build-isolation --target $B \
-        "$R/$2" > /dev/null 2>&1
+        "$T" > /dev/null 2>&1
     fi
     metrics=gpu__time_duration.sum,smsp__inst_executed.sum,sm__warps_active.avg.pct_of_peak_sustained_active
     tree=$2; shift 2; [ $# -eq 0 ] && set -- ""
     for settings in "$@"; do
       echo "## $tree ${settings:-defaults}" | tee -a "$OUT/kernel_times.txt"
-      env $settings PYTHONPATH=$B:/tmp/site:$R timeout 150 /usr/local/cuda/bin/ncu --csv \
+      environment=""; schedule=""
+      if [ "$tree" = "." ]; then schedule=$settings; else environment=$settings; fi
+      (cd "$T" && env $environment PYTHONPATH=$B:/tmp/site:$T timeout 150 /usr/local/cuda/bin/ncu --csv \
         --metrics $metrics,launch__registers_per_thread -k regex:"contact|rut|boxed|fused" \
-        python3 -m benchmarks.kernel_probe warp cuda:0 4096 > "$OUT/ncu.csv" 2> "$OUT/ncu.err"
+        python3 -m benchmarks.kernel_probe warp cuda:0 4096 $schedule > "$OUT/ncu.csv" 2> "$OUT/ncu.err")
       (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.kernel_times "$OUT/ncu.csv") | tee -a "$OUT/kernel_times.txt"
     done
     rm -f "$OUT/ncu.csv" ;;
@@ -162,9 +165,10 @@ for m in ('cv2', 'pydantic', 'scipy', 'pandas', 'pyarrow', 'matplotlib', 'trimes
     # source.tgz`` sums them by how often a warp runs each instruction
     export PYTHONPATH=/tmp/site:$R
     for kernel in ${3:-fused contact rut}; do
-      TERRASIM_WARP_LINEINFO=1 timeout "${2:-100}" /usr/local/cuda/bin/ncu --section SourceCounters \
+      timeout "${2:-100}" /usr/local/cuda/bin/ncu --section SourceCounters \
         --section LaunchStats --import-source yes -k regex:"${kernel}_kernel" --launch-skip 1 --launch-count 1 \
-        -f -o "$OUT/src_$kernel" python3 -m benchmarks.kernel_probe warp cuda:0 4096 > "$OUT/ncu_src_$kernel.txt" 2>&1
+        -f -o "$OUT/src_$kernel" python3 -m benchmarks.kernel_probe warp cuda:0 4096 lineinfo=true \
+        > "$OUT/ncu_src_$kernel.txt" 2>&1
       /usr/local/cuda/bin/ncu -i "$OUT/src_$kernel.ncu-rep" --page source --csv --print-source sass \
         > "$OUT/src_${kernel}_sass.csv" 2> "$OUT/src_${kernel}_sass.err"
       /usr/local/cuda/bin/ncu -i "$OUT/src_$kernel.ncu-rep" --page source --csv --print-source cuda \
@@ -176,19 +180,19 @@ for m in ('cv2', 'pydantic', 'scipy', 'pandas', 'pyarrow', 'matplotlib', 'trimes
     # one file back (a call returns a handful): the CSVs, the ncu logs and the CUDA sources
     (cd "$OUT" && tar czf source.tgz src_*.csv ncu_src_*.txt cu && rm -rf src_* ncu_src_* cu) ;;
   variants)
-    # this tree's Warp roofline under each of $3...: a quoted list of TERRASIM_* settings ("" = the defaults), one
-    # summary line per row in variants.txt, each block headed by its settings, written as each variant ends
+    # this tree's Warp roofline under each of $3...: a schedule, field=value,... ("" = the defaults), one summary
+    # line per row in variants.txt, each block headed by its schedule, written as each variant ends
     export PYTHONPATH=/tmp/site:$R
     limit=${2:-60}; shift; [ $# -ge 1 ] && shift
     for settings in "$@"; do
       echo "## variant: ${settings:-defaults}" >> "$OUT/variants.txt"
-      env $settings timeout "$limit" python3 -m benchmarks roofline --devices cuda:0 --backends warp \
-        --out "$OUT/v" > /dev/null 2>&1
+      timeout "$limit" python3 -m benchmarks roofline --devices cuda:0 --backends warp \
+        ${settings:+--schedule "$settings"} --out "$OUT/v" > /dev/null 2>&1
       (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$OUT/v") >> "$OUT/variants.txt" 2>&1; rm -rf "$OUT/v"
     done
     grep -v "one wheel |\|device copy" "$OUT/variants.txt" ;;
   fused-split)
-    # Warp's fused pass as one launch and split (SPLIT_FUSED), side by side, then the contact guard's tests (the
+    # Warp's fused pass as one launch and split (split_fused), side by side, then the contact guard's tests (the
     # split's among them) on CUDA; $2, $3: their limits
     export PYTHONPATH=/tmp/site:$R
     timeout "${2:-200}" python3 -m benchmarks fused-split --devices cuda:0 --out "$OUT/fused_split" \

@@ -9,33 +9,20 @@ from __future__ import annotations
 import numpy as np
 
 from benchmarks.roofline import CELLS_PER_RADIUS, KAPPA_DRIVEN, SINKAGE
+from benchmarks.backends import backends as _backends
 from benchmarks.timing import median_time
 
 BYTES_PER_CELL_CONTACT = 4 * 6  # reads: height_initial, soil_index, height, sinkage_max, sinkage_slip (+ table hits)
 
 
-def _backends(names, devices):
-    from terrasim.errors import BackendUnavailableError
-    from terrasim.kernels.registry import get_backend
-
-    for name in names:
-        for device in devices:
-            if name == "numpy" and device != "cpu":
-                continue
-            try:
-                yield get_backend(name, device)
-            except BackendUnavailableError as error:
-                print(f"skip {name} on {device}: {error}")
-
-
-def run(quick: bool = False, names=("numpy", "warp", "taichi"), devices=("cpu", "cuda:0")) -> list[dict]:
+def run(quick: bool = False, names=("numpy", "warp", "taichi"), devices=("cpu", "cuda:0"), schedule=None) -> list[dict]:
     from terrasim.kernels.grid_wheel import flat_patch_wheel
     from terrasim.scene import load_soil, load_vehicle
 
     soil, wheel = load_soil("front"), load_vehicle().front_wheel
     rows = []
     world_counts = (1, 16) if quick else (1, 64, 1024)
-    for backend in _backends(names, devices):
+    for backend in _backends(names, devices, schedule):
         patch = flat_patch_wheel(backend, soil, wheel, wheel.radius / CELLS_PER_RADIUS)
         cells_per_world = patch.window_cells[0] * patch.window_cells[1]
         for worlds in world_counts:

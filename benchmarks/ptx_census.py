@@ -134,20 +134,15 @@ def assemble(ptxas: str, ptx_file: Path) -> dict:
             "SASS instructions (static)": _text_size(cubin.read_bytes()) // 16}
 
 
-def run(quick: bool = False) -> list[dict]:
+def run(quick: bool = False, schedule=None) -> list[dict]:
+    """The kernels a CUDA backend builds under its default schedule with ``schedule``'s fields (``field=value,...``)."""
     import warp as wp
 
+    from benchmarks.backends import schedules
     from terrasim.kernels.backends import warp_backend
-    from terrasim.kernels.registry import get_backend
 
     wp.init()
-    backend = get_backend("warp", "cpu")
-    strips = backend.strips
-    try:  # the same kernels a CUDA backend builds (fast math on, CUDA's walks)
-        backend.strips = {"contact": warp_backend.STRIP_CONTACT, "fused": warp_backend.STRIP_FUSED}
-        kernels = backend.kernels(2)
-    finally:
-        backend.strips = strips
+    kernels = warp_backend.cell_kernels(schedules(schedule, ["warp"], ["cuda:0"])["warp", "cuda:0"], 2)
     ptxas = _ptxas()
     if ptxas is None:
         print('no ptxas here: registers and SASS sizes need it (pip install "terrasim[ptxas]")')

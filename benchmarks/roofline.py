@@ -85,8 +85,8 @@ def _arguments_for_tiles(wheel_model, axle, kappa, tiles):
                            window_shape=(worlds, ny, nx))
 
 
-def run(quick: bool = False, names=("numpy", "warp", "taichi"), devices=("cpu", "cuda:0")) -> list[dict]:
-    from benchmarks.grid_kernels import _backends
+def run(quick: bool = False, names=("numpy", "warp", "taichi"), devices=("cpu", "cuda:0"), schedule=None) -> list[dict]:
+    from benchmarks.backends import backends as _backends
     from terrasim.kernels.backends.base import reduction_start
     from terrasim.kernels.grid_wheel import flat_patch_wheel
     from terrasim.kernels.terrain import state_for_worlds
@@ -96,7 +96,7 @@ def run(quick: bool = False, names=("numpy", "warp", "taichi"), devices=("cpu", 
     cell = wheel.radius / CELLS_PER_RADIUS
     axle, kappa = wheel.radius - SINKAGE, KAPPA_DRIVEN
     rows = []
-    for backend in _backends(names, devices):
+    for backend in _backends(names, devices, schedule):
         gpu = str(backend.device).startswith("cuda")
         bandwidth = _copy_bandwidth(backend, 1024 if gpu else 256)
         device_name = backend.device_name() if hasattr(backend, "device_name") else backend.device

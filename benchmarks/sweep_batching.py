@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from benchmarks.grid_kernels import _backends
+from benchmarks.backends import backends as _backends
 from benchmarks.roofline import CELLS_PER_RADIUS
 
 

@@ -1,8 +1,9 @@
-"""One place that picks a backend and device: ``get_backend("warp", "cuda:0")``. Never a silent fallback.
+"""One place that picks a backend, device and schedule: ``get_backend("warp", "cuda:0")``. Never a silent fallback.
 
-Backends are built once per (name, device) and cached, so Warp code generation and Taichi's process-global runtime
-are set up once; their libraries start inside ``start_up_output.quiet_start`` (their banners hidden unless the entry
-point shows them).
+Backends are built once per (name, device, schedule) and cached, so Warp code generation and Taichi's process-global
+runtime are set up once; their libraries start inside ``start_up_output.quiet_start`` (their banners hidden unless the
+entry point shows them). A schedule (``terrasim.kernels.schedule``) is how the kernels run on the device, by default
+the measured one for it.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import functools
 import importlib
 
 from terrasim.errors import BackendUnavailableError, InputError
+from terrasim.kernels.schedule import SCHEDULES
 from terrasim.kernels.start_up_output import quiet_start
 
 BACKENDS = {
@@ -72,26 +74,35 @@ def devices_here(count: int) -> str:
 
 
 @functools.cache
-def _cached(name: str, device: str):
+def _cached(name: str, device: str, schedule):
     module_name, class_name = BACKENDS[name]
     with quiet_start():  # the library's banner and driver notices (start_up_output says which)
         try:
             module = importlib.import_module(module_name)
         except ImportError as error:
             raise BackendUnavailableError(f"backend {name!r} is not installed: {error}") from error
-        return getattr(module, class_name)(device)
+        return getattr(module, class_name)(device, schedule)
 
 
-def get_backend(name: str = DEFAULT_BACKEND, device: str = DEFAULT_DEVICE):
-    """The backend ``name`` (numpy, warp, taichi) on ``device`` (cpu, cuda, cuda:N).
+def get_backend(name: str = DEFAULT_BACKEND, device: str = DEFAULT_DEVICE, schedule=None):
+    """The backend ``name`` (numpy, warp, taichi) on ``device`` (cpu, cuda, cuda:N) under ``schedule`` (its
+    ``schedule.SCHEDULES`` kind; None: ``default_for(device)``).
 
-    A device this machine does not have is an ``InputError`` (``check_device``), raised before anything is built;
-    a backend that is not installed, or that cannot use a device the machine has (Taichi falling back to the CPU),
-    is a ``BackendUnavailableError``: a failure of the install, not of the input."""
-    return _cached((name or DEFAULT_BACKEND).lower(), check_device(name, device))
+    A device this machine does not have, or a schedule of another kind or one the device cannot run, is an
+    ``InputError`` raised before anything is built; a backend that is not installed, or that cannot use a device the
+    machine has (Taichi falling back to the CPU), is a ``BackendUnavailableError``: a failure of the install, not of
+    the input."""
+    name = (name or DEFAULT_BACKEND).lower()
+    device = check_device(name, device)
+    kind = SCHEDULES[name]
+    schedule = kind.default_for(device) if schedule is None else schedule
+    if type(schedule) is not kind:
+        raise InputError("schedule", schedule, f"a {kind.__name__} (the {name} backend's)")
+    schedule.check_device(device)
+    return _cached(name, device, schedule)
 
 
-def parse_backend(text: str):
-    """``warp``, ``warp-cpu``, ``warp-cuda``, ``taichi-cuda:0``, ``numpy`` -> backend."""
+def parse_backend(text: str, schedule=None):
+    """``warp``, ``warp-cpu``, ``warp-cuda``, ``taichi-cuda:0``, ``numpy`` -> backend (under ``schedule``)."""
     name, _, device = str(text).partition("-")
-    return get_backend(name, device or DEFAULT_DEVICE)
+    return get_backend(name, device or DEFAULT_DEVICE, schedule)

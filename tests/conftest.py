@@ -63,6 +63,15 @@ def backend(request):
     return parse_backend(request.param)
 
 
+def with_schedule(backend, **changes):
+    """The same backend (name and device) under its schedule with ``changes``: a test's variant of a kernel."""
+    import dataclasses
+
+    from terrasim.kernels.registry import get_backend
+
+    return get_backend(backend.name, backend.device, dataclasses.replace(backend.schedule, **changes))
+
+
 def float_tolerance(backend) -> float:
     """Relative tolerance of one backend's arithmetic: float64 NumPy vs float32 Warp/Taichi."""
     import numpy as np

@@ -45,20 +45,32 @@ def test_kernel_times_takes_each_kernels_last_launch():
     assert table["boxed_kernel"]["microseconds"] == 500.0 and table["boxed_kernel"]["registers"] == 123.0
 
 
-def test_run_meta_records_the_kernel_settings_and_backend_versions(monkeypatch):
-    """A variant run (``TERRASIM_TAICHI_FAST_MATH=none``, ``TI_CPU_MAX_NUM_THREADS=1``...) is only comparable with its
+def test_run_meta_records_the_schedule_settings_and_backend_versions(monkeypatch):
+    """A variant run (``--schedule fast_math=none``, ``TI_CPU_MAX_NUM_THREADS=1``...) is only comparable with its
     settings: results.json keeps them, and the installed backends' versions, beside the devices."""
     from importlib import metadata
 
-    monkeypatch.setenv("TERRASIM_TAICHI_FAST_MATH", "none")
     monkeypatch.setenv("TI_CPU_MAX_NUM_THREADS", "1")
     monkeypatch.setenv("UNRELATED_SETTING", "x")
-    meta = _tool("__main__").run_meta([{"device": "warp cuda:0"}, {"device": "taichi cuda"}])
-    assert meta["settings"]["TERRASIM_TAICHI_FAST_MATH"] == "none"
-    assert meta["settings"]["TI_CPU_MAX_NUM_THREADS"] == "1"
-    assert "UNRELATED_SETTING" not in meta["settings"]
+    meta = _tool("__main__").run_meta([{"device": "warp cuda:0"}, {"device": "taichi cuda"}], "fast_math=none")
+    assert meta["settings"] == {"schedule": "fast_math=none", "TI_CPU_MAX_NUM_THREADS": "1"}
     assert meta["devices"] == ["taichi cuda", "warp cuda:0"]
     assert meta["versions"]["warp-lang"] == metadata.version("warp-lang")
+
+
+def test_schedule_option_reaches_each_backend_and_names_a_bad_field(capsys, monkeypatch):
+    """``--schedule`` gives each backend the fields its schedule has (a field of one backend's leaves the other's
+    defaults); a field none has, or a value out of range, stops the run before any suite, exit 2, naming it."""
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1]))  # the checkout's benchmarks package
+    main = _tool("__main__")
+    chosen = _tool("backends").schedules("lanes_fused=4,split_fused=never", ["warp", "taichi"], ["cuda:0"])
+    assert chosen["warp", "cuda:0"].split_fused == "never" and chosen["taichi", "cuda:0"].lanes_fused == 4
+    assert chosen["taichi", "cuda:0"].section_candidates == chosen["warp", "cuda:0"].section_candidates == 16
+    assert main.main(["roofline", "--backends", "warp", "--schedule", "lanes=4"]) == 2
+    assert "--schedule = 'lanes': accepted a field of WarpSchedule: block_dim_contact" in capsys.readouterr().err
+    assert main.main(["roofline", "--backends", "warp", "--devices", "cuda:0", "--schedule",
+                      "block_dim_split=48"]) == 2
+    assert "block_dim_split = 48: accepted 1 (the CPU) or a whole number of warps" in capsys.readouterr().err
 
 
 def test_summary_heads_each_folder_with_its_settings(tmp_path):
@@ -67,8 +79,8 @@ def test_summary_heads_each_folder_with_its_settings(tmp_path):
     folder = tmp_path / "libdevice"
     folder.mkdir()
     row = {"case": "soil update, 4096 worlds", "backend": "taichi", "seconds": 6.9e-4, "cells_per_second": 2.26e10}
-    (folder / "results.json").write_text(json.dumps({"meta": {"settings": {"TERRASIM_TAICHI_FAST_MATH": "none"}},
+    (folder / "results.json").write_text(json.dumps({"meta": {"settings": {"schedule": "fast_math=none"}},
                                                      "rows": [row]}))
     summary = _tool("summarise").lines(folder)
-    assert summary[0] == "== libdevice TERRASIM_TAICHI_FAST_MATH=none"
+    assert summary[0] == "== libdevice schedule=fast_math=none"
     assert summary[1].startswith("soil update, 4096 worlds | taichi | 0.00069 | 2.26e+10")

@@ -14,7 +14,7 @@ from terrasim.kernels.backends.numpy_backend import NumpyBackend
 from terrasim.kernels.grid_wheel import flat_patch_wheel
 from terrasim.kernels.terrain import state_for_worlds
 
-from .conftest import float_tolerance
+from .conftest import float_tolerance, with_schedule
 
 SINKAGES = (0.004, 0.017, 0.04)  # light, the paper's load, deep [m]
 KAPPAS = (0.6, 1.0, 1.4)  # driving 40 %, rolling, braking -29 %
@@ -77,31 +77,28 @@ def test_guarded_resultants_match_the_reference(backend, front_soil, paper_wheel
         assert np.allclose(have[:, sums], want[:, sums], rtol=0.0, atol=50 * float_tolerance(backend) * scale)
 
 
-# Warp: strips of whole rows (0), of 1, 3 and 8 columns; Taichi: 1, 2, 3 and 8 lanes per row. 3 and 8 leave a
-# shorter last strip, or lanes with fewer cells, on these windows.
-WALKS = {"warp": (0, 1, 3, 8, -1), "taichi": (1, 2, 3, 8)}
+# Warp: whole rows, columns, the band first; Taichi: 1, 2, 3 and 8 lanes per row (3 and 8 leave lanes with fewer
+# cells on these windows).
+WALKS = {"warp": ("rows", "columns", "band"), "taichi": (1, 2, 3, 8)}
 
 
-def _set_walk(backend, monkeypatch, walk: int) -> None:
-    """Both kernels of ``backend`` walk the window the ``walk``-th way: Warp's strips of columns (``STRIP_*``), or
-    Taichi's interleaved lanes per row (``LANES_*``; forced here, the CPU otherwise runs one lane per row)."""
-    if hasattr(backend, "strips"):
-        backend.strips = {"contact": walk, "fused": walk}
-    else:
-        monkeypatch.setattr(backend, "_lanes", lambda a, fewest: walk)
+def _walking(backend, walk):
+    """``backend`` with both kernels walking the window the ``walk`` way: Warp's ``walk_contact`` / ``walk_fused``, or
+    Taichi's interleaved lanes per row (``lanes_*``, not spread further on CUDA)."""
+    if backend.name == "warp":
+        return with_schedule(backend, walk_contact=walk, walk_fused=walk)
+    return with_schedule(backend, lanes_contact=walk, lanes_fused=walk, spread_threads=0)
 
 
-def test_every_walk_of_the_window_gives_the_same_resultants_and_rut(backend, front_soil, paper_wheel, monkeypatch):
-    """A window is walked several ways: Warp's blocks in strips of columns, each strip row by row (``STRIP_CONTACT``,
-    ``STRIP_FUSED``), Taichi's threads as interleaved lanes of a row (``LANES_CONTACT``, ``LANES_FUSED``); whole rows
-    on the CPU, per kernel on CUDA. Every walk must visit each cell once: the stress evaluation and the fused pass
-    match the float64 reference, and only the order of the float32 sums may differ between walks, so the maxima and
-    the soil update must not move a bit."""
-    if not (hasattr(backend, "strips") or hasattr(backend, "lanes")):
+def test_every_walk_of_the_window_gives_the_same_resultants_and_rut(backend, front_soil, paper_wheel):
+    """A window is walked several ways: Warp's blocks by rows, by columns or the band in contact first
+    (``walk_contact``, ``walk_fused``), Taichi's threads as interleaved lanes of a row (``lanes_contact``,
+    ``lanes_fused``); whole rows on the CPU, per kernel on CUDA. Every walk must visit each cell once: the stress
+    evaluation and the fused pass match the float64 reference, and only the order of the float32 sums may differ
+    between walks, so the maxima and the soil update must not move a bit."""
+    if backend.name not in WALKS:
         pytest.skip("the NumPy reference evaluates every cell at once")
     reference = NumpyBackend()
-    if hasattr(backend, "strips"):
-        monkeypatch.setattr(backend, "strips", dict(backend.strips))  # put back after the test
     for (_, want_arguments), (probe, a) in zip(_cases(front_soil, paper_wheel, reference, True),
                                                _cases(front_soil, paper_wheel, backend, True)):
         want = reference.contact(want_arguments, 2)
@@ -109,10 +106,10 @@ def test_every_walk_of_the_window_gives_the_same_resultants_and_rut(backend, fro
         tolerance = 50 * float_tolerance(backend) * scale
         walks = []
         for walk in WALKS[backend.name]:
-            _set_walk(backend, monkeypatch, walk)
-            stress = backend.contact(a, 2)
+            walking = _walking(backend, walk)
+            stress = walking.contact(a, 2)
             out = a.with_state(state_for_worlds(backend, probe.state, 1))
-            fused = backend.contact_and_leave_rut(a, out, 2)
+            fused = walking.contact_and_leave_rut(a, out, 2)
             for have in (stress, fused):
                 assert np.allclose(have[:, :L.SUM_COUNT], want[:, :L.SUM_COUNT], rtol=0.0, atol=tolerance), walk
             walks.append((stress[:, L.SUM_COUNT:], fused[:, L.SUM_COUNT:], [backend.to_numpy(x) for x in (
@@ -124,40 +121,17 @@ def test_every_walk_of_the_window_gives_the_same_resultants_and_rut(backend, fro
                 assert np.array_equal(by_first, by_other), walk
 
 
-def test_warp_prefetch_changes_no_bit(backend, front_soil, paper_wheel, monkeypatch):
-    """Warp's soil update and fused pass may issue the next cell's loads before a cell's work and stores
-    (``PREFETCH_RUT`` / ``_FUSED``): only the order of the loads moves, so the resultants and the rut keep every
-    bit."""
-    if not hasattr(backend, "prefetch"):
-        pytest.skip("only Warp's shells prefetch")
-    monkeypatch.setattr(backend, "prefetch", dict(backend.prefetch))  # put back after the test
-    for probe, a in _cases(front_soil, paper_wheel, backend, True):
-        runs = []
-        for on in (False, True):
-            backend.prefetch = {"rut": on, "fused": on}
-            out = a.with_state(state_for_worlds(backend, probe.state, 1))
-            fused = backend.contact_and_leave_rut(a, out, 2)
-            rut = a.with_state(state_for_worlds(backend, probe.state, 1))
-            backend.leave_rut(a, rut, 2)
-            runs.append([fused] + [backend.to_numpy(x) for state in (out, rut) for x in (
-                state.height, state.sinkage_max, state.pressure_max, state.recovery, state.displaced)])
-        for without, with_prefetch in zip(*runs):
-            assert np.array_equal(without, with_prefetch)
-
-
-def test_warp_soil_update_share_changes_no_bit(backend, front_soil, paper_wheel, monkeypatch):
-    """Warp's soil update hands each block a share of a window's cells (``CELLS_PER_BLOCK_RUT``) and reduces
+def test_warp_soil_update_share_changes_no_bit(backend, front_soil, paper_wheel):
+    """Warp's soil update hands each block a share of a window's cells (``cells_per_block_rut``) and reduces
     nothing: shares of one cell a thread, the default and a whole window a block leave the same rut, bit for bit."""
-    if not hasattr(backend, "prefetch"):
+    if backend.name != "warp":
         pytest.skip("only Warp's shells take the share as a setting")
-    from terrasim.kernels.backends import warp_backend
-
     for probe, a in _cases(front_soil, paper_wheel, backend, True):
         ruts = []
-        for share in (backend.block_dims["rut"], warp_backend.CELLS_PER_BLOCK_RUT, a.window_shape[1] * a.window_shape[2]):
-            monkeypatch.setattr(warp_backend, "CELLS_PER_BLOCK_RUT", share)
+        for share in (backend.schedule.block_dim_rut, backend.schedule.cells_per_block_rut,
+                      a.window_shape[1] * a.window_shape[2]):
             rut = a.with_state(state_for_worlds(backend, probe.state, 1))
-            backend.leave_rut(a, rut, 2)
+            with_schedule(backend, cells_per_block_rut=share).leave_rut(a, rut, 2)
             ruts.append(rut)
         for rut in ruts[1:]:
             for field in ("height", "sinkage_max", "pressure_max", "recovery", "displaced"):
@@ -175,19 +149,17 @@ def _batch(soil, wheel, backend, rutted: bool):
     return probe, state, probe._arguments(state, probe._wheel_table(wheel.radius - sinkage, kappa, sinkage.size))
 
 
-def test_warp_split_fused_pass_is_the_one_pass(backend, front_soil, paper_wheel, monkeypatch):
-    """Warp's fused pass may run as two launches split by the contact guard (``SPLIT_FUSED``): the soil update, which
+def test_warp_split_fused_pass_is_the_one_pass(backend, front_soil, paper_wheel):
+    """Warp's fused pass may run as two launches split by the contact guard (``split_fused``): the soil update, which
     bounds each world's cells that ``cell_may_touch`` lets through by a box, then the stress evaluation of the box's
     cells only. Against the one pass, 9 worlds in one launch (3 sinkages x driving, rolling, braking), over virgin and
-    rutted soil, two walks (whole rows, the band walk), the soil update with and without its prefetch: the same rut,
-    bit for bit; the same largest pressure, slippage and entry surface; the sums to float32 rounding (the box's cells
-    are added in another order). Each world's box is the smallest box that holds the float64 guard's cells, but for
-    cells within rounding of its margin: a box that dropped cells in contact would fail the sums."""
-    if not hasattr(backend, "split_fused"):
+    rutted soil, two walks (whole rows, the band walk): the same rut, bit for bit; the same largest pressure, slippage
+    and entry surface; the sums to float32 rounding (the box's cells are added in another order). Each world's box is
+    the smallest box that holds the float64 guard's cells, but for cells within rounding of its margin: a box that
+    dropped cells in contact would fail the sums."""
+    if backend.name != "warp":
         pytest.skip("only Warp's shells split the fused pass")
     from terrasim.kernels.backends.warp_backend import BOX_EMPTY
-    for name in ("split_fused", "strips", "prefetch"):  # put back after the test
-        monkeypatch.setattr(backend, name, getattr(backend, name))
     reference = NumpyBackend()
     bodies = reference.bodies(2)
     for rutted in (False, True):
@@ -199,80 +171,78 @@ def test_warp_split_fused_pass_is_the_one_pass(backend, front_soil, paper_wheel,
         w, tyre, column = _guard_columns(bodies, reference, host)
         guard = np.broadcast_to(bodies.may_touch(column, tyre, host.cell_size), w.shape).reshape(
             worlds, count_y, count_x) > 0.0
-        for walk in (0, -1):
-            for prefetch in (False, True):
-                backend.strips = {"contact": walk, "fused": walk}
-                backend.prefetch = {"rut": prefetch, "fused": False}
-                runs = []
-                for split in (False, True):
-                    backend.split_fused = split
-                    for partial in backend._partials.values():  # no share of an earlier pass stands in for a world's
-                        partial.fill_(float("nan"))
-                    out = a.with_state(state_for_worlds(backend, state, worlds))
-                    sums = backend.contact_and_leave_rut(a, out, 2)
-                    runs.append([sums] + [backend.to_numpy(x) for x in (
-                        out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced)])
-                # the wheel presses at 17 and 40 mm; at 4 mm it rides above the rut (12 mm deep) and touches no cell
-                area = runs[0][0][:, L.CONTRIBUTION_FIELDS.index("contact_area")]
-                assert np.all(area[len(KAPPAS):] > 0.0) and (rutted or np.all(area > 0.0))
-                one_pass, split_pass = runs
-                scale = np.max(np.abs(one_pass[0][:, :L.SUM_COUNT]), axis=1, keepdims=True)
-                assert np.allclose(split_pass[0][:, :L.SUM_COUNT], one_pass[0][:, :L.SUM_COUNT], rtol=0.0,
-                                   atol=1e-5 * scale), (walk, prefetch)
-                assert np.array_equal(split_pass[0][:, L.SUM_COUNT:], one_pass[0][:, L.SUM_COUNT:]), (walk, prefetch)
-                for field_one, field_split in zip(one_pass[1:], split_pass[1:]):
-                    assert np.array_equal(field_one, field_split), (walk, prefetch)
-                # the pass leaves its boxes empty; its first launch alone grows them again, to be read
-                device_boxes = backend._boxes_for(worlds)
-                assert np.all(backend.to_numpy(device_boxes) == BOX_EMPTY)
-                backend._launch_rut(backend.kernels(2).bounding_rut, a, a.with_state(state_for_worlds(
-                    backend, state, worlds)), device_boxes, "split")
-                # a copy: on the CPU to_numpy is a view of the array, which the fill below empties
-                boxes = backend.to_numpy(device_boxes).copy()
-                device_boxes.fill_(BOX_EMPTY)
-                for world in range(worlds):
-                    rows, columns = np.nonzero(guard[world])
-                    if rows.size == 0:  # an empty box: no cell
-                        assert 1 - boxes[world, 1] - boxes[world, 0] <= 0 or 1 - boxes[world, 3] - boxes[world, 2] <= 0
-                        continue
-                    want = np.array([columns.min(), -columns.max(), rows.min(), -rows.max()])
-                    assert np.all(np.abs(boxes[world] - want) <= 1), (world, boxes[world], want)
+        for walk in ("rows", "band"):
+            runs = []
+            for split in ("never", "always"):
+                walking = with_schedule(backend, walk_contact=walk, walk_fused=walk, split_fused=split)
+                for partial in walking._partials.values():  # no share of an earlier pass stands in for a world's
+                    partial.fill_(float("nan"))
+                out = a.with_state(state_for_worlds(backend, state, worlds))
+                sums = walking.contact_and_leave_rut(a, out, 2)
+                runs.append([sums] + [backend.to_numpy(x) for x in (
+                    out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced)])
+            # the wheel presses at 17 and 40 mm; at 4 mm it rides above the rut (12 mm deep) and touches no cell
+            area = runs[0][0][:, L.CONTRIBUTION_FIELDS.index("contact_area")]
+            assert np.all(area[len(KAPPAS):] > 0.0) and (rutted or np.all(area > 0.0))
+            one_pass, split_pass = runs
+            scale = np.max(np.abs(one_pass[0][:, :L.SUM_COUNT]), axis=1, keepdims=True)
+            assert np.allclose(split_pass[0][:, :L.SUM_COUNT], one_pass[0][:, :L.SUM_COUNT], rtol=0.0,
+                               atol=1e-5 * scale), walk
+            assert np.array_equal(split_pass[0][:, L.SUM_COUNT:], one_pass[0][:, L.SUM_COUNT:]), walk
+            for field_one, field_split in zip(one_pass[1:], split_pass[1:]):
+                assert np.array_equal(field_one, field_split), walk
+            # the pass leaves its boxes empty; its first launch alone grows them again, to be read
+            device_boxes = walking._boxes_for(worlds)
+            assert np.all(backend.to_numpy(device_boxes) == BOX_EMPTY)
+            walking._launch_rut(walking.kernels(2).bounding_rut, a, a.with_state(state_for_worlds(
+                backend, state, worlds)), device_boxes, "split")
+            # a copy: on the CPU to_numpy is a view of the array, which the fill below empties
+            boxes = backend.to_numpy(device_boxes).copy()
+            device_boxes.fill_(BOX_EMPTY)
+            for world in range(worlds):
+                rows, columns = np.nonzero(guard[world])
+                if rows.size == 0:  # an empty box: no cell
+                    assert 1 - boxes[world, 1] - boxes[world, 0] <= 0 or 1 - boxes[world, 3] - boxes[world, 2] <= 0
+                    continue
+                want = np.array([columns.min(), -columns.max(), rows.min(), -rows.max()])
+                assert np.all(np.abs(boxes[world] - want) <= 1), (world, boxes[world], want)
 
 
 def test_the_split_is_the_default_only_on_cuda_over_large_passes():
-    """``SPLIT_FUSED`` "auto": in blocks of 64 the split ran 1.18x the one pass on the dense 8192 x 8192 terrain and
+    """``split_fused`` "auto": in blocks of 64 the split ran 1.18x the one pass on the dense 8192 x 8192 terrain and
     1.04x at 4096 worlds, but 0.64x on one wheel, and slower on the CPU; so by default it runs on CUDA over passes
-    of more than ``SPLIT_FUSED_MIN_CELLS`` window cells only. A setting of 0 or 1 decides alone, and any other is
-    refused by name."""
-    from terrasim.kernels.backends import warp_backend
+    of more than ``split_fused_min_cells`` window cells only. "always" or "never" decides alone, and any other
+    setting is refused by name."""
+    from terrasim.errors import InputError
+    from terrasim.kernels.schedule import WarpSchedule
 
-    splits, least = warp_backend.splits_fused_pass, warp_backend.SPLIT_FUSED_MIN_CELLS
+    cuda = WarpSchedule.default_for("cuda:0")
+    least = cuda.split_fused_min_cells
     one_wheel, batch, dense = 103 * 37, 4096 * 103 * 37, 17459 * 103 * 37  # the benchmarks' three sizes
     assert one_wheel < least < batch < dense
-    assert splits("auto", True, batch) and splits("auto", True, dense) and not splits("auto", True, one_wheel)
-    assert not splits("auto", True, least) and splits("auto", True, least + 1)
-    assert not splits("auto", False, dense)  # the CPU: never by default
-    assert splits(True, False, 0) and not splits(False, True, dense)
-    with pytest.raises(ValueError, match="TERRASIM_WARP_SPLIT_FUSED='yes'; accepted: auto, 0, 1"):
-        warp_backend._split_fused_setting("yes")
+    assert cuda.splits(batch) and cuda.splits(dense) and not cuda.splits(one_wheel)
+    assert not cuda.splits(least) and cuda.splits(least + 1)
+    assert not WarpSchedule.default_for("cpu").splits(dense)  # the CPU: never by default
+    assert WarpSchedule(split_fused="always").splits(0) and not WarpSchedule(split_fused="never").splits(dense)
+    with pytest.raises(InputError, match=r"^split_fused = 'yes': accepted one of auto, always, never$"):
+        WarpSchedule(split_fused="yes")
 
 
-def test_warp_fused_pass_in_place(backend, front_soil, paper_wheel, monkeypatch):
+def test_warp_fused_pass_in_place(backend, front_soil, paper_wheel):
     """A fused pass whose state out is its state in (an update in place) runs the stress evaluation and then the soil
     update (the one pass's band walk and the split would read cells already written), split or not: the same rut as
     a pass into a fresh state, and the same resultants to float32 rounding (the stress evaluation walks the window
     its own way)."""
-    if not hasattr(backend, "split_fused"):
+    if backend.name != "warp":
         pytest.skip("only Warp's shells split the fused pass")
     probe, state, a = _batch(front_soil, paper_wheel, backend, True)
     worlds = a.window_shape[0]
     fresh = a.with_state(state_for_worlds(backend, state, worlds))
     want = backend.contact_and_leave_rut(a, fresh, 2)
     scale = np.max(np.abs(want[:, :L.SUM_COUNT]), axis=1, keepdims=True)
-    for split in (False, True):
-        monkeypatch.setattr(backend, "split_fused", split)
+    for split in ("never", "always"):
         in_place = a.with_state(state_for_worlds(backend, state, worlds))
-        have = backend.contact_and_leave_rut(in_place, in_place, 2)
+        have = with_schedule(backend, split_fused=split).contact_and_leave_rut(in_place, in_place, 2)
         assert np.allclose(have[:, :L.SUM_COUNT], want[:, :L.SUM_COUNT], rtol=0.0, atol=1e-5 * scale)
         assert np.array_equal(have[:, L.SUM_COUNT:], want[:, L.SUM_COUNT:])
         for field in ("height", "sinkage_max", "pressure_max", "recovery", "displaced"):

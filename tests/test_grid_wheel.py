@@ -12,7 +12,7 @@ from terrasim.kernels.grid_wheel import GridWheel
 from terrasim.kernels.registry import get_backend
 from terrasim.kernels.terrain import build_terrain
 
-from .conftest import PAPER_WHEEL_LOAD
+from .conftest import PAPER_WHEEL_LOAD, with_schedule
 
 SLIPS = np.array([0.0, 0.1, 0.2, 0.3, 0.4, -0.1, -0.2, -0.3, -0.4])
 
@@ -188,16 +188,14 @@ def test_a_cuda_device_this_machine_lacks_is_an_input_error_not_a_fallback(monke
 
 
 @pytest.mark.parametrize("candidates", [None, 1, 7, 17], ids=["auto", "bisection", "7-section", "17-section"])
-def test_device_solve_matches_the_host_root_finder(backend, front_soil, paper_wheel, candidates, monkeypatch):
+def test_device_solve_matches_the_host_root_finder(backend, front_soil, paper_wheel, candidates):
     """The on-device multisection (a CUDA graph in Warp, queued launches in Taichi), with the candidates per round
-    it picks for this device, as bisection, with 7 candidates and with 17 (more than Warp unrolls), lands on the host's roots: sinkage within float32
-    resolution of the axle height (1e-6 relative), torque within 1e-4."""
-    from terrasim.kernels.backends import multisection
-
+    its schedule picks for this device, as bisection, with 7 candidates and with 17 (more than Warp unrolls), lands
+    on the host's roots: sinkage within float32 resolution of the axle height (1e-6 relative), torque within 1e-4."""
     if backend.device_solver is None:
         pytest.skip(f"{backend.name} solves on the host only")
-    if candidates is not None:
-        monkeypatch.setattr(multisection, "candidate_count", lambda *_: candidates)
+    if candidates is not None:  # that many whatever the batch
+        backend = with_schedule(backend, section_candidates=candidates, section_cells=1 << 40)
     slips = np.array([0.0, 0.2, -0.1, -0.3])
     loads = np.full(slips.shape, PAPER_WHEEL_LOAD)
     host = grid_wheel(backend, front_soil, paper_wheel, 25)

@@ -133,16 +133,3 @@ def test_warp_index_helpers_are_the_divisions_they_replace():
     rows = wp.zeros((40, counts.size), dtype=int, device="cpu")
     wp.launch(world_rows, dim=rows.shape, inputs=[wp.array(counts, dtype=int, device="cpu"), rows], device="cpu")
     assert np.array_equal(rows.numpy(), np.arange(40)[:, None] % counts[None, :])
-
-
-def test_warp_cuda_blocks_are_whole_warps():
-    """The reductions' shares are reduced a warp at a time by shuffles (``_warp_sum``), with every lane of the warp
-    taking part: a CUDA block size that is not a whole number of warps is refused, naming its setting."""
-    import pytest
-
-    from terrasim.kernels.backends import warp_backend
-
-    assert warp_backend._check_block_dims({"contact": 64, "split": 32}) == {"contact": 64, "split": 32}
-    for threads in (16, 48, 2048):
-        with pytest.raises(ValueError, match=f"TERRASIM_WARP_BLOCK_DIM_SPLIT={threads}"):
-            warp_backend._check_block_dims({"contact": 64, "split": threads})

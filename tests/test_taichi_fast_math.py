@@ -5,8 +5,6 @@ was started on (the CPU in CI, the GPU where taichi-cuda is selected, where rsqr
 import numpy as np
 import pytest
 
-from terrasim.errors import InputError
-
 FLOAT32_EPSILON = float(np.finfo(np.float32).eps)  # 1.19e-7
 
 
@@ -88,16 +86,8 @@ def test_cuda_shell_takes_the_fast_functions_and_the_cpu_shell_llvm_math(backend
     from terrasim.kernels.backends import taichi_backend
 
     if backend.device == "cuda":
-        chosen = fast.fast_math_names()
+        chosen = backend.schedule.fast_math
         for name, function in fast.FAST_FUNCTIONS.items():
             assert (getattr(backend.ops, name) is function) == (name in chosen)
     else:
         assert backend.ops is taichi_backend.OPS
-
-
-def test_fast_math_setting_names_known_functions_or_none(backend):
-    fast = _taichi(backend)
-    assert fast.fast_math_names("pow, sqrt") == {"pow", "sqrt"}
-    assert fast.fast_math_names("none") == set() == fast.fast_math_names("")
-    with pytest.raises(InputError, match="TERRASIM_TAICHI_FAST_MATH.*'pow,tan'.*pow, sin, sqrt"):
-        fast.fast_math_names("pow,tan")

@@ -1,4 +1,4 @@
-"""Warp replays recorded launches (``LAUNCH_CACHE``, ``WarpBackend._launch``) instead of packing a cell kernel's
+"""Warp replays recorded launches (the schedule's ``launch_cache``, ``WarpBackend._launch``) instead of packing a cell kernel's
 arguments again: a replay must be the launch it stands for. It reads its arrays' memory as that memory is when it
 runs, a launch whose arguments differ in any array or number is recorded apart, and a kept launch keeps no array
 alive."""
@@ -15,24 +15,14 @@ from terrasim.kernels import layout as L
 from terrasim.kernels.grid_wheel import flat_patch_wheel
 from terrasim.kernels.terrain import state_for_worlds
 
+from .conftest import with_schedule
 from .test_contact_guard import _batch
 
 
-def _fresh(backend, monkeypatch, call):
-    """``call()`` with nothing recorded kept: each launch packed anew."""
-    from terrasim.kernels.backends import warp_backend
-
-    with monkeypatch.context() as patch:
-        patch.setattr(warp_backend, "LAUNCH_CACHE", 0)
-        patch.setattr(backend, "_launches", type(backend._launches)())
-        return call()
-
-
-def test_warp_replays_only_the_launch_it_recorded(backend, front_soil, paper_wheel, monkeypatch):
-    if not hasattr(backend, "_launches"):
+def test_warp_replays_only_the_launch_it_recorded(backend, front_soil, paper_wheel):
+    if backend.name != "warp":
         pytest.skip("only Warp's shells record launches")
-    from terrasim.kernels.backends import warp_backend
-
+    packing = with_schedule(backend, launch_cache=0)  # each launch packed anew
     probe, state, a = _batch(front_soil, paper_wheel, backend, True)
     worlds = a.window_shape[0]
     first = backend.contact(a, 2)
@@ -44,7 +34,8 @@ def test_warp_replays_only_the_launch_it_recorded(backend, front_soil, paper_whe
     replayed = backend.contact(a, 2)
     assert np.all(replayed[:, L.CONTRIBUTION_FIELDS.index("contact_area")] >
                   first[:, L.CONTRIBUTION_FIELDS.index("contact_area")])
-    assert np.array_equal(replayed, _fresh(backend, monkeypatch, lambda: backend.contact(a, 2)))
+    assert np.array_equal(replayed, packing.contact(a, 2))
+    assert not packing._launches
     # another cell size (a number) and other state arrays (memory) are launches of their own; so is the fused pass
     # into a second state, whose rut and sums are those of packed launches
     coarse = a.__class__(**{**vars(a), "cell_size": a.cell_size * 1.5})
@@ -55,15 +46,15 @@ def test_warp_replays_only_the_launch_it_recorded(backend, front_soil, paper_whe
         again = a.with_state(state_for_worlds(backend, state, worlds))
         assert np.array_equal(backend.contact_and_leave_rut(a, again, 2), sums)
         assert np.array_equal(backend.to_numpy(again.height), backend.to_numpy(out.height))
-    # the kept launches hold no array alive (a sweep's states would pile up), and the cache at most LAUNCH_CACHE
+    # the kept launches hold no array alive (a sweep's states would pile up), and the cache at most launch_cache
     state_gone = weakref.ref(again.height)
     del again
     gc.collect()
     assert state_gone() is None
-    monkeypatch.setattr(warp_backend, "LAUNCH_CACHE", 3)
-    for scale in (1.1, 1.2, 1.3):
-        backend.contact(a.__class__(**{**vars(a), "cell_size": a.cell_size * scale}), 2)
-    assert len(backend._launches) == 3
+    few = with_schedule(backend, launch_cache=3)
+    for scale in (1.1, 1.2, 1.3, 1.4):
+        few.contact(a.__class__(**{**vars(a), "cell_size": a.cell_size * scale}), 2)
+    assert len(few._launches) == 3
 
 
 def test_launch_keys_tell_apart_what_a_launch_packs():
@@ -85,7 +76,7 @@ def test_launch_keys_tell_apart_what_a_launch_packs():
 
 def test_warp_launches_of_no_thread_are_skipped(backend, front_soil, paper_wheel):
     """An empty batch launches no thread (Warp records no launch for it): no resultant, no error."""
-    if not hasattr(backend, "_launches"):
+    if backend.name != "warp":
         pytest.skip("only Warp's shells record launches")
     probe = flat_patch_wheel(backend, front_soil, paper_wheel, paper_wheel.radius / 20)
     assert probe.resultants(np.array([]), np.array([])).shape == (0, L.CONTRIBUTION_COUNT)
@@ -110,8 +101,8 @@ def test_warp_block_shares_cover_each_window_on_a_gpu(worlds):
 def test_warp_repeated_solve_only_replays(backend, front_soil, paper_wheel, monkeypatch, device_solve):
     """A second solve of the same wheel records no launch anew: every array a solve's launches take is kept between
     calls (an array allocated per call would get a new address, miss its recorded key, and be packed and recorded
-    again, evicting others from the cache), and the solve's launches fit in LAUNCH_CACHE."""
-    if not hasattr(backend, "_launches"):
+    again, evicting others from the cache), and the solve's launches fit in ``launch_cache``."""
+    if backend.name != "warp":
         pytest.skip("only Warp's shells record launches")
     import warp as wp
 

@@ -3,8 +3,8 @@
 Each round evaluates K candidate heights per world, evenly spaced inside its bracket, in one contact launch, and a
 section kernel moves the bracket to the first pair of neighbours whose vertical balance changes sign: the bracket
 shrinks K + 1 times a round, where bisection (K = 1) halves it. A small batch (one wheel: ~4000 cells) leaves most
-of a GPU idle, so it takes K up to ``MAX_CANDIDATES`` at no extra wall time per round: 6 rounds instead of 22
-bisections to float32 resolution. A large batch fills the GPU with its worlds and runs K = 1.
+of a GPU idle, so it takes K up to the schedule's ``section_candidates`` at no extra wall time per round: 6 rounds
+instead of 22 bisections to float32 resolution. A large batch fills the GPU with its worlds and runs K = 1.
 
 Candidates are laid out candidate-major (virtual world k W + w for candidate k of world w), so the kernels' rule of
 reading per-world inputs at ``w % shape[0]`` finds world w's terrain, soil and state for every candidate.
@@ -14,25 +14,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 
 import numpy as np
 
 from terrasim.kernels import layout as L
 from terrasim.kernels.backends.base import LaunchArguments
 
-# Candidates are added, up to MAX_CANDIDATES, while a round's launch stays below SECTION_CELLS cells.
-# TERRASIM_SECTION_CANDIDATES and TERRASIM_SECTION_CELLS override them (to compare in ``benchmarks``).
-MAX_CANDIDATES = int(os.environ.get("TERRASIM_SECTION_CANDIDATES", 16))
-SECTION_CELLS = int(os.environ.get("TERRASIM_SECTION_CELLS", 2**17))
-
-
-def candidate_count(worlds: int, cells_per_world: int, device: str) -> int:
-    """K for a batch: on a GPU as many candidates as keep one round's launch small (1 to MAX_CANDIDATES); on a CPU
-    1 (bisection: its cores are busy with one candidate already)."""
-    if not str(device).startswith("cuda"):
-        return 1
-    return max(1, min(MAX_CANDIDATES, SECTION_CELLS // max(worlds * cells_per_world, 1)))
+def candidate_count(worlds: int, cells_per_world: int, schedule) -> int:
+    """K for a batch: as many candidates as keep one round's launch within the schedule's ``section_cells``, 1 to
+    its ``section_candidates`` (1 on a CPU: its cores are busy with one candidate already)."""
+    return max(1, min(schedule.section_candidates, schedule.section_cells // max(worlds * cells_per_world, 1)))
 
 
 def rounds_for(steps: int, candidates: int) -> int:
@@ -52,7 +43,7 @@ class DeviceSolver:
         self.backend, self.samples, self.steps = backend, samples, steps
         self.codes = (angle_code, balance_code)
         self.worlds = worlds
-        self.candidates = candidates or candidate_count(worlds, count_y * count_x, backend.device)
+        self.candidates = candidates or candidate_count(worlds, count_y * count_x, backend.schedule)
         window = np.tile(backend.to_numpy(arguments.window), (self.candidates, 1))
         self.arguments = dataclasses.replace(
             arguments, wheel=backend.zeros((worlds * self.candidates, L.WHEEL_COLUMNS)),

@@ -8,6 +8,7 @@ import numpy as np
 
 from terrasim.kernels import layout as L
 from terrasim.kernels.backends.base import Backend, LaunchArguments
+from terrasim.kernels.schedule import NumpySchedule
 
 
 def _vector_type(count: int):
@@ -60,8 +61,9 @@ OPS = types.SimpleNamespace(
 class NumpyBackend(Backend):
     name = "numpy"
 
-    def __init__(self, device: str = "cpu"):
+    def __init__(self, device: str = "cpu", schedule: NumpySchedule | None = None):
         self.device = device
+        self.schedule = NumpySchedule() if schedule is None else schedule
         self.dtype = np.float64
         self.ops = OPS
 

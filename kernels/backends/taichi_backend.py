@@ -12,7 +12,6 @@ says.
 
 
 import functools
-import os
 import types
 
 import numpy as np
@@ -23,8 +22,9 @@ from terrasim.kernels.backends.base import Backend, LaunchArguments
 from terrasim.kernels.backends.base import reduction_start as _reduction_start
 from terrasim.kernels.backends.multisection import DeviceSolver
 from terrasim.kernels.backends.polynomial_atan2 import make_atan2
-from terrasim.kernels.backends.taichi_fast_math import fast_math_names, fast_ops
+from terrasim.kernels.backends.taichi_fast_math import fast_ops
 from terrasim.kernels.physics.section import make_section_round
+from terrasim.kernels.schedule import TaichiSchedule
 
 try:
     import taichi as ti
@@ -32,16 +32,13 @@ except ImportError as error:  # pragma: no cover - taichi is a required dependen
     raise BackendUnavailableError(f"backend 'taichi' is not installed ({error}); pip install taichi "
                                   "(wheels exist for Python 3.8-3.12)") from error
 
-# A small problem is spread over about this many CUDA threads, a row's lanes taking at least ROW_PART_MIN cells
-# each; a large batch runs LANES_CONTACT lanes per row in the stress evaluation and LANES_FUSED in the fused pass.
-# With one lane per row a warp's 32 threads read 32 rows (32 cache lines a load) but agree on which cells the rim
-# presses (the band in contact runs across the rows); interleaved lanes read neighbouring cells of a row, and 8 of
-# them fill a 32-byte sector. The fused pass also stores 5 fields a cell, and its loads and stores are what the
-# profile shows it waiting on (issue 8). TERRASIM_TAICHI_LANES_CONTACT / _FUSED override them.
-ROW_THREADS = 32768
+# A small problem is spread over the schedule's ``spread_threads``, a row's lanes taking at least ROW_PART_MIN cells
+# each; a large batch runs ``lanes_contact`` lanes per row in the stress evaluation and ``lanes_fused`` in the fused
+# pass. With one lane per row a warp's 32 threads read 32 rows (32 cache lines a load) but agree on which cells the
+# rim presses (the band in contact runs across the rows); interleaved lanes read neighbouring cells of a row, and 8
+# of them fill a 32-byte sector. The fused pass also stores 5 fields a cell, and its loads and stores are what the
+# profile shows it waiting on (issue 8).
 ROW_PART_MIN = 4
-LANES_CONTACT = int(os.environ.get("TERRASIM_TAICHI_LANES_CONTACT", 1))
-LANES_FUSED = int(os.environ.get("TERRASIM_TAICHI_LANES_FUSED", 8))
 # A wheel solve of up to this many multisection rounds (a GPU's small batch: 7) is one kernel, its passes queued by
 # Taichi's runtime; a longer one (bisection) launches a kernel per round, compiled once for any number of rounds.
 UNROLLED_ROUNDS = 8
@@ -209,15 +206,15 @@ _CODED_MAPS = {5: _coded5, 6: _coded6}
 class TaichiBackend(Backend):
     name = "taichi"
 
-    def __init__(self, device: str = "cpu"):
+    def __init__(self, device: str = "cpu", schedule: TaichiSchedule | None = None):
+        self.schedule = TaichiSchedule.default_for(device) if schedule is None else schedule
+        self.schedule.check_device(device)
         initialise(device)
         self.device = "cuda" if device.startswith("cuda") else "cpu"
         self.dtype = np.float32
-        fast_names = frozenset(fast_math_names())  # read on the CPU too: a bad setting is an error, not ignored
-        self.ops = cuda_ops(fast_names) if self.device == "cuda" else OPS
+        self.ops = cuda_ops(frozenset(self.schedule.fast_math)) if self.device == "cuda" else OPS
         self._kernels = {}
         self._partials = {}  # shape -> the slots of a reduction's shares
-        self.lanes = {"contact": LANES_CONTACT, "fused": LANES_FUSED}  # per row, on CUDA (``_lanes``)
 
     def from_numpy(self, array, integer=False):
         array = np.ascontiguousarray(array, dtype=np.int32 if integer else np.float32)
@@ -402,14 +399,15 @@ class TaichiBackend(Backend):
         return solve_kernel
 
     def _lanes(self, a: LaunchArguments, fewest: int) -> int:
-        """Threads that share a window row: on the CPU one; on CUDA ``fewest`` (the kernel's LANES_*), more where a
-        small problem (one wheel: ~40 rows) would leave the GPU idle, up to about ROW_THREADS threads in all while
-        each lane keeps ROW_PART_MIN cells or more."""
+        """Threads that share a window row: ``fewest`` (the schedule's ``lanes_*``), more where a small problem (one
+        wheel: ~40 rows) would leave the GPU idle, up to about ``spread_threads`` threads in all while each lane
+        keeps ROW_PART_MIN cells or more (0: no spreading)."""
         worlds, count_y, count_x = a.window_shape
-        if self.device != "cuda":
-            return 1
+        spread = self.schedule.spread_threads
+        if not spread:
+            return fewest
         most = max(-(-count_x // ROW_PART_MIN), 1)
-        return max(min(max(-(-ROW_THREADS // (worlds * count_y)), fewest), most, count_x), 1)
+        return max(min(max(-(-spread // (worlds * count_y)), fewest), most, count_x), 1)
 
     def _partial(self, a: LaunchArguments, lanes: int):
         """The slots of a reduction's shares: (worlds, rows x lanes, fields), kept per shape."""
@@ -422,7 +420,7 @@ class TaichiBackend(Backend):
 
     def launch_contact(self, a: LaunchArguments, samples: int, out) -> None:
         _, count_y, count_x = a.window_shape
-        kernels, lanes = self.kernels(samples), self._lanes(a, self.lanes["contact"])
+        kernels, lanes = self.kernels(samples), self._lanes(a, self.schedule.lanes_contact)
         partial = self._partial(a, lanes)
         kernels.contact(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max,
                         a.displaced, a.wheel, a.window, partial, count_y, count_x, lanes, out)
@@ -447,7 +445,7 @@ class TaichiBackend(Backend):
 
     def launch_fused(self, a: LaunchArguments, out: LaunchArguments, samples: int, sums) -> None:
         _, count_y, count_x = a.window_shape
-        kernels, lanes = self.kernels(samples), self._lanes(a, self.lanes["fused"])
+        kernels, lanes = self.kernels(samples), self._lanes(a, self.schedule.lanes_fused)
         partial = self._partial(a, lanes)
         kernels.fused(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max,
                       a.pressure_max, a.recovery, a.displaced, a.wheel, a.window, partial, out.height, out.sinkage_max,
@@ -472,7 +470,7 @@ class TaichiDeviceSolver(DeviceSolver):
     def _run(self, rounds: int, upload) -> None:
         backend, a = self.backend, self.arguments
         _, count_y, count_x = a.window_shape
-        lanes = backend._lanes(a, backend.lanes["contact"])
+        lanes = backend._lanes(a, backend.schedule.lanes_contact)
         backend.solve(self.samples, self.candidates, rounds)(
             float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max, a.displaced,
             a.wheel, a.window, backend._partial(a, lanes), count_y, count_x, lanes, self.out, self.bracket,

@@ -14,31 +14,19 @@ uses it (``tests/test_taichi_fast_math.py``):
   sin(pi - x) = sin(x), then the odd Taylor series to x^11 (within 6e-8 there): no reduction for huge angles, which
   the rim never has.
 
-TERRASIM_TAICHI_FAST_MATH names the ones taken (comma-separated, default ``pow,sqrt``; ``none`` for libdevice
-throughout). Measured in ``kernels/README.md`` ("Fast math").
+The schedule's ``fast_math`` names the ones taken (``TaichiSchedule``: by default pow and sqrt; none for libdevice
+throughout). Measured in ``docs/performance.md``.
 """
 
 import math
-import os
 
 import taichi as ti
 
-from terrasim.errors import InputError
+from terrasim.kernels.schedule import TAICHI_FAST_FUNCTIONS
 
-DEFAULT = "pow,sqrt"
 _PI, _HALF_PI, _TURN, _INVERSE_TURN = math.pi, 0.5 * math.pi, 2.0 * math.pi, 0.5 / math.pi
 # -1/3!, 1/5!, ... -1/11!: sin x = x + x^3 (S3 + x^2 (S5 + ...))
 _S3, _S5, _S7, _S9, _S11 = ((-1.0) ** k / math.factorial(2 * k + 1) for k in range(1, 6))
-
-
-def fast_math_names(setting: str | None = None) -> set[str]:
-    """The functions TERRASIM_TAICHI_FAST_MATH (or ``setting``) names; an unknown name is an error that lists them."""
-    setting = os.environ.get("TERRASIM_TAICHI_FAST_MATH", DEFAULT) if setting is None else setting
-    names = {name.strip() for name in setting.split(",") if name.strip()} - {"none"}
-    if names - set(FAST_FUNCTIONS):
-        raise InputError("TERRASIM_TAICHI_FAST_MATH", setting,
-                         "a comma-separated subset of " + ", ".join(sorted(FAST_FUNCTIONS)) + ", or none")
-    return names
 
 
 def fast_ops(names) -> dict:
@@ -66,3 +54,4 @@ def _sine(angle):
 
 
 FAST_FUNCTIONS = {"pow": _pow, "sqrt": _sqrt, "sin": _sine}
+assert set(FAST_FUNCTIONS) == set(TAICHI_FAST_FUNCTIONS), "the schedule validates fast_math against these names"

@@ -10,7 +10,6 @@ A wheel solve runs entirely on the device (``WarpDeviceSolver``, multisection), 
 import collections
 import functools
 import math
-import os
 import types
 
 import numpy as np
@@ -23,6 +22,7 @@ from terrasim.kernels.backends.polynomial_atan2 import make_atan2
 from terrasim.kernels.physics.laws import make_laws
 from terrasim.kernels.physics.wheel_contact import make_wheel_contact
 from terrasim.kernels.physics.section import make_section_round
+from terrasim.kernels.schedule import WARP_LANES, WarpSchedule
 
 try:
     import warp as wp
@@ -31,69 +31,19 @@ except ImportError as error:  # pragma: no cover - warp-lang is a required depen
 
 wp.config.log_level = wp.LOG_WARNING  # no start-up banner or module-load lines in the user's output
 
-# The most window cells one block reduces (16 per thread at 128 threads), and its threads: each thread works out its
-# world, wheel and band once and takes part in one warp reduction, so fewer, longer shares spend less on those
-# (TERRASIM_WARP_CELLS_PER_BLOCK / _BLOCK_DIM set them, to time).
-CELLS_PER_BLOCK = int(os.environ.get("TERRASIM_WARP_CELLS_PER_BLOCK", 2048))
-# The soil update reduces nothing, so its share is only a matter of scheduling: on an H100 (one call, 77ff2c1),
-# against 2048 cells, shares of 1024 ran it 1.06x as fast at 4096 worlds (1.09x dense), 512 1.13x (1.16x), 256 and
-# 128 less (1.06x, 0.84x); the two reductions lost with shorter shares (cdc6a5f, 1024: stress evaluation 0.84x, fused
-# pass 0.94x). Nsight Compute (stop 30, beside 512 in one call each) timed the split's soil update at 1024 cells 1.03x
-# on an H200, but at 1024 and 2048 cells 0.94x and 0.83x on an H100. Any share gives the same bits.
-# TERRASIM_WARP_CELLS_PER_BLOCK_RUT sets it.
-CELLS_PER_BLOCK_RUT = int(os.environ.get("TERRASIM_WARP_CELLS_PER_BLOCK_RUT", 512))
-# The split fused pass's stress evaluation walks a box of about a quarter of a window: its share is the window's, so
-# 4096 is one block a world of the benchmarks' 103 x 37 windows. Nsight Compute (H100, stop 30) timed that launch at
-# 162 against 174 us with 2048. TERRASIM_WARP_CELLS_PER_BLOCK_BOXED sets it.
-CELLS_PER_BLOCK_BOXED = int(os.environ.get("TERRASIM_WARP_CELLS_PER_BLOCK_BOXED", 4096))
-BLOCK_DIM = int(os.environ.get("TERRASIM_WARP_BLOCK_DIM", 128))
-# Threads a block per launch: the stress evaluation ("contact", also the wheel solve's), the soil update ("rut"), the
-# fused pass ("fused") and the split fused pass's two launches ("split"). Blocks of 64 against 128, each timed beside
-# the other in one call (H200, stop 29): the stress evaluation 1.05x at 4096 worlds, 4096 wheel solves 1.07x, the
-# split fused pass 1.18x dense and 1.04x at 4096 worlds (32: 1.08x there, 0.97x dense); all of a launch at 64 made
-# the soil update 0.95x and the one fused pass 0.89x (H100). TERRASIM_WARP_BLOCK_DIM_<NAME> sets one.
-BLOCK_DIMS = {name: int(os.environ.get(f"TERRASIM_WARP_BLOCK_DIM_{name.upper()}", default))
-              for name, default in (("contact", 64), ("rut", BLOCK_DIM), ("fused", BLOCK_DIM), ("split", 64))}
 # A small problem (one wheel: ~4000 cells) is spread to about this many blocks per SM, down to one cell per thread,
 # instead of 2048 cells a block on two SMs; a large batch fills the GPU with whole blocks either way.
 BLOCKS_PER_SM = 8
-# CUDA's fast intrinsics (__powf, __expf, __sinf, approximate division and sqrt: a few ulp) in the cell kernels
-# (Taichi's ``fast_math`` does not reach libdevice's functions: see ``taichi_fast_math``); TERRASIM_WARP_FAST_MATH=0
-# turns them off (the CPU is never affected).
-FAST_MATH = os.environ.get("TERRASIM_WARP_FAST_MATH", "1") != "0"
-# TERRASIM_WARP_LINEINFO=1 compiles the cell kernels with line info, for a profiler's source view (``gpu_session.sh
-# source``): the same machine code, each instruction tagged with its line of the generated CUDA.
-# TERRASIM_WARP_GRID_STRIDE=0 compiles them as Warp's lean launches, without the grid-stride loop around a thread's
-# body: ptxas (sm_90, ``python -m benchmarks ptx``) then gives 0.77x and 0.80x the instructions of the stress
-# evaluation and the fused pass, but more registers and spills (the fused pass 48 bytes against 8), and on an H100
-# (one call, 6eb9fb9) it ran slower everywhere: the fused pass 0.80x at 4096 worlds (0.717 against 0.571 ms), the soil
-# update 0.88x, one wheel solve 0.59x (0.875 against 0.518 ms). So it stays off.
-KERNEL_OPTIONS = {"fast_math": FAST_MATH, "lineinfo": os.environ.get("TERRASIM_WARP_LINEINFO", "0") == "1",
-                  "default_grid_stride": os.environ.get("TERRASIM_WARP_GRID_STRIDE", "1") != "0"}
-# How a block's threads walk a window on CUDA (``cell_at``): in strips of ``strip`` window columns, each strip row by
-# row (strips as long as the window: the row walk; strips of 1: the column walk), or (-1) the band walk: the columns
-# in contact first (``contact_columns``), then the rest, each part row by row. The cells in contact are a band across
-# the window (~1/4 of its length): a warp whose 32 lanes run along x straddles its edges and runs the stress
-# evaluation for all lanes (52 % of the warps at R/50, for 24 % of the cells); lanes down a column agree (26 %) but
-# load from up to 32 cache lines, and the column walk slowed the fused pass (its soil update stores 5 fields a cell)
-# 1.4-1.7x on an H100 (stop 17). The band walk keeps both: its rows of the band are whole sectors, and only the warps
-# at a part's end mix cells in and out of contact. 0 means whole rows. TERRASIM_WARP_STRIP_CONTACT / _FUSED override
-# them (``gpu_session.sh walks`` compares).
-STRIP_CONTACT = int(os.environ.get("TERRASIM_WARP_STRIP_CONTACT", 1))
-STRIP_FUSED = int(os.environ.get("TERRASIM_WARP_STRIP_FUSED", -1))
-# Registers a thread may use in the stress evaluation, the fused pass and the soil update (CUDA's __maxnreg__): 128 for
-# the two reductions and the split fused pass's boxed launch, so 16 warps fit an SM (4 blocks of 128 threads, 8 of 64;
-# ptxas's own choice sways between 124 and 158 as the code around the cell loop changes; the fused pass spills 52 bytes
-# at 128 since its reduction shuffles (8 before, stop 30), ``python -m benchmarks ptx``: the cap made it 1.06x faster on
-# an H100; 96 and 80 spill 148 and 296 bytes and ran it 0.87x and 0.72x), and 72 for the soil update: 7 blocks an SM for
-# the split fused pass's first launch, which took 76 uncapped and spilled 40 bytes at 64 (its box and guard; 80 uncapped
-# and 8 bytes spilled at 72 since stop 30's warp minima); the plain soil update takes 72 too since its world rows branch
-# (64 before: ``_world_row``). TERRASIM_WARP_MAX_REGISTERS_CONTACT / _FUSED / _BOXED / _RUT set them, 0 leaves them to
-# the compiler (which took 96 for the stress evaluation at ca6ca6a: time both).
-MAX_REGISTERS_CONTACT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_CONTACT", 128)) or None
-MAX_REGISTERS_FUSED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_FUSED", 128)) or None
-MAX_REGISTERS_BOXED = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_BOXED", 128)) or None
-MAX_REGISTERS_RUT = int(os.environ.get("TERRASIM_WARP_MAX_REGISTERS_RUT", 72)) or None
+# How a block's threads walk a window (``cell_at``): the schedule's walk, as the kernels' code for it
+WALK_CODES = {"rows": 0, "columns": 1, "band": -1}
+
+
+def kernel_options(schedule: WarpSchedule) -> dict:
+    """The cell kernels' module options under ``schedule``: CUDA's fast intrinsics (the CPU is never affected) and
+    line info for a profiler's source view."""
+    return {"fast_math": schedule.fast_math, "lineinfo": schedule.lineinfo, "default_grid_stride": True}
+
+
 _INDEX = {name: L.CONTRIBUTION_FIELDS.index(name) for name in L.CONTRIBUTION_FIELDS}
 
 
@@ -152,7 +102,7 @@ def _world_row(w: int, count: int) -> int:
 # replace Warp's tile reductions, which stage a block's values through shared memory with barriers: the split soil
 # update's box (four ``tile_min``) took 42 of its 408 warp instructions per 32 cells, the reductions' shares 14 of the
 # boxed stress evaluation's 234 (Nsight Compute, H200, stop 30). Every lane of the warp must take part (the blocks
-# are whole warps on CUDA: ``_check_block_dims``); on the CPU a block is one thread, its own total.
+# are whole warps on CUDA: ``WarpSchedule.check_device``); on the CPU a block is one thread, its own total.
 def _warp_steps(step: str) -> str:
     return "".join(f"    {step.format(offset=offset)}\n" for offset in (16, 8, 4, 2, 1))
 
@@ -177,8 +127,6 @@ def _warp_max(value: float) -> float:
 def _warp_min(value: int) -> int:
     ...
 
-
-WARP_LANES = 32
 
 
 @wp.func
@@ -239,7 +187,7 @@ def _table_entry_indexed(a: wp.array3d(dtype=wp.float32), row: int, item: int, c
 
 @wp.func
 def cell_at(k: int, count_y: int, count_x: int, strip: int, lo: int, hi: int):
-    """(row jj, column ii) of a window's k-th cell when a block's threads walk the window (see STRIP_CONTACT): in
+    """(row jj, column ii) of a window's k-th cell when a block's threads walk the window (``walk_*``): in
     strips of ``strip`` columns, each strip row by row (1: the column walk; the window's length: the row walk), or
     (strip < 0) the band walk: the columns [lo, hi) in contact (``contact_columns``) row by row, then those before
     them, then those after."""
@@ -273,57 +221,8 @@ def cell_at(k: int, count_y: int, count_x: int, strip: int, lo: int, hi: int):
     return jj, ii
 
 
-# Whether the soil update and the fused pass issue the next cell's grid loads before this cell's work and stores
-# (``cell_loads``, then ``column_of``): the compiler may not move a load above a store (it cannot tell the output
-# arrays from the inputs), so each cell's loads would wait out the memory's latency before its work could start.
-# Cells are distinct, so the order changes no result. The next cell's values stay live through this cell's work:
-# five registers and two indices, which the fused pass, at its cap of 128, spills (120 bytes, ``python -m benchmarks
-# ptx``). On for the soil update; off for the fused pass, which it made 0.96x as fast at 4096 worlds (whose inputs
-# come from L2) and 1.07x as fast on the dense terrain (inputs from DRAM): H100, one call, c2e0a2c.
-# TERRASIM_WARP_PREFETCH_RUT / _FUSED = 0 / 1 set each.
-PREFETCH_RUT = os.environ.get("TERRASIM_WARP_PREFETCH_RUT", "1") != "0"
-PREFETCH_FUSED = os.environ.get("TERRASIM_WARP_PREFETCH_FUSED", "0") != "0"
-
-# Whether the fused pass runs as two launches split by the contact guard (``launch_fused``): the soil update of every
-# cell at the soil update's own registers (``python -m benchmarks ptx``), which also bounds, per world, the window
-# cells ``cell_may_touch`` lets through by a box of rows and columns; then the stress evaluation and reduction of the
-# box's cells only (a wheel's contact is a band ~1/4 of its window long). The box holds every cell the first
-# launch's guard passed; the second launch guards each cell again, so a cell the two launches' roundings judged
-# differently lies within rounding of the guard's margins, where it carries no load to float32 precision. The sums
-# are the one pass's to float32 rounding (the box's cells are added in another order), the rut is the soil update's.
-# It takes the every-cell path out from under the stress evaluation's 128 registers (16 warps an SM): with no cell in
-# contact the one pass took 1.53x the soil update's time (``python -m benchmarks contact-share``, stop 22). An earlier
-# split that marked the cells one byte each and walked the whole window again ran 0.84x the one pass at 4096 worlds
-# (H100, stop 23). Timed on an H100 (``python -m benchmarks fused-split --devices cuda:0``, one call, 6eb9fb9), this
-# split ran 1.10x the one pass on the dense 8192 x 8192 terrain but 0.97x at 4096 worlds, both launches in blocks of
-# 128 threads. In blocks of 64 (``BLOCK_DIMS["split"]``) it ran 1.18x the one pass dense and 1.04x at 4096 worlds
-# (H200, one call, stop 29: 3.00e10 against 2.54e10 and 2.87e10 cells/s), but 0.64x on one wheel's 3811 cells, where
-# two launches and the boxes' reset cost more than they save. The worlds in chunks, each chunk's stress evaluation on
-# a second stream beside the next chunk's soil update, did not pay (H200, one call, stop 31, against one chunk at 4096
-# worlds: 2 chunks 0.97x; 4 and 8 chunks 0.92x and 0.83x with that stream at high priority, 0.96x and 0.96x
-# without). So by default ("auto") it runs on CUDA where the pass walks more than ``SPLIT_FUSED_MIN_CELLS`` window
-# cells (2**20; between 3811 and 1.6e7 the crossover was not timed), and never on the CPU, where a block is one thread
-# (0.77-0.95x across stops). TERRASIM_WARP_SPLIT_FUSED = auto / 0 / 1 and TERRASIM_WARP_SPLIT_FUSED_MIN_CELLS set
-# them.
-SPLIT_FUSED_SETTINGS = {"auto": "auto", "0": False, "1": True}
-SPLIT_FUSED_MIN_CELLS = int(os.environ.get("TERRASIM_WARP_SPLIT_FUSED_MIN_CELLS", 1 << 20))
-
-
-def _split_fused_setting(value: str):
-    if value not in SPLIT_FUSED_SETTINGS:
-        raise ValueError(f"TERRASIM_WARP_SPLIT_FUSED={value!r}; accepted: " + ", ".join(SPLIT_FUSED_SETTINGS))
-    return SPLIT_FUSED_SETTINGS[value]
-
-
-SPLIT_FUSED = _split_fused_setting(os.environ.get("TERRASIM_WARP_SPLIT_FUSED", "auto"))
-
-
-def splits_fused_pass(setting, is_cuda: bool, cells: int) -> bool:
-    """Whether a fused pass over ``cells`` window cells (all worlds') runs split (see SPLIT_FUSED): ``setting`` True
-    or False decides; "auto" splits on CUDA only, and only a pass large enough for its second launch to pay."""
-    if setting == "auto":
-        return is_cuda and cells > SPLIT_FUSED_MIN_CELLS
-    return bool(setting)
+# The soil update issues the next cell's grid loads before this cell's work and stores; the fused pass does not.
+PREFETCH_RUT, PREFETCH_FUSED = True, False
 
 
 def block_shares(worlds: int, cells: int, block_dim: int, most: int, sm_count: int | None) -> tuple[int, int]:
@@ -338,28 +237,12 @@ def block_shares(worlds: int, cells: int, block_dim: int, most: int, sm_count: i
     return cells_per_block, -(-cells // cells_per_block)
 
 
-# Recorded launches kept for replay (``_launch``): packing a cell kernel's ~20 arguments took about 45 us of host
-# time a launch on the GPU machine, replaying a recorded one takes a few: the split fused pass's host time fell from
-# 196 us (four launches, H100, stop 30) to 46 us (three, H200, stop 31; ``python -m benchmarks fused-split``). A call
-# waited on at once (a root finder's round, a benchmark's) pays its first launch's host time in full. A root finder's
-# rounds repeat their launches (``GridWheel._arguments`` keeps its tables), so they replay. The kept launches hold
-# no array (``_launch``). TERRASIM_WARP_LAUNCH_CACHE sets how many are kept (0: none, each launch packed anew by a
-# plain ``wp.launch``, as before stop 31).
-LAUNCH_CACHE = int(os.environ.get("TERRASIM_WARP_LAUNCH_CACHE", 32))
-
 # A box no cell has entered (``_boxes_for``): each of its four bounds grows by a min (see ``box_with``).
 BOX_EMPTY = 1 << 29
 
-# Whether the physics' ``if BRANCHES:`` work (the ops contract) compiles as branches or as its ``ops.where`` twin:
-# the branches skip work (the second part of a sample astride bottom dead centre, the braked shear laws of a driven
-# wheel) but hold more values live: uncapped, the fused pass took 144-149 registers with them (3 blocks an SM) and
-# was about 11 % slower. Under the 128-register caps below they win or tie (H100, one call: stress evaluation 1.06x,
-# fused pass 1.00x, 4096 solves 1.09x against the ``where`` side). TERRASIM_WARP_BRANCHES=0 / 1 overrides.
-BRANCHES = os.environ.get("TERRASIM_WARP_BRANCHES", "1") != "0"
-
 OPS = types.SimpleNamespace(
     func=wp.func,
-    branches=BRANCHES,
+    branches=True,
     load=_grid_load,
     load_index=_grid_load_index,
     store=_grid_store,
@@ -400,7 +283,7 @@ I2 = wp.array2d(dtype=wp.int32)
 class WarpBackend(Backend):
     name = "warp"
 
-    def __init__(self, device: str = "cpu"):
+    def __init__(self, device: str = "cpu", schedule: WarpSchedule | None = None):
         wp.init()
         if device.startswith("cuda") and not wp.is_cuda_available():
             raise BackendUnavailableError(f"backend 'warp' has no CUDA device here (asked for {device!r}); "
@@ -416,12 +299,8 @@ class WarpBackend(Backend):
         self._launches = collections.OrderedDict()  # recorded launches, the latest last (``_launch``)
         self._partials = {}  # (worlds, slots) -> the per-warp shares of a reduction
         self._sums = {}  # worlds -> the resultants of a call waited on at once (``_sums_for``)
-        self.block_dims = _check_block_dims(BLOCK_DIMS) if self._device.is_cuda else dict.fromkeys(BLOCK_DIMS, 1)
-        # the CPU's one thread per block walks along x (its cache lines); CUDA takes STRIP_CONTACT and STRIP_FUSED
-        self.strips = {"contact": STRIP_CONTACT, "fused": STRIP_FUSED} if self._device.is_cuda else \
-            {"contact": 0, "fused": 0}
-        self.prefetch = {"rut": PREFETCH_RUT, "fused": PREFETCH_FUSED}  # (see PREFETCH_RUT)
-        self.split_fused = SPLIT_FUSED  # "auto", True or False (see SPLIT_FUSED, ``splits_fused_pass``)
+        self.schedule = WarpSchedule.default_for(self.device) if schedule is None else schedule
+        self.schedule.check_device(self.device)
         self._boxes = {}  # worlds -> the split fused pass's boxes (``_boxes_for``)
 
     @property
@@ -447,270 +326,8 @@ class WarpBackend(Backend):
         wp.synchronize_device(self._device)
 
     def kernels(self, samples: int):
-        """The shells for ``samples`` sub-cells, built once: contact, rut, fused contact + rut, the split fused
-        pass's two launches (``bounding_rut``, ``boxed``) and the fold of the reductions' shares (``finish``)."""
-        # a walk's kernel holds only its own work: the band walk's estimate is compiled in where it is the walk
-        band_contact, band_fused = self.strips["contact"] < 0, self.strips["fused"] < 0
-        prefetch_rut, prefetch_fused = self.prefetch["rut"], self.prefetch["fused"]
-        key = (samples, band_contact, band_fused, prefetch_rut, prefetch_fused)
-        if key in self._kernels:
-            return self._kernels[key]
-        bodies = self.bodies(samples)
-        world_of, wheel_of, cell_column = bodies.world, bodies.wheel, bodies.column
-        cell_loads, column_of = bodies.loads, bodies.column_of
-        contact_columns = bodies.contact_columns
-        contribution, cell_leave_rut = bodies.contribution, bodies.leave_rut
-        may_touch, no_contact = bodies.may_touch, bodies.no_contact
-        Column = OPS.vector_type(L.COLUMN_COUNT)
-        sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
-        Contribution = OPS.vector_type(count)
-        World, WheelRow = OPS.index_vector_type(L.WORLD_COUNT), OPS.vector_type(L.WHEEL_COLUMNS)
-
-        @wp.func
-        def reduce_block(acc: Contribution, w: int, block: int, lane: int, partial: F3):
-            # each warp's share (``_warp_sum``, ``_warp_max``), written by its first lane to a slot of its own:
-            # ``finish_kernel`` folds the slots in a fixed order, so a solve gives the same bits every time (float
-            # atomics would add in whatever order the blocks finish)
-            total = Contribution()
-            for q in range(sums):
-                total[q] = _warp_sum(acc[q])
-            for q in range(sums, count):
-                total[q] = _warp_max(acc[q])
-            if lane % WARP_LANES == 0:
-                slot = _warp_slot(block, lane)
-                for q in range(count):
-                    partial[w, slot, q] = total[q]
-
-        @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
-        def finish_kernel(partial: F3, out: F2, boxes: I2, empty_boxes: int):
-            # the world's resultants, written over whatever ``out`` held; where ``empty_boxes``, the split pass's
-            # boxes emptied after their last read (``_boxes_for``)
-            w, q = wp.tid()
-            if empty_boxes != 0 and q < 4:
-                boxes[w, q] = BOX_EMPTY
-            value = wp.where(q < sums, 0.0, L.NO_SURFACE)
-            for slot in range(partial.shape[1]):
-                if q < sums:
-                    value = value + partial[w, slot, q]
-                else:
-                    value = wp.max(value, partial[w, slot, q])
-            out[w, q] = value
-
-        @wp.func
-        def walk_columns(band: bool, world: World, tyre: WheelRow, cell_size: float, count_y: int, count_x: int,
-                         height_initial: F3, soil_index: I3, soil_table: F3, height: F3, sinkage_max: F3,
-                         displaced: F3):
-            # the band walk's columns (``contact_columns``) where the kernel walks the band, else (0, 0); ``band`` is
-            # the kernel's constant, so the other walks' kernels compile the estimate out
-            lo = int(0)
-            hi = int(0)
-            if band:
-                lo, hi = contact_columns(world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
-                                         soil_table, height, sinkage_max, displaced)
-            return lo, hi
-
-        @wp.func
-        def fused_cell(acc: Contribution, column: Column, world: World, tyre: WheelRow, jj: int, ii: int,
-                       cell_size: float, height_initial: F3, pressure_max: F3, recovery: F3, height_out: F3,
-                       sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
-                       displaced_out: F3) -> Contribution:
-            # one cell of the fused pass, for both of its loops: its contribution folded into ``acc``, then its soil
-            # update (the other order, the soil update first, measured 0.99x on an H100 and changed the sums' last
-            # bits on CUDA: the compiler contracts the shared products into FMAs differently)
-            acc = combine(acc, contribution(column, tyre, cell_size))
-            cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
-                           height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
-            return acc
-
-        @wp.func
-        def start() -> Contribution:
-            acc = Contribution()
-            for q in range(sums, count):
-                acc[q] = L.NO_SURFACE
-            return acc
-
-        @wp.func
-        def combine(acc: Contribution, c: Contribution) -> Contribution:
-            for q in range(sums):
-                acc[q] = acc[q] + c[q]
-            for q in range(sums, count):
-                acc[q] = wp.max(acc[q], c[q])
-            return acc
-
-        @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS,
-                   cuda_max_registers=MAX_REGISTERS_CONTACT)
-        def contact_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
-                           sinkage_max: F3, displaced: F3, wheel: F2, window: I2, count_y: int, count_x: int,
-                           cells_per_block: int, strip: int, partial: F3):
-            w, block, lane = wp.tid()
-            first = block * cells_per_block
-            last = wp.min(first + cells_per_block, count_y * count_x)
-            world = world_of(w, height_initial, soil_index, soil_table, height, height, window)
-            tyre = wheel_of(w, wheel)
-            lo, hi = walk_columns(band_contact, world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
-                                  soil_table, height, sinkage_max, displaced)
-            acc = start()
-            k = first + lane
-            while k < last:  # (a while loop: see the soil update's)
-                jj, ii = cell_at(k, count_y, count_x, strip, lo, hi)
-                column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
-                                     sinkage_max, displaced)
-                acc = combine(acc, contribution(column, tyre, cell_size))
-                k += wp.block_dim()
-            reduce_block(acc, w, block, lane, partial)
-
-        @wp.func
-        def box_with(box: wp.vec4i, jj: int, ii: int) -> wp.vec4i:
-            # a box of window cells as (first column, -last column, first row, -last row): all four bounds grow by
-            # a min, so the blocks of a world merge theirs by atomic minima, in any order
-            return wp.vec4i(wp.min(box[0], ii), wp.min(box[1], -ii), wp.min(box[2], jj), wp.min(box[3], -jj))
-
-        @wp.func
-        def merge_box(box: wp.vec4i, w: int, lane: int, boxes: I2):
-            # the warp's box (``_warp_min`` a bound), merged into world w's by its first lane, one atomic minimum a
-            # bound, where any of its cells entered it (most warps of a window lie clear of the contact)
-            least = wp.vec4i(_warp_min(box[0]), _warp_min(box[1]), _warp_min(box[2]), _warp_min(box[3]))
-            if lane % WARP_LANES == 0:
-                if least[0] < BOX_EMPTY:
-                    for q in range(4):
-                        wp.atomic_min(boxes, w, q, least[q])
-
-        def rut_kernel_for(bound: bool):
-            # the soil update; where ``bound``, it also grows world w's row of ``boxes`` (``box_with``) over the
-            # cells ``cell_may_touch`` lets through (the split fused pass's first launch), else ``boxes`` is not
-            # touched
-            # (named apart, so a profiler's kernel filter tells the two launches apart)
-            @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS,
-                       cuda_max_registers=MAX_REGISTERS_RUT, name="bounding_rut_kernel" if bound else "rut_kernel")
-            def rut_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
-                           sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
-                           height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
-                           displaced_out: F3, count_y: int, count_x: int, cells_per_block: int, boxes: I2):
-                # blocks as the fused pass's (consecutive threads on consecutive cells along x, a thread on several
-                # cells of one world): the launch splits the thread index, in 64 bits, once per thread, not per cell
-                w, block, lane = wp.tid()
-                first = block * cells_per_block
-                last = wp.min(first + cells_per_block, count_y * count_x)
-                world = world_of(w, height_initial, soil_index, soil_table, height, height_out, window)
-                tyre = wheel_of(w, wheel)
-                box = wp.vec4i(BOX_EMPTY, BOX_EMPTY, BOX_EMPTY, BOX_EMPTY)
-                # A thread's cells, a block's width apart, by ``_step_along_rows``; a while loop, not a range, whose
-                # run-time step Warp tests for its sign at every trip. (A cell past the window's last row, the
-                # prefetch's after a thread's last, reads the grids at the clamped cell: ``cell_index``.)
-                stride = wp.block_dim()
-                k = first + lane
-                jj, ii = _divide(k, count_x)
-                if prefetch_rut:  # the next cell's loads before this one's work (PREFETCH_RUT)
-                    loads, sid = cell_loads(world, jj, ii, height_initial, soil_index, height, sinkage_max, displaced)
-                    while k < last:
-                        jj_next, ii_next = _step_along_rows(jj, ii, stride, count_x)
-                        loads_next, sid_next = cell_loads(world, jj_next, ii_next, height_initial, soil_index, height,
-                                                          sinkage_max, displaced)
-                        column = column_of(world, tyre, jj, ii, loads, sid, cell_size, height_initial, soil_table)
-                        cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
-                                       height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
-                        if bound:
-                            if may_touch(column, tyre, cell_size) > 0.0:
-                                box = box_with(box, jj, ii)
-                        jj, ii, loads, sid = jj_next, ii_next, loads_next, sid_next
-                        k += stride
-                else:
-                    while k < last:
-                        column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table,
-                                             height, sinkage_max, displaced)
-                        cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
-                                       height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
-                        if bound:
-                            if may_touch(column, tyre, cell_size) > 0.0:
-                                box = box_with(box, jj, ii)
-                        jj, ii = _step_along_rows(jj, ii, stride, count_x)
-                        k += stride
-                if bound:
-                    merge_box(box, w, lane, boxes)
-
-            return rut_kernel
-
-        rut_kernel, bounding_rut_kernel = rut_kernel_for(False), rut_kernel_for(True)
-
-        @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS,
-                   cuda_max_registers=MAX_REGISTERS_BOXED)
-        def boxed_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
-                         sinkage_max: F3, displaced: F3, wheel: F2, window: I2, count_y: int, count_x: int,
-                         cells_per_block: int, strip: int, partial: F3, boxes: I2):
-            # The split fused pass's second launch: the stress evaluation and reduction of the cells in world w's
-            # box, row by row, shared evenly among the world's blocks (the box is known on the device only; the
-            # launch's shape, ``cells_per_block`` and ``strip`` are the window's, and only the block count is read)
-            w, block, lane = wp.tid()
-            first_x = boxes[w, 0]
-            first_y = boxes[w, 2]
-            width = wp.max(1 - boxes[w, 1] - first_x, 0)  # (an empty box: BOX_EMPTY both ways, no cell)
-            cells = width * wp.max(1 - boxes[w, 3] - first_y, 0)
-            blocks = partial.shape[1] // _warps_per_block()  # (its slots are a warp's)
-            share = (cells + blocks - 1) // blocks
-            first = block * share
-            last = wp.min(first + share, cells)
-            world = world_of(w, height_initial, soil_index, soil_table, height, height, window)
-            tyre = wheel_of(w, wheel)
-            # what the cells outside the box add (a pressure and slippage of 0 to the maxima, as in the one pass)
-            acc = combine(start(), no_contact())
-            stride = wp.block_dim()
-            k = first + lane
-            row, rest = _divide(k, wp.max(width, 1))
-            while k < last:  # (as the soil update's walk)
-                column = cell_column(world, tyre, first_y + row, first_x + rest, cell_size, height_initial,
-                                     soil_index, soil_table, height, sinkage_max, displaced)
-                acc = combine(acc, contribution(column, tyre, cell_size))
-                row, rest = _step_along_rows(row, rest, stride, width)
-                k += stride
-            reduce_block(acc, w, block, lane, partial)
-
-        @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS,
-                   cuda_max_registers=MAX_REGISTERS_FUSED)
-        def fused_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
-                         sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
-                         count_y: int, count_x: int, cells_per_block: int, strip: int, partial: F3,
-                         height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
-                         displaced_out: F3):
-            # Stress evaluation, reduction and soil update in one pass over the cells.
-            w, block, lane = wp.tid()
-            first = block * cells_per_block
-            last = wp.min(first + cells_per_block, count_y * count_x)
-            world = world_of(w, height_initial, soil_index, soil_table, height, height_out, window)
-            tyre = wheel_of(w, wheel)
-            lo, hi = walk_columns(band_fused, world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
-                                  soil_table, height, sinkage_max, displaced)
-            acc = start()
-            if prefetch_fused:  # the next cell's loads before this one's work (PREFETCH_FUSED)
-                jj, ii = cell_at(wp.min(first + lane, last - 1), count_y, count_x, strip, lo, hi)
-                loads, sid = cell_loads(world, jj, ii, height_initial, soil_index, height, sinkage_max, displaced)
-                k = first + lane
-                while k < last:  # (a while loop: see the soil update's)
-                    jj_next, ii_next = cell_at(wp.min(k + wp.block_dim(), last - 1), count_y, count_x, strip, lo, hi)
-                    loads_next, sid_next = cell_loads(world, jj_next, ii_next, height_initial, soil_index, height,
-                                                      sinkage_max, displaced)
-                    # the column's powers once, for the guard, the stress evaluation and the soil update
-                    column = column_of(world, tyre, jj, ii, loads, sid, cell_size, height_initial, soil_table)
-                    acc = fused_cell(acc, column, world, tyre, jj, ii, cell_size, height_initial, pressure_max,
-                                     recovery, height_out, sinkage_max_out, pressure_max_out, recovery_out,
-                                     displaced_out)
-                    jj, ii, loads, sid = jj_next, ii_next, loads_next, sid_next
-                    k += wp.block_dim()
-            else:
-                k = first + lane
-                while k < last:
-                    jj, ii = cell_at(k, count_y, count_x, strip, lo, hi)
-                    column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table,
-                                         height, sinkage_max, displaced)
-                    acc = fused_cell(acc, column, world, tyre, jj, ii, cell_size, height_initial, pressure_max,
-                                     recovery, height_out, sinkage_max_out, pressure_max_out, recovery_out,
-                                     displaced_out)
-                    k += wp.block_dim()
-            reduce_block(acc, w, block, lane, partial)
-
-        self._kernels[key] = types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel,
-                                                   bounding_rut=bounding_rut_kernel, boxed=boxed_kernel,
-                                                   finish=finish_kernel)
-        return self._kernels[key]
+        """The shells for ``samples`` sub-cells under this backend's schedule (``cell_kernels``)."""
+        return cell_kernels(self.schedule, samples)
 
     def section_kernel(self, candidates: int):
         """One multisection round per world (``physics/section.py``), built once per candidate count."""
@@ -718,30 +335,31 @@ class WarpBackend(Backend):
         if key not in self._kernels:
             section_round = make_section_round(self.ops, self.resultants, candidates)
 
-            @wp.kernel(module="unique", enable_backward=False, module_options=KERNEL_OPTIONS)
+            @wp.kernel(module="unique", enable_backward=False, module_options=kernel_options(self.schedule))
             def section_kernel(out: F2, wheel: F2, bracket: F2, angle_code: int, balance_code: int, last: int):
                 section_round(wp.tid(), out, wheel, bracket, angle_code, balance_code, last)
 
             self._kernels[key] = section_kernel
         return self._kernels[key]
 
-    def _blocks(self, a: LaunchArguments, block_dim: int, most: int = CELLS_PER_BLOCK) -> tuple[int, int]:
+    def _blocks(self, a: LaunchArguments, block_dim: int, most: int) -> tuple[int, int]:
         """``block_shares`` of this launch's windows on this device."""
         worlds, count_y, count_x = a.window_shape
         sm_count = self._device.sm_count if self._device.is_cuda else None
         return block_shares(worlds, count_y * count_x, block_dim, most, sm_count)
 
     def _tiled_launch(self, kernels, kernel, a: LaunchArguments, inputs: list, sums, outputs: list,
-                      walk: str, threads: str, most: int = CELLS_PER_BLOCK, boxes=None) -> None:
+                      walk: str, threads: str, most: int | None = None, boxes=None) -> None:
         """A block-reduced launch over each world's window, (worlds, blocks per world) blocks of
-        ``self.block_dims[threads]`` threads sharing at most ``most`` cells, each warp's share into a slot of its own
+        ``block_dim_<threads>`` threads sharing at most ``most`` cells (``cells_per_block``), each warp's share into a
+        slot of its own
         (block-major, warp-minor), then folded into ``sums`` in slot order, the fold emptying ``boxes`` where given.
-        ``walk`` names the kernel's strip width in ``self.strips``."""
+        ``walk`` names the kernel's walk (``walk_<walk>``)."""
         worlds, count_y, count_x = a.window_shape
-        strip = self.strips[walk]
-        strip = count_x if strip == 0 else (-1 if strip < 0 else min(strip, count_x))
-        block_dim = self.block_dims[threads]
-        cells_per_block, blocks = self._blocks(a, block_dim, most)
+        strip = WALK_CODES[getattr(self.schedule, f"walk_{walk}")]
+        strip = count_x if strip == 0 else strip
+        block_dim = getattr(self.schedule, f"block_dim_{threads}")
+        cells_per_block, blocks = self._blocks(a, block_dim, most or self.schedule.cells_per_block)
         slots = blocks * max(block_dim // WARP_LANES, 1)  # a slot a warp (``reduce_block``, ``_warps_per_block``)
         partial = self._partials.get((worlds, slots))
         if partial is None:  # kept: a captured graph reuses it, and allocation cannot happen inside a capture
@@ -760,10 +378,11 @@ class WarpBackend(Backend):
     def _launch(self, kernel, dim: tuple, arguments: list, *, block_dim: int | None = None) -> None:
         """``wp.launch`` of ``kernel`` (``wp.launch_tiled`` where ``block_dim`` is given) on the device's stream,
         replayed from a recorded launch where one of the same kernel, shape and arguments was recorded
-        (LAUNCH_CACHE; 0: a plain launch each time)."""
+        (the schedule's ``launch_cache``; 0: a plain launch each time)."""
         options = {"dim": dim, "inputs": arguments, "device": self._device}
         launcher = wp.launch if block_dim is None else functools.partial(wp.launch_tiled, block_dim=block_dim)
-        arguments_key = _arguments_key(arguments) if LAUNCH_CACHE else None
+        kept = self.schedule.launch_cache
+        arguments_key = _arguments_key(arguments) if kept else None
         if arguments_key is None:  # nothing kept, or an argument the key cannot stand for
             launcher(kernel, **options)
             return
@@ -780,7 +399,7 @@ class WarpBackend(Backend):
             # the key is all that the launch packed, so it stands for any arrays of that key, and holds none alive.
             launch.fwd_args = None
             self._launches[key] = launch
-            while len(self._launches) > LAUNCH_CACHE:  # the least recently used first
+            while len(self._launches) > kept:  # the least recently used first
                 self._launches.popitem(last=False)
         else:
             self._launches.move_to_end(key)
@@ -818,8 +437,8 @@ class WarpBackend(Backend):
 
     def _launch_rut(self, kernel, a: LaunchArguments, out: LaunchArguments, boxes, threads: str) -> None:
         worlds, count_y, count_x = a.window_shape
-        block_dim = self.block_dims[threads]
-        cells_per_block, blocks = self._blocks(a, block_dim, CELLS_PER_BLOCK_RUT)
+        block_dim = getattr(self.schedule, f"block_dim_{threads}")
+        cells_per_block, blocks = self._blocks(a, block_dim, self.schedule.cells_per_block_rut)
         self._launch(kernel, (worlds, blocks), self._state_inputs(a, rut=True) + _state_outputs(out) + [
             count_y, count_x, cells_per_block, boxes], block_dim=block_dim)
 
@@ -845,21 +464,21 @@ class WarpBackend(Backend):
             # have written by then, and the split's second launch would read the state the first one wrote.)
             self.launch_contact(a, samples, sums)
             self.leave_rut(a, out, samples)
-        elif splits_fused_pass(self.split_fused, self._device.is_cuda, math.prod(a.window_shape)):  # SPLIT_FUSED
+        elif self.schedule.splits(math.prod(a.window_shape)):
             self._launch_split(kernels, a, out, sums)
         else:
             self._tiled_launch(kernels, kernels.fused, a, self._state_inputs(a, rut=True), sums, _state_outputs(out),
                                "fused", "fused")
 
     def _launch_split(self, kernels, a: LaunchArguments, out: LaunchArguments, sums) -> None:
-        """The split fused pass (SPLIT_FUSED): the soil update, which bounds each world's boxes, then the stress
+        """The split fused pass (``split_fused``): the soil update, which bounds each world's boxes, then the stress
         evaluation of the boxes' cells, then the fold, which empties the boxes behind the launches (ahead of them the
         device would sit idle for the next launch's host latency; a pass cut short leaves a box too large, never too
         small, as the bounds grow by minima, so it stays correct)."""
         boxes = self._boxes_for(a.window_shape[0])
         self._launch_rut(kernels.bounding_rut, a, out, boxes, "split")
         self._tiled_launch(kernels, kernels.boxed, a, self._state_inputs(a, rut=False), sums, [boxes], "fused",
-                           "split", CELLS_PER_BLOCK_BOXED, boxes)
+                           "split", self.schedule.cells_per_block_boxed, boxes)
 
     # --- gradients (Warp's tape) ---------------------------------------------------------------------------------
     def _gradient_kernels(self, samples: int):
@@ -944,16 +563,6 @@ class WarpBackend(Backend):
         return result.numpy().astype(float).reshape(np.shape(arrays[0]))
 
 
-def _check_block_dims(block_dims: dict) -> dict:
-    """The block sizes of the CUDA launches: whole warps, as the warp reductions need (``_warp_sum``)."""
-    for name, threads in block_dims.items():
-        if threads < WARP_LANES or threads % WARP_LANES or threads > 1024:
-            raise ValueError(f"TERRASIM_WARP_BLOCK_DIM_{name.upper()}={threads} (or TERRASIM_WARP_BLOCK_DIM, its "
-                             f"default): CUDA blocks of the Warp cell kernels take a multiple of {WARP_LANES} "
-                             f"threads, {WARP_LANES} to 1024")
-    return dict(block_dims)
-
-
 def _arguments_key(arguments: list) -> tuple | None:
     """What a launch packs of its arguments: an array's memory, shape, strides, type and gradient; a number's type and
     value (a float's bits, so 0.0 and -0.0 differ). Equal keys pack equal parameters, whichever array objects hold that
@@ -1027,6 +636,277 @@ def _resultant_map(backend: WarpBackend, law: str, arrays):
     out = wp.zeros(inputs[0].shape, dtype=wp.float32, device=backend._device)
     wp.launch(backend._kernels[key], dim=inputs[0].shape, inputs=inputs, outputs=[out], device=backend._device)
     return out.numpy().astype(float).reshape(np.shape(arrays[0]))
+
+
+@functools.cache
+def warp_bodies(samples: int):
+    """The per-cell bodies compiled for Warp with ``samples`` sub-cells, built once."""
+    return make_wheel_contact(OPS, make_laws(OPS), samples)
+
+
+@functools.cache
+def cell_kernels(schedule: WarpSchedule, samples: int):
+    """The shells for ``samples`` sub-cells under ``schedule``, built once: contact, rut, fused contact + rut, the
+    split fused pass's two launches (``bounding_rut``, ``boxed``) and the fold of the reductions' shares
+    (``finish``)."""
+    # a walk's kernel holds only its own work: the band walk's estimate is compiled in where it is the walk
+    band_contact, band_fused = schedule.walk_contact == "band", schedule.walk_fused == "band"
+    prefetch_rut, prefetch_fused = PREFETCH_RUT, PREFETCH_FUSED
+    options = kernel_options(schedule)
+    bodies = warp_bodies(samples)
+    world_of, wheel_of, cell_column = bodies.world, bodies.wheel, bodies.column
+    cell_loads, column_of = bodies.loads, bodies.column_of
+    contact_columns = bodies.contact_columns
+    contribution, cell_leave_rut = bodies.contribution, bodies.leave_rut
+    may_touch, no_contact = bodies.may_touch, bodies.no_contact
+    Column = OPS.vector_type(L.COLUMN_COUNT)
+    sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
+    Contribution = OPS.vector_type(count)
+    World, WheelRow = OPS.index_vector_type(L.WORLD_COUNT), OPS.vector_type(L.WHEEL_COLUMNS)
+
+    @wp.func
+    def reduce_block(acc: Contribution, w: int, block: int, lane: int, partial: F3):
+        # each warp's share (``_warp_sum``, ``_warp_max``), written by its first lane to a slot of its own:
+        # ``finish_kernel`` folds the slots in a fixed order, so a solve gives the same bits every time (float
+        # atomics would add in whatever order the blocks finish)
+        total = Contribution()
+        for q in range(sums):
+            total[q] = _warp_sum(acc[q])
+        for q in range(sums, count):
+            total[q] = _warp_max(acc[q])
+        if lane % WARP_LANES == 0:
+            slot = _warp_slot(block, lane)
+            for q in range(count):
+                partial[w, slot, q] = total[q]
+
+    @wp.kernel(module="unique", enable_backward=False, module_options=options)
+    def finish_kernel(partial: F3, out: F2, boxes: I2, empty_boxes: int):
+        # the world's resultants, written over whatever ``out`` held; where ``empty_boxes``, the split pass's
+        # boxes emptied after their last read (``_boxes_for``)
+        w, q = wp.tid()
+        if empty_boxes != 0 and q < 4:
+            boxes[w, q] = BOX_EMPTY
+        value = wp.where(q < sums, 0.0, L.NO_SURFACE)
+        for slot in range(partial.shape[1]):
+            if q < sums:
+                value = value + partial[w, slot, q]
+            else:
+                value = wp.max(value, partial[w, slot, q])
+        out[w, q] = value
+
+    @wp.func
+    def walk_columns(band: bool, world: World, tyre: WheelRow, cell_size: float, count_y: int, count_x: int,
+                     height_initial: F3, soil_index: I3, soil_table: F3, height: F3, sinkage_max: F3,
+                     displaced: F3):
+        # the band walk's columns (``contact_columns``) where the kernel walks the band, else (0, 0); ``band`` is
+        # the kernel's constant, so the other walks' kernels compile the estimate out
+        lo = int(0)
+        hi = int(0)
+        if band:
+            lo, hi = contact_columns(world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
+                                     soil_table, height, sinkage_max, displaced)
+        return lo, hi
+
+    @wp.func
+    def fused_cell(acc: Contribution, column: Column, world: World, tyre: WheelRow, jj: int, ii: int,
+                   cell_size: float, height_initial: F3, pressure_max: F3, recovery: F3, height_out: F3,
+                   sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
+                   displaced_out: F3) -> Contribution:
+        # one cell of the fused pass, for both of its loops: its contribution folded into ``acc``, then its soil
+        # update (the other order, the soil update first, measured 0.99x on an H100 and changed the sums' last
+        # bits on CUDA: the compiler contracts the shared products into FMAs differently)
+        acc = combine(acc, contribution(column, tyre, cell_size))
+        cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
+                       height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
+        return acc
+
+    @wp.func
+    def start() -> Contribution:
+        acc = Contribution()
+        for q in range(sums, count):
+            acc[q] = L.NO_SURFACE
+        return acc
+
+    @wp.func
+    def combine(acc: Contribution, c: Contribution) -> Contribution:
+        for q in range(sums):
+            acc[q] = acc[q] + c[q]
+        for q in range(sums, count):
+            acc[q] = wp.max(acc[q], c[q])
+        return acc
+
+    @wp.kernel(module="unique", enable_backward=False, module_options=options,
+               cuda_max_registers=schedule.max_registers_contact)
+    def contact_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
+                       sinkage_max: F3, displaced: F3, wheel: F2, window: I2, count_y: int, count_x: int,
+                       cells_per_block: int, strip: int, partial: F3):
+        w, block, lane = wp.tid()
+        first = block * cells_per_block
+        last = wp.min(first + cells_per_block, count_y * count_x)
+        world = world_of(w, height_initial, soil_index, soil_table, height, height, window)
+        tyre = wheel_of(w, wheel)
+        lo, hi = walk_columns(band_contact, world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
+                              soil_table, height, sinkage_max, displaced)
+        acc = start()
+        k = first + lane
+        while k < last:  # (a while loop: see the soil update's)
+            jj, ii = cell_at(k, count_y, count_x, strip, lo, hi)
+            column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
+                                 sinkage_max, displaced)
+            acc = combine(acc, contribution(column, tyre, cell_size))
+            k += wp.block_dim()
+        reduce_block(acc, w, block, lane, partial)
+
+    @wp.func
+    def box_with(box: wp.vec4i, jj: int, ii: int) -> wp.vec4i:
+        # a box of window cells as (first column, -last column, first row, -last row): all four bounds grow by
+        # a min, so the blocks of a world merge theirs by atomic minima, in any order
+        return wp.vec4i(wp.min(box[0], ii), wp.min(box[1], -ii), wp.min(box[2], jj), wp.min(box[3], -jj))
+
+    @wp.func
+    def merge_box(box: wp.vec4i, w: int, lane: int, boxes: I2):
+        # the warp's box (``_warp_min`` a bound), merged into world w's by its first lane, one atomic minimum a
+        # bound, where any of its cells entered it (most warps of a window lie clear of the contact)
+        least = wp.vec4i(_warp_min(box[0]), _warp_min(box[1]), _warp_min(box[2]), _warp_min(box[3]))
+        if lane % WARP_LANES == 0:
+            if least[0] < BOX_EMPTY:
+                for q in range(4):
+                    wp.atomic_min(boxes, w, q, least[q])
+
+    def rut_kernel_for(bound: bool):
+        # the soil update; where ``bound``, it also grows world w's row of ``boxes`` (``box_with``) over the
+        # cells ``cell_may_touch`` lets through (the split fused pass's first launch), else ``boxes`` is not
+        # touched
+        # (named apart, so a profiler's kernel filter tells the two launches apart)
+        @wp.kernel(module="unique", enable_backward=False, module_options=options,
+                   cuda_max_registers=schedule.max_registers_rut, name="bounding_rut_kernel" if bound else "rut_kernel")
+        def rut_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
+                       sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
+                       height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
+                       displaced_out: F3, count_y: int, count_x: int, cells_per_block: int, boxes: I2):
+            # blocks as the fused pass's (consecutive threads on consecutive cells along x, a thread on several
+            # cells of one world): the launch splits the thread index, in 64 bits, once per thread, not per cell
+            w, block, lane = wp.tid()
+            first = block * cells_per_block
+            last = wp.min(first + cells_per_block, count_y * count_x)
+            world = world_of(w, height_initial, soil_index, soil_table, height, height_out, window)
+            tyre = wheel_of(w, wheel)
+            box = wp.vec4i(BOX_EMPTY, BOX_EMPTY, BOX_EMPTY, BOX_EMPTY)
+            # A thread's cells, a block's width apart, by ``_step_along_rows``; a while loop, not a range, whose
+            # run-time step Warp tests for its sign at every trip. (A cell past the window's last row, the
+            # prefetch's after a thread's last, reads the grids at the clamped cell: ``cell_index``.)
+            stride = wp.block_dim()
+            k = first + lane
+            jj, ii = _divide(k, count_x)
+            if prefetch_rut:  # the next cell's loads before this one's work (PREFETCH_RUT)
+                loads, sid = cell_loads(world, jj, ii, height_initial, soil_index, height, sinkage_max, displaced)
+                while k < last:
+                    jj_next, ii_next = _step_along_rows(jj, ii, stride, count_x)
+                    loads_next, sid_next = cell_loads(world, jj_next, ii_next, height_initial, soil_index, height,
+                                                      sinkage_max, displaced)
+                    column = column_of(world, tyre, jj, ii, loads, sid, cell_size, height_initial, soil_table)
+                    cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
+                                   height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
+                    if bound:
+                        if may_touch(column, tyre, cell_size) > 0.0:
+                            box = box_with(box, jj, ii)
+                    jj, ii, loads, sid = jj_next, ii_next, loads_next, sid_next
+                    k += stride
+            else:
+                while k < last:
+                    column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table,
+                                         height, sinkage_max, displaced)
+                    cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
+                                   height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
+                    if bound:
+                        if may_touch(column, tyre, cell_size) > 0.0:
+                            box = box_with(box, jj, ii)
+                    jj, ii = _step_along_rows(jj, ii, stride, count_x)
+                    k += stride
+            if bound:
+                merge_box(box, w, lane, boxes)
+
+        return rut_kernel
+
+    rut_kernel, bounding_rut_kernel = rut_kernel_for(False), rut_kernel_for(True)
+
+    @wp.kernel(module="unique", enable_backward=False, module_options=options,
+               cuda_max_registers=schedule.max_registers_boxed)
+    def boxed_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
+                     sinkage_max: F3, displaced: F3, wheel: F2, window: I2, count_y: int, count_x: int,
+                     cells_per_block: int, strip: int, partial: F3, boxes: I2):
+        # The split fused pass's second launch: the stress evaluation and reduction of the cells in world w's
+        # box, row by row, shared evenly among the world's blocks (the box is known on the device only; the
+        # launch's shape, ``cells_per_block`` and ``strip`` are the window's, and only the block count is read)
+        w, block, lane = wp.tid()
+        first_x = boxes[w, 0]
+        first_y = boxes[w, 2]
+        width = wp.max(1 - boxes[w, 1] - first_x, 0)  # (an empty box: BOX_EMPTY both ways, no cell)
+        cells = width * wp.max(1 - boxes[w, 3] - first_y, 0)
+        blocks = partial.shape[1] // _warps_per_block()  # (its slots are a warp's)
+        share = (cells + blocks - 1) // blocks
+        first = block * share
+        last = wp.min(first + share, cells)
+        world = world_of(w, height_initial, soil_index, soil_table, height, height, window)
+        tyre = wheel_of(w, wheel)
+        # what the cells outside the box add (a pressure and slippage of 0 to the maxima, as in the one pass)
+        acc = combine(start(), no_contact())
+        stride = wp.block_dim()
+        k = first + lane
+        row, rest = _divide(k, wp.max(width, 1))
+        while k < last:  # (as the soil update's walk)
+            column = cell_column(world, tyre, first_y + row, first_x + rest, cell_size, height_initial,
+                                 soil_index, soil_table, height, sinkage_max, displaced)
+            acc = combine(acc, contribution(column, tyre, cell_size))
+            row, rest = _step_along_rows(row, rest, stride, width)
+            k += stride
+        reduce_block(acc, w, block, lane, partial)
+
+    @wp.kernel(module="unique", enable_backward=False, module_options=options,
+               cuda_max_registers=schedule.max_registers_fused)
+    def fused_kernel(cell_size: float, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
+                     sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
+                     count_y: int, count_x: int, cells_per_block: int, strip: int, partial: F3,
+                     height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
+                     displaced_out: F3):
+        # Stress evaluation, reduction and soil update in one pass over the cells.
+        w, block, lane = wp.tid()
+        first = block * cells_per_block
+        last = wp.min(first + cells_per_block, count_y * count_x)
+        world = world_of(w, height_initial, soil_index, soil_table, height, height_out, window)
+        tyre = wheel_of(w, wheel)
+        lo, hi = walk_columns(band_fused, world, tyre, cell_size, count_y, count_x, height_initial, soil_index,
+                              soil_table, height, sinkage_max, displaced)
+        acc = start()
+        if prefetch_fused:  # the next cell's loads before this one's work (PREFETCH_FUSED)
+            jj, ii = cell_at(wp.min(first + lane, last - 1), count_y, count_x, strip, lo, hi)
+            loads, sid = cell_loads(world, jj, ii, height_initial, soil_index, height, sinkage_max, displaced)
+            k = first + lane
+            while k < last:  # (a while loop: see the soil update's)
+                jj_next, ii_next = cell_at(wp.min(k + wp.block_dim(), last - 1), count_y, count_x, strip, lo, hi)
+                loads_next, sid_next = cell_loads(world, jj_next, ii_next, height_initial, soil_index, height,
+                                                  sinkage_max, displaced)
+                # the column's powers once, for the guard, the stress evaluation and the soil update
+                column = column_of(world, tyre, jj, ii, loads, sid, cell_size, height_initial, soil_table)
+                acc = fused_cell(acc, column, world, tyre, jj, ii, cell_size, height_initial, pressure_max,
+                                 recovery, height_out, sinkage_max_out, pressure_max_out, recovery_out,
+                                 displaced_out)
+                jj, ii, loads, sid = jj_next, ii_next, loads_next, sid_next
+                k += wp.block_dim()
+        else:
+            k = first + lane
+            while k < last:
+                jj, ii = cell_at(k, count_y, count_x, strip, lo, hi)
+                column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table,
+                                     height, sinkage_max, displaced)
+                acc = fused_cell(acc, column, world, tyre, jj, ii, cell_size, height_initial, pressure_max,
+                                 recovery, height_out, sinkage_max_out, pressure_max_out, recovery_out,
+                                 displaced_out)
+                k += wp.block_dim()
+        reduce_block(acc, w, block, lane, partial)
+
+    return types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel,
+                                 bounding_rut=bounding_rut_kernel, boxed=boxed_kernel, finish=finish_kernel)
 
 
 class WarpDeviceSolver(DeviceSolver):
