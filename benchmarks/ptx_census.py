@@ -139,10 +139,10 @@ def run(quick: bool = False, schedule=None) -> list[dict]:
     import warp as wp
 
     from benchmarks.backends import schedules
-    from terrasim.kernels.backends import warp_backend
+    from terrasim.kernels.backends.warp_kernels import cell_kernels
 
     wp.init()
-    kernels = warp_backend.cell_kernels(schedules(schedule, ["warp"], ["cuda:0"])["warp", "cuda:0"], 2)
+    kernels = cell_kernels(schedules(schedule, ["warp"], ["cuda:0"])["warp", "cuda:0"], 2)
     ptxas = _ptxas()
     if ptxas is None:
         print('no ptxas here: registers and SASS sizes need it (pip install "terrasim[ptxas]")')

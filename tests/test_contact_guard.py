@@ -159,7 +159,7 @@ def test_warp_split_fused_pass_is_the_one_pass(backend, front_soil, paper_wheel)
     dropped cells in contact would fail the sums."""
     if backend.name != "warp":
         pytest.skip("only Warp's shells split the fused pass")
-    from terrasim.kernels.backends.warp_backend import BOX_EMPTY
+    from terrasim.kernels.backends.warp_device import BOX_EMPTY
     reference = NumpyBackend()
     bodies = reference.bodies(2)
     for rutted in (False, True):

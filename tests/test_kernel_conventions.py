@@ -75,18 +75,20 @@ def test_physics_branches_only_behind_ops_branches():
 
 
 def test_warp_band_walk_visits_each_cell_once():
-    """Warp's band walk (``cell_at`` with strip < 0) orders a window's cells as the band of columns [lo, hi), then
+    """Warp's band walk (``cell_at`` of the band's walk code) orders a window's cells as the band of columns [lo, hi), then
     those before and after it: a permutation of the window's cells, also where the band is empty or touches an
     edge (then a part is empty and its division is never reached)."""
     import numpy as np
     import warp as wp
 
-    from terrasim.kernels.backends import warp_backend
+    from terrasim.kernels.backends import warp_device
+
+    band_walk = warp_device.WALK_CODES["band"]
 
     @wp.kernel
     def walk(count_y: int, count_x: int, lo: int, hi: int, rows: wp.array(dtype=int), columns: wp.array(dtype=int)):
         k = wp.tid()
-        jj, ii = warp_backend.cell_at(k, count_y, count_x, -1, lo, hi)
+        jj, ii = warp_device.cell_at(k, count_y, count_x, band_walk, lo, hi)
         rows[k] = jj
         columns[k] = ii
 
@@ -107,21 +109,21 @@ def test_warp_index_helpers_are_the_divisions_they_replace():
     import numpy as np
     import warp as wp
 
-    from terrasim.kernels.backends import warp_backend
+    from terrasim.kernels.backends import warp_device
 
     @wp.kernel
     def walk(start: int, step: int, count_x: int, rows: wp.array(dtype=int), columns: wp.array(dtype=int)):
         trip = wp.tid()
-        jj, ii = warp_backend._divide(start, count_x)
+        jj, ii = warp_device._divide(start, count_x)
         for _ in range(trip):
-            jj, ii = warp_backend._step_along_rows(jj, ii, step, count_x)
+            jj, ii = warp_device._step_along_rows(jj, ii, step, count_x)
         rows[trip] = jj
         columns[trip] = ii
 
     @wp.kernel
     def world_rows(counts: wp.array(dtype=int), rows: wp.array2d(dtype=int)):
         w, c = wp.tid()
-        rows[w, c] = warp_backend._world_row(w, counts[c])
+        rows[w, c] = warp_device._world_row(w, counts[c])
 
     trips = 12
     for start, step, count_x in ((0, 1, 7), (5, 64, 103), (37, 128, 37), (3, 300, 7), (0, 64, 64)):

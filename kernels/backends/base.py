@@ -37,6 +37,15 @@ from terrasim.kernels.physics.laws import make_laws
 from terrasim.kernels.physics.resultants import make_resultants
 from terrasim.kernels.physics.wheel_contact import make_wheel_contact
 
+# The ops contract's math functions that Warp and Taichi name alike (``math_ops``; NumPy spells several otherwise).
+MATH_NAMES = ("min", "max", "abs", "sqrt", "sin", "cos", "asin", "acos", "exp", "pow")
+
+
+def math_ops(library) -> dict:
+    """The ops contract's math functions of a library that names them ``MATH_NAMES`` (``wp``, ``ti``)."""
+    return {name: getattr(library, name) for name in MATH_NAMES}
+
+
 # Laws with a pointwise shell for the parity tests: name -> number of arguments.
 POINTWISE_LAWS = {
     "pressure_loading": 3,

@@ -28,33 +28,13 @@ def _table_entry(table, row, item, column):
 
 
 OPS = types.SimpleNamespace(
-    func=lambda function: function,
+    func=lambda function: function, where=np.where, real=lambda index: np.asarray(index, dtype=float),
     branches=False,  # elementwise over whole arrays: the physics takes its ``ops.where`` paths
-    load=_grid_load,
-    load_index=_grid_load,
-    store=_grid_store,
-    table=_table_entry,
-    where=np.where,
-    min=np.minimum,
-    max=np.maximum,
-    abs=np.abs,
-    sqrt=np.sqrt,
-    sin=np.sin,
-    cos=np.cos,
-    asin=np.arcsin,
-    acos=np.arccos,
-    atan2=np.arctan2,
-    exp=np.exp,
-    pow=np.power,
-    real=lambda index: np.asarray(index, dtype=float),
-    world_row=lambda w, count: w % count,
-    vector_type=_vector_type,
-    index_vector_type=_vector_type,
-    array1d_f=object,
-    array2d_f=object,
-    array3d_f=object,
-    array2d_i=object,
-    array3d_i=object,
+    load=_grid_load, load_index=_grid_load, store=_grid_store, table=_table_entry, world_row=lambda w, count: w % count,
+    min=np.minimum, max=np.maximum, abs=np.abs, sqrt=np.sqrt, sin=np.sin, cos=np.cos, asin=np.arcsin, acos=np.arccos,
+    atan2=np.arctan2, exp=np.exp, pow=np.power,
+    vector_type=_vector_type, index_vector_type=_vector_type,
+    array1d_f=object, array2d_f=object, array3d_f=object, array2d_i=object, array3d_i=object,
 )
 
 

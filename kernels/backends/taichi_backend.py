@@ -18,7 +18,7 @@ import numpy as np
 
 from terrasim.errors import BackendUnavailableError
 from terrasim.kernels import layout as L
-from terrasim.kernels.backends.base import Backend, LaunchArguments
+from terrasim.kernels.backends.base import Backend, LaunchArguments, math_ops
 from terrasim.kernels.backends.base import reduction_start as _reduction_start
 from terrasim.kernels.backends.multisection import DeviceSolver
 from terrasim.kernels.backends.polynomial_atan2 import make_atan2
@@ -52,8 +52,8 @@ def initialise(device: str) -> None:
     arch = "cuda" if device.startswith("cuda") else "cpu"
     if _initialised_arch is not None:
         if _initialised_arch != arch:
-            raise BackendUnavailableError(f"backend 'taichi' is already running on {_initialised_arch} in this process; "
-                                          f"it cannot also run on {arch} (Taichi's runtime is process-global)")
+            raise BackendUnavailableError(f"backend 'taichi' is already running on {_initialised_arch} in this "
+                                          f"process; it cannot also run on {arch} (Taichi's runtime is process-global)")
         return
     if arch == "cuda":
         ti.init(arch=ti.cuda, default_fp=ti.f32, default_ip=ti.i32, offline_cache=True, log_level=ti.WARN)
@@ -98,34 +98,20 @@ def _table_entry(table: ti.template(), row, item, column):
     return table[row, item, column]
 
 
+F3 = ti.types.ndarray(dtype=ti.f32, ndim=3)
+I3 = ti.types.ndarray(dtype=ti.i32, ndim=3)
+F2 = ti.types.ndarray(dtype=ti.f32, ndim=2)
+I2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
+F1 = ti.types.ndarray(dtype=ti.f32, ndim=1)
+
+
 OPS = types.SimpleNamespace(
-    func=ti.func,
-    branches=True,
-    load=_grid_load,
-    load_index=_grid_load,
-    store=_grid_store,
-    table=_table_entry,
-    where=ti.select,
-    min=ti.min,
-    max=ti.max,
-    abs=ti.abs,
-    sqrt=ti.sqrt,
-    sin=ti.sin,
-    cos=ti.cos,
-    asin=ti.asin,
-    acos=ti.acos,
+    func=ti.func, branches=True, where=ti.select, real=_real, world_row=_world_row, **math_ops(ti),
+    load=_grid_load, load_index=_grid_load, store=_grid_store, table=_table_entry,
     atan2=make_atan2(ti.func, ti.select, ti.abs, ti.min, ti.max),  # (as Warp's: see the module)
-    exp=ti.exp,
-    pow=ti.pow,
-    real=_real,
-    world_row=_world_row,
     vector_type=lambda count: ti.types.vector(count, ti.f32),
     index_vector_type=lambda count: ti.types.vector(count, ti.i32),
-    array1d_f=ti.types.ndarray(dtype=ti.f32, ndim=1),
-    array2d_f=ti.types.ndarray(dtype=ti.f32, ndim=2),
-    array3d_f=ti.types.ndarray(dtype=ti.f32, ndim=3),
-    array2d_i=ti.types.ndarray(dtype=ti.i32, ndim=2),
-    array3d_i=ti.types.ndarray(dtype=ti.i32, ndim=3),
+    array1d_f=F1, array2d_f=F2, array3d_f=F3, array2d_i=I2, array3d_i=I3,
 )
 
 
@@ -134,13 +120,6 @@ def cuda_ops(fast_names: frozenset[str]) -> types.SimpleNamespace:
     """The CUDA shell's ``ops``: cheaper pow, sqrt, ... in place of libdevice's for ``fast_names``
     (``taichi_fast_math``). The CPU keeps ``OPS``, LLVM's own math."""
     return types.SimpleNamespace(**{**vars(OPS), **fast_ops(fast_names)})
-
-
-F3 = ti.types.ndarray(dtype=ti.f32, ndim=3)
-I3 = ti.types.ndarray(dtype=ti.i32, ndim=3)
-F2 = ti.types.ndarray(dtype=ti.f32, ndim=2)
-I2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
-F1 = ti.types.ndarray(dtype=ti.f32, ndim=1)
 
 
 @ti.kernel
