@@ -32,19 +32,18 @@ def run(quick: bool = False, names=("warp", "taichi"), devices=("cpu", "cuda:0")
         out_state = state_for_worlds(backend, probe.state, worlds)
         sums = backend.from_numpy(reduction_start(worlds))
         times = {}
-        for state, axle in (("pressing", wheel.radius - SINKAGE), ("lifted", wheel.radius + CLEARANCE_LIFTED)):
+        for pose, axle in (("pressing", wheel.radius - SINKAGE), ("lifted", wheel.radius + CLEARANCE_LIFTED)):
             table = probe._wheel_table(np.full(worlds, axle), np.full(worlds, KAPPA_DRIVEN), worlds)
-            arguments = probe._arguments(probe.state, table)
-            target = arguments.with_state(out_state)
-            launches = {"stress evaluation + reduction": lambda: _contact(backend, arguments, sums),
-                        "soil update": lambda: backend.leave_rut(arguments, target, 2)}
+            model, state, wheels = probe.model, probe.state, probe._wheels(table)
+            launches = {"stress evaluation + reduction": lambda: _contact(backend, model, state, wheels, sums),
+                        "soil update": lambda: backend.leave_rut(model, state, out_state, wheels)}
             if hasattr(backend, "launch_fused"):
-                launches["fused"] = lambda: backend.launch_fused(arguments, target, 2, sums)
-            cells = worlds * arguments.window_shape[1] * arguments.window_shape[2]
+                launches["fused"] = lambda: backend.launch_fused(model, state, out_state, wheels, sums)
+            cells = worlds * wheels.shape[1] * wheels.shape[2]
             for kernel, call in launches.items():
                 seconds = median_time(call, repeats=20 if gpu and not quick else 3, sync=backend.synchronize)
-                times[kernel, state] = seconds
-                rows.append({"suite": "contact-share", "case": f"{kernel}, {worlds} worlds, wheel {state}",
+                times[kernel, pose] = seconds
+                rows.append({"suite": "contact-share", "case": f"{kernel}, {worlds} worlds, wheel {pose}",
                              "backend": backend.name, "device": device_name, "cells": cells, "seconds": seconds,
                              "cells_per_second": cells / seconds})
         for kernel in dict.fromkeys(k for k, _ in times):

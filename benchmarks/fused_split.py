@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from benchmarks.roofline import (BYTES, CELLS_PER_RADIUS, KAPPA_BRAKED, KAPPA_DRIVEN, SINKAGE, _arguments_for_tiles,
+from benchmarks.roofline import (BYTES, CELLS_PER_RADIUS, KAPPA_BRAKED, KAPPA_DRIVEN, SINKAGE, _wheels_for_tiles,
                                  _copy_bandwidth, _tiled_terrain, sizes)
 from benchmarks.timing import median_time
 
@@ -44,26 +44,27 @@ def run(quick: bool = False, devices=("cpu", "cuda:0"), schedule=None) -> list[d
         probe = flat_patch_wheel(backend, soil, wheel, cell)
         cases = []
         for kappa, name in ((KAPPA_DRIVEN, "driven"), (KAPPA_BRAKED, "braked")):
-            a = probe._arguments(probe.state, probe._wheel_table(np.full(worlds, axle), np.full(worlds, kappa), worlds))
-            cases.append((f"{worlds} worlds, {name}", a, a.with_state(state_for_worlds(backend, probe.state, worlds))))
+            wheels = probe._wheels(probe._wheel_table(np.full(worlds, axle), np.full(worlds, kappa), worlds))
+            cases.append((f"{worlds} worlds, {name}", probe.model, probe.state, wheels,
+                           state_for_worlds(backend, probe.state, worlds)))
         model, state, tiled, tiles = _tiled_terrain(backend, soil, wheel, cell, dense)
-        a = _arguments_for_tiles(tiled, axle, KAPPA_DRIVEN, tiles)
-        cases.append((f"dense {dense} x {dense} terrain ({a.window_shape[0]} windows)", a,
-                      a.with_state(state_for_worlds(backend, state, 1))))
-        for label, a, out in cases:
-            cells = a.window_shape[0] * a.window_shape[1] * a.window_shape[2]
-            sums = backend.from_numpy(reduction_start(a.window_shape[0]))
+        wheels = _wheels_for_tiles(tiled, axle, KAPPA_DRIVEN, tiles)
+        cases.append((f"dense {dense} x {dense} terrain ({wheels.worlds} windows)", model, state, wheels,
+                      state_for_worlds(backend, state, 1)))
+        for label, model, state, wheels, out in cases:
+            cells = wheels.shape[0] * wheels.shape[1] * wheels.shape[2]
+            sums = backend.from_numpy(reduction_start(wheels.worlds))
             ways = {way: get_backend("warp", backend.device, dataclasses.replace(backend.schedule, split_fused=split))
                     for way, split in (("fused, one pass", "never"), ("fused, split", "always"))}
             times = {way: [] for way in ["soil update", *ways]}
             host = {way: [] for way in ways}
             for _ in range(ROUNDS):
                 for way, by in ways.items():
-                    times[way].append(median_time(lambda: by.launch_fused(a, out, 2, sums), repeats=repeats,
-                                                  sync=backend.synchronize))
-                    host[way].append(_host_time(lambda: by.launch_fused(a, out, 2, sums), backend, repeats))
-                times["soil update"].append(median_time(lambda: backend.leave_rut(a, out, 2), repeats=repeats,
-                                                        sync=backend.synchronize))
+                    fused = lambda: by.launch_fused(model, state, out, wheels, sums)  # noqa: E731
+                    times[way].append(median_time(fused, repeats=repeats, sync=backend.synchronize))
+                    host[way].append(_host_time(fused, backend, repeats))
+                times["soil update"].append(median_time(lambda: backend.leave_rut(model, state, out, wheels),
+                                                        repeats=repeats, sync=backend.synchronize))
             for way, samples in times.items():
                 seconds = statistics.median(samples)
                 moved = BYTES["rut" if way == "soil update" else "fused"]

@@ -21,13 +21,13 @@ def main(backend_name: str = "warp", device: str = "cuda:0", worlds: int = 4096,
     soil, wheel = load_soil("front"), load_vehicle().front_wheel
     probe = flat_patch_wheel(backend, soil, wheel, wheel.radius / CELLS_PER_RADIUS)  # the roofline's rows
     table = probe._wheel_table(np.full(worlds, wheel.radius - SINKAGE), np.full(worlds, KAPPA_DRIVEN), worlds)
-    arguments = probe._arguments(probe.state, table)
-    out = arguments.with_state(state_for_worlds(backend, probe.state, worlds))
+    model, state, wheels = probe.model, probe.state, probe._wheels(table)
+    out = state_for_worlds(backend, state, worlds)
     sums = backend.from_numpy(reduction_start(worlds))
     for _ in range(2):  # the first compiles and loads
-        backend.launch_contact(arguments, 2, sums)
-        backend.leave_rut(arguments, out, 2)
-        backend.launch_fused(arguments, out, 2, sums)
+        backend.launch_contact(model, state, wheels, sums)
+        backend.leave_rut(model, state, out, wheels)
+        backend.launch_fused(model, state, out, wheels, sums)
         backend.synchronize()
 
 

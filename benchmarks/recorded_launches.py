@@ -45,14 +45,12 @@ def run(quick: bool = False, devices=("cpu", "cuda:0"), schedule=None) -> list[d
             for label, worlds in (("one wheel", 1), (f"{many} worlds", many)):
                 table = probe._wheel_table(np.full(worlds, wheel.radius - SINKAGE), np.full(worlds, KAPPA_DRIVEN),
                                            worlds)
-                a = probe._arguments(probe.state, table)
-                out = a.with_state(state_for_worlds(backend, probe.state, worlds))
-                sums = backend.from_numpy(reduction_start(worlds))
-                calls[way][f"fused pass, {label}"] = lambda a=a, out=out, sums=sums, backend=backend: \
-                    backend.launch_fused(a, out, 2, sums)
+                args = (probe.model, probe.state, state_for_worlds(backend, probe.state, worlds), probe._wheels(table),
+                        backend.from_numpy(reduction_start(worlds)))
+                calls[way][f"fused pass, {label}"] = lambda args=args, backend=backend: backend.launch_fused(*args)
                 if worlds == 1:
                     calls[way]["stress evaluation, one wheel (result to the host)"] = \
-                        lambda a=a, backend=backend: backend.contact(a, 2)
+                        lambda args=args, backend=backend: backend.contact(args[0], args[1], args[3])
         times = {(case, way): [] for way in ways for case in calls[way]}
         for _ in range(ROUNDS):
             for way, backend in ways.items():

@@ -65,10 +65,10 @@ def _tiled_terrain(backend, soil, wheel, cell, cells: int):
     return model, state, probe, (across, along)
 
 
-def _arguments_for_tiles(wheel_model, axle, kappa, tiles):
-    """Launch arguments with one world per tile: window origins stepping across the terrain."""
+def _wheels_for_tiles(wheel_model, axle, kappa, tiles):
+    """A wheel batch of one world per tile: window origins stepping across the terrain."""
     from terrasim.kernels import layout as L
-    from terrasim.kernels.backends.base import LaunchArguments
+    from terrasim.kernels.backends.base import WheelBatch
 
     across, along = tiles
     ny, nx = wheel_model.window_cells
@@ -77,12 +77,9 @@ def _arguments_for_tiles(wheel_model, axle, kappa, tiles):
     table = wheel_model._wheel_table(np.full(worlds, axle), np.full(worlds, kappa), worlds)
     table[:, L.WHEEL_OFFSET_X] = wheel_model.position[0] - (wheel_model.model.origin[0] + wheel_model.window[0] *
                                                             wheel_model.model.cell_size)
-    backend, model, state = wheel_model.backend, wheel_model.model, wheel_model.state
-    return LaunchArguments(cell_size=model.cell_size, height_initial=model.height_initial, soil_index=model.soil_index,
-                           soil_table=model.soil_table, height=state.height, sinkage_max=state.sinkage_max,
-                           pressure_max=state.pressure_max, recovery=state.recovery, displaced=state.displaced,
-                           wheel=backend.from_numpy(table), window=backend.from_numpy(origins, integer=True),
-                           window_shape=(worlds, ny, nx))
+    backend = wheel_model.backend
+    return WheelBatch(table=backend.from_numpy(table), window=backend.from_numpy(origins, integer=True),
+                      shape=(worlds, ny, nx), samples=wheel_model.samples)
 
 
 def run(quick: bool = False, names=("numpy", "warp", "taichi"), devices=("cpu", "cuda:0"), schedule=None) -> list[dict]:
@@ -111,34 +108,32 @@ def run(quick: bool = False, names=("numpy", "warp", "taichi"), devices=("cpu", 
                 continue
             if terrain_cells:
                 model, state, probe, tiles = _tiled_terrain(backend, soil, wheel, cell, terrain_cells)
-                arguments = _arguments_for_tiles(probe, axle, kappa, tiles)
+                wheels = _wheels_for_tiles(probe, axle, kappa, tiles)
                 out_state = state_for_worlds(backend, state, 1)
-                label = f"{label} ({arguments.window_shape[0]} windows)"
+                label = f"{label} ({wheels.worlds} windows)"
             else:
                 probe = flat_patch_wheel(backend, soil, wheel, cell)
-                table = probe._wheel_table(np.full(worlds, axle), np.full(worlds, kappa), worlds)
-                arguments = probe._arguments(probe.state, table)
-                out_state = state_for_worlds(backend, probe.state, worlds)
-            out_arguments = arguments.with_state(out_state)
-            cells = arguments.window_shape[0] * arguments.window_shape[1] * arguments.window_shape[2]
-            sums = backend.from_numpy(reduction_start(arguments.window_shape[0]))
+                model, state = probe.model, probe.state
+                wheels = probe._wheels(probe._wheel_table(np.full(worlds, axle), np.full(worlds, kappa), worlds))
+                out_state = state_for_worlds(backend, state, worlds)
+            cells = wheels.shape[0] * wheels.shape[1] * wheels.shape[2]
+            sums = backend.from_numpy(reduction_start(wheels.worlds))
             launches = {
-                "stress evaluation + reduction": ("contact", lambda: _contact(backend, arguments, sums)),
-                "soil update": ("rut", lambda: backend.leave_rut(arguments, out_arguments, 2)),
+                "stress evaluation + reduction": ("contact", lambda: _contact(backend, model, state, wheels, sums)),
+                "soil update": ("rut", lambda: backend.leave_rut(model, state, out_state, wheels)),
             }
             if hasattr(backend, "launch_fused"):
                 launches["fused stress + reduction + soil update"] = (
-                    "fused", lambda: backend.launch_fused(arguments, out_arguments, 2, sums))
+                    "fused", lambda: backend.launch_fused(model, state, out_state, wheels, sums))
             if worlds is not None and worlds > 1:
                 # the same worlds braked: the reverse-traction laws run (a driven wheel's contact skips them)
-                braked_table = probe._wheel_table(np.full(worlds, axle), np.full(worlds, KAPPA_BRAKED), worlds)
-                braked = probe._arguments(probe.state, braked_table)
-                braked_out = braked.with_state(out_state)
+                braked = probe._wheels(probe._wheel_table(np.full(worlds, axle), np.full(worlds, KAPPA_BRAKED),
+                                                          worlds))
                 launches[f"stress evaluation + reduction, braked (kappa {KAPPA_BRAKED:g})"] = (
-                    "contact", lambda: _contact(backend, braked, sums))
+                    "contact", lambda: _contact(backend, model, state, braked, sums))
                 if hasattr(backend, "launch_fused"):
                     launches[f"fused stress + reduction + soil update, braked (kappa {KAPPA_BRAKED:g})"] = (
-                        "fused", lambda: backend.launch_fused(braked, braked_out, 2, sums))
+                        "fused", lambda: backend.launch_fused(model, state, out_state, braked, sums))
             for case, (kind, call) in launches.items():
                 seconds = median_time(call, repeats=3 if quick or not gpu else 20, sync=backend.synchronize)
                 achieved = BYTES[kind] * cells / seconds
@@ -169,8 +164,8 @@ def _solve_row(backend, device_name, soil, wheel, cell, worlds, label, quick, gp
             "solves_per_second": worlds / seconds}
 
 
-def _contact(backend, arguments, sums):
+def _contact(backend, model, state, wheels, sums):
     if hasattr(backend, "launch_contact"):
-        backend.launch_contact(arguments, 2, sums)
+        backend.launch_contact(model, state, wheels, sums)
     else:
-        backend.contact(arguments, 2)
+        backend.contact(model, state, wheels)

@@ -92,9 +92,8 @@ def grid_wheel_sensitivities(solution: GridWheelSolution, parameters=PARAMETERS,
 
 def _kernel_derivatives(grid, axle, kappa, sums, state) -> dict:
     """d(resultant)/d(input) from the tape, for the inputs that reach the kernel (and the axle height)."""
-    table = grid._wheel_table(axle, kappa, axle.size)
-    arguments = grid._arguments(state, table)
-    wheel_grads, soil_grads = grid.backend.contact_jacobian(arguments, grid.samples,
+    wheels = grid._wheels(grid._wheel_table(axle, kappa, axle.size))
+    wheel_grads, soil_grads = grid.backend.contact_jacobian(grid.model, state, wheels,
                                                             sums[:, L.CONTRIBUTION_FIELDS.index("pressure_max")])
     soil_row = grid.model.soil_index_at(*grid.position)
     derivatives = {"axle": wheel_grads[:, :, L.WHEEL_AXLE_HEIGHT],

@@ -37,7 +37,7 @@ from terrasim.analytic.wheel import (
 )
 from terrasim.errors import InputError, check_range
 from terrasim.kernels import layout as L
-from terrasim.kernels.backends.base import LaunchArguments
+from terrasim.kernels.backends.base import WheelBatch
 from terrasim.kernels.memory import NUMPY_BYTES_PER_SAMPLE, check_fits
 from terrasim.kernels.terrain import TerrainModel, TerrainState, state_for_worlds
 
@@ -223,8 +223,10 @@ class GridWheel:
         table[:, L.WHEEL_SPEED] = self.options.speed
         return table
 
-    def _arguments(self, state: TerrainState, table: np.ndarray, window=None, window_cells=None) -> LaunchArguments:
-        backend, model = self.backend, self.model
+    def _wheels(self, table: np.ndarray, window=None, window_cells=None) -> WheelBatch:
+        """The control of a launch: ``table``'s rows (one a world) over the wheel's window (or ``window``'s corner
+        and ``window_cells``)."""
+        backend = self.backend
         worlds = table.shape[0]
         (i0, j0) = self.window if window is None else window
         cells = self.window_cells if window_cells is None else window_cells
@@ -235,11 +237,7 @@ class GridWheel:
             self._device_tables[key] = (backend.from_numpy(table), backend.from_numpy(origin, integer=True))
         wheel, window_array = self._device_tables[key]
         backend.assign(wheel, table)
-        return LaunchArguments(
-            cell_size=model.cell_size, height_initial=model.height_initial, soil_index=model.soil_index,
-            soil_table=model.soil_table, height=state.height, sinkage_max=state.sinkage_max,
-            pressure_max=state.pressure_max, recovery=state.recovery, displaced=state.displaced,
-            wheel=wheel, window=window_array, window_shape=(worlds, *cells))
+        return WheelBatch(table=wheel, window=window_array, shape=(worlds, *cells), samples=self.samples)
 
     # --- evaluation ---------------------------------------------------------------------------------------------
     def resultants(self, axle_height, kappa, state: TerrainState | None = None) -> np.ndarray:
@@ -247,7 +245,7 @@ class GridWheel:
         axle_height = np.atleast_1d(np.asarray(axle_height, dtype=float))
         kappa = np.broadcast_to(np.asarray(kappa, dtype=float), axle_height.shape)
         table = self._wheel_table(axle_height, kappa, axle_height.size)
-        return self.backend.contact(self._arguments(self.state if state is None else state, table), self.samples)
+        return self.backend.contact(self.model, self.state if state is None else state, self._wheels(table))
 
     def _residual(self, axle_height, kappa, load, state: TerrainState):
         sums = self.resultants(axle_height, kappa, state)
@@ -422,8 +420,8 @@ class GridWheel:
         key = (worlds, id(state.height))
         if key not in self._device_solvers:
             self._device_solvers = {key: self.backend.device_solver(
-                self.backend, self._arguments(state, table), self.samples,
-                FORCE_ANGLE_CODES[self.options.force_angle], BALANCE_CODES[self.options.vertical_balance])}
+                self.backend, self.model, state, self._wheels(table), FORCE_ANGLE_CODES[self.options.force_angle],
+                BALANCE_CODES[self.options.vertical_balance])}
         solver = self._device_solvers[key]
         # First a bracket of [2, 1/2] x Bekker's sinkage below the highest surface (21 steps to float32 precision);
         # where the balance does not close there, the whole range.
@@ -540,8 +538,7 @@ class GridWheel:
         elif whole_length:
             window, cells = (0, window[1]), (cells[0], self.model.cell_count_x)
             table[:, L.WHEEL_OFFSET_X] = self.position[0] - self.model.origin[0]
-        arguments = self._arguments(state_in, table, window, cells)
-        self.backend.leave_rut(arguments, arguments.with_state(state_out), self.samples)
+        self.backend.leave_rut(self.model, state_in, state_out, self._wheels(table, window, cells))
         return state_out
 
 
@@ -551,8 +548,7 @@ def _fused(wheel: "GridWheel", solution: GridWheelSolution):
     state_out = state_for_worlds(wheel.backend, wheel.state, axle.size)
     with wheel._width_of(solution):
         table = wheel._wheel_table(np.where(np.isfinite(axle), axle, 1e3), kappa, axle.size)
-    arguments = wheel._arguments(wheel.state, table)
-    sums = wheel.backend.contact_and_leave_rut(arguments, arguments.with_state(state_out), wheel.samples)
+    sums = wheel.backend.contact_and_leave_rut(wheel.model, wheel.state, state_out, wheel._wheels(table))
     return sums, state_out
 
 

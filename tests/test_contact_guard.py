@@ -5,6 +5,8 @@ guarded resultants against the unguarded reference on the same states."""
 
 from __future__ import annotations
 
+import types
+
 import numpy as np
 import pytest
 
@@ -12,7 +14,7 @@ from terrasim.analytic.scm import soil_under_law
 from terrasim.kernels import layout as L
 from terrasim.kernels.backends.numpy_backend import NumpyBackend
 from terrasim.kernels.grid_wheel import flat_patch_wheel
-from terrasim.kernels.terrain import state_for_worlds
+from terrasim.kernels.terrain import STATE_FIELDS, state_for_worlds
 
 from .conftest import float_tolerance, with_schedule
 
@@ -21,7 +23,7 @@ KAPPAS = (0.6, 1.0, 1.4)  # driving 40 %, rolling, braking -29 %
 
 
 def _cases(soil, wheel, backend, rutted: bool):
-    """(grid wheel, launch arguments) for each sinkage x travel ratio, on a fresh patch or on a rut."""
+    """(grid wheel, state, wheels) for each sinkage x travel ratio, on a fresh patch or on a rut."""
     probe = flat_patch_wheel(backend, soil, wheel, wheel.radius / 20)
     state = probe.state
     if rutted:  # a wheel at 12 mm sinkage rolled along the patch before: memory, rebound and slip sinkage
@@ -30,18 +32,24 @@ def _cases(soil, wheel, backend, rutted: bool):
     for sinkage in SINKAGES:
         for kappa in KAPPAS:
             table = probe._wheel_table(np.array([wheel.radius - sinkage]), np.array([kappa]), 1)
-            yield probe, probe._arguments(state, table)
+            yield probe, state, probe._wheels(table)
 
 
-def _guard_columns(bodies, reference, a):
-    """(world index, wheel rows, columns) of every window cell of host (NumPy) launch arguments ``a``, for the
+def _guard_columns(bodies, reference, model, state, wheels):
+    """(world index, wheel rows, columns) of every window cell of a launch on host (NumPy) arrays, for the
     reference's ``may_touch`` and ``contact``."""
-    w, jj, ii = reference._indices(a.window_shape)
-    world = bodies.world(w, a.height_initial, a.soil_index, a.soil_table, a.height, a.height, a.window)
-    tyre = bodies.wheel(w, a.wheel)
-    column = bodies.column(world, tyre, jj, ii, a.cell_size, a.height_initial, a.soil_index, a.soil_table, a.height,
-                           a.sinkage_max, a.displaced)
+    w, jj, ii = reference._indices(wheels.shape)
+    world = bodies.world(w, model.height_initial, model.soil_index, model.soil_table, state.height, state.height,
+                         wheels.window)
+    tyre = bodies.wheel(w, wheels.table)
+    column = bodies.column(world, tyre, jj, ii, model.cell_size, model.height_initial, model.soil_index,
+                           model.soil_table, state.height, state.sinkage_max, state.displaced)
     return w, tyre, column
+
+
+def _grids(backend, state) -> list:
+    """A state's five grids on the host."""
+    return [backend.to_numpy(getattr(state, field)) for field in STATE_FIELDS]
 
 
 def _soils(front_soil):
@@ -54,22 +62,25 @@ def test_cells_ruled_out_contribute_nothing(front_soil, paper_wheel, law, rutted
     reference = NumpyBackend()
     bodies = reference.bodies(2)
     empty = np.array(bodies.no_contact())
-    for probe, a in _cases(_soils(front_soil)[law], paper_wheel, reference, rutted):
-        w, tyre, column = _guard_columns(bodies, reference, a)
-        may_touch = np.broadcast_to(bodies.may_touch(column, tyre, a.cell_size), w.shape)
-        parts = np.stack([np.broadcast_to(p, w.shape) for p in bodies.contact(column, tyre, a.cell_size)], axis=-1)
+    for probe, state, wheels in _cases(_soils(front_soil)[law], paper_wheel, reference, rutted):
+        cell_size = probe.model.cell_size
+        w, tyre, column = _guard_columns(bodies, reference, probe.model, state, wheels)
+        may_touch = np.broadcast_to(bodies.may_touch(column, tyre, cell_size), w.shape)
+        parts = np.stack([np.broadcast_to(p, w.shape) for p in bodies.contact(column, tyre, cell_size)], axis=-1)
         ruled_out = may_touch == 0.0
         assert np.array_equal(parts[ruled_out], np.broadcast_to(empty, parts[ruled_out].shape))
         # and it is a guard worth having: it passes few cells the rim does not press
         touching = parts[..., L.CONTRIBUTION_FIELDS.index("contact_area")] > 0.0
-        assert may_touch.sum() <= 1.2 * touching.sum() + 2 * a.window_shape[1]
+        assert may_touch.sum() <= 1.2 * touching.sum() + 2 * wheels.shape[1]
 
 
 @pytest.mark.parametrize("rutted", [False, True], ids=["virgin", "rutted"])
 def test_guarded_resultants_match_the_reference(backend, front_soil, paper_wheel, rutted):
     reference = NumpyBackend()
-    expected = [reference.contact(a, 2) for _, a in _cases(front_soil, paper_wheel, reference, rutted)]
-    got = [backend.contact(a, 2) for _, a in _cases(front_soil, paper_wheel, backend, rutted)]
+    expected = [reference.contact(p.model, state, wheels) for p, state, wheels in _cases(front_soil, paper_wheel,
+                                                                                          reference, rutted)]
+    got = [backend.contact(p.model, state, wheels) for p, state, wheels in _cases(front_soil, paper_wheel, backend,
+                                                                                 rutted)]
     sums = slice(0, L.SUM_COUNT)
     for want, have in zip(expected, got):
         scale = np.max(np.abs(want[:, sums]), axis=1, keepdims=True)  # per world: fields of one magnitude
@@ -99,21 +110,20 @@ def test_every_walk_of_the_window_gives_the_same_resultants_and_rut(backend, fro
     if backend.name not in WALKS:
         pytest.skip("the NumPy reference evaluates every cell at once")
     reference = NumpyBackend()
-    for (_, want_arguments), (probe, a) in zip(_cases(front_soil, paper_wheel, reference, True),
-                                               _cases(front_soil, paper_wheel, backend, True)):
-        want = reference.contact(want_arguments, 2)
+    for (host, host_state, host_wheels), (probe, state, wheels) in zip(
+            _cases(front_soil, paper_wheel, reference, True), _cases(front_soil, paper_wheel, backend, True)):
+        want = reference.contact(host.model, host_state, host_wheels)
         scale = np.max(np.abs(want[:, :L.SUM_COUNT]), axis=1, keepdims=True)
         tolerance = 50 * float_tolerance(backend) * scale
         walks = []
         for walk in WALKS[backend.name]:
             walking = _walking(backend, walk)
-            stress = walking.contact(a, 2)
-            out = a.with_state(state_for_worlds(backend, probe.state, 1))
-            fused = walking.contact_and_leave_rut(a, out, 2)
+            stress = walking.contact(probe.model, state, wheels)
+            out = state_for_worlds(backend, probe.state, 1)
+            fused = walking.contact_and_leave_rut(probe.model, state, out, wheels)
             for have in (stress, fused):
                 assert np.allclose(have[:, :L.SUM_COUNT], want[:, :L.SUM_COUNT], rtol=0.0, atol=tolerance), walk
-            walks.append((stress[:, L.SUM_COUNT:], fused[:, L.SUM_COUNT:], [backend.to_numpy(x) for x in (
-                out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced)]))
+            walks.append((stress[:, L.SUM_COUNT:], fused[:, L.SUM_COUNT:], _grids(backend, out)))
         first = walks[0]
         for walk, other in zip(WALKS[backend.name][1:], walks[1:]):
             assert np.array_equal(other[0], first[0]) and np.array_equal(other[1], first[1]), walk
@@ -126,27 +136,26 @@ def test_warp_soil_update_share_changes_no_bit(backend, front_soil, paper_wheel)
     nothing: shares of one cell a thread, the default and a whole window a block leave the same rut, bit for bit."""
     if backend.name != "warp":
         pytest.skip("only Warp's shells take the share as a setting")
-    for probe, a in _cases(front_soil, paper_wheel, backend, True):
+    for probe, state, wheels in _cases(front_soil, paper_wheel, backend, True):
         ruts = []
         for share in (backend.schedule.block_dim_rut, backend.schedule.cells_per_block_rut,
-                      a.window_shape[1] * a.window_shape[2]):
-            rut = a.with_state(state_for_worlds(backend, probe.state, 1))
-            with_schedule(backend, cells_per_block_rut=share).leave_rut(a, rut, 2)
-            ruts.append(rut)
+                      wheels.shape[1] * wheels.shape[2]):
+            rut = state_for_worlds(backend, probe.state, 1)
+            with_schedule(backend, cells_per_block_rut=share).leave_rut(probe.model, state, rut, wheels)
+            ruts.append(_grids(backend, rut))
         for rut in ruts[1:]:
-            for field in ("height", "sinkage_max", "pressure_max", "recovery", "displaced"):
-                assert np.array_equal(backend.to_numpy(getattr(rut, field)), backend.to_numpy(getattr(ruts[0], field))), \
-                    field
+            for field, grid, first in zip(STATE_FIELDS, rut, ruts[0]):
+                assert np.array_equal(grid, first), field
 
 
 def _batch(soil, wheel, backend, rutted: bool):
-    """(grid wheel, launch arguments) of all of ``_cases``' sinkages x travel ratios as the worlds of one launch."""
+    """(grid wheel, state, wheels) of all of ``_cases``' sinkages x travel ratios as the worlds of one launch."""
     probe = flat_patch_wheel(backend, soil, wheel, wheel.radius / 20)
     state = probe.state
     if rutted:
         state = probe.leave_rut(probe.solve(np.array([900.0]), np.array([0.2])))
     sinkage, kappa = (np.ravel(x) for x in np.meshgrid(SINKAGES, KAPPAS, indexing="ij"))
-    return probe, state, probe._arguments(state, probe._wheel_table(wheel.radius - sinkage, kappa, sinkage.size))
+    return probe, state, probe._wheels(probe._wheel_table(wheel.radius - sinkage, kappa, sinkage.size))
 
 
 def test_warp_split_fused_pass_is_the_one_pass(backend, front_soil, paper_wheel):
@@ -163,13 +172,16 @@ def test_warp_split_fused_pass_is_the_one_pass(backend, front_soil, paper_wheel)
     reference = NumpyBackend()
     bodies = reference.bodies(2)
     for rutted in (False, True):
-        probe, state, a = _batch(front_soil, paper_wheel, backend, rutted)
-        worlds, count_y, count_x = a.window_shape
+        probe, state, wheels = _batch(front_soil, paper_wheel, backend, rutted)
+        model = probe.model
+        worlds, count_y, count_x = wheels.shape
         # the float64 guard on the same (float32) state
-        host = a.__class__(**{name: value if name in ("cell_size", "window_shape") else backend.to_numpy(value)
-                              for name, value in vars(a).items()})
-        w, tyre, column = _guard_columns(bodies, reference, host)
-        guard = np.broadcast_to(bodies.may_touch(column, tyre, host.cell_size), w.shape).reshape(
+        on_host = [types.SimpleNamespace(**{name: backend.to_numpy(getattr(of, name)) for name in names}) for of, names
+                   in ((model, ("height_initial", "soil_index", "soil_table")), (state, STATE_FIELDS),
+                       (wheels, ("table", "window")))]
+        on_host[0].cell_size, on_host[2].shape = model.cell_size, wheels.shape
+        w, tyre, column = _guard_columns(bodies, reference, *on_host)
+        guard = np.broadcast_to(bodies.may_touch(column, tyre, model.cell_size), w.shape).reshape(
             worlds, count_y, count_x) > 0.0
         for walk in ("rows", "band"):
             runs = []
@@ -177,10 +189,9 @@ def test_warp_split_fused_pass_is_the_one_pass(backend, front_soil, paper_wheel)
                 walking = with_schedule(backend, walk_contact=walk, walk_fused=walk, split_fused=split)
                 for partial in walking._partials.values():  # no share of an earlier pass stands in for a world's
                     partial.fill_(float("nan"))
-                out = a.with_state(state_for_worlds(backend, state, worlds))
-                sums = walking.contact_and_leave_rut(a, out, 2)
-                runs.append([sums] + [backend.to_numpy(x) for x in (
-                    out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced)])
+                out = state_for_worlds(backend, state, worlds)
+                sums = walking.contact_and_leave_rut(model, state, out, wheels)
+                runs.append([sums] + _grids(backend, out))
             # the wheel presses at 17 and 40 mm; at 4 mm it rides above the rut (12 mm deep) and touches no cell
             area = runs[0][0][:, L.CONTRIBUTION_FIELDS.index("contact_area")]
             assert np.all(area[len(KAPPAS):] > 0.0) and (rutted or np.all(area > 0.0))
@@ -194,8 +205,8 @@ def test_warp_split_fused_pass_is_the_one_pass(backend, front_soil, paper_wheel)
             # the pass leaves its boxes empty; its first launch alone grows them again, to be read
             device_boxes = walking._boxes_for(worlds)
             assert np.all(backend.to_numpy(device_boxes) == BOX_EMPTY)
-            walking._launch_rut(walking.kernels(2).bounding_rut, a, a.with_state(state_for_worlds(
-                backend, state, worlds)), device_boxes, "split")
+            walking._launch_rut(walking.kernels(2).bounding_rut, model, state, state_for_worlds(backend, state, worlds),
+                                wheels, device_boxes, "split")
             # a copy: on the CPU to_numpy is a view of the array, which the fill below empties
             boxes = backend.to_numpy(device_boxes).copy()
             device_boxes.fill_(BOX_EMPTY)
@@ -235,15 +246,14 @@ def test_warp_fused_pass_in_place(backend, front_soil, paper_wheel):
     its own way)."""
     if backend.name != "warp":
         pytest.skip("only Warp's shells split the fused pass")
-    probe, state, a = _batch(front_soil, paper_wheel, backend, True)
-    worlds = a.window_shape[0]
-    fresh = a.with_state(state_for_worlds(backend, state, worlds))
-    want = backend.contact_and_leave_rut(a, fresh, 2)
+    probe, state, wheels = _batch(front_soil, paper_wheel, backend, True)
+    fresh = state_for_worlds(backend, state, wheels.worlds)
+    want = backend.contact_and_leave_rut(probe.model, state, fresh, wheels)
     scale = np.max(np.abs(want[:, :L.SUM_COUNT]), axis=1, keepdims=True)
     for split in ("never", "always"):
-        in_place = a.with_state(state_for_worlds(backend, state, worlds))
-        have = with_schedule(backend, split_fused=split).contact_and_leave_rut(in_place, in_place, 2)
+        in_place = state_for_worlds(backend, state, wheels.worlds)
+        have = with_schedule(backend, split_fused=split).contact_and_leave_rut(probe.model, in_place, in_place, wheels)
         assert np.allclose(have[:, :L.SUM_COUNT], want[:, :L.SUM_COUNT], rtol=0.0, atol=1e-5 * scale)
         assert np.array_equal(have[:, L.SUM_COUNT:], want[:, L.SUM_COUNT:])
-        for field in ("height", "sinkage_max", "pressure_max", "recovery", "displaced"):
-            assert np.array_equal(backend.to_numpy(getattr(in_place, field)), backend.to_numpy(getattr(fresh, field)))
+        for field, grid, expected in zip(STATE_FIELDS, _grids(backend, in_place), _grids(backend, fresh)):
+            assert np.array_equal(grid, expected), field

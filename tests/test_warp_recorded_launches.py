@@ -5,6 +5,7 @@ alive."""
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import weakref
 
@@ -23,28 +24,28 @@ def test_warp_replays_only_the_launch_it_recorded(backend, front_soil, paper_whe
     if backend.name != "warp":
         pytest.skip("only Warp's shells record launches")
     packing = with_schedule(backend, launch_cache=0)  # each launch packed anew
-    probe, state, a = _batch(front_soil, paper_wheel, backend, True)
-    worlds = a.window_shape[0]
-    first = backend.contact(a, 2)
+    probe, state, wheels = _batch(front_soil, paper_wheel, backend, True)
+    model, worlds = probe.model, wheels.worlds
+    first = backend.contact(model, state, wheels)
     assert backend._launches  # recorded, to be replayed
     # the wheel table changed in place (as a root finder's rounds do): the replay reads the new table
-    table = backend.to_numpy(a.wheel).copy()
+    table = backend.to_numpy(wheels.table).copy()
     table[:, L.WHEEL_AXLE_HEIGHT] -= 0.01  # 10 mm deeper: more load
-    backend.assign(a.wheel, table)
-    replayed = backend.contact(a, 2)
+    backend.assign(wheels.table, table)
+    replayed = backend.contact(model, state, wheels)
     assert np.all(replayed[:, L.CONTRIBUTION_FIELDS.index("contact_area")] >
                   first[:, L.CONTRIBUTION_FIELDS.index("contact_area")])
-    assert np.array_equal(replayed, packing.contact(a, 2))
+    assert np.array_equal(replayed, packing.contact(model, state, wheels))
     assert not packing._launches
     # another cell size (a number) and other state arrays (memory) are launches of their own; so is the fused pass
     # into a second state, whose rut and sums are those of packed launches
-    coarse = a.__class__(**{**vars(a), "cell_size": a.cell_size * 1.5})
-    assert not np.array_equal(backend.contact(coarse, 2), replayed)
-    out = a.with_state(state_for_worlds(backend, state, worlds))
-    sums = backend.contact_and_leave_rut(a, out, 2)
+    coarse = dataclasses.replace(model, cell_size=model.cell_size * 1.5)
+    assert not np.array_equal(backend.contact(coarse, state, wheels), replayed)
+    out = state_for_worlds(backend, state, worlds)
+    sums = backend.contact_and_leave_rut(model, state, out, wheels)
     for _ in range(2):  # the second time from the recorded launches
-        again = a.with_state(state_for_worlds(backend, state, worlds))
-        assert np.array_equal(backend.contact_and_leave_rut(a, again, 2), sums)
+        again = state_for_worlds(backend, state, worlds)
+        assert np.array_equal(backend.contact_and_leave_rut(model, state, again, wheels), sums)
         assert np.array_equal(backend.to_numpy(again.height), backend.to_numpy(out.height))
     # the kept launches hold no array alive (a sweep's states would pile up), and the cache at most launch_cache
     state_gone = weakref.ref(again.height)
@@ -53,7 +54,7 @@ def test_warp_replays_only_the_launch_it_recorded(backend, front_soil, paper_whe
     assert state_gone() is None
     few = with_schedule(backend, launch_cache=3)
     for scale in (1.1, 1.2, 1.3, 1.4):
-        few.contact(a.__class__(**{**vars(a), "cell_size": a.cell_size * scale}), 2)
+        few.contact(dataclasses.replace(model, cell_size=model.cell_size * scale), state, wheels)
     assert len(few._launches) == 3
 
 

@@ -77,28 +77,20 @@ RESULTANT_FUNCTIONS = ("entry_angle", "force_angle", "vertical_residual")
 POINTWISE_BODIES = {"swept_angle": 4}
 
 
-@dataclasses.dataclass
-class LaunchArguments:
-    """The arrays one contact or rut launch reads and writes (backend arrays), and the window it covers."""
+@dataclasses.dataclass(frozen=True)
+class WheelBatch:
+    """The control of a launch: what each world's wheel does and which window of the terrain it covers. The other two
+    arguments of every launch are the terrain's ``TerrainModel`` (its fixed data) and a ``TerrainState`` (what the
+    soil remembers)."""
 
-    cell_size: float
-    height_initial: object
-    soil_index: object
-    soil_table: object
-    height: object
-    sinkage_max: object
-    pressure_max: object
-    recovery: object
-    displaced: object
-    wheel: object
-    window: object
-    window_shape: tuple  # (worlds, cells in y, cells in x)
+    table: object  # (worlds, WHEEL_COLUMNS) backend float array, one row a world (``layout.WHEEL_FIELDS``)
+    window: object  # (worlds, 2) backend int32 array: the grid cell (i, j) at each window's corner
+    shape: tuple  # (worlds, cells in y, cells in x) of the windows
+    samples: int  # sub-cells a cell samples the rim at along x
 
-    def with_state(self, state) -> "LaunchArguments":
-        """The same launch reading or writing another ``TerrainState``'s arrays (a soil update's output)."""
-        return dataclasses.replace(self, height=state.height, sinkage_max=state.sinkage_max,
-                                   pressure_max=state.pressure_max, recovery=state.recovery,
-                                   displaced=state.displaced)
+    @property
+    def worlds(self) -> int:
+        return int(self.shape[0])
 
 
 class Backend(abc.ABC):
@@ -167,19 +159,20 @@ class Backend(abc.ABC):
     def synchronize(self) -> None:
         """Wait for queued work (a no-op on CPU backends)."""
 
-    # --- launches -----------------------------------------------------------------------------------------------
+    # --- launches: (model, state, wheels), the soil update's state out beside its state in -----------------------
     @abc.abstractmethod
-    def contact(self, arguments: LaunchArguments, samples: int) -> np.ndarray:
-        """Per-world resultants (worlds, CONTRIBUTION_COUNT), host float64: sums then maxima of ``cell_contact``."""
+    def contact(self, model, state, wheels: WheelBatch) -> np.ndarray:
+        """Per-world resultants (worlds, CONTRIBUTION_COUNT), host float64: the sums then the maxima of each window
+        cell's ``cell_contact`` with the wheel of ``wheels`` over ``model`` in ``state``."""
 
     @abc.abstractmethod
-    def leave_rut(self, arguments: LaunchArguments, out: "LaunchArguments", samples: int) -> None:
-        """Run ``cell_leave_rut`` over the window, writing the state arrays of ``out``."""
+    def leave_rut(self, model, state_in, state_out, wheels: WheelBatch) -> None:
+        """Write into ``state_out`` the state each window's wheel leaves in ``state_in`` (``cell_leave_rut``)."""
 
-    def contact_and_leave_rut(self, arguments: "LaunchArguments", out: "LaunchArguments", samples: int) -> np.ndarray:
+    def contact_and_leave_rut(self, model, state_in, state_out, wheels: WheelBatch) -> np.ndarray:
         """Both in one pass where the backend fuses them (Warp, Taichi); here, one after the other."""
-        sums = self.contact(arguments, samples)
-        self.leave_rut(arguments, out, samples)
+        sums = self.contact(model, state_in, wheels)
+        self.leave_rut(model, state_in, state_out, wheels)
         return sums
 
     @abc.abstractmethod

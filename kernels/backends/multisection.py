@@ -12,13 +12,12 @@ reading per-world inputs at ``w % shape[0]`` finds world w's terrain, soil and s
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 
 from terrasim.kernels import layout as L
-from terrasim.kernels.backends.base import LaunchArguments
+from terrasim.kernels.backends.base import WheelBatch
 
 def candidate_count(worlds: int, cells_per_world: int, schedule) -> int:
     """K for a batch: as many candidates as keep one round's launch within the schedule's ``section_cells``, 1 to
@@ -32,25 +31,26 @@ def rounds_for(steps: int, candidates: int) -> int:
 
 
 class DeviceSolver:
-    """The axle heights at which each world's vertical balance holds, after ``rounds_for(steps, K)`` rounds of
-    multisection on the device. Arrays are kept between solves; ``solve`` copies the bracket table (loads and
-    brackets) and the wheel table in, runs the rounds (``_run``, per backend) and copies the bracket table and the
-    resultants out: two copies each way, whatever the batch (a copy is a launch of its own in Taichi)."""
+    """The axle heights at which each world's vertical balance holds on ``model`` in ``state``, after
+    ``rounds_for(steps, K)`` rounds of multisection on the device. Arrays are kept between solves; ``solve`` copies
+    the bracket table (loads and brackets) and the wheel table in, runs the rounds (``_run``, per backend) and copies
+    the bracket table and the resultants out: two copies each way, whatever the batch (a copy is a launch of its own
+    in Taichi)."""
 
-    def __init__(self, backend, arguments: LaunchArguments, samples: int, angle_code: int, balance_code: int,
+    def __init__(self, backend, model, state, wheels: WheelBatch, angle_code: int, balance_code: int,
                  steps: int = 26, candidates: int | None = None):
-        worlds, count_y, count_x = arguments.window_shape
-        self.backend, self.samples, self.steps = backend, samples, steps
+        worlds, count_y, count_x = wheels.shape
+        self.backend, self.model, self.state, self.steps = backend, model, state, steps
         self.codes = (angle_code, balance_code)
         self.worlds = worlds
         self.candidates = candidates or candidate_count(worlds, count_y * count_x, backend.schedule)
-        window = np.tile(backend.to_numpy(arguments.window), (self.candidates, 1))
-        self.arguments = dataclasses.replace(
-            arguments, wheel=backend.zeros((worlds * self.candidates, L.WHEEL_COLUMNS)),
-            window=backend.from_numpy(window, integer=True),
-            window_shape=(worlds * self.candidates, count_y, count_x))
+        count = worlds * self.candidates
+        window = np.tile(backend.to_numpy(wheels.window), (self.candidates, 1))
+        self.wheels = WheelBatch(table=backend.zeros((count, L.WHEEL_COLUMNS)),
+                                 window=backend.from_numpy(window, integer=True), shape=(count, count_y, count_x),
+                                 samples=wheels.samples)
         self.bracket = backend.zeros((worlds, L.BRACKET_COLUMNS))
-        self.out = backend.zeros((worlds * self.candidates, L.CONTRIBUTION_COUNT))  # each evaluation overwrites it
+        self.out = backend.zeros((count, L.CONTRIBUTION_COUNT))  # each evaluation overwrites it
 
     def _upload(self, load, low, high, table) -> None:
         backend, count = self.backend, self.candidates
@@ -60,14 +60,14 @@ class DeviceSolver:
         fractions = np.arange(1, count + 1) / (count + 1)  # candidate k at low + (k+1)/(K+1) of the bracket
         start = np.tile(table, (count, 1))
         start[:, L.WHEEL_AXLE_HEIGHT] = (low[None, :] + fractions[:, None] * (high - low)[None, :]).reshape(-1)
-        backend.assign(self.arguments.wheel, start)
+        backend.assign(self.wheels.table, start)
 
     def _round_launches(self, rounds: int):
         """(contact, section with last flag) for each round, then the contact at the answer."""
         for index in range(rounds):
-            self.backend.launch_contact(self.arguments, self.samples, self.out)
+            self.backend.launch_contact(self.model, self.state, self.wheels, self.out)
             self._launch_section(last=int(index == rounds - 1))
-        self.backend.launch_contact(self.arguments, self.samples, self.out)
+        self.backend.launch_contact(self.model, self.state, self.wheels, self.out)
 
     def _launch_section(self, last: int) -> None:
         """One section round (the backend's ``section_kernel``) over the worlds."""

@@ -7,7 +7,7 @@ import types
 import numpy as np
 
 from terrasim.kernels import layout as L
-from terrasim.kernels.backends.base import Backend, LaunchArguments
+from terrasim.kernels.backends.base import Backend, WheelBatch
 from terrasim.kernels.schedule import NumpySchedule
 
 
@@ -59,28 +59,29 @@ class NumpyBackend(Backend):
     def _indices(self, window_shape):
         return np.meshgrid(*(np.arange(n) for n in window_shape), indexing="ij")
 
-    def contact(self, arguments: LaunchArguments, samples: int) -> np.ndarray:
-        contact_at = self.bodies(samples).contact_at
-        w, jj, ii = self._indices(arguments.window_shape)
+    def contact(self, model, state, wheels: WheelBatch) -> np.ndarray:
+        contact_at = self.bodies(wheels.samples).contact_at
+        w, jj, ii = self._indices(wheels.shape)
         with np.errstate(invalid="ignore", divide="ignore"):
-            parts = contact_at(w, jj, ii, arguments.cell_size, arguments.height_initial, arguments.soil_index,
-                               arguments.soil_table, arguments.height, arguments.sinkage_max, arguments.displaced,
-                               arguments.wheel, arguments.window)
+            parts = contact_at(w, jj, ii, model.cell_size, model.height_initial, model.soil_index, model.soil_table,
+                               state.height, state.sinkage_max, state.displaced, wheels.table, wheels.window)
         parts = [np.broadcast_to(part, w.shape) for part in parts]
         sums = [part.sum(axis=(1, 2)) for part in parts[: L.SUM_COUNT]]
         maxima = [part.max(axis=(1, 2)) for part in parts[L.SUM_COUNT:]]
         return np.stack(sums + maxima, axis=-1).astype(float)
 
-    def leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> None:
-        bodies, a = self.bodies(samples), arguments
-        w, jj, ii = self._indices(a.window_shape)
+    def leave_rut(self, model, state_in, state_out, wheels: WheelBatch) -> None:
+        bodies = self.bodies(wheels.samples)
+        w, jj, ii = self._indices(wheels.shape)
         with np.errstate(invalid="ignore", divide="ignore"):
-            world = bodies.world(w, a.height_initial, a.soil_index, a.soil_table, a.height, out.height, a.window)
-            tyre = bodies.wheel(w, a.wheel)
-            column = bodies.column(world, tyre, jj, ii, a.cell_size, a.height_initial, a.soil_index, a.soil_table,
-                                   a.height, a.sinkage_max, a.displaced)
-            bodies.leave_rut(column, world, tyre, jj, ii, a.cell_size, a.height_initial, a.pressure_max, a.recovery,
-                             out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced)
+            world = bodies.world(w, model.height_initial, model.soil_index, model.soil_table, state_in.height,
+                                 state_out.height, wheels.window)
+            tyre = bodies.wheel(w, wheels.table)
+            column = bodies.column(world, tyre, jj, ii, model.cell_size, model.height_initial, model.soil_index,
+                                   model.soil_table, state_in.height, state_in.sinkage_max, state_in.displaced)
+            bodies.leave_rut(column, world, tyre, jj, ii, model.cell_size, model.height_initial,
+                             state_in.pressure_max, state_in.recovery, state_out.height, state_out.sinkage_max,
+                             state_out.pressure_max, state_out.recovery, state_out.displaced)
 
     def pointwise(self, law, *arrays):
         with np.errstate(invalid="ignore", divide="ignore"):

@@ -18,11 +18,12 @@ import numpy as np
 
 from terrasim.errors import BackendUnavailableError
 from terrasim.kernels import layout as L
-from terrasim.kernels.backends.base import Backend, LaunchArguments, math_ops
+from terrasim.kernels.backends.base import Backend, WheelBatch, math_ops
 from terrasim.kernels.backends.base import reduction_start as _reduction_start
 from terrasim.kernels.backends.multisection import DeviceSolver
 from terrasim.kernels.backends.polynomial_atan2 import make_atan2
 from terrasim.kernels.backends.taichi_fast_math import fast_ops
+from terrasim.kernels.backends.taichi_kernels import F1, F2, F3, I2, I3, cell_kernels, solve_kernel
 from terrasim.kernels.physics.section import make_section_round
 from terrasim.kernels.schedule import TaichiSchedule
 
@@ -96,13 +97,6 @@ def _grid_store(array: ti.template(), row, j, i, plane, value):
 @ti.func
 def _table_entry(table: ti.template(), row, item, column):
     return table[row, item, column]
-
-
-F3 = ti.types.ndarray(dtype=ti.f32, ndim=3)
-I3 = ti.types.ndarray(dtype=ti.i32, ndim=3)
-F2 = ti.types.ndarray(dtype=ti.f32, ndim=2)
-I2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
-F1 = ti.types.ndarray(dtype=ti.f32, ndim=1)
 
 
 OPS = types.SimpleNamespace(
@@ -223,212 +217,81 @@ class TaichiBackend(Backend):
         return cuda_memory(0) if self.device == "cuda" else None  # Taichi runs on the first visible GPU
 
     def kernels(self, samples: int):
-        """The shells for ``samples`` sub-cells, built once: contact and fused contact + rut (each folding its
-        reduction's shares in the same call), rut, and the passes ``_solve_kernel`` strings together."""
-        if samples in self._kernels:
-            return self._kernels[samples]
-        bodies = self.bodies(samples)
-        world_of, wheel_of, cell_column = bodies.world, bodies.wheel, bodies.column
-        contribution, cell_leave_rut = bodies.contribution, bodies.leave_rut
-        sums, count = L.SUM_COUNT, L.CONTRIBUTION_COUNT
-        start_values = [0.0] * sums + [L.NO_SURFACE] * (count - sums)
-
-        @ti.func
-        def combine(acc: ti.template(), c):
-            """Fold one cell's contribution into a row's: sums add, maxima take the larger."""
-            for q in ti.static(range(sums)):
-                acc[q] += c[q]
-            for q in ti.static(range(sums, count)):
-                acc[q] = ti.max(acc[q], c[q])
-
-        @ti.func
-        def store_part(acc, w, slot, partial: F3):
-            # the lane's share in a slot of its own: ``finish_pass`` folds the slots in a fixed order, so a solve
-            # gives the same bits every time (float atomics would add in whatever order the threads finish)
-            for q in ti.static(range(count)):
-                partial[w, slot, q] = acc[q]
-
-        # The passes are ti.funcs whose loop is the kernel's outermost: a kernel that calls several runs them as
-        # parallel tasks one after the other, queued by Taichi's runtime in one call from Python (~70 us each).
-        @ti.func
-        def finish_pass(partial: F3, out: F2):
-            """Fold the shares in slot order into ``out`` (written over whatever it held)."""
-            for w, q in ti.ndrange(out.shape[0], count):
-                value = ti.select(q < sums, 0.0, L.NO_SURFACE)
-                for slot in range(partial.shape[1]):
-                    if q < sums:
-                        value += partial[w, slot, q]
-                    else:
-                        value = ti.max(value, partial[w, slot, q])
-                out[w, q] = value
-
-        @ti.func
-        def contact_pass(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
-                         sinkage_max: F3, displaced: F3, wheel: F2, window: I2, partial: F3, count_y: ti.i32,
-                         count_x: ti.i32, lanes: ti.i32):
-            # one thread per (world, window row, lane): the lane's cells of the row, interleaved
-            for w, jj, lane in ti.ndrange(partial.shape[0], count_y, lanes):
-                world = world_of(w, height_initial, soil_index, soil_table, height, height, window)
-                tyre = wheel_of(w, wheel)
-                acc = ti.Vector(start_values, dt=ti.f32)
-                for step in range((count_x - lane + lanes - 1) // lanes):  # Taichi's range takes no step
-                    ii = lane + step * lanes
-                    column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table,
-                                         height, sinkage_max, displaced)
-                    combine(acc, contribution(column, tyre, cell_size))
-                store_part(acc, w, jj * lanes + lane, partial)
-
-        @ti.kernel
-        def contact_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
-                           sinkage_max: F3, displaced: F3, wheel: F2, window: I2, partial: F3, count_y: ti.i32,
-                           count_x: ti.i32, lanes: ti.i32, out: F2):
-            contact_pass(cell_size, height_initial, soil_index, soil_table, height, sinkage_max, displaced, wheel,
-                         window, partial, count_y, count_x, lanes)
-            finish_pass(partial, out)
-
-        @ti.kernel
-        def rut_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
-                       sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
-                       height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
-                       displaced_out: F3, worlds: ti.i32, count_y: ti.i32, count_x: ti.i32):
-            # a thread per cell, its world's rows looked up per cell: given the fused pass's row lanes instead (the
-            # lookups once per thread) it ran 0.70x as fast on an H100 (issue 8, stop 19)
-            for w, jj, ii in ti.ndrange(worlds, count_y, count_x):
-                world = world_of(w, height_initial, soil_index, soil_table, height, height_out, window)
-                tyre = wheel_of(w, wheel)
-                column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table, height,
-                                     sinkage_max, displaced)
-                cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
-                               height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
-
-        @ti.kernel
-        def fused_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
-                         sinkage_max: F3, pressure_max: F3, recovery: F3, displaced: F3, wheel: F2, window: I2,
-                         partial: F3, height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3,
-                         displaced_out: F3, count_y: ti.i32, count_x: ti.i32, lanes: ti.i32, out: F2):
-            # Stress evaluation, reduction and soil update in one pass over the cells.
-            for w, jj, lane in ti.ndrange(partial.shape[0], count_y, lanes):
-                world = world_of(w, height_initial, soil_index, soil_table, height, height_out, window)
-                tyre = wheel_of(w, wheel)
-                acc = ti.Vector(start_values, dt=ti.f32)
-                for step in range((count_x - lane + lanes - 1) // lanes):
-                    ii = lane + step * lanes
-                    # the column's loads and powers once, for the guard, the stress evaluation and the soil update
-                    column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table,
-                                         height, sinkage_max, displaced)
-                    combine(acc, contribution(column, tyre, cell_size))
-                    cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max, recovery,
-                                   height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
-                store_part(acc, w, jj * lanes + lane, partial)
-            finish_pass(partial, out)
-
-        self._kernels[samples] = types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel,
-                                                       contact_pass=contact_pass, finish_pass=finish_pass)
+        """The cell kernels for ``samples`` sub-cells (``taichi_kernels.cell_kernels``), built once."""
+        if samples not in self._kernels:
+            self._kernels[samples] = cell_kernels(self.bodies(samples))
         return self._kernels[samples]
 
-    def solve(self, samples: int, candidates: int, rounds: int):
-        """The multisection solve (``multisection``) as few kernel calls: ``rounds`` of (stress evaluation, fold,
-        section round), then the stress evaluation at the answer. Up to UNROLLED_ROUNDS rounds (a GPU's many
-        candidates) are one call; more (bisection) are one call per round. Returns a function of
-        ``_solve_kernel``'s arguments less ``last``."""
-        unrolled = rounds if rounds <= UNROLLED_ROUNDS else 0
-        kernel = self._solve_kernel(samples, candidates, unrolled)
-        contact = self.kernels(samples).contact
-
-        def solve(*arguments):
-            if unrolled:
-                kernel(*arguments, 0)
-                return
-            for index in range(rounds):
-                kernel(*arguments, int(index == rounds - 1))
-            contact(*arguments[:14])  # the contact kernel's arguments, then ``out``
-
-        return solve
-
     def _solve_kernel(self, samples: int, candidates: int, unrolled: int):
-        """``unrolled`` rounds and the final stress evaluation in one kernel, or (0) one round, ``last`` flagging
-        the final one; built once per (samples, K, unrolled)."""
+        """``taichi_kernels.solve_kernel`` for (samples, K, unrolled), built once."""
         key = ("solve", samples, candidates, unrolled)
-        if key in self._kernels:
-            return self._kernels[key]
-        passes = self.kernels(samples)
-        contact_pass, finish_pass = passes.contact_pass, passes.finish_pass
-        section_round = make_section_round(self.ops, self.resultants, candidates)
+        if key not in self._kernels:
+            self._kernels[key] = solve_kernel(self.kernels(samples).row_shares,
+                                              make_section_round(self.ops, self.resultants, candidates), unrolled)
+        return self._kernels[key]
 
-        @ti.func
-        def section_pass(out: F2, wheel: F2, bracket: F2, angle_code: ti.i32, balance_code: ti.i32, last: ti.i32):
-            for w in range(bracket.shape[0]):
-                section_round(w, out, wheel, bracket, angle_code, balance_code, last)
-
-        @ti.kernel
-        def solve_kernel(cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3, height: F3,
-                         sinkage_max: F3, displaced: F3, wheel: F2, window: I2, partial: F3, count_y: ti.i32,
-                         count_x: ti.i32, lanes: ti.i32, out: F2, bracket: F2, angle_code: ti.i32,
-                         balance_code: ti.i32, last: ti.i32):
-            for r in ti.static(range(unrolled + 1 if unrolled else 1)):
-                contact_pass(cell_size, height_initial, soil_index, soil_table, height, sinkage_max, displaced,
-                             wheel, window, partial, count_y, count_x, lanes)
-                finish_pass(partial, out)
-                if ti.static(not unrolled):
-                    section_pass(out, wheel, bracket, angle_code, balance_code, last)
-                elif ti.static(r < unrolled):
-                    section_pass(out, wheel, bracket, angle_code, balance_code, ti.static(int(r == unrolled - 1)))
-
-        self._kernels[key] = solve_kernel
-        return solve_kernel
-
-    def _lanes(self, a: LaunchArguments, fewest: int) -> int:
+    def _lanes(self, wheels: WheelBatch, fewest: int) -> int:
         """Threads that share a window row: ``fewest`` (the schedule's ``lanes_*``), more where a small problem (one
         wheel: ~40 rows) would leave the GPU idle, up to about ``spread_threads`` threads in all while each lane
         keeps ROW_PART_MIN cells or more (0: no spreading)."""
-        worlds, count_y, count_x = a.window_shape
+        worlds, count_y, count_x = wheels.shape
         spread = self.schedule.spread_threads
         if not spread:
             return fewest
         most = max(-(-count_x // ROW_PART_MIN), 1)
         return max(min(max(-(-spread // (worlds * count_y)), fewest), most, count_x), 1)
 
-    def _partial(self, a: LaunchArguments, lanes: int):
-        """The slots of a reduction's shares: (worlds, rows x lanes, fields), kept per shape."""
-        worlds, count_y, _ = a.window_shape
+    def _walk(self, wheels: WheelBatch, fewest: int) -> list:
+        """A row reduction's control after the wheel table and window: the window's size, its lanes, and the slots of
+        its shares, (worlds, rows x lanes, fields), kept per shape."""
+        worlds, count_y, count_x = wheels.shape
+        lanes = self._lanes(wheels, fewest)
         shape = (worlds, count_y * lanes, L.CONTRIBUTION_COUNT)
-        partial = self._partials.get(shape)
-        if partial is None:
-            partial = self._partials[shape] = ti.ndarray(dtype=ti.f32, shape=shape)
-        return partial
+        if shape not in self._partials:
+            self._partials[shape] = ti.ndarray(dtype=ti.f32, shape=shape)
+        return [count_y, count_x, lanes, self._partials[shape]]
 
-    def launch_contact(self, a: LaunchArguments, samples: int, out) -> None:
-        _, count_y, count_x = a.window_shape
-        kernels, lanes = self.kernels(samples), self._lanes(a, self.schedule.lanes_contact)
-        partial = self._partial(a, lanes)
-        kernels.contact(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max,
-                        a.displaced, a.wheel, a.window, partial, count_y, count_x, lanes, out)
+    # --- the launches: (model, state, wheels) -------------------------------------------------------------------
+    def launch_contact(self, model, state, wheels: WheelBatch, sums_out) -> None:
+        """The stress evaluation of every window cell, its resultants folded into the device array ``sums_out``."""
+        *control, partial = self._walk(wheels, self.schedule.lanes_contact)
+        self.kernels(wheels.samples).contact(*_model(model), *_state(state), wheels.table, wheels.window, *control,
+                                             partial, sums_out)
 
-    def contact(self, arguments: LaunchArguments, samples: int) -> np.ndarray:
-        out = self.from_numpy(_reduction_start(arguments.window_shape[0]))
-        self.launch_contact(arguments, samples, out)
-        return out.to_numpy().astype(float)
-
-    def leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> None:
-        a = arguments
-        worlds, count_y, count_x = a.window_shape
-        self.kernels(samples).rut(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height,
-                                  a.sinkage_max, a.pressure_max, a.recovery, a.displaced, a.wheel, a.window,
-                                  out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced,
-                                  worlds, count_y, count_x)
-
-    def contact_and_leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> np.ndarray:
-        sums = self.from_numpy(_reduction_start(arguments.window_shape[0]))
-        self.launch_fused(arguments, out, samples, sums)
+    def contact(self, model, state, wheels: WheelBatch) -> np.ndarray:
+        sums = self.from_numpy(_reduction_start(wheels.worlds))
+        self.launch_contact(model, state, wheels, sums)
         return sums.to_numpy().astype(float)
 
-    def launch_fused(self, a: LaunchArguments, out: LaunchArguments, samples: int, sums) -> None:
-        _, count_y, count_x = a.window_shape
-        kernels, lanes = self.kernels(samples), self._lanes(a, self.schedule.lanes_fused)
-        partial = self._partial(a, lanes)
-        kernels.fused(float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max,
-                      a.pressure_max, a.recovery, a.displaced, a.wheel, a.window, partial, out.height, out.sinkage_max,
-                      out.pressure_max, out.recovery, out.displaced, count_y, count_x, lanes, sums)
+    def leave_rut(self, model, state_in, state_out, wheels: WheelBatch) -> None:
+        self.kernels(wheels.samples).rut(*_model(model), *_state(state_in, rut=True), wheels.table, wheels.window,
+                                         *wheels.shape, *_state(state_out, rut=True))
+
+    def contact_and_leave_rut(self, model, state_in, state_out, wheels: WheelBatch) -> np.ndarray:
+        sums = self.from_numpy(_reduction_start(wheels.worlds))
+        self.launch_fused(model, state_in, state_out, wheels, sums)
+        return sums.to_numpy().astype(float)
+
+    def launch_fused(self, model, state_in, state_out, wheels: WheelBatch, sums_out) -> None:
+        """The stress evaluation and the soil update in one pass."""
+        *control, partial = self._walk(wheels, self.schedule.lanes_fused)
+        self.kernels(wheels.samples).fused(*_model(model), *_state(state_in, rut=True), wheels.table, wheels.window,
+                                           *control, *_state(state_out, rut=True), partial, sums_out)
+
+    def solve(self, model, state, wheels: WheelBatch, bracket, codes, candidates: int, rounds: int, sums_out):
+        """The multisection solve (``multisection``) as few kernel calls: ``rounds`` of (stress evaluation, fold,
+        section round), then the stress evaluation at the answer. Up to UNROLLED_ROUNDS rounds (a GPU's many
+        candidates) are one call; more (bisection) are one call per round."""
+        unrolled = rounds if rounds <= UNROLLED_ROUNDS else 0
+        kernel = self._solve_kernel(wheels.samples, candidates, unrolled)
+        *control, partial = self._walk(wheels, self.schedule.lanes_contact)
+        head = [*_model(model), *_state(state), wheels.window, *control, *codes]
+        if unrolled:  # (its rounds know which is the last)
+            kernel(*head, 0, wheels.table, bracket, partial, sums_out)
+            return
+        for index in range(rounds):
+            kernel(*head, int(index == rounds - 1), wheels.table, bracket, partial, sums_out)
+        self.launch_contact(model, state, wheels, sums_out)
 
     def pointwise(self, law, *arrays):
         arity = self.pointwise_arity(law, arrays)
@@ -442,15 +305,23 @@ class TaichiBackend(Backend):
         return out.to_numpy().astype(float).reshape(np.shape(arrays[0]))
 
 
+def _model(model) -> list:
+    """A ``TerrainModel`` as the cell kernels take it: its cell size, initial height, soil index and soil table."""
+    return [float(model.cell_size), model.height_initial, model.soil_index, model.soil_table]
+
+
+def _state(state, rut: bool = False) -> list:
+    """A ``TerrainState``'s grids as the cell kernels take them: all five for the soil update (``rut``), else the
+    three the stress evaluation reads."""
+    if rut:
+        return [state.height, state.sinkage_max, state.pressure_max, state.recovery, state.displaced]
+    return [state.height, state.sinkage_max, state.displaced]
+
+
 class TaichiDeviceSolver(DeviceSolver):
     """The multisection solve (``multisection``) as few kernel calls (``TaichiBackend.solve``): Taichi has no graphs,
     but queues a kernel's passes itself, so a GPU's short solve costs the host one launch instead of three a round."""
 
     def _run(self, rounds: int, upload) -> None:
-        backend, a = self.backend, self.arguments
-        _, count_y, count_x = a.window_shape
-        lanes = backend._lanes(a, backend.schedule.lanes_contact)
-        backend.solve(self.samples, self.candidates, rounds)(
-            float(a.cell_size), a.height_initial, a.soil_index, a.soil_table, a.height, a.sinkage_max, a.displaced,
-            a.wheel, a.window, backend._partial(a, lanes), count_y, count_x, lanes, self.out, self.bracket,
-            *self.codes)
+        self.backend.solve(self.model, self.state, self.wheels, self.bracket, self.codes, self.candidates, rounds,
+                           self.out)

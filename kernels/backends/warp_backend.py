@@ -15,7 +15,7 @@ import numpy as np
 
 from terrasim.errors import BackendUnavailableError
 from terrasim.kernels import layout as L
-from terrasim.kernels.backends.base import RESULTANT_FUNCTIONS, Backend, LaunchArguments
+from terrasim.kernels.backends.base import RESULTANT_FUNCTIONS, Backend, WheelBatch
 from terrasim.kernels.backends.multisection import DeviceSolver
 from terrasim.kernels.backends.warp_device import BOX_EMPTY, F1, OPS, WALK_CODES, wp
 from terrasim.kernels.backends.warp_kernels import cell_kernels, gradient_kernels, section_kernel
@@ -91,22 +91,22 @@ class WarpBackend(Backend):
         """One multisection round per world, ``candidates`` heights a world (``warp_kernels.section_kernel``)."""
         return section_kernel(self.schedule, candidates)
 
-    def _blocks(self, a: LaunchArguments, block_dim: int, most: int) -> tuple[int, int]:
+    def _blocks(self, wheels: WheelBatch, block_dim: int, most: int) -> tuple[int, int]:
         """``block_shares`` of this launch's windows on this device."""
-        worlds, count_y, count_x = a.window_shape
+        worlds, count_y, count_x = wheels.shape
         sm_count = self._device.sm_count if self._device.is_cuda else None
         return block_shares(worlds, count_y * count_x, block_dim, most, sm_count)
 
-    def _reduced_launch(self, kernels, kernel, a: LaunchArguments, inputs, sums, threads: str, most: int,
+    def _reduced_launch(self, kernels, kernel, wheels: WheelBatch, inputs, sums, threads: str, most: int,
                         walk: str | None = None, outputs=(), boxes=None) -> None:
         """A block-reduced launch over each world's window: (worlds, blocks per world) blocks of
         ``block_dim_<threads>`` threads sharing at most ``most`` cells, each warp's share into a slot of its own
         (block-major, warp-minor), then folded into ``sums`` in slot order, the fold emptying ``boxes`` where given.
         The kernel takes ``inputs``, then (where ``walk`` names its walk, ``walk_<walk>``) the window and its share,
         then ``outputs`` and the shares."""
-        worlds, count_y, count_x = a.window_shape
+        worlds, count_y, count_x = wheels.shape
         block_dim = getattr(self.schedule, f"block_dim_{threads}")
-        cells_per_block, blocks = self._blocks(a, block_dim, most)
+        cells_per_block, blocks = self._blocks(wheels, block_dim, most)
         slots = blocks * max(block_dim // WARP_LANES, 1)  # a slot a warp (``reduce_block``, ``warps_per_block``)
         partial = self._partials.get((worlds, slots))
         if partial is None:  # kept: a captured graph reuses it, and allocation cannot happen inside a capture
@@ -149,28 +149,18 @@ class WarpBackend(Backend):
             self._launches.move_to_end(key)
         launch.launch()
 
-    def _state_inputs(self, a: LaunchArguments, *, rut: bool):
-        """The model's arrays, then the state's (all five for the soil update, else those the stress evaluation
-        reads), each checked as the flat offsets need (``_contiguous_grids``)."""
-        grids = [a.height_initial, a.soil_index, a.height, a.sinkage_max, a.displaced]
-        _contiguous_grids(grids + ([a.pressure_max, a.recovery] if rut else []) + [a.soil_table])
-        if a.soil_table.shape[2] != L.SOIL_COLUMNS:  # _table_entry's stride
-            raise ValueError(f"a soil table of shape {a.soil_table.shape}; the cell kernels take (rows, soils, "
-                             f"{L.SOIL_COLUMNS})")
-        model = [float(a.cell_size), a.height_initial, a.soil_index, a.soil_table]
-        state = [a.height, a.sinkage_max, a.pressure_max, a.recovery, a.displaced] if rut else \
-            [a.height, a.sinkage_max, a.displaced]
-        return model + state
+    # --- the launches: (model, state, wheels) -------------------------------------------------------------------
+    def launch_contact(self, model, state, wheels: WheelBatch, sums_out) -> None:
+        """The stress evaluation of every window cell, its resultants folded into the device array ``sums_out``."""
+        kernels = self.kernels(wheels.samples)
+        self._reduced_launch(kernels, kernels.contact, wheels, [*_model(model), *_state(state), wheels.table,
+                                                                wheels.window], sums_out, "contact",
+                             self.schedule.cells_per_block, walk="contact")
 
-    def launch_contact(self, a: LaunchArguments, samples: int, out) -> None:
-        kernels = self.kernels(samples)
-        self._reduced_launch(kernels, kernels.contact, a, [*self._state_inputs(a, rut=False), a.wheel, a.window],
-                             out, "contact", self.schedule.cells_per_block, walk="contact")
-
-    def contact(self, arguments: LaunchArguments, samples: int) -> np.ndarray:
-        out = self._sums_for(arguments.window_shape[0])
-        self.launch_contact(arguments, samples, out)
-        return out.numpy().astype(float)
+    def contact(self, model, state, wheels: WheelBatch) -> np.ndarray:
+        sums = self._sums_for(wheels.worlds)
+        self.launch_contact(model, state, wheels, sums)
+        return sums.numpy().astype(float)
 
     def _sums_for(self, worlds: int):
         """The worlds' resultants for a call that copies them to the host at once (``contact``), kept between calls
@@ -180,15 +170,19 @@ class WarpBackend(Backend):
             self._sums[worlds] = wp.empty((worlds, L.CONTRIBUTION_COUNT), dtype=wp.float32, device=self._device)
         return self._sums[worlds]
 
-    def leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> None:
-        self._launch_rut(self.kernels(samples).rut, arguments, out, self._boxes_for(1), "rut")
+    def leave_rut(self, model, state_in, state_out, wheels: WheelBatch) -> None:
+        self._launch_rut(self.kernels(wheels.samples).rut, model, state_in, state_out, wheels, self._boxes_for(1),
+                         "rut")
 
-    def _launch_rut(self, kernel, a: LaunchArguments, out: LaunchArguments, boxes, threads: str) -> None:
-        worlds, count_y, count_x = a.window_shape
+    def _launch_rut(self, kernel, model, state_in, state_out, wheels: WheelBatch, boxes, threads: str) -> None:
+        """The soil update (``rut``, or the split's ``bounding_rut`` growing ``boxes``) in blocks of
+        ``block_dim_<threads>`` threads."""
+        worlds, count_y, count_x = wheels.shape
         block_dim = getattr(self.schedule, f"block_dim_{threads}")
-        cells_per_block, blocks = self._blocks(a, block_dim, self.schedule.cells_per_block_rut)
-        self._launch(kernel, (worlds, blocks), [*self._state_inputs(a, rut=True), a.wheel, a.window, count_y, count_x,
-                                                cells_per_block, *_state_outputs(out), boxes], block_dim=block_dim)
+        cells_per_block, blocks = self._blocks(wheels, block_dim, self.schedule.cells_per_block_rut)
+        self._launch(kernel, (worlds, blocks), [*_model(model), *_state(state_in, rut=True), wheels.table,
+                                                wheels.window, count_y, count_x, cells_per_block,
+                                                *_state(state_out, rut=True), boxes], block_dim=block_dim)
 
     def _boxes_for(self, worlds: int):
         """The split fused pass's boxes, one row of four bounds a world (``box_with``), kept between launches as
@@ -199,62 +193,64 @@ class WarpBackend(Backend):
             boxes.fill_(BOX_EMPTY)
         return self._boxes[worlds]
 
-    def contact_and_leave_rut(self, arguments: LaunchArguments, out: LaunchArguments, samples: int) -> np.ndarray:
-        sums = self._sums_for(arguments.window_shape[0])
-        self.launch_fused(arguments, out, samples, sums)
+    def contact_and_leave_rut(self, model, state_in, state_out, wheels: WheelBatch) -> np.ndarray:
+        sums = self._sums_for(wheels.worlds)
+        self.launch_fused(model, state_in, state_out, wheels, sums)
         return sums.numpy().astype(float)
 
-    def launch_fused(self, a: LaunchArguments, out: LaunchArguments, samples: int, sums) -> None:
-        kernels = self.kernels(samples)
-        if _writes_what_it_reads(a, out):
+    def launch_fused(self, model, state_in, state_out, wheels: WheelBatch, sums_out) -> None:
+        """The stress evaluation and the soil update in one pass (split by the guard where ``split_fused`` says)."""
+        kernels = self.kernels(wheels.samples)
+        if _writes_what_it_reads(model, state_in, state_out):
             # An update in place: the stress evaluation first, then the soil update, which reads only the cell it
-            # writes. (The fused pass's band walk reads the axle's column once per thread, which another block may
-            # have written by then, and the split's second launch would read the state the first one wrote.)
-            self.launch_contact(a, samples, sums)
-            self.leave_rut(a, out, samples)
-        elif self.schedule.splits(math.prod(a.window_shape)):
-            self._launch_split(kernels, a, out, sums)
+            # writes (the band walk reads the axle's column once per thread, which another block may have written
+            # by then, and the split's second launch would read the state its first one wrote)
+            self.launch_contact(model, state_in, wheels, sums_out)
+            self.leave_rut(model, state_in, state_out, wheels)
+        elif self.schedule.splits(math.prod(wheels.shape)):
+            self._launch_split(kernels, model, state_in, state_out, wheels, sums_out)
         else:
-            self._reduced_launch(kernels, kernels.fused, a, [*self._state_inputs(a, rut=True), a.wheel, a.window],
-                                 sums, "fused", self.schedule.cells_per_block, walk="fused",
-                                 outputs=_state_outputs(out))
+            self._reduced_launch(kernels, kernels.fused, wheels, [*_model(model), *_state(state_in, rut=True),
+                                                                  wheels.table, wheels.window], sums_out, "fused",
+                                 self.schedule.cells_per_block, walk="fused", outputs=_state(state_out, rut=True))
 
-    def _launch_split(self, kernels, a: LaunchArguments, out: LaunchArguments, sums) -> None:
-        """The split fused pass (``split_fused``): the soil update, which bounds each world's boxes, then the stress
-        evaluation of the boxes' cells, then the fold, which empties the boxes behind the launches (ahead of them the
-        device would sit idle for the next launch's host latency; a pass cut short leaves a box too large, never too
-        small, as the bounds grow by minima, so it stays correct)."""
-        boxes = self._boxes_for(a.window_shape[0])
-        self._launch_rut(kernels.bounding_rut, a, out, boxes, "split")
-        self._reduced_launch(kernels, kernels.boxed, a, [*self._state_inputs(a, rut=False), boxes, a.wheel, a.window],
-                             sums, "split", self.schedule.cells_per_block_boxed, boxes=boxes)
+    def _launch_split(self, kernels, model, state_in, state_out, wheels: WheelBatch, sums_out) -> None:
+        """The split fused pass: the soil update, which bounds each world's boxes, then the stress evaluation of the
+        boxes' cells, then the fold, which empties the boxes behind the launches (ahead of them the device would sit
+        idle for the next launch's host latency; a pass cut short leaves a box too large, never too small, as the
+        bounds grow by minima, so it stays correct)."""
+        boxes = self._boxes_for(wheels.worlds)
+        self._launch_rut(kernels.bounding_rut, model, state_in, state_out, wheels, boxes, "split")
+        self._reduced_launch(kernels, kernels.boxed, wheels, [*_model(model), *_state(state_in), boxes, wheels.table,
+                                                              wheels.window], sums_out, "split",
+                             self.schedule.cells_per_block_boxed, boxes=boxes)
 
     # --- gradients (Warp's tape) ---------------------------------------------------------------------------------
-    def contact_jacobian(self, a: LaunchArguments, samples: int, pressure_max: np.ndarray):
+    def contact_jacobian(self, model, state, wheels: WheelBatch, pressure_max: np.ndarray):
         """d(resultant)/d(wheel table column) and d(resultant)/d(soil constant) per world, by the tape.
 
         Resultants: the sums of ``layout.SUM_FIELDS`` and then the largest pressure (``pressure_max``, the forward
         pass's maxima). Returns (wheel (worlds, SUM_COUNT + 1, WHEEL_COLUMNS), soil (worlds, SUM_COUNT + 1, soils,
         SOIL_COLUMNS)), float64.
         """
-        tie_kernel, gradient_kernel = gradient_kernels(samples)
-        worlds, ny, nx = a.window_shape
+        tie_kernel, gradient_kernel = gradient_kernels(wheels.samples)
+        worlds, ny, nx = wheels.shape
         fields = L.SUM_COUNT + 1
         device = self._device
-        wheel = wp.array(a.wheel.numpy(), dtype=wp.float32, device=device, requires_grad=True)
-        table = a.soil_table.numpy()
+        wheel = wp.array(wheels.table.numpy(), dtype=wp.float32, device=device, requires_grad=True)
+        table = model.soil_table.numpy()
         soil = wp.array(np.ascontiguousarray(np.broadcast_to(table, (worlds, *table.shape[1:]))), dtype=wp.float32,
                         device=device, requires_grad=True)  # one copy per world: per-world gradients
         top = self.from_numpy(np.asarray(pressure_max, dtype=np.float32))
         ties = wp.zeros(worlds, dtype=wp.float32, device=device)
-        model_state = [float(a.cell_size), a.height_initial, a.soil_index, soil, a.height, a.sinkage_max, a.displaced]
+        model_state = [float(model.cell_size), model.height_initial, model.soil_index, soil, *_state(state)]
         wp.launch(tie_kernel, dim=(worlds, ny * nx), device=device,
-                  inputs=[*model_state, top, wheel, a.window, nx], outputs=[ties])
+                  inputs=[*model_state, top, wheel, wheels.window, nx], outputs=[ties])
         out = wp.zeros((worlds, fields), dtype=wp.float32, device=device, requires_grad=True)
         tape = wp.Tape()
         with tape:
             wp.launch(gradient_kernel, dim=(worlds, ny * nx), device=device,
-                      inputs=[*model_state, top, ties, wheel, a.window, nx], outputs=[out])
+                      inputs=[*model_state, top, ties, wheel, wheels.window, nx], outputs=[out])
         wheel_grads = np.zeros((worlds, fields, L.WHEEL_COLUMNS))
         soil_grads = np.zeros((worlds, fields, *table.shape[1:]))
         for q in range(fields):
@@ -305,19 +301,30 @@ def _contiguous_grids(arrays) -> None:
                              f"take fewer than 2**32 (split the worlds into batches)")
 
 
-def _writes_what_it_reads(a: LaunchArguments, out: LaunchArguments) -> bool:
-    """Whether the soil update of ``a`` would write into memory it reads (an update in place, or views that overlap):
-    the grids' byte ranges, compared."""
-    read = (a.height_initial, a.soil_index, a.height, a.sinkage_max, a.pressure_max, a.recovery, a.displaced)
-    written = (out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced)
-    return any(w.ptr < r.ptr + r.capacity and r.ptr < w.ptr + w.capacity for w in written for r in read)
+def _model(model) -> list:
+    """A ``TerrainModel`` as the cell kernels take it: its cell size, initial height, soil index and soil table."""
+    _contiguous_grids([model.height_initial, model.soil_index, model.soil_table])
+    if model.soil_table.shape[2] != L.SOIL_COLUMNS:  # _table_entry's stride
+        raise ValueError(f"a soil table of shape {model.soil_table.shape}; the cell kernels take (rows, soils, "
+                         f"{L.SOIL_COLUMNS})")
+    return [float(model.cell_size), model.height_initial, model.soil_index, model.soil_table]
 
 
-def _state_outputs(out: LaunchArguments) -> list:
-    """The soil update's output grids, checked as its inputs are."""
-    grids = [out.height, out.sinkage_max, out.pressure_max, out.recovery, out.displaced]
+def _state(state, rut: bool = False) -> list:
+    """A ``TerrainState``'s grids as the cell kernels take them: all five for the soil update (``rut``), else the
+    three the stress evaluation reads."""
+    grids = [state.height, state.sinkage_max, state.pressure_max, state.recovery, state.displaced] if rut else \
+        [state.height, state.sinkage_max, state.displaced]
     _contiguous_grids(grids)
     return grids
+
+
+def _writes_what_it_reads(model, state_in, state_out) -> bool:
+    """Whether the soil update would write into memory it reads (an update in place, or views that overlap): the
+    grids' byte ranges, compared."""
+    read = [model.height_initial, model.soil_index, *_state(state_in, rut=True)]
+    return any(w.ptr < r.ptr + r.capacity and r.ptr < w.ptr + w.capacity for w in _state(state_out, rut=True)
+               for r in read)
 
 
 def _resultant_map(backend: WarpBackend, law: str, arrays):
@@ -356,7 +363,7 @@ class WarpDeviceSolver(DeviceSolver):
 
     def _launch_section(self, last: int) -> None:
         wp.launch(self.backend.section_kernel(self.candidates), dim=self.worlds, device=self.backend._device,
-                  inputs=[self.out, *self.codes, last, self.arguments.wheel, self.bracket])
+                  inputs=[self.out, *self.codes, last, self.wheels.table, self.bracket])
 
     def _run(self, rounds: int, upload) -> None:
         device = self.backend._device
