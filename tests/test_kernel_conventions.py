@@ -4,6 +4,9 @@
 from __future__ import annotations
 
 import ast
+import io
+import re
+import tokenize
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -135,3 +138,82 @@ def test_warp_index_helpers_are_the_divisions_they_replace():
     rows = wp.zeros((40, counts.size), dtype=int, device="cpu")
     wp.launch(world_rows, dim=rows.shape, inputs=[wp.array(counts, dtype=int, device="cpu"), rows], device="cpu")
     assert np.array_equal(rows.numpy(), np.arange(40)[:, None] % counts[None, :])
+
+
+# --- kernel arguments: grouped, suffixed ----------------------------------------------------------------------------
+# Every Warp and Taichi kernel lists its parameters under group comments, in this order (a group may be absent): the
+# terrain's fixed data, what the soil remembers (read), results of an earlier launch (read), what the launch is told,
+# what the soil remembers (written), other results (written). Reads end in ``_in``, writes in ``_out``.
+GROUPS = ("Model", "State in", "In", "Control", "State out", "Out")
+SUFFIXES = {"State in": "_in", "In": "_in", "State out": "_out", "Out": "_out"}
+GROUP_COMMENT = re.compile(r"#\s*(State in|State out|Model|Control|In|Out)\b")
+
+
+def _is_kernel(decorator) -> bool:
+    """``@wp.kernel(...)``, ``@wp.kernel`` or ``@ti.kernel``."""
+    target = decorator.func if isinstance(decorator, ast.Call) else decorator
+    return isinstance(target, ast.Attribute) and target.attr == "kernel" and isinstance(target.value, ast.Name) \
+        and target.value.id in ("wp", "ti")
+
+
+def _argument_problems(source: str) -> tuple[list[str], list[str]]:
+    """(the kernels of ``source``, what breaks the convention in them)."""
+    comments = {token.start[0]: token.string for token in tokenize.generate_tokens(io.StringIO(source).readline)
+                if token.type == tokenize.COMMENT}
+    kernels, problems = [], []
+    for node in ast.walk(ast.parse(source)):
+        if not (isinstance(node, ast.FunctionDef) and any(_is_kernel(d) for d in node.decorator_list)):
+            continue
+        kernels.append(node.name)
+        group, order, line = None, -1, node.lineno
+        for argument in node.args.args:
+            for number in range(line, argument.lineno):  # the group comments above this parameter
+                match = GROUP_COMMENT.match(comments.get(number, ""))
+                if match:
+                    group = match.group(1)
+                    if GROUPS.index(group) <= order:
+                        problems.append(f"{node.name}: group {group!r} out of order")
+                    order = GROUPS.index(group)
+            line = argument.lineno
+            name = argument.arg
+            if group is None:
+                problems.append(f"{node.name}: {name} under no group comment")
+            elif group in SUFFIXES and not name.endswith(SUFFIXES[group]):
+                problems.append(f"{node.name}: {name} under # {group} does not end in {SUFFIXES[group]}")
+            elif group not in SUFFIXES and name.endswith(("_in", "_out")):
+                problems.append(f"{node.name}: {name} under # {group} ends in _in or _out")
+    return kernels, problems
+
+
+def test_every_kernel_groups_its_arguments_with_in_and_out_suffixes():
+    """Every Warp and Taichi kernel of the product (``kernels/``): parameters under ``# Model``, ``# State in``,
+    ``# In``, ``# Control``, ``# State out``, ``# Out``, in that order, reads ending in ``_in``, writes in ``_out``."""
+    found = {}
+    for path in sorted((ROOT / "kernels").rglob("*.py")):
+        kernels, problems = _argument_problems(path.read_text())
+        assert problems == [], path.name
+        found.update({(path.name, name): True for name in kernels})
+    warp = {"contact_kernel", "rut_kernel", "fused_kernel", "boxed_kernel", "finish_kernel", "section_kernel",
+            "tie_kernel", "gradient_kernel"}
+    taichi = {"contact_kernel", "rut_kernel", "fused_kernel", "solve_kernel"}
+    assert {name for file, name in found if file == "warp_kernels.py"} == warp
+    assert {name for file, name in found if file == "taichi_kernels.py"} == taichi
+    assert {file for file, _ in found} == {"warp_kernels.py", "taichi_kernels.py"}  # kernels live in these two
+
+
+def test_the_argument_check_refuses_what_breaks_the_convention():
+    """The check above fails a kernel without group comments, one whose groups are out of order, a state input
+    without ``_in``, an output without ``_out`` and a control argument that claims a suffix."""
+    def problems(signature: str) -> list[str]:
+        return _argument_problems(f"@wp.kernel\ndef k(\n{signature}\n):\n    pass\n")[1]
+
+    assert problems("    # Model\n    cell_size: float,\n    # State in\n    height_in: F3,\n    # Out\n    sums_out: F2,") \
+        == []
+    assert problems("    cell_size: float, height: F3,") == ["k: cell_size under no group comment",
+                                                               "k: height under no group comment"]
+    assert problems("    # Control\n    wheel: F2,\n    # Model\n    cell_size: float,") == [
+        "k: group 'Model' out of order"]
+    assert problems("    # State in\n    height: F3,") == ["k: height under # State in does not end in _in"]
+    assert problems("    # Out\n    sums: F2,") == ["k: sums under # Out does not end in _out"]
+    assert problems("    # Control\n    wheel_in: F2,") == ["k: wheel_in under # Control ends in _in or _out"]
+    assert _argument_problems("@ti.kernel\ndef k(a: F1):\n    pass\n")[1] == ["k: a under no group comment"]

@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 
 from terrasim.analytic import laws as analytic
-from terrasim.kernels.backends.base import POINTWISE_LAWS
-
 from .conftest import float_tolerance
+from .pointwise import LAWS, pointwise
 
 RNG = np.random.default_rng(1997)
 COUNT = 257
@@ -85,10 +84,10 @@ def _reference(law, arrays):
 
 
 def test_every_law_has_a_domain():
-    assert set(DOMAINS) == set(POINTWISE_LAWS)
+    assert set(DOMAINS) == set(LAWS)
 
 
-@pytest.mark.parametrize("law", sorted(POINTWISE_LAWS))
+@pytest.mark.parametrize("law", sorted(LAWS))
 def test_kernel_law_matches_analytic_law(backend, law):
     """Same inputs (rounded to the backend's precision first), same outputs within float32 tolerance.
 
@@ -96,7 +95,7 @@ def test_kernel_law_matches_analytic_law(backend, law):
     output's scale, since a law that subtracts near-equal terms (slippage, j_q) loses relative precision."""
     arrays = tuple(a.astype(backend.dtype).astype(float) for a in DOMAINS[law]())
     expected = _reference(law, arrays)
-    got = backend.pointwise(law, *arrays)
+    got = pointwise(backend, law, *arrays)
     tolerance = float_tolerance(backend)
     np.testing.assert_allclose(got, expected, rtol=tolerance, atol=tolerance * np.max(np.abs(expected)))
 
@@ -128,7 +127,7 @@ def test_swept_angle_is_the_sum_of_the_two_angles_to_float32_resolution(backend)
         swept_angle = backend.bodies(2).swept_angle
     else:
         def swept_angle(*arrays):
-            return backend.pointwise("swept_angle", *arrays).astype(np.float32)
+            return pointwise(backend, "swept_angle", *arrays).astype(np.float32)
     small = np.geomspace(1e-6, 1e-2, 40)
     angles = np.concatenate([[0.0], small, np.linspace(0.02, np.pi, 60)])
     a, b = (x.ravel() for x in np.meshgrid(angles, angles))

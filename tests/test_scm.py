@@ -15,6 +15,7 @@ from terrasim.errors import InputError
 from terrasim.kernels import flat_patch_wheel, get_backend
 
 from .conftest import float_tolerance
+from .pointwise import pointwise
 
 K, R_DAMPING = 5e8, 3e4  # the comparison's elastic stiffness [Pa/m] and damping [Pa s/m]
 
@@ -63,9 +64,9 @@ def test_plate_follows_bekker_then_elastic_unloading_and_reloading(scm_front):
 def test_the_kernel_pressure_law_is_the_plate_on_every_backend(backend, scm_front):
     b = 0.1
     memory = np.maximum.accumulate(np.concatenate([[0.0], PLATE_PATH[:-1]]))
-    got = backend.pointwise("pressure", PLATE_PATH, memory, np.full_like(PLATE_PATH, scm_front.loading_modulus(b)),
-                            np.full_like(PLATE_PATH, scm_front.n), np.full_like(PLATE_PATH, K),
-                            np.full_like(PLATE_PATH, 1.0))
+    got = pointwise(backend, "pressure", PLATE_PATH, memory, np.full_like(PLATE_PATH, scm_front.loading_modulus(b)),
+                    np.full_like(PLATE_PATH, scm_front.n), np.full_like(PLATE_PATH, K),
+                    np.full_like(PLATE_PATH, 1.0))
     expected = _plate_closed_form(scm_front.k_c, scm_front.k_phi, scm_front.n, K, b, PLATE_PATH)
     # float32: the unloading pressure is K times a difference of sinkages (~1e-7 m of rounding -> ~50 Pa)
     np.testing.assert_allclose(got, expected, rtol=50 * float_tolerance(backend), atol=100.0)
@@ -78,7 +79,7 @@ def test_janosi_shear_approaches_mohr_coulomb_over_j(backend):
     strength = float(laws.shear_strength(sigma, cohesion, math.tan(phi)))
     assert strength == pytest.approx(cohesion + sigma * math.tan(phi))
     j = np.array([0.0, J, 2 * J, 4.7 * J, 20 * J])
-    tau = backend.pointwise("shear_stress_scm", j, j, np.full_like(j, strength), np.full_like(j, 1.0 / J))
+    tau = pointwise(backend, "shear_stress_scm", j, j, np.full_like(j, strength), np.full_like(j, 1.0 / J))
     tolerance = float_tolerance(backend)
     np.testing.assert_allclose(tau / strength, 1.0 - np.exp(-j / J), rtol=tolerance, atol=tolerance)
     assert tau[3] / strength > 0.99 and tau[4] / strength == pytest.approx(1.0, abs=1e-6)
@@ -127,7 +128,7 @@ def test_a_plate_pressed_again_to_the_same_load_adds_no_plastic_sinkage(backend,
     plastic = first - target / K
     reload = np.linspace(plastic, first + 2e-4, 401)
     constants = [np.full_like(reload, v) for v in (modulus, scm_front.n, K, 1.0)]
-    got = backend.pointwise("pressure", reload, np.full_like(reload, first), *constants)
+    got = pointwise(backend, "pressure", reload, np.full_like(reload, first), *constants)
     expected = _plate_closed_form(scm_front.k_c, scm_front.k_phi, scm_front.n, K, b,
                                   np.concatenate([[first, plastic], reload]))[2:]
     np.testing.assert_allclose(got, expected, rtol=50 * float_tolerance(backend), atol=100.0)

@@ -46,37 +46,6 @@ def math_ops(library) -> dict:
     return {name: getattr(library, name) for name in MATH_NAMES}
 
 
-# Laws with a pointwise shell for the parity tests: name -> number of arguments.
-POINTWISE_LAWS = {
-    "pressure_loading": 3,
-    "recovery": 3,
-    "pressure_unloading": 3,
-    "pressure": 6,
-    "slippage": 4,
-    "peak_angle": 1,
-    "shear_strength": 3,
-    "reverse_onset_slippage": 2,
-    "shear_stress": 4,
-    "shear_stress_scm": 4,
-    "janosi_traction": 3,
-    "scm_reverse_shear": 4,
-    "damped_pressure": 3,
-    "slip_sinkage": 5,
-    "compaction_work": 4,
-    "pressure_integral": 6,
-    "mean_pressure": 7,
-    "virgin_work": 4,
-    # wheel-level relations (physics/resultants.py); their integer reading codes travel as floats here
-    "entry_angle": 3,
-    "force_angle": 5,
-    "vertical_residual": 6,
-}
-RESULTANT_FUNCTIONS = ("entry_angle", "force_angle", "vertical_residual")
-# Per-cell bodies (physics/wheel_contact.py) with a pointwise shell too, for the tests of their arithmetic: name ->
-# number of arguments.
-POINTWISE_BODIES = {"swept_angle": 4}
-
-
 @dataclasses.dataclass(frozen=True)
 class WheelBatch:
     """The control of a launch: what each world's wheel does and which window of the terrain it covers. The other two
@@ -108,22 +77,6 @@ class Backend(abc.ABC):
     @functools.cached_property
     def resultants(self):
         return make_resultants(self.ops)
-
-    @staticmethod
-    def pointwise_arity(name: str, arrays) -> int:
-        """The number of arrays ``pointwise`` of ``name`` takes, checked against those given."""
-        arity = {**POINTWISE_LAWS, **POINTWISE_BODIES}[name]
-        if len(arrays) != arity:
-            raise ValueError(f"{name} takes {arity} arrays")
-        return arity
-
-    def pointwise_function(self, name: str):
-        """The compiled function a ``pointwise`` shell maps: a law, a wheel-level relation or a per-cell body."""
-        if name in RESULTANT_FUNCTIONS:
-            return getattr(self.resultants, name)
-        if name in POINTWISE_BODIES:
-            return getattr(self.bodies(2), name)
-        return getattr(self.laws, name)
 
     # An on-device wheel solve: None where the backend has none (NumPy: the host root finder is the reference).
     device_solver = None
@@ -174,10 +127,6 @@ class Backend(abc.ABC):
         sums = self.contact(model, state_in, wheels)
         self.leave_rut(model, state_in, state_out, wheels)
         return sums
-
-    @abc.abstractmethod
-    def pointwise(self, law: str, *arrays: np.ndarray) -> np.ndarray:
-        """Evaluate one law of ``laws`` elementwise on host arrays (parity tests)."""
 
     def device_memory(self) -> float | None:
         """The memory of the GPU the arrays live on [bytes]; None where they live in the host's (checked against

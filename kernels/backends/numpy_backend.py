@@ -82,7 +82,3 @@ class NumpyBackend(Backend):
             bodies.leave_rut(column, world, tyre, jj, ii, model.cell_size, model.height_initial,
                              state_in.pressure_max, state_in.recovery, state_out.height, state_out.sinkage_max,
                              state_out.pressure_max, state_out.recovery, state_out.displaced)
-
-    def pointwise(self, law, *arrays):
-        with np.errstate(invalid="ignore", divide="ignore"):
-            return np.asarray(self.pointwise_function(law)(*[np.asarray(a) for a in arrays]), dtype=float)

@@ -116,66 +116,6 @@ def cuda_ops(fast_names: frozenset[str]) -> types.SimpleNamespace:
     return types.SimpleNamespace(**{**vars(OPS), **fast_ops(fast_names)})
 
 
-@ti.kernel
-def _map1(law: ti.template(), a: F1, out: F1):
-    for k in a:
-        out[k] = law(a[k])
-
-
-@ti.kernel
-def _map2(law: ti.template(), a: F1, b: F1, out: F1):
-    for k in a:
-        out[k] = law(a[k], b[k])
-
-
-@ti.kernel
-def _map3(law: ti.template(), a: F1, b: F1, c: F1, out: F1):
-    for k in a:
-        out[k] = law(a[k], b[k], c[k])
-
-
-@ti.kernel
-def _map4(law: ti.template(), a: F1, b: F1, c: F1, d: F1, out: F1):
-    for k in a:
-        out[k] = law(a[k], b[k], c[k], d[k])
-
-
-@ti.kernel
-def _map5(law: ti.template(), a: F1, b: F1, c: F1, d: F1, e: F1, out: F1):
-    for k in a:
-        out[k] = law(a[k], b[k], c[k], d[k], e[k])
-
-
-@ti.kernel
-def _map6(law: ti.template(), a: F1, b: F1, c: F1, d: F1, e: F1, f: F1, out: F1):
-    for k in a:
-        out[k] = law(a[k], b[k], c[k], d[k], e[k], f[k])
-
-
-@ti.kernel
-def _map7(law: ti.template(), a: F1, b: F1, c: F1, d: F1, e: F1, f: F1, g: F1, out: F1):
-    for k in a:
-        out[k] = law(a[k], b[k], c[k], d[k], e[k], f[k], g[k])
-
-
-_MAPS = {1: _map1, 2: _map2, 3: _map3, 4: _map4, 5: _map5, 6: _map6, 7: _map7}
-
-
-@ti.kernel
-def _coded5(law: ti.template(), code: F1, a: F1, b: F1, c: F1, d: F1, out: F1):
-    for k in a:
-        out[k] = law(ti.cast(code[k], ti.i32), a[k], b[k], c[k], d[k])
-
-
-@ti.kernel
-def _coded6(law: ti.template(), code: F1, a: F1, b: F1, c: F1, d: F1, e: F1, out: F1):
-    for k in a:
-        out[k] = law(ti.cast(code[k], ti.i32), a[k], b[k], c[k], d[k], e[k])
-
-
-_CODED_MAPS = {5: _coded5, 6: _coded6}
-
-
 class TaichiBackend(Backend):
     name = "taichi"
 
@@ -265,7 +205,7 @@ class TaichiBackend(Backend):
 
     def leave_rut(self, model, state_in, state_out, wheels: WheelBatch) -> None:
         self.kernels(wheels.samples).rut(*_model(model), *_state(state_in, rut=True), wheels.table, wheels.window,
-                                         *wheels.shape, *_state(state_out, rut=True))
+                                         *wheels.shape[1:], *_state(state_out, rut=True))
 
     def contact_and_leave_rut(self, model, state_in, state_out, wheels: WheelBatch) -> np.ndarray:
         sums = self.from_numpy(_reduction_start(wheels.worlds))
@@ -292,17 +232,6 @@ class TaichiBackend(Backend):
         for index in range(rounds):
             kernel(*head, int(index == rounds - 1), wheels.table, bracket, partial, sums_out)
         self.launch_contact(model, state, wheels, sums_out)
-
-    def pointwise(self, law, *arrays):
-        arity = self.pointwise_arity(law, arrays)
-        inputs = [self.from_numpy(np.asarray(a, dtype=np.float32).reshape(-1)) for a in arrays]
-        out = self.zeros(inputs[0].shape)
-        function = self.pointwise_function(law)
-        if law in ("force_angle", "vertical_residual"):  # the reading code arrives as a float
-            _CODED_MAPS[arity](function, *inputs, out)
-        else:
-            _MAPS[arity](function, *inputs, out)
-        return out.to_numpy().astype(float).reshape(np.shape(arrays[0]))
 
 
 def _model(model) -> list:

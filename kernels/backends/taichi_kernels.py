@@ -111,12 +111,13 @@ def cell_kernels(bodies) -> types.SimpleNamespace:
         # State in
         height_in: F3, sinkage_max_in: F3, pressure_max_in: F3, recovery_in: F3, displaced_in: F3,
         # Control
-        wheel: F2, window: I2, worlds: ti.i32, count_y: ti.i32, count_x: ti.i32,
+        wheel: F2, window: I2, count_y: ti.i32, count_x: ti.i32,
         # State out
         height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3, displaced_out: F3,
     ):
-        # a thread a cell, its world's rows looked up per cell (the fused pass's row lanes ran slower here)
-        for w, jj, ii in ti.ndrange(worlds, count_y, count_x):
+        # a thread a cell (a world a row of the wheel table), its world's rows looked up per cell (the fused pass's
+        # row lanes ran slower here)
+        for w, jj, ii in ti.ndrange(wheel.shape[0], count_y, count_x):
             world = world_of(w, height_initial, soil_index, soil_table, height_in, height_out, window)
             tyre = wheel_of(w, wheel)
             column = cell_column(world, tyre, jj, ii, cell_size, height_initial, soil_index, soil_table, height_in,

@@ -15,9 +15,9 @@ import numpy as np
 
 from terrasim.errors import BackendUnavailableError
 from terrasim.kernels import layout as L
-from terrasim.kernels.backends.base import RESULTANT_FUNCTIONS, Backend, WheelBatch
+from terrasim.kernels.backends.base import Backend, WheelBatch
 from terrasim.kernels.backends.multisection import DeviceSolver
-from terrasim.kernels.backends.warp_device import BOX_EMPTY, F1, OPS, WALK_CODES, wp
+from terrasim.kernels.backends.warp_device import BOX_EMPTY, OPS, WALK_CODES, wp
 from terrasim.kernels.backends.warp_kernels import cell_kernels, gradient_kernels, section_kernel
 from terrasim.kernels.schedule import WARP_LANES, WarpSchedule
 
@@ -53,7 +53,6 @@ class WarpBackend(Backend):
         self.device = str(self._device)
         self.dtype = np.float32
         self.ops = OPS
-        self._kernels = {}  # the wheel-level relations' pointwise kernels (``_resultant_map``)
         self._launches = collections.OrderedDict()  # recorded launches, the latest last (``_launch``)
         self._partials = {}  # (worlds, slots) -> the per-warp shares of a reduction
         self._sums = {}  # worlds -> the resultants of a call waited on at once (``_sums_for``)
@@ -262,14 +261,6 @@ class WarpBackend(Backend):
             tape.zero()
         return wheel_grads, soil_grads
 
-    def pointwise(self, law, *arrays):
-        self.pointwise_arity(law, arrays)
-        if law in RESULTANT_FUNCTIONS:
-            return _resultant_map(self, law, arrays)
-        inputs = [self.from_numpy(np.asarray(a, dtype=np.float32).reshape(-1)) for a in arrays]
-        result = wp.map(self.pointwise_function(law), *inputs, device=self._device)
-        return result.numpy().astype(float).reshape(np.shape(arrays[0]))
-
 
 def _arguments_key(arguments: list) -> tuple | None:
     """What a launch packs of its arguments: an array's memory, shape, strides, type and gradient; a number's type and
@@ -325,36 +316,6 @@ def _writes_what_it_reads(model, state_in, state_out) -> bool:
     read = [model.height_initial, model.soil_index, *_state(state_in, rut=True)]
     return any(w.ptr < r.ptr + r.capacity and r.ptr < w.ptr + w.capacity for w in _state(state_out, rut=True)
                for r in read)
-
-
-def _resultant_map(backend: WarpBackend, law: str, arrays):
-    """The wheel-level relations elementwise (their reading codes arrive as floats, cast to int here)."""
-    key = ("resultants", law)
-    if key not in backend._kernels:
-        functions = backend.resultants
-
-        @wp.kernel(module="unique", enable_backward=False)
-        def entry_kernel(a: F1, b: F1, c: F1, out: F1):
-            k = wp.tid()
-            out[k] = functions.entry_angle(a[k], b[k], c[k])
-
-        @wp.kernel(module="unique", enable_backward=False)
-        def angle_kernel(code: F1, a: F1, b: F1, c: F1, d: F1, out: F1):
-            k = wp.tid()
-            out[k] = functions.force_angle(int(code[k]), a[k], b[k], c[k], d[k])
-
-        @wp.kernel(module="unique", enable_backward=False)
-        def balance_kernel(code: F1, a: F1, b: F1, c: F1, d: F1, e: F1, out: F1):
-            k = wp.tid()
-            out[k] = functions.vertical_residual(int(code[k]), a[k], b[k], c[k], d[k], e[k])
-
-        backend._kernels[("resultants", "entry_angle")] = entry_kernel
-        backend._kernels[("resultants", "force_angle")] = angle_kernel
-        backend._kernels[("resultants", "vertical_residual")] = balance_kernel
-    inputs = [backend.from_numpy(np.asarray(a, dtype=np.float32).reshape(-1)) for a in arrays]
-    out = wp.zeros(inputs[0].shape, dtype=wp.float32, device=backend._device)
-    wp.launch(backend._kernels[key], dim=inputs[0].shape, inputs=inputs, outputs=[out], device=backend._device)
-    return out.numpy().astype(float).reshape(np.shape(arrays[0]))
 
 
 class WarpDeviceSolver(DeviceSolver):
