@@ -4,10 +4,9 @@ A reduction runs a thread per (world, window row, lane): lane t of a row takes i
 accumulates them in registers and writes its share to a slot of its own; a second pass of the same kernel folds the
 slots in order (no atomics: the same solve gives the same bits). The passes are ``ti.func``s whose loop is the
 kernel's outermost, so a kernel that calls several runs them as parallel tasks one after the other, queued by
-Taichi's runtime in one call from Python. Read in this order: ``row_shares`` (the walk of the rows: stress
-evaluation and, in the fused pass, soil update), ``finish_pass``, the stress evaluation (``contact_kernel``), the
-soil update (``rut_kernel``: a thread a cell), the fused pass (``fused_kernel``) and the on-device solve
-(``solve_kernel``).
+Taichi's runtime in one call from Python. Read top to bottom: the fold (``finish_pass``), the stress evaluation and
+the fused pass (``cell_kernels``: each the walk of the rows, ``row_shares``, with the soil update off or on, then the
+fold), that walk itself, the soil update (``rut_kernel``: a thread a cell) and the on-device solve (``solve_kernel``).
 """
 
 import types
@@ -50,6 +49,51 @@ def finish_pass(partial_in: F3, sums_out: F2):
 def cell_kernels(bodies) -> types.SimpleNamespace:
     """The kernels over ``bodies`` (``physics.wheel_contact`` compiled with a backend's ``ops``): ``contact``,
     ``rut``, ``fused``, and ``row_shares`` for the solve's kernel."""
+    row_shares = _row_shares(bodies)
+
+    @ti.kernel
+    def contact_kernel(
+        # Model
+        cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3,
+        # State in
+        height_in: F3, sinkage_max_in: F3, displaced_in: F3,
+        # Control
+        wheel: F2, window: I2, count_y: ti.i32, count_x: ti.i32, lanes: ti.i32,
+        # Out
+        partial_out: F3, sums_out: F2,
+    ):
+        # the stress evaluation: ``row_shares`` without the soil update, whose arrays' places the state in fills
+        # (never read, never written), then the fold
+        row_shares(False, cell_size, height_initial, soil_index, soil_table, height_in, sinkage_max_in, height_in,
+                   height_in, displaced_in, wheel, window, count_y, count_x, lanes, height_in, height_in, height_in,
+                   height_in, height_in, partial_out)
+        finish_pass(partial_out, sums_out)
+
+    @ti.kernel
+    def fused_kernel(
+        # Model
+        cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3,
+        # State in
+        height_in: F3, sinkage_max_in: F3, pressure_max_in: F3, recovery_in: F3, displaced_in: F3,
+        # Control
+        wheel: F2, window: I2, count_y: ti.i32, count_x: ti.i32, lanes: ti.i32,
+        # State out
+        height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3, displaced_out: F3,
+        # Out
+        partial_out: F3, sums_out: F2,
+    ):
+        # the stress evaluation, its reduction and the soil update in one walk of the rows, then the fold
+        row_shares(True, cell_size, height_initial, soil_index, soil_table, height_in, sinkage_max_in,
+                   pressure_max_in, recovery_in, displaced_in, wheel, window, count_y, count_x, lanes, height_out,
+                   sinkage_max_out, pressure_max_out, recovery_out, displaced_out, partial_out)
+        finish_pass(partial_out, sums_out)
+
+    return types.SimpleNamespace(contact=contact_kernel, rut=_rut_kernel(bodies), fused=fused_kernel,
+                                 row_shares=row_shares)
+
+
+def _row_shares(bodies):
+    """The walk of a reduction's rows (a ``ti.func`` whose loop is its kernel's outermost)."""
     world_of, wheel_of, cell_column = bodies.world, bodies.wheel, bodies.column
     contribution, cell_leave_rut = bodies.contribution, bodies.leave_rut
 
@@ -86,23 +130,11 @@ def cell_kernels(bodies) -> types.SimpleNamespace:
             for q in ti.static(range(COUNT)):
                 partial_out[w, jj * lanes + lane, q] = acc[q]
 
-    @ti.kernel
-    def contact_kernel(
-        # Model
-        cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3,
-        # State in
-        height_in: F3, sinkage_max_in: F3, displaced_in: F3,
-        # Control
-        wheel: F2, window: I2, count_y: ti.i32, count_x: ti.i32, lanes: ti.i32,
-        # Out
-        partial_out: F3, sums_out: F2,
-    ):
-        # the stress evaluation: ``row_shares`` without the soil update, whose arrays' places the state in fills
-        # (never read, never written), then the fold
-        row_shares(False, cell_size, height_initial, soil_index, soil_table, height_in, sinkage_max_in, height_in,
-                   height_in, displaced_in, wheel, window, count_y, count_x, lanes, height_in, height_in, height_in,
-                   height_in, height_in, partial_out)
-        finish_pass(partial_out, sums_out)
+    return row_shares
+
+
+def _rut_kernel(bodies):
+    world_of, wheel_of, cell_column, cell_leave_rut = bodies.world, bodies.wheel, bodies.column, bodies.leave_rut
 
     @ti.kernel
     def rut_kernel(
@@ -125,26 +157,7 @@ def cell_kernels(bodies) -> types.SimpleNamespace:
             cell_leave_rut(column, world, tyre, jj, ii, cell_size, height_initial, pressure_max_in, recovery_in,
                            height_out, sinkage_max_out, pressure_max_out, recovery_out, displaced_out)
 
-    @ti.kernel
-    def fused_kernel(
-        # Model
-        cell_size: ti.f32, height_initial: F3, soil_index: I3, soil_table: F3,
-        # State in
-        height_in: F3, sinkage_max_in: F3, pressure_max_in: F3, recovery_in: F3, displaced_in: F3,
-        # Control
-        wheel: F2, window: I2, count_y: ti.i32, count_x: ti.i32, lanes: ti.i32,
-        # State out
-        height_out: F3, sinkage_max_out: F3, pressure_max_out: F3, recovery_out: F3, displaced_out: F3,
-        # Out
-        partial_out: F3, sums_out: F2,
-    ):
-        # the stress evaluation, its reduction and the soil update in one walk of the rows, then the fold
-        row_shares(True, cell_size, height_initial, soil_index, soil_table, height_in, sinkage_max_in,
-                   pressure_max_in, recovery_in, displaced_in, wheel, window, count_y, count_x, lanes, height_out,
-                   sinkage_max_out, pressure_max_out, recovery_out, displaced_out, partial_out)
-        finish_pass(partial_out, sums_out)
-
-    return types.SimpleNamespace(contact=contact_kernel, rut=rut_kernel, fused=fused_kernel, row_shares=row_shares)
+    return rut_kernel
 
 
 def solve_kernel(row_shares, section_round, unrolled: int):

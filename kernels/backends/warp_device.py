@@ -187,7 +187,7 @@ def _warp_min(value: int) -> int:
 @wp.func
 def warps_per_block() -> int:
     """A block's warps, each with a reduction slot of its own (one on the CPU, whose blocks are one thread); the
-    host sizes the slots the same way (``WarpBackend._tiled_launch``)."""
+    host sizes the slots the same way (``WarpBackend._reduced_launch``)."""
     return wp.max(wp.block_dim() // WARP_LANES, 1)
 
 

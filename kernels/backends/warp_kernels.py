@@ -2,10 +2,12 @@
 
 Every cell kernel runs (worlds, blocks per world) blocks: block b of world w takes window cells [first, last) of its
 share, its threads a block's width apart, and starts with ``preamble`` (its share, its world's rows and its wheel).
-Read in this order: the stress evaluation (``contact_kernel``: a reduction), the soil update (``rut_kernel``; as the
-split fused pass's first launch, ``bounding_rut_kernel``, it also boxes the cells the guard lets through), the fused
-pass (``fused_kernel``: both in one walk), the split's stress evaluation of the box (``boxed_kernel``), the fold of
-the reductions' shares (``finish_kernel``), the solve's section round, and the tape's kernels for the gradients.
+Read top to bottom: ``window_share`` (the walk of a share: stress evaluation, reduction and, where asked, soil
+update), the stress evaluation (``contact_kernel``: that walk without the soil update) and the fused pass
+(``fused_kernel``: with it), the soil update (``rut_kernel``; as the split fused pass's first launch,
+``bounding_rut_kernel``, it also boxes the cells the guard lets through), the split's stress evaluation of the box
+(``boxed_kernel``), the fold of the reductions' shares (``finish_kernel``), the solve's section round, and the tape's
+kernels for the gradients.
 """
 
 import functools
