@@ -57,8 +57,8 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="fewer repeats and smaller problems")
     parser.add_argument("--out", type=Path, help="also write results.csv and results.json here")
     parser.add_argument("--backends", default=None, help="comma-separated subset of numpy,warp,taichi")
-    parser.add_argument("--devices", default=None, help="comma-separated devices, e.g. cpu or cuda:0 (Taichi holds one per"
-                        " process)")
+    parser.add_argument("--devices", default=None, help="comma-separated devices, e.g. cpu or cuda:0 (Taichi holds one "
+                        "per process)")
     parser.add_argument("--schedule", default=None, help="field=value,... of the backends' schedules, each backend "
                         "taking the fields its schedule has (a variant of the defaults; the fields are listed below)")
     args = parser.parse_args(argv)

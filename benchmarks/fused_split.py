@@ -76,7 +76,8 @@ def run(quick: bool = False, devices=("cpu", "cuda:0"), schedule=None) -> list[d
                              "rounds_ms": " ".join(f"{1e3 * s:.3f}" for s in samples)})
             rows.append({"suite": "fused-split", "case": f"split / one pass (speed), {label}", "backend": backend.name,
                          "device": device_name,
-                         "ratio": statistics.median(times["fused, one pass"]) / statistics.median(times["fused, split"])})
+                         "ratio": statistics.median(times["fused, one pass"])
+                         / statistics.median(times["fused, split"])})
     return rows
 
 

@@ -1,8 +1,9 @@
 """Recorded launches: Warp's launches replayed (the schedule's ``launch_cache``) against packed anew each time (0),
 side by side in one run, alternating, three rounds each (the median of the rounds' medians): one wheel's solve,
 stress evaluation and fused pass, and the fused pass at the roofline's 4096 worlds (1024 on the CPU or with
-``--quick``). Packed is a plain ``wp.launch`` (``launch_cache`` 0), as before the cache. On CUDA a solve's rounds are one captured graph either
-way, so its row compares only the launches around them (two residuals' stress evaluation and fold)."""
+``--quick``). Packed is a plain ``wp.launch`` (``launch_cache`` 0), as before the cache. On CUDA a solve's rounds are
+one captured graph either way, so its row compares only the launches around them (two residuals' stress evaluation
+and fold)."""
 
 from __future__ import annotations
 

@@ -138,7 +138,8 @@ def run(quick: bool = False, names=("numpy", "warp", "taichi"), devices=("cpu", 
                 seconds = median_time(call, repeats=3 if quick or not gpu else 20, sync=backend.synchronize)
                 achieved = BYTES[kind] * cells / seconds
                 rows.append({"suite": "roofline", "case": f"{case}, {label}", "backend": backend.name,
-                             "device": device_name, "cells": cells, "seconds": seconds, "cells_per_second": cells / seconds,
+                             "device": device_name, "cells": cells, "seconds": seconds,
+                             "cells_per_second": cells / seconds,
                              "bytes_per_cell": BYTES[kind], "GB_per_s": achieved / 1e9,
                              "fraction_of_copy": achieved / bandwidth})
             if worlds is not None:

@@ -78,7 +78,7 @@ def test_physics_branches_only_behind_ops_branches():
 
 
 def test_warp_band_walk_visits_each_cell_once():
-    """Warp's band walk (``cell_at`` of the band's walk code) orders a window's cells as the band of columns [lo, hi), then
+    """Warp's band walk (``cell_at`` of the band's code) orders a window's cells as the band of columns [lo, hi), then
     those before and after it: a permutation of the window's cells, also where the band is empty or touches an
     edge (then a part is empty and its division is never reached)."""
     import numpy as np
@@ -207,8 +207,8 @@ def test_the_argument_check_refuses_what_breaks_the_convention():
     def problems(signature: str) -> list[str]:
         return _argument_problems(f"@wp.kernel\ndef k(\n{signature}\n):\n    pass\n")[1]
 
-    assert problems("    # Model\n    cell_size: float,\n    # State in\n    height_in: F3,\n    # Out\n    sums_out: F2,") \
-        == []
+    grouped = "    # Model\n    cell_size: float,\n    # State in\n    height_in: F3,\n    # Out\n    sums_out: F2,"
+    assert problems(grouped) == []
     assert problems("    cell_size: float, height: F3,") == ["k: cell_size under no group comment",
                                                                "k: height under no group comment"]
     assert problems("    # Control\n    wheel: F2,\n    # Model\n    cell_size: float,") == [

@@ -23,7 +23,7 @@ from terrasim.kernels.schedule import (
 @pytest.mark.parametrize("kind, changes, message", [
     (WarpSchedule, {"block_dim_contact": 48}, (r"^block_dim_contact = 48: accepted 1 \(the CPU\) or a whole number of "
      r"warps: a multiple of 32 from 32 to 1024 \(CUDA\)$")),
-    (WarpSchedule, {"block_dim_split": 16}, r"^block_dim_split = 16: accepted 1 \(the CPU\) or a whole number of warps"),
+    (WarpSchedule, {"block_dim_split": 16}, r"^block_dim_split = 16: accepted 1 \(the CPU\) or a whole number of "),
     (WarpSchedule, {"block_dim_rut": 2048}, r"^block_dim_rut = 2048: accepted 1 \(the CPU\) or a whole number"),
     (WarpSchedule, {"max_registers_rut": 16}, (r"^max_registers_rut = 16: accepted a whole number from 24 to 255, or "
      r"none \(the compiler's choice\)$")),
@@ -71,6 +71,19 @@ def test_backends_are_cached_by_schedule():
     other = registry.get_backend("warp", "cpu", dataclasses.replace(default.schedule, walk_fused="band"))
     assert other is not default and other.schedule.walk_fused == "band"
     assert registry.get_backend("numpy").schedule == NumpySchedule()
+
+
+def test_warp_kernels_are_cached_by_schedule():
+    """Warp's cell kernels are built once a (schedule, samples): an equal schedule finds them, another register cap
+    or walk builds its own (nothing compiles until a launch)."""
+    from terrasim.kernels.backends.warp_kernels import cell_kernels
+
+    cuda = WarpSchedule.default_for("cuda:0")
+    kernels = cell_kernels(cuda, 2)
+    assert cell_kernels(dataclasses.replace(cuda), 2) is kernels
+    capped = cell_kernels(dataclasses.replace(cuda, max_registers_fused=96), 2)
+    assert capped is not kernels and capped.fused is not kernels.fused
+    assert cell_kernels(cuda, 3) is not kernels
 
 
 def test_schedule_text_parses_into_the_devices_defaults():

@@ -1,4 +1,4 @@
-"""Warp replays recorded launches (the schedule's ``launch_cache``, ``WarpBackend._launch``) instead of packing a cell kernel's
+"""Warp replays recorded launches (``launch_cache``, ``WarpBackend._launch``) instead of packing a cell kernel's
 arguments again: a replay must be the launch it stands for. It reads its arrays' memory as that memory is when it
 runs, a launch whose arguments differ in any array or number is recorded apart, and a kept launch keeps no array
 alive."""

@@ -69,6 +69,7 @@ class Backend(abc.ABC):
     device: str
     dtype: np.dtype  # floating type of every float array
     ops: object
+    schedule: object  # how its kernels are laid out on the device (``terrasim.kernels.schedule``)
 
     @functools.cached_property
     def laws(self):

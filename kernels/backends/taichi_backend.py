@@ -73,9 +73,7 @@ def _real(index):
 @ti.func
 def _world_row(w, count):
     # w % count, with the division only where it is needed: all worlds share one row (count 1), or each has its own
-    # (w < count); a multisection candidate beyond the first reads its world's row. The shells call it once per
-    # thread (``world_of``); when it ran per cell, the branches made the stress evaluation and the soil update
-    # 1.17-1.18x faster on an H200 than the modulo.
+    # (w < count); a multisection candidate beyond the first reads its world's row
     row = 0
     if count > 1:
         row = w

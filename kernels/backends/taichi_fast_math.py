@@ -1,16 +1,14 @@
 """Cheaper math for Taichi's CUDA shell. Taichi compiles sqrt, exp, sin and its other unary functions on CUDA to calls
 of libdevice's accurate functions (``__nv_sqrtf``, ``__nv_expf``, ``__nv_sinf``...) whatever ``fast_math`` says, and
-its pow ran as slowly (replacing it alone: stress evaluation 1.34x faster); Warp's fast math takes CUDA's intrinsics
-(``__powf``: two special-function instructions). In Nsight Compute (H200, 4096 worlds) Taichi's kernels ran 2.1-2.5x
-the instructions of Warp's for the same cells at about the same issue rate, and 2.1-2.5x the time. So the CUDA shell
-builds the costly ones from cheaper parts, each within a few float32 roundings of the float64 value where the physics
-uses it (``tests/test_taichi_fast_math.py``):
+its pow runs as slowly; Warp's fast math takes CUDA's intrinsics (``__powf``: two special-function instructions). So
+the CUDA shell builds the costly ones from cheaper parts, each within a few float32 roundings of the float64 value
+where the physics uses it (``tests/test_taichi_fast_math.py``; what they gained: ``docs/performance.md``):
 
-- ``pow``: exp(y log x). ``laws.power`` takes pow of max(base, 1e-30) only, so the base is always positive.
+- ``pow``: exp(y log x). ``sampled_laws.power`` takes pow of max(base, 1e-30) only, so the base is always positive.
 - ``sqrt``: x rsqrt(x), rsqrt being libdevice's one approximate instruction; 0 stays 0 and a negative rounding
   error gives 0 (libdevice: NaN). Below 1e-30 (m^2, where the rim's arguments are about R^2) it gives x 1e15, within
   1e-15 of the root.
-- ``sin`` (opt-in: it ran 0.79-0.98x the default in wall time, H200): whole turns off, folded into [-pi/2, pi/2] by
+- ``sin`` (opt-in: it ran slower than the default in wall time): whole turns off, folded into [-pi/2, pi/2] by
   sin(pi - x) = sin(x), then the odd Taylor series to x^11 (within 6e-8 there): no reduction for huge angles, which
   the rim never has.
 
