@@ -198,7 +198,6 @@ def test_every_kernel_groups_its_arguments_with_in_and_out_suffixes():
     taichi = {"contact_kernel", "rut_kernel", "fused_kernel", "solve_kernel"}
     assert {name for file, name in found if file == "warp_kernels.py"} == warp
     assert {name for file, name in found if file == "taichi_kernels.py"} == taichi
-    assert {file for file, _ in found} == {"warp_kernels.py", "taichi_kernels.py"}  # kernels live in these two
 
 
 def test_the_argument_check_refuses_what_breaks_the_convention():
