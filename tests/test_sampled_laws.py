@@ -17,8 +17,7 @@ import pytest
 from scipy.integrate import quad
 
 from terrasim.analytic import laws as analytic
-from terrasim.kernels.backends import base
-
+from . import pointwise as shells
 from .conftest import float_tolerance
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -77,13 +76,13 @@ def _cell_wrappers(backend):
 
 
 def _evaluate(backend, monkeypatch, name, *arrays):
-    """``name`` (a form of ``backend.laws``, or a wrapper above) elementwise through the backend's pointwise shell,
-    registered with it for this test only."""
+    """``name`` (a form of ``backend.laws``, or a wrapper above) elementwise through the backend's pointwise shell
+    (``tests/pointwise.py``), registered with it for this test only."""
     wrappers = _cell_wrappers(backend)
     if name in wrappers:
         monkeypatch.setattr(backend, "laws", types.SimpleNamespace(**vars(backend.laws), **wrappers))
-    monkeypatch.setitem(base.POINTWISE_LAWS, name, len(arrays))
-    return backend.pointwise(name, *arrays)
+    monkeypatch.setitem(shells.LAWS, name, len(arrays))
+    return shells.pointwise(backend, name, *arrays)
 
 
 def _assert_close(got, expected, tolerance):
@@ -293,4 +292,4 @@ def test_make_laws_hands_the_shells_the_forms_and_the_mirrors():
     laws = make_laws(OPS)
     mirrors = set(_functions_made_by(ROOT / "kernels" / "physics" / "laws.py", "make_laws"))
     assert set(vars(laws)) == mirrors | CHECKED_FORMS
-    assert mirrors >= set(base.POINTWISE_LAWS) - set(base.RESULTANT_FUNCTIONS)
+    assert mirrors >= set(shells.LAWS) - set(shells.RESULTANTS)

@@ -1,10 +1,11 @@
-"""Warp replays recorded launches (``LAUNCH_CACHE``, ``WarpBackend._launch``) instead of packing a cell kernel's
+"""Warp replays recorded launches (``launch_cache``, ``WarpBackend._launch``) instead of packing a cell kernel's
 arguments again: a replay must be the launch it stands for. It reads its arrays' memory as that memory is when it
 runs, a launch whose arguments differ in any array or number is recorded apart, and a kept launch keeps no array
 alive."""
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import weakref
 
@@ -15,55 +16,46 @@ from terrasim.kernels import layout as L
 from terrasim.kernels.grid_wheel import flat_patch_wheel
 from terrasim.kernels.terrain import state_for_worlds
 
+from .conftest import with_schedule
 from .test_contact_guard import _batch
 
 
-def _fresh(backend, monkeypatch, call):
-    """``call()`` with nothing recorded kept: each launch packed anew."""
-    from terrasim.kernels.backends import warp_backend
-
-    with monkeypatch.context() as patch:
-        patch.setattr(warp_backend, "LAUNCH_CACHE", 0)
-        patch.setattr(backend, "_launches", type(backend._launches)())
-        return call()
-
-
-def test_warp_replays_only_the_launch_it_recorded(backend, front_soil, paper_wheel, monkeypatch):
-    if not hasattr(backend, "_launches"):
+def test_warp_replays_only_the_launch_it_recorded(backend, front_soil, paper_wheel):
+    if backend.name != "warp":
         pytest.skip("only Warp's shells record launches")
-    from terrasim.kernels.backends import warp_backend
-
-    probe, state, a = _batch(front_soil, paper_wheel, backend, True)
-    worlds = a.window_shape[0]
-    first = backend.contact(a, 2)
+    packing = with_schedule(backend, launch_cache=0)  # each launch packed anew
+    probe, state, wheels = _batch(front_soil, paper_wheel, backend, True)
+    model, worlds = probe.model, wheels.worlds
+    first = backend.contact(model, state, wheels)
     assert backend._launches  # recorded, to be replayed
     # the wheel table changed in place (as a root finder's rounds do): the replay reads the new table
-    table = backend.to_numpy(a.wheel).copy()
+    table = backend.to_numpy(wheels.table).copy()
     table[:, L.WHEEL_AXLE_HEIGHT] -= 0.01  # 10 mm deeper: more load
-    backend.assign(a.wheel, table)
-    replayed = backend.contact(a, 2)
+    backend.assign(wheels.table, table)
+    replayed = backend.contact(model, state, wheels)
     assert np.all(replayed[:, L.CONTRIBUTION_FIELDS.index("contact_area")] >
                   first[:, L.CONTRIBUTION_FIELDS.index("contact_area")])
-    assert np.array_equal(replayed, _fresh(backend, monkeypatch, lambda: backend.contact(a, 2)))
+    assert np.array_equal(replayed, packing.contact(model, state, wheels))
+    assert not packing._launches
     # another cell size (a number) and other state arrays (memory) are launches of their own; so is the fused pass
     # into a second state, whose rut and sums are those of packed launches
-    coarse = a.__class__(**{**vars(a), "cell_size": a.cell_size * 1.5})
-    assert not np.array_equal(backend.contact(coarse, 2), replayed)
-    out = a.with_state(state_for_worlds(backend, state, worlds))
-    sums = backend.contact_and_leave_rut(a, out, 2)
+    coarse = dataclasses.replace(model, cell_size=model.cell_size * 1.5)
+    assert not np.array_equal(backend.contact(coarse, state, wheels), replayed)
+    out = state_for_worlds(backend, state, worlds)
+    sums = backend.contact_and_leave_rut(model, state, out, wheels)
     for _ in range(2):  # the second time from the recorded launches
-        again = a.with_state(state_for_worlds(backend, state, worlds))
-        assert np.array_equal(backend.contact_and_leave_rut(a, again, 2), sums)
+        again = state_for_worlds(backend, state, worlds)
+        assert np.array_equal(backend.contact_and_leave_rut(model, state, again, wheels), sums)
         assert np.array_equal(backend.to_numpy(again.height), backend.to_numpy(out.height))
-    # the kept launches hold no array alive (a sweep's states would pile up), and the cache at most LAUNCH_CACHE
+    # the kept launches hold no array alive (a sweep's states would pile up), and the cache at most launch_cache
     state_gone = weakref.ref(again.height)
     del again
     gc.collect()
     assert state_gone() is None
-    monkeypatch.setattr(warp_backend, "LAUNCH_CACHE", 3)
-    for scale in (1.1, 1.2, 1.3):
-        backend.contact(a.__class__(**{**vars(a), "cell_size": a.cell_size * scale}), 2)
-    assert len(backend._launches) == 3
+    few = with_schedule(backend, launch_cache=3)
+    for scale in (1.1, 1.2, 1.3, 1.4):
+        few.contact(dataclasses.replace(model, cell_size=model.cell_size * scale), state, wheels)
+    assert len(few._launches) == 3
 
 
 def test_launch_keys_tell_apart_what_a_launch_packs():
@@ -85,7 +77,7 @@ def test_launch_keys_tell_apart_what_a_launch_packs():
 
 def test_warp_launches_of_no_thread_are_skipped(backend, front_soil, paper_wheel):
     """An empty batch launches no thread (Warp records no launch for it): no resultant, no error."""
-    if not hasattr(backend, "_launches"):
+    if backend.name != "warp":
         pytest.skip("only Warp's shells record launches")
     probe = flat_patch_wheel(backend, front_soil, paper_wheel, paper_wheel.radius / 20)
     assert probe.resultants(np.array([]), np.array([])).shape == (0, L.CONTRIBUTION_COUNT)
@@ -110,8 +102,8 @@ def test_warp_block_shares_cover_each_window_on_a_gpu(worlds):
 def test_warp_repeated_solve_only_replays(backend, front_soil, paper_wheel, monkeypatch, device_solve):
     """A second solve of the same wheel records no launch anew: every array a solve's launches take is kept between
     calls (an array allocated per call would get a new address, miss its recorded key, and be packed and recorded
-    again, evicting others from the cache), and the solve's launches fit in LAUNCH_CACHE."""
-    if not hasattr(backend, "_launches"):
+    again, evicting others from the cache), and the solve's launches fit in ``launch_cache``."""
+    if backend.name != "warp":
         pytest.skip("only Warp's shells record launches")
     import warp as wp
 

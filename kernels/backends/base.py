@@ -37,59 +37,29 @@ from terrasim.kernels.physics.laws import make_laws
 from terrasim.kernels.physics.resultants import make_resultants
 from terrasim.kernels.physics.wheel_contact import make_wheel_contact
 
-# Laws with a pointwise shell for the parity tests: name -> number of arguments.
-POINTWISE_LAWS = {
-    "pressure_loading": 3,
-    "recovery": 3,
-    "pressure_unloading": 3,
-    "pressure": 6,
-    "slippage": 4,
-    "peak_angle": 1,
-    "shear_strength": 3,
-    "reverse_onset_slippage": 2,
-    "shear_stress": 4,
-    "shear_stress_scm": 4,
-    "janosi_traction": 3,
-    "scm_reverse_shear": 4,
-    "damped_pressure": 3,
-    "slip_sinkage": 5,
-    "compaction_work": 4,
-    "pressure_integral": 6,
-    "mean_pressure": 7,
-    "virgin_work": 4,
-    # wheel-level relations (physics/resultants.py); their integer reading codes travel as floats here
-    "entry_angle": 3,
-    "force_angle": 5,
-    "vertical_residual": 6,
-}
-RESULTANT_FUNCTIONS = ("entry_angle", "force_angle", "vertical_residual")
-# Per-cell bodies (physics/wheel_contact.py) with a pointwise shell too, for the tests of their arithmetic: name ->
-# number of arguments.
-POINTWISE_BODIES = {"swept_angle": 4}
+# The ops contract's math functions that Warp and Taichi name alike (``math_ops``; NumPy spells several otherwise).
+MATH_NAMES = ("min", "max", "abs", "sqrt", "sin", "cos", "asin", "acos", "exp", "pow")
 
 
-@dataclasses.dataclass
-class LaunchArguments:
-    """The arrays one contact or rut launch reads and writes (backend arrays), and the window it covers."""
+def math_ops(library) -> dict:
+    """The ops contract's math functions of a library that names them ``MATH_NAMES`` (``wp``, ``ti``)."""
+    return {name: getattr(library, name) for name in MATH_NAMES}
 
-    cell_size: float
-    height_initial: object
-    soil_index: object
-    soil_table: object
-    height: object
-    sinkage_max: object
-    pressure_max: object
-    recovery: object
-    displaced: object
-    wheel: object
-    window: object
-    window_shape: tuple  # (worlds, cells in y, cells in x)
 
-    def with_state(self, state) -> "LaunchArguments":
-        """The same launch reading or writing another ``TerrainState``'s arrays (a soil update's output)."""
-        return dataclasses.replace(self, height=state.height, sinkage_max=state.sinkage_max,
-                                   pressure_max=state.pressure_max, recovery=state.recovery,
-                                   displaced=state.displaced)
+@dataclasses.dataclass(frozen=True)
+class WheelBatch:
+    """The control of a launch: what each world's wheel does and which window of the terrain it covers. The other two
+    arguments of every launch are the terrain's ``TerrainModel`` (its fixed data) and a ``TerrainState`` (what the
+    soil remembers)."""
+
+    table: object  # (worlds, WHEEL_COLUMNS) backend float array, one row a world (``layout.WHEEL_FIELDS``)
+    window: object  # (worlds, 2) backend int32 array: the grid cell (i, j) at each window's corner
+    shape: tuple  # (worlds, cells in y, cells in x) of the windows
+    samples: int  # sub-cells a cell samples the rim at along x
+
+    @property
+    def worlds(self) -> int:
+        return int(self.shape[0])
 
 
 class Backend(abc.ABC):
@@ -99,6 +69,7 @@ class Backend(abc.ABC):
     device: str
     dtype: np.dtype  # floating type of every float array
     ops: object
+    schedule: object  # how its kernels are laid out on the device (``terrasim.kernels.schedule``)
 
     @functools.cached_property
     def laws(self):
@@ -107,22 +78,6 @@ class Backend(abc.ABC):
     @functools.cached_property
     def resultants(self):
         return make_resultants(self.ops)
-
-    @staticmethod
-    def pointwise_arity(name: str, arrays) -> int:
-        """The number of arrays ``pointwise`` of ``name`` takes, checked against those given."""
-        arity = {**POINTWISE_LAWS, **POINTWISE_BODIES}[name]
-        if len(arrays) != arity:
-            raise ValueError(f"{name} takes {arity} arrays")
-        return arity
-
-    def pointwise_function(self, name: str):
-        """The compiled function a ``pointwise`` shell maps: a law, a wheel-level relation or a per-cell body."""
-        if name in RESULTANT_FUNCTIONS:
-            return getattr(self.resultants, name)
-        if name in POINTWISE_BODIES:
-            return getattr(self.bodies(2), name)
-        return getattr(self.laws, name)
 
     # An on-device wheel solve: None where the backend has none (NumPy: the host root finder is the reference).
     device_solver = None
@@ -158,24 +113,21 @@ class Backend(abc.ABC):
     def synchronize(self) -> None:
         """Wait for queued work (a no-op on CPU backends)."""
 
-    # --- launches -----------------------------------------------------------------------------------------------
+    # --- launches: (model, state, wheels), the soil update's state out beside its state in -----------------------
     @abc.abstractmethod
-    def contact(self, arguments: LaunchArguments, samples: int) -> np.ndarray:
-        """Per-world resultants (worlds, CONTRIBUTION_COUNT), host float64: sums then maxima of ``cell_contact``."""
+    def contact(self, model, state, wheels: WheelBatch) -> np.ndarray:
+        """Per-world resultants (worlds, CONTRIBUTION_COUNT), host float64: the sums then the maxima of each window
+        cell's ``cell_contact`` with the wheel of ``wheels`` over ``model`` in ``state``."""
 
     @abc.abstractmethod
-    def leave_rut(self, arguments: LaunchArguments, out: "LaunchArguments", samples: int) -> None:
-        """Run ``cell_leave_rut`` over the window, writing the state arrays of ``out``."""
+    def leave_rut(self, model, state_in, state_out, wheels: WheelBatch) -> None:
+        """Write into ``state_out`` the state each window's wheel leaves in ``state_in`` (``cell_leave_rut``)."""
 
-    def contact_and_leave_rut(self, arguments: "LaunchArguments", out: "LaunchArguments", samples: int) -> np.ndarray:
+    def contact_and_leave_rut(self, model, state_in, state_out, wheels: WheelBatch) -> np.ndarray:
         """Both in one pass where the backend fuses them (Warp, Taichi); here, one after the other."""
-        sums = self.contact(arguments, samples)
-        self.leave_rut(arguments, out, samples)
+        sums = self.contact(model, state_in, wheels)
+        self.leave_rut(model, state_in, state_out, wheels)
         return sums
-
-    @abc.abstractmethod
-    def pointwise(self, law: str, *arrays: np.ndarray) -> np.ndarray:
-        """Evaluate one law of ``laws`` elementwise on host arrays (parity tests)."""
 
     def device_memory(self) -> float | None:
         """The memory of the GPU the arrays live on [bytes]; None where they live in the host's (checked against
