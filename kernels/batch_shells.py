@@ -3,17 +3,16 @@ the host (``HostShells``: where the tables live in host memory, any CPU backend)
 on the device (``WarpShells``, ``TaichiShells``: a GPU step then never waits for the host inside its Newton steps).
 
 Each shell has the procedures' names (``place``, ``update``, ``finish``, ``place_ruts``, ``advance``,
-``conditions``), called with the world count first and then the procedure's arguments after ``w``; ``array``,
-``zeros`` and ``host`` move the tables in and out.
+``conditions``), called with the world count first and then the procedure's arguments after ``w`` (grouped Model,
+State in, In, Control, State out, Out; a table updated in place is passed as its ``_in`` and its ``_out``);
+``array`` and ``host`` move the tables in and out.
 """
 
-from __future__ import annotations
 
 import functools
 import types
 
 import numpy as np
-
 from terrasim.kernels.physics import batch_step as B
 from terrasim.kernels.physics.laws import make_laws
 from terrasim.kernels.physics.resultants import make_resultants
@@ -59,39 +58,99 @@ def _warp_kernels(ops_key: int):
     """The procedures as Warp kernels, one a procedure, compiled once per ``ops``."""
     import warp as wp
 
-    ops = _WARP_OPS[ops_key]
-    p = _procedures(ops)
+    p = _procedures(_WARP_OPS[ops_key])
     F2, I2, I3, F3 = wp.array2d(dtype=wp.float32), wp.array2d(dtype=wp.int32), wp.array3d(dtype=wp.int32), \
         wp.array3d(dtype=wp.float32)
     place, update, finish, place_ruts, advance, conditions = (p.place, p.update, p.finish, p.place_ruts, p.advance,
                                                               p.conditions)
 
     @wp.kernel(module="unique", enable_backward=False)
-    def place_kernel(worlds: int, cell_size: float, vehicle: F2, motion: F2, unknowns: F2, wheel: F2, window: I2):
-        place(wp.tid(), worlds, cell_size, vehicle, motion, unknowns, wheel, window)
+    def place_kernel(
+        # Model
+        cell_size: float, vehicle: F2,
+        # State in
+        motion_in: F2, unknowns_in: F2,
+        # Control
+        worlds: int,
+        # Out
+        wheel_out: F2, window_out: I2,
+    ):
+        place(wp.tid(), cell_size, vehicle, motion_in, unknowns_in, worlds, wheel_out, window_out)
 
     @wp.kernel(module="unique", enable_backward=False)
-    def update_kernel(worlds: int, cell_size: float, vehicle: F2, motion: F2, unknowns: F2, delta: F2, sums: F2,
-                      soil_index: I3, soil_table: F3):
-        update(wp.tid(), worlds, cell_size, vehicle, motion, unknowns, delta, sums, soil_index, soil_table)
+    def update_kernel(
+        # Model
+        cell_size: float, vehicle: F2, soil_index: I3, soil_table: F3,
+        # State in
+        motion_in: F2, unknowns_in: F2, delta_in: F2,
+        # In
+        sums_in: F2,
+        # Control
+        worlds: int,
+        # State out
+        motion_out: F2, unknowns_out: F2, delta_out: F2,
+    ):
+        update(wp.tid(), cell_size, vehicle, soil_index, soil_table, motion_in, unknowns_in, delta_in, sums_in, worlds,
+               motion_out, unknowns_out, delta_out)
 
     @wp.kernel(module="unique", enable_backward=False)
-    def finish_kernel(worlds: int, cell_size: float, vehicle: F2, motion: F2, unknowns: F2, sums: F2, soil_index: I3,
-                      soil_table: F3, output: F2):
-        finish(wp.tid(), worlds, cell_size, vehicle, motion, unknowns, sums, soil_index, soil_table, output)
+    def finish_kernel(
+        # Model
+        cell_size: float, vehicle: F2, soil_index: I3, soil_table: F3,
+        # State in
+        motion_in: F2, unknowns_in: F2,
+        # In
+        sums_in: F2, output_in: F2,
+        # Control
+        worlds: int,
+        # State out
+        motion_out: F2,
+        # Out
+        output_out: F2,
+    ):
+        finish(wp.tid(), cell_size, vehicle, soil_index, soil_table, motion_in, unknowns_in, sums_in, output_in, worlds,
+               motion_out, output_out)
 
     @wp.kernel(module="unique", enable_backward=False)
-    def place_ruts_kernel(worlds: int, cell_size: float, vehicle: F2, motion: F2, unknowns: F2, wheel: F2,
-                          window: I2):
-        place_ruts(wp.tid(), worlds, cell_size, vehicle, motion, unknowns, wheel, window)
+    def place_ruts_kernel(
+        # Model
+        cell_size: float, vehicle: F2,
+        # State in
+        motion_in: F2, unknowns_in: F2,
+        # Control
+        worlds: int,
+        # State out
+        motion_out: F2,
+        # Out
+        wheel_out: F2, window_out: I2,
+    ):
+        place_ruts(wp.tid(), cell_size, vehicle, motion_in, unknowns_in, worlds, motion_out, wheel_out, window_out)
 
     @wp.kernel(module="unique", enable_backward=False)
-    def advance_kernel(vehicle: F2, motion: F2, slips: F2, slopes: F2, cell_size: float):
-        advance(wp.tid(), vehicle, motion, slips, slopes, cell_size)
+    def advance_kernel(
+        # Model
+        cell_size: float, vehicle: F2, slips: F2, slopes: F2,
+        # State in
+        motion_in: F2,
+        # Control
+        worlds: int,
+        # State out
+        motion_out: F2,
+    ):
+        advance(wp.tid(), cell_size, vehicle, slips, slopes, motion_in, worlds, motion_out)
 
     @wp.kernel(module="unique", enable_backward=False)
-    def conditions_kernel(vehicle: F2, motion: F2, slips: F2, slopes: F2, cell_size: float):
-        conditions(wp.tid(), vehicle, motion, slips, slopes, cell_size)
+    def conditions_kernel(
+        # Model
+        cell_size: float, vehicle: F2, slips: F2, slopes: F2,
+        # State in
+        motion_in: F2,
+        # Control
+        worlds: int,
+        # State out
+        motion_out: F2,
+    ):
+        conditions(wp.tid(), cell_size, vehicle, slips, slopes, motion_in, worlds, motion_out)
 
     return types.SimpleNamespace(place=place_kernel, update=update_kernel, finish=finish_kernel,
                                  place_ruts=place_ruts_kernel, advance=advance_kernel, conditions=conditions_kernel)
@@ -129,8 +188,7 @@ class WarpShells:
         device = self.backend._device
 
         def run(worlds: int, *arguments):
-            inputs = [worlds, *arguments] if name not in ("advance", "conditions") else list(arguments)
-            self._wp.launch(kernel, dim=worlds, inputs=inputs, device=device)
+            self._wp.launch(kernel, dim=worlds, inputs=list(arguments), device=device)
 
         return run
 
@@ -140,46 +198,105 @@ def _taichi_kernels(ops_key: int):
     """The procedures as Taichi kernels, one a procedure, built once per ``ops``."""
     import taichi as ti
 
-    ops = _TAICHI_OPS[ops_key]
-    p = _procedures(ops)
+    p = _procedures(_TAICHI_OPS[ops_key])
     F2, I2 = ti.types.ndarray(dtype=ti.f32, ndim=2), ti.types.ndarray(dtype=ti.i32, ndim=2)
     I3, F3 = ti.types.ndarray(dtype=ti.i32, ndim=3), ti.types.ndarray(dtype=ti.f32, ndim=3)
     place, update, finish, place_ruts, advance, conditions = (p.place, p.update, p.finish, p.place_ruts, p.advance,
                                                               p.conditions)
 
     @ti.kernel
-    def place_kernel(worlds: ti.i32, cell_size: ti.f32, vehicle: F2, motion: F2, unknowns: F2, wheel: F2,
-                     window: I2):
+    def place_kernel(
+        # Model
+        cell_size: ti.f32, vehicle: F2,
+        # State in
+        motion_in: F2, unknowns_in: F2,
+        # Control
+        worlds: ti.i32,
+        # Out
+        wheel_out: F2, window_out: I2,
+    ):
         for w in range(worlds):
-            place(w, worlds, cell_size, vehicle, motion, unknowns, wheel, window)
+            place(w, cell_size, vehicle, motion_in, unknowns_in, worlds, wheel_out, window_out)
 
     @ti.kernel
-    def update_kernel(worlds: ti.i32, cell_size: ti.f32, vehicle: F2, motion: F2, unknowns: F2, delta: F2, sums: F2,
-                      soil_index: I3, soil_table: F3):
+    def update_kernel(
+        # Model
+        cell_size: ti.f32, vehicle: F2, soil_index: I3, soil_table: F3,
+        # State in
+        motion_in: F2, unknowns_in: F2, delta_in: F2,
+        # In
+        sums_in: F2,
+        # Control
+        worlds: ti.i32,
+        # State out
+        motion_out: F2, unknowns_out: F2, delta_out: F2,
+    ):
         for w in range(worlds):
-            update(w, worlds, cell_size, vehicle, motion, unknowns, delta, sums, soil_index, soil_table)
+            update(w, cell_size, vehicle, soil_index, soil_table, motion_in, unknowns_in, delta_in, sums_in, worlds,
+                   motion_out, unknowns_out, delta_out)
 
     @ti.kernel
-    def finish_kernel(worlds: ti.i32, cell_size: ti.f32, vehicle: F2, motion: F2, unknowns: F2, sums: F2,
-                      soil_index: I3, soil_table: F3, output: F2):
+    def finish_kernel(
+        # Model
+        cell_size: ti.f32, vehicle: F2, soil_index: I3, soil_table: F3,
+        # State in
+        motion_in: F2, unknowns_in: F2,
+        # In
+        sums_in: F2, output_in: F2,
+        # Control
+        worlds: ti.i32,
+        # State out
+        motion_out: F2,
+        # Out
+        output_out: F2,
+    ):
         for w in range(worlds):
-            finish(w, worlds, cell_size, vehicle, motion, unknowns, sums, soil_index, soil_table, output)
+            finish(w, cell_size, vehicle, soil_index, soil_table, motion_in, unknowns_in, sums_in, output_in, worlds,
+                   motion_out, output_out)
 
     @ti.kernel
-    def place_ruts_kernel(worlds: ti.i32, cell_size: ti.f32, vehicle: F2, motion: F2, unknowns: F2, wheel: F2,
-                          window: I2):
+    def place_ruts_kernel(
+        # Model
+        cell_size: ti.f32, vehicle: F2,
+        # State in
+        motion_in: F2, unknowns_in: F2,
+        # Control
+        worlds: ti.i32,
+        # State out
+        motion_out: F2,
+        # Out
+        wheel_out: F2, window_out: I2,
+    ):
         for w in range(worlds):
-            place_ruts(w, worlds, cell_size, vehicle, motion, unknowns, wheel, window)
+            place_ruts(w, cell_size, vehicle, motion_in, unknowns_in, worlds, motion_out, wheel_out, window_out)
 
     @ti.kernel
-    def advance_kernel(worlds: ti.i32, vehicle: F2, motion: F2, slips: F2, slopes: F2, cell_size: ti.f32):
+    def advance_kernel(
+        # Model
+        cell_size: ti.f32, vehicle: F2, slips: F2, slopes: F2,
+        # State in
+        motion_in: F2,
+        # Control
+        worlds: ti.i32,
+        # State out
+        motion_out: F2,
+    ):
         for w in range(worlds):
-            advance(w, vehicle, motion, slips, slopes, cell_size)
+            advance(w, cell_size, vehicle, slips, slopes, motion_in, worlds, motion_out)
 
     @ti.kernel
-    def conditions_kernel(worlds: ti.i32, vehicle: F2, motion: F2, slips: F2, slopes: F2, cell_size: ti.f32):
+    def conditions_kernel(
+        # Model
+        cell_size: ti.f32, vehicle: F2, slips: F2, slopes: F2,
+        # State in
+        motion_in: F2,
+        # Control
+        worlds: ti.i32,
+        # State out
+        motion_out: F2,
+    ):
         for w in range(worlds):
-            conditions(w, vehicle, motion, slips, slopes, cell_size)
+            conditions(w, cell_size, vehicle, slips, slopes, motion_in, worlds, motion_out)
 
     return types.SimpleNamespace(place=place_kernel, update=update_kernel, finish=finish_kernel,
                                  place_ruts=place_ruts_kernel, advance=advance_kernel, conditions=conditions_kernel)
@@ -216,7 +333,7 @@ class TaichiShells:
         kernel = getattr(self.kernels, name)
 
         def run(worlds: int, *arguments):
-            kernel(worlds, *arguments)
+            kernel(*arguments)
 
         return run
 

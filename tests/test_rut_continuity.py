@@ -16,6 +16,7 @@ from terrasim.kernels.grid_wheel import GridWheel
 from terrasim.kernels.registry import get_backend
 
 from terrasim.scene.scene import load_scene
+from terrasim.simulation.batch import run_batch_traverse
 from terrasim.simulation.traverse import run_traverse
 
 CELL = 0.01  # m, R/15: a cheap traverse
@@ -80,12 +81,25 @@ def test_each_wheel_writes_its_rut_without_gaps(braked_traverse):
         np.testing.assert_array_equal(starts[1:], ends[:-1], err_msg=wheel)
 
 
-def test_no_cell_row_of_the_track_is_left_unpressed(braked_traverse):
+@pytest.fixture(scope="module")
+def batched(braked_traverse):
+    """The same traverse as ``terrasim run`` steps it (the batched traverse, a batch of one), with the classic
+    run's written stretches (the two write the same stretches: the checks below hold for both)."""
+    scene, _, written = braked_traverse
+    return scene, run_batch_traverse(scene, get_backend("warp")), written
+
+
+@pytest.fixture(params=["classic", "batched"])
+def traverse_run(request, braked_traverse, batched):
+    return braked_traverse if request.param == "classic" else batched
+
+
+def test_no_cell_row_of_the_track_is_left_unpressed(traverse_run):
     """Every cell row of the rut carried a wheel: no ridge at the original height stands across it. Checked on the
     front wheel's rut before the rear wheel reaches it (a frame with the rear wheel short of the patch), whose
     rut is deeper than 25 mm everywhere, and on the final rut (``pressure_max`` > 0 from the front wheel's first
     exit to the rear wheel's last)."""
-    _, result, written = braked_traverse
+    _, result, written = traverse_run
     x = (np.arange(result.height_initial.shape[1]) + 0.5) * result.cell_size
     centre = result.height_initial.shape[0] // 2
     frame = np.flatnonzero(result.frames_rear_x < PATCH[0] - 0.2)[-1]
@@ -97,12 +111,12 @@ def test_no_cell_row_of_the_track_is_left_unpressed(braked_traverse):
     assert np.all(result.final_state["pressure_max"][centre, track] > 0.0)
 
 
-def test_the_rear_wheel_sinks_continuously_and_leaves_the_rut_of_eq_2(braked_traverse):
+def test_the_rear_wheel_sinks_continuously_and_leaves_the_rut_of_eq_2(traverse_run):
     """The braked rear wheel, once in the front wheel's rut, sinks a few mm into it, never by the rut's depth, and
     its sinkage moves by less than 3 mm a step (a ridge made it read the whole rut depth, ~31 mm, and back: its
     sinkage counts from the highest surface it touches; the 2 mm it moves here is the rut's step where the front
     wheel sank deeper on the patch)."""
-    _, result, _ = braked_traverse
+    _, result, _ = traverse_run
     series = result.timeseries
     in_rut = series[series["rear_x_m"] > series["front_x_m"].iloc[0] + 0.05]  # past the ledge where the rut starts
     assert len(in_rut) > 20
@@ -136,11 +150,11 @@ def test_the_rut_left_is_what_each_wheel_recorded_as_it_passed(braked_traverse):
     np.testing.assert_allclose(rut[rut.shape[0] // 2, both], front + rear, rtol=0.01)
 
 
-def test_the_vehicle_pitches_to_where_its_axles_stand(braked_traverse):
+def test_the_vehicle_pitches_to_where_its_axles_stand(traverse_run):
     """While the rear wheel still runs on virgin ground (not yet in the front wheel's rut), both axles stand their
     whole sinkage below one flat surface, so sin(theta_t) = (s_r - s_f) / D. Eq 1, which has the rear wheel in the
     rut the front leaves now, would pitch the vehicle by (s_r - u_f) / D instead: 60 mrad off here."""
-    scene, result, _ = braked_traverse
+    scene, result, _ = traverse_run
     series = result.timeseries
     virgin = series[series["rear_x_m"] < series["front_x_m"].iloc[0] - scene.vehicle.rear_wheel.radius - 0.02]
     assert len(virgin) > 20

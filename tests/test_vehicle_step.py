@@ -9,16 +9,15 @@ import types
 
 import numpy as np
 import pytest
-
-from terrasim.analytic import WheelOptions
-from terrasim.analytic import wheel_outputs
+from terrasim.analytic import WheelOptions, wheel_outputs
 from terrasim.kernels.backends.numpy_backend import OPS
 from terrasim.kernels.physics import vehicle_step as V
 from terrasim.kernels.physics.laws import make_laws
 from terrasim.kernels.physics.resultants import BALANCE_CODES, FORCE_ANGLE_CODES, make_resultants
-from terrasim.scene import load_soil, load_vehicle
 from terrasim.vehicle.equilibrium import VehicleSolver, _Evaluation
 from terrasim.vehicle.geometry import Layout
+
+from terrasim.scene import load_soil, load_vehicle
 
 RNG = np.random.default_rng(36)
 COUNT = 64
@@ -92,7 +91,7 @@ def test_vehicle_balance_is_the_host_vehicle(layout, inclination_from):
     eccentricity, pull_height = RNG.uniform(-0.3, 0.3, COUNT), RNG.uniform(0.0, 0.6, COUNT)
     rise = RNG.uniform(-0.01, 0.01, COUNT)
     host = _Evaluation(solver, front_load, slope, None, eccentricity, pull_height, rise, wheels=(front, rear))
-    as_report = lambda r: tuple(  # noqa: E731 - the device's report vector from the host's fields
+    as_report = lambda r: tuple(
         getattr(r, name) if name != "whole_axle" else r.axle_height - r.sinkage_slip for name in (
             "sinkage", "sinkage_static", "sinkage_slip", "recovery", "sinkage", "sinkage", "sinkage", "sinkage",
             "compaction_resistance", "effective_force", "sinkage", "sinkage", "whole_axle", "sinkage", "sinkage"))

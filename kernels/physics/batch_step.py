@@ -26,12 +26,14 @@ from terrasim.kernels.physics import vehicle_step as V
 VEHICLE_FIELDS = ("weight", "wheelbase", "cg_height", "pull_offset", "eccentricity", "pull_height", "wheels",
                   "radius_front", "width_front", "radius_rear", "width_rear", "speed", "front_towed", "rear_towed",
                   "front_parallel_is_resistance", "inclination_from_axles", "slip_sinkage", "track_y", "start",
-                  "step_length", "braking", "last_step", "stop_when_immobilised", "angle_code", "balance_code")
+                  "step_length", "braking", "last_step", "stop_when_immobilised", "angle_code", "balance_code",
+                  "corner_y_front", "offset_y_front", "corner_y_rear", "offset_y_rear")
 VEHICLE_WEIGHT, VEHICLE_WHEELBASE, VEHICLE_CG_HEIGHT, VEHICLE_PULL_OFFSET, VEHICLE_ECCENTRICITY, VEHICLE_PULL_HEIGHT, \
     VEHICLE_WHEELS, VEHICLE_RADIUS_FRONT, VEHICLE_WIDTH_FRONT, VEHICLE_RADIUS_REAR, VEHICLE_WIDTH_REAR, VEHICLE_SPEED, \
     VEHICLE_FRONT_TOWED, VEHICLE_REAR_TOWED, VEHICLE_FRONT_PARALLEL, VEHICLE_INCLINATION_AXLES, VEHICLE_SLIP_SINKAGE, \
     VEHICLE_TRACK_Y, VEHICLE_START, VEHICLE_STEP_LENGTH, VEHICLE_BRAKING, VEHICLE_LAST_STEP, VEHICLE_STOP, \
-    VEHICLE_ANGLE_CODE, VEHICLE_BALANCE_CODE = range(len(VEHICLE_FIELDS))
+    VEHICLE_ANGLE_CODE, VEHICLE_BALANCE_CODE, VEHICLE_CORNER_Y_FRONT, VEHICLE_OFFSET_Y_FRONT, VEHICLE_CORNER_Y_REAR, \
+    VEHICLE_OFFSET_Y_REAR = range(len(VEHICLE_FIELDS))
 VEHICLE_COUNT = len(VEHICLE_FIELDS)
 
 MOTION_FIELDS = ("rear_x", "front_x", "elapsed", "inclination", "written_front", "written_rear", "exit_front",
@@ -41,8 +43,10 @@ MOTION_REAR_X, MOTION_FRONT_X, MOTION_ELAPSED, MOTION_INCLINATION, MOTION_WRITTE
     MOTION_STEP, MOTION_MOVED, MOTION_TRUSTED = range(len(MOTION_FIELDS))
 MOTION_COUNT = len(MOTION_FIELDS)
 
-# A world's status (MOTION_STATUS): running, or why it stopped here (the host names the reason).
-STATUS_RUNNING, STATUS_UNCONVERGED, STATUS_CANNOT_CLIMB, STATUS_SLIDES, STATUS_LAST_STEP, STATUS_ENDED = range(6)
+# A world's status (MOTION_STATUS): running, or why it stopped here (the host names the reason); held: solved this
+# step while others take more Newton steps (its unknowns and row stay as they are, so no world moves another's)
+STATUS_RUNNING, STATUS_UNCONVERGED, STATUS_CANNOT_CLIMB, STATUS_SLIDES, STATUS_LAST_STEP, STATUS_ENDED, \
+    STATUS_HELD = range(7)
 
 # The output row a world writes each step (``finish``): the columns of a traverse's time series.
 OUTPUT_FIELDS = ("time_s", "distance_m", "rear_x_m", "front_x_m", "slope_rad", "slip", "front_load_N", "rear_load_N",
@@ -104,71 +108,77 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
 
     @ops.func
     def slot_row(s: int, w: int, x: float, axle: float, radius: float, width: float, kappa: float, slip_sinkage: float,
-                 rut_from: float, rut_to: float, speed: float, y: float, cell_size: float, wheel: ops.array2d_f,
-                 window: ops.array2d_i):
-        """Row s of the wheel and window tables: a wheel of world w with its axle at (x, y) [m] (the window's corner
-        a cell behind and beside its footprint, as ``GridWheel._window``); ``rut_from``/``rut_to`` absolute [m]."""
+                 rut_from: float, rut_to: float, speed: float, corner_y: float, offset_y: float, cell_size: float,
+                 wheel_out: ops.array2d_f, window_out: ops.array2d_i):
+        """Row s of the wheel and window tables: a wheel of world w with its axle at x [m] (the window's corner a
+        cell behind its footprint, as ``GridWheel._window``; across, the window's corner row and the wheel's offset
+        from it, which the host works out in float64 once: a wheel's edge on a cell boundary stays on it);
+        ``rut_from``/``rut_to`` absolute [m]."""
         i0 = ops.max(ops.floor_index((x - radius) / cell_size) - 1, 0)
-        j0 = ops.max(ops.floor_index((y - 0.5 * width) / cell_size) - 1, 0)
+        j0 = ops.floor_index(corner_y + 0.5)
         corner_x = ops.real(i0) * cell_size
-        window[s, 0] = i0
-        window[s, 1] = j0
-        wheel[s, L.WHEEL_OFFSET_X] = x - corner_x
-        wheel[s, L.WHEEL_OFFSET_Y] = y - ops.real(j0) * cell_size
-        wheel[s, L.WHEEL_AXLE_HEIGHT] = axle
-        wheel[s, L.WHEEL_RADIUS] = radius
-        wheel[s, L.WHEEL_WIDTH] = width
-        wheel[s, L.WHEEL_KAPPA] = kappa
-        wheel[s, L.WHEEL_SLIP_SINKAGE] = slip_sinkage
-        wheel[s, L.WHEEL_RUT_FROM] = rut_from - corner_x
-        wheel[s, L.WHEEL_RUT_TO] = rut_to - corner_x
-        wheel[s, L.WHEEL_BEKKER_WIDTH] = width
-        wheel[s, L.WHEEL_SPEED] = speed
+        window_out[s, 0] = i0
+        window_out[s, 1] = j0
+        wheel_out[s, L.WHEEL_OFFSET_X] = x - corner_x
+        wheel_out[s, L.WHEEL_OFFSET_Y] = offset_y
+        wheel_out[s, L.WHEEL_AXLE_HEIGHT] = axle
+        wheel_out[s, L.WHEEL_RADIUS] = radius
+        wheel_out[s, L.WHEEL_WIDTH] = width
+        wheel_out[s, L.WHEEL_KAPPA] = kappa
+        wheel_out[s, L.WHEEL_SLIP_SINKAGE] = slip_sinkage
+        wheel_out[s, L.WHEEL_RUT_FROM] = rut_from - corner_x
+        wheel_out[s, L.WHEEL_RUT_TO] = rut_to - corner_x
+        wheel_out[s, L.WHEEL_BEKKER_WIDTH] = width
+        wheel_out[s, L.WHEEL_SPEED] = speed
+        return 0
 
     @ops.func
-    def place(w: int, worlds: int, cell_size: float, vehicle: ops.array2d_f, motion: ops.array2d_f,
-              unknowns: ops.array2d_f, wheel: ops.array2d_f, window: ops.array2d_i):
+    def place(w: int, cell_size: float, vehicle: ops.array2d_f, motion_in: ops.array2d_f, unknowns_in: ops.array2d_f,
+              worlds: int, wheel_out: ops.array2d_f, window_out: ops.array2d_i):
         """The contact slots of world w (``SLOT_*``)."""
-        running = ops.where(motion[w, MOTION_STATUS] == float(STATUS_RUNNING), 1.0, 0.0)
+        running = ops.where(motion_in[w, MOTION_STATUS] == float(STATUS_RUNNING), 1.0, 0.0)
         lift = (1.0 - running) * LIFTED
-        front_x = motion[w, MOTION_FRONT_X]
-        rear_x = motion[w, MOTION_REAR_X]
-        y = vehicle[w, VEHICLE_TRACK_Y]
+        front_x = motion_in[w, MOTION_FRONT_X]
+        rear_x = motion_in[w, MOTION_REAR_X]
         speed = vehicle[w, VEHICLE_SPEED]
         slip_sinkage = vehicle[w, VEHICLE_SLIP_SINKAGE]
         radius_front = vehicle[w, VEHICLE_RADIUS_FRONT]
         width_front = vehicle[w, VEHICLE_WIDTH_FRONT]
         radius_rear = vehicle[w, VEHICLE_RADIUS_REAR]
         width_rear = vehicle[w, VEHICLE_WIDTH_REAR]
-        axle_front = unknowns[w, V.UNKNOWN_AXLE_FRONT] + lift
-        axle_rear = unknowns[w, V.UNKNOWN_AXLE_REAR] + lift
-        kappa_front = unknowns[w, V.UNKNOWN_KAPPA_FRONT]
-        kappa_rear = unknowns[w, V.UNKNOWN_KAPPA_REAR]
+        axle_front = unknowns_in[w, V.UNKNOWN_AXLE_FRONT] + lift
+        axle_rear = unknowns_in[w, V.UNKNOWN_AXLE_REAR] + lift
+        kappa_front = unknowns_in[w, V.UNKNOWN_KAPPA_FRONT]
+        kappa_rear = unknowns_in[w, V.UNKNOWN_KAPPA_REAR]
         rear_towed = ops.where(vehicle[w, VEHICLE_REAR_TOWED] > 0.5, 1.0, 0.0)
         no = -1e9  # a contact slot writes no rut: its stretch is empty
+        front_y, front_offset = vehicle[w, VEHICLE_CORNER_Y_FRONT], vehicle[w, VEHICLE_OFFSET_Y_FRONT]
+        rear_y, rear_offset = vehicle[w, VEHICLE_CORNER_Y_REAR], vehicle[w, VEHICLE_OFFSET_Y_REAR]
         slot_row(SLOT_FRONT * worlds + w, w, front_x, axle_front, radius_front, width_front, kappa_front,
-                 slip_sinkage, no, no, speed, y, cell_size, wheel, window)
+                 slip_sinkage, no, no, speed, front_y, front_offset, cell_size, wheel_out, window_out)
         slot_row(SLOT_REAR * worlds + w, w, rear_x, axle_rear, radius_rear, width_rear, kappa_rear, slip_sinkage,
-                 no, no, speed, y, cell_size, wheel, window)
+                 no, no, speed, rear_y, rear_offset, cell_size, wheel_out, window_out)
         slot_row(SLOT_FRONT_AXLE * worlds + w, w, front_x, axle_front + AXLE_STEP, radius_front, width_front,
-                 kappa_front, slip_sinkage, no, no, speed, y, cell_size, wheel, window)
+                 kappa_front, slip_sinkage, no, no, speed, front_y, front_offset, cell_size, wheel_out, window_out)
         slot_row(SLOT_REAR_AXLE * worlds + w, w, rear_x, axle_rear + AXLE_STEP, radius_rear, width_rear, kappa_rear,
-                 slip_sinkage, no, no, speed, y, cell_size, wheel, window)
+                 slip_sinkage, no, no, speed, rear_y, rear_offset, cell_size, wheel_out, window_out)
         # the towed wheel's kappa raised (the rear where the rear is towed, else the front)
-        slot_row(SLOT_TOWED * worlds + w, w, ops.where(rear_towed > 0.5, rear_x, front_x),
-                 ops.where(rear_towed > 0.5, axle_rear, axle_front), ops.where(rear_towed > 0.5, radius_rear,
-                                                                             radius_front),
-                 ops.where(rear_towed > 0.5, width_rear, width_front),
-                 ops.where(rear_towed > 0.5, kappa_rear, kappa_front) + KAPPA_STEP, slip_sinkage, no, no, speed, y,
-                 cell_size, wheel, window)
+        towed_rear = rear_towed > 0.5
+        slot_row(SLOT_TOWED * worlds + w, w, ops.where(towed_rear, rear_x, front_x),
+                 ops.where(towed_rear, axle_rear, axle_front), ops.where(towed_rear, radius_rear, radius_front),
+                 ops.where(towed_rear, width_rear, width_front),
+                 ops.where(towed_rear, kappa_rear, kappa_front) + KAPPA_STEP, slip_sinkage, no, no, speed,
+                 ops.where(towed_rear, rear_y, front_y), ops.where(towed_rear, rear_offset, front_offset), cell_size,
+                 wheel_out, window_out)
+        return 0
 
     @ops.func
-    def report_at(sums: ops.array2d_f, s: int, axle: float, kappa: float, radius: float, load: float,
+    def report_at(sums_in: ops.array2d_f, s: int, axle: float, kappa: float, radius: float, load: float,
                   unloading_modulus: float, unloading_exponent: float, c0: float, c1: float, c2: float,
                   slip_sinkage: float, angle_code: int, balance_code: int):
         """``wheel_report`` of slot s's reduced contact."""
-        return wheel_report(sums[s, 0], sums[s, 1], sums[s, 2], sums[s, 3], sums[s, 4], sums[s, 5], sums[s, 7],
-                            sums[s, 9], axle, kappa, radius, load, unloading_modulus, unloading_exponent, c0, c1, c2,
+        return wheel_report(sums_in[s, 0], sums_in[s, 1], sums_in[s, 2], sums_in[s, 3], sums_in[s, 4],
+                            sums_in[s, 5], sums_in[s, 7], sums_in[s, 9], axle, kappa, radius, load, unloading_modulus, unloading_exponent, c0, c1, c2,
                             slip_sinkage, angle_code, balance_code)
 
     @ops.func
@@ -183,9 +193,10 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
                 axle_soil(w, x, y, cell_size, soil_index, soil_table, L.SOIL_C2))
 
     @ops.func
-    def balance_of(front: Report, rear: Report, front_load: float, w: int, vehicle: ops.array2d_f, motion: ops.array2d_f):
+    def balance_of(front: Report, rear: Report, front_load: float, w: int, vehicle: ops.array2d_f,
+                   motion_in: ops.array2d_f):
         """``vehicle_balance`` of world w at W_f."""
-        return vehicle_balance(front, rear, front_load, motion[w, MOTION_SLOPE], vehicle[w, VEHICLE_ECCENTRICITY],
+        return vehicle_balance(front, rear, front_load, motion_in[w, MOTION_SLOPE], vehicle[w, VEHICLE_ECCENTRICITY],
                                vehicle[w, VEHICLE_PULL_HEIGHT], 0.0, vehicle[w, VEHICLE_WEIGHT],
                                vehicle[w, VEHICLE_WHEELBASE], vehicle[w, VEHICLE_CG_HEIGHT],
                                vehicle[w, VEHICLE_PULL_OFFSET], vehicle[w, VEHICLE_WHEELS],
@@ -193,14 +204,14 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
                                vehicle[w, VEHICLE_FRONT_PARALLEL], vehicle[w, VEHICLE_INCLINATION_AXLES])
 
     @ops.func
-    def update(w: int, worlds: int, cell_size: float, vehicle: ops.array2d_f, motion: ops.array2d_f,
-               unknowns: ops.array2d_f, delta: ops.array2d_f, sums: ops.array2d_f, soil_index: ops.array3d_i,
-               soil_table: ops.array3d_f):
+    def update(w: int, cell_size: float, vehicle: ops.array2d_f, soil_index: ops.array3d_i, soil_table: ops.array3d_f,
+               motion_in: ops.array2d_f, unknowns_in: ops.array2d_f, delta_in: ops.array2d_f, sums_in: ops.array2d_f,
+               worlds: int, motion_out: ops.array2d_f, unknowns_out: ops.array2d_f, delta_out: ops.array2d_f):
         """One Newton step of world w's unknowns from the slots' resultants (``vehicle_step``), or, where the last
         step left the scaled residual larger than it found it (MOTION_RESIDUAL: a rim astride a ditch's edge, where
         the balance steps), half of that step back (a backtracking line search over the rounds). ``delta`` holds
         each world's last step."""
-        running = ops.where(motion[w, MOTION_STATUS] == float(STATUS_RUNNING), 1.0, 0.0)
+        running = ops.where(motion_in[w, MOTION_STATUS] == float(STATUS_RUNNING), 1.0, 0.0)
         wheels = vehicle[w, VEHICLE_WHEELS]
         weight = vehicle[w, VEHICLE_WEIGHT]
         front_towed = vehicle[w, VEHICLE_FRONT_TOWED]
@@ -211,41 +222,41 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
         angle_code = ops.floor_index(vehicle[w, VEHICLE_ANGLE_CODE] + 0.5)
         balance_code = ops.floor_index(vehicle[w, VEHICLE_BALANCE_CODE] + 0.5)
         y = vehicle[w, VEHICLE_TRACK_Y]
-        front_load = unknowns[w, V.UNKNOWN_FRONT_LOAD]
-        axle_front = unknowns[w, V.UNKNOWN_AXLE_FRONT]
-        axle_rear = unknowns[w, V.UNKNOWN_AXLE_REAR]
-        kappa_front = unknowns[w, V.UNKNOWN_KAPPA_FRONT]
-        kappa_rear = unknowns[w, V.UNKNOWN_KAPPA_REAR]
-        axle_total = weight * ops.cos(motion[w, MOTION_SLOPE])
+        front_load = unknowns_in[w, V.UNKNOWN_FRONT_LOAD]
+        axle_front = unknowns_in[w, V.UNKNOWN_AXLE_FRONT]
+        axle_rear = unknowns_in[w, V.UNKNOWN_AXLE_REAR]
+        kappa_front = unknowns_in[w, V.UNKNOWN_KAPPA_FRONT]
+        kappa_rear = unknowns_in[w, V.UNKNOWN_KAPPA_REAR]
+        axle_total = weight * ops.cos(motion_in[w, MOTION_SLOPE])
         load_front = front_load / wheels
         load_rear = (axle_total - front_load) / wheels
-        fu, fn, fc0, fc1, fc2 = wheel_soil(w, motion[w, MOTION_FRONT_X], y, vehicle[w, VEHICLE_WIDTH_FRONT], cell_size,
+        fu, fn, fc0, fc1, fc2 = wheel_soil(w, motion_in[w, MOTION_FRONT_X], y, vehicle[w, VEHICLE_WIDTH_FRONT], cell_size,
                                            soil_index, soil_table)
-        ru, rn, rc0, rc1, rc2 = wheel_soil(w, motion[w, MOTION_REAR_X], y, vehicle[w, VEHICLE_WIDTH_REAR], cell_size,
+        ru, rn, rc0, rc1, rc2 = wheel_soil(w, motion_in[w, MOTION_REAR_X], y, vehicle[w, VEHICLE_WIDTH_REAR], cell_size,
                                            soil_index, soil_table)
-        f0 = report_at(sums, SLOT_FRONT * worlds + w, axle_front, kappa_front, radius_front, load_front, fu, fn, fc0,
+        f0 = report_at(sums_in, SLOT_FRONT * worlds + w, axle_front, kappa_front, radius_front, load_front, fu, fn, fc0,
                        fc1, fc2, slip_sinkage, angle_code, balance_code)
-        r0 = report_at(sums, SLOT_REAR * worlds + w, axle_rear, kappa_rear, radius_rear, load_rear, ru, rn, rc0, rc1,
+        r0 = report_at(sums_in, SLOT_REAR * worlds + w, axle_rear, kappa_rear, radius_rear, load_rear, ru, rn, rc0, rc1,
                        rc2, slip_sinkage, angle_code, balance_code)
-        f1 = report_at(sums, SLOT_FRONT_AXLE * worlds + w, axle_front + AXLE_STEP, kappa_front, radius_front,
+        f1 = report_at(sums_in, SLOT_FRONT_AXLE * worlds + w, axle_front + AXLE_STEP, kappa_front, radius_front,
                        load_front, fu, fn, fc0, fc1, fc2, slip_sinkage, angle_code, balance_code)
-        r1 = report_at(sums, SLOT_REAR_AXLE * worlds + w, axle_rear + AXLE_STEP, kappa_rear, radius_rear, load_rear,
+        r1 = report_at(sums_in, SLOT_REAR_AXLE * worlds + w, axle_rear + AXLE_STEP, kappa_rear, radius_rear, load_rear,
                        ru, rn, rc0, rc1, rc2, slip_sinkage, angle_code, balance_code)
-        towed_front = report_at(sums, SLOT_TOWED * worlds + w, axle_front, kappa_front + KAPPA_STEP, radius_front,
+        towed_front = report_at(sums_in, SLOT_TOWED * worlds + w, axle_front, kappa_front + KAPPA_STEP, radius_front,
                                 load_front, fu, fn, fc0, fc1, fc2, slip_sinkage, angle_code, balance_code)
-        towed_rear = report_at(sums, SLOT_TOWED * worlds + w, axle_rear, kappa_rear + KAPPA_STEP, radius_rear,
+        towed_rear = report_at(sums_in, SLOT_TOWED * worlds + w, axle_rear, kappa_rear + KAPPA_STEP, radius_rear,
                                load_rear, ru, rn, rc0, rc1, rc2, slip_sinkage, angle_code, balance_code)
-        base = balance_of(f0, r0, front_load, w, vehicle, motion)
+        base = balance_of(f0, r0, front_load, w, vehicle, motion_in)
         moment = base[V.BALANCE_MOMENT]
-        d_moment_load = balance_of(f0, r0, front_load + 1.0, w, vehicle, motion)[V.BALANCE_MOMENT] - moment
-        d_moment_front_axle = (balance_of(f1, r0, front_load, w, vehicle, motion)[V.BALANCE_MOMENT] - moment) \
+        d_moment_load = balance_of(f0, r0, front_load + 1.0, w, vehicle, motion_in)[V.BALANCE_MOMENT] - moment
+        d_moment_front_axle = (balance_of(f1, r0, front_load, w, vehicle, motion_in)[V.BALANCE_MOMENT] - moment) \
             / AXLE_STEP
-        d_moment_rear_axle = (balance_of(f0, r1, front_load, w, vehicle, motion)[V.BALANCE_MOMENT] - moment) \
+        d_moment_rear_axle = (balance_of(f0, r1, front_load, w, vehicle, motion_in)[V.BALANCE_MOMENT] - moment) \
             / AXLE_STEP
         d_moment_front_kappa = front_towed * (balance_of(towed_front, r0, front_load, w, vehicle,
-                                                         motion)[V.BALANCE_MOMENT] - moment) / KAPPA_STEP
+                                                         motion_in)[V.BALANCE_MOMENT] - moment) / KAPPA_STEP
         d_moment_rear_kappa = rear_towed * (balance_of(f0, towed_rear, front_load, w, vehicle,
-                                                       motion)[V.BALANCE_MOMENT] - moment) / KAPPA_STEP
+                                                       motion_in)[V.BALANCE_MOMENT] - moment) / KAPPA_STEP
         R, Q = V.REPORT_RESIDUAL, V.REPORT_TORQUE
         front = step.wheel_step(f0[R], front_towed * f0[Q], (f1[R] - f0[R]) / AXLE_STEP, (f1[Q] - f0[Q]) / AXLE_STEP,
                                 (towed_front[R] - f0[R]) / KAPPA_STEP, (towed_front[Q] - f0[Q]) / KAPPA_STEP,
@@ -271,31 +282,32 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
             kappa_rear)
         now = scaled_residual(f0, r0, moment, load_front, load_rear, front_towed, rear_towed, radius_front,
                               radius_rear, weight, vehicle[w, VEHICLE_WHEELBASE]) + (1.0 - solvable) * 1e9
-        before = motion[w, MOTION_RESIDUAL]
+        before = motion_in[w, MOTION_RESIDUAL]
         # the last step made it worse (twice, and beyond float32's noise): half of it back
         back = running * ops.where(now > ops.max(2.0 * before, WORSE_FLOOR), 1.0, 0.0)
-        step_load = ops.where(back > 0.5, -0.5 * delta[w, 0], new_load - front_load)
-        step_front = ops.where(back > 0.5, -0.5 * delta[w, 1], front_axle_move)
-        step_rear = ops.where(back > 0.5, -0.5 * delta[w, 2], rear_axle_move)
-        step_kappa_front = ops.where(back > 0.5, -0.5 * delta[w, 3], new_kappa_front - kappa_front)
-        step_kappa_rear = ops.where(back > 0.5, -0.5 * delta[w, 4], new_kappa_rear - kappa_rear)
-        unknowns[w, V.UNKNOWN_FRONT_LOAD] = front_load + step_load
-        unknowns[w, V.UNKNOWN_AXLE_FRONT] = axle_front + step_front
-        unknowns[w, V.UNKNOWN_AXLE_REAR] = axle_rear + step_rear
-        unknowns[w, V.UNKNOWN_KAPPA_FRONT] = kappa_front + step_kappa_front
-        unknowns[w, V.UNKNOWN_KAPPA_REAR] = kappa_rear + step_kappa_rear
+        step_load = ops.where(back > 0.5, -0.5 * delta_in[w, 0], new_load - front_load)
+        step_front = ops.where(back > 0.5, -0.5 * delta_in[w, 1], front_axle_move)
+        step_rear = ops.where(back > 0.5, -0.5 * delta_in[w, 2], rear_axle_move)
+        step_kappa_front = ops.where(back > 0.5, -0.5 * delta_in[w, 3], new_kappa_front - kappa_front)
+        step_kappa_rear = ops.where(back > 0.5, -0.5 * delta_in[w, 4], new_kappa_rear - kappa_rear)
+        unknowns_out[w, V.UNKNOWN_FRONT_LOAD] = front_load + step_load
+        unknowns_out[w, V.UNKNOWN_AXLE_FRONT] = axle_front + step_front
+        unknowns_out[w, V.UNKNOWN_AXLE_REAR] = axle_rear + step_rear
+        unknowns_out[w, V.UNKNOWN_KAPPA_FRONT] = kappa_front + step_kappa_front
+        unknowns_out[w, V.UNKNOWN_KAPPA_REAR] = kappa_rear + step_kappa_rear
         # the step a move back takes is the rest of the one it halves: the next move back halves that
-        delta[w, 0] = ops.where(back > 0.5, 0.5 * delta[w, 0], step_load)
-        delta[w, 1] = ops.where(back > 0.5, 0.5 * delta[w, 1], step_front)
-        delta[w, 2] = ops.where(back > 0.5, 0.5 * delta[w, 2], step_rear)
-        delta[w, 3] = ops.where(back > 0.5, 0.5 * delta[w, 3], step_kappa_front)
-        delta[w, 4] = ops.where(back > 0.5, 0.5 * delta[w, 4], step_kappa_rear)
-        motion[w, MOTION_RESIDUAL] = ops.where(back > 0.5, before, now)
+        delta_out[w, 0] = ops.where(back > 0.5, 0.5 * delta_in[w, 0], step_load)
+        delta_out[w, 1] = ops.where(back > 0.5, 0.5 * delta_in[w, 1], step_front)
+        delta_out[w, 2] = ops.where(back > 0.5, 0.5 * delta_in[w, 2], step_rear)
+        delta_out[w, 3] = ops.where(back > 0.5, 0.5 * delta_in[w, 3], step_kappa_front)
+        delta_out[w, 4] = ops.where(back > 0.5, 0.5 * delta_in[w, 4], step_kappa_rear)
+        motion_out[w, MOTION_RESIDUAL] = ops.where(back > 0.5, before, now)
         # the step's size over the unknowns' resolutions (``finish``: at most 1 is converged)
         moved = ops.max(ops.abs(step_load) / (LOAD_RESOLUTION * weight),
                         ops.max(ops.abs(step_front), ops.abs(step_rear)) / AXLE_RESOLUTION)
         moved = ops.max(moved, ops.max(ops.abs(step_kappa_front), ops.abs(step_kappa_rear)) / KAPPA_RESOLUTION)
-        motion[w, MOTION_MOVED] = ops.where(solvable + back > 0.5, moved, 1e9)
+        motion_out[w, MOTION_MOVED] = ops.where(solvable + back > 0.5, moved, 1e9)
+        return 0
 
     @ops.func
     def scaled_residual(front: Report, rear: Report, moment: float, load_front: float, load_rear: float, front_towed: float,
@@ -309,12 +321,12 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
         return ops.max(worst, ops.abs(moment) / (weight * wheelbase))
 
     @ops.func
-    def finish(w: int, worlds: int, cell_size: float, vehicle: ops.array2d_f, motion: ops.array2d_f,
-               unknowns: ops.array2d_f, sums: ops.array2d_f, soil_index: ops.array3d_i, soil_table: ops.array3d_f,
-               output: ops.array2d_f):
+    def finish(w: int, cell_size: float, vehicle: ops.array2d_f, soil_index: ops.array3d_i, soil_table: ops.array3d_f,
+               motion_in: ops.array2d_f, unknowns_in: ops.array2d_f, sums_in: ops.array2d_f, output_in: ops.array2d_f,
+               worlds: int, motion_out: ops.array2d_f, output_out: ops.array2d_f):
         """World w's output row at its unknowns (the base slots of the last contact launch), its exit points, and
         its status: unconverged (the host solves it again), immobilised, at its last step, or running on."""
-        running = ops.where(motion[w, MOTION_STATUS] == float(STATUS_RUNNING), 1.0, 0.0)
+        running = ops.where(motion_in[w, MOTION_STATUS] == float(STATUS_RUNNING), 1.0, 0.0)
         wheels = vehicle[w, VEHICLE_WHEELS]
         weight = vehicle[w, VEHICLE_WEIGHT]
         radius_front = vehicle[w, VEHICLE_RADIUS_FRONT]
@@ -323,25 +335,25 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
         angle_code = ops.floor_index(vehicle[w, VEHICLE_ANGLE_CODE] + 0.5)
         balance_code = ops.floor_index(vehicle[w, VEHICLE_BALANCE_CODE] + 0.5)
         y = vehicle[w, VEHICLE_TRACK_Y]
-        front_x = motion[w, MOTION_FRONT_X]
-        rear_x = motion[w, MOTION_REAR_X]
-        front_load = unknowns[w, V.UNKNOWN_FRONT_LOAD]
-        axle_front = unknowns[w, V.UNKNOWN_AXLE_FRONT]
-        axle_rear = unknowns[w, V.UNKNOWN_AXLE_REAR]
-        kappa_front = unknowns[w, V.UNKNOWN_KAPPA_FRONT]
-        kappa_rear = unknowns[w, V.UNKNOWN_KAPPA_REAR]
-        axle_total = weight * ops.cos(motion[w, MOTION_SLOPE])
+        front_x = motion_in[w, MOTION_FRONT_X]
+        rear_x = motion_in[w, MOTION_REAR_X]
+        front_load = unknowns_in[w, V.UNKNOWN_FRONT_LOAD]
+        axle_front = unknowns_in[w, V.UNKNOWN_AXLE_FRONT]
+        axle_rear = unknowns_in[w, V.UNKNOWN_AXLE_REAR]
+        kappa_front = unknowns_in[w, V.UNKNOWN_KAPPA_FRONT]
+        kappa_rear = unknowns_in[w, V.UNKNOWN_KAPPA_REAR]
+        axle_total = weight * ops.cos(motion_in[w, MOTION_SLOPE])
         load_front = front_load / wheels
         load_rear = (axle_total - front_load) / wheels
         fu, fn, fc0, fc1, fc2 = wheel_soil(w, front_x, y, vehicle[w, VEHICLE_WIDTH_FRONT], cell_size, soil_index,
                                            soil_table)
         ru, rn, rc0, rc1, rc2 = wheel_soil(w, rear_x, y, vehicle[w, VEHICLE_WIDTH_REAR], cell_size, soil_index,
                                            soil_table)
-        front = report_at(sums, SLOT_FRONT * worlds + w, axle_front, kappa_front, radius_front, load_front, fu, fn,
+        front = report_at(sums_in, SLOT_FRONT * worlds + w, axle_front, kappa_front, radius_front, load_front, fu, fn,
                           fc0, fc1, fc2, slip_sinkage, angle_code, balance_code)
-        rear = report_at(sums, SLOT_REAR * worlds + w, axle_rear, kappa_rear, radius_rear, load_rear, ru, rn, rc0,
+        rear = report_at(sums_in, SLOT_REAR * worlds + w, axle_rear, kappa_rear, radius_rear, load_rear, ru, rn, rc0,
                          rc1, rc2, slip_sinkage, angle_code, balance_code)
-        vehicle_now = balance_of(front, rear, front_load, w, vehicle, motion)
+        vehicle_now = balance_of(front, rear, front_load, w, vehicle, motion_in)
         residual = scaled_residual(front, rear, vehicle_now[V.BALANCE_MOMENT], load_front, load_rear,
                                    vehicle[w, VEHICLE_FRONT_TOWED], vehicle[w, VEHICLE_REAR_TOWED], radius_front,
                                    radius_rear, weight, vehicle[w, VEHICLE_WHEELBASE])
@@ -353,89 +365,95 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
             rear[V.REPORT_RECOVERY] > rear[V.REPORT_SINKAGE_STATIC], 1.0, 0.0)
         margin = 1.01 * LOAD_MARGIN * axle_total
         at_bound = ops.where(front_load <= margin, 1.0, 0.0) + ops.where(front_load >= axle_total - margin, 1.0, 0.0)
-        settled = ops.where(residual <= TOLERANCE, 1.0, 0.0) + ops.where(motion[w, MOTION_MOVED] <= 1.0, 1.0, 0.0)
+        settled = ops.where(residual <= TOLERANCE, 1.0, 0.0) + ops.where(motion_in[w, MOTION_MOVED] <= 1.0, 1.0, 0.0)
         # a world the host solved its robust way this step is trusted (the reference solver's answer stands)
-        unconverged = (ops.where(settled > 0.0, 0.0, 1.0) + outside + at_bound) * (1.0 - motion[w, MOTION_TRUSTED])
+        unconverged = (ops.where(settled > 0.0, 0.0, 1.0) + outside + at_bound) * (1.0 - motion_in[w, MOTION_TRUSTED])
         effort = vehicle_now[V.BALANCE_EFFORT]
         braking = vehicle[w, VEHICLE_BRAKING]
         stuck = vehicle[w, VEHICLE_STOP] * ops.where(braking > 0.5, ops.where(effort > 0.0, 1.0, 0.0),
                                                      ops.where(effort < 0.0, 1.0, 0.0))
-        last = ops.where(motion[w, MOTION_STEP] >= vehicle[w, VEHICLE_LAST_STEP], 1.0, 0.0)
+        last = ops.where(motion_in[w, MOTION_STEP] >= vehicle[w, VEHICLE_LAST_STEP], 1.0, 0.0)
         status = ops.where(unconverged > 0.0, float(STATUS_UNCONVERGED), ops.where(
             stuck > 0.0, ops.where(braking > 0.5, float(STATUS_SLIDES), float(STATUS_CANNOT_CLIMB)),
             ops.where(last > 0.0, float(STATUS_LAST_STEP), float(STATUS_RUNNING))))
-        motion[w, MOTION_STATUS] = ops.where(running > 0.5, status, motion[w, MOTION_STATUS])
-        motion[w, MOTION_RESIDUAL] = residual
-        motion[w, MOTION_INCLINATION] = vehicle_now[V.BALANCE_INCLINATION]
-        motion[w, MOTION_EXIT_FRONT] = front_x - radius_front * ops.sin(front[V.REPORT_EXIT])
-        motion[w, MOTION_EXIT_REAR] = rear_x - radius_rear * ops.sin(rear[V.REPORT_EXIT])
-        row = Output(motion[w, MOTION_ELAPSED], rear_x - vehicle[w, VEHICLE_START], rear_x, front_x, motion[w, MOTION_SLOPE],
-               motion[w, MOTION_SLIP], front_load, vehicle_now[V.BALANCE_REAR_LOAD], vehicle_now[V.BALANCE_INCLINATION],
+        motion_out[w, MOTION_STATUS] = ops.where(running > 0.5, status, motion_in[w, MOTION_STATUS])
+        motion_out[w, MOTION_RESIDUAL] = residual
+        motion_out[w, MOTION_INCLINATION] = vehicle_now[V.BALANCE_INCLINATION]
+        motion_out[w, MOTION_EXIT_FRONT] = front_x - radius_front * ops.sin(front[V.REPORT_EXIT])
+        motion_out[w, MOTION_EXIT_REAR] = rear_x - radius_rear * ops.sin(rear[V.REPORT_EXIT])
+        row = Output(motion_in[w, MOTION_ELAPSED], rear_x - vehicle[w, VEHICLE_START], rear_x, front_x, motion_in[w, MOTION_SLOPE],
+               motion_in[w, MOTION_SLIP], front_load, vehicle_now[V.BALANCE_REAR_LOAD], vehicle_now[V.BALANCE_INCLINATION],
                front[V.REPORT_SINKAGE], rear[V.REPORT_SINKAGE], front[V.REPORT_RECOVERY], rear[V.REPORT_RECOVERY],
                vehicle_now[V.BALANCE_TOTAL_SINKAGE], signed_slip(kappa_front), signed_slip(kappa_rear),
                wheels * front[V.REPORT_TORQUE], wheels * rear[V.REPORT_TORQUE], vehicle_now[V.BALANCE_EFFORT_FRONT],
                vehicle_now[V.BALANCE_EFFORT_REAR], effort, axle_front, axle_rear, residual)
         for q in range(OUTPUT_COUNT):  # an ended world keeps its last row
-            output[w, q] = ops.where(running > 0.5, row[q], output[w, q])
+            output_out[w, q] = ops.where(running > 0.5, row[q], output_in[w, q])
+        return 0
 
     @ops.func
-    def place_ruts(w: int, worlds: int, cell_size: float, vehicle: ops.array2d_f, motion: ops.array2d_f,
-                   unknowns: ops.array2d_f, wheel: ops.array2d_f, window: ops.array2d_i):
+    def place_ruts(w: int, cell_size: float, vehicle: ops.array2d_f, motion_in: ops.array2d_f,
+                   unknowns_in: ops.array2d_f, worlds: int, motion_out: ops.array2d_f, wheel_out: ops.array2d_f,
+                   window_out: ops.array2d_i):
         """The soil update's slots of world w (front: row w, rear: row N + w), each over the stretch its exit point
         passed since its last write (none at the first step, where the stretches start); the written ends move."""
-        first = ops.where(motion[w, MOTION_STEP] < 0.5, 1.0, 0.0)
-        writes = ops.where(motion[w, MOTION_STATUS] == float(STATUS_UNCONVERGED), 0.0, 1.0) * (1.0 - first)
+        first = ops.where(motion_in[w, MOTION_STEP] < 0.5, 1.0, 0.0)
+        writes = ops.where(motion_in[w, MOTION_STATUS] == float(STATUS_UNCONVERGED), 0.0, 1.0) * (1.0 - first)
         lift = (1.0 - writes) * LIFTED
-        y = vehicle[w, VEHICLE_TRACK_Y]
         speed = vehicle[w, VEHICLE_SPEED]
         slip_sinkage = vehicle[w, VEHICLE_SLIP_SINKAGE]
-        exit_front = motion[w, MOTION_EXIT_FRONT]
-        exit_rear = motion[w, MOTION_EXIT_REAR]
-        written_front = ops.where(first > 0.5, exit_front, motion[w, MOTION_WRITTEN_FRONT])
-        written_rear = ops.where(first > 0.5, exit_rear, motion[w, MOTION_WRITTEN_REAR])
+        exit_front = motion_in[w, MOTION_EXIT_FRONT]
+        exit_rear = motion_in[w, MOTION_EXIT_REAR]
+        written_front = ops.where(first > 0.5, exit_front, motion_in[w, MOTION_WRITTEN_FRONT])
+        written_rear = ops.where(first > 0.5, exit_rear, motion_in[w, MOTION_WRITTEN_REAR])
         to_front = ops.where(writes > 0.5, ops.max(written_front, exit_front), written_front)
         to_rear = ops.where(writes > 0.5, ops.max(written_rear, exit_rear), written_rear)
-        slot_row(w, w, motion[w, MOTION_FRONT_X], unknowns[w, V.UNKNOWN_AXLE_FRONT] + lift,
-                 vehicle[w, VEHICLE_RADIUS_FRONT], vehicle[w, VEHICLE_WIDTH_FRONT], unknowns[w, V.UNKNOWN_KAPPA_FRONT],
-                 slip_sinkage, written_front, to_front, speed, y, cell_size, wheel, window)
-        slot_row(worlds + w, w, motion[w, MOTION_REAR_X], unknowns[w, V.UNKNOWN_AXLE_REAR] + lift,
-                 vehicle[w, VEHICLE_RADIUS_REAR], vehicle[w, VEHICLE_WIDTH_REAR], unknowns[w, V.UNKNOWN_KAPPA_REAR],
-                 slip_sinkage, written_rear, to_rear, speed, y, cell_size, wheel, window)
-        motion[w, MOTION_WRITTEN_FRONT] = to_front
-        motion[w, MOTION_WRITTEN_REAR] = to_rear
+        slot_row(w, w, motion_in[w, MOTION_FRONT_X], unknowns_in[w, V.UNKNOWN_AXLE_FRONT] + lift,
+                 vehicle[w, VEHICLE_RADIUS_FRONT], vehicle[w, VEHICLE_WIDTH_FRONT], unknowns_in[w, V.UNKNOWN_KAPPA_FRONT],
+                 slip_sinkage, written_front, to_front, speed, vehicle[w, VEHICLE_CORNER_Y_FRONT],
+                 vehicle[w, VEHICLE_OFFSET_Y_FRONT], cell_size, wheel_out, window_out)
+        slot_row(worlds + w, w, motion_in[w, MOTION_REAR_X], unknowns_in[w, V.UNKNOWN_AXLE_REAR] + lift,
+                 vehicle[w, VEHICLE_RADIUS_REAR], vehicle[w, VEHICLE_WIDTH_REAR], unknowns_in[w, V.UNKNOWN_KAPPA_REAR],
+                 slip_sinkage, written_rear, to_rear, speed, vehicle[w, VEHICLE_CORNER_Y_REAR],
+                 vehicle[w, VEHICLE_OFFSET_Y_REAR], cell_size, wheel_out, window_out)
+        motion_out[w, MOTION_WRITTEN_FRONT] = to_front
+        motion_out[w, MOTION_WRITTEN_REAR] = to_rear
+        return 0
 
     @ops.func
-    def advance(w: int, vehicle: ops.array2d_f, motion: ops.array2d_f, slips: ops.array2d_f,
-                slopes: ops.array2d_f, cell_size: float):
+    def advance(w: int, cell_size: float, vehicle: ops.array2d_f, slips: ops.array2d_f, slopes: ops.array2d_f,
+                motion_in: ops.array2d_f, worlds: int, motion_out: ops.array2d_f):
         """World w a step on, if it runs: the rear axle by the step length at V = kappa R omega, the front axle a
         wheelbase ahead at the inclination just solved; then the new step's slip and slope."""
-        running = ops.where(motion[w, MOTION_STATUS] == float(STATUS_RUNNING), 1.0, 0.0)
+        running = ops.where(motion_in[w, MOTION_STATUS] == float(STATUS_RUNNING), 1.0, 0.0)
         step_length = vehicle[w, VEHICLE_STEP_LENGTH]
-        kappa = travel_ratio(motion[w, MOTION_SLIP])
-        rear_x = motion[w, MOTION_REAR_X] + running * step_length
+        kappa = travel_ratio(motion_in[w, MOTION_SLIP])
+        step = motion_in[w, MOTION_STEP] + running
+        rear_x = vehicle[w, VEHICLE_START] + step * step_length  # (a sum of steps would gather float32's errors)
         front_x = ops.where(running > 0.5, rear_x + vehicle[w, VEHICLE_WHEELBASE] * ops.cos(
-            motion[w, MOTION_INCLINATION]), motion[w, MOTION_FRONT_X])
-        motion[w, MOTION_ELAPSED] = motion[w, MOTION_ELAPSED] + running * step_length / (kappa * vehicle[
+            motion_in[w, MOTION_INCLINATION]), motion_in[w, MOTION_FRONT_X])
+        motion_out[w, MOTION_ELAPSED] = motion_in[w, MOTION_ELAPSED] + running * step_length / (kappa * vehicle[
             w, VEHICLE_SPEED])
-        motion[w, MOTION_REAR_X] = rear_x
-        motion[w, MOTION_FRONT_X] = front_x
-        step = motion[w, MOTION_STEP] + running
-        motion[w, MOTION_STEP] = step
-        motion[w, MOTION_RESIDUAL] = ops.where(running > 0.5, UNSEEN, motion[w, MOTION_RESIDUAL])
-        conditions(w, vehicle, motion, slips, slopes, cell_size)
+        motion_out[w, MOTION_REAR_X] = rear_x
+        motion_out[w, MOTION_FRONT_X] = front_x
+        motion_out[w, MOTION_STEP] = step
+        motion_out[w, MOTION_RESIDUAL] = ops.where(running > 0.5, UNSEEN, motion_in[w, MOTION_RESIDUAL])
+        conditions(w, cell_size, vehicle, slips, slopes, motion_out, worlds, motion_out)  # at the new position
+        return 0
 
     @ops.func
-    def conditions(w: int, vehicle: ops.array2d_f, motion: ops.array2d_f, slips: ops.array2d_f,
-                   slopes: ops.array2d_f, cell_size: float):
+    def conditions(w: int, cell_size: float, vehicle: ops.array2d_f, slips: ops.array2d_f, slopes: ops.array2d_f,
+                   motion_in: ops.array2d_f, worlds: int, motion_out: ops.array2d_f):
         """World w's slip at its step (its schedule, a row of ``slips``) and slope under its mid-point (its slope
         profile at the cell centres, a row of ``slopes``, linearly between them)."""
-        step = ops.floor_index(motion[w, MOTION_STEP] + 0.5)
-        motion[w, MOTION_SLIP] = slips[ops.world_row(w, slips.shape[0]), ops.min(step, slips.shape[1] - 1)]
-        middle = 0.5 * (motion[w, MOTION_REAR_X] + motion[w, MOTION_FRONT_X]) / cell_size - 0.5
+        step = ops.floor_index(motion_in[w, MOTION_STEP] + 0.5)
+        motion_out[w, MOTION_SLIP] = slips[ops.world_row(w, slips.shape[0]), ops.min(step, slips.shape[1] - 1)]
+        middle = 0.5 * (motion_in[w, MOTION_REAR_X] + motion_in[w, MOTION_FRONT_X]) / cell_size - 0.5
         i = ops.min(ops.max(ops.floor_index(middle), 0), slopes.shape[1] - 2)
         share = ops.min(ops.max(middle - ops.real(i), 0.0), 1.0)
         row = ops.world_row(w, slopes.shape[0])
-        motion[w, MOTION_SLOPE] = (1.0 - share) * slopes[row, i] + share * slopes[row, i + 1]
+        motion_out[w, MOTION_SLOPE] = (1.0 - share) * slopes[row, i] + share * slopes[row, i + 1]
+        return 0
 
     return types.SimpleNamespace(place=place, update=update, finish=finish, place_ruts=place_ruts, advance=advance,
                                  conditions=conditions, report_at=report_at, wheel_soil=wheel_soil,

@@ -14,6 +14,7 @@ import numpy as np
 
 from terrasim import io
 from terrasim.errors import InputError
+from terrasim.simulation.batch import BatchCheckpoint
 from terrasim.simulation.traverse import Checkpoint
 
 NAME = "checkpoint.npz"
@@ -23,7 +24,10 @@ def exists(folder) -> bool:
     return (Path(folder) / NAME).is_file()
 
 
-def save(folder, digest: str, checkpoint: Checkpoint) -> None:
+def save(folder, digest: str, checkpoint: Checkpoint | BatchCheckpoint) -> None:
+    if isinstance(checkpoint, BatchCheckpoint):
+        _save_batch(folder, digest, checkpoint)
+        return
     meta = {"digest": digest, "step": checkpoint.step, "rear_x": checkpoint.rear_x, "front_x": checkpoint.front_x,
             "inclination": checkpoint.inclination, "elapsed": checkpoint.elapsed,
             "front_load_hint": checkpoint.front_load_hint, "rows": checkpoint.rows, "volume": checkpoint.volume,
@@ -41,11 +45,13 @@ def load(folder, digest: str) -> Checkpoint | None:
     return io.read_checked(path, lambda p: _read(p, folder, digest), "--resume", "a checkpoint of terrasim run")
 
 
-def _read(path: Path, folder, digest: str) -> Checkpoint:
+def _read(path: Path, folder, digest: str) -> Checkpoint | BatchCheckpoint:
     with np.load(path) as data:
         meta = json.loads(bytes(data["meta"]).decode())
         if meta["digest"] != digest:
             raise InputError("--resume", str(folder), "a folder holding a run of the same scene and overrides")
+        if meta.get("kind") == "batch":
+            return _read_batch(data, meta)
         if "rut_written" not in meta:
             raise InputError("--resume", str(folder), "a checkpoint of this terrasim version (this one predates the "
                              f"continuous rut and cannot continue: delete {path} to start the run again)")
@@ -53,6 +59,27 @@ def _read(path: Path, folder, digest: str) -> Checkpoint:
         state = {k.removeprefix("state_"): data[k] for k in data.files if k.startswith("state_")}
     return Checkpoint(meta["step"], meta["rear_x"], meta["front_x"], meta["inclination"], meta["elapsed"],
                       meta["front_load_hint"], meta["rows"], frames, state, meta["volume"], meta["rut_written"])
+
+
+def _save_batch(folder, digest: str, checkpoint: BatchCheckpoint) -> None:
+    """A batch's checkpoint: its tables and terrains as arrays, its rows and frame times in the JSON meta."""
+    frames = [np.stack([h for *_, h in world]) if world else np.zeros((0, 1, 1)) for world in checkpoint.frames]
+    meta = {"digest": digest, "kind": "batch", "step": checkpoint.step, "rows": checkpoint.rows,
+            "frame_meta": [[[t, r, f] for t, r, f, _ in world] for world in checkpoint.frames],
+            "status": list(checkpoint.status), "reason": list(checkpoint.reason), "counters": list(checkpoint.counters)}
+    arrays = {f"table_{k}": v for k, v in checkpoint.tables.items()}
+    arrays.update({f"state_{k}": v for k, v in checkpoint.state.items()})
+    arrays.update({f"frames_{w}": f for w, f in enumerate(frames)})
+    io.write_npz(Path(folder) / NAME, meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8), **arrays)
+
+
+def _read_batch(data, meta) -> BatchCheckpoint:
+    frames = [[(t, r, f, data[f"frames_{w}"][k]) for k, (t, r, f) in enumerate(world)]
+              for w, world in enumerate(meta["frame_meta"])]
+    tables = {k.removeprefix("table_"): data[k] for k in data.files if k.startswith("table_")}
+    state = {k.removeprefix("state_"): data[k] for k in data.files if k.startswith("state_")}
+    return BatchCheckpoint(meta["step"], tables, state, meta["rows"], frames, np.array(meta["status"], dtype=object),
+                           np.array(meta["reason"], dtype=object), tuple(meta["counters"]))
 
 
 def written_summary(folder) -> dict | None:

@@ -13,6 +13,7 @@ from terrasim.kernels.terrain import check_terrain_fits
 from terrasim.scene.scene import load_scene
 from terrasim.simulation import checkpoints
 from terrasim.simulation.outputs import write_run
+from terrasim.simulation.batch import batchable, run_batch_traverse
 from terrasim.simulation.traverse import run_traverse
 
 
@@ -96,9 +97,12 @@ def _run_with_progress(scene, backend, stop, max_steps, show_progress, resume=No
         def report(step, count):
             progress.update(step + 1, total=count + 1)
 
+        # the batched traverse (a batch of one) where the scene allows it; paper mode and bulldozing step the
+        # classic way
+        engine = run_batch_traverse if batchable(scene) else run_traverse
         try:
-            return run_traverse(scene, backend, progress=report, should_stop=lambda: stop["requested"],
-                                max_steps=max_steps, resume=resume, on_checkpoint=save, checkpoint_every=every)
+            return engine(scene, backend, progress=report, should_stop=lambda: stop["requested"],
+                          max_steps=max_steps, resume=resume, on_checkpoint=save, checkpoint_every=every)
         except KeyboardInterrupt:
             stop["requested"] = True
             raise

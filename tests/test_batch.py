@@ -1,0 +1,98 @@
+"""Issue 37: the batched traverse. Worlds of a batch step together but each reaches the run it reaches alone (a
+batch's launches reduce each world's window by itself); its coupled Newton steps reach the equilibrium the robust
+solver of ``Traverse`` finds; a world that ends is masked and moves no other; the device shells (Warp's and
+Taichi's kernels) give the host's numbers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from terrasim.kernels.registry import get_backend
+
+from terrasim.errors import InputError
+from terrasim.scene.scene import load_scene
+from terrasim.simulation.batch import BatchTraverse, run_batch
+from terrasim.simulation.traverse import run_traverse
+
+from .conftest import float_tolerance
+
+CELL = 0.0075  # m, R/20
+SHORT = [f"terrain.cell_size={CELL}", "run.distance=0.3"]
+# three worlds: different layouts, soils, slopes and terrains (a bump, a soft patch, rough ground)
+WORLDS = {
+    "muro1997-4wd": ['terrain.features=[{kind="bump", x=0.9, length=0.1, height=0.008}]'],
+    "muro1997-rwd": ['terrain.patches=[{soil="soft-sand", x=[0.75, 1.1]}]', "terrain.slope=0.03"],
+    "muro1997-fwb": ['terrain.roughness={kind="gaussian", rms=0.002, correlation_length=0.05}', "terrain.seed=4"],
+}
+COLUMNS = ["effective_effort_N", "front_load_N", "rear_load_N", "sinkage_front_m", "sinkage_rear_m",
+           "total_sinkage_m", "slip_front", "slip_rear", "inclination_rad"]
+
+
+def _scene(name, extra=()):
+    return load_scene(name, SHORT + ["terrain.length=2.9", "terrain.width=0.16"] + WORLDS[name] + list(extra))
+
+
+def _compare(result, reference, rtol):
+    assert result.status == reference.status and len(result.timeseries) == len(reference.timeseries)
+    for column in COLUMNS:  # (the pitch's atol: 1e-8 m of axle height over the wheelbase, where it is ~0)
+        np.testing.assert_allclose(result.timeseries[column], reference.timeseries[column], rtol=rtol,
+                                   atol=2e-7 if column == "inclination_rad" else 1e-9, err_msg=column)
+    rut = result.height_initial - result.final_state["height"]
+    reference_rut = reference.height_initial - reference.final_state["height"]
+    np.testing.assert_allclose(rut, reference_rut, rtol=0.0, atol=rtol * max(reference_rut.max(), 1e-3))
+
+
+@pytest.fixture(scope="module")
+def three_worlds():
+    scenes = [_scene(name) for name in WORLDS]
+    return scenes, run_batch(scenes, get_backend("warp"))
+
+
+def test_each_world_of_a_batch_is_its_run_alone(three_worlds):
+    """A 3-world batch (4WD over a bump, RWD on a slope into soft sand, FWB on rough ground) gives each world the
+    run it has as a batch of one, ``terrasim run``'s path: bit for bit on the CPU (each world's window is reduced
+    by itself, and its Newton steps are its own)."""
+    scenes, batch = three_worlds
+    for scene, result in zip(scenes, batch):
+        (alone,) = run_batch([scene], get_backend("warp"))
+        _compare(result, alone, rtol=0.0)
+
+
+@pytest.mark.parametrize("k", range(3))
+def test_the_batch_reaches_the_robust_solvers_equilibrium(three_worlds, k):
+    """Every step of every world is the equilibrium ``Traverse`` (the robust root finders, step by step) finds on
+    the same terrain: T_D, loads, sinkages, skids and the rut within 3e-5 relative (float32: the contact sums carry
+    ~1e-7, T_D is a difference of forces ten times larger)."""
+    scenes, batch = three_worlds
+    reference = run_traverse(scenes[k], get_backend("warp"))
+    _compare(batch[k], reference, rtol=3e-5)
+
+
+def test_a_world_that_ends_moves_no_other():
+    """A world driven onto a slope it cannot climb ends immobilised at its first step, masked; the two others run
+    as they do without it, bit for bit."""
+    scenes = [_scene("muro1997-4wd"), _scene("muro1997-rwd", ["terrain.slope=0.3", "run.stop_when_immobilised=true"]),
+              _scene("muro1997-fwb")]
+    results = run_batch(scenes, get_backend("warp"))
+    assert results[1].status == "immobilised" and len(results[1].timeseries) == 1
+    assert "cannot climb this slope" in results[1].reason
+    alone = run_batch([scenes[0], scenes[2]], get_backend("warp"))
+    for result, reference in zip((results[0], results[2]), alone):
+        _compare(result, reference, rtol=0.0)
+
+
+def test_the_device_shells_give_the_hosts_numbers(backend):
+    """The per-world procedures as the backend's kernels (Warp's, Taichi's; on the CPU here) give the host's NumPy
+    run within float32 (the tables are float32 on the device)."""
+    if backend.name == "numpy":
+        pytest.skip("NumPy's procedures are the host's")
+    scene = _scene("muro1997-rwd", ["run.distance=0.1"])
+    (host,) = run_batch([scene], backend, on_device=False)
+    (device,) = run_batch([scene], backend, on_device=True)
+    _compare(device, host, rtol=max(float_tolerance(backend) * 100, 1e-4))
+
+
+def test_worlds_of_another_grid_are_refused_naming_the_world():
+    scenes = [_scene("muro1997-4wd"), _scene("muro1997-rwd", ["terrain.cell_size=0.01"])]
+    with pytest.raises(InputError, match=r"world 1: terrain .* another batch"):
+        BatchTraverse(scenes, get_backend("warp"))
