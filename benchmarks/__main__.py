@@ -26,6 +26,7 @@ SUITES = {
     "fused-split": "benchmarks.fused_split",
     "recorded-launches": "benchmarks.recorded_launches",
     "particles": "benchmarks.particles",
+    "traverse": "benchmarks.traverse",
 }
 
 

@@ -269,15 +269,19 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
         limit = MOST_LOAD_MOVE * weight
         load_move = ops.min(ops.max(load_move, -limit), limit)
         solvable = front[4] * rear[4]
-        move = running * solvable
+        # (selected, not multiplied: a singular world's NaN step must not reach its unknowns)
+        move = ops.where(running * solvable > 0.5, 1.0, 0.0) * ops.where(ops.abs(load_move) < 1e30, 1.0, 0.0)
         margin = LOAD_MARGIN * axle_total
-        new_load = ops.min(ops.max(front_load + move * load_move, margin), axle_total - margin)
-        front_axle_move = move * ops.min(ops.max(front[0] + front[1] * load_move, -MOST_AXLE_MOVE), MOST_AXLE_MOVE)
-        rear_axle_move = move * ops.min(ops.max(rear[0] + rear[1] * load_move, -MOST_AXLE_MOVE), MOST_AXLE_MOVE)
-        new_kappa_front = ops.where(front_towed > 0.5, ops.min(ops.max(kappa_front + move * ops.min(ops.max(
+        new_load = ops.where(move > 0.5, ops.min(ops.max(front_load + load_move, margin), axle_total - margin),
+                             front_load)
+        front_axle_move = ops.where(move > 0.5, ops.min(ops.max(front[0] + front[1] * load_move, -MOST_AXLE_MOVE),
+                                                        MOST_AXLE_MOVE), 0.0)
+        rear_axle_move = ops.where(move > 0.5, ops.min(ops.max(rear[0] + rear[1] * load_move, -MOST_AXLE_MOVE),
+                                                       MOST_AXLE_MOVE), 0.0)
+        new_kappa_front = ops.where(front_towed * move > 0.5, ops.min(ops.max(kappa_front + ops.min(ops.max(
             front[2] + front[3] * load_move, -MOST_KAPPA_MOVE), MOST_KAPPA_MOVE), KAPPA_LOWEST), KAPPA_HIGHEST),
             kappa_front)
-        new_kappa_rear = ops.where(rear_towed > 0.5, ops.min(ops.max(kappa_rear + move * ops.min(ops.max(
+        new_kappa_rear = ops.where(rear_towed * move > 0.5, ops.min(ops.max(kappa_rear + ops.min(ops.max(
             rear[2] + rear[3] * load_move, -MOST_KAPPA_MOVE), MOST_KAPPA_MOVE), KAPPA_LOWEST), KAPPA_HIGHEST),
             kappa_rear)
         now = scaled_residual(f0, r0, moment, load_front, load_rear, front_towed, rear_towed, radius_front,
@@ -306,7 +310,7 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
         moved = ops.max(ops.abs(step_load) / (LOAD_RESOLUTION * weight),
                         ops.max(ops.abs(step_front), ops.abs(step_rear)) / AXLE_RESOLUTION)
         moved = ops.max(moved, ops.max(ops.abs(step_kappa_front), ops.abs(step_kappa_rear)) / KAPPA_RESOLUTION)
-        motion_out[w, MOTION_MOVED] = ops.where(solvable + back > 0.5, moved, 1e9)
+        motion_out[w, MOTION_MOVED] = ops.where(move + back > 0.5, moved, 1e9)
         return 0
 
     @ops.func

@@ -13,6 +13,8 @@ sinks past its radius); a world that ends is masked with its status and reason, 
 
 from __future__ import annotations
 
+import collections
+import contextlib
 import dataclasses
 import time
 import types
@@ -57,10 +59,11 @@ class BatchTraverse:
         frames_for: the worlds whose surface frames are kept (default: all).
         iterations: Newton steps a traverse step.
         on_device: the per-world procedures as device kernels (default: on a GPU); else NumPy on the host.
+        profile: time each stage (``timings``, seconds), waiting for the device after each (benchmarks only).
     """
 
     def __init__(self, scenes: list[Scene], backend, *, max_steps: int | None = None, frames_for=None,
-                 iterations: int = ITERATIONS, on_device: bool | None = None):
+                 iterations: int = ITERATIONS, on_device: bool | None = None, profile: bool = False):
         check_batch(scenes)
         self.scenes, self.backend, self.iterations = list(scenes), backend, int(iterations)
         first = scenes[0].spec
@@ -76,13 +79,17 @@ class BatchTraverse:
         self.frames_for = set(range(self.worlds)) if frames_for is None else set(frames_for)
         self.shells = shells_for(backend, on_device)
         self.tables = self._tables(backend)
-        self.rows = [[] for _ in range(self.worlds)]
+        # what each step recorded: every world's output row, which worlds were running, their step, and the robust
+        # solver's words where a world found no equilibrium ((record, world) -> (status, reason))
+        self.records = types.SimpleNamespace(outputs=[], running=[], steps=[], failed={})
+        self._braking = np.array([Layout(scene.spec.drive.layout).braking for scene in scenes])
         self.frames = [[] for _ in range(self.worlds)]
         self.status = np.full(self.worlds, "", dtype=object)  # "" while running
         self.reason = np.full(self.worlds, "", dtype=object)
         self.fallbacks = 0  # worlds solved again by the host's robust solver
         self.rounds = 0  # Newton steps (contact launches) taken
         self._failed = {}  # world -> (status, reason) of a robust solve that found no equilibrium this step
+        self.profile, self.timings = profile, collections.defaultdict(float)
         self._started = time.perf_counter()
         self._start()
 
@@ -115,6 +122,18 @@ class BatchTraverse:
     def _host(self, name: str) -> np.ndarray:
         return self.shells.host(getattr(self.tables, name))
 
+    @contextlib.contextmanager
+    def _stage(self, name: str):
+        """Time a stage where profiling (the device waited for on both sides), else nothing."""
+        if not self.profile:
+            yield
+            return
+        self.backend.synchronize()
+        started = time.perf_counter()
+        yield
+        self.backend.synchronize()
+        self.timings[name] += time.perf_counter() - started
+
     def _set(self, name: str, values: np.ndarray) -> None:
         table = getattr(self.tables, name)
         if self.shells.device:
@@ -131,16 +150,21 @@ class BatchTraverse:
         """Every running world one step: solve, record, leave the ruts, advance."""
         t = self.tables
         self._solve(self.iterations)
-        motion = self._host("motion")
-        self._record(motion)
-        self.shells.place_ruts(self.worlds, self.cell_size, t.vehicle, t.motion, t.unknowns, self.worlds, t.motion,
-                               t.rut_wheel, t.rut_window)
-        wheels = WheelBatch(self._device_table(t.rut_wheel), self._device_table(t.rut_window, integer=True),
-                            (B.RUT_SLOTS * self.worlds, *t.window), self.samples)
-        self.backend.leave_rut(self.model, self.state, self.state, wheels)  # in place: the windows do not overlap
-        self._frames(motion)
-        self._end_worlds(motion)
-        self.shells.advance(self.worlds, self.cell_size, t.vehicle, t.slips, t.slopes, t.motion, self.worlds, t.motion)
+        with self._stage("host: rows, frames, statuses"):
+            motion = self._host("motion")
+            self._record(motion)
+        with self._stage("soil update"):
+            self.shells.place_ruts(self.worlds, self.cell_size, t.vehicle, t.motion, t.unknowns, self.worlds,
+                                   t.motion, t.rut_wheel, t.rut_window)
+            wheels = WheelBatch(self._device_table(t.rut_wheel), self._device_table(t.rut_window, integer=True),
+                                (B.RUT_SLOTS * self.worlds, *t.window), self.samples)
+            self.backend.leave_rut(self.model, self.state, self.state, wheels)  # in place: the windows are apart
+        with self._stage("host: rows, frames, statuses"):
+            self._frames(motion)
+            self._end_worlds(motion)
+        with self._stage("procedures"):
+            self.shells.advance(self.worlds, self.cell_size, t.vehicle, t.slips, t.slopes, t.motion, self.worlds,
+                                t.motion)
 
     def _start(self) -> None:
         """Every world at its start: the axles where they stand, its first conditions, and its unknowns from
@@ -155,7 +179,7 @@ class BatchTraverse:
         """Every running world's equilibrium at this step: ``iterations`` Newton steps (``FIRST_ITERATIONS`` at the
         first), ``MORE_ITERATIONS`` more where any world has not converged, then the robust host solve of those
         still not."""
-        first = not self.rows[0] and not self.rounds
+        first = not self.records.outputs and not self.rounds
         self._iterate(FIRST_ITERATIONS if first else iterations)
         self._finish()
         motion = self._host("motion")
@@ -171,41 +195,51 @@ class BatchTraverse:
             self._set("motion", motion)
         unconverged = np.flatnonzero(motion[:, B.MOTION_STATUS] == B.STATUS_UNCONVERGED)
         if len(unconverged):
+            self._solve_left(unconverged, motion)
+
+    def _solve_left(self, unconverged: np.ndarray, motion: np.ndarray) -> None:
+        """The robust host solve of the worlds the Newton steps left unconverged."""
+        with self._stage("robust host solves"):
             unknowns = self._host("unknowns")
             for w in unconverged:
                 self._solve_robustly(int(w), motion, unknowns)
             self._set("motion", motion)
             self._set("unknowns", unknowns)
-            self._finish()
-            motion = self._host("motion")
-            motion[:, B.MOTION_TRUSTED] = 0.0
-            self._set("motion", motion)
+        self._finish()
+        motion = self._host("motion")
+        motion[:, B.MOTION_TRUSTED] = 0.0
+        self._set("motion", motion)
 
     def _iterate(self, count: int) -> None:
         t = self.tables
         for _ in range(count):
             self._contact()
-            self.shells.update(self.worlds, self.cell_size, t.vehicle, t.soil_index, t.soil_table, t.motion, t.unknowns,
-                               t.delta, self._sums(), self.worlds, t.motion, t.unknowns, t.delta)
+            with self._stage("procedures"):
+                self.shells.update(self.worlds, self.cell_size, t.vehicle, t.soil_index, t.soil_table, t.motion,
+                                   t.unknowns, t.delta, self._sums(), self.worlds, t.motion, t.unknowns, t.delta)
             self.rounds += 1
 
     def _finish(self) -> None:
         t = self.tables
         self._contact()
-        self.shells.finish(self.worlds, self.cell_size, t.vehicle, t.soil_index, t.soil_table, t.motion, t.unknowns,
-                           self._sums(), t.output, self.worlds, t.motion, t.output)
+        with self._stage("procedures"):
+            self.shells.finish(self.worlds, self.cell_size, t.vehicle, t.soil_index, t.soil_table, t.motion,
+                               t.unknowns, self._sums(), t.output, self.worlds, t.motion, t.output)
 
     def _contact(self) -> None:
         """One contact launch over every world's slots (``batch_step.place``)."""
         t = self.tables
-        self.shells.place(self.worlds, self.cell_size, t.vehicle, t.motion, t.unknowns, self.worlds, t.contact_wheel,
-                          t.contact_window)
-        wheels = WheelBatch(self._device_table(t.contact_wheel), self._device_table(t.contact_window, integer=True),
-                            (B.SLOT_COUNT * self.worlds, *t.window), self.samples)
-        if self.shells.device:
-            self.backend.launch_contact(self.model, self.state, wheels, t.sums)
-        else:
-            self._host_sums = self.backend.contact(self.model, self.state, wheels)
+        with self._stage("procedures"):
+            self.shells.place(self.worlds, self.cell_size, t.vehicle, t.motion, t.unknowns, self.worlds,
+                              t.contact_wheel, t.contact_window)
+        with self._stage("contact"):
+            wheels = WheelBatch(self._device_table(t.contact_wheel),
+                                self._device_table(t.contact_window, integer=True),
+                                (B.SLOT_COUNT * self.worlds, *t.window), self.samples)
+            if self.shells.device:
+                self.backend.launch_contact(self.model, self.state, wheels, t.sums)
+            else:
+                self._host_sums = self.backend.contact(self.model, self.state, wheels)
 
     def _sums(self):
         return self.tables.sums if self.shells.device else self._host_sums
@@ -218,21 +252,45 @@ class BatchTraverse:
 
     # --- what the host does between launches ---------------------------------------------------------------------
     def _record(self, motion: np.ndarray) -> None:
-        """Each running world's row of this step."""
-        output = self._host("output")
-        braking = self._host("vehicle")[:, B.VEHICLE_BRAKING] > 0.5
-        for w in np.flatnonzero(self.status == ""):
-            self.rows[w].append(_row(output[w], motion[w], bool(braking[w]), self._failed.get(int(w))))
+        """Every running world's row of this step (kept as the step's table; rows are built at the end)."""
+        records, running = self.records, self.status == ""
+        for w in np.flatnonzero(running & (motion[:, B.MOTION_STATUS] == B.STATUS_UNCONVERGED)):
+            records.failed[(len(records.outputs), int(w))] = self._failed[int(w)]
+        records.outputs.append(self._host("output").astype(np.float32))
+        records.running.append(running.copy())
+        records.steps.append(np.rint(motion[:, B.MOTION_STEP]).astype(np.int32))
+
+    def world_rows(self, w: int) -> pd.DataFrame:
+        """World w's time series, as a single traverse writes it (``Traverse``'s columns)."""
+        records = self.records
+        taken = [k for k, running in enumerate(records.running) if running[w]]
+        if not taken:
+            return pd.DataFrame()
+        values = np.stack([records.outputs[k][w] for k in taken]).astype(float)
+        table = pd.DataFrame(values[:, :-1], columns=list(B.OUTPUT_FIELDS[:-1]))
+        effort = table["effective_effort_N"].to_numpy()
+        if self._braking[w]:
+            verdict = np.where(effort <= 0.0, "holds", "slides")
+        else:
+            verdict = np.where(effort >= 0.0, "climbs", "cannot-climb")
+        status, reason = np.full(len(taken), STATUS_OK, dtype=object), np.full(len(taken), "", dtype=object)
+        for row, k in enumerate(taken):
+            if (k, w) in records.failed:
+                status[row], reason[row] = records.failed[(k, w)]
+                table.iloc[row, 6:] = np.nan  # no equilibrium: nothing past the slip
+                verdict[row] = ""
+        table.insert(0, "step", [int(records.steps[k][w]) for k in taken])
+        heights = table.pop("axle_height_front_m"), table.pop("axle_height_rear_m")
+        table["status"], table["reason"], table["verdict"] = status, reason, verdict
+        table["axle_height_front_m"], table["axle_height_rear_m"] = heights
+        return table
 
     def _end_worlds(self, motion: np.ndarray) -> None:
         """Worlds whose run ends at this step take their status and reason; the others go on."""
-        ended = False
         motion = self._host("motion")  # (the soil update's slots moved the written ends)
-        for w in np.flatnonzero(self.status == ""):
+        ending = np.flatnonzero((self.status == "") & (motion[:, B.MOTION_STATUS] != B.STATUS_RUNNING))
+        for w in ending:
             code = int(motion[w, B.MOTION_STATUS])
-            if code == B.STATUS_RUNNING:
-                continue
-            ended = True
             if code == B.STATUS_UNCONVERGED:
                 self.status[w], self.reason[w] = self._failed.pop(int(w))
             elif code in IMMOBILISED:
@@ -247,7 +305,7 @@ class BatchTraverse:
                 self.reason[w] = f"stopped at max_steps = {self.counts[w]}: {self.counts[w]} of " \
                                  f"{self.full_counts[w]} steps run"
             motion[w, B.MOTION_STATUS] = B.STATUS_ENDED
-        if ended:
+        if len(ending):
             self._set("motion", motion)
 
     def _solve_robustly(self, w: int, motion: np.ndarray, unknowns: np.ndarray) -> None:
@@ -294,18 +352,24 @@ class BatchTraverse:
     # --- checkpoints ---------------------------------------------------------------------------------------------
     def checkpoint(self) -> "BatchCheckpoint":
         """Everything needed to go on from here exactly as if the batch had not stopped (host data)."""
+        records = self.records
         return BatchCheckpoint(
-            step=max(len(rows) for rows in self.rows), tables={name: self._host(name).copy() for name in HELD_TABLES},
+            step=len(records.outputs), tables={name: self._host(name).copy() for name in HELD_TABLES},
             state={name: value.copy() for name, value in self.state.to_numpy(self.backend).items()},
-            rows=[list(rows) for rows in self.rows], frames=[list(frames) for frames in self.frames],
-            status=self.status.copy(), reason=self.reason.copy(), counters=(self.fallbacks, self.rounds))
+            outputs=np.stack(records.outputs) if records.outputs else np.zeros((0, self.worlds, B.OUTPUT_COUNT)),
+            running=np.stack(records.running) if records.running else np.zeros((0, self.worlds), dtype=bool),
+            steps=np.stack(records.steps) if records.steps else np.zeros((0, self.worlds), dtype=np.int32),
+            failed=dict(records.failed), frames=[list(frames) for frames in self.frames], status=self.status.copy(),
+            reason=self.reason.copy(), counters=(self.fallbacks, self.rounds))
 
     def restore(self, checkpoint: "BatchCheckpoint") -> None:
         """The batch at ``checkpoint`` (of this batch's scenes), to go on from there."""
         for name in HELD_TABLES:
             self._set(name, checkpoint.tables[name])
         self.state = TerrainState(**{name: self.backend.from_numpy(value) for name, value in checkpoint.state.items()})
-        self.rows, self.frames = [list(rows) for rows in checkpoint.rows], [list(f) for f in checkpoint.frames]
+        self.records = types.SimpleNamespace(outputs=list(checkpoint.outputs), running=list(checkpoint.running),
+                                             steps=list(checkpoint.steps), failed=dict(checkpoint.failed))
+        self.frames = [list(frames) for frames in checkpoint.frames]
         self.status, self.reason = checkpoint.status.copy(), checkpoint.reason.copy()
         self.fallbacks, self.rounds = checkpoint.counters
 
@@ -327,12 +391,12 @@ class BatchTraverse:
             frames = self.frames[w] or [(np.nan, np.nan, np.nan, state["height"])]
             times, rears, fronts, heights = zip(*frames)
             out.append(TraverseResult(
-                timeseries=pd.DataFrame(self.rows[w]), frames_height=np.stack(heights), frames_time=np.array(times),
+                timeseries=self.world_rows(w), frames_height=np.stack(heights), frames_time=np.array(times),
                 frames_rear_x=np.array(rears), frames_front_x=np.array(fronts), final_state=state,
                 height_initial=self.heights[w], soil_index=scene.soil_index, cell_size=self.cell_size,
                 origin=(0.0, 0.0), status=self.status[w] or "interrupted", reason=self.reason[w],
                 volume=volume.summary(), seconds=seconds,
-                steps_per_second=len(self.rows[w]) / seconds if seconds > 0 else float("nan")))
+                steps_per_second=sum(r[w] for r in self.records.running) / seconds if seconds > 0 else float("nan")))
         return out
 
 
@@ -343,10 +407,13 @@ HELD_TABLES = ("vehicle", "motion", "unknowns", "delta", "output")  # what a che
 class BatchCheckpoint:
     """A batch between two steps (host data): its tables, its terrains, what it has recorded."""
 
-    step: int  # steps recorded (by the world that ran longest)
+    step: int  # steps recorded
     tables: dict  # HELD_TABLES
     state: dict  # TerrainState arrays (worlds, ny, nx)
-    rows: list  # per world, its rows
+    outputs: np.ndarray  # (steps, worlds, OUTPUT_COUNT): every step's output rows
+    running: np.ndarray  # (steps, worlds): which worlds each step recorded
+    steps: np.ndarray  # (steps, worlds): the worlds' step numbers
+    failed: dict  # (record, world) -> (status, reason)
     frames: list  # per world, its frames (time, rear x, front x, height)
     status: np.ndarray
     reason: np.ndarray
@@ -385,20 +452,6 @@ def run_batch_traverse(scene: Scene, backend, **options) -> TraverseResult:
 
 
 # --- the rows, and building the tables -------------------------------------------------------------------------------
-def _row(output: np.ndarray, motion: np.ndarray, braking: bool, failed) -> dict:
-    """A world's row of a step, as a single traverse writes it (NaN past the slip where it has no equilibrium)."""
-    values = dict(zip(B.OUTPUT_FIELDS[:-1], output[:-1].tolist()))
-    effort = values["effective_effort_N"]
-    verdict = ("holds" if effort <= 0.0 else "slides") if braking else ("climbs" if effort >= 0.0 else "cannot-climb")
-    status, reason = failed or (STATUS_OK, "")
-    if failed:
-        values.update({name: np.nan for name in B.OUTPUT_FIELDS[6:-1]})
-        verdict = ""
-    heights = {name: values.pop(name) for name in ("axle_height_front_m", "axle_height_rear_m")}
-    return {"step": int(round(motion[B.MOTION_STEP])), **values, "status": status, "reason": reason,
-            "verdict": verdict, **heights}
-
-
 def _travel_ratio(slip: float) -> float:
     return 1.0 - slip if slip >= 0.0 else 1.0 / (1.0 + slip)
 

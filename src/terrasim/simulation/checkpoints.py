@@ -62,15 +62,17 @@ def _read(path: Path, folder, digest: str) -> Checkpoint | BatchCheckpoint:
 
 
 def _save_batch(folder, digest: str, checkpoint: BatchCheckpoint) -> None:
-    """A batch's checkpoint: its tables and terrains as arrays, its rows and frame times in the JSON meta."""
+    """A batch's checkpoint: its tables, terrains, recorded rows and frames as arrays, the rest in the JSON meta."""
     frames = [np.stack([h for *_, h in world]) if world else np.zeros((0, 1, 1)) for world in checkpoint.frames]
-    meta = {"digest": digest, "kind": "batch", "step": checkpoint.step, "rows": checkpoint.rows,
+    meta = {"digest": digest, "kind": "batch", "step": checkpoint.step,
+            "failed": [[k, w, status, reason] for (k, w), (status, reason) in checkpoint.failed.items()],
             "frame_meta": [[[t, r, f] for t, r, f, _ in world] for world in checkpoint.frames],
             "status": list(checkpoint.status), "reason": list(checkpoint.reason), "counters": list(checkpoint.counters)}
     arrays = {f"table_{k}": v for k, v in checkpoint.tables.items()}
     arrays.update({f"state_{k}": v for k, v in checkpoint.state.items()})
     arrays.update({f"frames_{w}": f for w, f in enumerate(frames)})
-    io.write_npz(Path(folder) / NAME, meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8), **arrays)
+    io.write_npz(Path(folder) / NAME, meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8),
+                 outputs=checkpoint.outputs, running=checkpoint.running, steps=checkpoint.steps, **arrays)
 
 
 def _read_batch(data, meta) -> BatchCheckpoint:
@@ -78,8 +80,10 @@ def _read_batch(data, meta) -> BatchCheckpoint:
               for w, world in enumerate(meta["frame_meta"])]
     tables = {k.removeprefix("table_"): data[k] for k in data.files if k.startswith("table_")}
     state = {k.removeprefix("state_"): data[k] for k in data.files if k.startswith("state_")}
-    return BatchCheckpoint(meta["step"], tables, state, meta["rows"], frames, np.array(meta["status"], dtype=object),
-                           np.array(meta["reason"], dtype=object), tuple(meta["counters"]))
+    failed = {(k, w): (status, reason) for k, w, status, reason in meta["failed"]}
+    return BatchCheckpoint(meta["step"], tables, state, data["outputs"], data["running"], data["steps"], failed,
+                           frames, np.array(meta["status"], dtype=object), np.array(meta["reason"], dtype=object),
+                           tuple(meta["counters"]))
 
 
 def written_summary(folder) -> dict | None:

@@ -1,0 +1,78 @@
+"""The user's main job, timed end to end: a 2 m traverse at 5 mm of each of the paper's layouts (the shipped
+``muro1997-*`` scenes), one world on each device, and batches of rough-terrain worlds (64, 1024 and 4096 on a GPU,
+16 on the CPU), stepping together. Prints steps per second, world-steps per second, the ratio to the single-world
+CPU run of the same call, Newton rounds and robust host solves per step, and where a batch's time goes by stage
+(the device waited for after each stage: ``BatchTraverse(profile=True)``).
+
+    python -m benchmarks traverse [--devices cpu,cuda:0] [--quick]
+"""
+
+from __future__ import annotations
+
+import time
+
+LAYOUTS = ("4wd", "rwd", "fwd", "4wb", "rwb", "fwb")
+BATCHES = {"cpu": (16,), "cuda": (64, 1024, 4096)}
+ROUGH = 'terrain.roughness={kind="gaussian", rms=0.002, correlation_length=0.05}'  # 2 mm RMS, 5 cm long
+
+
+def _scene(layout: str, distance: float, seed: int | None = None):
+    from terrasim.scene.scene import load_scene
+
+    overrides = [f"run.distance={distance}", "terrain.cell_size=0.005", "run.frame_every=100000"]
+    if seed is not None:
+        overrides += [ROUGH, f"terrain.seed={seed}"]
+    return load_scene(f"muro1997-{layout}", overrides)
+
+
+def _timed(scenes, backend, profile: bool = False):
+    from terrasim.simulation.batch import BatchTraverse
+
+    batch = BatchTraverse(scenes, backend, frames_for=(), profile=profile)
+    started = time.perf_counter()
+    steps = 0
+    while not batch.done:
+        batch.step()
+        steps += 1
+    seconds = time.perf_counter() - started
+    return batch, steps, seconds
+
+
+def run(quick: bool = False, names=("warp",), devices=("cpu",)) -> list[dict]:
+    from terrasim.kernels.registry import get_backend
+
+    distance = 0.5 if quick else 2.0
+    rows, reference = [], {}
+    for name in names:
+        for device in devices:
+            backend = get_backend(name, device)
+            kind = "cuda" if device.startswith("cuda") else "cpu"
+            for layout in LAYOUTS:
+                batch, steps, seconds = _timed([_scene(layout, distance)], backend)
+                rate = steps / seconds
+                reference.setdefault((name, layout), rate if kind == "cpu" else None)
+                cpu = reference.get((name, layout))
+                rows.append({"suite": "traverse", "case": f"{layout.upper()}, 1 world, {distance:g} m at 5 mm",
+                             "backend": name, "device": device, "worlds": 1, "steps": steps,
+                             "seconds": round(seconds, 2), "steps per s": round(rate, 1),
+                             "world-steps per s": round(rate, 1),
+                             "x CPU 1 world": round(rate / cpu, 2) if cpu else None,
+                             "rounds per step": round(batch.rounds / steps, 2),
+                             "host solves per step": round(batch.fallbacks / steps, 3)})
+            for worlds in BATCHES[kind][:1] if quick else BATCHES[kind]:
+                scenes = [_scene(LAYOUTS[k % len(LAYOUTS)], distance, seed=k) for k in range(worlds)]
+                batch, steps, seconds = _timed(scenes, backend, profile=False)
+                cpu = reference.get((name, "4wd"))
+                rate = worlds * steps / seconds
+                rows.append({"suite": "traverse", "case": f"{worlds} worlds (all six layouts, rough ground), "
+                             f"{distance:g} m at 5 mm", "backend": name, "device": device, "worlds": worlds,
+                             "steps": steps, "seconds": round(seconds, 2), "steps per s": round(steps / seconds, 1),
+                             "world-steps per s": round(rate, 1), "x CPU 1 world": round(rate / cpu, 2) if cpu else None,
+                             "rounds per step": round(batch.rounds / steps, 2),
+                             "host solves per step": round(batch.fallbacks / steps, 3)})
+                profiled, profiled_steps, _ = _timed(scenes[: max(1, worlds // 4)], backend, profile=True)
+                total = sum(profiled.timings.values())
+                rows[-1]["time by stage (profiled, a quarter of the worlds)"] = ", ".join(
+                    f"{stage} {100 * t / total:.0f} % ({1e3 * t / profiled_steps:.2f} ms/step)"
+                    for stage, t in sorted(profiled.timings.items(), key=lambda kv: -kv[1]))
+    return rows
