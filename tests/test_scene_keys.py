@@ -124,7 +124,9 @@ def test_every_key_of_the_shipped_files_is_listed():
     found = set()
     for path in sorted(scenes_folder().glob("*.toml")):
         for key in flattened(read_toml(path)):
-            found.add(re.sub(r"^sweep\.axes\.[^.]+", "sweep.axes.<axis>", key))
+            # an axis is a name (a vehicle sweep's) or a scene key (a traverse sweep's "terrain.slope"), with a
+            # range's keys under it
+            found.add(re.sub(r"^sweep\.axes\.(.+?)(\.(start|stop|step|count))?$", r"sweep.axes.<axis>\2", key))
     for folder, prefix in (("soils", "terrain.soil."), ("vehicles", "vehicle.inline.")):
         for path in sorted((scenes_folder() / folder).glob("*.toml")):
             found |= {prefix + key for key in flattened(read_toml(path))}

@@ -15,7 +15,9 @@ from terrasim.render.fields import COLORMAPS, FIELDS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("run_folder", type=Path, help="a folder written by terrasim run")
+    parser.add_argument("run_folder", type=Path, help="a folder written by terrasim run (or a traverse sweep's, with "
+                        "--world)")
+    parser.add_argument("--world", type=int, default=None, help="a traverse sweep's world (its scenario id)")
     parser.add_argument("--what", default="image,profiles,video,mesh,view3d", help="what to render (comma-separated)")
     parser.add_argument("--field", default=None, help="field: " + ", ".join(FIELDS))
     parser.add_argument("--colormap", default=None, help="colormap: " + ", ".join(COLORMAPS))
@@ -32,7 +34,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from terrasim.render.job import parse_products, render_run
 
-    written = render_run(args.run_folder, args.out, products=parse_products(args.what, "--what"), field=args.field,
+    folder, out = args.run_folder, args.out
+    if args.world is not None:
+        from terrasim.sweep.traverse import world_folder
+
+        folder, out = world_folder(args.run_folder, args.world), out or args.run_folder / f"render-world-{args.world}"
+    written = render_run(folder, out, products=parse_products(args.what, "--what"), field=args.field,
                          colormap=args.colormap, vmin=args.vmin, vmax=args.vmax, fps=args.fps, scale=args.scale,
                          gif=args.gif, compare=args.compare, progress=not args.quiet)
     for kind, path in written.items():

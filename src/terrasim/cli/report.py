@@ -15,10 +15,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     # dest out_file: this --out is a file, not the folder every other command's --out is (cli._check_out)
     parser.add_argument("--out", dest="out_file", type=Path, default=None, metavar="FILE",
                         help="the page to write (default FOLDER/report.html)")
+    parser.add_argument("--world", type=int, default=None, help="a traverse sweep's world (its scenario id): its run's "
+                        "page")
 
 
 def run(args: argparse.Namespace) -> int:
     from terrasim.report import write_report
 
+    if args.world is not None:
+        from terrasim.sweep.traverse import world_folder
+
+        out = args.out_file or args.folder / f"report-world-{args.world}.html"
+        print(f"report: {write_report(world_folder(args.folder, args.world), out)}")
+        return 0
     print(f"report: {write_report(args.folder, args.out_file)}")
     return 0

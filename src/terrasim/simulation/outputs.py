@@ -67,12 +67,13 @@ def steady_start(scene, solved) -> tuple[float, bool]:
     return half, False
 
 
-def summarise(scene, backend, result: TraverseResult, *, complete: bool) -> dict:
+def summarise_results(scene, result: TraverseResult) -> dict:
+    """A run's key results: its steady part's means, how far it went, its deepest rut ({} where it solved no
+    step)."""
     series = result.timeseries
-    solved = series[series["status"] == STATUS_OK]
+    solved = series[series["status"] == STATUS_OK] if len(series) else series
     steady_from, reached = steady_start(scene, solved)
-    steady = solved[solved["distance_m"] >= steady_from]
-    vehicle = scene.vehicle
+    steady = solved[solved["distance_m"] >= steady_from] if len(solved) else solved
     key = {}
     if len(steady):
         key = {
@@ -91,6 +92,12 @@ def summarise(scene, backend, result: TraverseResult, *, complete: bool) -> dict
             "steady_front_load_N": float(steady["front_load_N"].mean()),
             "max_rut_depth_m": float(np.max(result.height_initial - result.final_state["height"])),
         }
+    return key
+
+
+def summarise(scene, backend, result: TraverseResult, *, complete: bool) -> dict:
+    key = summarise_results(scene, result)
+    vehicle = scene.vehicle
     import importlib.metadata as metadata
 
     versions = {"terrasim": __version__, "python": sys.version.split()[0], "numpy": np.__version__}

@@ -41,6 +41,10 @@ def read_sweep(folder) -> pd.DataFrame:
 def plot_sweep(folder) -> list[Path]:
     folder = Path(folder)
     results = read_sweep(folder)
+    if "mobile" in set(results["output"]):  # a traverse sweep
+        from terrasim.sweep.traverse_plots import plot_traverse_sweep
+
+        return plot_traverse_sweep(folder, results)
     best = derive.tdmax(results) if "effort" in set(results["output"]) else pd.DataFrame()
     if best.empty:
         return [_plot_outputs(folder, results)]

@@ -33,6 +33,7 @@ class SweepPlan:
     scenario_count: int
     digest: str
     device: str
+    overrides: list = dataclasses.field(default_factory=list)  # the --set overrides every scenario starts from
 
 
 def plan(scene_path, overrides=None, *, device: str | None = None, chunk_size: int | None = None) -> SweepPlan:
@@ -43,6 +44,13 @@ def plan(scene_path, overrides=None, *, device: str | None = None, chunk_size: i
     if chunk_size is not None:
         chunk_size = int(check_range("--chunk-size", chunk_size, low=1, high=1_000_000))
         spec = spec.model_copy(update={"chunk_size": chunk_size})
+    if spec.kind == "traverse":
+        from terrasim.sweep import traverse
+
+        work = traverse.plan(scene, spec, list(overrides or []))
+        device = device or scene.spec.run.device
+        return SweepPlan(scene, spec, work, sum(len(c.scenarios) for c in work), digest(spec, scene.digest()), device,
+                         list(overrides or []))
     s = scene.spec
     defaults = {
         "layout": s.drive.layout, "eccentricity": scene.vehicle.eccentricity, "pull_height": scene.vehicle.pull_height,
@@ -68,14 +76,19 @@ def _check_memory(plan: SweepPlan) -> None:
     check_fits("sweep.chunk_size", plan.spec.chunk_size, peak, "a chunk (use smaller chunks)", limit)
 
 
+def _backends(sweep: SweepPlan) -> list[str]:
+    """The backends of the sweep's grid chunks."""
+    if sweep.spec.kind == "traverse":
+        return sorted({str(chunk.grid[4]) for chunk in sweep.chunks})
+    return sorted({str(chunk.group["backend"]) for chunk in sweep.chunks}) if "grid" in sweep.spec.models else []
+
+
 def _check_devices(sweep: SweepPlan, field: str, here: bool) -> None:
     """Each grid chunk's backend on the sweep's device, before the first chunk (where a device the machine lacks
     would only be a row of errors). On a Ray cluster at an address the devices are its machines': only the
     spelling is checked then."""
-    if "grid" not in sweep.spec.models:
-        return
     with named_as({"device": field}):
-        for backend in sorted({str(chunk.group["backend"]) for chunk in sweep.chunks}):
+        for backend in _backends(sweep):
             check_device(backend, sweep.device, here=here)
 
 
@@ -86,6 +99,8 @@ def run_sweep(scene_path, out: Path, *, overrides=None, executor: str = "local",
     if executor not in ("local", "ray"):
         raise InputError("--executor", executor, "local or ray")
     sweep = plan(scene_path, overrides, device=device, chunk_size=chunk_size)
+    if sweep.spec.kind == "traverse" and executor != "local":
+        raise InputError("--executor", executor, "local for a traverse sweep (its chunks are batches on one device)")
     _check_devices(sweep, "--device" if device else "run.device", here=executor == "local" or not ray_address)
     # Ray (installed, and its cluster answering) before the folder is touched: a retry then finds it as it was
     ray = _connect_ray(ray_address, workers, sweep.device) if executor == "ray" else None
@@ -99,7 +114,7 @@ def run_sweep(scene_path, out: Path, *, overrides=None, executor: str = "local",
         manifest.update({
             "digest": sweep.digest, "scene": scene, "spec": spec, "scenarios": sweep.scenario_count,
             "chunks_total": len(sweep.chunks), "executor": executor, "device": sweep.device,
-            "backends": sorted({str(c.group["backend"]) for c in sweep.chunks}),
+            "backends": _backends(sweep), "overrides": list(overrides or []),
         })
         manifest.setdefault("started", now())
         manifest.setdefault("chunks", {})
@@ -118,10 +133,16 @@ def run_sweep(scene_path, out: Path, *, overrides=None, executor: str = "local",
                                              "status": {k: int(v) for k, v in statuses.items()}}
             store.write_manifest(manifest)
 
-        execute = _execute_ray if executor == "ray" else _execute_local
-        execute(pending, arguments, sweep.device, finished, show_progress, ray,
-                total=sum(len(c.scenarios) for c in sweep.chunks), already=sum(
-                    len(c.scenarios) for c in sweep.chunks if c.key in done))
+        if sweep.spec.kind == "traverse":
+            from terrasim.sweep import traverse
+
+            traverse.run(sweep, store, manifest, sweep.overrides, show_progress, finished,
+                         {chunk.key for chunk in pending})
+        else:
+            execute = _execute_ray if executor == "ray" else _execute_local
+            execute(pending, arguments, sweep.device, finished, show_progress, ray,
+                    total=sum(len(c.scenarios) for c in sweep.chunks), already=sum(
+                        len(c.scenarios) for c in sweep.chunks if c.key in done))
         complete = store.done() >= {chunk.key for chunk in sweep.chunks}
         if complete:
             _finish(store, sweep, manifest)
@@ -142,6 +163,10 @@ def _hash_without_sweep(scene) -> str:
 def _finish(store: SweepStore, sweep: SweepPlan, manifest: dict) -> None:
     results = store.collect().sort_values(["scenario", "model", "output"], kind="stable").reset_index(drop=True)
     io.write_parquet(store.folder / "results.parquet", results)
+    if sweep.spec.kind == "traverse":
+        from terrasim.sweep import traverse
+
+        traverse.finish(store.folder, results)
     for name, table in derived_outputs.derive(results, sweep.spec.derived).items():
         if not table.empty:
             io.write_parquet(store.folder / f"{name}.parquet", table)

@@ -37,6 +37,11 @@ VEHICLE_OUTPUT_UNITS = {
 WHEEL_OUTPUT_UNITS = {
     "sinkage": "m", "sinkage_static": "m", "entry_angle": "rad", "torque": "N m", "driving_force": "N",
     "compaction_resistance": "N", "effective_force": "N", "recovery": "m"}
+# a traverse's outputs, per world: T_D's mean over the run and over its steady part, the distance it went, the
+# deepest rut, whether it went the whole way (1) or stopped (0)
+TRAVERSE_OUTPUT_UNITS = {"mean_effort": "N", "steady_effort": "N", "distance": "m", "max_rut_depth": "m",
+                         "mobile": "-"}
+TRAVERSE_OUTPUTS = tuple(TRAVERSE_OUTPUT_UNITS)
 VEHICLE_OUTPUTS = tuple(VEHICLE_OUTPUT_UNITS)
 WHEEL_OUTPUTS = tuple(WHEEL_OUTPUT_UNITS)
 DERIVED = ("tdmax", "e_opt", "beta_max")
@@ -79,8 +84,9 @@ class SweepSpec(StrictModel):
     """The ``[sweep]`` table of a scene file, read by ``terrasim sweep``: the axes swept (every combination a
     scenario, the rest of the scene as it is), the models solved and the outputs recorded."""
 
-    kind: Literal["vehicle", "wheel"] = Field(default="vehicle", description="the vehicle's equilibrium on a slope, "
-                                              "or one wheel (the front) at a load and slip")
+    kind: Literal["vehicle", "wheel", "traverse"] = Field(
+        default="vehicle", description="the vehicle's equilibrium on a slope, one wheel (the front) at a load and "
+        "slip, or the vehicle's traverse of its own terrain (axes: scene keys, as --set takes them)")
     models: list[Literal["grid", "analytic"]] = Field(default_factory=lambda: ["grid", "analytic"], min_length=1,
                                                       description="the wheel models solved, side by side")
     axes: dict[str, AxisValues] = Field(default_factory=dict, description="the swept axes: every combination of "
@@ -101,11 +107,16 @@ class SweepSpec(StrictModel):
     memory_limit_gb: float | None = Field(default=None, gt=0.0, description="refuse a sweep whose chunk is "
                                           "estimated above this (unset: a share of the machine's memory)",
                                           json_schema_extra={"unit": "GiB"})
+    frames_for: list[int] = Field(default_factory=list, description="traverse sweeps: the scenarios whose surface "
+                                  "frames are kept (for their rut videos; the others keep only their final terrain)")
+    checkpoint_every: int = Field(default=50, ge=1, le=1_000_000, description="traverse sweeps: steps between a "
+                                  "chunk's checkpoints (a killed sweep resumes from the last)",
+                                  json_schema_extra={"unit": "steps"})
 
     @model_validator(mode="after")
     def _names(self):
         named = set(self.axes) | {key for point in self.points for key in point}
-        unknown = sorted(named - set(AXES))
+        unknown = sorted(named - set(AXES)) if self.kind != "traverse" else []  # (a traverse's: scene keys)
         if unknown:
             raise ValueError(f"axes among {', '.join(AXES)} (unknown sweep axis {unknown[0]!r})")
         for name, values in self.axes.items():
@@ -113,17 +124,18 @@ class SweepSpec(StrictModel):
                 raise ValueError(f"at least one value on each axis (axis {name!r} is empty)")
             if isinstance(values, Range) and not values.values():
                 raise ValueError(f"at least one value on each axis (the range of axis {name!r} holds none)")
-        allowed = VEHICLE_OUTPUTS if self.kind == "vehicle" else WHEEL_OUTPUTS
+        allowed = {"vehicle": VEHICLE_OUTPUTS, "wheel": WHEEL_OUTPUTS, "traverse": TRAVERSE_OUTPUTS}[self.kind]
         for output in self.outputs or []:
             if output not in allowed:
                 raise ValueError(f"outputs of a {self.kind} sweep among {', '.join(allowed)} (unknown output "
                                  f"{output!r})")
-        if self.kind == "wheel" and self.derived:
+        if self.kind != "vehicle" and self.derived:
             raise ValueError("a vehicle sweep for derived outputs (tdmax, e_opt, beta_max)")
         return self
 
     def output_names(self) -> tuple[str, ...]:
-        return tuple(self.outputs) if self.outputs else (VEHICLE_OUTPUTS if self.kind == "vehicle" else WHEEL_OUTPUTS)
+        return tuple(self.outputs) if self.outputs else {"vehicle": VEHICLE_OUTPUTS, "wheel": WHEEL_OUTPUTS,
+                                                          "traverse": TRAVERSE_OUTPUTS}[self.kind]
 
 
 @dataclasses.dataclass(frozen=True)
