@@ -89,6 +89,19 @@ for m in ('cv2', 'pydantic', 'scipy', 'pandas', 'pyarrow', 'matplotlib', 'trimes
     (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$OUT"/b/${name}_* "$OUT"/b/this_*) \
       > "$OUT/baseline_$name.txt" 2>&1
     rm -rf "$OUT/b"; grep -v "one wheel |\|device copy" "$OUT/baseline_$name.txt" ;;
+  traverse)
+    # the batched traverse (issue 37): python -m benchmarks traverse on this machine's CPU and its GPU ($2: its
+    # limit), then sweep-trafficability end to end on the GPU ($3: its limit), its mobility map and T_D distribution
+    # back; then the particle soil's benchmark (issue 39, $4: its limit)
+    export PYTHONPATH=/tmp/site:$R
+    timeout "${2:-300}" python3 -m benchmarks traverse --devices cpu,cuda:0 --backends warp --out "$OUT/traverse" \
+      > "$OUT/traverse.txt" 2>&1; rm -f "$OUT/traverse/results.json"; tail -60 "$OUT/traverse.txt"
+    (time timeout "${3:-240}" python3 -m terrasim sweep sweep-trafficability --out /tmp/traffic --device cuda:0 \
+      --progress-every 20) > "$OUT/traffic.txt" 2>&1
+    python3 -m terrasim sweep --plot /tmp/traffic >> "$OUT/traffic.txt" 2>&1
+    cp /tmp/traffic/mobility.png /tmp/traffic/effort_distribution.png "$OUT/" 2>/dev/null; tail -12 "$OUT/traffic.txt"
+    timeout "${4:-150}" python3 -m benchmarks.particles --devices cuda:0 --cells 0.005,0.0025 --per-cell 8,4 \
+      > "$OUT/particles.txt" 2>&1; tail -20 "$OUT/particles.txt" ;;
   no-fast-math)
     # the Warp roofline without CUDA's fast intrinsics, to show what they bring (same machine, same call)
     export PYTHONPATH=/tmp/site:$R

@@ -171,7 +171,7 @@ def run(sweep, store, manifest: dict, base_overrides: list[str], show_progress: 
             started = time.perf_counter()
             table, series, terrains, frames = evaluate_chunk(
                 sweep.scene.source, base_overrides, chunk, sweep.spec, sweep.device, checkpoint=saved,
-                on_checkpoint=lambda c: checkpoints.save(folder, digest, c))
+                on_checkpoint=lambda c, folder=folder, digest=digest: checkpoints.save(folder, digest, c))
             write_chunk(store.folder, chunk.key, series, terrains, frames)
             finished(chunk, table, time.perf_counter() - started)
             checkpoints.remove(folder)
