@@ -37,10 +37,10 @@ VEHICLE_WEIGHT, VEHICLE_WHEELBASE, VEHICLE_CG_HEIGHT, VEHICLE_PULL_OFFSET, VEHIC
 VEHICLE_COUNT = len(VEHICLE_FIELDS)
 
 MOTION_FIELDS = ("rear_x", "front_x", "elapsed", "inclination", "written_front", "written_rear", "exit_front",
-                 "exit_rear", "status", "residual", "slip", "slope", "step", "moved", "trusted")
+                 "exit_rear", "status", "residual", "slip", "slope", "step", "moved", "trusted", "trust")
 MOTION_REAR_X, MOTION_FRONT_X, MOTION_ELAPSED, MOTION_INCLINATION, MOTION_WRITTEN_FRONT, MOTION_WRITTEN_REAR, \
     MOTION_EXIT_FRONT, MOTION_EXIT_REAR, MOTION_STATUS, MOTION_RESIDUAL, MOTION_SLIP, MOTION_SLOPE, \
-    MOTION_STEP, MOTION_MOVED, MOTION_TRUSTED = range(len(MOTION_FIELDS))
+    MOTION_STEP, MOTION_MOVED, MOTION_TRUSTED, MOTION_TRUST = range(len(MOTION_FIELDS))
 MOTION_COUNT = len(MOTION_FIELDS)
 
 # A world's status (MOTION_STATUS): running, or why it stopped here (the host names the reason); held: solved this
@@ -264,29 +264,35 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
         rear = step.wheel_step(r0[R], rear_towed * r0[Q], (r1[R] - r0[R]) / AXLE_STEP, (r1[Q] - r0[Q]) / AXLE_STEP,
                                (towed_rear[R] - r0[R]) / KAPPA_STEP, (towed_rear[Q] - r0[Q]) / KAPPA_STEP,
                                1.0 / wheels, rear_towed)
-        load_move = step.load_step(moment, d_moment_load, d_moment_front_axle, d_moment_rear_axle,
-                                   d_moment_front_kappa, d_moment_rear_kappa, front, rear)
-        limit = MOST_LOAD_MOVE * weight
-        load_move = ops.min(ops.max(load_move, -limit), limit)
+        newton_load = step.load_step(moment, d_moment_load, d_moment_front_axle, d_moment_rear_axle,
+                                     d_moment_front_kappa, d_moment_rear_kappa, front, rear)
         solvable = front[4] * rear[4]
+        now = scaled_residual(f0, r0, moment, load_front, load_rear, front_towed, rear_towed, radius_front,
+                              radius_rear, weight, vehicle[w, VEHICLE_WHEELBASE]) + (1.0 - solvable) * 1e9
+        before = motion_in[w, MOTION_RESIDUAL]
+        # A damped Newton step: where the last step left the residual no smaller (a rim whose entry angle crosses a
+        # braked wheel's peak angle on rough ground: the shear law turns, and full steps go back and forth), the
+        # step is halved, round after round; where it shrank, the damping eases again.
+        stalled = ops.where(now >= 0.8 * before, 1.0, 0.0) * ops.where(now > WORSE_FLOOR, 1.0, 0.0)
+        trust = ops.where(stalled > 0.5, 0.5 * motion_in[w, MOTION_TRUST], ops.min(2.0 * motion_in[w, MOTION_TRUST],
+                                                                                   1.0))
+        limit = MOST_LOAD_MOVE * weight
+        load_move = ops.min(ops.max(trust * newton_load, -limit), limit)
         # (selected, not multiplied: a singular world's NaN step must not reach its unknowns)
         move = ops.where(running * solvable > 0.5, 1.0, 0.0) * ops.where(ops.abs(load_move) < 1e30, 1.0, 0.0)
         margin = LOAD_MARGIN * axle_total
         new_load = ops.where(move > 0.5, ops.min(ops.max(front_load + load_move, margin), axle_total - margin),
                              front_load)
-        front_axle_move = ops.where(move > 0.5, ops.min(ops.max(front[0] + front[1] * load_move, -MOST_AXLE_MOVE),
-                                                        MOST_AXLE_MOVE), 0.0)
-        rear_axle_move = ops.where(move > 0.5, ops.min(ops.max(rear[0] + rear[1] * load_move, -MOST_AXLE_MOVE),
-                                                       MOST_AXLE_MOVE), 0.0)
+        front_axle_move = ops.where(move > 0.5, ops.min(ops.max(trust * (front[0] + front[1] * newton_load),
+                                                                -MOST_AXLE_MOVE), MOST_AXLE_MOVE), 0.0)
+        rear_axle_move = ops.where(move > 0.5, ops.min(ops.max(trust * (rear[0] + rear[1] * newton_load),
+                                                               -MOST_AXLE_MOVE), MOST_AXLE_MOVE), 0.0)
         new_kappa_front = ops.where(front_towed * move > 0.5, ops.min(ops.max(kappa_front + ops.min(ops.max(
-            front[2] + front[3] * load_move, -MOST_KAPPA_MOVE), MOST_KAPPA_MOVE), KAPPA_LOWEST), KAPPA_HIGHEST),
-            kappa_front)
+            trust * (front[2] + front[3] * newton_load), -MOST_KAPPA_MOVE), MOST_KAPPA_MOVE), KAPPA_LOWEST),
+            KAPPA_HIGHEST), kappa_front)
         new_kappa_rear = ops.where(rear_towed * move > 0.5, ops.min(ops.max(kappa_rear + ops.min(ops.max(
-            rear[2] + rear[3] * load_move, -MOST_KAPPA_MOVE), MOST_KAPPA_MOVE), KAPPA_LOWEST), KAPPA_HIGHEST),
-            kappa_rear)
-        now = scaled_residual(f0, r0, moment, load_front, load_rear, front_towed, rear_towed, radius_front,
-                              radius_rear, weight, vehicle[w, VEHICLE_WHEELBASE]) + (1.0 - solvable) * 1e9
-        before = motion_in[w, MOTION_RESIDUAL]
+            trust * (rear[2] + rear[3] * newton_load), -MOST_KAPPA_MOVE), MOST_KAPPA_MOVE), KAPPA_LOWEST),
+            KAPPA_HIGHEST), kappa_rear)
         # the last step made it worse (twice, and beyond float32's noise): half of it back
         back = running * ops.where(now > ops.max(2.0 * before, WORSE_FLOOR), 1.0, 0.0)
         step_load = ops.where(back > 0.5, -0.5 * delta_in[w, 0], new_load - front_load)
@@ -311,6 +317,7 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
                         ops.max(ops.abs(step_front), ops.abs(step_rear)) / AXLE_RESOLUTION)
         moved = ops.max(moved, ops.max(ops.abs(step_kappa_front), ops.abs(step_kappa_rear)) / KAPPA_RESOLUTION)
         motion_out[w, MOTION_MOVED] = ops.where(move + back > 0.5, moved, 1e9)
+        motion_out[w, MOTION_TRUST] = ops.where(running > 0.5, trust, motion_in[w, MOTION_TRUST])
         return 0
 
     @ops.func
@@ -442,6 +449,7 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
         motion_out[w, MOTION_FRONT_X] = front_x
         motion_out[w, MOTION_STEP] = step
         motion_out[w, MOTION_RESIDUAL] = ops.where(running > 0.5, UNSEEN, motion_in[w, MOTION_RESIDUAL])
+        motion_out[w, MOTION_TRUST] = ops.where(running > 0.5, 1.0, motion_in[w, MOTION_TRUST])
         conditions(w, cell_size, vehicle, slips, slopes, motion_out, worlds, motion_out)  # at the new position
         return 0
 

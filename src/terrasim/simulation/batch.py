@@ -41,7 +41,8 @@ from terrasim.vehicle.geometry import Layout
 
 ITERATIONS = 3  # Newton steps a traverse step (from the last step's solution: float32's resolution in 2)
 FIRST_ITERATIONS = 25  # at the first step, from Bekker's sinkage and the static load share
-MORE_ITERATIONS = 8  # where a world has not converged in ``ITERATIONS`` (a rut's start, a ditch's edge)
+MORE_ITERATIONS = 16  # where a world has not converged in ``ITERATIONS`` (a rut's start, a ditch's edge, rough
+# ground under a braked wheel); the others are held meanwhile
 LEVEL = 1e-6  # |slope| [rad] below which the ground is called level in messages
 IMMOBILISED = {B.STATUS_CANNOT_CLIMB: "T_D < 0: the vehicle cannot {where} at the commanded slip (its resistance "
                                       "exceeds its thrust)",
@@ -101,7 +102,7 @@ class BatchTraverse:
         for w, scene in enumerate(scenes):
             start = default_start(scene)
             motion[w, B.MOTION_REAR_X], motion[w, B.MOTION_FRONT_X] = start, start + scene.vehicle.wheelbase
-        motion[:, B.MOTION_RESIDUAL] = B.UNSEEN
+        motion[:, B.MOTION_RESIDUAL], motion[:, B.MOTION_TRUST] = B.UNSEEN, 1.0
         slots, ruts = B.SLOT_COUNT * worlds, B.RUT_SLOTS * worlds
         host = shells.array
         device_model = shells.device
@@ -328,6 +329,7 @@ class BatchTraverse:
                        float(solved.wheel_rear.axle_height[0]), _travel_ratio(float(solved.slip_front)),
                        _travel_ratio(float(solved.slip_rear))]
         row[B.MOTION_STATUS], row[B.MOTION_TRUSTED], row[B.MOTION_RESIDUAL] = B.STATUS_RUNNING, 1.0, B.UNSEEN
+        row[B.MOTION_TRUST] = 1.0
 
     def _world_terrain(self, w: int) -> tuple[TerrainModel, TerrainState]:
         """World w's terrain alone, as a one-world model and state (copies)."""
