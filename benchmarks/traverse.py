@@ -2,13 +2,15 @@
 ``muro1997-*`` scenes), one world on each device, and batches of rough-terrain worlds (64, 1024 and 4096 on a GPU,
 16 on the CPU), stepping together. Prints steps per second, world-steps per second, the ratio to the single-world
 CPU run of the same call, Newton rounds and robust host solves per step, and where a batch's time goes by stage
-(the device waited for after each stage: ``BatchTraverse(profile=True)``).
+(the device waited for after each stage: ``BatchTraverse(profile=True)``). Each device first runs a short
+traverse untimed (the kernels' compile). Each row is also printed to stderr as it ends (a run cut off keeps them).
 
-    python -m benchmarks traverse [--devices cpu,cuda:0] [--quick]
+    python -m benchmarks traverse [--devices cuda:0,cpu] [--quick]
 """
 
 from __future__ import annotations
 
+import sys
 import time
 
 LAYOUTS = ("4wd", "rwd", "fwd", "4wb", "rwb", "fwb")
@@ -42,37 +44,40 @@ def run(quick: bool = False, names=("warp",), devices=("cpu",)) -> list[dict]:
     from terrasim.kernels.registry import get_backend
 
     distance = 0.5 if quick else 2.0
-    rows, reference = [], {}
+    rows = []
     for name in names:
         for device in devices:
             backend = get_backend(name, device)
             kind = "cuda" if device.startswith("cuda") else "cpu"
+            _timed([_scene("4wd", 0.05)], backend)  # the compile, untimed
             for layout in LAYOUTS:
                 batch, steps, seconds = _timed([_scene(layout, distance)], backend)
-                rate = steps / seconds
-                reference.setdefault((name, layout), rate if kind == "cpu" else None)
-                cpu = reference.get((name, layout))
-                rows.append({"suite": "traverse", "case": f"{layout.upper()}, 1 world, {distance:g} m at 5 mm",
-                             "backend": name, "device": device, "worlds": 1, "steps": steps,
-                             "seconds": round(seconds, 2), "steps per s": round(rate, 1),
-                             "world-steps per s": round(rate, 1),
-                             "x CPU 1 world": round(rate / cpu, 2) if cpu else None,
-                             "rounds per step": round(batch.rounds / steps, 2),
-                             "host solves per step": round(batch.fallbacks / steps, 3)})
+                rows.append(_row(f"{layout.upper()}, 1 world, {distance:g} m at 5 mm", name, device, 1, batch, steps,
+                                 seconds, layout=layout))
             for worlds in BATCHES[kind][:1] if quick else BATCHES[kind]:
                 scenes = [_scene(LAYOUTS[k % len(LAYOUTS)], distance, seed=k) for k in range(worlds)]
-                batch, steps, seconds = _timed(scenes, backend, profile=False)
-                cpu = reference.get((name, "4wd"))
-                rate = worlds * steps / seconds
-                rows.append({"suite": "traverse", "case": f"{worlds} worlds (all six layouts, rough ground), "
-                             f"{distance:g} m at 5 mm", "backend": name, "device": device, "worlds": worlds,
-                             "steps": steps, "seconds": round(seconds, 2), "steps per s": round(steps / seconds, 1),
-                             "world-steps per s": round(rate, 1), "x CPU 1 world": round(rate / cpu, 2) if cpu else None,
-                             "rounds per step": round(batch.rounds / steps, 2),
-                             "host solves per step": round(batch.fallbacks / steps, 3)})
+                batch, steps, seconds = _timed(scenes, backend)
+                row = _row(f"{worlds} worlds (all six layouts, rough ground), {distance:g} m at 5 mm", name, device,
+                           worlds, batch, steps, seconds, layout="4wd")
                 profiled, profiled_steps, _ = _timed(scenes[: max(1, worlds // 4)], backend, profile=True)
                 total = sum(profiled.timings.values())
-                rows[-1]["time by stage (profiled, a quarter of the worlds)"] = ", ".join(
+                row["time by stage (profiled, a quarter of the worlds)"] = ", ".join(
                     f"{stage} {100 * t / total:.0f} % ({1e3 * t / profiled_steps:.2f} ms/step)"
                     for stage, t in sorted(profiled.timings.items(), key=lambda kv: -kv[1]))
+                rows.append(row)
+    reference = {(row["backend"], row["layout"]): row["steps per s"] for row in rows
+                 if row["device"] == "cpu" and row["worlds"] == 1}
+    for row in rows:  # the ratio to the single-world CPU run of the same layout (4WD for a batch) in this call
+        cpu = reference.get((row["backend"], row.pop("layout")))
+        row["x CPU 1 world"] = round(row["world-steps per s"] / cpu, 2) if cpu else None
     return rows
+
+
+def _row(case, name, device, worlds, batch, steps, seconds, layout) -> dict:
+    row = {"suite": "traverse", "case": case, "backend": name, "device": device, "worlds": worlds, "steps": steps,
+           "seconds": round(seconds, 2), "steps per s": round(steps / seconds, 1),
+           "world-steps per s": round(worlds * steps / seconds, 1), "rounds per step": round(batch.rounds / steps, 2),
+           "host solves per step": round(batch.fallbacks / steps, 3), "layout": layout}
+    print(f"traverse: {case}, {name} {device}: {row['steps per s']} steps/s, {row['world-steps per s']} "
+          f"world-steps/s in {row['seconds']} s", file=sys.stderr, flush=True)
+    return row

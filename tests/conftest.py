@@ -72,6 +72,23 @@ def with_schedule(backend, **changes):
     return get_backend(backend.name, backend.device, dataclasses.replace(backend.schedule, **changes))
 
 
+def taichi_running_on() -> str | None:
+    """The arch Taichi's process-global runtime already runs on ("cpu", "cuda"), None before its first ``ti.init``."""
+    import taichi as ti
+
+    if ti.lang.impl.get_runtime().prog is None:
+        return None
+    return "cuda" if ti.lang.impl.current_cfg().arch == ti.cuda else "cpu"
+
+
+def particle_backend(name: str):
+    """The particle backend ``name`` on the CPU; Taichi's on the arch its runtime already runs on (a GPU run of the
+    suite starts it on CUDA first, and it cannot run on two)."""
+    from terrasim.particles.backends import get_particle_backend
+
+    return get_particle_backend(name, (taichi_running_on() or "cpu") if name == "taichi" else "cpu")
+
+
 def float_tolerance(backend) -> float:
     """Relative tolerance of one backend's arithmetic: float64 NumPy vs float32 Warp/Taichi."""
     import numpy as np

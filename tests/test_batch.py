@@ -48,14 +48,16 @@ def three_worlds():
     return scenes, run_batch(scenes, get_backend("warp"))
 
 
-def test_each_world_of_a_batch_is_its_run_alone(three_worlds):
+def test_each_world_of_a_batch_is_its_run_alone(backend):
     """A 3-world batch (4WD over a bump, RWD on a slope into soft sand, FWB on rough ground) gives each world the
-    run it has as a batch of one, ``terrasim run``'s path: bit for bit on the CPU (each world's window is reduced
-    by itself, and its Newton steps are its own)."""
-    scenes, batch = three_worlds
+    run it has as a batch of one, ``terrasim run``'s path, on each backend: bit for bit on the CPU (each world's
+    window is reduced by itself, and its Newton steps are its own); on a GPU within 3e-5 relative, the rounding of
+    the atomics' order in the contact sums (~1e-7) carried through T_D, a difference of forces ten times larger."""
+    scenes = [_scene(name) for name in WORLDS]
+    batch = run_batch(scenes, backend)
     for scene, result in zip(scenes, batch):
-        (alone,) = run_batch([scene], get_backend("warp"))
-        _compare(result, alone, rtol=0.0)
+        (alone,) = run_batch([scene], backend)
+        _compare(result, alone, rtol=0.0 if backend.device == "cpu" else 3e-5)
 
 
 @pytest.mark.parametrize("k", range(3))
@@ -66,6 +68,32 @@ def test_the_batch_reaches_the_robust_solvers_equilibrium(three_worlds, k):
     scenes, batch = three_worlds
     reference = run_traverse(scenes[k], get_backend("warp"))
     _compare(batch[k], reference, rtol=3e-5)
+
+
+def test_a_robust_solve_decides_only_its_own_worlds_status():
+    """Mid-step, world 1 left unconverged is solved the host's robust way (``Traverse``'s solver), and the finish
+    that follows decides its status alone: world 0, settled earlier in the step, is held as it was, though evaluated
+    again it would not be (its unknowns nudged, its last Newton step forgotten, as a GPU's atomics' rounding can
+    make of a world at the tolerance: 1024 worlds on an H200 once ended with such a world and no reason)."""
+    from terrasim.kernels.physics import batch_step as B
+    from terrasim.kernels.physics import vehicle_step as V
+
+    batch = BatchTraverse([_scene(name) for name in WORLDS], get_backend("warp"), frames_for=())
+    for _ in range(3):
+        batch.step()
+    batch._solve(batch.iterations)
+    motion, unknowns = batch._host("motion").copy(), batch._host("unknowns").copy()
+    assert np.all(motion[:, B.MOTION_STATUS] == B.STATUS_RUNNING)
+    unknowns[0, V.UNKNOWN_FRONT_LOAD] *= 1.05
+    unknowns[1, V.UNKNOWN_FRONT_LOAD] *= 1.05
+    motion[0, B.MOTION_MOVED] = 1e9
+    motion[1, B.MOTION_STATUS] = B.STATUS_UNCONVERGED
+    batch._set("unknowns", unknowns)
+    batch._set("motion", motion)
+    batch._solve_left(np.array([1]), motion)
+    after = batch._host("motion")
+    assert batch.fallbacks == 1 and np.all(after[:, B.MOTION_STATUS] == B.STATUS_RUNNING)
+    assert after[1, B.MOTION_RESIDUAL] < 1e-2 < after[0, B.MOTION_RESIDUAL]  # 1 solved again; 0 not, and held
 
 
 def test_a_world_that_ends_moves_no_other():

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from terrasim.analytic import laws as analytic
+from terrasim.analytic.laws import MEAN_PRESSURE_MIN_SPAN
 from .conftest import float_tolerance
 from .pointwise import LAWS, pointwise
 
@@ -97,7 +98,21 @@ def test_kernel_law_matches_analytic_law(backend, law):
     expected = _reference(law, arrays)
     got = pointwise(backend, law, *arrays)
     tolerance = float_tolerance(backend)
+    if law == "mean_pressure" and fast_pow(backend):
+        tolerance += FAST_POW_ERROR / MEAN_PRESSURE_MIN_SPAN
     np.testing.assert_allclose(got, expected, rtol=tolerance, atol=tolerance * np.max(np.abs(expected)))
+
+
+# CUDA's fast pow, exp2(y log2 x), errs by up to ~2 + 1.2 |y log2 x| ulps: ~2e-6 relative for the laws' powers.
+# mean_pressure divides a difference of two integrals by a span down to MEAN_PRESSURE_MIN_SPAN of their distance,
+# which multiplies that error by up to 1 / MEAN_PRESSURE_MIN_SPAN (1.3e-4 measured, taichi-cuda on an H200).
+FAST_POW_ERROR = 2e-6
+
+
+def fast_pow(backend) -> bool:
+    """Whether the backend's schedule computes pow by CUDA's fast intrinsics (Warp's fast_math, Taichi's "pow")."""
+    fast = getattr(backend.schedule, "fast_math", False)
+    return backend.device.startswith("cuda") and (fast is True or (not isinstance(fast, bool) and "pow" in fast))
 
 
 def test_mean_pressure_is_the_average_of_the_pressure_law():

@@ -11,15 +11,16 @@ import numpy as np
 import pytest
 
 from terrasim.errors import InputError
-from terrasim.particles.backends import get_particle_backend
 from terrasim.particles.material import FRONT_SOIL_FRICTION, SandMaterial, plane_strain_slopes, triaxial_slope
+
+from .conftest import particle_backend
 
 PARTICLE_BACKENDS = ["warp", "taichi"]
 
 
 @pytest.fixture(params=PARTICLE_BACKENDS)
 def particles_backend(request):
-    return get_particle_backend(request.param, "cpu")
+    return particle_backend(request.param)
 
 
 def drive(backend, material, increments, start=None):

@@ -17,6 +17,8 @@ from terrasim.particles.model import Lattice, ParticleModel, seed_box
 from terrasim.particles.simulation import ParticleRun
 from terrasim.particles.time_step import WAVE_COURANT, wave_limit
 
+from .conftest import particle_backend, taichi_running_on
+
 GRAVITY = 9.81
 CELL = 0.01
 
@@ -29,7 +31,7 @@ def column(height=0.16, width=0.04, material=None, damping=None, backend="warp",
     rate = 2.0 * math.pi * material.wave_speed / (2.0 * height) if damping is None else damping
     model = ParticleModel(lattice, material, speed_bound=0.0, damping=rate, wall_friction=(0.0,) * 6, dt=dt)
     position = seed_box(lattice.inner_low, lattice.inner_low + np.array([width, width, height]), CELL, seed=seed)
-    return ParticleRun(get_particle_backend(backend, "cpu"), model, position), position
+    return ParticleRun(particle_backend(backend), model, position), position
 
 
 def layers(position0, particles, height, count=8):
@@ -164,6 +166,8 @@ def test_warp_and_taichi_agree_on_a_collapsing_column():
     lattice = Lattice.around((0.16, 0.04, 0.10), CELL, headroom=0.02)
     model = ParticleModel(lattice, SandMaterial(young_modulus=1.0e6), speed_bound=2.0)
     position = seed_box(lattice.inner_low, lattice.inner_low + np.array([0.06, 0.04, 0.08]), CELL, seed=3)
+    if taichi_running_on() == "cuda":
+        pytest.skip("Taichi runs on CUDA in this process: its atomics' order is not the CPU's particle order")
     result = {}
     for name in ("warp", "taichi"):
         run = ParticleRun(get_particle_backend(name, "cpu"), model, position)

@@ -145,7 +145,11 @@ def test_chromium_plays_the_report_video_to_the_run_length(run_folder, tmp_path)
             page.evaluate("document.querySelector('video').play()")
             page.wait_for_function(f"document.querySelector('video').currentTime > {0.4 * frames / fps}",
                                    timeout=30_000)
+            # paused on a frame the compositor has presented (a loaded machine can otherwise shoot a blank box)
+            page.evaluate("new Promise(done => { const v = document.querySelector('video'); v.pause(); "
+                          "v.requestVideoFrameCallback(() => done()); v.currentTime = v.currentTime; })")
             page.locator("video").screenshot(path=str(tmp_path / "video_playing.png"))
+            page.evaluate("document.querySelector('video').play()")
             # played to its end, through every frame (the page then shows the last one: the final rut)
             page.wait_for_function("document.querySelector('video').ended", timeout=30_000)
             assert page.evaluate("document.querySelector('video').currentTime") == pytest.approx(frames / fps,

@@ -110,6 +110,10 @@ class Backend(abc.ABC):
     def copy(self, array, integer: bool = False):
         return self.from_numpy(self.to_numpy(array), integer)
 
+    def world_copy(self, array, w: int, integer: bool = False):
+        """World w's slice of a batch's (worlds, ...) array, as a one-world (1, ...) array of its own."""
+        return self.from_numpy(self.to_numpy(array)[w][None], integer)
+
     def synchronize(self) -> None:
         """Wait for queued work (a no-op on CPU backends)."""
 

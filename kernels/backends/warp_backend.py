@@ -79,6 +79,9 @@ class WarpBackend(Backend):
     def assign(self, array, values):
         array.assign(np.ascontiguousarray(values, dtype=np.int32 if array.dtype == wp.int32 else np.float32))
 
+    def world_copy(self, array, w, integer=False):  # on the device: no trip of the whole batch through the host
+        return wp.clone(array[w : w + 1])
+
     def synchronize(self):
         wp.synchronize_device(self._device)
 

@@ -186,14 +186,8 @@ class BatchTraverse:
         motion = self._host("motion")
         waiting = motion[:, B.MOTION_STATUS] == B.STATUS_UNCONVERGED
         if np.any(waiting):  # only those take more steps: the others are held as they are
-            settled = motion[:, B.MOTION_STATUS].copy()
-            motion[:, B.MOTION_STATUS] = np.where(waiting, B.STATUS_RUNNING, B.STATUS_HELD)
-            self._set("motion", motion)
-            self._iterate(MORE_ITERATIONS)
-            self._finish()
-            motion = self._host("motion")
-            motion[~waiting, B.MOTION_STATUS] = settled[~waiting]
-            self._set("motion", motion)
+            motion[waiting, B.MOTION_STATUS] = B.STATUS_RUNNING
+            motion = self._only(waiting, motion, lambda: (self._iterate(MORE_ITERATIONS), self._finish()))
         unconverged = np.flatnonzero(motion[:, B.MOTION_STATUS] == B.STATUS_UNCONVERGED)
         if len(unconverged):
             self._solve_left(unconverged, motion)
@@ -204,12 +198,24 @@ class BatchTraverse:
             unknowns = self._host("unknowns")
             for w in unconverged:
                 self._solve_robustly(int(w), motion, unknowns)
-            self._set("motion", motion)
             self._set("unknowns", unknowns)
-        self._finish()
-        motion = self._host("motion")
+        solved = np.zeros(self.worlds, dtype=bool)
+        solved[unconverged] = True
+        motion = self._only(solved, motion, self._finish)
         motion[:, B.MOTION_TRUSTED] = 0.0
         self._set("motion", motion)
+
+    def _only(self, chosen: np.ndarray, motion: np.ndarray, launches) -> np.ndarray:
+        """``launches`` with only the ``chosen`` worlds running: the others held, their statuses kept (evaluated
+        again, a settled world could flip on a GPU's atomics' rounding). The host's motion table after."""
+        kept = motion[:, B.MOTION_STATUS].copy()
+        motion[~chosen, B.MOTION_STATUS] = B.STATUS_HELD
+        self._set("motion", motion)
+        launches()
+        motion = self._host("motion")
+        motion[~chosen, B.MOTION_STATUS] = kept[~chosen]
+        self._set("motion", motion)
+        return motion
 
     def _iterate(self, count: int) -> None:
         t = self.tables
@@ -334,7 +340,7 @@ class BatchTraverse:
     def _world_terrain(self, w: int) -> tuple[TerrainModel, TerrainState]:
         """World w's terrain alone, as a one-world model and state (copies)."""
         backend, model = self.backend, self.model
-        row = lambda array: backend.from_numpy(backend.to_numpy(array)[w % array.shape[0]][None])  # noqa: E731
+        row = lambda array: backend.world_copy(array, w % array.shape[0])  # noqa: E731
         alone = dataclasses.replace(model, height_initial=row(model.height_initial),
                                     soil_index=backend.from_numpy(self.soil_index[w][None], integer=True))
         return alone, TerrainState(**{name: row(value) for name, value in self.state.arrays().items()})
