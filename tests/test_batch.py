@@ -90,10 +90,12 @@ def test_a_robust_solve_decides_only_its_own_worlds_status():
     motion[1, B.MOTION_STATUS] = B.STATUS_UNCONVERGED
     batch._set("unknowns", unknowns)
     batch._set("motion", motion)
+    before = batch._host("output").copy()
     batch._solve_left(np.array([1]), motion)
-    after = batch._host("motion")
+    after, output = batch._host("motion"), batch._host("output")
     assert batch.fallbacks == 1 and np.all(after[:, B.MOTION_STATUS] == B.STATUS_RUNNING)
-    assert after[1, B.MOTION_RESIDUAL] < 1e-2 < after[0, B.MOTION_RESIDUAL]  # 1 solved again; 0 not, and held
+    assert output[1, B.OUTPUT_FIELDS.index("residual")] < 1e-2  # 1 solved again
+    assert np.array_equal(output[0], before[0]) and np.array_equal(output[2], before[2])  # 0 and 2 held
 
 
 def test_a_world_that_ends_moves_no_other():

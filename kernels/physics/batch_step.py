@@ -388,7 +388,7 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
             stuck > 0.0, ops.where(braking > 0.5, float(STATUS_SLIDES), float(STATUS_CANNOT_CLIMB)),
             ops.where(last > 0.0, float(STATUS_LAST_STEP), float(STATUS_RUNNING))))
         motion_out[w, MOTION_STATUS] = ops.where(running > 0.5, status, motion_in[w, MOTION_STATUS])
-        motion_out[w, MOTION_RESIDUAL] = residual
+        # (MOTION_RESIDUAL is the Newton steps' own: a block of more steps goes on judging its last one)
         motion_out[w, MOTION_INCLINATION] = vehicle_now[V.BALANCE_INCLINATION]
         motion_out[w, MOTION_EXIT_FRONT] = front_x - radius_front * ops.sin(front[V.REPORT_EXIT])
         motion_out[w, MOTION_EXIT_REAR] = rear_x - radius_rear * ops.sin(rear[V.REPORT_EXIT])

@@ -41,8 +41,9 @@ from terrasim.vehicle.geometry import Layout
 
 ITERATIONS = 3  # Newton steps a traverse step (from the last step's solution: float32's resolution in 2)
 FIRST_ITERATIONS = 25  # at the first step, from Bekker's sinkage and the static load share
-MORE_ITERATIONS = 16  # where a world has not converged in ``ITERATIONS`` (a rut's start, a ditch's edge, rough
-# ground under a braked wheel); the others are held meanwhile
+MORE_ITERATIONS = 2  # a block of Newton steps more where a world has not converged (a rut's start, a ditch's
+# edge, rough ground under a braked wheel); the others are held meanwhile
+MORE_BLOCKS = 16  # at most this many blocks a step, then the robust host solve
 LEVEL = 1e-6  # |slope| [rad] below which the ground is called level in messages
 IMMOBILISED = {B.STATUS_CANNOT_CLIMB: "T_D < 0: the vehicle cannot {where} at the commanded slip (its resistance "
                                       "exceeds its thrust)",
@@ -59,14 +60,18 @@ class BatchTraverse:
         max_steps: stop every world after this many steps.
         frames_for: the worlds whose surface frames are kept (default: all).
         iterations: Newton steps a traverse step.
+        more_iterations, more_blocks: where a world has not converged, blocks of this many Newton steps more for
+            it alone, at most ``more_blocks`` of them, before its robust host solve.
         on_device: the per-world procedures as device kernels (default: on a GPU); else NumPy on the host.
         profile: time each stage (``timings``, seconds), waiting for the device after each (benchmarks only).
     """
 
     def __init__(self, scenes: list[Scene], backend, *, max_steps: int | None = None, frames_for=None,
-                 iterations: int = ITERATIONS, on_device: bool | None = None, profile: bool = False):
+                 iterations: int = ITERATIONS, more_iterations: int = MORE_ITERATIONS, more_blocks: int = MORE_BLOCKS,
+                 on_device: bool | None = None, profile: bool = False):
         check_batch(scenes)
         self.scenes, self.backend, self.iterations = list(scenes), backend, int(iterations)
+        self.more_iterations, self.more_blocks = int(more_iterations), int(more_blocks)
         first = scenes[0].spec
         self.worlds, self.cell_size, self.samples = len(scenes), first.terrain.cell_size, first.run.samples
         soils = _soil_union(scenes)
@@ -178,16 +183,18 @@ class BatchTraverse:
 
     def _solve(self, iterations: int) -> None:
         """Every running world's equilibrium at this step: ``iterations`` Newton steps (``FIRST_ITERATIONS`` at the
-        first), ``MORE_ITERATIONS`` more where any world has not converged, then the robust host solve of those
-        still not."""
+        first), blocks of ``more_iterations`` more for the worlds not yet converged (the others held), then the
+        robust host solve of those still not."""
         first = not self.records.outputs and not self.rounds
         self._iterate(FIRST_ITERATIONS if first else iterations)
         self._finish()
         motion = self._host("motion")
-        waiting = motion[:, B.MOTION_STATUS] == B.STATUS_UNCONVERGED
-        if np.any(waiting):  # only those take more steps: the others are held as they are
+        for _ in range(self.more_blocks):  # only those take more steps: the others are held as they are
+            waiting = motion[:, B.MOTION_STATUS] == B.STATUS_UNCONVERGED
+            if not np.any(waiting):
+                break
             motion[waiting, B.MOTION_STATUS] = B.STATUS_RUNNING
-            motion = self._only(waiting, motion, lambda: (self._iterate(MORE_ITERATIONS), self._finish()))
+            motion = self._only(waiting, motion, lambda: (self._iterate(self.more_iterations), self._finish()))
         unconverged = np.flatnonzero(motion[:, B.MOTION_STATUS] == B.STATUS_UNCONVERGED)
         if len(unconverged):
             self._solve_left(unconverged, motion)
