@@ -98,6 +98,28 @@ def test_a_robust_solve_decides_only_its_own_worlds_status():
     assert np.array_equal(output[0], before[0]) and np.array_equal(output[2], before[2])  # 0 and 2 held
 
 
+def test_the_others_extra_newton_steps_leave_a_held_world_as_it_was():
+    """Worlds that settled in a step's first Newton steps are held while another takes more: their unknowns, last
+    steps, pitch, exit points (where their ruts end) and output row stay exactly as they were (their slots are
+    lifted meanwhile; a finish once wrote a held world's pitch and exit points from those lifted wheels)."""
+    from terrasim.kernels.physics import batch_step as B
+
+    batch = BatchTraverse([_scene(name) for name in WORLDS], get_backend("warp"), frames_for=())
+    for _ in range(3):
+        batch.step()
+    batch._solve(batch.iterations)
+    names = ("motion", "unknowns", "delta", "output")
+    before = {name: batch._host(name).copy() for name in names}
+    motion = before["motion"].copy()
+    motion[1, B.MOTION_STATUS] = B.STATUS_RUNNING
+    chosen = np.array([False, True, False])
+    batch._only(chosen, motion, lambda: (batch._iterate(2), batch._finish()))
+    for name in names:
+        after = batch._host(name)
+        for w in (0, 2):
+            assert np.array_equal(after[w], before[name][w]), (name, w)
+
+
 def test_a_world_that_ends_moves_no_other():
     """A world driven onto a slope it cannot climb ends immobilised at its first step, masked; the two others run
     as they do without it, bit for bit."""

@@ -306,17 +306,24 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
         unknowns_out[w, V.UNKNOWN_KAPPA_FRONT] = kappa_front + step_kappa_front
         unknowns_out[w, V.UNKNOWN_KAPPA_REAR] = kappa_rear + step_kappa_rear
         # the step a move back takes is the rest of the one it halves: the next move back halves that
-        delta_out[w, 0] = ops.where(back > 0.5, 0.5 * delta_in[w, 0], step_load)
-        delta_out[w, 1] = ops.where(back > 0.5, 0.5 * delta_in[w, 1], step_front)
-        delta_out[w, 2] = ops.where(back > 0.5, 0.5 * delta_in[w, 2], step_rear)
-        delta_out[w, 3] = ops.where(back > 0.5, 0.5 * delta_in[w, 3], step_kappa_front)
-        delta_out[w, 4] = ops.where(back > 0.5, 0.5 * delta_in[w, 4], step_kappa_rear)
-        motion_out[w, MOTION_RESIDUAL] = ops.where(back > 0.5, before, now)
+        delta_out[w, 0] = ops.where(running > 0.5, ops.where(back > 0.5, 0.5 * delta_in[w, 0], step_load),
+                                   delta_in[w, 0])
+        delta_out[w, 1] = ops.where(running > 0.5, ops.where(back > 0.5, 0.5 * delta_in[w, 1], step_front),
+                                   delta_in[w, 1])
+        delta_out[w, 2] = ops.where(running > 0.5, ops.where(back > 0.5, 0.5 * delta_in[w, 2], step_rear),
+                                   delta_in[w, 2])
+        delta_out[w, 3] = ops.where(running > 0.5, ops.where(back > 0.5, 0.5 * delta_in[w, 3], step_kappa_front),
+                                   delta_in[w, 3])
+        delta_out[w, 4] = ops.where(running > 0.5, ops.where(back > 0.5, 0.5 * delta_in[w, 4], step_kappa_rear),
+                                   delta_in[w, 4])
+        motion_out[w, MOTION_RESIDUAL] = ops.where(running > 0.5, ops.where(back > 0.5, before, now),
+                                                   motion_in[w, MOTION_RESIDUAL])  # a held world's kept
         # the step's size over the unknowns' resolutions (``finish``: at most 1 is converged)
         moved = ops.max(ops.abs(step_load) / (LOAD_RESOLUTION * weight),
                         ops.max(ops.abs(step_front), ops.abs(step_rear)) / AXLE_RESOLUTION)
         moved = ops.max(moved, ops.max(ops.abs(step_kappa_front), ops.abs(step_kappa_rear)) / KAPPA_RESOLUTION)
-        motion_out[w, MOTION_MOVED] = ops.where(move + back > 0.5, moved, 1e9)
+        motion_out[w, MOTION_MOVED] = ops.where(running > 0.5, ops.where(move + back > 0.5, moved, 1e9),
+                                                motion_in[w, MOTION_MOVED])
         motion_out[w, MOTION_TRUST] = ops.where(running > 0.5, trust, motion_in[w, MOTION_TRUST])
         return 0
 
@@ -388,10 +395,14 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
             stuck > 0.0, ops.where(braking > 0.5, float(STATUS_SLIDES), float(STATUS_CANNOT_CLIMB)),
             ops.where(last > 0.0, float(STATUS_LAST_STEP), float(STATUS_RUNNING))))
         motion_out[w, MOTION_STATUS] = ops.where(running > 0.5, status, motion_in[w, MOTION_STATUS])
-        # (MOTION_RESIDUAL is the Newton steps' own: a block of more steps goes on judging its last one)
-        motion_out[w, MOTION_INCLINATION] = vehicle_now[V.BALANCE_INCLINATION]
-        motion_out[w, MOTION_EXIT_FRONT] = front_x - radius_front * ops.sin(front[V.REPORT_EXIT])
-        motion_out[w, MOTION_EXIT_REAR] = rear_x - radius_rear * ops.sin(rear[V.REPORT_EXIT])
+        # (MOTION_RESIDUAL is the Newton steps' own: a block of more steps goes on judging its last one; a held
+        # world's slots are lifted, so only a running world's pitch and exit points are its own)
+        motion_out[w, MOTION_INCLINATION] = ops.where(running > 0.5, vehicle_now[V.BALANCE_INCLINATION],
+                                                      motion_in[w, MOTION_INCLINATION])
+        motion_out[w, MOTION_EXIT_FRONT] = ops.where(running > 0.5, front_x - radius_front * ops.sin(
+            front[V.REPORT_EXIT]), motion_in[w, MOTION_EXIT_FRONT])
+        motion_out[w, MOTION_EXIT_REAR] = ops.where(running > 0.5, rear_x - radius_rear * ops.sin(
+            rear[V.REPORT_EXIT]), motion_in[w, MOTION_EXIT_REAR])
         row = Output(motion_in[w, MOTION_ELAPSED], rear_x - vehicle[w, VEHICLE_START], rear_x, front_x, motion_in[w, MOTION_SLOPE],
                motion_in[w, MOTION_SLIP], front_load, vehicle_now[V.BALANCE_REAR_LOAD], vehicle_now[V.BALANCE_INCLINATION],
                front[V.REPORT_SINKAGE], rear[V.REPORT_SINKAGE], front[V.REPORT_RECOVERY], rear[V.REPORT_RECOVERY],
