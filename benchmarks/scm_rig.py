@@ -1,7 +1,9 @@
 """The paper's wheel (R 0.15 m, B 0.10 m, 1470 N, 0.0707 m/s) on Table 1's front soil under Chrono SCM's law
 (K = 5e8 Pa/m, R = 3e4 Pa s/m) in the single-wheel rig: steady sinkage, drawbar pull and torque at 10, 5 and 2.5 mm
 grids and slips 0, 0.1, 0.2, 0.3, with fixed b and patch b, beside the analytic SCM wheel (fixed b); and the wall
-time per rig step (the four slips are worlds of one launch). Prints a table of physics and timing."""
+time per rig step (the four slips are worlds of one launch); then the time-stepped rig of SCM's own contact
+(``terrasim.simulation.scm_rig``, NumPy on the host): ms per 1 ms step of one wheel at each grid, and its steady
+values over 6 s of travel. Prints a table of physics and timing."""
 
 from __future__ import annotations
 
@@ -42,4 +44,27 @@ def run(quick: bool = False, names=("warp",), devices=("cpu",)) -> list[dict]:
                                          f"{steady.loc[i, 'torque_mean']:.2f}" for i in SLIPS},
                                  "b at i=0.2 [mm]": 1e3 * float(steady.loc[0.2, "bekker_width_m_mean"]),
                                  "steps": result.steps, "ms per step": 1e3 * result.seconds_per_step})
+    rows += _time_stepped(cells, quick)
+    return rows
+
+
+def _time_stepped(cells, quick: bool) -> list[dict]:
+    from terrasim.analytic.scm import ScmSoil
+    from terrasim.scene import load_soil, load_vehicle
+    from terrasim.simulation.scm_rig import ScmRig
+
+    soil, wheel = ScmSoil.from_muro(load_soil("front"), 5e8, 3e4), load_vehicle().front_wheel
+    rows = []
+    for cell in cells:
+        for mode in ("patch", "fixed"):
+            one = ScmRig(soil, wheel, 1470.0, (0.2,), cell, bekker_b=mode).run(duration=0.5)
+            steady = ScmRig(soil, wheel, 1470.0, SLIPS, cell, bekker_b=mode).run(
+                duration=1.0 if quick else 6.0).steady.set_index("slip")
+            rows.append({"suite": "scm-rig", "case": f"time-stepped SCM, {1e3 * cell:g} mm, {mode} b",
+                         "backend": "numpy", "device": "cpu", **{
+                             f"i={i:g} s [mm] / T [N] / Q [N m]": f"{1e3 * steady.loc[i, 'sinkage_m']:.3f} / "
+                             f"{steady.loc[i, 'drawbar_pull_N']:.1f} / {steady.loc[i, 'torque_Nm']:.2f}"
+                             for i in SLIPS},
+                         "b at i=0.2 [mm]": 1e3 * float(steady.loc[0.2, "bekker_b_m"]), "steps": one.steps,
+                         "ms per step": 1e3 * one.seconds_per_step})
     return rows

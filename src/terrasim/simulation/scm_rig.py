@@ -1,0 +1,158 @@
+"""The time-stepped single-wheel rig under Chrono SCM's force model (``kernels/physics/scm_node.py``), the experiment
+Chrono's tyre test rig runs: the wheel moves at a constant forward speed V with the angular speed its slip sets
+(i = 1 - V / (R omega), eq 3), free vertically under its load (a body of mass W / g), on a flat grid of SCM nodes.
+Each time step is one force evaluation over the nodes and one semi-implicit Euler step of the vertical motion.
+Several rigs (worlds: one slip each) step together, vectorised over their nodes (NumPy on the host).
+
+    rig = ScmRig(soil, wheel, load=1470.0, slips=(0.0, 0.1, 0.2, 0.3), cell_size=0.005)
+    result = rig.run(duration=6.0)      # result.timeseries, result.steady
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+import pandas as pd
+
+from terrasim.analytic.scm import ScmSoil, check_bekker_width
+from terrasim.errors import check_range
+from terrasim.kernels.backends.numpy_backend import OPS
+from terrasim.kernels.physics import scm_node as S
+
+GRAVITY = 9.81  # [m/s^2]
+DEFAULT_TIME_STEP = 1e-3  # [s], Chrono's SCM demos' step
+STEADY_SHARE = 0.5  # the steady values: means over the last half of the run's time
+
+
+@dataclasses.dataclass(frozen=True)
+class ScmRigResult:
+    timeseries: pd.DataFrame  # one row per world and step: time_s, slip, x_m, sinkage_m, drawbar_pull_N, ...
+    steady: pd.DataFrame  # one row per slip: the means over the last half of the run
+    steps: int
+    seconds_per_step: float  # wall time of one time step of all the worlds [s]
+
+
+def stable_time_step(mass: float, elastic_K: float, radius: float, width: float) -> float:
+    """The largest time step the vertical integration stays stable at: 2 / omega_n of the wheel's mass on the
+    stiffest spring the soil can be, K over the whole rim's footprint 2 R x B (symplectic Euler) [s]."""
+    return 2.0 * math.sqrt(mass / (elastic_K * 2.0 * radius * width))
+
+
+class ScmRig:
+    """Wheels of one size on SCM soil, one world per slip, stepping together.
+
+    Args:
+        soil: an ``ScmSoil`` (SCM's parameters under Chrono's names).
+        wheel: the wheel (``radius``, ``width`` [m]).
+        load: the vertical load W [N] (the body's mass is W / g).
+        slips: one world per slip, i = 1 - V / (R omega), in [0, 1).
+        cell_size: the node spacing [m].
+        speed: the forward speed V [m/s].
+        time_step: dt [s]; below ``stable_time_step``.
+        bekker_b: ``"patch"`` (Chrono: b = 2 A / P of the convex hull of the nodes its rays hit) or ``"fixed"`` (the
+            wheel width).
+        test_height: Chrono's ray test heights (up, down) [m].
+    """
+
+    def __init__(self, soil: ScmSoil, wheel, load: float, slips, cell_size: float, *, speed: float = 0.0707,
+                 time_step: float = DEFAULT_TIME_STEP, bekker_b: str = "patch",
+                 test_height=(S.TEST_HEIGHT_UP, S.TEST_HEIGHT_DOWN)):
+        self.soil, self.radius, self.width = soil, float(wheel.radius), float(wheel.width)
+        self.load, self.speed, self.dt = float(load), float(speed), float(time_step)
+        self.slips = np.atleast_1d(np.asarray(slips, dtype=float))
+        self.cell_size, self.bekker_b = float(cell_size), check_bekker_width(bekker_b, "bekker_b")
+        self.test_up, self.test_down = (float(h) for h in test_height)
+        self._check()
+        self.mass = self.load / GRAVITY
+        self.omega = self.speed / (self.radius * (1.0 - self.slips))  # eq 3
+        self.law = S.make_scm_nodes(OPS)
+        self.mu = math.tan(math.radians(soil.Mohr_friction))
+
+    def _check(self) -> None:
+        check_range("load", self.load, low=0.0, low_open=True)
+        check_range("speed", self.speed, low=0.0)  # 0: a wheel resting on the soil
+        check_range("cell_size", self.cell_size, low=1e-4, high=0.1 * self.radius)
+        for slip in self.slips:
+            check_range("slip", slip, low=0.0, high=1.0, high_open=True)
+        check_range("time_step", self.dt, low=0.0, low_open=True,
+                    high=stable_time_step(self.load / GRAVITY, self.soil.elastic_K, self.radius, self.width),
+                    high_open=True)
+
+    def run(self, duration: float = 6.0, progress=None) -> ScmRigResult:
+        """``duration`` seconds of travel [s]: the time series and the steady means."""
+        check_range("duration", duration, low=0.0, low_open=True)
+        worlds, cell, radius = len(self.slips), self.cell_size, self.radius
+        length = self.speed * duration + 4.0 * radius
+        xs = np.arange(0.0, length + cell, cell)
+        half = 0.5 * self.width + 2.0 * cell
+        ys = np.arange(-np.floor(half / cell), np.floor(half / cell) + 1) * cell
+        shape = (worlds, len(ys), len(xs))
+        x, y = np.broadcast_to(xs, shape), np.broadcast_to(ys[:, None], shape)
+        level0 = np.zeros(shape)
+        state = dict(level=level0.copy(), sinkage_plastic=np.zeros(shape), sigma_yield=np.zeros(shape),
+                     shear_displacement=np.zeros(shape))
+        centre_x = np.full(worlds, 1.5 * radius)
+        centre_z = np.full(worlds, radius)  # resting on the surface
+        velocity_z = np.zeros(worlds)
+        steps = int(round(duration / self.dt))
+        reach = int(np.ceil(radius / cell)) + 2
+        rows, started = [], time.perf_counter()
+        soil = self.soil
+        for step in range(steps):
+            i0 = max(int(centre_x.min() / cell) - reach, 0)
+            i1 = min(int(centre_x.max() / cell) + reach + 1, len(xs))
+            window = (slice(None), slice(None), slice(i0, i1))
+            wx = lambda a: a[:, None, None]  # noqa: E731  a world's value over its nodes
+            hit, bottom = self.law.ray_hit(x[window], y[window], state["level"][window], wx(centre_x), 0.0,
+                                           wx(centre_z), radius, self.width, self.test_up, self.test_down)
+            one_over_b = self._one_over_b(hit, x[window], y[window])
+            node = self.law.node_contact(
+                x[window], cell, level0[window], soil.Bekker_Kphi, soil.Bekker_Kc, soil.Bekker_n, soil.Mohr_cohesion,
+                self.mu, soil.Janosi_shear, soil.elastic_K, soil.damping_R, wx(centre_x), wx(centre_z), self.speed,
+                wx(velocity_z), wx(self.omega), wx(one_over_b), self.dt, hit, bottom, state["level"][window],
+                state["sinkage_plastic"][window], state["sigma_yield"][window], state["shear_displacement"][window])
+            for name, field in (("sinkage_plastic", S.NODE_SINKAGE_PLASTIC), ("sigma_yield", S.NODE_SIGMA_YIELD),
+                                ("shear_displacement", S.NODE_SHEAR), ("level", S.NODE_LEVEL)):
+                state[name][window] = node[field]
+            force_x, force_z, moment_y = (node[f].sum(axis=(1, 2)) for f in (S.NODE_FORCE_X, S.NODE_FORCE_Z,
+                                                                             S.NODE_MOMENT_Y))
+            velocity_z = velocity_z + self.dt * (force_z - self.load) / self.mass  # semi-implicit Euler
+            centre_z = centre_z + self.dt * velocity_z
+            centre_x = centre_x + self.dt * self.speed
+            rows.append(np.stack([np.full(worlds, (step + 1) * self.dt), self.slips, centre_x, radius - centre_z,
+                                  force_x, force_z, -moment_y, 1.0 / np.maximum(one_over_b, 1e-12)], axis=1))
+            if progress is not None:
+                progress(step + 1, steps)
+        seconds = (time.perf_counter() - started) / max(steps, 1)
+        table = pd.DataFrame(np.concatenate(rows), columns=["time_s", "slip", "x_m", "sinkage_m", "drawbar_pull_N",
+                                                            "vertical_force_N", "torque_Nm", "bekker_b_m"])
+        steady = table[table.time_s > (1.0 - STEADY_SHARE) * duration].groupby("slip", as_index=False).mean()
+        return ScmRigResult(table, steady.drop(columns=["time_s", "x_m"]), steps, seconds)
+
+    def _one_over_b(self, hit: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """1 / b per world: the wheel width's, or Chrono's patch rule (each world's hits are one patch: a wheel's
+        4-connected footprint); 0 where the patch has no area (< 1e-6 m^2), as Chrono takes it."""
+        if self.bekker_b == "fixed":
+            return np.full(len(self.slips), 1.0 / self.width)
+        values = np.zeros(len(self.slips))
+        for w in range(len(self.slips)):
+            area, perimeter = _hull(np.stack([x[w][hit[w] > 0.5], y[w][hit[w] > 0.5]], axis=1))
+            values[w] = perimeter / (2.0 * area) if area >= 1e-6 else 0.0
+        return values
+
+
+def _hull(points: np.ndarray) -> tuple[float, float]:
+    """The area and perimeter of the points' convex hull [m^2, m]; 0, 0 where they span no area."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = ConvexHull(points)
+    except (QhullError, ValueError):
+        return 0.0, 0.0
+    return float(hull.volume), float(hull.area)  # in 2-D, scipy's volume is the area and area the perimeter
+
+
+__all__ = ["ScmRig", "ScmRigResult", "stable_time_step", "DEFAULT_TIME_STEP"]
