@@ -83,15 +83,25 @@ class ScmSoil:
                    Janosi_shear=1.0 / soil.shear_rate, elastic_K=elastic_K, damping_R=damping_R)
 
 
+MAPPED_LAW = "muro-rim-scm"  # SCM's pressure and shear laws on Muro's rim (S1-S5 mapped above): a steady wheel
+SOIL_LAWS = ("auto", "muro", "scm", MAPPED_LAW)
+
+
 def soil_under_law(soil: Soil, law: str, elastic_K=None, damping_R=None) -> Soil:
-    """A soil under the law asked for: ``"auto"`` its own; ``"scm"`` a Muro soil converted (``ScmSoil.from_muro``,
-    K 5e8 Pa/m and R 3e4 Pa s/m unless given), an SCM soil with K or R replaced where given; ``"muro"`` only for a
-    Muro soil (an SCM soil has no Muro unloading curve or slip sinkage)."""
-    if law not in ("auto", "muro", "scm"):
-        raise InputError("--soil-law", law, "one of auto, muro, scm")
+    """A soil under the law asked for, as the steady wheel evaluates it: ``"auto"`` its own; ``"muro-rim-scm"`` a
+    Muro soil converted (``ScmSoil.from_muro``, K 5e8 Pa/m and R 3e4 Pa s/m unless given), an SCM soil with K or R
+    replaced where given; ``"muro"`` only for a Muro soil (an SCM soil has no Muro unloading curve or slip
+    sinkage). ``"scm"``, SCM's own contact, is time-stepped: ``scm_soil_under_law`` and the rig."""
+    if law not in SOIL_LAWS:
+        raise InputError("--soil-law", law, "one of " + ", ".join(SOIL_LAWS))
+    if law == "scm":
+        raise InputError("--soil-law", law, f"{MAPPED_LAW} for a steady wheel (SCM's pressure and shear laws on "
+                                            "Muro's rim); SCM's own contact is time-stepped: terrasim rig "
+                                            "--soil-law scm")
     if law == "muro" and soil.law != "muro":
-        raise InputError("--soil-law", law, f"scm or auto for the SCM soil {soil.name} (it has no Muro constants)")
-    if law == "scm" and soil.law == "muro":
+        raise InputError("--soil-law", law, f"{MAPPED_LAW} or auto for the SCM soil {soil.name} (it has no Muro "
+                                            "constants)")
+    if law == MAPPED_LAW and soil.law == "muro":
         return ScmSoil.from_muro(soil, DEFAULT_ELASTIC_K if elastic_K is None else elastic_K,
                                  DEFAULT_DAMPING_R if damping_R is None else damping_R).to_soil()
     if soil.law == "scm" and (elastic_K is not None or damping_R is not None):
@@ -99,6 +109,17 @@ def soil_under_law(soil: Soil, law: str, elastic_K=None, damping_R=None) -> Soil
         return ScmSoil.from_muro(soil, soil.k_phi_unload if elastic_K is None else elastic_K,
                                  soil.damping if damping_R is None else damping_R, name=soil.name).to_soil()
     return soil
+
+
+def scm_soil_under_law(soil: Soil, elastic_K=None, damping_R=None) -> ScmSoil:
+    """A soil's parameters under SCM's names for SCM's own contact (``terrasim rig --soil-law scm``): a Muro soil's
+    loading and shear constants with K 5e8 Pa/m and R 3e4 Pa s/m unless given; an SCM soil's own, K or R replaced
+    where given."""
+    if soil.law == "muro":
+        return ScmSoil.from_muro(soil, DEFAULT_ELASTIC_K if elastic_K is None else elastic_K,
+                                 DEFAULT_DAMPING_R if damping_R is None else damping_R)
+    return ScmSoil.from_muro(soil, soil.k_phi_unload if elastic_K is None else elastic_K,
+                             soil.damping if damping_R is None else damping_R, name=soil.name)
 
 
 def check_bekker_width(mode: str, field: str = "bekker_b") -> str:
@@ -146,5 +167,6 @@ PRESETS = {  # SCM's documented soils (Chrono's SCM demos), SI
     "scm-hard": ScmSoil("scm-hard", 5301e3, 102e3, 0.793, 1.3e3, 31.1, 2e-2, 4e8, 3e4),
 }
 
-__all__ = ["ScmSoil", "soil_under_law", "PRESETS", "BEKKER_WIDTHS", "check_bekker_width", "rectangle_bekker_width",
+__all__ = ["ScmSoil", "soil_under_law", "scm_soil_under_law", "MAPPED_LAW", "SOIL_LAWS",
+           "PRESETS", "BEKKER_WIDTHS", "check_bekker_width", "rectangle_bekker_width",
            "hull_bekker_width", "plate_path"]

@@ -53,7 +53,7 @@ def _grids(backend, state) -> list:
 
 
 def _soils(front_soil):
-    return {"muro": front_soil, "scm": soil_under_law(front_soil, "scm")}
+    return {"muro": front_soil, "scm": soil_under_law(front_soil, "muro-rim-scm")}
 
 
 @pytest.mark.parametrize("law", ["muro", "scm"])

@@ -228,7 +228,7 @@ def test_wheel_command_under_scm_writes_the_same_columns(tmp_path):
 
     common = ["wheel", "--model", "grid", "--cell-size", "0.01", "--slip", "0:0.2:0.1", "--skid", "-0.1:0:0.1"]
     assert main([*common, "--out", str(tmp_path / "muro")]) == 0
-    assert main([*common, "--soil-law", "scm", "--bekker-b", "patch", "--out", str(tmp_path / "scm")]) == 0
+    assert main([*common, "--soil-law", "muro-rim-scm", "--bekker-b", "patch", "--out", str(tmp_path / "scm")]) == 0
     muro, scm = pd.read_csv(tmp_path / "muro" / "wheel.csv"), pd.read_csv(tmp_path / "scm" / "wheel.csv")
     assert list(scm.columns) == list(muro.columns)
     assert (scm["status"] == "ok").all() and not np.allclose(scm["sinkage_m"], muro["sinkage_m"])
@@ -238,10 +238,10 @@ def test_rig_command_reports_the_steady_state(tmp_path):
     import json
 
     out = tmp_path / "rig"
-    assert main(["rig", "--soil", "scm-default", "--slip", "0,0.2", "--cell-size", "0.01", "--distance", "0.06",
-                 "--out", str(out), "--quiet"]) == 0
+    assert main(["rig", "--soil", "scm-default", "--soil-law", "muro-rim-scm", "--slip", "0,0.2", "--cell-size",
+                 "0.01", "--distance", "0.06", "--out", str(out), "--quiet"]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["law"] == "scm" and summary["steps"] == 7 and summary["seconds_per_step"] > 0
+    assert summary["law"] == "muro-rim-scm" and summary["steps"] == 7 and summary["seconds_per_step"] > 0
     assert [row["status"] for row in summary["steady"]] == ["ok", "ok"]
     assert (out / "rig.png").stat().st_size > 0
 
@@ -284,12 +284,12 @@ def test_bekker_b_must_be_fixed_or_patch(capsys, tmp_path, paper_wheel, scm_fron
     with pytest.raises(SystemExit) as exit_code:  # argparse's choices: exit 2 with the accepted values
         main(["wheel", "--bekker-b", "hull", "--out", str(tmp_path)])
     assert exit_code.value.code == 2 and "invalid choice" in capsys.readouterr().err
-    assert main(["wheel", "--soil-law", "scm", "--bekker-b", "patch", "--out", str(tmp_path)]) == 2  # analytic
+    assert main(["wheel", "--soil-law", "muro-rim-scm", "--bekker-b", "patch", "--out", str(tmp_path)]) == 2  # analytic
 
 
 def test_an_scm_soil_has_no_muro_reading(capsys, tmp_path):
     assert main(["wheel", "--soil", "scm-soft", "--soil-law", "muro", "--out", str(tmp_path)]) == 2
-    assert "scm or auto" in capsys.readouterr().err
+    assert "muro-rim-scm or auto" in capsys.readouterr().err
 
 
 def test_the_shipped_scm_front_soil_is_table_1_under_scm(front_soil, scm_front):
@@ -316,3 +316,25 @@ def test_one_scene_under_both_laws(tmp_path):
         results[name] = pd.read_parquet(tmp_path / name / "timeseries.parquet").iloc[-1]
     assert results["scm"]["recovery_front_m"] > 5 * results["muro"]["recovery_front_m"]
     assert np.isfinite(results["scm"]["effective_effort_N"]) and np.isfinite(results["muro"]["effective_effort_N"])
+
+
+def test_rig_under_scm_runs_scms_own_contact_time_stepped(tmp_path, capsys):
+    """``--soil-law scm`` (and an SCM soil under ``auto``) is the time-stepped rig of SCM's own contact: its files,
+    a step a millisecond, the load carried; a steady wheel cannot take it (exit 2 naming the rig)."""
+    import json
+
+    import pandas as pd
+
+    for name, arguments in (("front", ["--soil-law", "scm"]), ("default", ["--soil", "scm-default"])):
+        out = tmp_path / name
+        assert main(["rig", *arguments, "--slip", "0,0.2", "--cell-size", "0.01", "--distance", "0.07",
+                     "--out", str(out), "--quiet"]) == 0
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["law"] == "scm" and summary["time_step_s"] == 1e-3 and summary["steps"] == 990
+        steady = pd.read_csv(out / "steady.csv")
+        assert np.allclose(steady["vertical_force_N"], 1470.0, rtol=5e-3)
+        assert (out / "rig.png").stat().st_size > 0
+    assert main(["wheel", "--soil-law", "scm", "--out", str(tmp_path / "w")]) == 2
+    assert "terrasim rig --soil-law scm" in capsys.readouterr().err
+    assert main(["rig", "--soil-law", "scm", "--time-step", "0.05", "--out", str(tmp_path / "dt")]) == 2
+    assert "--time-step" in capsys.readouterr().err

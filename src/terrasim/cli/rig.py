@@ -1,9 +1,12 @@
 """A single-wheel test rig on the soil grid: the wheel driven along a soil bin at constant speed and slip (each slip a
 world of the same launches), its load carried by the soil, its rut left behind; steady sinkage, drawbar pull
-(effective force) and torque.
+(effective force) and torque. Muro's law (and ``--soil-law muro-rim-scm``, SCM's laws on Muro's rim) is the
+quasi-static rig of ``simulation.wheel_rig``; ``--soil-law scm`` is Chrono SCM's own contact, time-stepped
+(``simulation.scm_rig``: the wheel free vertically under its load, ``--time-step`` 1 ms; NumPy on the host).
 
 Usage: terrasim rig --soil front --load 1470 --slip 0,0.1,0.2,0.3 --cell-size 0.005 --distance 0.3 --out DIR
-       [--soil-law scm --elastic-K 5e8 --damping-R 3e4 --bekker-b fixed|patch] [--speed 0.0707]
+       [--soil-law scm|muro-rim-scm --elastic-K 5e8 --damping-R 3e4 --bekker-b fixed|patch] [--speed 0.0707]
+       [--time-step 0.001]
        [--backend warp --device cpu|cuda:0]
 Writes DIR/rig.csv (every step and slip), DIR/steady.csv (the means over the last half of the travel),
 DIR/summary.json (with the wall time per step) and DIR/rig.png (sinkage, pull and torque along the travel).
@@ -33,6 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--distance", type=float, default=0.3, help="travel [m]")
     parser.add_argument("--step", type=float, default=None, help="travel per step [m] (default: one cell)")
     parser.add_argument("--speed", type=float, default=PAPER_SPEED, help="travel speed [m/s] (Table 2's 7.07 cm/s)")
+    parser.add_argument("--time-step", type=float, default=None,
+                        help="--soil-law scm: the time step [s] (default 1 ms, Chrono's demos'; below the "
+                             "stable bound)")
     parser.add_argument("--backend", default="warp", choices=["numpy", "warp", "taichi"], help="kernel backend")
     parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
     parser.add_argument("--out", required=True, type=Path, help="output folder")
@@ -45,8 +51,6 @@ RIG_OPTIONS = {"load": "--load", "cell_size": "--cell-size", "terrain.cell_size"
 
 
 def run(args: argparse.Namespace) -> int:
-    import dataclasses
-
     from terrasim import io
     from terrasim.analytic import WheelOptions
     from terrasim.analytic.scm import soil_under_law
@@ -55,18 +59,16 @@ def run(args: argparse.Namespace) -> int:
     from terrasim.scene import load_soil, load_vehicle
     from terrasim.simulation.wheel_rig import run_wheel_rig
 
-    soil = soil_under_law(load_soil(args.soil, field="--soil"), args.soil_law, args.elastic_K, args.damping_R)
+    from terrasim.analytic.scm import MAPPED_LAW
+
+    given = load_soil(args.soil, field="--soil")
+    if args.soil_law == "scm" or (args.soil_law == "auto" and given.law == "scm"):  # an SCM soil: SCM's own contact
+        return _run_scm(args)
+    if args.time_step is not None:
+        raise InputError("--time-step", args.time_step, "only with --soil-law scm (the other rigs step in travel)")
+    soil = soil_under_law(given, args.soil_law, args.elastic_K, args.damping_R)
     wheel = load_vehicle("muro1997").front_wheel
-    if args.radius is not None:
-        wheel = dataclasses.replace(wheel, radius=check_range("--radius", args.radius, low=0.0, low_open=True))
-    if args.width is not None:
-        wheel = dataclasses.replace(wheel, width=check_range("--width", args.width, low=0.0, low_open=True))
-    try:
-        slips = np.array([float(text) for text in args.slip.split(",") if text.strip()])
-    except ValueError:
-        raise InputError("--slip", args.slip, "comma-separated numbers in (-1, 1), e.g. 0,0.1,0.2") from None
-    if slips.size == 0:
-        raise InputError("--slip", args.slip, "at least one slip")
+    wheel, slips = _wheel(args, wheel), _slips(args.slip)
     options = WheelOptions(speed=check_range("--speed", args.speed, low=0.0, high=100.0, low_open=True))
     with named_as(RIG_OPTIONS):
         backend = get_backend(args.backend, args.device)
@@ -79,15 +81,103 @@ def run(args: argparse.Namespace) -> int:
     io.write_csv(args.out / "rig.csv", result.table)
     io.write_csv(args.out / "steady.csv", result.steady)
     io.write_json(args.out / "summary.json", {
-        "soil": soil.name, "law": soil.law, "bekker_b": args.bekker_b, "load_N": args.load, "cell_size_m": cell,
+        "soil": soil.name, "law": MAPPED_LAW if soil.law == "scm" else soil.law, "bekker_b": args.bekker_b, "load_N": args.load, "cell_size_m": cell,
         "distance_m": args.distance, "speed_m_s": options.speed, "backend": backend.describe(),
         "steps": result.steps, "seconds": result.seconds, "seconds_per_step": result.seconds_per_step,
         "steady": result.steady.to_dict(orient="records")})
-    _figure(args.out / "rig.png", result, f"{soil.name} ({soil.law}, b {args.bekker_b}), W {args.load:g} N, "
+    _figure(args.out / "rig.png", result, f"{soil.name} ({MAPPED_LAW if soil.law == 'scm' else soil.law}, b {args.bekker_b}), W {args.load:g} N, "
                                           f"grid {1e3 * cell:g} mm")
     _print(result, backend)
     failed = result.steady[result.steady["status"] != STATUS_OK]
     return 1 if len(failed) else 0
+
+
+def _wheel(args, wheel):
+    import dataclasses
+
+    from terrasim.errors import check_range
+
+    if args.radius is not None:
+        wheel = dataclasses.replace(wheel, radius=check_range("--radius", args.radius, low=0.0, low_open=True))
+    if args.width is not None:
+        wheel = dataclasses.replace(wheel, width=check_range("--width", args.width, low=0.0, low_open=True))
+    return wheel
+
+
+def _slips(text: str) -> np.ndarray:
+    from terrasim.errors import InputError
+
+    try:
+        slips = np.array([float(part) for part in text.split(",") if part.strip()])
+    except ValueError:
+        raise InputError("--slip", text, "comma-separated numbers in (-1, 1), e.g. 0,0.1,0.2") from None
+    if slips.size == 0:
+        raise InputError("--slip", text, "at least one slip")
+    return slips
+
+
+SCM_OPTIONS = {"load": "--load", "cell_size": "--cell-size", "speed": "--speed", "time_step": "--time-step",
+               "slip": "--slip", "duration": "--distance"}
+
+
+def _run_scm(args: argparse.Namespace) -> int:
+    """SCM's own contact in the time-stepped rig: the same files as the quasi-static rig's."""
+    from terrasim import io
+    from terrasim.analytic.scm import scm_soil_under_law
+    from terrasim.errors import check_range, named_as
+    from terrasim.scene import load_soil, load_vehicle
+    from terrasim.simulation.scm_rig import DEFAULT_TIME_STEP, ScmRig
+
+    soil = scm_soil_under_law(load_soil(args.soil, field="--soil"), args.elastic_K, args.damping_R)
+    wheel, slips = _wheel(args, load_vehicle("muro1997").front_wheel), _slips(args.slip)
+    distance = check_range("--distance", args.distance, low=0.0, low_open=True)
+    speed = check_range("--speed", args.speed, low=0.0, high=100.0, low_open=True)
+    with named_as(SCM_OPTIONS):
+        rig = ScmRig(soil, wheel, args.load, slips, args.cell_size, speed=speed, bekker_b=args.bekker_b,
+                     time_step=DEFAULT_TIME_STEP if args.time_step is None else args.time_step)
+        with _progress(args.quiet) as progress:
+            result = rig.run(duration=distance / speed, progress=progress)
+    args.out.mkdir(parents=True, exist_ok=True)
+    io.write_csv(args.out / "rig.csv", result.timeseries)
+    io.write_csv(args.out / "steady.csv", result.steady)
+    io.write_json(args.out / "summary.json", {
+        "soil": soil.name, "law": "scm", "contact": "SCM's own (time-stepped, docs/model.md §8.4)",
+        "bekker_b": args.bekker_b, "load_N": args.load, "cell_size_m": args.cell_size, "distance_m": distance,
+        "speed_m_s": speed, "time_step_s": rig.dt, "backend": "numpy (host)", "steps": result.steps,
+        "seconds_per_step": result.seconds_per_step, "steady": result.steady.to_dict(orient="records")})
+    _scm_figure(args.out / "rig.png", result, f"{soil.name} (SCM's own contact, b {args.bekker_b}), W {args.load:g} "
+                                              f"N, grid {1e3 * args.cell_size:g} mm, dt {1e3 * rig.dt:g} ms")
+    _print_scm(result)
+    return 0
+
+
+def _print_scm(result) -> None:
+    from terrasim.cli.tables import new_table, print_table
+
+    table = new_table(f"steady state, SCM's own contact ({result.steps} steps of all slips, "
+                      f"{1e3 * result.seconds_per_step:.2f} ms per step)",
+                      ("slip [-]", "sinkage [mm]", "drawbar pull [N]", "torque [N m]", "vertical force [N]", "b [mm]"))
+    for row in result.steady.itertuples():
+        table.add_row(f"{row.slip:g}", f"{1e3 * row.sinkage_m:.3f}", f"{row.drawbar_pull_N:.1f}",
+                      f"{row.torque_Nm:.2f}", f"{row.vertical_force_N:.1f}", f"{1e3 * row.bekker_b_m:.1f}")
+    print_table(table)
+
+
+def _scm_figure(path: Path, result, title: str) -> None:
+    from terrasim import io
+    from terrasim.plots.style import new_figure
+
+    fig, axes = new_figure(1, 3, size=(13.0, 3.8))
+    for k, (slip, rows) in enumerate(result.timeseries.groupby("slip")):
+        for ax, (column, factor) in zip(axes, (("sinkage_m", 1e3), ("drawbar_pull_N", 1.0), ("torque_Nm", 1.0))):
+            ax.plot(rows["time_s"], factor * rows[column], color=f"C{k}", lw=0.8, label=f"i = {slip:g}")
+    for ax, label in zip(axes, ("sinkage (mm)", "drawbar pull (N)", "torque (N m)")):
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel(label)
+    axes[0].invert_yaxis()
+    axes[0].legend(fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    io.save_figure(path, fig)
 
 
 def _progress(quiet: bool):

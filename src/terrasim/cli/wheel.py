@@ -1,7 +1,7 @@
 """One rigid wheel on a shipped soil: driving and braking curves, the towed wheel, and the stress distributions.
 
 Usage: terrasim wheel --soil front --load 1470 --slip 0:0.4:0.01 --skid -0.4:0:0.01 --out results/wheel
-       [--model grid --cell-size 0.005] [--soil-law scm --elastic-K 5e8 --damping-R 3e4 --bekker-b fixed|patch]
+       [--model grid --cell-size 0.005] [--soil-law muro-rim-scm --elastic-K 5e8 --damping-R 3e4 --bekker-b fixed|patch]
 Writes DIR/wheel.csv (one row per operating point, SI), DIR/wheel_curves.png and DIR/stress_distribution.png.
 """
 
@@ -44,9 +44,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_soil_law_arguments(parser: argparse.ArgumentParser) -> None:
     """--soil-law, --elastic-K, --damping-R, --bekker-b (shared by ``terrasim wheel`` and ``terrasim rig``)."""
-    parser.add_argument("--soil-law", default="auto", choices=["auto", "muro", "scm"],
-                        help="the soil's own law (auto), or SCM's (a Muro soil's loading and shear constants under "
-                             "SCM, with --elastic-K and --damping-R; terrasim/analytic/scm.py)")
+    parser.add_argument("--soil-law", default="auto", choices=["auto", "muro", "scm", "muro-rim-scm"],
+                        help="the soil's own law (auto); scm: Chrono SCM's own contact, time-stepped (terrasim rig; "
+                             "docs/model.md §8.4); muro-rim-scm: SCM's pressure and shear laws on Muro's rim, a steady "
+                             "wheel (§8.1-8.3); a Muro soil's constants under SCM with --elastic-K and --damping-R")
     parser.add_argument("--elastic-K", type=float, default=None,
                         help="SCM elastic stiffness K [Pa/m] (default: the soil's, or 5e8 for a Muro soil)")
     parser.add_argument("--damping-R", type=float, default=None,

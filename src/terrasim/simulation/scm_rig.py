@@ -1,6 +1,6 @@
 """The time-stepped single-wheel rig under Chrono SCM's force model (``kernels/physics/scm_node.py``), the experiment
 Chrono's tyre test rig runs: the wheel moves at a constant forward speed V with the angular speed its slip sets
-(i = 1 - V / (R omega), eq 3), free vertically under its load (a body of mass W / g), on a flat grid of SCM nodes.
+(i = 1 - V / (R omega) driving, eq 3; skid i = R omega / V - 1 braking, eq 4), free vertically under its load (a body of mass W / g), on a flat grid of SCM nodes.
 Each time step is one force evaluation over the nodes and one semi-implicit Euler step of the vertical motion.
 Several rigs (worlds: one slip each) step together, vectorised over their nodes (NumPy on the host).
 
@@ -48,7 +48,8 @@ class ScmRig:
         soil: an ``ScmSoil`` (SCM's parameters under Chrono's names).
         wheel: the wheel (``radius``, ``width`` [m]).
         load: the vertical load W [N] (the body's mass is W / g).
-        slips: one world per slip, i = 1 - V / (R omega), in [0, 1).
+        slips: one world per slip in (-1, 1): driving i = 1 - V / (R omega) (eq 3), braking (skid < 0)
+            i = R omega / V - 1 (eq 4).
         cell_size: the node spacing [m].
         speed: the forward speed V [m/s].
         time_step: dt [s]; below ``stable_time_step``.
@@ -67,7 +68,9 @@ class ScmRig:
         self.test_up, self.test_down = (float(h) for h in test_height)
         self._check()
         self.mass = self.load / GRAVITY
-        self.omega = self.speed / (self.radius * (1.0 - self.slips))  # eq 3
+        driving = self.slips >= 0.0
+        self.omega = np.where(driving, self.speed / (self.radius * (1.0 - np.where(driving, self.slips, 0.0))),
+                              self.speed * (1.0 + self.slips) / self.radius)  # eqs 3, 4
         self.law = S.make_scm_nodes(OPS)
         self.mu = math.tan(math.radians(soil.Mohr_friction))
 
@@ -76,7 +79,7 @@ class ScmRig:
         check_range("speed", self.speed, low=0.0)  # 0: a wheel resting on the soil
         check_range("cell_size", self.cell_size, low=1e-4, high=0.1 * self.radius)
         for slip in self.slips:
-            check_range("slip", slip, low=0.0, high=1.0, high_open=True)
+            check_range("slip", slip, low=-1.0, high=1.0, low_open=True, high_open=True)
         check_range("time_step", self.dt, low=0.0, low_open=True,
                     high=stable_time_step(self.load / GRAVITY, self.soil.elastic_K, self.radius, self.width),
                     high_open=True)
