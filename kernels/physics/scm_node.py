@@ -15,6 +15,7 @@ velocity (v_x, v_z) and angular speed omega about +y (forward rolling: omega > 0
 - S4 shear: k += |v_t| dt, v_t the rim point's velocity in the terrain's tangent plane (the soil at rest),
   tau = (c + sigma tan phi)(1 - exp(-k / J)), the force A tau opposing v_t; k = 0 out of contact;
 - S5 force on the wheel A (tau t + sigma n) at the node's point (x_i, level), A = cell^2; moment about the centre;
+  Bekker's b of the patch, 2 A / P of the hull of the nodes hit (``patch_one_over_b``);
 - the node's level becomes level0 - s where in contact (it keeps the rim's imprint; no elastic rebound is drawn).
 
 The terrain normal is the vertical here: a flat grid. A sloped grid's cell normal is left to do (docs/model.md §8.4).
@@ -51,6 +52,16 @@ def make_scm_nodes(ops) -> types.SimpleNamespace:
         hit = inside * ops.where(bottom <= level + test_up, 1.0, 0.0) * ops.where(
             bottom >= level + test_up - test_down, 1.0, 0.0)
         return hit, bottom
+
+    @ops.func
+    def patch_one_over_b(x_low: float, x_high: float, y_low: float, y_high: float) -> float:
+        """S5's 1/b = P / (2 A) of a wheel's patch: the nodes its rays hit, spanning [x_low, x_high] x [y_low, y_high]
+        (their convex hull, as Chrono takes it, is that box for a cylinder on a level grid: its hits fill whole node
+        columns across its width); 0 where the patch has no area (below 1e-6 m^2, Chrono's rule)."""
+        length = ops.max(x_high - x_low, 0.0)
+        width = ops.max(y_high - y_low, 0.0)
+        area = length * width
+        return ops.where(area >= 1e-6, (length + width) / ops.max(area, 1e-30), 0.0)
 
     @ops.func
     def node_contact(
@@ -92,7 +103,8 @@ def make_scm_nodes(ops) -> types.SimpleNamespace:
         new_level = ops.where(touch > 0.5, level_initial - sinkage, level)
         return Node(force_x, force_z, moment_y, new_plastic, new_yield, shear, new_level, touch)
 
-    return types.SimpleNamespace(ray_hit=ray_hit, node_contact=node_contact, rim_bottom=rim_bottom, Node=Node)
+    return types.SimpleNamespace(ray_hit=ray_hit, patch_one_over_b=patch_one_over_b, node_contact=node_contact,
+                                 rim_bottom=rim_bottom, Node=Node)
 
 
 __all__ = ["make_scm_nodes", "NODE_FIELDS", "TEST_HEIGHT_UP", "TEST_HEIGHT_DOWN"]

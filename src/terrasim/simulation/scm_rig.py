@@ -2,7 +2,8 @@
 Chrono's tyre test rig runs: the wheel moves at a constant forward speed V with the angular speed its slip sets
 (i = 1 - V / (R omega) driving, eq 3; skid i = R omega / V - 1 braking, eq 4), free vertically under its load (a body of mass W / g), on a flat grid of SCM nodes.
 Each time step is one force evaluation over the nodes and one semi-implicit Euler step of the vertical motion.
-Several rigs (worlds: one slip each) step together, vectorised over their nodes (NumPy on the host).
+Several rigs (worlds: one slip each) step together: vectorised over their nodes in NumPy on the host, or, given a
+Warp backend, as three device launches a step (``kernels/scm_shells.py``) with no host round trip.
 
     rig = ScmRig(soil, wheel, load=1470.0, slips=(0.0, 0.1, 0.2, 0.3), cell_size=0.005)
     result = rig.run(duration=6.0)      # result.timeseries, result.steady
@@ -18,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from terrasim.analytic.scm import ScmSoil, check_bekker_width
-from terrasim.errors import check_range
+from terrasim.errors import InputError, check_range
 from terrasim.kernels.backends.numpy_backend import OPS
 from terrasim.kernels.physics import scm_node as S
 
@@ -56,11 +57,12 @@ class ScmRig:
         bekker_b: ``"patch"`` (Chrono: b = 2 A / P of the convex hull of the nodes its rays hit) or ``"fixed"`` (the
             wheel width).
         test_height: Chrono's ray test heights (up, down) [m].
+        backend: a Warp backend to step on its device (float32); None: NumPy on the host (float64).
     """
 
     def __init__(self, soil: ScmSoil, wheel, load: float, slips, cell_size: float, *, speed: float = 0.0707,
                  time_step: float = DEFAULT_TIME_STEP, bekker_b: str = "patch",
-                 test_height=(S.TEST_HEIGHT_UP, S.TEST_HEIGHT_DOWN)):
+                 test_height=(S.TEST_HEIGHT_UP, S.TEST_HEIGHT_DOWN), backend=None):
         self.soil, self.radius, self.width = soil, float(wheel.radius), float(wheel.width)
         self.load, self.speed, self.dt = float(load), float(speed), float(time_step)
         self.slips = np.atleast_1d(np.asarray(slips, dtype=float))
@@ -73,6 +75,9 @@ class ScmRig:
                               self.speed * (1.0 + self.slips) / self.radius)  # eqs 3, 4
         self.law = S.make_scm_nodes(OPS)
         self.mu = math.tan(math.radians(soil.Mohr_friction))
+        if backend is not None and backend.name != "warp":
+            raise InputError("backend", backend.name, "warp (SCM's rig on a device), or none for NumPy on the host")
+        self.backend = backend
 
     def _check(self) -> None:
         check_range("load", self.load, low=0.0, low_open=True)
@@ -93,6 +98,8 @@ class ScmRig:
         half = 0.5 * self.width + 2.0 * cell
         ys = np.arange(-np.floor(half / cell), np.floor(half / cell) + 1) * cell
         shape = (worlds, len(ys), len(xs))
+        if self.backend is not None:
+            return self._run_on_device(duration, ys, shape, progress)
         x, y = np.broadcast_to(xs, shape), np.broadcast_to(ys[:, None], shape)
         level0 = np.zeros(shape)
         state = dict(level=level0.copy(), sinkage_plastic=np.zeros(shape), sigma_yield=np.zeros(shape),
@@ -132,30 +139,41 @@ class ScmRig:
         seconds = (time.perf_counter() - started) / max(steps, 1)
         table = pd.DataFrame(np.concatenate(rows), columns=["time_s", "slip", "x_m", "sinkage_m", "drawbar_pull_N",
                                                             "vertical_force_N", "torque_Nm", "bekker_b_m"])
+        return self._result(table, duration, steps, seconds)
+
+    def _run_on_device(self, duration: float, ys: np.ndarray, shape, progress) -> ScmRigResult:
+        from terrasim.kernels import scm_shells as D
+
+        soil, steps = self.soil, int(round(duration / self.dt))
+        values = dict(Kphi=soil.Bekker_Kphi, Kc=soil.Bekker_Kc, n=soil.Bekker_n, cohesion=soil.Mohr_cohesion,
+                      mu=self.mu, janosi=soil.Janosi_shear, elastic_K=soil.elastic_K, damping_R=soil.damping_R,
+                      radius=self.radius, width=self.width, speed=self.speed, load=self.load, mass=self.mass,
+                      dt=self.dt, test_up=self.test_up, test_down=self.test_down,
+                      fixed_b=float(self.bekker_b == "fixed"), cell_size=self.cell_size)
+        wheel = np.zeros((shape[0], D.WHEEL_COUNT))
+        wheel[:, D.WHEEL_X], wheel[:, D.WHEEL_Z], wheel[:, D.WHEEL_OMEGA] = 1.5 * self.radius, self.radius, self.omega
+        window = 2 * int(np.ceil(self.radius / self.cell_size)) + 5
+        started = time.perf_counter()
+        rows = D.run_device_rig(self.backend, np.array([values[name] for name in D.RIG_FIELDS]), ys, shape, window,
+                                wheel, steps, progress)
+        seconds = (time.perf_counter() - started) / max(steps, 1)
+        table = pd.DataFrame(rows.reshape(-1, rows.shape[-1]).astype(float), columns=list(D.ROW_FIELDS))
+        table.insert(1, "slip", np.tile(self.slips, steps))
+        return self._result(table, duration, steps, seconds)
+
+    def _result(self, table: pd.DataFrame, duration: float, steps: int, seconds: float) -> ScmRigResult:
         steady = table[table.time_s > (1.0 - STEADY_SHARE) * duration].groupby("slip", as_index=False).mean()
         return ScmRigResult(table, steady.drop(columns=["time_s", "x_m"]), steps, seconds)
 
     def _one_over_b(self, hit: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """1 / b per world: the wheel width's, or Chrono's patch rule (each world's hits are one patch: a wheel's
-        4-connected footprint); 0 where the patch has no area (< 1e-6 m^2), as Chrono takes it."""
+        """1 / b per world: the wheel width's, or the patch rule (``scm_node.patch_one_over_b``) over the nodes hit."""
         if self.bekker_b == "fixed":
             return np.full(len(self.slips), 1.0 / self.width)
-        values = np.zeros(len(self.slips))
-        for w in range(len(self.slips)):
-            area, perimeter = _hull(np.stack([x[w][hit[w] > 0.5], y[w][hit[w] > 0.5]], axis=1))
-            values[w] = perimeter / (2.0 * area) if area >= 1e-6 else 0.0
-        return values
-
-
-def _hull(points: np.ndarray) -> tuple[float, float]:
-    """The area and perimeter of the points' convex hull [m^2, m]; 0, 0 where they span no area."""
-    from scipy.spatial import ConvexHull, QhullError
-
-    try:
-        hull = ConvexHull(points)
-    except (QhullError, ValueError):
-        return 0.0, 0.0
-    return float(hull.volume), float(hull.area)  # in 2-D, scipy's volume is the area and area the perimeter
+        hits = hit > 0.5
+        far = np.inf
+        low = lambda a: np.where(hits, a, far).min(axis=(1, 2))  # noqa: E731
+        high = lambda a: np.where(hits, a, -far).max(axis=(1, 2))  # noqa: E731
+        return self.law.patch_one_over_b(low(x), high(x), low(y), high(y))
 
 
 __all__ = ["ScmRig", "ScmRigResult", "stable_time_step", "DEFAULT_TIME_STEP"]

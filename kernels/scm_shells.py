@@ -1,0 +1,178 @@
+"""SCM's node law (``physics/scm_node``) as Warp kernels: a batch of single-wheel rigs (``simulation.scm_rig``) stepping
+on the device, three launches a time step and no host round trip:
+
+1. ``patch`` (a thread a world): the nodes the wheel's rays hit over its window, their span, Bekker's 1/b;
+2. ``nodes`` (a thread a world's node of its window): S1-S5, the node's new state and its force and moment;
+3. ``body`` (a thread a world): the forces summed over the window in order (the same bits every run), the wheel's
+   vertical motion a semi-implicit Euler step, its row of the time series.
+
+A world's window is the node columns within a radius and two cells of its axle (all worlds travel at one speed).
+"""
+
+import functools
+
+import numpy as np
+
+from terrasim.kernels.physics import scm_node as S
+
+ROW_FIELDS = ("time_s", "x_m", "sinkage_m", "drawbar_pull_N", "vertical_force_N", "torque_Nm", "bekker_b_m")
+# a world's wheel row (``wheel`` table): centre x, z, vertical speed, omega, 1/b, and the last step's sums
+WHEEL_X, WHEEL_Z, WHEEL_VZ, WHEEL_OMEGA, WHEEL_ONE_OVER_B, WHEEL_FX, WHEEL_FZ, WHEEL_MY = range(8)
+WHEEL_COUNT = 8
+# the rig's constants (``rig`` table, one row): the soil under SCM's names, the wheel, the control
+RIG_FIELDS = ("Kphi", "Kc", "n", "cohesion", "mu", "janosi", "elastic_K", "damping_R", "radius", "width", "speed",
+              "load", "mass", "dt", "test_up", "test_down", "fixed_b", "cell_size")
+RIG_KPHI, RIG_KC, RIG_N, RIG_COHESION, RIG_MU, RIG_JANOSI, RIG_K, RIG_R, RIG_RADIUS, RIG_WIDTH, RIG_SPEED, RIG_LOAD, \
+    RIG_MASS, RIG_DT, RIG_TEST_UP, RIG_TEST_DOWN, RIG_FIXED_B, RIG_CELL = range(len(RIG_FIELDS))
+
+
+@functools.cache
+def warp_rig_kernels(ops_key: int):
+    """The three kernels, compiled once per ``ops``."""
+    import warp as wp
+
+    law = S.make_scm_nodes(_WARP_OPS[ops_key])
+    ray_hit, node_contact, patch_one_over_b = law.ray_hit, law.node_contact, law.patch_one_over_b
+    F1, F2, F3 = wp.array(dtype=wp.float32), wp.array2d(dtype=wp.float32), wp.array3d(dtype=wp.float32)
+
+    @wp.func
+    def window_start(centre_x: float, radius: float, cell_size: float) -> int:
+        return wp.max(int(wp.floor((centre_x - radius) / cell_size)) - 2, 0)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def patch_kernel(
+        # Model
+        rig: F1, ys: F1,
+        # State in
+        level_in: F3, wheel_in: F2,
+        # Control
+        window: int,
+        # State out
+        wheel_out: F2,
+    ):
+        w = wp.tid()
+        cell, radius = rig[RIG_CELL], rig[RIG_RADIUS]
+        i0 = window_start(wheel_in[w, WHEEL_X], radius, cell)
+        x_low, x_high, y_low, y_high = float(1e30), float(-1e30), float(1e30), float(-1e30)
+        for j in range(level_in.shape[1]):
+            for k in range(window):
+                i = wp.min(i0 + k, level_in.shape[2] - 1)
+                x = float(i) * cell
+                hit, bottom = ray_hit(x, ys[j], level_in[w, j, i], wheel_in[w, WHEEL_X], 0.0, wheel_in[w, WHEEL_Z],
+                                      radius, rig[RIG_WIDTH], rig[RIG_TEST_UP], rig[RIG_TEST_DOWN])
+                if hit > 0.5:
+                    x_low = wp.min(x_low, x)
+                    x_high = wp.max(x_high, x)
+                    y_low = wp.min(y_low, ys[j])
+                    y_high = wp.max(y_high, ys[j])
+        wheel_out[w, WHEEL_ONE_OVER_B] = wp.where(rig[RIG_FIXED_B] > 0.5, 1.0 / rig[RIG_WIDTH],
+                                                  patch_one_over_b(x_low, x_high, y_low, y_high))
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def nodes_kernel(
+        # Model
+        rig: F1, ys: F1,
+        # State in
+        level_in: F3, plastic_in: F3, yield_in: F3, shear_in: F3, wheel_in: F2,
+        # Control
+        window: int,
+        # State out
+        level_out: F3, plastic_out: F3, yield_out: F3, shear_out: F3,
+        # Out
+        force_out: F3,
+    ):
+        w, j, k = wp.tid()
+        cell, radius = rig[RIG_CELL], rig[RIG_RADIUS]
+        i = window_start(wheel_in[w, WHEEL_X], radius, cell) + k
+        if i >= level_in.shape[2]:
+            force_out[w, j * window + k, 0] = 0.0
+            force_out[w, j * window + k, 1] = 0.0
+            force_out[w, j * window + k, 2] = 0.0
+            return
+        x = float(i) * cell
+        hit, bottom = ray_hit(x, ys[j], level_in[w, j, i], wheel_in[w, WHEEL_X], 0.0, wheel_in[w, WHEEL_Z], radius,
+                              rig[RIG_WIDTH], rig[RIG_TEST_UP], rig[RIG_TEST_DOWN])
+        node = node_contact(x, cell, 0.0, rig[RIG_KPHI], rig[RIG_KC], rig[RIG_N], rig[RIG_COHESION], rig[RIG_MU],
+                            rig[RIG_JANOSI], rig[RIG_K], rig[RIG_R], wheel_in[w, WHEEL_X], wheel_in[w, WHEEL_Z],
+                            rig[RIG_SPEED], wheel_in[w, WHEEL_VZ], wheel_in[w, WHEEL_OMEGA],
+                            wheel_in[w, WHEEL_ONE_OVER_B], rig[RIG_DT], hit, bottom,
+                            level_in[w, j, i], plastic_in[w, j, i], yield_in[w, j, i], shear_in[w, j, i])
+        level_out[w, j, i] = node[S.NODE_LEVEL]
+        plastic_out[w, j, i] = node[S.NODE_SINKAGE_PLASTIC]
+        yield_out[w, j, i] = node[S.NODE_SIGMA_YIELD]
+        shear_out[w, j, i] = node[S.NODE_SHEAR]
+        force_out[w, j * window + k, 0] = node[S.NODE_FORCE_X]
+        force_out[w, j * window + k, 1] = node[S.NODE_FORCE_Z]
+        force_out[w, j * window + k, 2] = node[S.NODE_MOMENT_Y]
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def body_kernel(
+        # Model
+        rig: F1,
+        # In
+        force_in: F3,
+        # Control
+        step: int,
+        # State out (in place: a thread a world)
+        wheel: F2,
+        # Out
+        rows_out: F3,
+    ):
+        w = wp.tid()
+        fx, fz, my = float(0.0), float(0.0), float(0.0)
+        for q in range(force_in.shape[1]):  # in order: the same sums every run
+            fx += force_in[w, q, 0]
+            fz += force_in[w, q, 1]
+            my += force_in[w, q, 2]
+        dt, radius = rig[RIG_DT], rig[RIG_RADIUS]
+        vz = wheel[w, WHEEL_VZ] + dt * (fz - rig[RIG_LOAD]) / rig[RIG_MASS]  # semi-implicit Euler
+        z = wheel[w, WHEEL_Z] + dt * vz
+        x = wheel[w, WHEEL_X] + dt * rig[RIG_SPEED]
+        wheel[w, WHEEL_VZ] = vz
+        wheel[w, WHEEL_Z] = z
+        wheel[w, WHEEL_X] = x
+        wheel[w, WHEEL_FX] = fx
+        wheel[w, WHEEL_FZ] = fz
+        wheel[w, WHEEL_MY] = my
+        rows_out[step, w, 0] = float(step + 1) * dt
+        rows_out[step, w, 1] = x
+        rows_out[step, w, 2] = radius - z
+        rows_out[step, w, 3] = fx
+        rows_out[step, w, 4] = fz
+        rows_out[step, w, 5] = -my
+        rows_out[step, w, 6] = 1.0 / wp.max(wheel[w, WHEEL_ONE_OVER_B], 1e-12)
+
+    return patch_kernel, nodes_kernel, body_kernel
+
+
+_WARP_OPS = {}
+
+
+def run_device_rig(backend, rig_values: np.ndarray, ys: np.ndarray, shape: tuple[int, int, int], window: int,
+                   wheel: np.ndarray, steps: int, progress=None) -> np.ndarray:
+    """``steps`` time steps of the worlds' rigs on ``backend``'s device (Warp): the rows (steps, worlds,
+    ``ROW_FIELDS``)."""
+    import warp as wp
+
+    key = id(backend.ops)
+    _WARP_OPS.setdefault(key, backend.ops)
+    patch, nodes, body = warp_rig_kernels(key)
+    device = backend.device
+    as_device = lambda values: wp.array(np.ascontiguousarray(values, dtype=np.float32), device=device)  # noqa: E731
+    rig, ys_device, wheel_device = as_device(rig_values), as_device(ys), as_device(wheel)
+    state = [wp.zeros(shape, dtype=wp.float32, device=device) for _ in range(4)]  # level, plastic, yield, shear
+    forces = wp.zeros((shape[0], shape[1] * window, 3), dtype=wp.float32, device=device)
+    rows = wp.zeros((steps, shape[0], len(ROW_FIELDS)), dtype=wp.float32, device=device)
+    every = max(steps // 100, 1)
+    for step in range(steps):
+        wp.launch(patch, dim=shape[0], inputs=[rig, ys_device, state[0], wheel_device, window], outputs=[wheel_device],
+                  device=device)
+        wp.launch(nodes, dim=(shape[0], shape[1], window),
+                  inputs=[rig, ys_device, *state, wheel_device, window], outputs=[*state, forces], device=device)
+        wp.launch(body, dim=shape[0], inputs=[rig, forces, step], outputs=[wheel_device, rows], device=device)
+        if progress is not None and (step + 1) % every == 0:
+            progress(step + 1, steps)
+    return rows.numpy()
+
+
+__all__ = ["run_device_rig", "ROW_FIELDS", "RIG_FIELDS", "WHEEL_COUNT"]
