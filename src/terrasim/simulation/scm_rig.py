@@ -1,6 +1,7 @@
 """The time-stepped single-wheel rig under Chrono SCM's force model (``kernels/physics/scm_node.py``), the experiment
 Chrono's tyre test rig runs: the wheel moves at a constant forward speed V with the angular speed its slip sets
-(i = 1 - V / (R omega) driving, eq 3; skid i = R omega / V - 1 braking, eq 4), free vertically under its load (a body of mass W / g), on a flat grid of SCM nodes.
+(i = 1 - V / (R omega) driving, eq 3; skid i = R omega / V - 1 braking, eq 4), free vertically under its load (a
+body of mass W / g), on a flat grid of SCM nodes.
 Each time step is one force evaluation over the nodes and one semi-implicit Euler step of the vertical motion.
 Several rigs (worlds: one slip each) step together: vectorised over their nodes in NumPy on the host, or, given a
 Warp backend, as three device launches a step (``kernels/scm_shells.py``) with no host round trip.
