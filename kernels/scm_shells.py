@@ -1,10 +1,11 @@
 """SCM's node law (``physics/scm_node``) as Warp kernels: a batch of single-wheel rigs (``simulation.scm_rig``) stepping
-on the device, three launches a time step and no host round trip:
+on the device, five launches a time step and no host round trip:
 
-1. ``patch`` (a thread a world): the nodes the wheel's rays hit over its window, their span, Bekker's 1/b;
-2. ``nodes`` (a thread a world's node of its window): S1-S5, the node's new state and its force and moment;
-3. ``body`` (a thread a world): the forces summed over the window in order (the same bits every run), the wheel's
-   vertical motion a semi-implicit Euler step, its row of the time series.
+1. ``patch_rows`` (a thread a node row of a world's window) and ``patch`` (a thread a world): the span of the nodes
+   the wheel's rays hit, Bekker's 1/b;
+2. ``nodes`` (a thread a node of a world's window): S1-S5, the node's new state and its force and moment;
+3. ``row_sums`` (a thread a node row) and ``body`` (a thread a world): the forces summed in order (the same bits every
+   run), the wheel's vertical motion a semi-implicit Euler step, its row of the time series.
 
 A world's window is the node columns within a radius and two cells of its axle (all worlds travel at one speed).
 """
@@ -40,31 +41,50 @@ def warp_rig_kernels(ops_key: int):
         return wp.max(int(wp.floor((centre_x - radius) / cell_size)) - 2, 0)
 
     @wp.kernel(module="unique", enable_backward=False)
-    def patch_kernel(
+    def patch_rows_kernel(
         # Model
         rig: F1, ys: F1,
         # State in
         level_in: F3, wheel_in: F2,
         # Control
         window: int,
+        # Out
+        spans_out: F3,
+    ):
+        w, j = wp.tid()
+        cell, radius = rig[RIG_CELL], rig[RIG_RADIUS]
+        i0 = window_start(wheel_in[w, WHEEL_X], radius, cell)
+        x_low, x_high, hits = float(1e30), float(-1e30), float(0.0)
+        for k in range(window):
+            i = wp.min(i0 + k, level_in.shape[2] - 1)
+            x = float(i) * cell
+            hit, bottom = ray_hit(x, ys[j], level_in[w, j, i], wheel_in[w, WHEEL_X], 0.0, wheel_in[w, WHEEL_Z],
+                                  radius, rig[RIG_WIDTH], rig[RIG_TEST_UP], rig[RIG_TEST_DOWN])
+            if hit > 0.5:
+                x_low = wp.min(x_low, x)
+                x_high = wp.max(x_high, x)
+                hits = 1.0
+        spans_out[w, j, 0] = x_low
+        spans_out[w, j, 1] = x_high
+        spans_out[w, j, 2] = hits
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def patch_kernel(
+        # Model
+        rig: F1, ys: F1,
+        # In
+        spans_in: F3,
         # State out
         wheel_out: F2,
     ):
         w = wp.tid()
-        cell, radius = rig[RIG_CELL], rig[RIG_RADIUS]
-        i0 = window_start(wheel_in[w, WHEEL_X], radius, cell)
         x_low, x_high, y_low, y_high = float(1e30), float(-1e30), float(1e30), float(-1e30)
-        for j in range(level_in.shape[1]):
-            for k in range(window):
-                i = wp.min(i0 + k, level_in.shape[2] - 1)
-                x = float(i) * cell
-                hit, bottom = ray_hit(x, ys[j], level_in[w, j, i], wheel_in[w, WHEEL_X], 0.0, wheel_in[w, WHEEL_Z],
-                                      radius, rig[RIG_WIDTH], rig[RIG_TEST_UP], rig[RIG_TEST_DOWN])
-                if hit > 0.5:
-                    x_low = wp.min(x_low, x)
-                    x_high = wp.max(x_high, x)
-                    y_low = wp.min(y_low, ys[j])
-                    y_high = wp.max(y_high, ys[j])
+        for j in range(spans_in.shape[1]):
+            if spans_in[w, j, 2] > 0.5:
+                x_low = wp.min(x_low, spans_in[w, j, 0])
+                x_high = wp.max(x_high, spans_in[w, j, 1])
+                y_low = wp.min(y_low, ys[j])
+                y_high = wp.max(y_high, ys[j])
         wheel_out[w, WHEEL_ONE_OVER_B] = wp.where(rig[RIG_FIXED_B] > 0.5, 1.0 / rig[RIG_WIDTH],
                                                   patch_one_over_b(x_low, x_high, y_low, y_high))
 
@@ -106,11 +126,30 @@ def warp_rig_kernels(ops_key: int):
         force_out[w, j * window + k, 2] = node[S.NODE_MOMENT_Y]
 
     @wp.kernel(module="unique", enable_backward=False)
+    def row_sums_kernel(
+        # In
+        force_in: F3,
+        # Control
+        window: int,
+        # Out
+        sums_out: F3,
+    ):
+        w, j = wp.tid()
+        fx, fz, my = float(0.0), float(0.0), float(0.0)
+        for k in range(window):  # in order: the same sums every run
+            fx += force_in[w, j * window + k, 0]
+            fz += force_in[w, j * window + k, 1]
+            my += force_in[w, j * window + k, 2]
+        sums_out[w, j, 0] = fx
+        sums_out[w, j, 1] = fz
+        sums_out[w, j, 2] = my
+
+    @wp.kernel(module="unique", enable_backward=False)
     def body_kernel(
         # Model
         rig: F1,
         # In
-        force_in: F3,
+        sums_in: F3,
         # Control
         step: int,
         # State out (in place: a thread a world)
@@ -120,10 +159,10 @@ def warp_rig_kernels(ops_key: int):
     ):
         w = wp.tid()
         fx, fz, my = float(0.0), float(0.0), float(0.0)
-        for q in range(force_in.shape[1]):  # in order: the same sums every run
-            fx += force_in[w, q, 0]
-            fz += force_in[w, q, 1]
-            my += force_in[w, q, 2]
+        for j in range(sums_in.shape[1]):  # the rows' sums, in order
+            fx += sums_in[w, j, 0]
+            fz += sums_in[w, j, 1]
+            my += sums_in[w, j, 2]
         dt, radius = rig[RIG_DT], rig[RIG_RADIUS]
         vz = wheel[w, WHEEL_VZ] + dt * (fz - rig[RIG_LOAD]) / rig[RIG_MASS]  # semi-implicit Euler
         z = wheel[w, WHEEL_Z] + dt * vz
@@ -142,7 +181,7 @@ def warp_rig_kernels(ops_key: int):
         rows_out[step, w, 5] = -my
         rows_out[step, w, 6] = 1.0 / wp.max(wheel[w, WHEEL_ONE_OVER_B], 1e-12)
 
-    return patch_kernel, nodes_kernel, body_kernel
+    return patch_rows_kernel, patch_kernel, nodes_kernel, row_sums_kernel, body_kernel
 
 
 _WARP_OPS = {}
@@ -156,20 +195,25 @@ def run_device_rig(backend, rig_values: np.ndarray, ys: np.ndarray, shape: tuple
 
     key = id(backend.ops)
     _WARP_OPS.setdefault(key, backend.ops)
-    patch, nodes, body = warp_rig_kernels(key)
+    patch_rows, patch, nodes, row_sums, body = warp_rig_kernels(key)
     device = backend.device
     as_device = lambda values: wp.array(np.ascontiguousarray(values, dtype=np.float32), device=device)  # noqa: E731
     rig, ys_device, wheel_device = as_device(rig_values), as_device(ys), as_device(wheel)
     state = [wp.zeros(shape, dtype=wp.float32, device=device) for _ in range(4)]  # level, plastic, yield, shear
-    forces = wp.zeros((shape[0], shape[1] * window, 3), dtype=wp.float32, device=device)
-    rows = wp.zeros((steps, shape[0], len(ROW_FIELDS)), dtype=wp.float32, device=device)
+    worlds, rows_count = shape[0], shape[1]
+    forces = wp.zeros((worlds, rows_count * window, 3), dtype=wp.float32, device=device)
+    spans = wp.zeros((worlds, rows_count, 3), dtype=wp.float32, device=device)
+    sums = wp.zeros((worlds, rows_count, 3), dtype=wp.float32, device=device)
+    rows = wp.zeros((steps, worlds, len(ROW_FIELDS)), dtype=wp.float32, device=device)
     every = max(steps // 100, 1)
     for step in range(steps):
-        wp.launch(patch, dim=shape[0], inputs=[rig, ys_device, state[0], wheel_device, window], outputs=[wheel_device],
-                  device=device)
-        wp.launch(nodes, dim=(shape[0], shape[1], window),
+        wp.launch(patch_rows, dim=(worlds, rows_count), inputs=[rig, ys_device, state[0], wheel_device, window],
+                  outputs=[spans], device=device)
+        wp.launch(patch, dim=worlds, inputs=[rig, ys_device, spans], outputs=[wheel_device], device=device)
+        wp.launch(nodes, dim=(worlds, rows_count, window),
                   inputs=[rig, ys_device, *state, wheel_device, window], outputs=[*state, forces], device=device)
-        wp.launch(body, dim=shape[0], inputs=[rig, forces, step], outputs=[wheel_device, rows], device=device)
+        wp.launch(row_sums, dim=(worlds, rows_count), inputs=[forces, window], outputs=[sums], device=device)
+        wp.launch(body, dim=worlds, inputs=[rig, sums, step], outputs=[wheel_device, rows], device=device)
         if progress is not None and (step + 1) % every == 0:
             progress(step + 1, steps)
     return rows.numpy()

@@ -4,7 +4,7 @@ Chrono's tyre test rig runs: the wheel moves at a constant forward speed V with 
 body of mass W / g), on a flat grid of SCM nodes.
 Each time step is one force evaluation over the nodes and one semi-implicit Euler step of the vertical motion.
 Several rigs (worlds: one slip each) step together: vectorised over their nodes in NumPy on the host, or, given a
-Warp backend, as three device launches a step (``kernels/scm_shells.py``) with no host round trip.
+Warp backend, as five device launches a step (``kernels/scm_shells.py``) with no host round trip.
 
     rig = ScmRig(soil, wheel, load=1470.0, slips=(0.0, 0.1, 0.2, 0.3), cell_size=0.005)
     result = rig.run(duration=6.0)      # result.timeseries, result.steady
