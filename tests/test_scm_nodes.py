@@ -126,15 +126,14 @@ def test_a_time_step_past_the_stable_bound_is_refused_naming_it():
 
 
 @pytest.mark.parametrize("mode", ["patch", "fixed"])
-def test_the_warp_rig_gives_the_hosts_numbers(mode):
-    """The rig's three Warp launches a step (float32, on the CPU here) give the NumPy host rig's (float64) steady
+def test_the_device_rig_gives_the_hosts_numbers(backend, mode):
+    """The rig's five launches a step on Warp and Taichi (float32) give the NumPy host rig's (float64) steady
     sinkage, pull, torque and b: within float32's reach on a load of 1470 N (5e-4 of the load on the forces)."""
-    from terrasim.kernels.registry import get_backend
-
+    if backend.name == "numpy":
+        pytest.skip("the host rig is NumPy's")
     wheel, soil = load_vehicle().front_wheel, ScmSoil.from_muro(load_soil("front"), 5e8, 3e4)
     host = ScmRig(soil, wheel, 1470.0, (0.0, 0.2), 0.01, bekker_b=mode).run(duration=0.5).steady
-    device = ScmRig(soil, wheel, 1470.0, (0.0, 0.2), 0.01, bekker_b=mode,
-                    backend=get_backend("warp", "cpu")).run(duration=0.5).steady
+    device = ScmRig(soil, wheel, 1470.0, (0.0, 0.2), 0.01, bekker_b=mode, backend=backend).run(duration=0.5).steady
     assert np.allclose(device.sinkage_m, host.sinkage_m, rtol=1e-4)
     assert np.allclose(device.bekker_b_m, host.bekker_b_m, rtol=1e-6)
     for column in ("drawbar_pull_N", "vertical_force_N"):

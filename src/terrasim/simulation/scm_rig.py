@@ -4,7 +4,7 @@ Chrono's tyre test rig runs: the wheel moves at a constant forward speed V with 
 body of mass W / g), on a flat grid of SCM nodes.
 Each time step is one force evaluation over the nodes and one semi-implicit Euler step of the vertical motion.
 Several rigs (worlds: one slip each) step together: vectorised over their nodes in NumPy on the host, or, given a
-Warp backend, as five device launches a step (``kernels/scm_shells.py``) with no host round trip.
+Warp or Taichi backend, as five device launches a step (``kernels/scm_shells.py``) with no host round trip.
 
     rig = ScmRig(soil, wheel, load=1470.0, slips=(0.0, 0.1, 0.2, 0.3), cell_size=0.005)
     result = rig.run(duration=6.0)      # result.timeseries, result.steady
@@ -58,7 +58,7 @@ class ScmRig:
         bekker_b: ``"patch"`` (Chrono: b = 2 A / P of the convex hull of the nodes its rays hit) or ``"fixed"`` (the
             wheel width).
         test_height: Chrono's ray test heights (up, down) [m].
-        backend: a Warp backend to step on its device (float32); None: NumPy on the host (float64).
+        backend: a Warp or Taichi backend to step on its device (float32); None: NumPy on the host (float64).
     """
 
     def __init__(self, soil: ScmSoil, wheel, load: float, slips, cell_size: float, *, speed: float = 0.0707,
@@ -76,8 +76,9 @@ class ScmRig:
                               self.speed * (1.0 + self.slips) / self.radius)  # eqs 3, 4
         self.law = S.make_scm_nodes(OPS)
         self.mu = math.tan(math.radians(soil.Mohr_friction))
-        if backend is not None and backend.name != "warp":
-            raise InputError("backend", backend.name, "warp (SCM's rig on a device), or none for NumPy on the host")
+        if backend is not None and backend.name not in ("warp", "taichi"):
+            raise InputError("backend", backend.name, "warp or taichi (SCM's rig on a device), or none for NumPy on "
+                                                      "the host")
         self.backend = backend
 
     def _check(self) -> None:
