@@ -148,3 +148,39 @@ def test_worlds_of_another_grid_are_refused_naming_the_world():
     scenes = [_scene("muro1997-4wd"), _scene("muro1997-rwd", ["terrain.cell_size=0.01"])]
     with pytest.raises(InputError, match=r"world 1: terrain .* another batch"):
         BatchTraverse(scenes, get_backend("warp"))
+
+
+def test_a_towed_rear_wheel_at_its_ruts_depth_converges_on_the_device():
+    """FWB on rough ground (2 mm RMS, 5 cm long, seed 29): at step 195 the towed rear wheel's root sits where it
+    reaches the depth of the front's rut, and its stiffness jumps. Full Newton steps cycled across that kink (scaled
+    residual 0.2 <-> 0.33, a quarter millimetre either side) until the host's robust solve took over; a step that
+    turns the axles back to no better than the step's best now halves the damping, and the device converges."""
+    from terrasim.kernels.physics import batch_step as B
+
+    rough = 'terrain.roughness={kind="gaussian", rms=0.002, correlation_length=0.05}'
+    scene = load_scene("muro1997-fwb", ["run.distance=2.0", "terrain.cell_size=0.005", "run.frame_every=100000",
+                                        rough, "terrain.seed=29"])
+    batch = BatchTraverse([scene], get_backend("warp"), frames_for=(), max_steps=200)
+    while not batch.done:
+        batch.step()
+    residuals = np.stack(batch.records.outputs)[:, 0, B.OUTPUT_FIELDS.index("residual")]
+    assert batch.fallbacks == 0 and len(residuals) > 195
+    assert residuals.max() < 10 * B.TOLERANCE  # every step solved (the moved criterion allows float32's floor)
+
+
+def test_every_step_of_a_rough_braked_run_is_an_equilibrium():
+    """4WB and FWB on rough ground: every row the batch keeps is solved, its scaled residual within a few times the
+    tolerance (float32's floor on a rut's steep reloading branch). Where the damping had collapsed, a Newton step
+    made tiny by it once read as converged: rows at scaled residuals up to 0.7 were kept."""
+    from terrasim.kernels.physics import batch_step as B
+
+    rough = 'terrain.roughness={kind="gaussian", rms=0.002, correlation_length=0.05}'
+    scenes = [load_scene(f"muro1997-{layout}", ["run.distance=1.0", "terrain.cell_size=0.005",
+                                                "run.frame_every=100000", rough, f"terrain.seed={seed}"])
+              for layout, seed in (("fwb", 5), ("4wb", 45))]
+    batch = BatchTraverse(scenes, get_backend("warp"), frames_for=())
+    while not batch.done:
+        batch.step()
+    outputs, running = np.stack(batch.records.outputs), np.stack(batch.records.running)
+    residuals = outputs[:, :, B.OUTPUT_FIELDS.index("residual")][running]
+    assert residuals.max() < 10 * B.TOLERANCE

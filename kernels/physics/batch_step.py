@@ -37,10 +37,10 @@ VEHICLE_WEIGHT, VEHICLE_WHEELBASE, VEHICLE_CG_HEIGHT, VEHICLE_PULL_OFFSET, VEHIC
 VEHICLE_COUNT = len(VEHICLE_FIELDS)
 
 MOTION_FIELDS = ("rear_x", "front_x", "elapsed", "inclination", "written_front", "written_rear", "exit_front",
-                 "exit_rear", "status", "residual", "slip", "slope", "step", "moved", "trusted", "trust")
+                 "exit_rear", "status", "residual", "slip", "slope", "step", "moved", "trusted", "trust", "best")
 MOTION_REAR_X, MOTION_FRONT_X, MOTION_ELAPSED, MOTION_INCLINATION, MOTION_WRITTEN_FRONT, MOTION_WRITTEN_REAR, \
     MOTION_EXIT_FRONT, MOTION_EXIT_REAR, MOTION_STATUS, MOTION_RESIDUAL, MOTION_SLIP, MOTION_SLOPE, \
-    MOTION_STEP, MOTION_MOVED, MOTION_TRUSTED, MOTION_TRUST = range(len(MOTION_FIELDS))
+    MOTION_STEP, MOTION_MOVED, MOTION_TRUSTED, MOTION_TRUST, MOTION_BEST = range(len(MOTION_FIELDS))
 MOTION_COUNT = len(MOTION_FIELDS)
 
 # A world's status (MOTION_STATUS): running, or why it stopped here (the host names the reason); held: solved this
@@ -273,7 +273,14 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
         # A damped Newton step: where the last step left the residual no smaller (a rim whose entry angle crosses a
         # braked wheel's peak angle on rough ground: the shear law turns, and full steps go back and forth), the
         # step is halved, round after round; where it shrank, the damping eases again.
-        stalled = ops.where(now >= 0.8 * before, 1.0, 0.0) * ops.where(now > WORSE_FLOOR, 1.0, 0.0)
+        # A cycle across a kink (a rear wheel at the depth of the rut it runs in, where its stiffness jumps)
+        # alternates a better and a worse iterate: a step that turns the axles back to no better than the step's
+        # best is no progress either.
+        best = motion_in[w, MOTION_BEST]
+        turns = ops.where(delta_in[w, 1] * (front[0] + front[1] * newton_load) + delta_in[w, 2] * (
+            rear[0] + rear[1] * newton_load) < 0.0, 1.0, 0.0)
+        stalled = ops.max(ops.where(now >= before, 1.0, 0.0), turns * ops.where(now >= best, 1.0, 0.0)) \
+            * ops.where(now > WORSE_FLOOR, 1.0, 0.0)
         trust = ops.where(stalled > 0.5, 0.5 * motion_in[w, MOTION_TRUST], ops.min(2.0 * motion_in[w, MOTION_TRUST],
                                                                                    1.0))
         limit = MOST_LOAD_MOVE * weight
@@ -318,12 +325,14 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
                                    delta_in[w, 4])
         motion_out[w, MOTION_RESIDUAL] = ops.where(running > 0.5, ops.where(back > 0.5, before, now),
                                                    motion_in[w, MOTION_RESIDUAL])  # a held world's kept
+        motion_out[w, MOTION_BEST] = ops.where(running > 0.5, ops.min(now, best), best)
         # the step's size over the unknowns' resolutions (``finish``: at most 1 is converged)
         moved = ops.max(ops.abs(step_load) / (LOAD_RESOLUTION * weight),
                         ops.max(ops.abs(step_front), ops.abs(step_rear)) / AXLE_RESOLUTION)
         moved = ops.max(moved, ops.max(ops.abs(step_kappa_front), ops.abs(step_kappa_rear)) / KAPPA_RESOLUTION)
-        motion_out[w, MOTION_MOVED] = ops.where(running > 0.5, ops.where(move + back > 0.5, moved, 1e9),
-                                                motion_in[w, MOTION_MOVED])
+        # (the undamped step's: a step the damping made small has not converged)
+        motion_out[w, MOTION_MOVED] = ops.where(running > 0.5, ops.where(move > 0.5, moved / trust, ops.where(
+            back > 0.5, 1e9, 1e9)), motion_in[w, MOTION_MOVED])
         motion_out[w, MOTION_TRUST] = ops.where(running > 0.5, trust, motion_in[w, MOTION_TRUST])
         return 0
 
@@ -460,6 +469,7 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
         motion_out[w, MOTION_FRONT_X] = front_x
         motion_out[w, MOTION_STEP] = step
         motion_out[w, MOTION_RESIDUAL] = ops.where(running > 0.5, UNSEEN, motion_in[w, MOTION_RESIDUAL])
+        motion_out[w, MOTION_BEST] = ops.where(running > 0.5, UNSEEN, motion_in[w, MOTION_BEST])
         motion_out[w, MOTION_TRUST] = ops.where(running > 0.5, 1.0, motion_in[w, MOTION_TRUST])
         conditions(w, cell_size, vehicle, slips, slopes, motion_out, worlds, motion_out)  # at the new position
         return 0

@@ -107,7 +107,7 @@ class BatchTraverse:
         for w, scene in enumerate(scenes):
             start = default_start(scene)
             motion[w, B.MOTION_REAR_X], motion[w, B.MOTION_FRONT_X] = start, start + scene.vehicle.wheelbase
-        motion[:, B.MOTION_RESIDUAL], motion[:, B.MOTION_TRUST] = B.UNSEEN, 1.0
+        motion[:, B.MOTION_RESIDUAL], motion[:, B.MOTION_BEST], motion[:, B.MOTION_TRUST] = B.UNSEEN, B.UNSEEN, 1.0
         slots, ruts = B.SLOT_COUNT * worlds, B.RUT_SLOTS * worlds
         host = shells.array
         device_model = shells.device
@@ -342,6 +342,7 @@ class BatchTraverse:
                        float(solved.wheel_rear.axle_height[0]), _travel_ratio(float(solved.slip_front)),
                        _travel_ratio(float(solved.slip_rear))]
         row[B.MOTION_STATUS], row[B.MOTION_TRUSTED], row[B.MOTION_RESIDUAL] = B.STATUS_RUNNING, 1.0, B.UNSEEN
+        row[B.MOTION_BEST] = B.UNSEEN
         row[B.MOTION_TRUST] = 1.0
 
     def _world_terrain(self, w: int) -> tuple[TerrainModel, TerrainState]:

@@ -51,7 +51,7 @@ def _read(path: Path, folder, digest: str) -> Checkpoint | BatchCheckpoint:
         if meta["digest"] != digest:
             raise InputError("--resume", str(folder), "a folder holding a run of the same scene and overrides")
         if meta.get("kind") == "batch":
-            return _read_batch(data, meta)
+            return _read_batch(data, meta, path)
         if "rut_written" not in meta:
             raise InputError("--resume", str(folder), "a checkpoint of this terrasim version (this one predates the "
                              f"continuous rut and cannot continue: delete {path} to start the run again)")
@@ -75,7 +75,12 @@ def _save_batch(folder, digest: str, checkpoint: BatchCheckpoint) -> None:
                  outputs=checkpoint.outputs, running=checkpoint.running, steps=checkpoint.steps, **arrays)
 
 
-def _read_batch(data, meta) -> BatchCheckpoint:
+def _read_batch(data, meta, path: Path) -> BatchCheckpoint:
+    from terrasim.kernels.physics import batch_step as B
+
+    if data["table_motion"].shape[-1] != B.MOTION_COUNT:
+        raise InputError("--resume", str(path.parent), "a checkpoint of this terrasim version (this one predates the "
+                         f"batch's present motion table and cannot continue: delete {path} to start again)")
     frames = [[(t, r, f, data[f"frames_{w}"][k]) for k, (t, r, f) in enumerate(world)]
               for w, world in enumerate(meta["frame_meta"])]
     tables = {k.removeprefix("table_"): data[k] for k in data.files if k.startswith("table_")}
