@@ -216,6 +216,7 @@ def _execute_ray(pending, arguments, device, finished, show, ray, total, already
 
 
 def read_results(folder) -> pd.DataFrame:
+    """A finished sweep's results table: one row per scenario x model x output, every axis a column, and status."""
     path = Path(folder) / "results.parquet"
     if not path.is_file():
         raise InputError("sweep folder", str(folder), "a finished sweep (results.parquet is missing; --resume it)")
