@@ -10,6 +10,7 @@ import ast
 import functools
 import inspect
 import types
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,13 @@ from .conftest import float_tolerance
 ROOT = Path(__file__).resolve().parents[1]
 RNG = np.random.default_rng(36)
 COUNT = 257
+
+
+@pytest.fixture(autouse=True)
+def _draws_of_this_test(request):
+    """Each test draws the same samples whatever ran before it in its worker (under xdist the order varies)."""
+    seed = zlib.crc32(request.node.name.encode())
+    RNG.bit_generator.state = np.random.default_rng([36, seed]).bit_generator.state
 
 
 def _uniform(low, high, count=COUNT):
