@@ -59,3 +59,12 @@ def test_the_wheel_curves_example_fits_the_measured_soil(tmp_path):
     front = terrasim.load_soil("front")
     assert fit["soil"].k_phi == pytest.approx(0.8 * front.k_phi, rel=0.03)
     assert fit["soil"].shear_rate == pytest.approx(0.7 * front.shear_rate, rel=0.03)
+
+
+def test_the_trafficability_example_ranks_the_layouts_as_the_paper_does():
+    """examples/trafficability_map.py at its small size (3 layouts x 0, 3, 6 deg, 0.2 m, one batch): on every slope
+    T_D orders 4WD > RWD > FWD (Muro's ranking), falls with the slope, and all three climb level ground."""
+    example = runpy.run_path(str(ROOT / "examples" / "trafficability_map.py"))
+    slopes, effort, climbs, _ = example["trafficability"](small=True)
+    assert np.all(effort[0] > effort[1]) and np.all(effort[1] > effort[2])
+    assert np.all(np.diff(effort, axis=1) < 0) and climbs[:, 0].all()
