@@ -55,14 +55,20 @@ class HostShells:
 
 @functools.cache
 def _warp_kernels(ops_key: int):
-    """The procedures as Warp kernels, one a procedure, compiled once per ``ops``."""
+    """The procedures as Warp kernels, one a procedure, built once per ``ops``: the Newton step's and the step's
+    own."""
+    return types.SimpleNamespace(**vars(_warp_kernels_newton(ops_key)), **vars(_warp_kernels_motion(ops_key)))
+
+
+@functools.cache
+def _warp_kernels_newton(ops_key: int):
+    """place, update, finish: the launches of a Newton step and of the step's finish."""
     import warp as wp
 
     p = _procedures(_WARP_OPS[ops_key])
     F2, I2, I3, F3 = wp.array2d(dtype=wp.float32), wp.array2d(dtype=wp.int32), wp.array3d(dtype=wp.int32), \
         wp.array3d(dtype=wp.float32)
-    place, update, finish, place_ruts, advance, conditions = (p.place, p.update, p.finish, p.place_ruts, p.advance,
-                                                              p.conditions)
+    place, update, finish = p.place, p.update, p.finish
 
     @wp.kernel(module="unique", enable_backward=False)
     def place_kernel(
@@ -111,6 +117,18 @@ def _warp_kernels(ops_key: int):
         finish(wp.tid(), cell_size, vehicle, soil_index, soil_table, motion_in, unknowns_in, sums_in, output_in, worlds,
                motion_out, output_out)
 
+    return types.SimpleNamespace(place=place_kernel, update=update_kernel, finish=finish_kernel)
+
+
+@functools.cache
+def _warp_kernels_motion(ops_key: int):
+    """place_ruts, advance, conditions: the soil update's slots and the move to the next step."""
+    import warp as wp
+
+    p = _procedures(_WARP_OPS[ops_key])
+    F2, I2 = wp.array2d(dtype=wp.float32), wp.array2d(dtype=wp.int32)
+    place_ruts, advance, conditions = p.place_ruts, p.advance, p.conditions
+
     @wp.kernel(module="unique", enable_backward=False)
     def place_ruts_kernel(
         # Model
@@ -152,8 +170,8 @@ def _warp_kernels(ops_key: int):
     ):
         conditions(wp.tid(), cell_size, vehicle, slips, slopes, motion_in, worlds, motion_out)
 
-    return types.SimpleNamespace(place=place_kernel, update=update_kernel, finish=finish_kernel,
-                                 place_ruts=place_ruts_kernel, advance=advance_kernel, conditions=conditions_kernel)
+    return types.SimpleNamespace(place_ruts=place_ruts_kernel, advance=advance_kernel,
+                                 conditions=conditions_kernel)
 
 
 _WARP_OPS = {}
@@ -195,14 +213,20 @@ class WarpShells:
 
 @functools.cache
 def _taichi_kernels(ops_key: int):
-    """The procedures as Taichi kernels, one a procedure, built once per ``ops``."""
+    """The procedures as Taichi kernels, one a procedure, built once per ``ops``: the Newton step's and the step's
+    own."""
+    return types.SimpleNamespace(**vars(_taichi_kernels_newton(ops_key)), **vars(_taichi_kernels_motion(ops_key)))
+
+
+@functools.cache
+def _taichi_kernels_newton(ops_key: int):
+    """place, update, finish: the launches of a Newton step and of the step's finish."""
     import taichi as ti
 
     p = _procedures(_TAICHI_OPS[ops_key])
     F2, I2 = ti.types.ndarray(dtype=ti.f32, ndim=2), ti.types.ndarray(dtype=ti.i32, ndim=2)
     I3, F3 = ti.types.ndarray(dtype=ti.i32, ndim=3), ti.types.ndarray(dtype=ti.f32, ndim=3)
-    place, update, finish, place_ruts, advance, conditions = (p.place, p.update, p.finish, p.place_ruts, p.advance,
-                                                              p.conditions)
+    place, update, finish = p.place, p.update, p.finish
 
     @ti.kernel
     def place_kernel(
@@ -254,6 +278,18 @@ def _taichi_kernels(ops_key: int):
             finish(w, cell_size, vehicle, soil_index, soil_table, motion_in, unknowns_in, sums_in, output_in, worlds,
                    motion_out, output_out)
 
+    return types.SimpleNamespace(place=place_kernel, update=update_kernel, finish=finish_kernel)
+
+
+@functools.cache
+def _taichi_kernels_motion(ops_key: int):
+    """place_ruts, advance, conditions: the soil update's slots and the move to the next step."""
+    import taichi as ti
+
+    p = _procedures(_TAICHI_OPS[ops_key])
+    F2, I2 = ti.types.ndarray(dtype=ti.f32, ndim=2), ti.types.ndarray(dtype=ti.i32, ndim=2)
+    place_ruts, advance, conditions = p.place_ruts, p.advance, p.conditions
+
     @ti.kernel
     def place_ruts_kernel(
         # Model
@@ -298,8 +334,8 @@ def _taichi_kernels(ops_key: int):
         for w in range(worlds):
             conditions(w, cell_size, vehicle, slips, slopes, motion_in, worlds, motion_out)
 
-    return types.SimpleNamespace(place=place_kernel, update=update_kernel, finish=finish_kernel,
-                                 place_ruts=place_ruts_kernel, advance=advance_kernel, conditions=conditions_kernel)
+    return types.SimpleNamespace(place_ruts=place_ruts_kernel, advance=advance_kernel,
+                                 conditions=conditions_kernel)
 
 
 _TAICHI_OPS = {}

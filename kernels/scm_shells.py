@@ -19,14 +19,24 @@ ROW_FIELDS, RIG_FIELDS, WHEEL_COUNT = R.ROW_FIELDS, R.RIG_FIELDS, R.WHEEL_COUNT
 WHEEL_X, WHEEL_Z, WHEEL_OMEGA = R.WHEEL_X, R.WHEEL_Z, R.WHEEL_OMEGA
 
 
+def _ndarrays(ti) -> tuple:
+    """Taichi's 1-, 2- and 3-D float32 ndarray types."""
+    return tuple(ti.types.ndarray(dtype=ti.f32, ndim=n) for n in (1, 2, 3))
+
+
+def _stage_functions(ops_key: int) -> tuple:
+    """The five stages compiled for the backend's ``ops``."""
+    p = R.make_scm_rig_step(_OPS[ops_key])
+    return p.patch_row, p.patch, p.node, p.row_sum, p.body
+
+
 @functools.cache
 def warp_rig_kernels(ops_key: int):
     """The five stages as Warp kernels, compiled once per ``ops``."""
     import warp as wp
 
-    p = R.make_scm_rig_step(_OPS[ops_key])
+    patch_row, patch, node, row_sum, body = _stage_functions(ops_key)
     F1, F2, F3 = wp.array(dtype=wp.float32), wp.array2d(dtype=wp.float32), wp.array3d(dtype=wp.float32)
-    patch_row, patch, node, row_sum, body = p.patch_row, p.patch, p.node, p.row_sum, p.body
 
     @wp.kernel(module="unique", enable_backward=False)
     def patch_rows_kernel(
@@ -107,10 +117,7 @@ def taichi_rig_kernels(ops_key: int):
     """The five stages as Taichi kernels, built once per ``ops``."""
     import taichi as ti
 
-    p = R.make_scm_rig_step(_OPS[ops_key])
-    F1, F2 = ti.types.ndarray(dtype=ti.f32, ndim=1), ti.types.ndarray(dtype=ti.f32, ndim=2)
-    F3 = ti.types.ndarray(dtype=ti.f32, ndim=3)
-    patch_row, patch, node, row_sum, body = p.patch_row, p.patch, p.node, p.row_sum, p.body
+    (patch_row, patch, node, row_sum, body), (F1, F2, F3) = _stage_functions(ops_key), _ndarrays(ti)
 
     @ti.kernel
     def patch_rows_kernel(

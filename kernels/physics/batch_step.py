@@ -204,6 +204,30 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
                                vehicle[w, VEHICLE_FRONT_PARALLEL], vehicle[w, VEHICLE_INCLINATION_AXLES])
 
     @ops.func
+    def world_constants(w: int, vehicle: ops.array2d_f):
+        """World w's wheels an axle, weight [N], radii [m], slip-sinkage switch, the angle and balance codes and
+        the track's y [m]."""
+        angle_code = ops.floor_index(vehicle[w, VEHICLE_ANGLE_CODE] + 0.5)
+        balance_code = ops.floor_index(vehicle[w, VEHICLE_BALANCE_CODE] + 0.5)
+        return vehicle[w, VEHICLE_WHEELS], vehicle[w, VEHICLE_WEIGHT], vehicle[w, VEHICLE_RADIUS_FRONT], \
+            vehicle[w, VEHICLE_RADIUS_REAR], vehicle[w, VEHICLE_SLIP_SINKAGE], angle_code, balance_code, \
+            vehicle[w, VEHICLE_TRACK_Y]
+
+    @ops.func
+    def unknowns_of(w: int, unknowns_in: ops.array2d_f):
+        """World w's unknowns: front axle load [N], axle heights [m], travel ratios."""
+        return unknowns_in[w, V.UNKNOWN_FRONT_LOAD], unknowns_in[w, V.UNKNOWN_AXLE_FRONT], \
+            unknowns_in[w, V.UNKNOWN_AXLE_REAR], unknowns_in[w, V.UNKNOWN_KAPPA_FRONT], \
+            unknowns_in[w, V.UNKNOWN_KAPPA_REAR]
+
+    @ops.func
+    def wheel_loads(w: int, vehicle: ops.array2d_f, motion_in: ops.array2d_f, front_load: float):
+        """W cos(beta) [N] and each front and rear wheel's load [N] at a front axle load."""
+        wheels = vehicle[w, VEHICLE_WHEELS]
+        axle_total = vehicle[w, VEHICLE_WEIGHT] * ops.cos(motion_in[w, MOTION_SLOPE])
+        return axle_total, front_load / wheels, (axle_total - front_load) / wheels
+
+    @ops.func
     def update(w: int, cell_size: float, vehicle: ops.array2d_f, soil_index: ops.array3d_i, soil_table: ops.array3d_f,
                motion_in: ops.array2d_f, unknowns_in: ops.array2d_f, delta_in: ops.array2d_f, sums_in: ops.array2d_f,
                worlds: int, motion_out: ops.array2d_f, unknowns_out: ops.array2d_f, delta_out: ops.array2d_f):
@@ -212,24 +236,12 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
         the balance steps), half of that step back (a backtracking line search over the rounds). ``delta`` holds
         each world's last step."""
         running = ops.where(motion_in[w, MOTION_STATUS] == float(STATUS_RUNNING), 1.0, 0.0)
-        wheels = vehicle[w, VEHICLE_WHEELS]
-        weight = vehicle[w, VEHICLE_WEIGHT]
         front_towed = vehicle[w, VEHICLE_FRONT_TOWED]
         rear_towed = vehicle[w, VEHICLE_REAR_TOWED]
-        radius_front = vehicle[w, VEHICLE_RADIUS_FRONT]
-        radius_rear = vehicle[w, VEHICLE_RADIUS_REAR]
-        slip_sinkage = vehicle[w, VEHICLE_SLIP_SINKAGE]
-        angle_code = ops.floor_index(vehicle[w, VEHICLE_ANGLE_CODE] + 0.5)
-        balance_code = ops.floor_index(vehicle[w, VEHICLE_BALANCE_CODE] + 0.5)
-        y = vehicle[w, VEHICLE_TRACK_Y]
-        front_load = unknowns_in[w, V.UNKNOWN_FRONT_LOAD]
-        axle_front = unknowns_in[w, V.UNKNOWN_AXLE_FRONT]
-        axle_rear = unknowns_in[w, V.UNKNOWN_AXLE_REAR]
-        kappa_front = unknowns_in[w, V.UNKNOWN_KAPPA_FRONT]
-        kappa_rear = unknowns_in[w, V.UNKNOWN_KAPPA_REAR]
-        axle_total = weight * ops.cos(motion_in[w, MOTION_SLOPE])
-        load_front = front_load / wheels
-        load_rear = (axle_total - front_load) / wheels
+        wheels, weight, radius_front, radius_rear, slip_sinkage, angle_code, balance_code, y = world_constants(
+            w, vehicle)
+        front_load, axle_front, axle_rear, kappa_front, kappa_rear = unknowns_of(w, unknowns_in)
+        axle_total, load_front, load_rear = wheel_loads(w, vehicle, motion_in, front_load)
         fu, fn, fc0, fc1, fc2 = wheel_soil(w, motion_in[w, MOTION_FRONT_X], y, vehicle[w, VEHICLE_WIDTH_FRONT], cell_size,
                                            soil_index, soil_table)
         ru, rn, rc0, rc1, rc2 = wheel_soil(w, motion_in[w, MOTION_REAR_X], y, vehicle[w, VEHICLE_WIDTH_REAR], cell_size,
@@ -354,24 +366,12 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
         """World w's output row at its unknowns (the base slots of the last contact launch), its exit points, and
         its status: unconverged (the host solves it again), immobilised, at its last step, or running on."""
         running = ops.where(motion_in[w, MOTION_STATUS] == float(STATUS_RUNNING), 1.0, 0.0)
-        wheels = vehicle[w, VEHICLE_WHEELS]
-        weight = vehicle[w, VEHICLE_WEIGHT]
-        radius_front = vehicle[w, VEHICLE_RADIUS_FRONT]
-        radius_rear = vehicle[w, VEHICLE_RADIUS_REAR]
-        slip_sinkage = vehicle[w, VEHICLE_SLIP_SINKAGE]
-        angle_code = ops.floor_index(vehicle[w, VEHICLE_ANGLE_CODE] + 0.5)
-        balance_code = ops.floor_index(vehicle[w, VEHICLE_BALANCE_CODE] + 0.5)
-        y = vehicle[w, VEHICLE_TRACK_Y]
+        wheels, weight, radius_front, radius_rear, slip_sinkage, angle_code, balance_code, y = world_constants(
+            w, vehicle)
         front_x = motion_in[w, MOTION_FRONT_X]
         rear_x = motion_in[w, MOTION_REAR_X]
-        front_load = unknowns_in[w, V.UNKNOWN_FRONT_LOAD]
-        axle_front = unknowns_in[w, V.UNKNOWN_AXLE_FRONT]
-        axle_rear = unknowns_in[w, V.UNKNOWN_AXLE_REAR]
-        kappa_front = unknowns_in[w, V.UNKNOWN_KAPPA_FRONT]
-        kappa_rear = unknowns_in[w, V.UNKNOWN_KAPPA_REAR]
-        axle_total = weight * ops.cos(motion_in[w, MOTION_SLOPE])
-        load_front = front_load / wheels
-        load_rear = (axle_total - front_load) / wheels
+        front_load, axle_front, axle_rear, kappa_front, kappa_rear = unknowns_of(w, unknowns_in)
+        axle_total, load_front, load_rear = wheel_loads(w, vehicle, motion_in, front_load)
         fu, fn, fc0, fc1, fc2 = wheel_soil(w, front_x, y, vehicle[w, VEHICLE_WIDTH_FRONT], cell_size, soil_index,
                                            soil_table)
         ru, rn, rc0, rc1, rc2 = wheel_soil(w, rear_x, y, vehicle[w, VEHICLE_WIDTH_REAR], cell_size, soil_index,

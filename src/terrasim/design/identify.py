@@ -250,12 +250,17 @@ def identify(curves: Curves, start: Soil, parameters=DEFAULT_FIT, model: WheelMo
         soil=final_soil, start=start, parameters=parameters, model=model.kind,
         rms_residual=float(np.sqrt(np.mean(r ** 2))), scale=scale, evaluations=counter["evaluations"],
         jacobians=counter["jacobians"], seconds=time.perf_counter() - started,
-        predictions=pd.DataFrame({**{"slip": curves.table["slip"], "load": curves.table["load"],
-                                     "width": curves.table["width"], "radius": curves.table["radius"]},
-                                  **{f"{n}_measured": measured[n] for n in curves.measured},
-                                  **{f"{n}_fitted": predictions[n] for n in curves.measured}, "status": status}),
+        predictions=_predictions(curves, measured, predictions, status),
     )
     return report
+
+
+def _predictions(curves: Curves, measured: dict, predictions: dict, status) -> pd.DataFrame:
+    """Each operating point: its conditions, the measured and the fitted values, the solve's status."""
+    table = curves.table
+    return pd.DataFrame({**{name: table[name] for name in ("slip", "load", "width", "radius")},
+                         **{f"{n}_measured": measured[n] for n in curves.measured},
+                         **{f"{n}_fitted": predictions[n] for n in curves.measured}, "status": status})
 
 
 def _uncertainty(J, r, parameters, theta, curves) -> dict:
