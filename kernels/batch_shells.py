@@ -32,8 +32,7 @@ class HostShells:
     def __init__(self):
         from terrasim.kernels.backends.numpy_backend import OPS
 
-        ops = types.SimpleNamespace(**vars(OPS), floor_index=lambda x: np.floor(x).astype(np.int64))
-        self.procedures = _procedures(ops)
+        self.procedures = _procedures(OPS)
 
     def array(self, values: np.ndarray, integer: bool = False) -> np.ndarray:
         return np.array(values, dtype=np.int64 if integer else float)
@@ -185,12 +184,8 @@ class WarpShells:
     def __init__(self, backend):
         import warp as wp
 
-        @wp.func
-        def floor_index(x: float) -> int:
-            return int(wp.floor(x))
-
         key = id(backend.ops)
-        _WARP_OPS.setdefault(key, types.SimpleNamespace(**vars(backend.ops), floor_index=floor_index))
+        _WARP_OPS.setdefault(key, backend.ops)
         self.backend, self.kernels, self._wp = backend, _warp_kernels(key), wp
 
     def array(self, values: np.ndarray, integer: bool = False):
@@ -347,14 +342,8 @@ class TaichiShells:
     device = True
 
     def __init__(self, backend):
-        import taichi as ti
-
-        @ti.func
-        def floor_index(x):
-            return ti.cast(ti.floor(x), ti.i32)
-
         key = id(backend.ops)
-        _TAICHI_OPS.setdefault(key, types.SimpleNamespace(**vars(backend.ops), floor_index=floor_index))
+        _TAICHI_OPS.setdefault(key, backend.ops)
         self.backend, self.kernels = backend, _taichi_kernels(key)
 
     def array(self, values: np.ndarray, integer: bool = False):

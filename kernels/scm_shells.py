@@ -9,7 +9,6 @@
 """
 
 import functools
-import types
 
 import numpy as np
 
@@ -201,24 +200,13 @@ _OPS = {}
 def _stages(backend):
     """The five stages as calls ``stage(dim, *arguments)`` on ``backend`` (Warp: launches; Taichi: kernel calls)."""
     key = (backend.name, id(backend.ops))
+    _OPS.setdefault(key, backend.ops)
     if backend.name == "warp":
         import warp as wp
 
-        @wp.func
-        def floor_index(x: float) -> int:
-            return int(wp.floor(x))
-
-        _OPS.setdefault(key, types.SimpleNamespace(**vars(backend.ops), floor_index=floor_index))
         return [lambda dim, *arguments, kernel=kernel: wp.launch(kernel, dim=dim, inputs=list(arguments),
                                                                device=backend.device)
                 for kernel in warp_rig_kernels(key)]
-    import taichi as ti
-
-    @ti.func
-    def floor_index(x):
-        return ti.cast(ti.floor(x), ti.i32)
-
-    _OPS.setdefault(key, types.SimpleNamespace(**vars(backend.ops), floor_index=floor_index))
     return [lambda dim, *arguments, kernel=kernel: kernel(*arguments) for kernel in taichi_rig_kernels(key)]
 
 

@@ -10,7 +10,7 @@ The ``ops`` contract (each backend binds these names):
   ``table(array, row, item, column)``: an entry of the soil table (rows, soils, SOIL_COLUMNS), addressed the same
   way; the other small tables (wheel, window) are indexed directly;
 - math: ``where(cond, a, b)``, ``min``, ``max``, ``abs``, ``sqrt``, ``sin``, ``cos``, ``asin``, ``acos``, ``atan2``,
-  ``exp``, ``pow``, and ``real(i)`` (an integer index as a float);
+  ``exp``, ``pow``, ``real(i)`` (an integer index as a float) and ``floor_index(x)`` (the integer below a float);
 - types: ``vector_type(n)`` (a fixed-size float vector: its constructor builds the value), ``index_vector_type(n)``
   (the same of int32), and the array annotations
   ``array1d_f``, ``array2d_f``, ``array3d_f``, ``array2d_i``, ``array3d_i``.

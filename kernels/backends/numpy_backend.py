@@ -29,6 +29,7 @@ def _table_entry(table, row, item, column):
 
 OPS = types.SimpleNamespace(
     func=lambda function: function, where=np.where, real=lambda index: np.asarray(index, dtype=float),
+    floor_index=lambda x: np.floor(x).astype(np.int64),
     branches=False,  # elementwise over whole arrays: the physics takes its ``ops.where`` paths
     load=_grid_load, load_index=_grid_load, store=_grid_store, table=_table_entry, world_row=lambda w, count: w % count,
     min=np.minimum, max=np.maximum, abs=np.abs, sqrt=np.sqrt, sin=np.sin, cos=np.cos, asin=np.arcsin, acos=np.arccos,

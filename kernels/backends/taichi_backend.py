@@ -71,6 +71,11 @@ def _real(index):
 
 
 @ti.func
+def _floor_index(x):
+    return ti.cast(ti.floor(x), ti.i32)
+
+
+@ti.func
 def _world_row(w, count):
     # w % count, with the division only where it is needed: all worlds share one row (count 1), or each has its own
     # (w < count); a multisection candidate beyond the first reads its world's row
@@ -98,7 +103,8 @@ def _table_entry(table: ti.template(), row, item, column):
 
 
 OPS = types.SimpleNamespace(
-    func=ti.func, branches=True, where=ti.select, real=_real, world_row=_world_row, **math_ops(ti),
+    func=ti.func, branches=True, where=ti.select, real=_real, floor_index=_floor_index, world_row=_world_row,
+    **math_ops(ti),
     load=_grid_load, load_index=_grid_load, store=_grid_store, table=_table_entry,
     atan2=make_atan2(ti.func, ti.select, ti.abs, ti.min, ti.max),  # (as Warp's: see the module)
     vector_type=lambda count: ti.types.vector(count, ti.f32),

@@ -40,6 +40,11 @@ def _real(index: int) -> float:
 
 
 @wp.func
+def _floor_index(x: float) -> int:
+    return int(wp.floor(x))
+
+
+@wp.func
 def _divide(n: int, d: int):
     """(n // d, n % d) for n >= 0 and d >= 1: the quotient of a float reciprocal, off by at most a few, then
     corrected exactly."""
@@ -115,7 +120,8 @@ def _table_entry_indexed(a: wp.array3d(dtype=wp.float32), row: int, item: int, c
 
 
 OPS = types.SimpleNamespace(
-    func=wp.func, branches=True, where=wp.where, real=_real, world_row=_world_row, **math_ops(wp),
+    func=wp.func, branches=True, where=wp.where, real=_real, floor_index=_floor_index, world_row=_world_row,
+    **math_ops(wp),
     load=_grid_load, load_index=_grid_load_index, store=_grid_store, table=_table_entry,
     atan2=make_atan2(wp.func, wp.where, wp.abs, wp.min, wp.max),  # (CUDA's atan2f divides in IEEE: see the module)
     vector_type=lambda count: wp.types.vector(length=count, dtype=wp.float32),

@@ -81,7 +81,7 @@ WORSE_FLOOR = 10.0 * TOLERANCE  # a scaled residual below this never calls a ste
 
 
 def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
-    """The procedures compiled for ``ops`` (with ``floor_index``: the integer below a float)."""
+    """The procedures compiled for ``ops``."""
     step = V.make_vehicle_step(ops, laws, resultants)
     wheel_report, vehicle_balance = step.wheel_report, step.vehicle_balance
     Report = step.Report

@@ -24,7 +24,7 @@ FAR = 1e30  # [m] a span's start before any hit
 
 
 def make_scm_rig_step(ops) -> types.SimpleNamespace:
-    """The five stages compiled for ``ops`` (with ``floor_index``)."""
+    """The five stages compiled for ``ops``."""
     law = S.make_scm_nodes(ops)
     ray_hit, node_contact, patch_one_over_b = law.ray_hit, law.node_contact, law.patch_one_over_b
 
