@@ -18,11 +18,12 @@ from .conftest import float_tolerance
 
 CELL = 0.0075  # m, R/20
 SHORT = [f"terrain.cell_size={CELL}", "run.distance=0.3"]
+ROUGH = 'terrain.roughness={kind="gaussian", rms=0.002, correlation_length=0.05}'  # the benchmark's rough worlds
 # three worlds: different layouts, soils, slopes and terrains (a bump, a soft patch, rough ground)
 WORLDS = {
     "muro1997-4wd": ['terrain.features=[{kind="bump", x=0.9, length=0.1, height=0.008}]'],
     "muro1997-rwd": ['terrain.patches=[{soil="soft-sand", x=[0.75, 1.1]}]', "terrain.slope=0.03"],
-    "muro1997-fwb": ['terrain.roughness={kind="gaussian", rms=0.002, correlation_length=0.05}', "terrain.seed=4"],
+    "muro1997-fwb": [ROUGH, "terrain.seed=4"],
 }
 COLUMNS = ["effective_effort_N", "front_load_N", "rear_load_N", "sinkage_front_m", "sinkage_rear_m",
            "total_sinkage_m", "slip_front", "slip_rear", "inclination_rad"]
@@ -157,9 +158,8 @@ def test_a_towed_rear_wheel_at_its_ruts_depth_converges_on_the_device():
     turns the axles back to no better than the step's best now halves the damping, and the device converges."""
     from terrasim.kernels.physics import batch_step as B
 
-    rough = 'terrain.roughness={kind="gaussian", rms=0.002, correlation_length=0.05}'
     scene = load_scene("muro1997-fwb", ["run.distance=2.0", "terrain.cell_size=0.005", "run.frame_every=100000",
-                                        rough, "terrain.seed=29"])
+                                        ROUGH, "terrain.seed=29"])
     batch = BatchTraverse([scene], get_backend("warp"), frames_for=(), max_steps=200)
     while not batch.done:
         batch.step()
@@ -174,9 +174,8 @@ def test_every_step_of_a_rough_braked_run_is_an_equilibrium():
     made tiny by it once read as converged: rows at scaled residuals up to 0.7 were kept."""
     from terrasim.kernels.physics import batch_step as B
 
-    rough = 'terrain.roughness={kind="gaussian", rms=0.002, correlation_length=0.05}'
     scenes = [load_scene(f"muro1997-{layout}", ["run.distance=1.0", "terrain.cell_size=0.005",
-                                                "run.frame_every=100000", rough, f"terrain.seed={seed}"])
+                                                "run.frame_every=100000", ROUGH, f"terrain.seed={seed}"])
               for layout, seed in (("fwb", 5), ("4wb", 45))]
     batch = BatchTraverse(scenes, get_backend("warp"), frames_for=())
     while not batch.done:

@@ -343,8 +343,8 @@ def make_batch_step(ops, laws, resultants) -> types.SimpleNamespace:
                         ops.max(ops.abs(step_front), ops.abs(step_rear)) / AXLE_RESOLUTION)
         moved = ops.max(moved, ops.max(ops.abs(step_kappa_front), ops.abs(step_kappa_rear)) / KAPPA_RESOLUTION)
         # (the undamped step's: a step the damping made small has not converged)
-        motion_out[w, MOTION_MOVED] = ops.where(running > 0.5, ops.where(move > 0.5, moved / trust, ops.where(
-            back > 0.5, 1e9, 1e9)), motion_in[w, MOTION_MOVED])
+        motion_out[w, MOTION_MOVED] = ops.where(running > 0.5, ops.where(move > 0.5, moved / trust, 1e9),
+                                                motion_in[w, MOTION_MOVED])
         motion_out[w, MOTION_TRUST] = ops.where(running > 0.5, trust, motion_in[w, MOTION_TRUST])
         return 0
 
