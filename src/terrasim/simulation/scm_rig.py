@@ -23,10 +23,12 @@ from terrasim.analytic.scm import ScmSoil, check_bekker_width
 from terrasim.errors import InputError, check_range
 from terrasim.kernels.backends.numpy_backend import OPS
 from terrasim.kernels.physics import scm_node as S
+from terrasim.kernels.physics.scm_rig_step import ROW_FIELDS
 
 GRAVITY = 9.81  # [m/s^2]
 DEFAULT_TIME_STEP = 1e-3  # [s], Chrono's SCM demos' step
 STEADY_SHARE = 0.5  # the steady values: means over the last half of the run's time
+COLUMNS = [ROW_FIELDS[0], "slip", *ROW_FIELDS[1:]]  # the time series: a device row with its world's slip
 
 
 @dataclasses.dataclass(frozen=True)
@@ -113,11 +115,11 @@ class ScmRig:
         reach = int(np.ceil(radius / cell)) + 2
         rows, started = [], time.perf_counter()
         soil = self.soil
+        wx = lambda a: a[:, None, None]  # noqa: E731  a world's value over its nodes
         for step in range(steps):
             i0 = max(int(centre_x.min() / cell) - reach, 0)
             i1 = min(int(centre_x.max() / cell) + reach + 1, len(xs))
             window = (slice(None), slice(None), slice(i0, i1))
-            wx = lambda a: a[:, None, None]  # noqa: E731  a world's value over its nodes
             hit, bottom = self.law.ray_hit(x[window], y[window], state["level"][window], wx(centre_x), 0.0,
                                            wx(centre_z), radius, self.width, self.test_up, self.test_down)
             one_over_b = self._one_over_b(hit, x[window], y[window])
@@ -139,9 +141,7 @@ class ScmRig:
             if progress is not None:
                 progress(step + 1, steps)
         seconds = (time.perf_counter() - started) / max(steps, 1)
-        table = pd.DataFrame(np.concatenate(rows), columns=["time_s", "slip", "x_m", "sinkage_m", "drawbar_pull_N",
-                                                            "vertical_force_N", "torque_Nm", "bekker_b_m"])
-        return self._result(table, duration, steps, seconds)
+        return self._result(pd.DataFrame(np.concatenate(rows), columns=COLUMNS), duration, steps, seconds)
 
     def _run_on_device(self, duration: float, ys: np.ndarray, shape, progress) -> ScmRigResult:
         from terrasim.kernels import scm_shells as D
