@@ -3,7 +3,7 @@
 grids and slips 0, 0.1, 0.2, 0.3, with fixed b and patch b, beside the analytic SCM wheel (fixed b); and the wall
 time per rig step (the four slips are worlds of one launch); then the time-stepped rig of SCM's own contact
 (``terrasim.simulation.scm_rig``, NumPy on the host): ms per 1 ms step of one wheel at each grid, and its steady
-values over 6 s of travel; and on each Warp device: ms per step of one wheel, and wheel-steps per second of 4096
+values over 6 s of travel; and on each Warp or Taichi device: ms per step of one wheel, and wheel-steps per second of 4096
 rigs at 2.5 mm on a GPU (16 on the CPU). Prints a table of physics and timing."""
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ def run(quick: bool = False, names=("warp",), devices=("cpu",)) -> list[dict]:
                                  "steps": result.steps, "ms per step": 1e3 * result.seconds_per_step})
     rows += _time_stepped(cells, quick)
     for name in names:
-        for device in devices if name == "warp" else ():
+        for device in devices if name != "numpy" else ():
             rows += _time_stepped_on(get_backend(name, device), cells, quick)
     return rows
 
@@ -75,7 +75,8 @@ def _time_stepped(cells, quick: bool) -> list[dict]:
 
 
 def _time_stepped_on(backend, cells, quick: bool) -> list[dict]:
-    """SCM's own contact stepping on a Warp device (``kernels/scm_shells.py``), after an untimed compile."""
+    """SCM's own contact stepping on a Warp or Taichi device (``kernels/scm_shells.py``), after an untimed
+    compile."""
     from terrasim.analytic.scm import ScmSoil
     from terrasim.scene import load_soil, load_vehicle
     from terrasim.simulation.scm_rig import ScmRig
@@ -88,14 +89,14 @@ def _time_stepped_on(backend, cells, quick: bool) -> list[dict]:
         for mode in ("patch", "fixed"):
             one = ScmRig(soil, wheel, 1470.0, (0.2,), cell, bekker_b=mode, backend=backend).run(duration=0.5)
             rows.append({"suite": "scm-rig", "case": f"time-stepped SCM, one wheel, {1e3 * cell:g} mm, {mode} b",
-                         "backend": "warp", "device": device, "steps": one.steps,
+                         "backend": backend.name, "device": device, "steps": one.steps,
                          "ms per step": 1e3 * one.seconds_per_step})
     rigs = 16 if device == "cpu" or quick else 4096
     slips = np.resize(np.array(SLIPS), rigs)
     for mode in ("patch", "fixed"):
         batch = ScmRig(soil, wheel, 1470.0, slips, 0.0025, bekker_b=mode, backend=backend).run(duration=0.5)
         rows.append({"suite": "scm-rig", "case": f"time-stepped SCM, {rigs} rigs, 2.5 mm, {mode} b",
-                     "backend": "warp", "device": device, "steps": batch.steps,
+                     "backend": backend.name, "device": device, "steps": batch.steps,
                      "ms per step": 1e3 * batch.seconds_per_step,
                      "wheel-steps per s": rigs / batch.seconds_per_step})
     return rows

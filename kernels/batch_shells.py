@@ -364,9 +364,9 @@ class TaichiShells:
 
 
 def shells_for(backend, on_device: bool | None = None):
-    """The shells of ``backend``: on the device where it is a GPU (or ``on_device``), else on the host."""
-    on_device = str(backend.device).startswith("cuda") if on_device is None else on_device
-    if not on_device or backend.name == "numpy":
+    """The shells of ``backend``: its own kernels (Warp's, Taichi's, on any device) unless ``on_device`` is
+    False; NumPy's on the host."""
+    if on_device is False or backend.name == "numpy":
         return HostShells()
     return WarpShells(backend) if backend.name == "warp" else TaichiShells(backend)
 

@@ -108,6 +108,8 @@ class WarpSchedule:
     """Compile the cell kernels with line info, for a profiler's source view (the same machine code)."""
     launch_cache: int = 32
     """Recorded launches kept for replay, the least recently used dropped first [launches]; 0: each one packed."""
+    capture_graphs: bool = True
+    """A batched traverse's fixed launch sequences captured as graphs and replayed (the CPU: only at launch_cache 0)."""
     section_candidates: int = 16
     """Most candidate axle heights a world of the on-device solve takes a round (1: bisection)."""
     section_cells: int = 1 << 17
@@ -120,7 +122,7 @@ class WarpSchedule:
         if _is_cuda(device):
             return cls()
         return cls(block_dim_contact=1, block_dim_rut=1, block_dim_fused=1, block_dim_split=1, walk_contact="rows",
-                   walk_fused="rows", split_fused="never", section_candidates=1)
+                   walk_fused="rows", split_fused="never", section_candidates=1, capture_graphs=False)
 
     def __post_init__(self):
         for name in BLOCK_DIMS:
@@ -146,11 +148,13 @@ class WarpSchedule:
         _flag("fast_math", self.fast_math)
         _flag("lineinfo", self.lineinfo)
         _whole("launch_cache", self.launch_cache, 0)
+        _flag("capture_graphs", self.capture_graphs)
         _section(self)
 
     def check_device(self, device: str) -> None:
         """Block sizes the device takes: whole warps on CUDA (the reductions shuffle across a warp's lanes), one
-        thread on the CPU (a block there is one thread looping over its share)."""
+        thread on the CPU (a block there is one thread looping over its share); on the CPU, graphs only without
+        recorded launches."""
         for name in BLOCK_DIMS:
             threads = getattr(self, name)
             if _is_cuda(device) and threads == 1:
@@ -158,6 +162,9 @@ class WarpSchedule:
                                  f"from {WARP_LANES} to {MOST_BLOCK_THREADS}")
             if not _is_cuda(device) and threads != 1:
                 raise InputError(name, threads, "1 on the CPU (a block there is one thread)")
+        if not _is_cuda(device) and self.capture_graphs and self.launch_cache:
+            raise InputError("capture_graphs", True, f"false on the CPU while launch_cache is {self.launch_cache} "
+                             "(Warp's CPU capture takes no recorded launch; launch_cache=0 allows it)")
 
     def splits(self, cells: int) -> bool:
         """Whether a fused pass over ``cells`` window cells (all worlds') runs as two launches."""

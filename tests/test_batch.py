@@ -145,6 +145,29 @@ def test_the_device_shells_give_the_hosts_numbers(backend):
     _compare(device, host, rtol=max(float_tolerance(backend) * 100, 1e-4))
 
 
+def test_a_step_replayed_from_captured_graphs_is_the_step_launched():
+    """Warp's captured graphs (the Newton steps, the extra blocks of the worlds not yet converged, the ruts; replayed
+    from their second use on: Warp's CPU capture here, a CUDA graph on a GPU) give the plainly launched batch's
+    numbers exactly. One Newton step a traverse step, so that every step takes extra blocks."""
+    import dataclasses
+
+    from terrasim.kernels.schedule import WarpSchedule
+
+    scenes = [_scene("muro1997-fwb"), _scene("muro1997-4wd")]
+    schedule = dataclasses.replace(WarpSchedule.default_for("cpu"), launch_cache=0)
+    batches = [BatchTraverse(scenes, get_backend("warp", "cpu", dataclasses.replace(schedule, capture_graphs=graphs)),
+                             iterations=1) for graphs in (False, True)]
+    for batch in batches:
+        while not batch.done:
+            batch.step()
+    plain, captured = batches
+    assert set(captured._graphs) == {("newton", 25), ("newton", 1), ("newton", 2), "ruts"}
+    assert all(graph is not None for graph in captured._graphs.values())
+    assert captured.rounds == plain.rounds > 2 * len(plain.records.outputs)
+    for result, reference in zip(captured.results(), plain.results()):
+        _compare(result, reference, rtol=0.0)
+
+
 def test_worlds_of_another_grid_are_refused_naming_the_world():
     scenes = [_scene("muro1997-4wd"), _scene("muro1997-rwd", ["terrain.cell_size=0.01"])]
     with pytest.raises(InputError, match=r"world 1: terrain .* another batch"):

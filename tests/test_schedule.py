@@ -57,6 +57,8 @@ def test_a_device_refuses_block_sizes_it_cannot_run_before_a_backend_is_built(mo
         WarpSchedule.default_for("cpu").check_device("cuda:0")
     with pytest.raises(InputError, match=r"^schedule = .*: accepted a WarpSchedule \(the warp backend's\)$"):
         registry.get_backend("warp", "cpu", TaichiSchedule.default_for("cpu"))
+    with pytest.raises(InputError, match=r"^capture_graphs = True: accepted false on the CPU while launch_cache is 32"):
+        registry.get_backend("warp", "cpu", dataclasses.replace(WarpSchedule.default_for("cpu"), capture_graphs=True))
     assert built == []
     registry.get_backend("warp", "cpu", WarpSchedule.default_for("cpu"))
     assert len(built) == 1

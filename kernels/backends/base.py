@@ -117,6 +117,16 @@ class Backend(abc.ABC):
     def synchronize(self) -> None:
         """Wait for queued work (a no-op on CPU backends)."""
 
+    def capture(self, launches):
+        """``launches()`` (a callable that only queues kernels, on arrays it keeps) recorded as a graph for
+        ``replay``, where the backend can (Warp on a GPU); None where it cannot. Capturing runs nothing: the caller
+        runs ``launches()`` once before (the kernels' compile, the allocations a capture cannot make)."""
+        return None
+
+    def replay(self, graph) -> None:
+        """Queue a graph that ``capture`` recorded."""
+        raise NotImplementedError(f"{type(self).__name__} captures no graphs")
+
     # --- launches: (model, state, wheels), the soil update's state out beside its state in -----------------------
     @abc.abstractmethod
     def contact(self, model, state, wheels: WheelBatch) -> np.ndarray:

@@ -85,6 +85,16 @@ class WarpBackend(Backend):
     def synchronize(self):
         wp.synchronize_device(self._device)
 
+    def capture(self, launches):
+        if not self.schedule.capture_graphs:
+            return None
+        with wp.ScopedCapture(device=self._device, force_module_load=False) as captured:  # loaded by the run before
+            launches()
+        return captured.graph
+
+    def replay(self, graph):
+        wp.capture_launch(graph)
+
     def kernels(self, samples: int):
         """The shells for ``samples`` sub-cells under this backend's schedule (``cell_kernels``)."""
         return cell_kernels(self.schedule, samples)

@@ -4,8 +4,9 @@
 Every world has its own terrain (heights, soil map), vehicle, layout and slip schedule; all advance together, a
 step for all worlds at once (``terrasim.kernels.physics.batch_step``): a fixed number of Newton steps of every
 world's equilibrium, each one contact launch over all worlds' slots, warm-started from the world's last step; the
-wheels' and vehicle's numbers; the ruts (one soil-update launch); the advance. On a GPU the per-world procedures
-are kernels too (``terrasim.kernels.batch_shells``): the host waits once a step, to read each world's status. A
+wheels' and vehicle's numbers; the ruts (one soil-update launch); the advance. The per-world procedures are
+kernels too (``terrasim.kernels.batch_shells``), and a step's fixed launch sequences are replayed as captured graphs
+where the backend captures (Warp on a GPU): the host waits once a step, to read each world's status. A
 world whose Newton steps did not converge is solved again by the robust host solver (``VehicleSolver`` over
 ``GridWheel``s, as ``Traverse`` does), which also says why where there is no equilibrium (lift-off, a wheel that
 sinks past its radius); a world that ends is masked with its status and reason, and the others go on.
@@ -62,7 +63,8 @@ class BatchTraverse:
         iterations: Newton steps a traverse step.
         more_iterations, more_blocks: where a world has not converged, blocks of this many Newton steps more for
             it alone, at most ``more_blocks`` of them, before its robust host solve.
-        on_device: the per-world procedures as device kernels (default: on a GPU); else NumPy on the host.
+        on_device: the per-world procedures as the backend's kernels (default: Warp's and Taichi's, on any
+            device); False: NumPy on the host.
         profile: time each stage (``timings``, seconds), waiting for the device after each (benchmarks only).
     """
 
@@ -96,6 +98,7 @@ class BatchTraverse:
         self.rounds = 0  # Newton steps (contact launches) taken
         self._failed = {}  # world -> (status, reason) of a robust solve that found no equilibrium this step
         self.profile, self.timings = profile, collections.defaultdict(float)
+        self._graphs = {}  # a fixed launch sequence's key -> its captured graph (None: the backend captures none)
         self._started = time.perf_counter()
         self._start()
 
@@ -160,17 +163,34 @@ class BatchTraverse:
             motion = self._host("motion")
             self._record(motion)
         with self._stage("soil update"):
-            self.shells.place_ruts(self.worlds, self.cell_size, t.vehicle, t.motion, t.unknowns, self.worlds,
-                                   t.motion, t.rut_wheel, t.rut_window)
-            wheels = WheelBatch(self._device_table(t.rut_wheel), self._device_table(t.rut_window, integer=True),
-                                (B.RUT_SLOTS * self.worlds, *t.window), self.samples)
-            self.backend.leave_rut(self.model, self.state, self.state, wheels)  # in place: the windows are apart
+            self._launched("ruts", self._ruts)
         with self._stage("host: rows, frames, statuses"):
             self._frames(motion)
             self._end_worlds(motion)
         with self._stage("procedures"):
             self.shells.advance(self.worlds, self.cell_size, t.vehicle, t.slips, t.slopes, t.motion, self.worlds,
                                 t.motion)
+
+    def _ruts(self) -> None:
+        """Every world's wheels' ruts left in its terrain (the windows are apart: in place)."""
+        t = self.tables
+        self.shells.place_ruts(self.worlds, self.cell_size, t.vehicle, t.motion, t.unknowns, self.worlds, t.motion,
+                               t.rut_wheel, t.rut_window)
+        wheels = WheelBatch(self._device_table(t.rut_wheel), self._device_table(t.rut_window, integer=True),
+                            (B.RUT_SLOTS * self.worlds, *t.window), self.samples)
+        self.backend.leave_rut(self.model, self.state, self.state, wheels)
+
+    def _launched(self, key, launches) -> None:
+        """``launches()``, a fixed sequence of device launches on the batch's own tables: run plainly the first
+        time (the kernels' compile, the allocations), then captured as a graph and replayed where the backend
+        captures (Warp's schedule ``capture_graphs``; not while profiling, whose stages wait for the device)."""
+        if key in self._graphs:
+            graph = self._graphs[key]
+            self.backend.replay(graph) if graph is not None else launches()
+            return
+        launches()
+        if self.shells.device and not self.profile:
+            self._graphs[key] = self.backend.capture(launches)
 
     def _start(self) -> None:
         """Every world at its start: the axles where they stand, its first conditions, and its unknowns from
@@ -186,15 +206,14 @@ class BatchTraverse:
         first), blocks of ``more_iterations`` more for the worlds not yet converged (the others held), then the
         robust host solve of those still not."""
         first = not self.records.outputs and not self.rounds
-        self._iterate(FIRST_ITERATIONS if first else iterations)
-        self._finish()
+        self._newton(FIRST_ITERATIONS if first else iterations)
         motion = self._host("motion")
         for _ in range(self.more_blocks):  # only those take more steps: the others are held as they are
             waiting = motion[:, B.MOTION_STATUS] == B.STATUS_UNCONVERGED
             if not np.any(waiting):
                 break
             motion[waiting, B.MOTION_STATUS] = B.STATUS_RUNNING
-            motion = self._only(waiting, motion, lambda: (self._iterate(self.more_iterations), self._finish()))
+            motion = self._only(waiting, motion, lambda: self._newton(self.more_iterations))
         unconverged = np.flatnonzero(motion[:, B.MOTION_STATUS] == B.STATUS_UNCONVERGED)
         if len(unconverged):
             self._solve_left(unconverged, motion)
@@ -224,6 +243,11 @@ class BatchTraverse:
         self._set("motion", motion)
         return motion
 
+    def _newton(self, count: int) -> None:
+        """``count`` Newton steps of every running world, then its numbers at the solution (one graph)."""
+        self._launched(("newton", count), lambda: (self._iterate(count), self._finish()))
+        self.rounds += count
+
     def _iterate(self, count: int) -> None:
         t = self.tables
         for _ in range(count):
@@ -231,7 +255,6 @@ class BatchTraverse:
             with self._stage("procedures"):
                 self.shells.update(self.worlds, self.cell_size, t.vehicle, t.soil_index, t.soil_table, t.motion,
                                    t.unknowns, t.delta, self._sums(), self.worlds, t.motion, t.unknowns, t.delta)
-            self.rounds += 1
 
     def _finish(self) -> None:
         t = self.tables
@@ -383,6 +406,7 @@ class BatchTraverse:
         for name in HELD_TABLES:
             self._set(name, checkpoint.tables[name])
         self.state = TerrainState(**{name: self.backend.from_numpy(value) for name, value in checkpoint.state.items()})
+        self._graphs.clear()  # they hold the arrays they were captured on
         self.records = types.SimpleNamespace(outputs=list(checkpoint.outputs), running=list(checkpoint.running),
                                              steps=list(checkpoint.steps), failed=dict(checkpoint.failed))
         self.frames = [list(frames) for frames in checkpoint.frames]
