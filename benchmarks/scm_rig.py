@@ -3,8 +3,8 @@
 grids and slips 0, 0.1, 0.2, 0.3, with fixed b and patch b, beside the analytic SCM wheel (fixed b); and the wall
 time per rig step (the four slips are worlds of one launch); then the time-stepped rig of SCM's own contact
 (``terrasim.simulation.scm_rig``, NumPy on the host): ms per 1 ms step of one wheel at each grid, and its steady
-values over 6 s of travel; and on each Warp or Taichi device: ms per step of one wheel, and wheel-steps per second of 4096
-rigs at 2.5 mm on a GPU (16 on the CPU). Prints a table of physics and timing."""
+values over 6 s of travel; and on each Warp or Taichi device: ms per step of one wheel, and wheel-steps per second
+of 4096 rigs at 2.5 mm on a GPU (16 on the CPU). Prints a table of physics and timing."""
 
 from __future__ import annotations
 
