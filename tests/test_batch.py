@@ -14,7 +14,7 @@ from terrasim.scene.scene import load_scene
 from terrasim.simulation.batch import BatchTraverse, run_batch
 from terrasim.simulation.traverse import run_traverse
 
-from .conftest import float_tolerance
+from .conftest import float_tolerance, with_schedule
 
 CELL = 0.0075  # m, R/20
 SHORT = [f"terrain.cell_size={CELL}", "run.distance=0.3"]
@@ -145,27 +145,27 @@ def test_the_device_shells_give_the_hosts_numbers(backend):
     _compare(device, host, rtol=max(float_tolerance(backend) * 100, 1e-4))
 
 
-def test_a_step_replayed_from_captured_graphs_is_the_step_launched():
+def test_a_step_replayed_from_captured_graphs_is_the_step_launched(backend):
     """Warp's captured graphs (the Newton steps, the extra blocks of the worlds not yet converged, the ruts; replayed
-    from their second use on: Warp's CPU capture here, a CUDA graph on a GPU) give the plainly launched batch's
-    numbers exactly. One Newton step a traverse step, so that every step takes extra blocks."""
-    import dataclasses
-
-    from terrasim.kernels.schedule import WarpSchedule
-
+    from their second use on: Warp's CPU capture, which takes no recorded launches, or a CUDA graph) give the
+    plainly launched batch's numbers: exactly on the CPU, within float32 on a GPU (its atomics' order may differ).
+    One Newton step a traverse step, so that every step takes extra blocks."""
+    if backend.name != "warp":
+        pytest.skip("only Warp captures graphs")
+    cpu = not backend.device.startswith("cuda")
+    cache = {"launch_cache": 0} if cpu else {}
     scenes = [_scene("muro1997-fwb"), _scene("muro1997-4wd")]
-    schedule = dataclasses.replace(WarpSchedule.default_for("cpu"), launch_cache=0)
-    batches = [BatchTraverse(scenes, get_backend("warp", "cpu", dataclasses.replace(schedule, capture_graphs=graphs)),
-                             iterations=1) for graphs in (False, True)]
+    batches = [BatchTraverse(scenes, with_schedule(backend, capture_graphs=graphs, **cache), iterations=1)
+               for graphs in (False, True)]
     for batch in batches:
         while not batch.done:
             batch.step()
     plain, captured = batches
     assert set(captured._graphs) == {("newton", 25), ("newton", 1), ("newton", 2), "ruts"}
     assert all(graph is not None for graph in captured._graphs.values())
-    assert captured.rounds == plain.rounds > 2 * len(plain.records.outputs)
+    assert captured.rounds > 2 * len(plain.records.outputs) and (not cpu or captured.rounds == plain.rounds)
     for result, reference in zip(captured.results(), plain.results()):
-        _compare(result, reference, rtol=0.0)
+        _compare(result, reference, rtol=0.0 if cpu else max(float_tolerance(backend) * 100, 1e-4))
 
 
 def test_worlds_of_another_grid_are_refused_naming_the_world():
