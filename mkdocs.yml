@@ -8,6 +8,8 @@ nav:
   - Getting started: index.md
   - The model: model.md
   - Scenes and keys: scenes.md
+  - Soils: soils.md
+  - Examples: examples.md
   - Commands: cli.md
   - Python API: api.md
   - Performance: performance.md

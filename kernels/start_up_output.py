@@ -7,7 +7,7 @@ setting covers it, ``warp.config.log_level`` only governs its Python logging). T
 (``taichi/_lib/utils.py``: the entry point sets that), and "[Taichi] Starting on arch=..." on every ``ti.init``
 (``taichi/lang/misc.py``, unconditionally). So a backend starts inside ``quiet_start``: its output, Python's and
 the native library's alike (file descriptors 1 and 2), is kept aside and dropped, or written out if the start fails,
-so that nothing a failure says is lost. The entry point decides whether it is shown (``show(True)``); nothing here
+so that nothing a failure says is lost. The entry point decides whether it is shown (``show_start_up_output(True)``); nothing here
 reads the environment.
 """
 
@@ -22,8 +22,9 @@ import tempfile
 _shown = {"start_up_output": False}
 
 
-def show(start_up_output: bool) -> None:
-    """Let the libraries' start-up output through (``True``: to debug an install) or hide it (the default)."""
+def show_start_up_output(start_up_output: bool) -> None:
+    """Let Warp's and Taichi's start-up output through (``True``: to debug an install) or hide it (the default:
+    a backend's start prints nothing unless it fails)."""
     _shown["start_up_output"] = bool(start_up_output)
 
 

@@ -70,8 +70,12 @@ class ParticleWheelSetup:
 def prepare_particle_wheel(wheel: ParticleWheel | None = None, material: SandMaterial | None = None,
                            cell_size: float = 0.02, bin_size=(0.7, 0.2, 0.12), distance: float = 0.2,
                            particles_per_axis=2, settle_time: float | None = None, lower_time: float = 0.2,
-                           window: float = WINDOW) -> ParticleWheelSetup:
-    """Every check of a wheel run (an ``InputError`` naming the field, before any work) and its model."""
+                           window: float = WINDOW, backend: str | None = None,
+                           device: str = "cpu") -> ParticleWheelSetup:
+    """Every check of a wheel run (an ``InputError`` naming the field, before any work; the particle ``backend``
+    on ``device`` too, where given) and its model."""
+    if backend is not None:
+        get_particle_backend(backend, device)
     wheel = wheel or ParticleWheel()
     material = material or SandMaterial()
     check_range("cell_size", cell_size, low=0.0, high=wheel.radius / 4.0, low_open=True)

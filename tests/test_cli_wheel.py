@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from terrasim.cli import main
-from terrasim.wheel_curves import WHEEL_COLUMNS
+from terrasim.curves import WHEEL_COLUMNS
 
 
 def test_wheel_command_writes_csv_and_pictures(tmp_path, capsys):

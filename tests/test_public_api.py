@@ -28,6 +28,13 @@ def test_every_public_name_resolves_is_documented_and_listed_in_the_package_help
     assert re.search(rf"\b{name}\b", terrasim.__doc__), f"{name} missing from help(terrasim)"
 
 
+def test_no_public_name_is_also_a_submodule():
+    """A submodule of the same name would replace the name on the package once anything imports it."""
+    import importlib.util
+
+    assert [name for name in terrasim.__all__ if importlib.util.find_spec(f"terrasim.{name}") is not None] == []
+
+
 def test_an_unknown_name_is_an_attribute_error():
     with pytest.raises(AttributeError, match="no attribute 'solve_everything'"):
         terrasim.solve_everything  # noqa: B018
@@ -68,3 +75,73 @@ def test_the_trafficability_example_ranks_the_layouts_as_the_paper_does():
     slopes, effort, climbs, _ = example["trafficability"](small=True)
     assert np.all(effort[0] > effort[1]) and np.all(effort[1] > effort[2])
     assert np.all(np.diff(effort, axis=1) < 0) and climbs[:, 0].all()
+
+
+# the public modules beside ``__all__`` (named in help(terrasim) and the API page)
+PUBLIC_MODULES = {"terrasim.errors", "terrasim.io", "terrasim.progress", "terrasim.plots.style",
+                  "terrasim.render.fields"}
+
+
+def _imports(path: Path):
+    """Each (module, name) a file imports from terrasim: ``from M import n`` gives (M, n), ``import M`` (M, None)."""
+    import ast
+
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "terrasim":
+            yield from ((node.module, alias.name) for alias in node.names)
+        elif isinstance(node, ast.Import):
+            yield from ((alias.name, None) for alias in node.names if alias.name.split(".")[0] == "terrasim")
+
+
+def _private(module: str, name) -> bool:
+    if module.startswith("terrasim.cli"):
+        return False  # the CLI's own modules
+    if module == "terrasim":
+        return name not in terrasim.__all__ and name != "__version__" and f"terrasim.{name}" not in PUBLIC_MODULES
+    return module not in PUBLIC_MODULES
+
+
+def test_the_cli_calls_only_the_public_api():
+    """``terrasim/cli`` imports what a user can: the names of ``terrasim.__all__``, the public modules (errors,
+    io, progress, the figures' style, the render's fields) and its own modules; nothing internal."""
+    cli = ROOT / "src" / "terrasim" / "cli"
+    private = [f"{path.name}: {module}{'.' + name if name else ''}" for path in sorted(cli.glob("*.py"))
+               for module, name in _imports(path) if _private(module, name)]
+    assert not private, private
+    # the rule itself: a public name reached through its internal module is private; an unlisted name too
+    assert _private("terrasim.simulation.run", "run_scene") and _private("terrasim", "BatchTraverse")
+    assert not _private("terrasim", "run_batch") and not _private("terrasim", "io")
+
+
+def test_the_public_modules_are_named_in_the_package_help():
+    for module in PUBLIC_MODULES:
+        assert f"``{module}``" in terrasim.__doc__, module
+
+
+def test_the_design_study_example_finds_wide_wheels_and_the_4wds_forward_centre_of_gravity(tmp_path):
+    """examples/design_study.py at its small size (4WD on 10 deg, a 4 x 4 grid of e and B): on loose sand T_Dmax
+    rises with the wheel width at every e; the optimiser ends on the widest wheel with the centre of gravity ahead
+    of the middle (e < 0, the paper's e_opt -0.10), at a T_Dmax no grid point beats, and draws its figure."""
+    example = runpy.run_path(str(ROOT / "examples" / "design_study.py"))
+    study = example["design_study"]("4wd", 10.0, small=True)
+    landscape, best = study["T_Dmax"], study["optimum"]
+    assert np.all(np.diff(landscape, axis=0) > 0)  # rows: widths, increasing
+    assert best["converged"] and best["design"]["width"] == pytest.approx(study["width"][-1], rel=1e-3)
+    assert -1 / 6 < best["design"]["eccentricity"] < 0.0
+    assert best["objective_N"] >= np.nanmax(landscape) - 0.5
+    assert example["_figure"](tmp_path / "study.png", [study], 10.0).stat().st_size > 10_000
+
+
+def test_the_particles_example_drives_the_same_wheel_in_both_soils(tmp_path):
+    """examples/particles_vs_grid.py at its small size (slip 0.2, a coarse bin): the grid rig reproduces Muro's
+    analytic wheel (drawbar pull and torque within 5 %); in the particles of the same strength the wheel pulls
+    and takes a torque of the same order (within a factor of 2 of the grid's: the two are not calibrated)."""
+    example = runpy.run_path(str(ROOT / "examples" / "particles_vs_grid.py"))
+    results = example["compare"](small=True)
+    slips, grid = results["grid"]
+    curve_slips, analytic = results["analytic"]
+    _, particles = results["particles"]
+    at = [float(np.interp(slips[0], curve_slips, values)) for values in analytic]
+    assert grid[1][0] == pytest.approx(at[1], rel=0.05) and grid[2][0] == pytest.approx(at[2], rel=0.05)
+    assert particles[1][0] > 0.0 and 0.5 < particles[2][0] / grid[2][0] < 2.0
+    assert example["_figure"](tmp_path / "compare.png", results).stat().st_size > 10_000

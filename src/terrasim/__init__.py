@@ -9,29 +9,52 @@ Scenes, soils, vehicles
     load_vehicle(name)            a shipped vehicle (``muro1997``) or a vehicle file -> Vehicle
     Soil                          Muro's soil constants (loading, unloading, shear, slip sinkage), SI
     ScmSoil                       Chrono SCM's eight parameters under Chrono's names, SI (friction in degrees)
+    soil_under_law(soil, law)     a soil under Muro's law or SCM's laws on Muro's rim (K, R where given)
+    scm_soil_under_law(soil)      a soil's parameters for SCM's own contact (the time-stepped rig)
+    scene_keys()                  every scene key: its table, type, default, range and meaning
+A wheel and a vehicle
     Wheel                         a rigid wheel: radius and width [m]
     WheelOptions                  the analytic wheel's settings (speed [m/s], quadrature, ...)
-Solving a wheel and a vehicle
     solve_wheel(soil, wheel, load, slip)          Muro's driven or braked wheel: sinkage, T, Q ... (arrays)
     solve_towed_wheel(soil, wheel, load)          the towed wheel (Q = 0): its skid and resistance
+    wheel_curves(soil, wheel, load, slips, skids) a wheel's curves over slip and skid (a table), the towed point too
+    write_wheel_outputs(out, table, ...)          those curves' files and figures
+    flat_patch_wheel(backend, soil, wheel, cell)  the grid wheel on a fresh flat patch (the analytic wheel's twin)
     VehicleSolver                                 the two-axle vehicle's equilibrium on a slope (eqs 1-9)
     Layout                                        4WD, RWD, FWD, 4WB, RWB, FWB
     get_backend(name, device)                     a grid kernel backend: "warp" (default), "taichi", "numpy"
 Running
+    run_scene(scene, out)                         a scene's traverse into a folder (resumable; render, report)
+    prepare_run(scene)                            every check a run makes, before it starts -> (Scene, backend)
     run_traverse(scene, backend)                  one traverse of a scene -> TraverseResult (time series, terrain)
     run_batch(scenes, backend)                    many worlds' traverses stepping together -> [TraverseResult]
+    run_wheel_rig(backend, soil, wheel, ...)      the quasi-static single-wheel rig on the grid (Muro's law)
     ScmRig                                        the time-stepped single-wheel rig under SCM's own contact
     run_sweep(scene_path, out)                    a sweep spec's scenarios, resumable, into a folder
-    read_results(folder)                          a sweep's results table (pandas)
+    read_results(folder), plot_sweep(folder)      a sweep's results table (pandas), its standard plots
+    render_run(folder)                            a run's pictures: image, profiles, rut video, mesh, 3-D view
     write_report(folder)                          a run or sweep folder's self-contained HTML report
+    run_paper(out)                                the paper's studies, Figs 7-18 and its claims checked
+Particles (MPM sand)
+    SandMaterial                  Drucker-Prager sand: density, stiffness, friction, cohesion, dilatancy
+    ParticleWheel                 the rigid wheel in the particles: load, speed, slip, rim friction
+    prepare_particle_wheel(...)   every check of a particle wheel run, and its model
+    run_particle_wheel(...)       a particle wheel run: sinkage, drawbar pull and torque
 Fitting and designing
-    read_curves(path), identify(curves, start)    a soil fitted to measured wheel curves
-    Problem, optimise(problem)                    a design (eccentricity, pull height ...) optimised
+    read_curves(path), identify(curves, start)    a soil fitted to measured wheel curves; soil_toml(soil) its file
+    Problem, optimise(problem)                    a design (eccentricity, pull height, width) optimised
+    grid_search(problem, step)                    the paper's way: the objective on a grid of e
+The installation
+    check_install()                               what ``terrasim doctor`` reports (versions, devices, self-check)
+    show_start_up_output(True)                    let Warp's and Taichi's start-up output through
 Errors
     InputError                    bad input: names the field, the value and the accepted range
 
-Importing this package imports neither Warp nor Taichi; the kernel backends load them when first asked for.
-Python use: ``docs`` and ``examples/`` show a first session.
+Public modules beside these names: ``terrasim.errors`` (InputError, check_range, named_as), ``terrasim.io``
+(atomic writes of tables, JSON, text and figures), ``terrasim.progress`` (Progress, the progress line),
+``terrasim.plots.style`` (new_figure, the figures' style) and ``terrasim.render.fields`` (the fields and
+colormaps a render takes). Importing this package imports neither Warp nor Taichi; the kernel backends load them
+when first asked for. Python use: ``docs`` and ``examples/`` show a first session.
 """
 
 import importlib
@@ -49,7 +72,17 @@ _PUBLIC = {
     "run_batch": "terrasim.simulation.batch", "ScmRig": "terrasim.simulation.scm_rig",
     "run_sweep": "terrasim.sweep.run", "read_results": "terrasim.sweep.run", "write_report": "terrasim.report",
     "read_curves": "terrasim.design.identify", "identify": "terrasim.design.identify",
-    "Problem": "terrasim.design.optimise", "optimise": "terrasim.design.optimise", "InputError": "terrasim.errors",
+    "Problem": "terrasim.design.optimise", "optimise": "terrasim.design.optimise",
+    "grid_search": "terrasim.design.optimise", "soil_toml": "terrasim.design.identify",
+    "soil_under_law": "terrasim.analytic.scm", "scm_soil_under_law": "terrasim.analytic.scm",
+    "scene_keys": "terrasim.scene.keys", "wheel_curves": "terrasim.curves",
+    "write_wheel_outputs": "terrasim.curves", "flat_patch_wheel": "terrasim.kernels.grid_wheel",
+    "run_scene": "terrasim.simulation.run", "prepare_run": "terrasim.simulation.run",
+    "run_wheel_rig": "terrasim.simulation.wheel_rig", "plot_sweep": "terrasim.sweep.plot",
+    "render_run": "terrasim.render.job", "run_paper": "terrasim.paper.run",
+    "SandMaterial": "terrasim.particles.material", "ParticleWheel": "terrasim.particles.wheel",
+    "prepare_particle_wheel": "terrasim.particles.rig", "run_particle_wheel": "terrasim.particles.rig",
+    "check_install": "terrasim.diagnostics", "show_start_up_output": "terrasim.kernels.start_up_output", "InputError": "terrasim.errors",
 }
 __all__ = sorted(_PUBLIC)
 

@@ -137,8 +137,10 @@ def _child(backend_name: str, device: str) -> dict:
             "problems": [f"the check process exited with code {done.returncode}: {tail}"]}
 
 
-def run_checks(backends=("numpy", "warp", "taichi")) -> dict:
-    """Everything ``terrasim doctor`` reports."""
+def check_install(backends=("numpy", "warp", "taichi")) -> dict:
+    """Everything ``terrasim doctor`` reports: the packages' versions and what each is for, the CUDA devices, and
+    the self-check (the analytic wheel, then each backend's grid wheel on each device against it, in a child
+    process each); ``ok`` when every check passed."""
     started = time.perf_counter()
     found = versions()
     gpus = cuda_devices()
@@ -151,7 +153,8 @@ def run_checks(backends=("numpy", "warp", "taichi")) -> dict:
               "problems": [f"{DISTRIBUTION[name]} is not installed"]} for name, device in targets
              if (name, device) not in installed]
     analytic = analytic_check()
-    return {"versions": found, "cuda_devices": gpus, "analytic": analytic, "grid": grid,
+    return {"versions": found, "purposes": dict(PACKAGES), "cuda_devices": gpus,
+            "self_check": {"load_N": LOAD, "slip": SLIP, "cell_fraction": CELL_FRACTION}, "analytic": analytic, "grid": grid,
             "ok": analytic["ok"] and all(check["ok"] for check in grid), "seconds": time.perf_counter() - started}
 
 

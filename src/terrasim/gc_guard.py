@@ -1,6 +1,6 @@
 """Keep Python's cyclic garbage collector on the calling thread while helper threads run.
 
-The product needs it, not only the tests: ``run_studies`` (terrasim paper) and ``run_checks`` (terrasim doctor) start
+The product needs it, not only the tests: ``run_studies`` (terrasim paper) and ``check_install`` (terrasim doctor) start
 those threads, and a process calling them that holds Taichi ndarrays (a library user, as the test suite is) is exposed.
 
 Taichi frees an ndarray's device memory in its ``__del__``. Automatic collection runs on whichever thread happens to

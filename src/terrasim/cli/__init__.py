@@ -87,12 +87,12 @@ def _configure_progress(every_s) -> None:
 def _library_start_up_output() -> None:
     """Warp's driver warning and Taichi's banners only with TERRASIM_DEBUG set: the CLI reads the environment and
     tells the kernels (``start_up_output``), which never read it."""
-    from terrasim.kernels import start_up_output
+    from terrasim import show_start_up_output
 
     debug = bool(os.environ.get("TERRASIM_DEBUG"))
     if not debug:  # Taichi's own switch for the banner it prints on import (child processes inherit it)
         os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
-    start_up_output.show(debug)
+    show_start_up_output(debug)
 
 
 def _output_closed() -> int:

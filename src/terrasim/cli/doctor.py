@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from terrasim import diagnostics
+from terrasim import check_install
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -21,7 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    report = diagnostics.run_checks(tuple(args.backend or ("numpy", "warp", "taichi")))
+    report = check_install(tuple(args.backend or ("numpy", "warp", "taichi")))
     if args.json:
         print(json.dumps(report, indent=2))
     else:
@@ -37,7 +37,7 @@ def _print(report: dict) -> None:
     console = Console()
     packages = new_table("installed", ("package", "version", "for"))
     packages.add_row("python", report["versions"]["python"], "")
-    for name, purpose in diagnostics.PACKAGES.items():
+    for name, purpose in report["purposes"].items():
         version = report["versions"][name]
         packages.add_row(name, version or "[yellow]not installed", purpose)
     print_table(packages, console)
@@ -45,8 +45,9 @@ def _print(report: dict) -> None:
     console.print(f"CUDA devices: {', '.join(f'cuda:{k} {name}' for k, name in enumerate(gpus)) or 'none found'}")
 
     # the analytic wheel's sinkage and torque; each grid wheel's as its relative difference from them
-    checks = new_table(f"self-check: wheel at W = {diagnostics.LOAD:.0f} N, slip {diagnostics.SLIP}, "
-                       f"grid R/{diagnostics.CELL_FRACTION} vs analytic (Δ: the grid's relative difference)",
+    self_check = report["self_check"]
+    checks = new_table(f"self-check: wheel at W = {self_check['load_N']:.0f} N, slip {self_check['slip']}, "
+                       f"grid R/{self_check['cell_fraction']} vs analytic (Δ: the grid's relative difference)",
                        ("check", "result", "sinkage [mm]", "torque [N m]", "Δ sinkage [%]", "Δ torque [%]",
                         "solve [ms]", "total [s]"))
     analytic = report["analytic"]

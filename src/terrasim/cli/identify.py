@@ -47,9 +47,8 @@ def run(args: argparse.Namespace) -> int:
     import dataclasses
 
     from terrasim import io
-    from terrasim.design.identify import WheelModelFactory, identify, read_curves, soil_toml
+    from terrasim import identify, load_soil, load_vehicle, read_curves, soil_toml
     from terrasim.errors import check_range
-    from terrasim.scene import load_soil, load_vehicle
 
     start = load_soil(args.soil, field="--soil")
     wheel = load_vehicle("muro1997").front_wheel
@@ -62,11 +61,7 @@ def run(args: argparse.Namespace) -> int:
     if curves.skipped:
         print(_skipped_text(curves.skipped), file=sys.stderr)
     parameters = tuple(name.strip() for name in args.fit.split(",") if name.strip())
-    model = WheelModelFactory(kind=args.model)
-    if args.model == "grid":
-        from terrasim.kernels.registry import get_backend
-
-        model.backend = get_backend("warp")
+    model = args.model
     max_evaluations = int(check_range("--max-evaluations", args.max_evaluations, low=1))
     with Progress("identify", units="model evaluations", show=not args.quiet) as counted:
         report = identify(curves, start, parameters, model, max_evaluations=max_evaluations, progress=counted.update)

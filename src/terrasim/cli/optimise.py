@@ -39,19 +39,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from terrasim import io
-    from terrasim.design.optimise import VARIABLES, Problem, check_grid_step, grid_search, optimise
+    from terrasim import Problem, grid_search, io, load_scene, optimise
     from terrasim.errors import check_range
-    from terrasim.scene.scene import load_scene
-    from terrasim.vehicle.geometry import Layout
 
     scene = load_scene(args.scene, args.overrides)
-    spec = scene.spec
-    if spec.terrain.slope_profile is not None:
-        raise InputError("terrain.slope_profile", "a profile", "one slope (terrain.slope or slope_deg) to optimise on")
-    slope = float(spec.terrain.slope_at(0.0))
-    variables = tuple(dict.fromkeys(args.over or ["eccentricity"]))
-    bounds = {name: default for name, (default, _) in VARIABLES.items()}
+    bounds = {}
     for text in args.bounds:
         name, _, interval = text.partition("=")
         low, _, high = interval.partition(":")
@@ -59,22 +51,18 @@ def run(args: argparse.Namespace) -> int:
             bounds[name] = (float(low), float(high))
         except ValueError:
             raise InputError("--bounds", text, "NAME=LOW:HIGH with numbers, e.g. eccentricity=-0.1667:0.1667") from None
-        if name not in VARIABLES:
-            raise InputError("--bounds", name, "one of " + ", ".join(VARIABLES))
-    vehicle = scene.vehicle
-    fixed = {"eccentricity": vehicle.eccentricity, "pull_height": vehicle.pull_height, "width": vehicle.front_wheel.width}
-    problem = Problem(vehicle, _models(args.model, scene), Layout(spec.drive.layout), slope, variables, bounds,
-                      {k: v for k, v in fixed.items() if k != "width" or "width" in variables})
+    problem = Problem.from_scene(scene, args.over or ["eccentricity"], bounds, args.model)
+    variables, vehicle, slope = problem.variables, problem.vehicle, problem.slope
     if args.compare_grid is not None:  # before the search, not after it
-        check_grid_step(problem, args.compare_grid)
+        problem.check_grid_step(args.compare_grid)
     max_iterations = int(check_range("--max-iterations", args.max_iterations, low=1))
     with Progress("optimise", units="designs", show=not args.quiet) as counted:
         result = optimise(problem, max_iterations=max_iterations, progress=counted.update)
     if args.compare_grid is not None:
-        grid = Problem(vehicle, problem.models, problem.layout, slope, variables, bounds, dict(problem.fixed))
+        grid = Problem(vehicle, problem.models, problem.layout, slope, variables, problem.bounds, dict(problem.fixed))
         result["grid_search"] = grid_search(grid, float(args.compare_grid))
-    result.update(scene=scene.name, layout=spec.drive.layout, slope_rad=slope, model=args.model,
-                  bounds={name: list(bounds[name]) for name in variables})
+    result.update(scene=scene.name, layout=scene.spec.drive.layout, slope_rad=slope, model=args.model,
+                  bounds={name: list(problem.bounds[name]) for name in variables})
     args.out.mkdir(parents=True, exist_ok=True)
     io.write_json(args.out / "optimise.json", result)
     import pandas as pd
@@ -87,30 +75,13 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _models(model: str, scene):
-    if model == "analytic":
-        from terrasim.vehicle.wheel_model import AnalyticWheelModel
-
-        return lambda vehicle: (AnalyticWheelModel(scene.soils[0], vehicle.front_wheel),
-                                AnalyticWheelModel(scene.rear_soil, vehicle.rear_wheel))
-    from terrasim.errors import named_as
-    from terrasim.kernels.registry import get_backend
-    from terrasim.simulation.vehicle_models import grid_wheel_models
-
-    with named_as({"device": "run.device"}):
-        backend = get_backend("warp", scene.spec.run.device)
-    cell, samples = scene.spec.terrain.cell_size, scene.spec.run.samples
-    return lambda vehicle: grid_wheel_models(backend, vehicle, scene.soils[0], scene.rear_soil, cell, "paper",
-                                             samples=samples)
-
-
 def _report(result: dict, variables) -> None:
     from rich.console import Console
 
     from terrasim.cli.tables import new_table, print_table, symbol_and_unit
-    from terrasim.design.optimise import VARIABLES
+    from terrasim import Problem
 
-    symbols = [symbol_and_unit(VARIABLES[name][1]) for name in variables]  # e [-], H [m], B [m]
+    symbols = [symbol_and_unit(Problem.VARIABLES[name][1]) for name in variables]  # e [-], H [m], B [m]
     table = new_table(f"optimise {result['objective']}: {result['layout']} on {result['slope_rad']:.4f} rad "
                       f"({result['model']} wheels)",
                       ("method", *(f"{symbol} [{unit}]" for symbol, unit in symbols), result["objective"] + " [N]",

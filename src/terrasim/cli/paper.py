@@ -10,7 +10,7 @@ import argparse
 from pathlib import Path
 
 from terrasim.progress import add_arguments as add_progress_arguments
-from terrasim.analytic import WheelOptions
+from terrasim import WheelOptions
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -26,15 +26,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from terrasim import run_paper
     from terrasim.errors import check_range
-    from terrasim.paper.run import run_paper
-    from terrasim.paper.studies import Resolution
 
     workers = None if args.workers is None else int(check_range("--workers", args.workers, low=1, high=64))
     options = WheelOptions(force_angle=args.force_angle, vertical_balance=args.vertical_balance,
                            slip_sinkage=not args.no_slip_sinkage)
-    resolution = Resolution.quick() if args.quick else Resolution.paper()
-    _, claims, seconds = run_paper(args.out, resolution=resolution, workers=workers, options=options,
+    _, claims, seconds = run_paper(args.out, resolution="quick" if args.quick else "paper", workers=workers, options=options,
                                    show_progress=not args.quiet)
     print(f"wrote {args.out}: fig07..fig18.png, report.md, claims.csv; {int(claims['passed'].sum())}/{len(claims)} "
           f"claims reproduce; {seconds:.1f} s")

@@ -53,13 +53,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from terrasim import io
+    from terrasim import ParticleWheel, SandMaterial, io, load_soil, prepare_particle_wheel, run_particle_wheel
     from terrasim.errors import InputError, check_range, named_as
-    from terrasim.particles.backends import get_particle_backend
-    from terrasim.particles.material import SandMaterial
-    from terrasim.particles.rig import prepare_particle_wheel, run_particle_wheel
-    from terrasim.particles.wheel import ParticleWheel
-    from terrasim.scene import load_soil
 
     soil = load_soil(args.soil, field="--soil")
     slips = _numbers("--slip", args.slip, "comma-separated slips in (-1, 1), e.g. 0.1,0.2")
@@ -75,8 +70,8 @@ def run(args: argparse.Namespace) -> int:
         wheels = [ParticleWheel(load=args.load, speed=args.speed, slip=slip, friction=args.rim_friction)
                   for slip in slips]
         for wheel in wheels:  # every check before any work and before the folder exists
-            prepare_particle_wheel(wheel, material, args.cell_size, bin_size, args.distance, window=args.window)
-        get_particle_backend(args.backend, args.device)
+            prepare_particle_wheel(wheel, material, args.cell_size, bin_size, args.distance, window=args.window,
+                                   backend=args.backend, device=args.device)
 
     import pandas as pd
 

@@ -32,16 +32,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from terrasim.render.job import parse_products, render_run
+    from terrasim import render_run
+    from terrasim.errors import named_as
 
-    folder, out = args.run_folder, args.out
-    if args.world is not None:
-        from terrasim.sweep.traverse import world_folder
-
-        folder, out = world_folder(args.run_folder, args.world), out or args.run_folder / f"render-world-{args.world}"
-    written = render_run(folder, out, products=parse_products(args.what, "--what"), field=args.field,
-                         colormap=args.colormap, vmin=args.vmin, vmax=args.vmax, fps=args.fps, scale=args.scale,
-                         gif=args.gif, compare=args.compare, progress=not args.quiet)
+    with named_as({"products": "--what"}):
+        written = render_run(args.run_folder, args.out, products=args.what, field=args.field,
+                             colormap=args.colormap, vmin=args.vmin, vmax=args.vmax, fps=args.fps, scale=args.scale,
+                             gif=args.gif, compare=args.compare, progress=not args.quiet, world=args.world)
     for kind, path in written.items():
         if kind != "video_stats":
             print(f"{kind}: {path}")

@@ -20,13 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from terrasim.report import write_report
+    from terrasim import write_report
 
-    if args.world is not None:
-        from terrasim.sweep.traverse import world_folder
-
-        out = args.out_file or args.folder / f"report-world-{args.world}.html"
-        print(f"report: {write_report(world_folder(args.folder, args.world), out)}")
-        return 0
-    print(f"report: {write_report(args.folder, args.out_file)}")
+    print(f"report: {write_report(args.folder, args.out_file, world=args.world)}")
     return 0

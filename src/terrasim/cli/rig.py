@@ -2,7 +2,8 @@
 world of the same launches), its load carried by the soil, its rut left behind; steady sinkage, drawbar pull
 (effective force) and torque. Muro's law (and ``--soil-law muro-rim-scm``, SCM's laws on Muro's rim) is the
 quasi-static rig of ``simulation.wheel_rig``; ``--soil-law scm`` is Chrono SCM's own contact, time-stepped
-(``simulation.scm_rig``: the wheel free vertically under its load, ``--time-step`` 1 ms; NumPy on the host).
+(``simulation.scm_rig``: the wheel free vertically under its load, ``--time-step`` 1 ms; NumPy on the host, or
+the backend's kernels with ``--device cuda``).
 
 Usage: terrasim rig --soil front --load 1470 --slip 0,0.1,0.2,0.3 --cell-size 0.005 --distance 0.3 --out DIR
        [--soil-law scm|muro-rim-scm --elastic-K 5e8 --damping-R 3e4 --bekker-b fixed|patch] [--speed 0.0707]
@@ -21,8 +22,8 @@ import numpy as np
 
 from terrasim.progress import Progress
 from terrasim.progress import add_arguments as add_progress_arguments
-from terrasim.analytic.wheel import PAPER_SPEED, STATUS_OK
-from terrasim.cli.wheel import add_soil_law_arguments
+from terrasim.cli.tables import SOLVED
+from terrasim.cli.wheel import PAPER_SPEED, add_soil_law_arguments
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -51,15 +52,8 @@ RIG_OPTIONS = {"load": "--load", "cell_size": "--cell-size", "terrain.cell_size"
 
 
 def run(args: argparse.Namespace) -> int:
-    from terrasim import io
-    from terrasim.analytic import WheelOptions
-    from terrasim.analytic.scm import soil_under_law
+    from terrasim import WheelOptions, get_backend, io, load_soil, load_vehicle, run_wheel_rig, soil_under_law
     from terrasim.errors import InputError, check_range, named_as
-    from terrasim.kernels import get_backend
-    from terrasim.scene import load_soil, load_vehicle
-    from terrasim.simulation.wheel_rig import run_wheel_rig
-
-    from terrasim.analytic.scm import MAPPED_LAW
 
     given = load_soil(args.soil, field="--soil")
     if args.soil_law == "scm" or (args.soil_law == "auto" and given.law == "scm"):  # an SCM soil: SCM's own contact
@@ -77,18 +71,19 @@ def run(args: argparse.Namespace) -> int:
     with named_as(RIG_OPTIONS), _progress(args.quiet) as progress:
         result = run_wheel_rig(backend, soil, wheel, args.load, slips, cell, distance=args.distance,
                                step_length=args.step, options=options, bekker_width=args.bekker_b, progress=progress)
+    law = "muro-rim-scm" if soil.law == "scm" else soil.law  # SCM's laws here are those on Muro's rim
     args.out.mkdir(parents=True, exist_ok=True)
     io.write_csv(args.out / "rig.csv", result.table)
     io.write_csv(args.out / "steady.csv", result.steady)
     io.write_json(args.out / "summary.json", {
-        "soil": soil.name, "law": MAPPED_LAW if soil.law == "scm" else soil.law, "bekker_b": args.bekker_b, "load_N": args.load, "cell_size_m": cell,
+        "soil": soil.name, "law": law, "bekker_b": args.bekker_b, "load_N": args.load, "cell_size_m": cell,
         "distance_m": args.distance, "speed_m_s": options.speed, "backend": backend.describe(),
         "steps": result.steps, "seconds": result.seconds, "seconds_per_step": result.seconds_per_step,
         "steady": result.steady.to_dict(orient="records")})
-    _figure(args.out / "rig.png", result, f"{soil.name} ({MAPPED_LAW if soil.law == 'scm' else soil.law}, b {args.bekker_b}), W {args.load:g} N, "
+    _figure(args.out / "rig.png", result, f"{soil.name} ({law}, b {args.bekker_b}), W {args.load:g} N, "
                                           f"grid {1e3 * cell:g} mm")
     _print(result, backend)
-    failed = result.steady[result.steady["status"] != STATUS_OK]
+    failed = result.steady[result.steady["status"] != SOLVED]
     return 1 if len(failed) else 0
 
 
@@ -122,19 +117,20 @@ SCM_OPTIONS = {"load": "--load", "cell_size": "--cell-size", "speed": "--speed",
 
 def _run_scm(args: argparse.Namespace) -> int:
     """SCM's own contact in the time-stepped rig: the same files as the quasi-static rig's."""
-    from terrasim import io
-    from terrasim.analytic.scm import scm_soil_under_law
+    from terrasim import ScmRig, get_backend, io, load_soil, load_vehicle, scm_soil_under_law
     from terrasim.errors import check_range, named_as
-    from terrasim.scene import load_soil, load_vehicle
-    from terrasim.simulation.scm_rig import DEFAULT_TIME_STEP, ScmRig
 
     soil = scm_soil_under_law(load_soil(args.soil, field="--soil"), args.elastic_K, args.damping_R)
     wheel, slips = _wheel(args, load_vehicle("muro1997").front_wheel), _slips(args.slip)
     distance = check_range("--distance", args.distance, low=0.0, low_open=True)
     speed = check_range("--speed", args.speed, low=0.0, high=100.0, low_open=True)
+    backend = None  # on the CPU the host's NumPy rig (faster there than a CPU backend's kernels)
+    if args.device != "cpu" and args.backend != "numpy":
+        with named_as(RIG_OPTIONS):
+            backend = get_backend(args.backend, args.device)
     with named_as(SCM_OPTIONS):
         rig = ScmRig(soil, wheel, args.load, slips, args.cell_size, speed=speed, bekker_b=args.bekker_b,
-                     time_step=DEFAULT_TIME_STEP if args.time_step is None else args.time_step)
+                     backend=backend, **({} if args.time_step is None else {"time_step": args.time_step}))
         with _progress(args.quiet) as progress:
             result = rig.run(duration=distance / speed, progress=progress)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -143,7 +139,7 @@ def _run_scm(args: argparse.Namespace) -> int:
     io.write_json(args.out / "summary.json", {
         "soil": soil.name, "law": "scm", "contact": "SCM's own (time-stepped, docs/model.md §8.4)",
         "bekker_b": args.bekker_b, "load_N": args.load, "cell_size_m": args.cell_size, "distance_m": distance,
-        "speed_m_s": speed, "time_step_s": rig.dt, "backend": "numpy (host)", "steps": result.steps,
+        "speed_m_s": speed, "time_step_s": rig.dt, "backend": "numpy (host)" if backend is None else backend.describe(), "steps": result.steps,
         "seconds_per_step": result.seconds_per_step, "steady": result.steady.to_dict(orient="records")})
     _scm_figure(args.out / "rig.png", result, f"{soil.name} (SCM's own contact, b {args.bekker_b}), W {args.load:g} "
                                               f"N, grid {1e3 * args.cell_size:g} mm, dt {1e3 * rig.dt:g} ms")

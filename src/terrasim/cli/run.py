@@ -13,8 +13,9 @@ import math
 from pathlib import Path
 
 from terrasim.progress import add_arguments as add_progress_arguments
-from terrasim.errors import InputError, check_range
+from terrasim.errors import InputError, check_range, named_as
 
+RUN_OPTIONS = {"render": "--render"}  # run_scene's argument -> the option that gives it
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene", help="scene .toml file, or the name of a shipped scene")
@@ -35,11 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from terrasim.render.job import parse_products, render_run
-    from terrasim.simulation.run import run_scene
+    from terrasim import run_scene
 
     # the options first, for --check too: it answers what the run would
-    products = parse_products(args.render) if args.render else None
     max_steps = None if args.max_steps is None else int(check_range("--max-steps", args.max_steps, low=1))
     checkpoint_every = int(check_range("--checkpoint-every", args.checkpoint_every, low=1))
     if args.check:
@@ -47,23 +46,21 @@ def run(args: argparse.Namespace) -> int:
     if args.out is None:
         raise InputError("--out", None, "an output folder (or --check to validate the scene only)")
 
-    summary = run_scene(args.scene, args.out, overrides=args.overrides, backend_name=args.backend, device=args.device,
-                        max_steps=max_steps, show_progress=not args.quiet, resume=args.resume,
-                        checkpoint_every=checkpoint_every)
+    with named_as(RUN_OPTIONS):
+        summary = run_scene(args.scene, args.out, overrides=args.overrides, backend_name=args.backend,
+                            device=args.device, max_steps=max_steps, show_progress=not args.quiet, resume=args.resume,
+                            checkpoint_every=checkpoint_every, render=args.render, report=args.report)
     results = summary["results"]
     print(f"wrote {args.out}: {summary['status']}{' (' + summary['reason'] + ')' if summary['reason'] else ''}; "
           f"{results.get('steps', 0)} steps, steady T = {_shown(results.get('steady_effective_effort_N'), 1, '.0f')} N, "
           f"rut {_shown(results.get('max_rut_depth_m'), 1e3, '.1f')} mm, {summary['timing']['seconds']:.1f} s")
     if results.get("steady_reached") is False:
         print(_before_steady_note(results))
-    if products and summary["complete"]:
-        for kind, path in render_run(args.out, products=products, progress=not args.quiet).items():
-            if kind != "video_stats":
-                print(f"{kind}: {path}")
-    if args.report and summary["complete"]:
-        from terrasim.report import write_report
-
-        print(f"report: {write_report(args.out)}")
+    for kind, path in summary["rendered"].items():
+        if kind != "video_stats":
+            print(f"{kind}: {path}")
+    if summary["report"]:
+        print(f"report: {summary['report']}")
     return 0 if summary["complete"] else 1
 
 
@@ -83,9 +80,10 @@ def _shown(value, scale: float, spec: str) -> str:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from terrasim.simulation.run import prepare
+    from terrasim import prepare_run
 
-    scene, backend = prepare(args.scene, args.overrides, args.backend, args.device)
+    with named_as(RUN_OPTIONS):
+        scene, backend = prepare_run(args.scene, args.overrides, args.backend, args.device, args.render)
     spec = scene.spec
     cells = scene.heights.size
     print(f"{scene.name}: valid; {spec.drive.layout} at slip {spec.drive.slip_at(0.0):+.3f}, "

@@ -27,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from terrasim.scene.keys import scene_keys
+    from terrasim import scene_keys
 
     sections, keys = scene_keys()
     if args.update is not None:

@@ -34,14 +34,14 @@ def run(args: argparse.Namespace) -> int:
     from terrasim.errors import InputError, check_range
 
     if args.plot:
-        from terrasim.sweep.plot import plot_sweep
+        from terrasim import plot_sweep
 
         for path in plot_sweep(args.plot):
             print(f"plot: {path}")
         return 0
     if not args.scene or not args.out:
         raise InputError("terrasim sweep", "SCENE --out DIR", "a scene and an output folder (or --plot DIR)")
-    from terrasim.sweep.run import run_sweep
+    from terrasim import run_sweep
 
     manifest = run_sweep(args.scene, args.out, overrides=args.overrides, executor=args.executor, resume=args.resume,
                          ray_address=args.ray_address, device=args.device, chunk_size=args.chunk_size,

@@ -63,6 +63,9 @@ def fit_columns(table: Table, width: int, console: Console) -> int:
     return max(width, sum(least) + frame)
 
 
+SOLVED = "ok"  # the status of a solved point (a wheel's, a rig slip's, a vehicle's) in every result table
+
+
 def symbol_and_unit(description: str) -> tuple[str, str]:
     """``"H, the height of the drawbar pull [m]"`` -> ``("H", "m")``: a design variable's symbol and unit."""
     unit = UNIT.findall(description)
@@ -71,6 +74,6 @@ def symbol_and_unit(description: str) -> tuple[str, str]:
 
 def soil_units() -> dict[str, str]:
     """Each soil constant's SI unit, as ``Soil``'s docstring lists it (``k_c: ... [N m^-(n+1)].``)."""
-    from terrasim.analytic.soil import Soil
+    from terrasim import Soil
 
     return dict(re.findall(r"^ {8}(\w+): [^\n]*?\[([^\]]+)\]", Soil.__doc__, flags=re.MULTILINE))

@@ -11,12 +11,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from terrasim.analytic import Wheel, WheelOptions
-from terrasim.analytic.scm import soil_under_law
-from terrasim.analytic.wheel import PAPER_SPEED, STATUS_OK
+import numpy as np
+
+from terrasim import Wheel, WheelOptions, load_soil, load_vehicle, soil_under_law, wheel_curves, write_wheel_outputs
+from terrasim.cli.tables import SOLVED
 from terrasim.errors import InputError, check_range, named_as
-from terrasim.scene import load_soil, load_vehicle
-from terrasim.wheel_curves import parse_range, wheel_curves, write_wheel_outputs
+
+PAPER_SPEED = WheelOptions().speed  # Table 2's 7.07 cm/s, the options' default
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -74,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     grid = None
     title = f"{soil.name}, W = {load:.0f} N, R = {wheel.radius:g} m, B = {wheel.width:g} m"
     if args.model == "grid":
-        from terrasim.kernels import flat_patch_wheel, get_backend
+        from terrasim import flat_patch_wheel, get_backend
 
         with named_as({"backend": "--backend", "device": "--device"}):
             backend = get_backend(args.backend, args.device)
@@ -89,11 +90,41 @@ def run(args: argparse.Namespace) -> int:
     towed = table[table["mode"] == "towed"].iloc[0]
     pictures = "wheel_curves.png" + (", stress_distribution.png" if grid is None else "")
     # a towed solve that failed has no skid to give: its slip column holds no solution, so say so, not "0.00 %"
-    towed_text = (f"towed skid {100 * towed['slip']:.2f} % (ok)" if towed["status"] == STATUS_OK
+    towed_text = (f"towed skid {100 * towed['slip']:.2f} % (ok)" if towed["status"] == SOLVED
                   else f"towed wheel not solved ({towed['status']})")
     print(f"wrote {args.out}/wheel.csv ({len(table)} rows), {pictures}; {towed_text}")
-    if not (table["status"] == STATUS_OK).any():  # curves without a single point are no result (some failed points are)
+    if not (table["status"] == SOLVED).any():  # curves without a single point are no result (some failed points are)
         statuses = ", ".join(f"{k} {v}" for k, v in table["status"].value_counts().items())
         print(f"terrasim wheel: failed: no point solved ({statuses}); see the status column", file=sys.stderr)
         return 1
     return 0
+
+
+MAX_POINTS = 10_000  # points of one curve: a step finer than a curve needs, not a hang
+
+
+def parse_range(text: str, field: str, *, sign: int) -> np.ndarray:
+    """``START:STOP:STEP`` (STOP included) or a single number, as an array; sign +1 for slips, -1 for skids."""
+    try:
+        parts = [float(part) for part in str(text).split(":")]
+    except ValueError:
+        raise InputError(field, text, "START:STOP:STEP or a single number") from None
+    if not all(np.isfinite(parts)):
+        raise InputError(field, text, "finite numbers: START:STOP:STEP or a single number")
+    if len(parts) == 1:
+        values = np.array(parts)
+    elif len(parts) == 3:
+        start, stop, step = parts
+        if step == 0.0 or (stop - start) * step < 0.0:
+            raise InputError(field, text, "a STEP that is non-zero and points from START to STOP")
+        if (stop - start) / step + 1 > MAX_POINTS:
+            raise InputError(field, text, f"a STEP that gives at most {MAX_POINTS} points")
+        count = int(round((stop - start) / step)) + 1
+        values = start + step * np.arange(count)
+    else:
+        raise InputError(field, text, "START:STOP:STEP or a single number")
+    if sign > 0 and np.any((values < 0.0) | (values >= 1.0)):
+        raise InputError(field, text, "driving slips in [0, 1)")
+    if sign < 0 and np.any((values > 0.0) | (values <= -1.0)):
+        raise InputError(field, text, "braking skids in (-1, 0]")
+    return np.round(values, 12)

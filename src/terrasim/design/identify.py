@@ -175,10 +175,11 @@ class WheelModelFactory:
         return model.solve(load, slip), model
 
 
-def identify(curves: Curves, start: Soil, parameters=DEFAULT_FIT, model: WheelModelFactory | None = None,
+def identify(curves: Curves, start: Soil, parameters=DEFAULT_FIT, model: WheelModelFactory | str | None = None,
              max_evaluations: int = 200, progress=None) -> dict:
-    """Least-squares fit of ``parameters`` (names of ``Soil`` fields) from ``start``; returns the report.
-    ``progress(count)`` after each model evaluation (with or without sensitivities)."""
+    """Least-squares fit of ``parameters`` (names of ``Soil`` fields) from ``start``; returns the report. The
+    ``model``: ``"analytic"`` (Muro's wheel, the default), ``"grid"`` (the grid wheel, Warp on the CPU) or a
+    ``WheelModelFactory``. ``progress(count)`` after each model evaluation (with or without sensitivities)."""
     parameters = tuple(parameters)
     if not parameters:
         raise InputError("--fit", "", "at least one soil constant: " + ", ".join(SOIL_PARAMETERS))
@@ -192,7 +193,7 @@ def identify(curves: Curves, start: Soil, parameters=DEFAULT_FIT, model: WheelMo
     if curves.count <= len(parameters):
         raise InputError("curves", f"{curves.count} measured values",
                          f"more than the {len(parameters)} constants fitted ({', '.join(parameters)})")
-    model = model or WheelModelFactory()
+    model = _model_factory(model)
     measured = {name: curves.table[name].to_numpy(dtype=float) for name in curves.measured}
     scale = {name: float(np.sqrt(np.nanmean(values ** 2))) or 1.0 for name, values in measured.items()}
     present = {name: np.isfinite(values) for name, values in measured.items()}
@@ -308,6 +309,19 @@ def _uncertainty(J, r, parameters, theta, curves) -> dict:
         "identifiable": {name: bool(np.isfinite(s) and s <= IDENTIFIABLE_STD) for name, s in zip(parameters, std)},
         "unresolved": unresolved, "notes": notes, "residual_std": float(np.sqrt(variance)),
     }
+
+
+def _model_factory(model) -> WheelModelFactory:
+    if model is None or isinstance(model, WheelModelFactory):
+        return model or WheelModelFactory()
+    if model not in ("analytic", "grid"):
+        raise InputError("--model", model, "analytic or grid")
+    factory = WheelModelFactory(kind=model)
+    if model == "grid":
+        from terrasim.kernels.registry import get_backend
+
+        factory.backend = get_backend("warp")
+    return factory
 
 
 def soil_toml(soil: Soil, description: str) -> str:

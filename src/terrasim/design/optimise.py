@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import typing
 
 import numpy as np
 from scipy.optimize import minimize
@@ -58,6 +59,7 @@ class Problem:
     variables: tuple
     bounds: dict
     fixed: dict  # eccentricity, pull_height (when not variables)
+    VARIABLES: typing.ClassVar[dict] = VARIABLES  # name -> (default bounds, what it is [unit])
     counter: dict = dataclasses.field(default_factory=lambda: {"equilibria": 0, "gradients": 0})
 
     def __post_init__(self):
@@ -72,6 +74,39 @@ class Problem:
         if self.layout.braking and self.slope > 0 or not self.layout.braking and self.slope < 0:
             raise InputError("terrain.slope", self.slope, "uphill (> 0) for a driving layout, downhill (< 0) for a "
                              "braking one")
+
+    def check_grid_step(self, step: float) -> float:
+        """The grid search's step in e: at most the bounds' span, at least a 10 000th of it (a search over e
+        alone)."""
+        if self.variables != ("eccentricity",):
+            raise InputError("--compare-grid", self.variables, "a search over eccentricity alone")
+        low, high = self.bounds["eccentricity"]
+        span = max(high - low, 1e-12)
+        return check_range("--compare-grid", step, low=span / 10_000, high=span)
+
+    @classmethod
+    def from_scene(cls, scene, over=("eccentricity",), bounds: dict | None = None, model: str = "analytic") -> Problem:
+        """The problem of a loaded scene (its vehicle, layout and one slope): the design variables ``over`` (of
+        ``VARIABLES``: eccentricity [-], pull_height [m], width [m]), their ``bounds`` (name -> (low, high), the
+        defaults of ``VARIABLES`` where not given), the others at the scene's values; the wheels under Muro's
+        analytic wheel (``model="analytic"``) or the grid wheel on the scene's cell (``"grid"``, Warp on
+        ``run.device``)."""
+        spec = scene.spec
+        if spec.terrain.slope_profile is not None:
+            raise InputError("terrain.slope_profile", "a profile", "one slope (terrain.slope or slope_deg) to "
+                             "optimise on")
+        variables = tuple(dict.fromkeys(over))
+        chosen = {name: default for name, (default, _) in VARIABLES.items()}
+        for name, interval in (bounds or {}).items():
+            if name not in VARIABLES:
+                raise InputError("--bounds", name, "one of " + ", ".join(VARIABLES))
+            chosen[name] = tuple(float(end) for end in interval)
+        vehicle = scene.vehicle
+        fixed = {"eccentricity": vehicle.eccentricity, "pull_height": vehicle.pull_height}
+        if "width" in variables:
+            fixed["width"] = vehicle.front_wheel.width
+        return cls(vehicle, wheel_models(scene, model), Layout(spec.drive.layout), float(spec.terrain.slope_at(0.0)),
+                   variables, chosen, fixed)
 
     def design(self, x) -> dict:
         values = dict(self.fixed)
@@ -107,6 +142,26 @@ class Problem:
         sens = vehicle_sensitivities(solver, state, self.variables, ("effort",))["effort"]
         sign = -1.0 if self.layout.braking else 1.0
         return np.array([sign * float(sens[name]) for name in self.variables])
+
+
+def wheel_models(scene, model: str = "analytic"):
+    """``models(vehicle) -> (front, rear)`` of a scene's soils: Muro's analytic wheel, or the grid wheel."""
+    if model == "analytic":
+        from terrasim.vehicle.wheel_model import AnalyticWheelModel
+
+        return lambda vehicle: (AnalyticWheelModel(scene.soils[0], vehicle.front_wheel),
+                                AnalyticWheelModel(scene.rear_soil, vehicle.rear_wheel))
+    if model != "grid":
+        raise InputError("--model", model, "analytic or grid")
+    from terrasim.errors import named_as
+    from terrasim.kernels.registry import get_backend
+    from terrasim.simulation.vehicle_models import grid_wheel_models
+
+    with named_as({"device": "run.device"}):
+        backend = get_backend("warp", scene.spec.run.device)
+    cell, samples = scene.spec.terrain.cell_size, scene.spec.run.samples
+    return lambda vehicle: grid_wheel_models(backend, vehicle, scene.soils[0], scene.rear_soil, cell, "paper",
+                                             samples=samples)
 
 
 def optimise(problem: Problem, start=None, tolerance: float = 1e-7, max_iterations: int = 50, progress=None) -> dict:
@@ -185,18 +240,9 @@ def verdict(braking: bool, objective: float) -> str:
     return "cannot hold" if braking else "cannot climb"
 
 
-def check_grid_step(problem: Problem, step: float) -> float:
-    """The grid search's step in e: at most the bounds' span, at least a 10 000th of it (a search over e alone)."""
-    if problem.variables != ("eccentricity",):
-        raise InputError("--compare-grid", problem.variables, "a search over eccentricity alone")
-    low, high = problem.bounds["eccentricity"]
-    span = max(high - low, 1e-12)
-    return check_range("--compare-grid", step, low=span / 10_000, high=span)
-
-
 def grid_search(problem: Problem, step: float = 0.01) -> dict:
     """The paper study's way: the objective on a grid of e (the only variable), the best grid point."""
-    step = check_grid_step(problem, step)
+    step = problem.check_grid_step(step)
     before = problem.counter["equilibria"]
     low, high = problem.bounds["eccentricity"]
     grid = np.unique(np.concatenate([np.round(np.arange(low, high + 1e-12, step), 10), [low, high]]))

@@ -30,10 +30,18 @@ def default_workers() -> int:
     return max(1, min(4, os.cpu_count() or 1))
 
 
-def run_paper(out: Path, *, resolution: Resolution = Resolution.paper(), workers: int | None = None,
+def run_paper(out: Path, *, resolution: Resolution | str = "paper", workers: int | None = None,
               options: WheelOptions = DEFAULT_OPTIONS, show_progress: bool = True):
-    """Write the whole paper into ``out``; returns (results, claims table)."""
+    """Write the whole paper into ``out`` (Figs 7-18, report.md, claims.csv): its studies at the paper's
+    ``resolution`` or ``"quick"`` (coarser steps in e, slip and slope), on ``workers`` processes; returns (results,
+    claims table, seconds)."""
+    from terrasim.errors import InputError
     from terrasim.progress import Progress
+
+    if isinstance(resolution, str):
+        if resolution not in ("paper", "quick"):
+            raise InputError("resolution", resolution, "paper or quick (or a Resolution)")
+        resolution = Resolution.paper() if resolution == "paper" else Resolution.quick()
 
     workers = default_workers() if workers is None else workers
     out = Path(out)
@@ -60,7 +68,7 @@ def run_paper(out: Path, *, resolution: Resolution = Resolution.paper(), workers
 
 
 def _write_wheel(folder: Path, study: Study, resolution: Resolution) -> None:
-    from terrasim.wheel_curves import wheel_curves, write_wheel_outputs
+    from terrasim.curves import wheel_curves, write_wheel_outputs
 
     model = study.front_model
     slips = resolution.slips()

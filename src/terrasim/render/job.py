@@ -29,8 +29,18 @@ def parse_products(text: str, option: str = "--render") -> list[str]:
 
 def render_run(folder, out=None, *, products=PRODUCTS, field: str | None = None, colormap: str | None = None,
                vmin=None, vmax=None, fps: int | None = None, scale: int | None = None, gif: bool = False,
-               compare=None, progress: bool = True) -> dict:
-    """Render a run folder into ``out`` (default: FOLDER/render); returns what was written."""
+               compare=None, progress: bool = True, world: int | None = None) -> dict:
+    """Render a run folder (or, with ``world``, that world of a traverse sweep's folder) into ``out`` (default:
+    FOLDER/render, or FOLDER/render-world-ID): ``products`` of image, profiles, video, mesh, view3d (a list, or
+    comma-separated text; ``all``), the rut ``field`` under ``colormap`` in display units from ``vmin`` to
+    ``vmax``, ``fps`` frames a second, ``scale`` pixels a cell, a GIF, a second run to ``compare`` side by side.
+    Returns what was written (kind -> path)."""
+    if world is not None:
+        from terrasim.sweep.traverse import world_folder
+
+        folder, out = world_folder(folder, world), out or Path(folder) / f"render-world-{world}"
+    if isinstance(products, str):
+        products = parse_products(products, "products")
     run = read_run(folder)
     defaults = run["summary"]["scene"]["content"].get("render", {})
     field = field or defaults.get("field", "rut_depth")

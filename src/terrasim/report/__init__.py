@@ -37,8 +37,14 @@ def folder_kind(folder: str | Path) -> str:
     raise InputError("report folder", str(folder), accepted + "; this folder holds neither")
 
 
-def write_report(folder: str | Path, out: str | Path | None = None) -> Path:
-    """Write the page of a run or sweep folder; every input error is raised before anything is drawn or written."""
+def write_report(folder: str | Path, out: str | Path | None = None, world: int | None = None) -> Path:
+    """Write the page of a run or sweep folder (or, with ``world``, of that world of a traverse sweep, default
+    FOLDER/report-world-ID.html) and return its path; every input error is raised before anything is drawn or
+    written."""
+    if world is not None:
+        from terrasim.sweep.traverse import world_folder
+
+        folder, out = world_folder(folder, world), out or Path(folder) / f"report-world-{world}.html"
     from terrasim.report.run_page import run_page
     from terrasim.report.sweep_page import sweep_page
 

@@ -17,11 +17,16 @@ from terrasim.simulation.batch import batchable, run_batch_traverse
 from terrasim.simulation.traverse import run_traverse
 
 
-def prepare(scene_path, overrides=None, backend_name=None, device=None):
+def prepare_run(scene_path, overrides=None, backend_name=None, device=None, render=None):
     """Everything a run checks before it starts, for the run and for ``terrasim run --check`` alike: the scene
-    (validated, overrides applied, terrain built from its height map and patches), its backend on its device, and
-    that the run's grids fit in memory (the host's, and the GPU's on CUDA). Raises ``InputError`` naming the field;
-    after it returns, a run fails only by the physics or the machine."""
+    (validated, overrides applied, terrain built from its height map and patches), its backend on its device, that
+    the run's grids fit in memory (the host's, and the GPU's on CUDA), and the pictures to ``render`` after it.
+    Returns (scene, backend); raises ``InputError`` naming the field; after it returns, a run fails only by the
+    physics or the machine."""
+    if render:
+        from terrasim.render.job import parse_products
+
+        parse_products(render, "render")
     overrides = list(overrides or [])
     if backend_name:
         overrides.append(f'run.backend="{backend_name}"')
@@ -46,15 +51,19 @@ def _check_memory(scene, backend) -> None:
 
 
 def run_scene(scene_path, out: Path, *, overrides=None, backend_name=None, device=None, max_steps=None,
-              show_progress: bool = True, resume: bool = False, checkpoint_every: int = 25) -> dict:
-    """Load (and validate) the scene, run its traverse, write the folder; returns the summary.
+              show_progress: bool = True, resume: bool = False, checkpoint_every: int = 25, render=None,
+              report: bool = False) -> dict:
+    """Load (and validate) the scene (a file or a shipped scene's name, with ``key=value`` ``overrides``), run its
+    traverse on ``backend_name`` / ``device`` (default: the scene's), write the folder ``out``; after a complete
+    run, ``render`` its pictures (``render_run``'s products, e.g. ``"image,video"``) and write its ``report``.
+    Returns the summary (with ``rendered`` and ``report``, the paths written).
 
     All input errors surface before the output folder is touched. SIGTERM and Ctrl-C end the run cleanly with a
     complete, readable partial output whose summary says ``complete: false``; a SIGKILL leaves the previous files or
     none, never a half-written one (every file is written atomically). A checkpoint is written every
     ``checkpoint_every`` steps; ``resume`` continues from it to the result an uninterrupted run gives.
     """
-    scene, backend = prepare(scene_path, overrides, backend_name, device)
+    scene, backend = prepare_run(scene_path, overrides, backend_name, device, render)
     out = Path(out)
     stop = {"requested": False}
 
@@ -75,7 +84,7 @@ def run_scene(scene_path, out: Path, *, overrides=None, backend_name=None, devic
                                  f"one holds {owner + chr(39) + 's run' if owner else 'another job'}; without "
                                  "--resume a run overwrites it)")
             if written and written.get("complete"):
-                return written  # this scene's run, finished: nothing left to do
+                return _pictures(written, out, render, report, show_progress)  # finished: nothing left to run
             if not resume and checkpoints.exists(out):
                 raise InputError("--out", str(out), "a folder without an unfinished run, or --resume to continue it")
             save = lambda checkpoint: checkpoints.save(out, scene.digest(), checkpoint)  # noqa: E731
@@ -84,9 +93,23 @@ def run_scene(scene_path, out: Path, *, overrides=None, backend_name=None, devic
             summary = write_run(out, scene, backend, result, complete=complete)
             if complete:
                 checkpoints.remove(out)
-            return summary
     finally:
         signal.signal(signal.SIGTERM, previous)
+    return _pictures(summary, out, render, report, show_progress)
+
+
+def _pictures(summary: dict, out: Path, render, report: bool, show_progress: bool) -> dict:
+    """A complete run's pictures and page, their paths in its summary (``rendered``, ``report``)."""
+    summary = dict(summary, rendered={}, report=None)
+    if render and summary["complete"]:
+        from terrasim.render.job import render_run
+
+        summary["rendered"] = render_run(out, products=render, progress=show_progress)
+    if report and summary["complete"]:
+        from terrasim.report import write_report
+
+        summary["report"] = write_report(out)
+    return summary
 
 
 def _run_with_progress(scene, backend, stop, max_steps, show_progress, resume=None, save=None, every=25):

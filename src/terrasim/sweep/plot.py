@@ -39,6 +39,9 @@ def read_sweep(folder) -> pd.DataFrame:
 
 
 def plot_sweep(folder) -> list[Path]:
+    """A finished sweep's standard plots, into its folder; returns their paths. A traverse sweep: its mobility map
+    (the share of worlds that finish, per layout, slope and soil) and its distribution of T_D [N]; a steady sweep:
+    T_Dmax [N] and the slip of it against its axes, or each output against its axes."""
     folder = Path(folder)
     results = read_sweep(folder)
     if "mobile" in set(results["output"]):  # a traverse sweep

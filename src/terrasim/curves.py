@@ -42,36 +42,6 @@ EXTRA_COLUMNS = [
 ]
 
 
-MAX_POINTS = 10_000  # points of one curve: a step finer than a curve needs, not a hang
-
-
-def parse_range(text: str, field: str, *, sign: int) -> np.ndarray:
-    """``START:STOP:STEP`` (STOP included) or a single number, as an array; sign +1 for slips, -1 for skids."""
-    try:
-        parts = [float(part) for part in str(text).split(":")]
-    except ValueError:
-        raise InputError(field, text, "START:STOP:STEP or a single number") from None
-    if not all(np.isfinite(parts)):
-        raise InputError(field, text, "finite numbers: START:STOP:STEP or a single number")
-    if len(parts) == 1:
-        values = np.array(parts)
-    elif len(parts) == 3:
-        start, stop, step = parts
-        if step == 0.0 or (stop - start) * step < 0.0:
-            raise InputError(field, text, "a STEP that is non-zero and points from START to STOP")
-        if (stop - start) / step + 1 > MAX_POINTS:
-            raise InputError(field, text, f"a STEP that gives at most {MAX_POINTS} points")
-        count = int(round((stop - start) / step)) + 1
-        values = start + step * np.arange(count)
-    else:
-        raise InputError(field, text, "START:STOP:STEP or a single number")
-    if sign > 0 and np.any((values < 0.0) | (values >= 1.0)):
-        raise InputError(field, text, "driving slips in [0, 1)")
-    if sign < 0 and np.any((values > 0.0) | (values <= -1.0)):
-        raise InputError(field, text, "braking skids in (-1, 0]")
-    return np.round(values, 12)
-
-
 def solution_table(solution: WheelSolution, mode: str) -> pd.DataFrame:
     """A ``WheelSolution`` as rows of the wheel.csv interface."""
     size = np.size(solution.slip)
