@@ -32,8 +32,8 @@ def run(args: argparse.Namespace) -> int:
     workers = None if args.workers is None else int(check_range("--workers", args.workers, low=1, high=64))
     options = WheelOptions(force_angle=args.force_angle, vertical_balance=args.vertical_balance,
                            slip_sinkage=not args.no_slip_sinkage)
-    _, claims, seconds = run_paper(args.out, resolution="quick" if args.quick else "paper", workers=workers, options=options,
-                                   show_progress=not args.quiet)
+    _, claims, seconds = run_paper(args.out, resolution="quick" if args.quick else "paper", workers=workers,
+                                   options=options, show_progress=not args.quiet)
     print(f"wrote {args.out}: fig07..fig18.png, report.md, claims.csv; {int(claims['passed'].sum())}/{len(claims)} "
           f"claims reproduce; {seconds:.1f} s")
     return 0

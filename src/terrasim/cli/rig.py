@@ -139,7 +139,8 @@ def _run_scm(args: argparse.Namespace) -> int:
     io.write_json(args.out / "summary.json", {
         "soil": soil.name, "law": "scm", "contact": "SCM's own (time-stepped, docs/model.md §8.4)",
         "bekker_b": args.bekker_b, "load_N": args.load, "cell_size_m": args.cell_size, "distance_m": distance,
-        "speed_m_s": speed, "time_step_s": rig.dt, "backend": "numpy (host)" if backend is None else backend.describe(), "steps": result.steps,
+        "speed_m_s": speed, "time_step_s": rig.dt,
+        "backend": "numpy (host)" if backend is None else backend.describe(), "steps": result.steps,
         "seconds_per_step": result.seconds_per_step, "steady": result.steady.to_dict(orient="records")})
     _scm_figure(args.out / "rig.png", result, f"{soil.name} (SCM's own contact, b {args.bekker_b}), W {args.load:g} "
                                               f"N, grid {1e3 * args.cell_size:g} mm, dt {1e3 * rig.dt:g} ms")
