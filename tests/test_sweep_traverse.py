@@ -91,3 +91,16 @@ def test_render_and_report_take_any_world_of_the_sweep(swept, capsys):
     capsys.readouterr()
     assert main(["render", str(swept), "--world", "12", "--quiet"]) == 2
     assert "--world = 12: accepted a scenario of this sweep: 0 to 11" in capsys.readouterr().err
+
+
+def test_a_traverse_sweep_of_one_chunk_reports_its_steps_while_it_runs(tmp_path, capsys):
+    """All 12 worlds one chunk (one batch): piped, its progress lines count the worlds by the chunk's steps done,
+    rising before the chunk ends, not only at its end."""
+    import re
+
+    arguments = [a for a in SMALL if a != "--quiet"]
+    assert main(["sweep", "sweep-trafficability", "--out", str(tmp_path / "one"), "--chunk-size", "12",
+                 "--progress-every", "0.01", *arguments]) == 0
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.startswith("sweep (chunk 1/1, step ")]
+    counts = [int(re.match(r"sweep \(chunk 1/1, step \d+/\d+\): (\d+)/12 worlds", line).group(1)) for line in lines]
+    assert len(counts) >= 3 and counts == sorted(counts) and 0 < counts[len(counts) // 2] < 12

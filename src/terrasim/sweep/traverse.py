@@ -161,9 +161,16 @@ def run(sweep, store, manifest: dict, base_overrides: list[str], show_progress: 
     total = sum(len(c.scenarios) for c in sweep.chunks)
     with Progress("sweep", total=total, units="worlds", show=show_progress,
                   completed=sum(len(c.scenarios) for c in sweep.chunks if c.key in done)) as progress:
-        for chunk in sweep.chunks:
+        for number, chunk in enumerate(sweep.chunks, start=1):
             if chunk.key in done:
                 continue
+            before = progress.completed
+
+            def stepped(step, count, chunk=chunk, before=before, number=number):
+                # a chunk's worlds step together: its share of them done as its steps are
+                progress.update(before + len(chunk.scenarios) * (step + 1) // (count + 1),
+                                detail=f"chunk {number}/{len(sweep.chunks)}, step {step + 1}/{count + 1}")
+
             folder = store.folder / "running" / chunk.key
             folder.mkdir(parents=True, exist_ok=True)
             digest = f"{sweep.digest}:{chunk.key}"
@@ -171,12 +178,13 @@ def run(sweep, store, manifest: dict, base_overrides: list[str], show_progress: 
             started = time.perf_counter()
             table, series, terrains, frames = evaluate_chunk(
                 sweep.scene.source, base_overrides, chunk, sweep.spec, sweep.device, checkpoint=saved,
-                on_checkpoint=lambda c, folder=folder, digest=digest: checkpoints.save(folder, digest, c))
+                on_checkpoint=lambda c, folder=folder, digest=digest: checkpoints.save(folder, digest, c),
+                progress=stepped)
             write_chunk(store.folder, chunk.key, series, terrains, frames)
             finished(chunk, table, time.perf_counter() - started)
             checkpoints.remove(folder)
             folder.rmdir()
-            progress.advance(len(chunk.scenarios))
+            progress.update(before + len(chunk.scenarios), detail=f"chunk {number}/{len(sweep.chunks)} written")
     if (store.folder / "running").is_dir() and not any((store.folder / "running").iterdir()):
         (store.folder / "running").rmdir()
 
