@@ -99,14 +99,12 @@ def warp_rig_kernels(ops_key: int):
         wheel_in: F2,
         # In
         sums_in: F3,
-        # Control
-        step: int,
         # State out (the same array: a thread a world, in place)
         wheel_out: F2,
         # Out
         rows_out: F3,
     ):
-        body(wp.tid(), rig, wheel_in, sums_in, step, wheel_out, rows_out)
+        body(wp.tid(), rig, wheel_in, sums_in, wheel_out, rows_out)
 
     return patch_rows_kernel, patch_kernel, nodes_kernel, row_sums_kernel, body_kernel
 
@@ -181,20 +179,19 @@ def taichi_rig_kernels(ops_key: int):
         wheel_in: F2,
         # In
         sums_in: F3,
-        # Control
-        step: ti.i32,
         # State out (the same array: a thread a world, in place)
         wheel_out: F2,
         # Out
         rows_out: F3,
     ):
         for w in range(sums_in.shape[0]):
-            body(w, rig, wheel_in, sums_in, step, wheel_out, rows_out)
+            body(w, rig, wheel_in, sums_in, wheel_out, rows_out)
 
     return patch_rows_kernel, patch_kernel, nodes_kernel, row_sums_kernel, body_kernel
 
 
 _OPS = {}
+BLOCK_STEPS = 50  # time steps a captured graph holds (a replay a block; progress between blocks)
 
 
 def _stages(backend):
@@ -222,15 +219,29 @@ def run_device_rig(backend, rig_values: np.ndarray, ys: np.ndarray, shape: tuple
     forces = backend.zeros((worlds, rows_count * window, 3))
     spans, sums = backend.zeros((worlds, rows_count, 3)), backend.zeros((worlds, rows_count, 3))
     rows = backend.zeros((steps, worlds, len(ROW_FIELDS)))
-    every = max(steps // 100, 1)
-    for step in range(steps):
+    def one_step():
         patch_rows((worlds, rows_count), rig, ys_device, state[0], wheel_device, window, spans)
         patch(worlds, rig, ys_device, spans, wheel_device)
         nodes((worlds, rows_count, window), rig, ys_device, *state, wheel_device, window, *state, forces)
         row_sums((worlds, rows_count), forces, window, sums)
-        body(worlds, rig, wheel_device, sums, step, wheel_device, rows)
-        if progress is not None and (step + 1) % every == 0:
-            progress(step + 1, steps)
+        body(worlds, rig, wheel_device, sums, wheel_device, rows)
+
+    def block():
+        for _ in range(every):
+            one_step()
+
+    every = max(min(steps // 100, BLOCK_STEPS), 1)
+    graph = None
+    for k in range(steps // every):  # blocks of ``every`` steps: the first launched, the others its captured graph
+        if graph is not None:
+            backend.replay(graph)
+        else:
+            block()
+            graph = backend.capture(block) if k == 0 else None
+        if progress is not None:
+            progress((k + 1) * every, steps)
+    for _ in range(steps % every):
+        one_step()
     return backend.to_numpy(rows)
 
 

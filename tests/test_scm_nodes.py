@@ -139,3 +139,26 @@ def test_the_device_rig_gives_the_hosts_numbers(backend, mode):
     for column in ("drawbar_pull_N", "vertical_force_N"):
         assert np.allclose(device[column], host[column], atol=5e-4 * 1470.0), column
     assert np.allclose(device.torque_Nm, host.torque_Nm, atol=5e-4 * 1470.0 * wheel.radius)
+
+
+def test_the_device_rig_replayed_from_a_captured_graph_is_the_rig_launched(backend, monkeypatch):
+    """Warp's rig as blocks of steps captured once and replayed (the step count on the device, so a replay writes
+    the next rows): the same time series as each step launched, exactly on the CPU's capture, within float32 on a
+    GPU; every row written, none twice."""
+    from .conftest import with_schedule
+
+    if backend.name != "warp":
+        pytest.skip("only Warp captures graphs")
+    cpu = not backend.device.startswith("cuda")
+    cache = {"launch_cache": 0} if cpu else {}
+    wheel, soil = load_vehicle().front_wheel, ScmSoil.from_muro(load_soil("front"), 5e8, 3e4)
+    backends = [with_schedule(backend, capture_graphs=graphs, **cache) for graphs in (False, True)]
+    replays = []
+    monkeypatch.setattr(backends[1], "replay", lambda graph, replay=backends[1].replay: (replays.append(graph),
+                                                                                       replay(graph)))
+    runs = [ScmRig(soil, wheel, 1470.0, (0.0, 0.2), 0.01, backend=rigs).run(duration=0.3).timeseries
+            for rigs in backends]
+    plain, captured = (run.to_numpy(dtype=float) for run in runs)
+    assert len(replays) == 99  # 100 blocks of 3 steps: the first launched, then its graph
+    assert len(captured) == 2 * 300 and np.all(np.diff(runs[1].time_s.to_numpy()[::2]) > 0)
+    np.testing.assert_allclose(captured, plain, rtol=0.0 if cpu else 1e-5, atol=0.0 if cpu else 1e-3)

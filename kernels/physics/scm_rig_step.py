@@ -14,8 +14,9 @@ import types
 from terrasim.kernels.physics import scm_node as S
 
 ROW_FIELDS = ("time_s", "x_m", "sinkage_m", "drawbar_pull_N", "vertical_force_N", "torque_Nm", "bekker_b_m")
-WHEEL_X, WHEEL_Z, WHEEL_VZ, WHEEL_OMEGA, WHEEL_ONE_OVER_B, WHEEL_FX, WHEEL_FZ, WHEEL_MY = range(8)
-WHEEL_COUNT = 8
+# WHEEL_STEP: the steps taken, the row the next one writes (on the device: a captured step replays as it is)
+WHEEL_X, WHEEL_Z, WHEEL_VZ, WHEEL_OMEGA, WHEEL_ONE_OVER_B, WHEEL_FX, WHEEL_FZ, WHEEL_MY, WHEEL_STEP = range(9)
+WHEEL_COUNT = 9
 RIG_FIELDS = ("Kphi", "Kc", "n", "cohesion", "mu", "janosi", "elastic_K", "damping_R", "radius", "width", "speed",
               "load", "mass", "dt", "test_up", "test_down", "fixed_b", "cell_size")
 RIG_KPHI, RIG_KC, RIG_N, RIG_COHESION, RIG_MU, RIG_JANOSI, RIG_K, RIG_R, RIG_RADIUS, RIG_WIDTH, RIG_SPEED, RIG_LOAD, \
@@ -113,10 +114,11 @@ def make_scm_rig_step(ops) -> types.SimpleNamespace:
         return 0
 
     @ops.func
-    def body(w: int, rig: ops.array1d_f, wheel_in: ops.array2d_f, sums_in: ops.array3d_f, step: int,
+    def body(w: int, rig: ops.array1d_f, wheel_in: ops.array2d_f, sums_in: ops.array3d_f,
              wheel_out: ops.array2d_f, rows_out: ops.array3d_f):
         """World w's wheel: the rows' sums in order, a semi-implicit Euler step of its vertical motion under its load
-        (a body of mass W / g), V dt forward; its row of the time series."""
+        (a body of mass W / g), V dt forward; its row of the time series (the row of its step count, then one
+        more; float32 counts every step to 2^24)."""
         fx = float(0.0)
         fz = float(0.0)
         my = float(0.0)
@@ -129,6 +131,8 @@ def make_scm_rig_step(ops) -> types.SimpleNamespace:
         z = wheel_in[w, WHEEL_Z] + dt * vz
         x = wheel_in[w, WHEEL_X] + dt * rig[RIG_SPEED]
         one_over_b = wheel_in[w, WHEEL_ONE_OVER_B]
+        step = ops.floor_index(wheel_in[w, WHEEL_STEP] + 0.5)
+        wheel_out[w, WHEEL_STEP] = wheel_in[w, WHEEL_STEP] + 1.0
         wheel_out[w, WHEEL_VZ] = vz
         wheel_out[w, WHEEL_Z] = z
         wheel_out[w, WHEEL_X] = x
