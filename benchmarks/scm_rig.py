@@ -91,6 +91,20 @@ def _time_stepped_on(backend, cells, quick: bool) -> list[dict]:
             rows.append({"suite": "scm-rig", "case": f"time-stepped SCM, one wheel, {1e3 * cell:g} mm, {mode} b",
                          "backend": backend.name, "device": device, "steps": one.steps,
                          "ms per step": 1e3 * one.seconds_per_step})
+    if backend.name == "warp" and device.startswith("cuda"):  # beside the default: each step launched, no graph
+        import dataclasses
+
+        from terrasim.kernels.registry import get_backend
+
+        plain = get_backend("warp", device, dataclasses.replace(backend.schedule, capture_graphs=False))
+        ScmRig(soil, wheel, 1470.0, (0.2,), 0.01, backend=plain).run(duration=0.01)
+        for cell in cells:
+            one = ScmRig(soil, wheel, 1470.0, (0.2,), cell, backend=plain).run(duration=0.5)
+            default = next(row for row in rows if row["case"].endswith(f"{1e3 * cell:g} mm, patch b"))
+            rows.append({"suite": "scm-rig", "case": f"time-stepped SCM, one wheel, {1e3 * cell:g} mm, patch b: "
+                         "no captured graphs", "backend": "warp", "device": device, "steps": one.steps,
+                         "ms per step": 1e3 * one.seconds_per_step,
+                         "x default": default["ms per step"] / (1e3 * one.seconds_per_step)})
     rigs = 16 if device == "cpu" or quick else 4096
     slips = np.resize(np.array(SLIPS), rigs)
     for mode in ("patch", "fixed"):
