@@ -39,8 +39,8 @@ def compare(small: bool = False, device: str = "cpu") -> dict:
     for slip in slips:
         rolled = terrasim.run_particle_wheel(
             terrasim.ParticleWheel(radius=wheel.radius, width=wheel.width, load=LOAD, speed=0.2, slip=float(slip)),
-            sand, cell_size=0.02 if small else 0.0125, bin_size=(0.42, 0.18, 0.08) if small else (0.6, 0.22, 0.1),
-            distance=0.04 if small else 0.15, lower_time=0.06 if small else 0.12, device=device)
+            sand, cell_size=0.02, bin_size=(0.42, 0.18, 0.08) if small else (0.5, 0.18, 0.08),
+            distance=0.04 if small else 0.12, lower_time=0.06, device=device)
         particles.append([rolled.steady["sinkage"], rolled.steady["drawbar_pull"], rolled.steady["torque"]])
     backend = terrasim.get_backend("warp", device)
     rig = terrasim.run_wheel_rig(backend, soil, wheel, LOAD, slips, 0.01 if small else 0.005,
