@@ -3,9 +3,10 @@ the host (``HostShells``: where the tables live in host memory, any CPU backend)
 on the device (``WarpShells``, ``TaichiShells``: a GPU step then never waits for the host inside its Newton steps).
 
 Each shell has the procedures' names (``place``, ``update``, ``finish``, ``place_ruts``, ``advance``,
-``conditions``), called with the world count first and then the procedure's arguments after ``w`` (grouped Model,
-State in, In, Control, State out, Out; a table updated in place is passed as its ``_in`` and its ``_out``);
-``array`` and ``host`` move the tables in and out.
+``conditions``, and bulldozing's ``keep_row``, ``bulldoze_column``, ``bulldoze_ahead``), called with the threads
+first (the world count, or (worlds, rows) and (worlds, columns) for the two in ``GRIDS``) and then the procedure's
+arguments after its indices (grouped Model, State in, In, Control, State out, Out; a table updated in place is
+passed as its ``_in`` and its ``_out``); ``array`` and ``host`` move the tables in and out.
 """
 
 
@@ -14,14 +15,19 @@ import types
 
 import numpy as np
 from terrasim.kernels.physics import batch_step as B
+from terrasim.kernels.physics.batch_bulldozing import make_batch_bulldozing
 from terrasim.kernels.physics.laws import make_laws
 from terrasim.kernels.physics.resultants import make_resultants
 
-PROCEDURES = ("place", "update", "finish", "place_ruts", "advance", "conditions")
+PROCEDURES = ("place", "update", "finish", "place_ruts", "advance", "conditions", "keep_row", "bulldoze_column",
+              "bulldoze_ahead")
+# the launch's threads: a world each, unless named here (a world's rows, a world's columns)
+GRIDS = {"keep_row": "rows", "bulldoze_column": "columns"}
 
 
 def _procedures(ops):
-    return B.make_batch_step(ops, make_laws(ops), make_resultants(ops))
+    return types.SimpleNamespace(**vars(B.make_batch_step(ops, make_laws(ops), make_resultants(ops))),
+                                 **vars(make_batch_bulldozing(ops)))
 
 
 class HostShells:
@@ -45,9 +51,15 @@ class HostShells:
             raise AttributeError(name)
         procedure = getattr(self.procedures, name)
 
-        def run(worlds: int, *arguments):
+        def run(threads, *arguments):
             with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-                procedure(np.arange(worlds), *arguments)
+                if name in GRIDS:  # every (world, row or column) pair at once
+                    procedure(*np.indices(threads).reshape(2, -1), *arguments)
+                elif name == "bulldoze_ahead":  # its loops' bounds differ by world: one world at a time
+                    for w in range(threads):
+                        procedure(w, *arguments)
+                else:
+                    procedure(np.arange(threads), *arguments)
 
         return run
 
@@ -56,7 +68,8 @@ class HostShells:
 def _warp_kernels(ops_key: int):
     """The procedures as Warp kernels, one a procedure, built once per ``ops``: the Newton step's and the step's
     own."""
-    return types.SimpleNamespace(**vars(_warp_kernels_newton(ops_key)), **vars(_warp_kernels_motion(ops_key)))
+    return types.SimpleNamespace(**vars(_warp_kernels_newton(ops_key)), **vars(_warp_kernels_motion(ops_key)),
+                                 **vars(_warp_kernels_bulldozing(ops_key)))
 
 
 @functools.cache
@@ -173,6 +186,53 @@ def _warp_kernels_motion(ops_key: int):
                                  conditions=conditions_kernel)
 
 
+@functools.cache
+def _warp_kernels_bulldozing(ops_key: int):
+    """keep_row, bulldoze_column, bulldoze_ahead: the heights kept before the ruts, the berms, what goes ahead."""
+    import warp as wp
+
+    p = _procedures(_WARP_OPS[ops_key])
+    F2, F3 = wp.array2d(dtype=wp.float32), wp.array3d(dtype=wp.float32)
+    keep_row, bulldoze_column, bulldoze_ahead = p.keep_row, p.bulldoze_column, p.bulldoze_ahead
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def keep_row_kernel(height_in: F3, count_x: int, height_out: F3):
+        w, j = wp.tid()
+        keep_row(w, j, height_in, count_x, height_out)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def bulldoze_column_kernel(
+        # Model
+        cell_size: float, vehicle: F2, bulldoze: F2,
+        # State in
+        kept: F3, count_y: int, height_in: F3, displaced_in: F3,
+        # State out
+        height_out: F3, displaced_out: F3,
+        # Out
+        shares_out: F3,
+    ):
+        w, i = wp.tid()
+        bulldoze_column(w, i, cell_size, vehicle, bulldoze, kept, count_y, height_in, displaced_in, height_out,
+                        displaced_out, shares_out)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def bulldoze_ahead_kernel(
+        # Model
+        cell_size: float, vehicle: F2, bulldoze: F2,
+        # State in
+        motion_in: F2, shares_in: F3, count_y: int, count_x: int, ledger_in: F2,
+        # State in and out (in place)
+        height: F3, displaced: F3,
+        # State out
+        ledger_out: F2,
+    ):
+        bulldoze_ahead(wp.tid(), cell_size, vehicle, bulldoze, motion_in, shares_in, count_y, count_x, ledger_in,
+                       height, displaced, ledger_out)
+
+    return types.SimpleNamespace(keep_row=keep_row_kernel, bulldoze_column=bulldoze_column_kernel,
+                                 bulldoze_ahead=bulldoze_ahead_kernel)
+
+
 _WARP_OPS = {}
 
 
@@ -200,8 +260,8 @@ class WarpShells:
         kernel = getattr(self.kernels, name)
         device = self.backend._device
 
-        def run(worlds: int, *arguments):
-            self._wp.launch(kernel, dim=worlds, inputs=list(arguments), device=device)
+        def run(threads, *arguments):
+            self._wp.launch(kernel, dim=threads, inputs=list(arguments), device=device)
 
         return run
 
@@ -210,7 +270,8 @@ class WarpShells:
 def _taichi_kernels(ops_key: int):
     """The procedures as Taichi kernels, one a procedure, built once per ``ops``: the Newton step's and the step's
     own."""
-    return types.SimpleNamespace(**vars(_taichi_kernels_newton(ops_key)), **vars(_taichi_kernels_motion(ops_key)))
+    return types.SimpleNamespace(**vars(_taichi_kernels_newton(ops_key)), **vars(_taichi_kernels_motion(ops_key)),
+                                 **vars(_taichi_kernels_bulldozing(ops_key)))
 
 
 @functools.cache
@@ -331,6 +392,54 @@ def _taichi_kernels_motion(ops_key: int):
 
     return types.SimpleNamespace(place_ruts=place_ruts_kernel, advance=advance_kernel,
                                  conditions=conditions_kernel)
+
+
+@functools.cache
+def _taichi_kernels_bulldozing(ops_key: int):
+    """keep_row, bulldoze_column, bulldoze_ahead: the heights kept before the ruts, the berms, what goes ahead."""
+    import taichi as ti
+
+    p = _procedures(_TAICHI_OPS[ops_key])
+    F2, F3 = ti.types.ndarray(dtype=ti.f32, ndim=2), ti.types.ndarray(dtype=ti.f32, ndim=3)
+    keep_row, bulldoze_column, bulldoze_ahead = p.keep_row, p.bulldoze_column, p.bulldoze_ahead
+
+    @ti.kernel
+    def keep_row_kernel(height_in: F3, count_x: ti.i32, height_out: F3):
+        for w, j in ti.ndrange(height_in.shape[0], height_in.shape[1]):
+            keep_row(w, j, height_in, count_x, height_out)
+
+    @ti.kernel
+    def bulldoze_column_kernel(
+        # Model
+        cell_size: ti.f32, vehicle: F2, bulldoze: F2,
+        # State in
+        kept: F3, count_y: ti.i32, height_in: F3, displaced_in: F3,
+        # State out
+        height_out: F3, displaced_out: F3,
+        # Out
+        shares_out: F3,
+    ):
+        for w, i in ti.ndrange(kept.shape[0], kept.shape[2]):
+            bulldoze_column(w, i, cell_size, vehicle, bulldoze, kept, count_y, height_in, displaced_in, height_out,
+                            displaced_out, shares_out)
+
+    @ti.kernel
+    def bulldoze_ahead_kernel(
+        # Model
+        cell_size: ti.f32, vehicle: F2, bulldoze: F2,
+        # State in
+        motion_in: F2, shares_in: F3, count_y: ti.i32, count_x: ti.i32, ledger_in: F2,
+        # State in and out (in place)
+        height: F3, displaced: F3,
+        # State out
+        ledger_out: F2,
+    ):
+        for w in range(shares_in.shape[0]):
+            bulldoze_ahead(w, cell_size, vehicle, bulldoze, motion_in, shares_in, count_y, count_x, ledger_in,
+                           height, displaced, ledger_out)
+
+    return types.SimpleNamespace(keep_row=keep_row_kernel, bulldoze_column=bulldoze_column_kernel,
+                                 bulldoze_ahead=bulldoze_ahead_kernel)
 
 
 _TAICHI_OPS = {}

@@ -206,3 +206,29 @@ def test_every_step_of_a_rough_braked_run_is_an_equilibrium():
     outputs, running = np.stack(batch.records.outputs), np.stack(batch.records.running)
     residuals = outputs[:, :, B.OUTPUT_FIELDS.index("residual")][running]
     assert residuals.max() < 10 * B.TOLERANCE
+
+
+def test_a_bulldozing_world_of_a_batch_is_its_host_traverse(backend):
+    """Bulldozing on the device (``physics/batch_bulldozing``): a world that puts 30 % of its rut on berms, a fifth
+    of that ahead of the front wheel, beside one that does not, in one batch. The bulldozing world's run is the host
+    traverse's (``Traverse`` with ``simulation/bulldozing.py``): the same terrain within float32 and the same volume
+    ledger; the volume is conserved (what was displaced is deposited; what left the ruts is compaction plus
+    deposits), and the berms stand above the initial surface beside the track. The other world is its run alone."""
+    from terrasim.simulation.traverse import run_traverse
+
+    bulldozing = ["bulldozing.enabled=true", "bulldozing.ahead_fraction=0.2"]
+    scenes = [_scene("muro1997-4wd", [*bulldozing, "run.distance=0.15"]), _scene("muro1997-rwd", ["run.distance=0.15"])]
+    dozed, plain = run_batch(scenes, backend)
+    host = run_traverse(scenes[0], backend)
+    tolerance = max(float_tolerance(backend) * 100, 1e-4)
+    _compare(dozed, host, rtol=tolerance)
+    ledger, reference = dozed.volume, host.volume
+    for name in ("rut_volume_m3", "displaced_volume_m3", "deposited_volume_m3"):
+        assert ledger[name] == pytest.approx(reference[name], rel=tolerance), name
+    assert ledger["deposited_volume_m3"] == pytest.approx(ledger["displaced_volume_m3"], rel=1e-6)
+    assert ledger["displaced_volume_m3"] == pytest.approx(0.3 * ledger["rut_volume_m3"], rel=1e-6)
+    raised = dozed.final_state["height"] - dozed.height_initial
+    assert raised.max() > 0.0 and raised.min() < 0.0  # berms and ruts
+    (alone,) = run_batch([scenes[1]], backend)
+    _compare(plain, alone, rtol=0.0)
+    assert plain.volume["bulldozing"] is False and "rut_volume_m3" not in plain.volume

@@ -30,6 +30,7 @@ from terrasim.kernels import layout as L
 from terrasim.kernels.backends.base import WheelBatch
 from terrasim.kernels.batch_shells import shells_for
 from terrasim.kernels.grid_wheel import GridWheel
+from terrasim.kernels.physics import batch_bulldozing as D
 from terrasim.kernels.physics import batch_step as B
 from terrasim.kernels.physics import vehicle_step as V
 from terrasim.kernels.physics.resultants import BALANCE_CODES, FORCE_ANGLE_CODES
@@ -86,6 +87,7 @@ class BatchTraverse:
         self.full_counts = np.array([_step_count(scene, None) for scene in scenes])
         self.frames_for = set(range(self.worlds)) if frames_for is None else set(frames_for)
         self.shells = shells_for(backend, on_device)
+        self.bulldozes = any(scene.spec.bulldozing.enabled for scene in scenes)
         self.tables = self._tables(backend)
         # what each step recorded: every world's output row, which worlds were running, their step, and the robust
         # solver's words where a world found no equilibrium ((record, world) -> (status, reason))
@@ -126,7 +128,13 @@ class BatchTraverse:
             contact_window=host(np.zeros((slots, 2)), integer=True),
             rut_wheel=host(np.zeros((ruts, L.WHEEL_COLUMNS))), rut_window=host(np.zeros((ruts, 2)), integer=True),
             sums=backend.zeros((slots, L.CONTRIBUTION_COUNT)) if device_model else None,
-            window=_window_cells(scenes, self.cell_size))
+            window=_window_cells(scenes, self.cell_size),
+            # bulldozing's: each world's rule, its ledger [m^3], its columns' shares, the heights before the ruts
+            bulldoze=host(np.stack([_bulldoze_row(scene) for scene in scenes])),
+            ledger=host(np.zeros((worlds, D.LEDGER_COUNT))),
+            shares=host(np.zeros((worlds, self.model.cell_count_x, D.SHARE_COUNT))) if self.bulldozes else None,
+            kept=host(np.zeros((worlds, self.model.cell_count_y, self.model.cell_count_x)))
+            if self.bulldozes else None)
 
     def _host(self, name: str) -> np.ndarray:
         return self.shells.host(getattr(self.tables, name))
@@ -172,13 +180,32 @@ class BatchTraverse:
                                 t.motion)
 
     def _ruts(self) -> None:
-        """Every world's wheels' ruts left in its terrain (the windows are apart: in place)."""
+        """Every world's wheels' ruts left in its terrain (the windows are apart: in place), then, where a world
+        bulldozes, the soil they displaced on its berms and ahead."""
         t = self.tables
         self.shells.place_ruts(self.worlds, self.cell_size, t.vehicle, t.motion, t.unknowns, self.worlds, t.motion,
                                t.rut_wheel, t.rut_window)
         wheels = WheelBatch(self._device_table(t.rut_wheel), self._device_table(t.rut_window, integer=True),
                             (B.RUT_SLOTS * self.worlds, *t.window), self.samples)
+        if not self.bulldozes:
+            self.backend.leave_rut(self.model, self.state, self.state, wheels)
+            return
+        ny, nx = self.model.cell_count_y, self.model.cell_count_x
+        self.shells.keep_row((self.worlds, ny), self._grid("height"), nx, t.kept)
         self.backend.leave_rut(self.model, self.state, self.state, wheels)
+        height, displaced = self._grid("height"), self._grid("displaced")
+        self.shells.bulldoze_column((self.worlds, nx), self.cell_size, t.vehicle, t.bulldoze, t.kept, ny, height,
+                                    displaced, height, displaced, t.shares)
+        self.shells.bulldoze_ahead(self.worlds, self.cell_size, t.vehicle, t.bulldoze, t.motion, t.shares, ny, nx,
+                                   t.ledger, height, displaced, t.ledger)
+        if not self.shells.device:  # the host's copies back into the terrain
+            self.backend.assign(self.state.height, height)
+            self.backend.assign(self.state.displaced, displaced)
+
+    def _grid(self, name: str):
+        """A terrain state array where the shells run: the device's own, or a host copy (written back after)."""
+        array = getattr(self.state, name)
+        return array if self.shells.device else np.array(self.backend.to_numpy(array), dtype=float)
 
     def _launched(self, key, launches) -> None:
         """``launches()``, a fixed sequence of device launches on the batch's own tables: run plainly the first
@@ -423,10 +450,11 @@ class BatchTraverse:
         """Each world's run, as a single traverse reports it."""
         seconds = time.perf_counter() - self._started
         final = self.state.to_numpy(self.backend)
+        ledger = self._host("ledger").astype(float)
         out = []
         for w, scene in enumerate(self.scenes):
             state = {name: value[w] for name, value in final.items()}
-            volume = bulldozing.VolumeLedger()
+            volume = bulldozing.VolumeLedger(*map(float, ledger[w]), enabled=scene.spec.bulldozing.enabled)
             volume.close(self.heights[w], state["height"], self.cell_size)
             frames = self.frames[w] or [(np.nan, np.nan, np.nan, state["height"])]
             times, rears, fronts, heights = zip(*frames)
@@ -440,7 +468,7 @@ class BatchTraverse:
         return out
 
 
-HELD_TABLES = ("vehicle", "motion", "unknowns", "delta", "output")  # what a checkpoint holds of the tables
+HELD_TABLES = ("vehicle", "motion", "unknowns", "delta", "output", "ledger")  # what a checkpoint holds of the tables
 
 
 @dataclasses.dataclass
@@ -497,8 +525,8 @@ def _travel_ratio(slip: float) -> float:
 
 
 def check_batch(scenes: list[Scene]) -> None:
-    """Worlds that can step together: one grid, one sample count, memory mode, no bulldozing, wheels whose windows
-    stay apart. ``InputError`` naming the world and the field otherwise."""
+    """Worlds that can step together: one grid, one sample count, memory mode, wheels whose windows stay apart.
+    ``InputError`` naming the world and the field otherwise."""
     if not scenes:
         raise InputError("worlds", 0, "at least one world")
     first = scenes[0].spec
@@ -513,8 +541,6 @@ def check_batch(scenes: list[Scene]) -> None:
         if scene.spec.drive.soil_mode != "memory":
             raise InputError(f"world {k}: drive.soil_mode", scene.spec.drive.soil_mode,
                              "memory (a batched traverse runs both wheels on the world's grid)")
-        if scene.spec.bulldozing.enabled:
-            raise InputError(f"world {k}: bulldozing.enabled", True, "false in a batched traverse")
         vehicle = scene.vehicle
         clear = vehicle.front_wheel.radius + vehicle.rear_wheel.radius + 4.0 * terrain.cell_size
         if vehicle.wheelbase <= clear:
@@ -523,7 +549,7 @@ def check_batch(scenes: list[Scene]) -> None:
 
 
 def batchable(scene: Scene) -> bool:
-    """Whether a scene's traverse can run as a batch (of one): memory mode, no bulldozing."""
+    """Whether a scene's traverse can run as a batch (of one): memory mode, the wheels' windows apart."""
     try:
         check_batch([scene])
     except InputError:
@@ -571,6 +597,13 @@ def _vehicle_row(scene: Scene, count: int) -> np.ndarray:
         corner = max(int(np.floor((y - 0.5 * wheel.width) / cell)) - 1, 0)
         values[f"corner_y_{end}"], values[f"offset_y_{end}"] = corner, y - corner * cell
     return np.array([values[name] for name in B.VEHICLE_FIELDS], dtype=float)
+
+
+def _bulldoze_row(scene: Scene) -> np.ndarray:
+    rule = scene.spec.bulldozing
+    values = {"enabled": 1.0 if rule.enabled else 0.0, "compaction_fraction": rule.compaction_fraction,
+              "ahead_fraction": rule.ahead_fraction, "berm_width": rule.berm_width}
+    return np.array([values[name] for name in D.BULLDOZE_FIELDS], dtype=float)
 
 
 def _slip_schedule(scene: Scene, count: int) -> np.ndarray:

@@ -78,9 +78,9 @@ def _save_batch(folder, digest: str, checkpoint: BatchCheckpoint) -> None:
 def _read_batch(data, meta, path: Path) -> BatchCheckpoint:
     from terrasim.kernels.physics import batch_step as B
 
-    if data["table_motion"].shape[-1] != B.MOTION_COUNT:
+    if data["table_motion"].shape[-1] != B.MOTION_COUNT or "table_ledger" not in data.files:
         raise InputError("--resume", str(path.parent), "a checkpoint of this terrasim version (this one predates the "
-                         f"batch's present motion table and cannot continue: delete {path} to start again)")
+                         f"batch's present tables and cannot continue: delete {path} to start again)")
     frames = [[(t, r, f, data[f"frames_{w}"][k]) for k, (t, r, f) in enumerate(world)]
               for w, world in enumerate(meta["frame_meta"])]
     tables = {k.removeprefix("table_"): data[k] for k in data.files if k.startswith("table_")}
