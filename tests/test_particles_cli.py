@@ -56,3 +56,22 @@ def test_a_coarse_run_writes_the_rig_outputs(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["runs"][0]["deepest_inside_rim"] <= 0.0 and summary["material"]["cohesion"] == 5000.0
     assert (out / "slip_0.png").stat().st_size > 10_000
+
+
+def test_the_rig_with_the_particle_model_is_the_particle_rig(tmp_path, monkeypatch):
+    """``terrasim rig --model particles`` runs the particle rig with the rig's soil, load, slips, speed, cell, travel,
+    backend and device (its sand and bin the particle rig's defaults); a grid-only option is refused, naming it,
+    before any work."""
+    from terrasim.cli import particle_rig
+
+    given = []
+    monkeypatch.setattr(particle_rig, "run", lambda args: given.append(args) or 0)
+    assert main(["rig", "--model", "particles", "--soil", "rear", "--load", "600", "--slip", "0.1,0.3",
+                 "--speed", "0.2", "--cell-size", "0.025", "--distance", "0.1", "--backend", "taichi",
+                 "--out", str(tmp_path / "p"), "--quiet"]) == 0
+    (args,) = given
+    assert (args.soil, args.load, args.slip, args.speed, args.cell_size, args.distance, args.backend) == \
+        ("rear", 600.0, "0.1,0.3", 0.2, 0.025, 0.1, "taichi")
+    assert args.bin == "0.7,0.2,0.12" and args.young_modulus == 1.0e7 and args.quiet
+    assert main(["rig", "--model", "particles", "--time-step", "0.001", "--out", str(tmp_path / "q")]) == 2
+    assert not (tmp_path / "q").exists()

@@ -3,11 +3,12 @@ world of the same launches), its load carried by the soil, its rut left behind; 
 (effective force) and torque. Muro's law (and ``--soil-law muro-rim-scm``, SCM's laws on Muro's rim) is the
 quasi-static rig of ``simulation.wheel_rig``; ``--soil-law scm`` is Chrono SCM's own contact, time-stepped
 (``simulation.scm_rig``: the wheel free vertically under its load, ``--time-step`` 1 ms; NumPy on the host, or
-the backend's kernels with ``--device cuda``).
+the backend's kernels with ``--device cuda``). ``--model particles`` drives the same wheel through the particle
+soil instead (``terrasim particle-rig``, its outputs).
 
 Usage: terrasim rig --soil front --load 1470 --slip 0,0.1,0.2,0.3 --cell-size 0.005 --distance 0.3 --out DIR
        [--soil-law scm|muro-rim-scm --elastic-K 5e8 --damping-R 3e4 --bekker-b fixed|patch] [--speed 0.0707]
-       [--time-step 0.001]
+       [--time-step 0.001] [--model grid|particles]
        [--backend warp --device cpu|cuda:0]
 Writes DIR/rig.csv (every step and slip), DIR/steady.csv (the means over the last half of the travel),
 DIR/summary.json (with the wall time per step) and DIR/rig.png (sinkage, pull and torque along the travel).
@@ -33,8 +34,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--slip", default="0,0.1,0.2,0.3", help="comma-separated slips (skids negative), in (-1, 1)")
     parser.add_argument("--radius", type=float, default=None, help="wheel radius [m] (default: Table 2's wheel)")
     parser.add_argument("--width", type=float, default=None, help="wheel width [m] (default: Table 2's wheel)")
-    parser.add_argument("--cell-size", type=float, default=0.005, help="grid cell size [m]")
-    parser.add_argument("--distance", type=float, default=0.3, help="travel [m]")
+    parser.add_argument("--model", default="grid", choices=["grid", "particles"],
+                        help="the soil grid (Muro's law, or SCM's) or the particle soil (MLS-MPM sand, as terrasim "
+                             "particle-rig runs it with its own defaults for the sand and the bin)")
+    parser.add_argument("--cell-size", type=float, default=None,
+                        help="grid cell size [m] (default 5 mm; particles: their lattice spacing, default 2 cm)")
+    parser.add_argument("--distance", type=float, default=None, help="travel [m] (default 0.3; particles 0.2)")
     parser.add_argument("--step", type=float, default=None, help="travel per step [m] (default: one cell)")
     parser.add_argument("--speed", type=float, default=PAPER_SPEED, help="travel speed [m/s] (Table 2's 7.07 cm/s)")
     parser.add_argument("--time-step", type=float, default=None,
@@ -54,6 +59,11 @@ RIG_OPTIONS = {"load": "--load", "cell_size": "--cell-size", "terrain.cell_size"
 def run(args: argparse.Namespace) -> int:
     from terrasim import WheelOptions, get_backend, io, load_soil, load_vehicle, run_wheel_rig, soil_under_law
     from terrasim.errors import InputError, check_range, named_as
+
+    if args.model == "particles":
+        return _run_particles(args)
+    args.cell_size = GRID_CELL if args.cell_size is None else args.cell_size
+    args.distance = GRID_DISTANCE if args.distance is None else args.distance
 
     given = load_soil(args.soil, field="--soil")
     if args.soil_law == "scm" or (args.soil_law == "auto" and given.law == "scm"):  # an SCM soil: SCM's own contact
@@ -85,6 +95,35 @@ def run(args: argparse.Namespace) -> int:
     _print(result, backend)
     failed = result.steady[result.steady["status"] != SOLVED]
     return 1 if len(failed) else 0
+
+
+GRID_CELL, GRID_DISTANCE = 0.005, 0.3  # [m] the grid rig's defaults
+
+
+def _run_particles(args: argparse.Namespace) -> int:
+    """``--model particles``: the particle rig (``terrasim particle-rig``) with this command's soil, load, slips,
+    speed, cell, travel, backend and device, the sand's and the bin's settings its own defaults."""
+    from terrasim.cli import particle_rig
+    from terrasim.errors import InputError
+
+    grid_only = {"--soil-law": (args.soil_law, "auto"), "--elastic-K": (args.elastic_K, None),
+                 "--damping-R": (args.damping_R, None), "--bekker-b": (args.bekker_b, "fixed"),
+                 "--time-step": (args.time_step, None), "--step": (args.step, None), "--radius": (args.radius, None),
+                 "--width": (args.width, None)}
+    for option, (value, default) in grid_only.items():
+        if value != default:
+            raise InputError(option, value, "the grid rig's option: leave it out with --model particles (terrasim "
+                             "particle-rig --help lists the particle soil's)")
+    if args.backend == "numpy":
+        raise InputError("--backend", "numpy", "warp or taichi with --model particles")
+    parser = argparse.ArgumentParser()
+    particle_rig.add_arguments(parser)
+    particles = parser.parse_args(["--out", str(args.out)])
+    particles.soil, particles.load, particles.slip, particles.speed = args.soil, args.load, args.slip, args.speed
+    particles.backend, particles.device, particles.quiet = args.backend, args.device, args.quiet
+    particles.cell_size = particles.cell_size if args.cell_size is None else args.cell_size
+    particles.distance = particles.distance if args.distance is None else args.distance
+    return particle_rig.run(particles)
 
 
 def _wheel(args, wheel):
