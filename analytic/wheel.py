@@ -245,7 +245,8 @@ def _solution_at(sinkage_static, slip, load, status, soil, wheel, options) -> Wh
 
 
 def solve_towed_wheel(soil: Soil, wheel: Wheel, load, options: WheelOptions = DEFAULT_OPTIONS) -> WheelSolution:
-    """The towed (pure rolling) wheel: the skid at which Q = 0, for each load of the batch.
+    """The towed (pure rolling) wheel: the skid [-] at which Q = 0 [N m], for each load [N] of the batch, with its
+    sinkage [m] and resistance [N] as ``solve_wheel`` gives them.
 
     Without shear strength (m_c = m_f = 0) no torque develops at any skid; the towed wheel then rolls at zero skid.
     """

@@ -528,8 +528,9 @@ def _reshape(solution: GridWheelSolution, shape) -> GridWheelSolution:
 
 def flat_patch_wheel(backend, soil, wheel: Wheel, cell_size: float, options: WheelOptions = DEFAULT_OPTIONS,
                      samples: int = DEFAULT_SAMPLES, margin_cells: int = 6, bekker_width: str = "fixed") -> GridWheel:
-    """A wheel at the centre of a fresh, flat patch of one soil just larger than its footprint: the grid twin of
-    the analytic wheel (``terrasim wheel --model grid``, the vehicle in ``paper`` mode)."""
+    """A wheel at the centre of a fresh, flat patch of one soil just larger than its footprint, on cells of
+    ``cell_size`` [m] with ``margin_cells`` around it: the grid twin of the analytic wheel (``terrasim wheel --model
+    grid``, the vehicle in ``paper`` mode); its ``solve(load [N], slip [-])`` gives what ``solve_wheel`` does."""
     from terrasim.kernels.terrain import build_terrain
 
     margin = margin_cells * cell_size

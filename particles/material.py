@@ -108,7 +108,8 @@ class Cone:
 
 @dataclasses.dataclass(frozen=True)
 class SandMaterial:
-    """A dry sand: Hencky elasticity (E, nu) and the Drucker-Prager cone of Mohr-Coulomb's (phi, c, psi).
+    """A dry sand: Hencky elasticity (E [Pa], nu [-]) and the Drucker-Prager cone of Mohr-Coulomb's (phi [rad],
+    c [Pa], psi [rad]), its density [kg/m^3].
 
     Defaults: Table 1's front soil (density 1.52 Mg/m^3, m_f = tan(phi) = 0.434, m_c = 0), psi = 0, and an elastic
     modulus of a loose sand (10 MPa)."""

@@ -73,7 +73,8 @@ def prepare_particle_wheel(wheel: ParticleWheel | None = None, material: SandMat
                            window: float = WINDOW, backend: str | None = None,
                            device: str = "cpu") -> ParticleWheelSetup:
     """Every check of a wheel run (an ``InputError`` naming the field, before any work; the particle ``backend``
-    on ``device`` too, where given) and its model."""
+    on ``device`` too, where given) and its model: the lattice's ``cell_size`` [m], the bin's ``bin_size`` (length,
+    width, depth [m]), the travel ``distance`` [m], the settling and lowering times and the force ``window`` [s]."""
     if backend is not None:
         get_particle_backend(backend, device)
     wheel = wheel or ParticleWheel()

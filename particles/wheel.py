@@ -32,6 +32,10 @@ RIM_FRICTION = 0.434
 
 @dataclasses.dataclass(frozen=True)
 class ParticleWheel:
+    """The rigid wheel in the particles: radius and width [m], its load [N] (its weight: free vertically under it),
+    forward speed [m/s] and slip [-] (omega from them, eq. R1), the soil-rim Coulomb friction [-], and the band of
+    grid nodes outside the rim held to its motion [cells]."""
+
     radius: float = 0.15  # m
     width: float = 0.10  # m
     load: float = 1470.0  # N, W / 4 of the paper's 5.88 kN vehicle

@@ -28,6 +28,25 @@ def test_every_public_name_resolves_is_documented_and_listed_in_the_package_help
     assert re.search(rf"\b{name}\b", terrasim.__doc__), f"{name} missing from help(terrasim)"
 
 
+# arguments (or fields) that carry a physical quantity: a public object taking one states units in its docstring
+PHYSICAL = {"load", "slip", "slips", "skids", "radius", "width", "cell_size", "distance", "speed", "slope",
+            "time_step", "duration", "bin_size", "step", "step_length", "weight", "density", "young_modulus",
+            "cohesion", "friction_angle", "vehicle", "Bekker_Kphi", "k_c"}
+
+
+@pytest.mark.parametrize("name", terrasim.__all__)
+def test_a_public_object_with_a_physical_argument_states_its_units(name):
+    import inspect
+
+    value = getattr(terrasim, name)
+    try:
+        parameters = set(inspect.signature(value).parameters)
+    except (TypeError, ValueError):
+        parameters = set()
+    if parameters & PHYSICAL:
+        assert re.search(r"\[[^\]]+\]|\bSI\b", inspect.getdoc(value)), (name, sorted(parameters & PHYSICAL))
+
+
 def test_no_public_name_is_also_a_submodule():
     """A submodule of the same name would replace the name on the package once anything imports it."""
     import importlib.util

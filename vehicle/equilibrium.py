@@ -186,7 +186,8 @@ def _whole_axle(solution) -> np.ndarray:
 
 
 class VehicleSolver:
-    """The vehicle of one layout over a front and a rear wheel model.
+    """The vehicle of one layout over a front and a rear wheel model: ``solve(slope [rad], slip [-], ...)`` gives its
+    equilibrium (eqs 1-9), the axle loads [N], sinkages [m], torques [N m] and the effective effort T [N].
 
     Args:
         vehicle: dimensions (Table 2).

@@ -46,7 +46,9 @@ class Curves:
 
 
 def read_curves(path, load=None, wheel: Wheel | None = None, skip_bad_rows: bool = False) -> Curves:
-    """Read and check a curve file; ``load`` and ``wheel`` fill the columns a file does not have. A bad value is
+    """Read and check a curve file (SI columns: ``slip`` [-], at least one of ``effective_force`` [N], ``sinkage``
+    [m], ``torque`` [N m]; optional ``load`` [N], ``width`` and ``radius`` [m]); ``load`` and ``wheel`` fill the
+    columns a file does not have. A bad value is
     named by its line in the file (``curves.csv line 7: slip = 1.5``), as an editor numbers the lines."""
     try:
         # every cell as its text (a value is shown as written); only an empty cell is missing, "nan" is a value

@@ -50,7 +50,8 @@ class CountingSolver(VehicleSolver):
 @dataclasses.dataclass
 class Problem:
     """What to optimise: a vehicle and its wheel models (``models(vehicle) -> (front, rear)``), one layout on one
-    slope; the design variables with their bounds; the values of the others."""
+    slope [rad]; the design variables (eccentricity e [-], pull height H [m], wheel width B [m]) with their bounds;
+    the values of the others. The objective: T_Dmax [N] (driving) or -T_B-20 [N] (braking)."""
 
     vehicle: Vehicle
     models: object
@@ -241,7 +242,8 @@ def verdict(braking: bool, objective: float) -> str:
 
 
 def grid_search(problem: Problem, step: float = 0.01) -> dict:
-    """The paper study's way: the objective on a grid of e (the only variable), the best grid point."""
+    """The paper study's way: the objective [N] on a grid of e [-] (the only variable) of ``step`` [-], the best grid
+    point."""
     step = problem.check_grid_step(step)
     before = problem.counter["equilibria"]
     low, high = problem.bounds["eccentricity"]

@@ -491,7 +491,8 @@ class BatchCheckpoint:
 def run_batch(scenes: list[Scene], backend, *, max_steps: int | None = None, frames_for=None, progress=None,
               should_stop=None, on_device: bool | None = None, resume: BatchCheckpoint | None = None,
               on_checkpoint=None, checkpoint_every: int = 25) -> list[TraverseResult]:
-    """Drive every world to its end: ``progress(step, count)`` after each step; ``should_stop()`` ends the run
+    """Drive every world to its end, each world's ``TraverseResult`` (SI, as ``run_traverse``'s):
+    ``progress(step, count)`` after each step; ``should_stop()`` ends the run
     (status ``interrupted``); ``on_checkpoint(c)`` every ``checkpoint_every`` steps; ``resume`` goes on from one, to
     the result an uninterrupted run gives."""
     batch = BatchTraverse(scenes, backend, max_steps=max_steps, frames_for=frames_for, on_device=on_device)

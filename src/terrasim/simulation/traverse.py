@@ -270,7 +270,8 @@ class Traverse:
 
 def run_traverse(scene: Scene, backend, *, progress=None, should_stop=None, max_steps: int | None = None,
                  resume: Checkpoint | None = None, on_checkpoint=None, checkpoint_every: int = 25) -> TraverseResult:
-    """Drive the scene's vehicle along its terrain. ``progress(step, count)`` after each step; ``should_stop()``
+    """Drive the scene's vehicle along its terrain: the time series (SI: s, m, N, N m, rad per its columns' names)
+    and the terrain it leaves [m]. ``progress(step, count)`` after each step; ``should_stop()``
     ends the run early (status ``interrupted``); ``max_steps`` shortens it (smoke tests). ``on_checkpoint(c)``
     receives a ``Checkpoint`` every ``checkpoint_every`` steps; ``resume`` continues from one, to the same result."""
     traverse = Traverse(scene, backend, max_steps=max_steps) if resume is None else \

@@ -46,7 +46,9 @@ class RigResult:
 def run_wheel_rig(backend, soil: Soil, wheel: Wheel, load: float, slips, cell_size: float, *,
                   distance: float = 0.3, step_length: float | None = None, options: WheelOptions = DEFAULT_OPTIONS,
                   bekker_width: str = "fixed", samples: int = 2, progress=None) -> RigResult:
-    """Drive ``wheel`` at each of ``slips`` (one world each) over ``distance`` metres of fresh ``soil``."""
+    """Drive ``wheel`` under ``load`` [N] at each of ``slips`` [-] (one world each) over ``distance`` [m] of fresh
+    ``soil`` on cells of ``cell_size`` [m], ``step_length`` [m] a step (one cell by default): its time series and
+    steady sinkage [m], effective force [N] and torque [N m]."""
     load = check_range("load", load, low=0.0, low_open=True)
     check_cell_size("cell_size", cell_size, wheel.radius)
     distance = check_range("distance", distance, low=2.0 * cell_size, high=100.0)
