@@ -193,3 +193,131 @@ def _surface(position, cell_size) -> np.ndarray:
     for b in np.unique(bins):
         rows.append(((b + 0.5) * 0.5 * cell_size, position[bins == b, 2].max() + 0.25 * cell_size))
     return np.array(rows)
+
+
+@dataclasses.dataclass
+class PlateResult:
+    """A plate sinkage test: per chunk of steps the plate's sinkage z below the settled surface [m] and the mean
+    pressure p under it [Pa]; the plate's width b [m]; the run's numbers."""
+
+    width: float
+    sinkage: np.ndarray
+    pressure: np.ndarray
+    summary: dict
+
+
+def plate_sinkage_test(material: SandMaterial | None = None, plate_width: float = 0.1, cell_size: float = 0.01,
+                       sinkage: float = 0.03, speed: float = 0.05, depth: float | None = None,
+                       length: float | None = None, layer_cells: int = 2, backend: str = "warp", device: str = "cpu",
+                       seed: int = 0, chunk: int = 50) -> PlateResult:
+    """The bevameter's plate test on the particles: a rigid strip plate of width ``plate_width`` b [m] across the
+    bin (its frictionless y walls ``layer_cells`` cells apart: plane strain, Bekker's plate with l >> b), half of it
+    by symmetry against the bin's smooth x-low wall, pushed at ``speed`` [m/s] into the sand settled under gravity, to
+    ``sinkage`` [m]. The pressure is the momentum the plate's nodes exchange with the soil over the half plate's
+    area, the mean of each chunk of steps; the sinkage is the plate's face below the settled surface (the mean top
+    particle's rise after settling, as the rig measures it). The bin: ``length`` (default b/2 + 2.5 b) by ``depth``
+    (default 2 b) [m]."""
+    material = material or SandMaterial()
+    check_range("plate_width", plate_width, low=4.0 * cell_size, high=1.0)
+    check_range("sinkage", sinkage, low=cell_size, high=0.5 * plate_width)
+    check_range("speed", speed, low=0.0, high=1.0, low_open=True)
+    h, half = cell_size, 0.5 * plate_width
+    depth = 2.0 * plate_width if depth is None else check_range("depth", depth, low=sinkage + 4.0 * h)
+    length = half + 2.5 * plate_width if length is None else check_range("length", length, low=half + 4.0 * h)
+    width = layer_cells * h
+    lattice = Lattice.around((length, width, depth), h, headroom=2.0 * h)
+    low = lattice.inner_low
+    position = seed_box(low, low + np.array([length, width, depth]), h, seed=seed)
+    mode = math.pi * material.wave_speed / (2.0 * depth)  # the settling column's first mode [rad/s]
+    parked = RigidBody("box", (low[0], 0.0, low[2] + depth + 2.0 * h + BIG), (half, BIG, BIG), contact=False)
+    model = ParticleModel(lattice, material, gravity=(0.0, 0.0, -GRAVITY), damping=2.0 * mode,
+                          wall_friction=(0.0, 0.0, 0.0, 0.0, 0.5, 0.0), bodies=(parked,),
+                          speed_bound=max(20.0 * speed, math.sqrt(2.0 * GRAVITY * depth)))
+    run = ParticleRun(get_particle_backend(backend, device), model, position)
+    settle_steps = max(round(12.0 * depth / material.wave_speed / model.dt), 1)
+    for done in range(0, settle_steps, CHUNK_STEPS):
+        run.run(min(CHUNK_STEPS, settle_steps - done), record=False)
+    settled = run.particles()["position"]
+    top = position[:, 2] > low[2] + depth - 0.5 * h
+    surface = low[2] + depth + float((settled[top, 2] - position[top, 2]).mean())
+    gap = 0.5 * h
+    run.set_damping(0.0)
+    run.set_body(0, centre_z=surface + gap + BIG, velocity_z=-speed, contact=1.0, band=0.5 * h)
+    steps = max(round((sinkage + gap) / speed / model.dt), 1)
+    sinkages, pressures = [], []
+    for done in range(0, steps, chunk):
+        records = run.run(min(chunk, steps - done))
+        run.check_speeds()
+        face = run.bodies()[0, L.BODY_CENTRE_X + 2] - BIG
+        sinkages.append(surface - float(face))
+        pressures.append(float(records[:, 0, L.RECORD_FORCE_X + 2].mean()) / (half * width))
+    summary = {"particles": int(position.shape[0]), "steps": run.state.steps, "dt": model.dt, "surface": surface,
+               "cell_size": h, "speed": speed, "bin": [length, width, depth], "fastest": run.fastest}
+    sinkages, pressures = np.array(sinkages), np.array(pressures)
+    pressing = sinkages > 0.0
+    return PlateResult(plate_width, sinkages[pressing], pressures[pressing], summary)
+
+
+CHUNK_STEPS = 500  # settling steps between host read-backs
+
+
+@dataclasses.dataclass
+class BekkerFit:
+    """Bekker's p = (k_c / b + k_phi) z^n fitted to plate tests: k_c [N m^-(n+1)], k_phi [N m^-(n+2)], n [-], each
+    with its standard error, and the fit's rms residual in log p."""
+
+    k_c: float
+    k_phi: float
+    n: float
+    k_c_error: float
+    k_phi_error: float
+    n_error: float
+    rms_log_residual: float
+
+
+def fit_bekker(plates, least_sinkage: float = 0.0) -> BekkerFit:
+    """Bekker's law fitted to plate tests of two or more widths (``PlateResult``s, or objects with ``width``,
+    ``sinkage`` and ``pressure``): log p = log k_b + n log z by linear least squares, one k_b a plate and one n,
+    then k_b = k_c / b + k_phi by least squares over 1 / b, the errors carried through both. Points below
+    ``least_sinkage`` [m] or with p <= 0 are left out."""
+    plates = list(plates)
+    widths = sorted({float(plate.width) for plate in plates})
+    if len(widths) < 2:
+        raise InputError("plates", widths, "plate tests of at least two widths (k_c and k_phi part by 1 / b)")
+    rows, values = [], []
+    for plate in plates:
+        keep = (np.asarray(plate.sinkage) > least_sinkage) & (np.asarray(plate.pressure) > 0.0)
+        for z, p in zip(np.asarray(plate.sinkage)[keep], np.asarray(plate.pressure)[keep]):
+            row = np.zeros(len(widths) + 1)
+            row[widths.index(float(plate.width))], row[-1] = 1.0, math.log(z)
+            rows.append(row)
+            values.append(math.log(p))
+    design, values = np.array(rows), np.array(values)
+    if len(values) <= design.shape[1] or np.linalg.matrix_rank(design) < design.shape[1]:
+        raise InputError("plates", len(values), f"more than {design.shape[1]} points with p > 0, spread in z on "
+                         "every plate")
+    solution, *_ = np.linalg.lstsq(design, values, rcond=None)
+    residual = values - design @ solution
+    variance = float(residual @ residual) / max(len(values) - design.shape[1], 1)
+    covariance = variance * np.linalg.inv(design.T @ design)
+    k_b = np.exp(solution[:-1])
+    k_b_covariance = covariance[:-1, :-1] * np.outer(k_b, k_b)  # d k_b = k_b d log k_b
+    inverse = np.column_stack([1.0 / np.array(widths), np.ones(len(widths))])  # k_b = k_c / b + k_phi
+    mapping = np.linalg.pinv(inverse)
+    k_c, k_phi = mapping @ k_b
+    errors = np.sqrt(np.diag(mapping @ k_b_covariance @ mapping.T))
+    return BekkerFit(float(k_c), float(k_phi), float(solution[-1]), float(errors[0]), float(errors[1]),
+                     float(math.sqrt(covariance[-1, -1])), float(math.sqrt(np.mean(residual ** 2))))
+
+
+def strip_bearing_capacity(material: SandMaterial, width: float, sinkage: float = 0.0) -> float:
+    """The bearing capacity of a rough strip footing of ``width`` b [m] at depth ``sinkage`` z [m] on a
+    Mohr-Coulomb soil (c, phi, unit weight gamma = rho g) [Pa]: q = c N_c + gamma z N_q + gamma b N_gamma / 2, with
+    Prandtl's N_q = exp(pi tan phi) tan^2(pi/4 + phi/2), N_c = (N_q - 1) cot phi and Brinch Hansen's
+    N_gamma = 1.5 (N_q - 1) tan phi (eqs. S2-S4; an associated flow rule: a non-associated soil carries less)."""
+    tan_phi = math.tan(material.friction_angle)
+    n_q = math.exp(math.pi * tan_phi) * math.tan(0.25 * math.pi + 0.5 * material.friction_angle) ** 2  # eq. S2
+    n_c = (n_q - 1.0) / tan_phi  # eq. S3
+    n_gamma = 1.5 * (n_q - 1.0) * tan_phi  # eq. S4
+    unit_weight = material.density * GRAVITY
+    return material.cohesion * n_c + unit_weight * sinkage * n_q + 0.5 * unit_weight * width * n_gamma

@@ -75,3 +75,37 @@ def test_the_rig_with_the_particle_model_is_the_particle_rig(tmp_path, monkeypat
     assert args.bin == "0.7,0.2,0.12" and args.young_modulus == 1.0e7 and args.quiet
     assert main(["rig", "--model", "particles", "--time-step", "0.001", "--out", str(tmp_path / "q")]) == 2
     assert not (tmp_path / "q").exists()
+
+
+def test_calibrate_writes_the_grid_soil_the_particle_sand_stands_for(tmp_path):
+    """``terrasim calibrate --particles front`` on a soft sand (E 1 MPa, c 3 kPa, 2 cm cells, plates 8 and 16 cm):
+    a soil file the library reads, whose friction is the compression test's (within 1.5 degrees of the sand's
+    23.46), its n in (0, 1), its k_c and k_phi not negative, the starting soil's unloading curve kept; the plates'
+    points and the figure beside it."""
+    import math
+
+    from terrasim import load_soil
+
+    out = tmp_path / "cal"
+    assert main(["calibrate", "--particles", "front", "--cohesion", "3000", "--young-modulus", "1e6",
+                 "--cell-size", "0.02", "--plates", "0.08,0.16", "--speed", "0.2", "--sinkage", "0.04",
+                 "--out", str(out), "--quiet"]) == 0
+    fitted, front = load_soil(str(out / "fitted_soil.toml")), load_soil("front")
+    assert math.degrees(math.atan(fitted.friction)) == pytest.approx(math.degrees(math.atan(front.friction)), abs=1.5)
+    assert 0.0 < fitted.n < 1.0 and fitted.k_c >= 0.0 and fitted.k_phi > 0.0 and fitted.cohesion == 3000.0
+    assert fitted.k_phi_unload == pytest.approx(front.k_phi_unload) and fitted.n_unload == front.n_unload
+    plates = pd.read_csv(out / "plates.csv")
+    assert set(plates["width_m"]) == {0.08, 0.16} and (out / "calibration.png").stat().st_size > 10_000
+    assert json.loads((out / "calibration.json").read_text())["fit"]["n"] == pytest.approx(fitted.n)
+
+
+@pytest.mark.parametrize("options, words", [
+    (["--plates", "0.08"], "--plates = '0.08': accepted two or more different widths"),
+    (["--plates", "0.08,0.02"], "--plates = 0.02: accepted a number in [0.08, 1]"),
+    (["--plates", "0.08,0.16", "--sinkage", "0.06"], "--sinkage = 0.06: accepted a number in [0.02, 0.04]"),
+])
+def test_calibrate_refuses_bad_input_before_any_work(tmp_path, capsys, options, words):
+    out = tmp_path / "cal"
+    assert main(["calibrate", "--particles", "front", "--cell-size", "0.02", "--out", str(out), "--quiet",
+                 *options]) == 2
+    assert words in capsys.readouterr().err and not out.exists()

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from terrasim.particles.material import FRONT_SOIL_FRICTION, SandMaterial, triaxial_slope
@@ -50,3 +51,38 @@ def test_a_slowly_released_column_stands_at_the_predicted_angle_of_repose():
     assert math.degrees(result.predicted) == pytest.approx(21.71, abs=0.01)
     assert result.summary["final_speed"] < 0.01  # at rest
     assert abs(math.degrees(result.angle - result.predicted)) < 2.0
+
+
+def test_a_plate_pressed_into_cohesive_sand_bears_prandtls_strip_pressure():
+    """The plate sinkage test (a strip plate 8 cm wide, 2 cm cells, c = 5 kPa, phi = atan 0.434): past the first
+    centimetre the pressure under the plate stands at the strip footing's bearing capacity (Prandtl's c N_c with
+    Terzaghi's depth and weight terms, ~98 kPa here) within 25 % (the soil's flow is non-associated, which carries
+    less than Prandtl's associated solution; the grid's node planes make the pressure ripple as the face crosses
+    them), far above the overburden at that depth (0.5 kPa)."""
+    from terrasim.particles.soil_tests import plate_sinkage_test, strip_bearing_capacity
+
+    sand = SandMaterial(cohesion=5.0e3)
+    plate = plate_sinkage_test(sand, plate_width=0.08, cell_size=0.02, sinkage=0.03, speed=0.2)
+    past = plate.sinkage > 0.01
+    bearing = strip_bearing_capacity(sand, 0.08, float(plate.sinkage[past].mean()))
+    assert plate.pressure[past].mean() == pytest.approx(bearing, rel=0.25)
+    assert plate.pressure[past].min() > 20.0 * sand.density * 9.81 * 0.03
+
+
+def test_bekkers_law_is_recovered_from_plates_that_follow_it():
+    """``fit_bekker`` on plates whose pressure is Bekker's law exactly (Table 1's front soil, b 5 and 10 cm) gives
+    k_c, k_phi and n back, with errors of nothing; one plate width cannot part k_c from k_phi (an InputError)."""
+    import types
+
+    from terrasim.errors import InputError
+    from terrasim.particles.soil_tests import fit_bekker
+
+    k_c, k_phi, n = 1.1015e5, 1.2631e6, 0.554  # SI, the front soil
+    z = np.linspace(0.002, 0.04, 12)
+    plates = [types.SimpleNamespace(width=b, sinkage=z, pressure=(k_c / b + k_phi) * z ** n) for b in (0.05, 0.1)]
+    fit = fit_bekker(plates)
+    assert (fit.k_c, fit.k_phi, fit.n) == (pytest.approx(k_c, rel=1e-9), pytest.approx(k_phi, rel=1e-9),
+                                           pytest.approx(n, rel=1e-9))
+    assert fit.rms_log_residual < 1e-12 and fit.k_c_error < 1e-6 * k_c
+    with pytest.raises(InputError, match="at least two widths"):
+        fit_bekker(plates[:1])

@@ -28,6 +28,7 @@ COMMANDS = {
     "rig": ("rig", "a single-wheel test rig on the grid: constant speed and slip, steady sinkage, pull, torque"),
     "particle-rig": ("particle_rig", "the rig in a particle soil (MLS-MPM sand): sinkage, pull, torque, a picture"),
     "identify": ("identify", "fit soil constants to measured wheel curves (least squares with gradients)"),
+    "calibrate": ("calibrate", "a grid soil from the particle soil's virtual plate and compression tests"),
     "doctor": ("doctor", "check the install: versions, backends, devices and a short physics self-check"),
     "scene-keys": ("scene_keys", "every key a scene file takes (--set KEY=VALUE): type, unit, range, default, meaning"),
 }
