@@ -104,3 +104,21 @@ def test_a_traverse_sweep_of_one_chunk_reports_its_steps_while_it_runs(tmp_path,
     lines = [line for line in capsys.readouterr().err.splitlines() if line.startswith("sweep (chunk 1/1, step ")]
     counts = [int(re.match(r"sweep \(chunk 1/1, step \d+/\d+\): (\d+)/12 worlds", line).group(1)) for line in lines]
     assert len(counts) >= 3 and counts == sorted(counts) and 0 < counts[len(counts) // 2] < 12
+
+
+def test_a_traverse_sweep_on_ray_gives_the_local_tables(swept, tmp_path):
+    """The same 12 worlds in 3 chunks, each chunk a Ray task (a local cluster of 2 CPUs): the same results and time
+    series, exactly, and every chunk's final terrains."""
+    pytest.importorskip("ray", reason="Ray is a test extra; the GPU machine runs without it")
+    from terrasim.sweep.ray_executor import connect
+
+    connect(None, num_cpus=2)
+    out = tmp_path / "ray"
+    assert main(["sweep", "sweep-trafficability", "--out", str(out), "--chunk-size", "5", "--executor", "ray",
+                 *SMALL]) == 0
+    for name in ("results.parquet", "timeseries.parquet"):
+        local, remote = (pd.read_parquet(folder / name) for folder in (swept, out))
+        pd.testing.assert_frame_equal(local, remote)
+    with np.load(swept / "terrain_final.npz") as local, np.load(out / "terrain_final.npz") as remote:
+        assert sorted(local.files) == sorted(remote.files)
+        assert all(np.array_equal(local[name], remote[name]) for name in local.files)

@@ -55,10 +55,22 @@ def _task(arguments, chunk, device):
     return table, time.perf_counter() - started
 
 
-def submit(ray, chunks, arguments, device) -> dict:
-    """{object reference: chunk} for every chunk. On CUDA each task asks for one GPU and runs on the one Ray gives
-    it (Ray sets CUDA_VISIBLE_DEVICES, so it is cuda:0 inside the task)."""
+def submit(ray, chunks, arguments, device, task=None) -> dict:
+    """{object reference: chunk} for every chunk, ``task(arguments, chunk, device)`` (default: a steady sweep's
+    chunk). On CUDA each task asks for one GPU and runs on the one Ray gives it (Ray sets CUDA_VISIBLE_DEVICES, so
+    it is cuda:0 inside the task)."""
     gpu = device.startswith("cuda")
-    remote = ray.remote(num_gpus=1 if gpu else 0, num_cpus=0 if gpu else 1, max_retries=2)(_task)
+    remote = ray.remote(num_gpus=1 if gpu else 0, num_cpus=0 if gpu else 1, max_retries=2)(task or _task)
     reference = ray.put(arguments)
     return {remote.remote(reference, chunk, "cuda:0" if gpu else device): chunk for chunk in chunks}
+
+
+def traverse_task(arguments, chunk, device):
+    """A traverse sweep's chunk as one batch on the task's device: its tables, final terrains and kept frames, and
+    the seconds it took (no checkpoint inside: a chunk a cluster loses runs again)."""
+    from terrasim.sweep.traverse import evaluate_chunk
+
+    source, base_overrides, spec = arguments
+    started = time.perf_counter()
+    outputs = evaluate_chunk(source, base_overrides, chunk, spec, device)
+    return outputs, time.perf_counter() - started

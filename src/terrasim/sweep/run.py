@@ -99,8 +99,6 @@ def run_sweep(scene_path, out: Path, *, overrides=None, executor: str = "local",
     if executor not in ("local", "ray"):
         raise InputError("--executor", executor, "local or ray")
     sweep = plan(scene_path, overrides, device=device, chunk_size=chunk_size)
-    if sweep.spec.kind == "traverse" and executor != "local":
-        raise InputError("--executor", executor, "local for a traverse sweep (its chunks are batches on one device)")
     _check_devices(sweep, "--device" if device else "run.device", here=executor == "local" or not ray_address)
     # Ray (installed, and its cluster answering) before the folder is touched: a retry then finds it as it was
     ray = _connect_ray(ray_address, workers, sweep.device) if executor == "ray" else None
@@ -137,7 +135,7 @@ def run_sweep(scene_path, out: Path, *, overrides=None, executor: str = "local",
             from terrasim.sweep import traverse
 
             traverse.run(sweep, store, manifest, sweep.overrides, show_progress, finished,
-                         {chunk.key for chunk in pending})
+                         {chunk.key for chunk in pending}, ray)
         else:
             execute = _execute_ray if executor == "ray" else _execute_local
             execute(pending, arguments, sweep.device, finished, show_progress, ray,

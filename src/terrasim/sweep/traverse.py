@@ -151,9 +151,11 @@ def _outputs(scene, result, summarise_results) -> dict:
             "max_rut_depth": float(np.max(rut)), "mobile": 1.0 if result.status == "complete" else 0.0}
 
 
-def run(sweep, store, manifest: dict, base_overrides: list[str], show_progress: bool, finished, pending) -> None:
-    """The ``pending`` chunks (keys) of ``sweep`` (a ``SweepPlan`` of kind traverse), each resumed from its
-    checkpoint."""
+def run(sweep, store, manifest: dict, base_overrides: list[str], show_progress: bool, finished, pending,
+        ray=None) -> None:
+    """The ``pending`` chunks (keys) of ``sweep`` (a ``SweepPlan`` of kind traverse): here, each resumed from its
+    checkpoint; or, given ``ray``, each a Ray task (a chunk is resumed whole: a cluster's workers may not share this
+    folder)."""
     from terrasim.progress import Progress
     from terrasim.simulation import checkpoints
 
@@ -161,6 +163,10 @@ def run(sweep, store, manifest: dict, base_overrides: list[str], show_progress: 
     total = sum(len(c.scenarios) for c in sweep.chunks)
     with Progress("sweep", total=total, units="worlds", show=show_progress,
                   completed=sum(len(c.scenarios) for c in sweep.chunks if c.key in done)) as progress:
+        if ray is not None:
+            _run_on_ray(ray, sweep, store, base_overrides, finished, [c for c in sweep.chunks if c.key not in done],
+                        progress)
+            return
         for number, chunk in enumerate(sweep.chunks, start=1):
             if chunk.key in done:
                 continue
@@ -187,6 +193,21 @@ def run(sweep, store, manifest: dict, base_overrides: list[str], show_progress: 
             progress.update(before + len(chunk.scenarios), detail=f"chunk {number}/{len(sweep.chunks)} written")
     if (store.folder / "running").is_dir() and not any((store.folder / "running").iterdir()):
         (store.folder / "running").rmdir()
+
+
+def _run_on_ray(ray, sweep, store, base_overrides, finished, chunks, progress) -> None:
+    """Each chunk a Ray task on its own device (``ray_executor.traverse_task``), written here as it comes back."""
+    from terrasim.sweep.ray_executor import submit, traverse_task
+
+    waiting = submit(ray, chunks, (sweep.scene.source, base_overrides, sweep.spec), sweep.device, traverse_task)
+    while waiting:
+        ready, _ = ray.wait(list(waiting), num_returns=1)
+        for reference in ready:
+            chunk = waiting.pop(reference)
+            (table, series, terrains, frames), seconds = ray.get(reference)
+            write_chunk(store.folder, chunk.key, series, terrains, frames)
+            finished(chunk, table, seconds)
+            progress.advance(len(chunk.scenarios), detail=f"chunk {chunk.key} written")
 
 
 def write_chunk(folder: Path, key: str, series: pd.DataFrame, terrains: dict, frames: dict) -> None:
