@@ -164,3 +164,14 @@ def test_the_particles_example_drives_the_same_wheel_in_both_soils(tmp_path):
     assert grid[1][0] == pytest.approx(at[1], rel=0.05) and grid[2][0] == pytest.approx(at[2], rel=0.05)
     assert particles[1][0] > 0.0 and 0.5 < particles[2][0] / grid[2][0] < 2.0
     assert example["_figure"](tmp_path / "compare.png", results).stat().st_size > 10_000
+
+
+def test_a_scene_takes_its_overrides_as_a_dict_of_python_values():
+    """``load_scene(name, {"terrain.slope": np.radians(5)})``: NumPy's scalars (whose repr, np.float64(...), is no
+    TOML value) are taken as numbers, and the scene is the one the ``--set`` text gives; a bad value names its key."""
+    by_dict = terrasim.load_scene("muro1997-4wd", {"terrain.slope": np.radians(5.0), "run.distance": np.float32(0.25)})
+    by_text = terrasim.load_scene("muro1997-4wd", [f"terrain.slope={float(np.radians(5.0))}",
+                                                   f"run.distance={float(np.float32(0.25))}"])
+    assert by_dict.spec == by_text.spec and by_dict.digest() == by_text.digest()
+    with pytest.raises(terrasim.InputError, match="terrain.slope"):
+        terrasim.load_scene("muro1997-4wd", {"terrain.slope": "steep"})

@@ -86,11 +86,11 @@ def parse_override(text: str) -> tuple[list[str], object]:
     return keys, value
 
 
-def apply_overrides(data: dict, overrides: list[str]) -> dict:
-    """A copy of ``data`` with each ``KEY=VALUE`` applied (tables created as needed)."""
+def apply_overrides(data: dict, overrides) -> dict:
+    """A copy of ``data`` with each ``KEY=VALUE`` applied (tables created as needed): text as ``--set`` takes it, or
+    a dict of dotted keys to Python values (NumPy's scalars and arrays taken as numbers and lists)."""
     data = json.loads(json.dumps(data, default=str))
-    for text in overrides or []:
-        keys, value = parse_override(text)
+    for text, keys, value in _overrides(overrides):
         node = data
         for depth, key in enumerate(keys[:-1]):
             node = node.setdefault(key, {})
@@ -100,8 +100,22 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
     return data
 
 
-def load_scene(path: str | Path, overrides: list[str] | None = None) -> Scene:
-    """Read, override, validate and resolve a scene; any problem is an ``InputError`` naming the field."""
+def _overrides(overrides):
+    """(text, keys, value) of each override: ``KEY=VALUE`` text parsed as TOML, or a dict's items as they are."""
+    if isinstance(overrides, dict):
+        for key, value in overrides.items():
+            keys, _ = parse_override(f"{key}=0")
+            value = value.tolist() if hasattr(value, "tolist") else value  # NumPy: float(64), arrays -> lists
+            yield f"{key}={value!r}", keys, value
+        return
+    for text in overrides or []:
+        yield (text, *parse_override(text))
+
+
+def load_scene(path: str | Path, overrides: list[str] | dict | None = None) -> Scene:
+    """Read, override, validate and resolve a scene; any problem is an ``InputError`` naming the field.
+    ``overrides``: ``KEY=VALUE`` texts as ``terrasim run --set`` takes them (``["terrain.slope_deg=5"]``), or a dict
+    of dotted keys to values (``{"terrain.slope": np.radians(5)}``)."""
     path = resolve_scene_path(path)
     return resolve_scene(apply_overrides(read_toml(path), overrides or []), str(path), path.parent)
 
