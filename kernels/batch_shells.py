@@ -196,23 +196,32 @@ def _warp_kernels_bulldozing(ops_key: int):
     keep_row, bulldoze_column, bulldoze_ahead = p.keep_row, p.bulldoze_column, p.bulldoze_ahead
 
     @wp.kernel(module="unique", enable_backward=False)
-    def keep_row_kernel(height_in: F3, count_x: int, height_out: F3):
+    def keep_row_kernel(
+        # State in
+        height_in: F3,
+        # Control
+        count_x: int,
+        # Out
+        kept_out: F3,
+    ):
         w, j = wp.tid()
-        keep_row(w, j, height_in, count_x, height_out)
+        keep_row(w, j, height_in, count_x, kept_out)
 
     @wp.kernel(module="unique", enable_backward=False)
     def bulldoze_column_kernel(
         # Model
         cell_size: float, vehicle: F2, bulldoze: F2,
         # State in
-        kept: F3, count_y: int, height_in: F3, displaced_in: F3,
+        kept_in: F3, height_in: F3, displaced_in: F3,
+        # Control
+        count_y: int,
         # State out
         height_out: F3, displaced_out: F3,
         # Out
         shares_out: F3,
     ):
         w, i = wp.tid()
-        bulldoze_column(w, i, cell_size, vehicle, bulldoze, kept, count_y, height_in, displaced_in, height_out,
+        bulldoze_column(w, i, cell_size, vehicle, bulldoze, kept_in, height_in, displaced_in, count_y, height_out,
                         displaced_out, shares_out)
 
     @wp.kernel(module="unique", enable_backward=False)
@@ -220,14 +229,16 @@ def _warp_kernels_bulldozing(ops_key: int):
         # Model
         cell_size: float, vehicle: F2, bulldoze: F2,
         # State in
-        motion_in: F2, shares_in: F3, count_y: int, count_x: int, ledger_in: F2,
-        # State in and out (in place)
-        height: F3, displaced: F3,
+        motion_in: F2, ledger_in: F2, height_in: F3, displaced_in: F3,
+        # In
+        shares_in: F3,
+        # Control
+        count_y: int, count_x: int,
         # State out
-        ledger_out: F2,
+        ledger_out: F2, height_out: F3, displaced_out: F3,
     ):
-        bulldoze_ahead(wp.tid(), cell_size, vehicle, bulldoze, motion_in, shares_in, count_y, count_x, ledger_in,
-                       height, displaced, ledger_out)
+        bulldoze_ahead(wp.tid(), cell_size, vehicle, bulldoze, motion_in, ledger_in, height_in, displaced_in,
+                       shares_in, count_y, count_x, ledger_out, height_out, displaced_out)
 
     return types.SimpleNamespace(keep_row=keep_row_kernel, bulldoze_column=bulldoze_column_kernel,
                                  bulldoze_ahead=bulldoze_ahead_kernel)
@@ -404,39 +415,50 @@ def _taichi_kernels_bulldozing(ops_key: int):
     keep_row, bulldoze_column, bulldoze_ahead = p.keep_row, p.bulldoze_column, p.bulldoze_ahead
 
     @ti.kernel
-    def keep_row_kernel(height_in: F3, count_x: ti.i32, height_out: F3):
+    def keep_row_kernel(
+        # State in
+        height_in: F3,
+        # Control
+        count_x: ti.i32,
+        # Out
+        kept_out: F3,
+    ):
         for w, j in ti.ndrange(height_in.shape[0], height_in.shape[1]):
-            keep_row(w, j, height_in, count_x, height_out)
+            keep_row(w, j, height_in, count_x, kept_out)
 
     @ti.kernel
     def bulldoze_column_kernel(
         # Model
         cell_size: ti.f32, vehicle: F2, bulldoze: F2,
         # State in
-        kept: F3, count_y: ti.i32, height_in: F3, displaced_in: F3,
+        kept_in: F3, height_in: F3, displaced_in: F3,
+        # Control
+        count_y: ti.i32,
         # State out
         height_out: F3, displaced_out: F3,
         # Out
         shares_out: F3,
     ):
-        for w, i in ti.ndrange(kept.shape[0], kept.shape[2]):
-            bulldoze_column(w, i, cell_size, vehicle, bulldoze, kept, count_y, height_in, displaced_in, height_out,
-                            displaced_out, shares_out)
+        for w, i in ti.ndrange(kept_in.shape[0], kept_in.shape[2]):
+            bulldoze_column(w, i, cell_size, vehicle, bulldoze, kept_in, height_in, displaced_in, count_y,
+                            height_out, displaced_out, shares_out)
 
     @ti.kernel
     def bulldoze_ahead_kernel(
         # Model
         cell_size: ti.f32, vehicle: F2, bulldoze: F2,
         # State in
-        motion_in: F2, shares_in: F3, count_y: ti.i32, count_x: ti.i32, ledger_in: F2,
-        # State in and out (in place)
-        height: F3, displaced: F3,
+        motion_in: F2, ledger_in: F2, height_in: F3, displaced_in: F3,
+        # In
+        shares_in: F3,
+        # Control
+        count_y: ti.i32, count_x: ti.i32,
         # State out
-        ledger_out: F2,
+        ledger_out: F2, height_out: F3, displaced_out: F3,
     ):
         for w in range(shares_in.shape[0]):
-            bulldoze_ahead(w, cell_size, vehicle, bulldoze, motion_in, shares_in, count_y, count_x, ledger_in,
-                           height, displaced, ledger_out)
+            bulldoze_ahead(w, cell_size, vehicle, bulldoze, motion_in, ledger_in, height_in, displaced_in,
+                           shares_in, count_y, count_x, ledger_out, height_out, displaced_out)
 
     return types.SimpleNamespace(keep_row=keep_row_kernel, bulldoze_column=bulldoze_column_kernel,
                                  bulldoze_ahead=bulldoze_ahead_kernel)

@@ -40,25 +40,26 @@ def make_batch_bulldozing(ops) -> types.SimpleNamespace:
         return 0.5 * ops.max(vehicle[w, B.VEHICLE_WIDTH_FRONT], vehicle[w, B.VEHICLE_WIDTH_REAR])
 
     @ops.func
-    def keep_row(w: int, j: int, height_in: ops.array3d_f, count_x: int, height_out: ops.array3d_f):
+    def keep_row(w: int, j: int, height_in: ops.array3d_f, count_x: int, kept_out: ops.array3d_f):
         """Row j of world w's heights, kept before the ruts (what the rut volume is measured from)."""
         for i in range(count_x):
-            height_out[w, j, i] = height_in[w, j, i]
+            kept_out[w, j, i] = height_in[w, j, i]
         return 0
 
     @ops.func
     def bulldoze_column(w: int, i: int, cell_size: float, vehicle: ops.array2d_f, bulldoze: ops.array2d_f,
-                        kept: ops.array3d_f, count_y: int, height_in: ops.array3d_f, displaced_in: ops.array3d_f,
+                        kept_in: ops.array3d_f, height_in: ops.array3d_f, displaced_in: ops.array3d_f, count_y: int,
                         height_out: ops.array3d_f, displaced_out: ops.array3d_f, shares_out: ops.array3d_f):
         """Column i of world w: its rut volume since ``kept``, the displaced share, the beside share lifted onto the
-        column's berm cells (every cell of the column written: a lift of 0 off the berms), the rest ahead."""
+        column's berm cells (every cell of the column written: a lift of 0 off the berms), the rest ahead. In place
+        (the same arrays as ``_in`` and ``_out``) or not: each cell is read before it is written."""
         area = cell_size * cell_size
         track_y, half = vehicle[w, B.VEHICLE_TRACK_Y], half_width(w, vehicle)
         berm_width = bulldoze[w, BULLDOZE_BERM_WIDTH]
         fall = float(0.0)
         berms = float(0.0)
         for j in range(count_y):
-            fall += ops.max(kept[w, j, i] - height_in[w, j, i], 0.0)
+            fall += ops.max(kept_in[w, j, i] - height_in[w, j, i], 0.0)
             berms += on_berm(j, cell_size, track_y, half, berm_width)
         removed = fall * area * bulldoze[w, BULLDOZE_ENABLED]
         moved = (1.0 - bulldoze[w, BULLDOZE_COMPACTION]) * removed
@@ -76,23 +77,22 @@ def make_batch_bulldozing(ops) -> types.SimpleNamespace:
 
     @ops.func
     def band_cell(i: int, j: int, cell_size: float, front_edge: float, berm_width: float, track_y: float,
-                  half: float, count_y: int, count_x: int) -> float:
-        """1 where cell (j, i) is on the grid, on the track, and its centre within berm_width ahead of the rim."""
+                  half: float) -> float:
+        """1 where cell (j, i) is on the track and its centre within berm_width ahead of the rim."""
         x = (ops.real(i) + 0.5) * cell_size
         y = (ops.real(j) + 0.5) * cell_size
-        on_grid = ops.where(i < count_x, ops.where(j < count_y, 1.0, 0.0), 0.0)
         in_band = ops.where(x >= front_edge, ops.where(x < front_edge + berm_width, 1.0, 0.0), 0.0)
         on_track = ops.where(ops.abs(y - track_y) <= half, 1.0, 0.0)
-        return on_grid * in_band * on_track
+        return in_band * on_track
 
     @ops.func
     def bulldoze_ahead(w: int, cell_size: float, vehicle: ops.array2d_f, bulldoze: ops.array2d_f,
-                       motion_in: ops.array2d_f, shares_in: ops.array3d_f, count_y: int, count_x: int,
-                       ledger_in: ops.array2d_f, height: ops.array3d_f, displaced: ops.array3d_f,
-                       ledger_out: ops.array2d_f):
+                       motion_in: ops.array2d_f, ledger_in: ops.array2d_f, height_in: ops.array3d_f,
+                       displaced_in: ops.array3d_f, shares_in: ops.array3d_f, count_y: int, count_x: int,
+                       ledger_out: ops.array2d_f, height_out: ops.array3d_f, displaced_out: ops.array3d_f):
         """World w: its columns' shares in order; the ahead volume on the track's cells whose centres lie within
-        ``berm_width`` ahead of the front rim (in place: ``height`` and ``displaced`` are read and written); the
-        ledger (what went ahead counts as deposited only where such cells are)."""
+        ``berm_width`` ahead of the front rim (each such cell visited once: in place or not); the ledger (what went
+        ahead counts as deposited only where such cells are)."""
         removed = float(0.0)
         moved = float(0.0)
         ahead = float(0.0)
@@ -106,22 +106,20 @@ def make_batch_bulldozing(ops) -> types.SimpleNamespace:
         front_edge = motion_in[w, B.MOTION_FRONT_X] + vehicle[w, B.VEHICLE_RADIUS_FRONT]
         first_i = ops.max(ops.floor_index(front_edge / cell_size - 0.5), 0)
         first_j = ops.max(ops.floor_index((track_y - half) / cell_size - 0.5), 0)
-        columns = ops.floor_index(berm_width / cell_size) + 2
-        rows = ops.floor_index(2.0 * half / cell_size) + 2
+        columns = ops.min(ops.floor_index(berm_width / cell_size) + 2, count_x - first_i)  # on the grid only
+        rows = ops.min(ops.floor_index(2.0 * half / cell_size) + 2, count_y - first_j)
         cells = float(0.0)
         for a in range(columns):
             for b in range(rows):
-                cells += band_cell(first_i + a, first_j + b, cell_size, front_edge, berm_width, track_y, half,
-                                   count_y, count_x)
+                cells += band_cell(first_i + a, first_j + b, cell_size, front_edge, berm_width, track_y, half)
         lift = ops.where(cells > 0.5, ahead / ops.max(cells * area, 1e-30), 0.0)
         for a in range(columns):
             for b in range(rows):
-                i = ops.min(first_i + a, count_x - 1)
-                j = ops.min(first_j + b, count_y - 1)
-                raised = band_cell(first_i + a, first_j + b, cell_size, front_edge, berm_width, track_y, half,
-                                   count_y, count_x) * lift
-                height[w, j, i] = height[w, j, i] + raised
-                displaced[w, j, i] = displaced[w, j, i] - raised
+                i = first_i + a
+                j = first_j + b
+                raised = band_cell(i, j, cell_size, front_edge, berm_width, track_y, half) * lift
+                height_out[w, j, i] = height_in[w, j, i] + raised
+                displaced_out[w, j, i] = displaced_in[w, j, i] - raised
         ledger_out[w, LEDGER_REMOVED] = ledger_in[w, LEDGER_REMOVED] + removed
         ledger_out[w, LEDGER_DISPLACED] = ledger_in[w, LEDGER_DISPLACED] + moved
         ledger_out[w, LEDGER_DEPOSITED] = ledger_in[w, LEDGER_DEPOSITED] + moved - ahead + ops.where(

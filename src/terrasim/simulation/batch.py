@@ -194,10 +194,10 @@ class BatchTraverse:
         self.shells.keep_row((self.worlds, ny), self._grid("height"), nx, t.kept)
         self.backend.leave_rut(self.model, self.state, self.state, wheels)
         height, displaced = self._grid("height"), self._grid("displaced")
-        self.shells.bulldoze_column((self.worlds, nx), self.cell_size, t.vehicle, t.bulldoze, t.kept, ny, height,
-                                    displaced, height, displaced, t.shares)
-        self.shells.bulldoze_ahead(self.worlds, self.cell_size, t.vehicle, t.bulldoze, t.motion, t.shares, ny, nx,
-                                   t.ledger, height, displaced, t.ledger)
+        self.shells.bulldoze_column((self.worlds, nx), self.cell_size, t.vehicle, t.bulldoze, t.kept, height,
+                                    displaced, ny, height, displaced, t.shares)
+        self.shells.bulldoze_ahead(self.worlds, self.cell_size, t.vehicle, t.bulldoze, t.motion, t.ledger, height,
+                                   displaced, t.shares, ny, nx, t.ledger, height, displaced)
         if not self.shells.device:  # the host's copies back into the terrain
             self.backend.assign(self.state.height, height)
             self.backend.assign(self.state.displaced, displaced)
