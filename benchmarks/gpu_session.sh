@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # One GPU session on the lent device machine (see README "GPU"): install the carried wheels, then run the part named
 # by $1 (tests [limit] [paths under the repo], bench [limit], roofline [limit] [backends] [tag] [schedule], baseline
-# DIR [limit] [backends], no-fast-math [limit], walks, fused-split [limits], profile [limit], kernel-times TREE
+# DIR [limit] [backends], aba DIR [limit] [backends],
+# no-fast-math [limit], walks, fused-split [limits], profile [limit], kernel-times TREE
 # [SETTINGS...], source [limit] [kernels], variants LIMIT SCHEDULES..., recorded-launches [limit], contact-share
 # [limit] [backends] or extra [limits]) with its output under $OUT. Each step has its own time limit so a call
 # returns its files. A variant is a schedule, ``field=value,...`` (``python -m benchmarks --help`` lists the fields).
@@ -89,6 +90,13 @@ for m in ('cv2', 'pydantic', 'scipy', 'pandas', 'pyarrow', 'matplotlib', 'trimes
     (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$OUT"/b/${name}_* "$OUT"/b/this_*) \
       > "$OUT/baseline_$name.txt" 2>&1
     rm -rf "$OUT/b"; grep -v "one wheel |\|device copy" "$OUT/baseline_$name.txt" ;;
+  aba)
+    # $2 an older tree as for baseline: this tree's roofline, then the older's, then this one's again (A-B-A, so a
+    # call's order cannot pass for a change), in roofline_first.txt and baseline_DIR.txt; $3 each run's limit,
+    # $4 the backends
+    (cd "$R" && bash benchmarks/gpu_session.sh roofline "${3:-150}" "${4:-warp taichi}" first > /dev/null)
+    (cd "$R" && bash benchmarks/gpu_session.sh baseline "$2" "${3:-150}" "${4:-warp taichi}" > /dev/null)
+    cat "$OUT/roofline_first.txt" "$OUT/baseline_$(basename "$2").txt" | grep -v "one wheel |\|device copy" ;;
   traverse)
     # the batched traverse (issue 37): python -m benchmarks traverse on this machine's CPU and its GPU ($2: its
     # limit), then sweep-trafficability end to end on the GPU ($3: its limit), its mobility map and T_D distribution
