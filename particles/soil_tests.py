@@ -10,7 +10,7 @@ confinement is ramped in over ``ramp`` of the test, then the top platen compress
 Both stresses are measured as a laboratory would, from the platens: each one's force is the momentum its nodes
 exchange with the soil (``physics/transfer.py``), over the face's current area, and
 
-    sin(phi_m) = (sigma_1 - sigma_3) / (sigma_1 + sigma_3 + 2 c cot(phi))                                (eq. S1)
+    sin(phi_m) = (sigma_1 - sigma_3) / (sigma_1 + sigma_3 + 2 c cot(phi))                                (eq. T1)
 
 is the friction angle mobilised; its mean over the last quarter of the compression is the test's result. (Loads on
 the outermost particles instead of platens leave the half spacing between the face and their centres unloaded: the
@@ -138,7 +138,7 @@ def _sizes(bodies: np.ndarray, width: float, plane: bool):
 
 
 def _mobilised(sigma_1: float, sigma_3: float, material: SandMaterial) -> float:
-    """eq. S1 [rad]."""
+    """eq. T1 [rad]."""
     shift = 2.0 * material.cohesion / math.tan(material.friction_angle)
     return math.asin(max(min((sigma_1 - sigma_3) / (sigma_1 + sigma_3 + shift), 1.0), -1.0))
 
@@ -314,10 +314,10 @@ def strip_bearing_capacity(material: SandMaterial, width: float, sinkage: float 
     """The bearing capacity of a rough strip footing of ``width`` b [m] at depth ``sinkage`` z [m] on a
     Mohr-Coulomb soil (c, phi, unit weight gamma = rho g) [Pa]: q = c N_c + gamma z N_q + gamma b N_gamma / 2, with
     Prandtl's N_q = exp(pi tan phi) tan^2(pi/4 + phi/2), N_c = (N_q - 1) cot phi and Brinch Hansen's
-    N_gamma = 1.5 (N_q - 1) tan phi (eqs. S2-S4; an associated flow rule: a non-associated soil carries less)."""
+    N_gamma = 1.5 (N_q - 1) tan phi (eqs. T2-T4; an associated flow rule: a non-associated soil carries less)."""
     tan_phi = math.tan(material.friction_angle)
-    n_q = math.exp(math.pi * tan_phi) * math.tan(0.25 * math.pi + 0.5 * material.friction_angle) ** 2  # eq. S2
-    n_c = (n_q - 1.0) / tan_phi  # eq. S3
-    n_gamma = 1.5 * (n_q - 1.0) * tan_phi  # eq. S4
+    n_q = math.exp(math.pi * tan_phi) * math.tan(0.25 * math.pi + 0.5 * material.friction_angle) ** 2  # eq. T2
+    n_c = (n_q - 1.0) / tan_phi  # eq. T3
+    n_gamma = 1.5 * (n_q - 1.0) * tan_phi  # eq. T4
     unit_weight = material.density * GRAVITY
     return material.cohesion * n_c + unit_weight * sinkage * n_q + 0.5 * unit_weight * width * n_gamma

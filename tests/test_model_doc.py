@@ -83,11 +83,12 @@ def test_the_scan_sees_a_stray_reference(tmp_path):
 
 
 def test_model_document_is_numbered_and_complete():
-    """Sections 1-10 in order, each subsection under its section; every equation of the paper (1-32) and every SCM
-    law the code cites (S1-S5) is written out in it."""
+    """Sections 1-11 in order, each subsection under its section; every equation of the paper (1-32), every SCM
+    law the code cites (S1-S5) and every particle-model label the code cites (C, W, M, B, H, P, V, T, R) is written out
+    in it."""
     text = MODEL.read_text()
     numbers = HEADING.findall(text)
-    assert [n for n in numbers if "." not in n] == [str(k) for k in range(1, 11)]
+    assert [n for n in numbers if "." not in n] == [str(k) for k in range(1, 12)]
     top = "0"
     for number in numbers:
         if "." not in number:
@@ -98,6 +99,11 @@ def test_model_document_is_numbered_and_complete():
     equations = set(re.findall(r"^\((\d+)\) ", text, re.MULTILINE))
     assert equations >= {str(k) for k in range(1, 33)}, sorted(set(map(str, range(1, 33))) - equations, key=int)
     assert set(re.findall(r"^(S[1-5]) ", text, re.MULTILINE)) == {"S1", "S2", "S3", "S4", "S5"}
+    cited = set()
+    for path in (ROOT / "particles").rglob("*.py"):
+        cited |= set(re.findall(r"eqs?\. ([CWMBHPVTR]\d)", path.read_text()))
+    written = set(re.findall(r"^([CWMBHPVTR]\d)  ", text, re.MULTILINE))
+    assert cited and cited <= written, sorted(cited - written)
 
 
 def test_every_cited_section_exists():
