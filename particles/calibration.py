@@ -62,10 +62,14 @@ def calibrate_grid_soil(start: Soil, material: SandMaterial, plate_widths=(0.05,
     if fit.n > 0.0 and k_phi > 0.0:
         soil = dataclasses.replace(start, name=f"{start.name}-particles", k_c=k_c, k_phi=k_phi, n=fit.n,
                                    cohesion=material.cohesion, friction=math.tan(compressed.friction_angle))
-    else:  # a plate that bears a constant pressure (rigid-plastic, or the grid's ripple over a flat curve)
+    elif fit.n <= 0.0:  # a plate that bears a constant pressure (rigid-plastic, or the grid's ripple over it)
         notes.append(f"n fitted {fit.n:.3g} +- {fit.n_error:.2g}: the plates bear about the same pressure at every "
                      "sinkage past the first cell, which Bekker's law with n > 0 does not describe; finer cells, a "
                      "softer sand (lower E) or a deeper push resolve the curve")
+    else:
+        notes.append(f"k_phi fitted {k_phi:.4g} +- {fit.k_phi_error:.2g} N m^-(n+2), not above 0: the narrower plate "
+                     "bore so much more than the wider that k_c / b takes all of it; plates of closer widths or a "
+                     "finer grid part the two")
     return Calibration(soil, fit, plates, compressed.friction_angle, KEPT, notes)
 
 

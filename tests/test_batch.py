@@ -146,7 +146,8 @@ def test_the_device_shells_give_the_hosts_numbers(backend):
 
 
 def test_a_step_replayed_from_captured_graphs_is_the_step_launched(backend):
-    """Warp's captured graphs (the Newton steps, the extra blocks of the worlds not yet converged, the ruts; replayed
+    """Warp's captured graphs (the Newton steps, the extra blocks of the worlds not yet converged, the ruts and a
+    world's bulldozing; replayed
     from their second use on: Warp's CPU capture, which takes no recorded launches, or a CUDA graph) give the
     plainly launched batch's numbers: exactly on the CPU, within float32 on a GPU (its atomics' order may differ).
     One Newton step a traverse step, so that every step takes extra blocks."""
@@ -154,7 +155,8 @@ def test_a_step_replayed_from_captured_graphs_is_the_step_launched(backend):
         pytest.skip("only Warp captures graphs")
     cpu = not backend.device.startswith("cuda")
     cache = {"launch_cache": 0} if cpu else {}
-    scenes = [_scene("muro1997-fwb"), _scene("muro1997-4wd")]
+    scenes = [_scene("muro1997-fwb", ["bulldozing.enabled=true", "bulldozing.ahead_fraction=0.2"]),
+              _scene("muro1997-4wd")]  # the ruts' graph with bulldozing's launches in it
     batches = [BatchTraverse(scenes, with_schedule(backend, capture_graphs=graphs, **cache), iterations=1)
                for graphs in (False, True)]
     for batch in batches:
@@ -232,3 +234,20 @@ def test_a_bulldozing_world_of_a_batch_is_its_host_traverse(backend):
     (alone,) = run_batch([scenes[1]], backend)
     _compare(plain, alone, rtol=0.0)
     assert plain.volume["bulldozing"] is False and "rut_volume_m3" not in plain.volume
+
+
+def test_an_older_batch_checkpoint_without_a_ledger_resumes_a_batch_that_does_not_bulldoze():
+    """A checkpoint written before bulldozing was batched holds no volume ledger: a batch without bulldozing goes on
+    from it (its ledger is zeros, exactly), one that bulldozes refuses it naming --resume."""
+    scenes = [_scene("muro1997-4wd")]
+    batch = BatchTraverse(scenes, get_backend("warp"))
+    for _ in range(3):
+        batch.step()
+    checkpoint = batch.checkpoint()
+    del checkpoint.tables["ledger"]
+    resumed = BatchTraverse(scenes, get_backend("warp"))
+    resumed.restore(checkpoint)
+    assert np.array_equal(resumed._host("ledger"), np.zeros((1, 3)))
+    dozing = BatchTraverse([_scene("muro1997-4wd", ["bulldozing.enabled=true"])], get_backend("warp"))
+    with pytest.raises(InputError, match="^--resume"):
+        dozing.restore(checkpoint)

@@ -100,8 +100,9 @@ def test_model_document_is_numbered_and_complete():
     assert equations >= {str(k) for k in range(1, 33)}, sorted(set(map(str, range(1, 33))) - equations, key=int)
     assert set(re.findall(r"^(S[1-5]) ", text, re.MULTILINE)) == {"S1", "S2", "S3", "S4", "S5"}
     cited = set()
-    for path in (ROOT / "particles").rglob("*.py"):
-        cited |= set(re.findall(r"eqs?\. ([CWMBHPVTR]\d)", path.read_text()))
+    for path in (ROOT / "particles").rglob("*.py"):  # "eq. T1", and every label of a range "eqs. T2-T4"
+        for letter, first, last in re.findall(r"eqs?\. ([CWMBHPVTR])(\d)(?:-[CWMBHPVTR]?(\d))?", path.read_text()):
+            cited |= {f"{letter}{k}" for k in range(int(first), int(last or first) + 1)}
     written = set(re.findall(r"^([CWMBHPVTR]\d)  ", text, re.MULTILINE))
     assert cited and cited <= written, sorted(cited - written)
 

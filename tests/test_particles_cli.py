@@ -78,7 +78,8 @@ def test_the_rig_with_the_particle_model_is_the_particle_rig(tmp_path, monkeypat
 
 
 def test_calibrate_writes_the_grid_soil_the_particle_sand_stands_for(tmp_path):
-    """``terrasim calibrate --particles front`` on a soft sand (E 1 MPa, c 3 kPa, 2 cm cells, plates 8 and 16 cm):
+    """``terrasim calibrate --particles front`` on a soft sand (E 1 MPa, c 3 kPa; the defaults otherwise: 2 cm
+    cells, plates 8 and 16 cm pushed 4 cm at 0.2 m/s):
     a soil file the library reads, whose friction is the compression test's (within 1.5 degrees of the sand's
     23.46), its n in (0, 1), its k_c and k_phi not negative, the starting soil's unloading curve kept; the plates'
     points and the figure beside it."""
@@ -88,7 +89,6 @@ def test_calibrate_writes_the_grid_soil_the_particle_sand_stands_for(tmp_path):
 
     out = tmp_path / "cal"
     assert main(["calibrate", "--particles", "front", "--cohesion", "3000", "--young-modulus", "1e6",
-                 "--cell-size", "0.02", "--plates", "0.08,0.16", "--speed", "0.2", "--sinkage", "0.04",
                  "--out", str(out), "--quiet"]) == 0
     fitted, front = load_soil(str(out / "fitted_soil.toml")), load_soil("front")
     assert math.degrees(math.atan(fitted.friction)) == pytest.approx(math.degrees(math.atan(front.friction)), abs=1.5)

@@ -171,3 +171,22 @@ def test_the_output_lock_is_refused_while_held_and_taken_over_once_released(tmp_
             assert lock_file.read_text() == str(os.getpid())
         assert not lock_file.exists()
     assert not list(tmp_path.iterdir())  # no private file left either
+
+
+def test_a_single_traverses_checkpoint_resumes_on_the_engine_that_wrote_it(tmp_path):
+    """A bulldozing run checkpointed by the single traverse (as runs were before bulldozing was batched) resumes on
+    the single traverse, to the result of a single traverse never stopped, not on the batch (which cannot read it)."""
+    from terrasim.kernels.registry import get_backend
+    from terrasim.scene.scene import load_scene
+    from terrasim.simulation.traverse import run_traverse
+
+    overrides = OVERRIDES + ["bulldozing.enabled=true"]
+    scene, backend = load_scene(SCENE, overrides), get_backend("warp")
+    saved = []
+    run_traverse(scene, backend, max_steps=7, on_checkpoint=saved.append, checkpoint_every=EVERY)
+    checkpoints.save(tmp_path, scene.digest(), saved[-1])
+    summary = run_scene(SCENE, tmp_path, overrides=overrides, backend_name="warp", show_progress=False, resume=True)
+    alone = run_traverse(scene, backend)
+    assert summary["complete"]
+    resumed = read_run(tmp_path)["timeseries"]
+    np.testing.assert_allclose(resumed["effective_effort_N"], alone.timeseries["effective_effort_N"], rtol=0, atol=0)

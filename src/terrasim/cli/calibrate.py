@@ -3,11 +3,12 @@ fitted by Bekker's law: k_c, k_phi, n) and plane-strain compression test (the fr
 the starting soil kept.
 
 Usage: terrasim calibrate --particles SOIL --out DIR [--cohesion 5000] [--young-modulus 1e7] [--density 1520]
-       [--plates 0.05,0.1] [--cell-size 0.01] [--sinkage 0.03] [--speed 0.05] [--backend warp --device cpu]
+       [--plates 0.08,0.16] [--cell-size 0.02] [--sinkage 0.04] [--speed 0.2] [--backend warp --device cpu]
 The sand takes SOIL's friction angle (atan m_f) and, unless --cohesion is given, its cohesion m_c. Writes
 DIR/fitted_soil.toml (a soil file scenes and terrasim wheel read), DIR/calibration.json (the fit, its errors, what
 was kept), DIR/plates.csv (every plate's pressure against sinkage) and DIR/calibration.png (the plates' points with
-the fitted law). On a CPU keep the cell coarse (2 cm: about 10 s a test).
+the fitted law). The defaults are a first look on a CPU (2 cm cells, about 5 s a test); on a GPU refine the cell
+(a plate at least 4 cells wide, pushed at most half its width).
 """
 
 from __future__ import annotations
@@ -29,10 +30,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cohesion", type=float, default=None, help="the sand's cohesion [Pa] (default: m_c)")
     parser.add_argument("--young-modulus", type=float, default=1.0e7, help="[Pa]")
     parser.add_argument("--density", type=float, default=1520.0, help="[kg/m^3]")
-    parser.add_argument("--plates", default="0.05,0.1", help="the plates' widths b [m], comma-separated (two or more)")
-    parser.add_argument("--cell-size", type=float, default=0.01, help="lattice spacing [m]")
-    parser.add_argument("--sinkage", type=float, default=0.03, help="how far each plate is pushed [m]")
-    parser.add_argument("--speed", type=float, default=0.05, help="the plates' speed [m/s]")
+    parser.add_argument("--plates", default="0.08,0.16",
+                        help="the plates' widths b [m], comma-separated (two or more, each at least 4 cells)")
+    parser.add_argument("--cell-size", type=float, default=0.02, help="lattice spacing [m]")
+    parser.add_argument("--sinkage", type=float, default=0.04,
+                        help="how far each plate is pushed [m] (at most half the narrowest plate)")
+    parser.add_argument("--speed", type=float, default=0.2, help="the plates' speed [m/s]")
     parser.add_argument("--backend", default="warp", help="warp or taichi")
     parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
     parser.add_argument("--out", required=True, type=Path, help="output folder")

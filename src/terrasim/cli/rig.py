@@ -46,7 +46,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="--soil-law scm: the time step [s] (default 1 ms, Chrono's demos'; below the "
                              "stable bound)")
     parser.add_argument("--backend", default="warp", choices=["numpy", "warp", "taichi"], help="kernel backend")
-    parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
+    parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (--soil-law scm on the CPU: the host's "
+                        "NumPy rig, whatever --backend)")
     parser.add_argument("--out", required=True, type=Path, help="output folder")
     add_progress_arguments(parser)
 
@@ -157,14 +158,16 @@ SCM_OPTIONS = {"load": "--load", "cell_size": "--cell-size", "speed": "--speed",
 def _run_scm(args: argparse.Namespace) -> int:
     """SCM's own contact in the time-stepped rig: the same files as the quasi-static rig's."""
     from terrasim import ScmRig, get_backend, io, load_soil, load_vehicle, scm_soil_under_law
-    from terrasim.errors import check_range, named_as
+    from terrasim.errors import InputError, check_range, named_as
 
     soil = scm_soil_under_law(load_soil(args.soil, field="--soil"), args.elastic_K, args.damping_R)
     wheel, slips = _wheel(args, load_vehicle("muro1997").front_wheel), _slips(args.slip)
     distance = check_range("--distance", args.distance, low=0.0, low_open=True)
     speed = check_range("--speed", args.speed, low=0.0, high=100.0, low_open=True)
     backend = None  # on the CPU the host's NumPy rig (faster there than a CPU backend's kernels)
-    if args.device != "cpu" and args.backend != "numpy":
+    if args.device != "cpu" and args.backend == "numpy":
+        raise InputError("--backend", "numpy", f"warp or taichi on {args.device} (NumPy's rig runs on the CPU)")
+    if args.device != "cpu":
         with named_as(RIG_OPTIONS):
             backend = get_backend(args.backend, args.device)
     with named_as(SCM_OPTIONS):

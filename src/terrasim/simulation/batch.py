@@ -430,8 +430,14 @@ class BatchTraverse:
 
     def restore(self, checkpoint: "BatchCheckpoint") -> None:
         """The batch at ``checkpoint`` (of this batch's scenes), to go on from there."""
+        tables = dict(checkpoint.tables)
+        if "ledger" not in tables:  # a checkpoint from before bulldozing was batched: exact for a batch without it
+            if self.bulldozes:
+                raise InputError("--resume", "a checkpoint without a volume ledger", "one written by this terrasim "
+                                 "version for a bulldozing run (delete the run's checkpoint.npz to start it again)")
+            tables["ledger"] = np.zeros((self.worlds, D.LEDGER_COUNT))
         for name in HELD_TABLES:
-            self._set(name, checkpoint.tables[name])
+            self._set(name, tables[name])
         self.state = TerrainState(**{name: self.backend.from_numpy(value) for name, value in checkpoint.state.items()})
         self._graphs.clear()  # they hold the arrays they were captured on
         self.records = types.SimpleNamespace(outputs=list(checkpoint.outputs), running=list(checkpoint.running),

@@ -78,7 +78,7 @@ def _save_batch(folder, digest: str, checkpoint: BatchCheckpoint) -> None:
 def _read_batch(data, meta, path: Path) -> BatchCheckpoint:
     from terrasim.kernels.physics import batch_step as B
 
-    if data["table_motion"].shape[-1] != B.MOTION_COUNT or "table_ledger" not in data.files:
+    if data["table_motion"].shape[-1] != B.MOTION_COUNT:
         raise InputError("--resume", str(path.parent), "a checkpoint of this terrasim version (this one predates the "
                          f"batch's present tables and cannot continue: delete {path} to start again)")
     frames = [[(t, r, f, data[f"frames_{w}"][k]) for k, (t, r, f) in enumerate(world)]

@@ -120,9 +120,12 @@ def _run_with_progress(scene, backend, stop, max_steps, show_progress, resume=No
         def report(step, count):
             progress.update(step + 1, total=count + 1)
 
-        # the batched traverse (a batch of one) where the scene allows it; paper mode and bulldozing step the
-        # classic way
-        engine = run_batch_traverse if batchable(scene) else run_traverse
+        # the batched traverse (a batch of one) where the scene allows it (paper mode steps the classic way), and
+        # the engine that wrote a checkpoint resumes it (a single traverse's, from before bulldozing was batched)
+        from terrasim.simulation.checkpoints import Checkpoint
+
+        single = isinstance(resume, Checkpoint) or not batchable(scene)
+        engine = run_traverse if single else run_batch_traverse
         try:
             return engine(scene, backend, progress=report, should_stop=lambda: stop["requested"],
                           max_steps=max_steps, resume=resume, on_checkpoint=save, checkpoint_every=every)

@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import json
+import shutil
 import time
 from pathlib import Path
 
@@ -166,7 +167,7 @@ def run(sweep, store, manifest: dict, base_overrides: list[str], show_progress: 
         if ray is not None:
             _run_on_ray(ray, sweep, store, base_overrides, finished, [c for c in sweep.chunks if c.key not in done],
                         progress)
-            return
+            done = {chunk.key for chunk in sweep.chunks}  # every chunk written: nothing left for the loop below
         for number, chunk in enumerate(sweep.chunks, start=1):
             if chunk.key in done:
                 continue
@@ -207,6 +208,9 @@ def _run_on_ray(ray, sweep, store, base_overrides, finished, chunks, progress) -
             (table, series, terrains, frames), seconds = ray.get(reference)
             write_chunk(store.folder, chunk.key, series, terrains, frames)
             finished(chunk, table, seconds)
+            stale = store.folder / "running" / chunk.key  # an earlier local run's checkpoint of this chunk
+            if stale.is_dir():
+                shutil.rmtree(stale)
             progress.advance(len(chunk.scenarios), detail=f"chunk {chunk.key} written")
 
 
