@@ -17,7 +17,7 @@ import argparse
 import math
 from pathlib import Path
 
-from terrasim.progress import add_arguments as add_progress_arguments
+from terrasim.cli.particle_rig import add_run_arguments
 
 OPTIONS = {"plate_width": "--plates", "cell_size": "--cell-size", "sinkage": "--sinkage", "speed": "--speed",
            "material.young_modulus": "--young-modulus", "material.cohesion": "--cohesion",
@@ -36,10 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sinkage", type=float, default=0.04,
                         help="how far each plate is pushed [m] (at most half the narrowest plate)")
     parser.add_argument("--speed", type=float, default=0.2, help="the plates' speed [m/s]")
-    parser.add_argument("--backend", default="warp", help="warp or taichi")
-    parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
-    parser.add_argument("--out", required=True, type=Path, help="output folder")
-    add_progress_arguments(parser)
+    add_run_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -46,6 +46,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bin", default="0.7,0.2,0.12", help="bin length,width,depth [m]")
     parser.add_argument("--distance", type=float, default=0.2, help="travel [m]")
     parser.add_argument("--window", type=float, default=0.05, help="averaging window of the forces [s]")
+    add_run_arguments(parser)
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """Where a particle run runs and writes: --backend, --device, --out, and the progress options."""
     parser.add_argument("--backend", default="warp", help="warp or taichi")
     parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
     parser.add_argument("--out", required=True, type=Path, help="output folder")
