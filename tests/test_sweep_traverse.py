@@ -80,6 +80,10 @@ def test_a_bad_scenario_or_a_chunk_beyond_memory_is_refused_before_any_work(tmp_
                  "sweep.memory_limit_gb=0.001", "--quiet"])
     message = capsys.readouterr().err
     assert code == 2 and "sweep.chunk_size = 480" in message and "at most" in message and not out.exists()
+    code = main(["sweep", "sweep-trafficability", "--out", str(out), "--set", "terrain.cell_size=0.01", "--set",
+                 'drive.soil_mode="paper"', "--quiet"])  # a scene no batch takes (paper mode runs alone)
+    message = capsys.readouterr().err
+    assert code == 2 and "sweep scenario 0: drive.soil_mode = 'paper'" in message and not out.exists()
 
 
 def test_render_and_report_take_any_world_of_the_sweep(swept, capsys):

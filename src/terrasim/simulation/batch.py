@@ -545,14 +545,22 @@ def check_batch(scenes: list[Scene]) -> None:
                              "width): run another grid as another batch")
         if run.samples != first.run.samples:
             raise InputError(f"world {k}: run.samples", run.samples, f"{first.run.samples}, the batch's")
-        if scene.spec.drive.soil_mode != "memory":
-            raise InputError(f"world {k}: drive.soil_mode", scene.spec.drive.soil_mode,
-                             "memory (a batched traverse runs both wheels on the world's grid)")
-        vehicle = scene.vehicle
-        clear = vehicle.front_wheel.radius + vehicle.rear_wheel.radius + 4.0 * terrain.cell_size
-        if vehicle.wheelbase <= clear:
-            raise InputError(f"world {k}: vehicle.wheelbase", vehicle.wheelbase,
-                             f"> {clear:g} m (the two wheels' windows must not overlap)")
+        try:
+            check_world(scene)
+        except InputError as error:
+            raise InputError(f"world {k}: {error.field}", error.value, error.accepted) from None
+
+
+def check_world(scene: Scene) -> None:
+    """What a world of a batch must be by itself: memory mode, wheels whose windows stay apart."""
+    if scene.spec.drive.soil_mode != "memory":
+        raise InputError("drive.soil_mode", scene.spec.drive.soil_mode,
+                         "memory (a batched traverse runs both wheels on the world's grid)")
+    vehicle, cell = scene.vehicle, scene.spec.terrain.cell_size
+    clear = vehicle.front_wheel.radius + vehicle.rear_wheel.radius + 4.0 * cell
+    if vehicle.wheelbase <= clear:
+        raise InputError("vehicle.wheelbase", vehicle.wheelbase,
+                         f"> {clear:g} m (the two wheels' windows must not overlap)")
 
 
 def batchable(scene: Scene) -> bool:

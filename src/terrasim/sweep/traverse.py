@@ -78,12 +78,15 @@ def _shown(value) -> str:
 
 
 def plan(scene, spec: SweepSpec, base_overrides: list[str]) -> list[TraverseChunk]:
-    """The chunks of a traverse sweep, each scenario's scene checked (an error names the scenario, its key and
-    value) and each chunk's memory checked before any work."""
+    """The chunks of a traverse sweep, each scenario's scene checked, as a world of a batch too (an error names the
+    scenario, its key and value) and each chunk's memory checked before any work."""
+    from terrasim.simulation.batch import check_world
+
     groups = {}
     for scenario in expand(spec):
         try:
             world = load_scene(scene.source, [*base_overrides, *overrides_of(scenario)])
+            check_world(world)
         except InputError as error:
             raise InputError(f"sweep scenario {scenario['scenario']}: {error.field}", error.value,
                              error.accepted) from None
