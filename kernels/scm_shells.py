@@ -208,13 +208,15 @@ def _stages(backend):
 
 
 def run_device_rig(backend, rig_values: np.ndarray, ys: np.ndarray, shape: tuple[int, int, int], window: int,
-                   wheel: np.ndarray, steps: int, progress=None) -> np.ndarray:
+                   wheel: np.ndarray, steps: int, progress=None, level: np.ndarray | None = None) -> np.ndarray:
     """``steps`` time steps of the worlds' rigs on ``backend``'s device (Warp or Taichi): the rows (steps, worlds,
     ``ROW_FIELDS``)."""
     patch_rows, patch, nodes, row_sums, body = _stages(backend)
     rig, ys_device, wheel_device = (backend.from_numpy(np.asarray(values, dtype=float))
                                     for values in (rig_values, ys, wheel))
-    state = [backend.zeros(shape) for _ in range(4)]  # level, plastic sinkage, yield pressure, shear displacement
+    # level (the initial terrain's, or level), plastic sinkage, yield pressure, shear displacement
+    state = [backend.zeros(shape) if level is None else backend.from_numpy(level), *(backend.zeros(shape)
+                                                                                    for _ in range(3))]
     worlds, rows_count = shape[0], shape[1]
     forces = backend.zeros((worlds, rows_count * window, 3))
     spans, sums = backend.zeros((worlds, rows_count, 3)), backend.zeros((worlds, rows_count, 3))

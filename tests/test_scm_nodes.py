@@ -2,6 +2,7 @@
 (``terrasim.simulation.scm_rig``): a plate's pressure-sinkage path, Janosi shear under constant sliding, Chrono's
 patch b of a rectangle, a resting wheel's vertical support, the balance of a rolling wheel, bad input."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -23,10 +24,10 @@ def _press(bottom, state, soil=SOIL, one_over_b=10.0, velocity_z=0.0, velocity_x
     """One node (a plate's: right under the rim's centre, whose lower surface is ``bottom``)."""
     radius = 1.0  # (the node under the centre: its lower surface is the plate)
     hit, rim = LAW.ray_hit(0.0, 0.0, state[0], 0.0, 0.0, bottom + radius, radius, 1.0, 0.1, 0.5)
-    node = LAW.node_contact(0.0, CELL, 0.0, soil.Bekker_Kphi, soil.Bekker_Kc, soil.Bekker_n, soil.Mohr_cohesion,
-                            math.tan(math.radians(soil.Mohr_friction)), soil.Janosi_shear, soil.elastic_K,
-                            soil.damping_R, 0.0, bottom + radius, velocity_x, velocity_z, omega, one_over_b, dt,
-                            hit, rim, *state)
+    node = LAW.node_contact(0.0, CELL, 0.0, 0.0, 1.0, soil.Bekker_Kphi, soil.Bekker_Kc, soil.Bekker_n,
+                            soil.Mohr_cohesion, math.tan(math.radians(soil.Mohr_friction)), soil.Janosi_shear,
+                            soil.elastic_K, soil.damping_R, 0.0, bottom + radius, velocity_x, velocity_z, omega,
+                            one_over_b, dt, hit, rim, *state)
     return node, (node[S.NODE_LEVEL], node[S.NODE_SINKAGE_PLASTIC], node[S.NODE_SIGMA_YIELD], node[S.NODE_SHEAR])
 
 
@@ -162,3 +163,42 @@ def test_the_device_rig_replayed_from_a_captured_graph_is_the_rig_launched(backe
     assert len(replays) == 99  # 100 blocks of 3 steps: the first launched, then its graph
     assert len(captured) == 2 * 300 and np.all(np.diff(runs[1].time_s.to_numpy()[::2]) > 0)
     np.testing.assert_allclose(captured, plain, rtol=0.0 if cpu else 1e-5, atol=0.0 if cpu else 1e-3)
+
+
+@pytest.mark.parametrize("degrees", [10.0, -15.0])
+def test_a_resting_wheel_on_a_sloped_bin_is_carried_along_the_slopes_normal(degrees):
+    """As Chrono's nodes take the initial terrain's normal: on a bin of slope beta a frictionless soil carries a
+    resting wheel (no forward or angular speed) by normal pressure alone, so the soil's force lies along the
+    plane's normal, F_x / F_z = -tan(beta), while the free vertical body carries its load; on the front soil the
+    settling wheel's slide down the plane is resisted by shear, which turns the force up the slope: between the
+    normal and the vertical. Its sinkage along the normal is the level bin's within 10 % (the load's normal share
+    W cos(beta) and the shear's share move it a little)."""
+    wheel = load_vehicle().front_wheel
+    front = ScmSoil.from_muro(load_soil("front"), 5e8, 5e6)
+    slippery = dataclasses.replace(front, Mohr_friction=1e-6, Mohr_cohesion=0.0)
+    beta = math.radians(degrees)
+
+    def resting(soil, slope=0.0):
+        return ScmRig(soil, wheel, 1470.0, (0.0,), 0.005, speed=0.0, slope=slope).run(duration=1.0).steady.iloc[0]
+
+    smooth, rough, level = resting(slippery, beta), resting(front, beta), resting(front)
+    for steady in (smooth, rough):
+        assert steady.vertical_force_N == pytest.approx(1470.0, rel=1e-3)
+    assert smooth.drawbar_pull_N / smooth.vertical_force_N == pytest.approx(-math.tan(beta), rel=1e-3)
+    turned = rough.drawbar_pull_N / rough.vertical_force_N / -math.tan(beta)
+    assert 0.0 < turned < 0.9  # the same sign as the normal's, less of it
+    assert rough.sinkage_m == pytest.approx(level.sinkage_m, rel=0.1)
+
+
+def test_the_device_rig_on_a_sloped_bin_gives_the_hosts_numbers(backend):
+    """A driven wheel (slip 0.2) climbing a 10 degree bin: the device rig (the bin's level and normal in its tables)
+    gives the host's steady sinkage, pull and vertical force within float32's reach (5e-4 of the load)."""
+    if backend.name == "numpy":
+        pytest.skip("the host rig is NumPy's")
+    wheel, soil = load_vehicle().front_wheel, ScmSoil.from_muro(load_soil("front"), 5e8, 3e4)
+    rigs = [ScmRig(soil, wheel, 1470.0, (0.2,), 0.01, bekker_b="fixed", slope=math.radians(10.0), backend=device)
+            for device in (None, backend)]
+    host, device = (rig.run(duration=0.4).steady for rig in rigs)
+    assert np.allclose(device.sinkage_m, host.sinkage_m, rtol=1e-3)
+    for column in ("drawbar_pull_N", "vertical_force_N"):
+        assert np.allclose(device[column], host[column], atol=5e-4 * 1470.0), column

@@ -65,8 +65,8 @@ def make_scm_nodes(ops) -> types.SimpleNamespace:
 
     @ops.func
     def node_contact(
-        # Model:
-        x: float, cell_size: float, level_initial: float,
+        # Model (the node's initial level and the initial terrain's normal there, in the x-z plane):
+        x: float, cell_size: float, level_initial: float, normal_x: float, normal_z: float,
         # Soil (SCM's names):
         Kphi: float, Kc: float, n: float, cohesion: float, mu: float, janosi: float, elastic_K: float, damping_R: float,
         # Wheel (control) and its ray hit (``ray_hit``):
@@ -76,9 +76,11 @@ def make_scm_nodes(ops) -> types.SimpleNamespace:
         level: float, sinkage_plastic: float, sigma_yield: float, shear_displacement: float,
     ):
         """One node's S1-S5 for one time step: its force and moment on the wheel and its new state
-        (``NODE_FIELDS``)."""
+        (``NODE_FIELDS``). As Chrono's nodes: the sinkage along the initial terrain's normal n (the vertical depth
+        times n_z), the normal force along n, the shear against the rim's sliding in the plane normal to n; on level
+        ground n = (0, 1), vertical."""
         dx = x - centre_x
-        sinkage = level_initial - bottom
+        sinkage = normal_z * (level_initial - bottom)
         trial = elastic_K * (sinkage - sinkage_plastic)  # S1
         touch = hit * ops.where(trial >= 0.0, 1.0, 0.0)
         # S2: Bekker's pressure caps the trial; the plastic sinkage and the yield pressure move with it
@@ -91,16 +93,19 @@ def make_scm_nodes(ops) -> types.SimpleNamespace:
         rz = level - centre_z
         point_vx = velocity_x + omega * rz
         point_vz = velocity_z - omega * dx
-        sigma = sigma - damping_R * point_vz  # S3 (v_n along +z: a rim moving down presses harder)
-        slide = ops.abs(point_vx)
+        normal_speed = point_vx * normal_x + point_vz * normal_z
+        sigma = sigma - damping_R * normal_speed  # S3 (a rim moving into the soil presses harder)
+        slide_x = point_vx - normal_speed * normal_x  # the sliding, in the plane normal to n
+        slide_z = point_vz - normal_speed * normal_z
+        slide = ops.sqrt(slide_x * slide_x + slide_z * slide_z)
         shear = ops.where(touch > 0.5, shear_displacement + slide * dt, 0.0)  # S4
         tau = (cohesion + sigma * mu) * (1.0 - ops.exp(-shear / janosi))
         area = cell_size * cell_size
-        direction = ops.where(point_vx > 0.0, -1.0, ops.where(point_vx < 0.0, 1.0, 0.0))  # opposing the sliding
-        force_x = touch * area * tau * direction
-        force_z = touch * area * sigma
+        against = ops.where(slide > 0.0, -1.0 / ops.max(slide, 1e-30), 0.0)  # opposing the sliding
+        force_x = touch * area * (sigma * normal_x + tau * slide_x * against)
+        force_z = touch * area * (sigma * normal_z + tau * slide_z * against)
         moment_y = rz * force_x - dx * force_z  # S5: (r x F)_y
-        new_level = ops.where(touch > 0.5, level_initial - sinkage, level)
+        new_level = ops.where(touch > 0.5, level_initial - sinkage / normal_z, level)
         return Node(force_x, force_z, moment_y, new_plastic, new_yield, shear, new_level, touch)
 
     return types.SimpleNamespace(ray_hit=ray_hit, patch_one_over_b=patch_one_over_b, node_contact=node_contact,

@@ -17,10 +17,12 @@ ROW_FIELDS = ("time_s", "x_m", "sinkage_m", "drawbar_pull_N", "vertical_force_N"
 # WHEEL_STEP: the steps taken, the row the next one writes (on the device: a captured step replays as it is)
 WHEEL_X, WHEEL_Z, WHEEL_VZ, WHEEL_OMEGA, WHEEL_ONE_OVER_B, WHEEL_FX, WHEEL_FZ, WHEEL_MY, WHEEL_STEP = range(9)
 WHEEL_COUNT = 9
+# the bin's slope: its initial level rises by slope_tan along x, its normal (normal_x, normal_z) in the x-z plane
 RIG_FIELDS = ("Kphi", "Kc", "n", "cohesion", "mu", "janosi", "elastic_K", "damping_R", "radius", "width", "speed",
-              "load", "mass", "dt", "test_up", "test_down", "fixed_b", "cell_size")
+              "load", "mass", "dt", "test_up", "test_down", "fixed_b", "cell_size", "slope_tan", "normal_x", "normal_z")
 RIG_KPHI, RIG_KC, RIG_N, RIG_COHESION, RIG_MU, RIG_JANOSI, RIG_K, RIG_R, RIG_RADIUS, RIG_WIDTH, RIG_SPEED, RIG_LOAD, \
-    RIG_MASS, RIG_DT, RIG_TEST_UP, RIG_TEST_DOWN, RIG_FIXED_B, RIG_CELL = range(len(RIG_FIELDS))
+    RIG_MASS, RIG_DT, RIG_TEST_UP, RIG_TEST_DOWN, RIG_FIXED_B, RIG_CELL, RIG_SLOPE_TAN, RIG_NORMAL_X, \
+    RIG_NORMAL_Z = range(len(RIG_FIELDS))
 FAR = 1e30  # [m] a span's start before any hit
 
 
@@ -83,8 +85,9 @@ def make_scm_rig_step(ops) -> types.SimpleNamespace:
         x = ops.real(i) * cell
         hit, bottom = ray_hit(x, ys[j], level_in[w, j, i], wheel_in[w, WHEEL_X], 0.0, wheel_in[w, WHEEL_Z],
                               rig[RIG_RADIUS], rig[RIG_WIDTH], rig[RIG_TEST_UP], rig[RIG_TEST_DOWN])
-        result = node_contact(x, cell, 0.0, rig[RIG_KPHI], rig[RIG_KC], rig[RIG_N], rig[RIG_COHESION], rig[RIG_MU],
-                              rig[RIG_JANOSI], rig[RIG_K], rig[RIG_R], wheel_in[w, WHEEL_X], wheel_in[w, WHEEL_Z],
+        result = node_contact(x, cell, x * rig[RIG_SLOPE_TAN], rig[RIG_NORMAL_X], rig[RIG_NORMAL_Z], rig[RIG_KPHI],
+                              rig[RIG_KC], rig[RIG_N], rig[RIG_COHESION], rig[RIG_MU], rig[RIG_JANOSI], rig[RIG_K],
+                              rig[RIG_R], wheel_in[w, WHEEL_X], wheel_in[w, WHEEL_Z],
                               rig[RIG_SPEED], wheel_in[w, WHEEL_VZ], wheel_in[w, WHEEL_OMEGA],
                               wheel_in[w, WHEEL_ONE_OVER_B], rig[RIG_DT], hit, bottom, level_in[w, j, i],
                               plastic_in[w, j, i], yield_in[w, j, i], shear_in[w, j, i])
@@ -141,7 +144,8 @@ def make_scm_rig_step(ops) -> types.SimpleNamespace:
         wheel_out[w, WHEEL_MY] = my
         rows_out[step, w, 0] = ops.real(step + 1) * dt
         rows_out[step, w, 1] = x
-        rows_out[step, w, 2] = rig[RIG_RADIUS] - z
+        # the sinkage along the bin's normal: R less the centre's distance from the initial surface
+        rows_out[step, w, 2] = rig[RIG_RADIUS] - (z - x * rig[RIG_SLOPE_TAN]) * rig[RIG_NORMAL_Z]
         rows_out[step, w, 3] = fx
         rows_out[step, w, 4] = fz
         rows_out[step, w, 5] = -my

@@ -60,17 +60,22 @@ class ScmRig:
         bekker_b: ``"patch"`` (Chrono: b = 2 A / P of the convex hull of the nodes its rays hit) or ``"fixed"`` (the
             wheel width).
         test_height: Chrono's ray test heights (up, down) [m].
+        slope: the bin's slope along the travel [rad], within 45 degrees (> 0: the wheel drives uphill): its
+            initial surface rises by tan(slope) a metre, each node's normal is the plane's (as Chrono's nodes take
+            the initial terrain's normal), the wheel still moves at V along x and free vertically under its load;
+            0: a level bin, every normal vertical.
         backend: a Warp or Taichi backend to step on its device (float32); None: NumPy on the host (float64).
     """
 
     def __init__(self, soil: ScmSoil, wheel, load: float, slips, cell_size: float, *, speed: float = 0.0707,
                  time_step: float = DEFAULT_TIME_STEP, bekker_b: str = "patch",
-                 test_height=(S.TEST_HEIGHT_UP, S.TEST_HEIGHT_DOWN), backend=None):
+                 test_height=(S.TEST_HEIGHT_UP, S.TEST_HEIGHT_DOWN), backend=None, slope: float = 0.0):
         self.soil, self.radius, self.width = soil, float(wheel.radius), float(wheel.width)
         self.load, self.speed, self.dt = float(load), float(speed), float(time_step)
         self.slips = np.atleast_1d(np.asarray(slips, dtype=float))
         self.cell_size, self.bekker_b = float(cell_size), check_bekker_width(bekker_b, "bekker_b")
         self.test_up, self.test_down = (float(h) for h in test_height)
+        self.slope = float(slope)
         self._check()
         self.mass = self.load / GRAVITY
         driving = self.slips >= 0.0
@@ -86,6 +91,7 @@ class ScmRig:
     def _check(self) -> None:
         check_range("load", self.load, low=0.0, low_open=True)
         check_range("speed", self.speed, low=0.0)  # 0: a wheel resting on the soil
+        check_range("slope", self.slope, low=-math.radians(45.0), high=math.radians(45.0))
         check_range("cell_size", self.cell_size, low=1e-4, high=0.1 * self.radius)
         for slip in self.slips:
             check_range("slip", slip, low=-1.0, high=1.0, low_open=True, high_open=True)
@@ -105,11 +111,12 @@ class ScmRig:
         if self.backend is not None:
             return self._run_on_device(duration, ys, shape, progress)
         x, y = np.broadcast_to(xs, shape), np.broadcast_to(ys[:, None], shape)
-        level0 = np.zeros(shape)
+        rise, normal_x, normal_z = self._bin()
+        level0 = x * rise  # the bin's initial surface, its normal n uniform
         state = dict(level=level0.copy(), sinkage_plastic=np.zeros(shape), sigma_yield=np.zeros(shape),
                      shear_displacement=np.zeros(shape))
         centre_x = np.full(worlds, 1.5 * radius)
-        centre_z = np.full(worlds, radius)  # resting on the surface
+        centre_z = np.full(worlds, radius + 1.5 * radius * rise)  # resting on the surface
         velocity_z = np.zeros(worlds)
         steps = int(round(duration / self.dt))
         reach = int(np.ceil(radius / cell)) + 2
@@ -124,9 +131,9 @@ class ScmRig:
                                            wx(centre_z), radius, self.width, self.test_up, self.test_down)
             one_over_b = self._one_over_b(hit, x[window], y[window])
             node = self.law.node_contact(
-                x[window], cell, level0[window], soil.Bekker_Kphi, soil.Bekker_Kc, soil.Bekker_n, soil.Mohr_cohesion,
-                self.mu, soil.Janosi_shear, soil.elastic_K, soil.damping_R, wx(centre_x), wx(centre_z), self.speed,
-                wx(velocity_z), wx(self.omega), wx(one_over_b), self.dt, hit, bottom, state["level"][window],
+                x[window], cell, level0[window], normal_x, normal_z, soil.Bekker_Kphi, soil.Bekker_Kc, soil.Bekker_n,
+                soil.Mohr_cohesion, self.mu, soil.Janosi_shear, soil.elastic_K, soil.damping_R, wx(centre_x),
+                wx(centre_z), self.speed, wx(velocity_z), wx(self.omega), wx(one_over_b), self.dt, hit, bottom, state["level"][window],
                 state["sinkage_plastic"][window], state["sigma_yield"][window], state["shear_displacement"][window])
             for name, field in (("sinkage_plastic", S.NODE_SINKAGE_PLASTIC), ("sigma_yield", S.NODE_SIGMA_YIELD),
                                 ("shear_displacement", S.NODE_SHEAR), ("level", S.NODE_LEVEL)):
@@ -136,7 +143,8 @@ class ScmRig:
             velocity_z = velocity_z + self.dt * (force_z - self.load) / self.mass  # semi-implicit Euler
             centre_z = centre_z + self.dt * velocity_z
             centre_x = centre_x + self.dt * self.speed
-            rows.append(np.stack([np.full(worlds, (step + 1) * self.dt), self.slips, centre_x, radius - centre_z,
+            rows.append(np.stack([np.full(worlds, (step + 1) * self.dt), self.slips, centre_x,
+                                  radius - (centre_z - centre_x * rise) * normal_z,  # along the bin's normal
                                   force_x, force_z, -moment_y, 1.0 / np.maximum(one_over_b, 1e-12)], axis=1))
             if progress is not None:
                 progress(step + 1, steps)
@@ -152,16 +160,23 @@ class ScmRig:
                       radius=self.radius, width=self.width, speed=self.speed, load=self.load, mass=self.mass,
                       dt=self.dt, test_up=self.test_up, test_down=self.test_down,
                       fixed_b=float(self.bekker_b == "fixed"), cell_size=self.cell_size)
+        values["slope_tan"], values["normal_x"], values["normal_z"] = self._bin()
         wheel = np.zeros((shape[0], D.WHEEL_COUNT))
-        wheel[:, D.WHEEL_X], wheel[:, D.WHEEL_Z], wheel[:, D.WHEEL_OMEGA] = 1.5 * self.radius, self.radius, self.omega
+        wheel[:, D.WHEEL_X], wheel[:, D.WHEEL_OMEGA] = 1.5 * self.radius, self.omega
+        wheel[:, D.WHEEL_Z] = self.radius + 1.5 * self.radius * values["slope_tan"]
         window = 2 * int(np.ceil(self.radius / self.cell_size)) + 5
         started = time.perf_counter()
+        xs = np.arange(shape[2]) * self.cell_size
         rows = D.run_device_rig(self.backend, np.array([values[name] for name in D.RIG_FIELDS]), ys, shape, window,
-                                wheel, steps, progress)
+                                wheel, steps, progress, level=np.broadcast_to(xs * values["slope_tan"], shape).copy())
         seconds = (time.perf_counter() - started) / max(steps, 1)
         table = pd.DataFrame(rows.reshape(-1, rows.shape[-1]).astype(float), columns=list(D.ROW_FIELDS))
         table.insert(1, "slip", np.tile(self.slips, steps))
         return self._result(table, duration, steps, seconds)
+
+    def _bin(self) -> tuple[float, float, float]:
+        """The bin's initial surface: its rise along x per metre, and its normal (n_x, n_z) in the x-z plane."""
+        return math.tan(self.slope), -math.sin(self.slope), math.cos(self.slope)
 
     def _result(self, table: pd.DataFrame, duration: float, steps: int, seconds: float) -> ScmRigResult:
         steady = table[table.time_s > (1.0 - STEADY_SHARE) * duration].groupby("slip", as_index=False).mean()
