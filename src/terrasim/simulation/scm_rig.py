@@ -134,7 +134,8 @@ class ScmRig:
                 x[window], cell, level0[window], normal_x, normal_z, soil.Bekker_Kphi, soil.Bekker_Kc, soil.Bekker_n,
                 soil.Mohr_cohesion, self.mu, soil.Janosi_shear, soil.elastic_K, soil.damping_R, wx(centre_x),
                 wx(centre_z), self.speed, wx(velocity_z), wx(self.omega), wx(one_over_b), self.dt, hit, bottom,
-                state["level"][window], state["sinkage_plastic"][window], state["sigma_yield"][window], state["shear_displacement"][window])
+                state["level"][window], state["sinkage_plastic"][window], state["sigma_yield"][window],
+                state["shear_displacement"][window])
             for name, field in (("sinkage_plastic", S.NODE_SINKAGE_PLASTIC), ("sigma_yield", S.NODE_SIGMA_YIELD),
                                 ("shear_displacement", S.NODE_SHEAR), ("level", S.NODE_LEVEL)):
                 state[name][window] = node[field]
