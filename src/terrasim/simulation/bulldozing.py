@@ -2,7 +2,8 @@
 (and, optionally, ahead of the front wheel), conserving volume. The ledger reports the balance in the run summary.
 
 Deposited soil raises the cell's reference surface too (``displaced`` < 0), so a later wheel compacts it from there.
-This update runs on the host (NumPy) between steps: it touches a few columns per step.
+This is the single traverse's update, on the host (NumPy) between steps (it touches a few columns per step); a
+batched traverse runs the same rule on the device for all its worlds (``kernels/physics/batch_bulldozing.py``).
 """
 
 from __future__ import annotations
