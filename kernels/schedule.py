@@ -109,7 +109,7 @@ class WarpSchedule:
     launch_cache: int = 32
     """Recorded launches kept for replay, the least recently used dropped first [launches]; 0: each one packed."""
     capture_graphs: bool = True
-    """A batched traverse's fixed launch sequences captured as graphs and replayed (the CPU: only at launch_cache 0)."""
+    """Fixed launch sequences (a batch's step, the SCM rig's, a solve's rounds) replayed as graphs (CPU: cache 0)."""
     section_candidates: int = 16
     """Most candidate axle heights a world of the on-device solve takes a round (1: bisection)."""
     section_cells: int = 1 << 17

@@ -12,6 +12,7 @@ import functools
 
 import numpy as np
 
+from terrasim.kernels.backends.base import Graphs
 from terrasim.kernels.physics import scm_rig_step as R
 
 ROW_FIELDS, RIG_FIELDS, WHEEL_COUNT = R.ROW_FIELDS, R.RIG_FIELDS, R.WHEEL_COUNT
@@ -233,13 +234,9 @@ def run_device_rig(backend, rig_values: np.ndarray, ys: np.ndarray, shape: tuple
             one_step()
 
     every = max(min(steps // 100, BLOCK_STEPS), 1)
-    graph = None
+    graphs = Graphs(backend)
     for k in range(steps // every):  # blocks of ``every`` steps: the first launched, the others its captured graph
-        if graph is not None:
-            backend.replay(graph)
-        else:
-            block()
-            graph = backend.capture(block) if k == 0 else None
+        graphs.launch("block", block)
         if progress is not None:
             progress((k + 1) * every, steps)
     for _ in range(steps % every):

@@ -163,8 +163,8 @@ def test_a_step_replayed_from_captured_graphs_is_the_step_launched(backend):
         while not batch.done:
             batch.step()
     plain, captured = batches
-    assert set(captured._graphs) == {("newton", 25), ("newton", 1), ("newton", 2), "ruts"}
-    assert all(graph is not None for graph in captured._graphs.values())
+    assert set(captured._graphs.graphs) == {("newton", 25), ("newton", 1), ("newton", 2), "ruts"}
+    assert all(graph is not None for graph in captured._graphs.graphs.values())
     assert captured.rounds > 2 * len(plain.records.outputs) and (not cpu or captured.rounds == plain.rounds)
     for result, reference in zip(captured.results(), plain.results()):
         _compare(result, reference, rtol=0.0 if cpu else max(float_tolerance(backend) * 100, 1e-4))

@@ -152,6 +152,29 @@ class Backend(abc.ABC):
         return f"{self.name} on {self.device} ({np.dtype(self.dtype).name})"
 
 
+class Graphs:
+    """Fixed launch sequences by key, on arrays their caller keeps: each runs plainly its first time (the kernels'
+    compile, the allocations a capture cannot make), is then captured on ``backend`` (``Backend.capture``, which
+    runs nothing) and replayed every later time; plainly each time where the backend captures none or the caller
+    says not to (``capture=False``)."""
+
+    def __init__(self, backend):
+        self.backend, self.graphs = backend, {}  # key -> its graph (None: the backend captured none)
+
+    def launch(self, key, launches, capture: bool = True) -> None:
+        if key in self.graphs:
+            graph = self.graphs[key]
+            self.backend.replay(graph) if graph is not None else launches()
+            return
+        launches()
+        if capture:
+            self.graphs[key] = self.backend.capture(launches)
+
+    def clear(self) -> None:
+        """Forget every graph (they hold the arrays they were captured on)."""
+        self.graphs.clear()
+
+
 def reduction_start(worlds: int) -> np.ndarray:
     """Initial values of a contact reduction: zero for the sums, ``NO_SURFACE`` for the maxima (a maximum can be
     negative: the entry surface of a wheel in a rut)."""

@@ -73,16 +73,15 @@ class DeviceSolver:
         """One section round (the backend's ``section_kernel``) over the worlds."""
         raise NotImplementedError
 
-    def _run(self, rounds: int, upload) -> None:
-        """Run the rounds (``upload`` puts the inputs back, for a backend that must run once before capturing)."""
+    def _run(self, rounds: int) -> None:
+        """Run the rounds on the uploaded inputs."""
         self._round_launches(rounds)
 
     def solve(self, load: np.ndarray, low: np.ndarray, high: np.ndarray, table: np.ndarray, steps: int | None = None):
         """(axle heights, their resultants) after narrowing [low, high] as far as ``steps`` bisections would."""
         rounds = rounds_for(self.steps if steps is None else steps, self.candidates)
-        upload = lambda: self._upload(load, low, high, table)  # noqa: E731
-        upload()
-        self._run(rounds, upload)
+        self._upload(load, low, high, table)
+        self._run(rounds)
         bracket = self.backend.to_numpy(self.bracket).astype(float)
         axle = 0.5 * (bracket[:, L.BRACKET_LOW] + bracket[:, L.BRACKET_HIGH])
         return axle, self.backend.to_numpy(self.out)[: self.worlds].astype(float)

@@ -255,6 +255,6 @@ class TaichiDeviceSolver(DeviceSolver):
     """The multisection solve (``multisection``) as few kernel calls (``TaichiBackend.solve``): Taichi has no graphs,
     but queues a kernel's passes itself, so a GPU's short solve costs the host one launch instead of three a round."""
 
-    def _run(self, rounds: int, upload) -> None:
+    def _run(self, rounds: int) -> None:
         self.backend.solve(self.model, self.state, self.wheels, self.bracket, self.codes, self.candidates, rounds,
                            self.out)

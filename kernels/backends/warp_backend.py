@@ -15,7 +15,7 @@ import numpy as np
 
 from terrasim.errors import BackendUnavailableError
 from terrasim.kernels import layout as L
-from terrasim.kernels.backends.base import Backend, WheelBatch
+from terrasim.kernels.backends.base import Backend, Graphs, WheelBatch
 from terrasim.kernels.backends.multisection import DeviceSolver
 from terrasim.kernels.backends.warp_device import BOX_EMPTY, OPS, WALK_CODES, wp
 from terrasim.kernels.backends.warp_kernels import cell_kernels, gradient_kernels, section_kernel
@@ -332,25 +332,16 @@ def _writes_what_it_reads(model, state_in, state_out) -> bool:
 
 
 class WarpDeviceSolver(DeviceSolver):
-    """The multisection solve (``multisection``) with its rounds captured once as a CUDA graph (a plain launch loop
-    on the CPU)."""
+    """The multisection solve (``multisection``) with its rounds captured as a CUDA graph after their first run
+    (``Graphs``; a plain launch loop on the CPU)."""
 
     def _launch_section(self, last: int) -> None:
         wp.launch(self.backend.section_kernel(self.candidates), dim=self.worlds, device=self.backend._device,
                   inputs=[self.out, *self.codes, last, self.wheels.table, self.bracket])
 
-    def _run(self, rounds: int, upload) -> None:
-        device = self.backend._device
-        if not device.is_cuda:
-            self._round_launches(rounds)
-            return
-        graphs = self.__dict__.setdefault("graphs", {})
-        if rounds not in graphs:
-            self._round_launches(rounds)  # loads the modules and allocates the reductions (capture cannot)
-            upload()
-            wp.capture_begin(device)
-            try:
-                self._round_launches(rounds)
-            finally:
-                graphs[rounds] = wp.capture_end(device)
-        wp.capture_launch(graphs[rounds])
+    @functools.cached_property
+    def graphs(self) -> Graphs:
+        return Graphs(self.backend)
+
+    def _run(self, rounds: int) -> None:
+        self.graphs.launch(rounds, lambda: self._round_launches(rounds), capture=self.backend._device.is_cuda)

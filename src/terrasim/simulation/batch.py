@@ -27,7 +27,7 @@ from terrasim.analytic import WheelOptions
 from terrasim.analytic.wheel import bekker_sinkage_estimate
 from terrasim.errors import InputError
 from terrasim.kernels import layout as L
-from terrasim.kernels.backends.base import WheelBatch
+from terrasim.kernels.backends.base import Graphs, WheelBatch
 from terrasim.kernels.batch_shells import shells_for
 from terrasim.kernels.grid_wheel import GridWheel
 from terrasim.kernels.physics import batch_bulldozing as D
@@ -100,7 +100,7 @@ class BatchTraverse:
         self.rounds = 0  # Newton steps (contact launches) taken
         self._failed = {}  # world -> (status, reason) of a robust solve that found no equilibrium this step
         self.profile, self.timings = profile, collections.defaultdict(float)
-        self._graphs = {}  # a fixed launch sequence's key -> its captured graph (None: the backend captures none)
+        self._graphs = Graphs(backend)  # the step's fixed launch sequences (``_launched``)
         self._started = time.perf_counter()
         self._start()
 
@@ -211,13 +211,7 @@ class BatchTraverse:
         """``launches()``, a fixed sequence of device launches on the batch's own tables: run plainly the first
         time (the kernels' compile, the allocations), then captured as a graph and replayed where the backend
         captures (Warp's schedule ``capture_graphs``; not while profiling, whose stages wait for the device)."""
-        if key in self._graphs:
-            graph = self._graphs[key]
-            self.backend.replay(graph) if graph is not None else launches()
-            return
-        launches()
-        if self.shells.device and not self.profile:
-            self._graphs[key] = self.backend.capture(launches)
+        self._graphs.launch(key, launches, capture=self.shells.device and not self.profile)
 
     def _start(self) -> None:
         """Every world at its start: the axles where they stand, its first conditions, and its unknowns from
