@@ -65,6 +65,15 @@ def submit(ray, chunks, arguments, device, task=None) -> dict:
     return {remote.remote(reference, chunk, "cuda:0" if gpu else device): chunk for chunk in chunks}
 
 
+def as_completed(ray, futures: dict):
+    """(chunk, its task's result) for each of ``futures`` ({object reference: chunk}), in the order they finish."""
+    waiting = dict(futures)
+    while waiting:
+        ready, _ = ray.wait(list(waiting), num_returns=1)
+        for reference in ready:
+            yield waiting.pop(reference), ray.get(reference)
+
+
 def traverse_task(arguments, chunk, device):
     """A traverse sweep's chunk as one batch on the task's device: its tables, final terrains and kept frames, and
     the seconds it took (no checkpoint inside: a chunk a cluster loses runs again)."""

@@ -199,18 +199,12 @@ def _execute_local(pending, arguments, device, finished, show, ray, total, alrea
 def _execute_ray(pending, arguments, device, finished, show, ray, total, already):
     """Chunks as Ray tasks on the connected ``ray``, each declaring what it needs (one GPU on CUDA, else one CPU);
     Ray schedules them."""
-    from terrasim.sweep.ray_executor import submit
+    from terrasim.sweep.ray_executor import as_completed, submit
 
     with _progress(show, total, already) as progress:
-        futures = submit(ray, pending, arguments, device)
-        waiting = dict(futures)
-        while waiting:
-            ready, _ = ray.wait(list(waiting), num_returns=1)
-            for reference in ready:
-                chunk = waiting.pop(reference)
-                table, seconds = ray.get(reference)
-                finished(chunk, table, seconds)
-                progress.advance(len(chunk.scenarios))
+        for chunk, (table, seconds) in as_completed(ray, submit(ray, pending, arguments, device)):
+            finished(chunk, table, seconds)
+            progress.advance(len(chunk.scenarios))
 
 
 def read_results(folder) -> pd.DataFrame:

@@ -201,20 +201,16 @@ def run(sweep, store, manifest: dict, base_overrides: list[str], show_progress: 
 
 def _run_on_ray(ray, sweep, store, base_overrides, finished, chunks, progress) -> None:
     """Each chunk a Ray task on its own device (``ray_executor.traverse_task``), written here as it comes back."""
-    from terrasim.sweep.ray_executor import submit, traverse_task
+    from terrasim.sweep.ray_executor import as_completed, submit, traverse_task
 
-    waiting = submit(ray, chunks, (sweep.scene.source, base_overrides, sweep.spec), sweep.device, traverse_task)
-    while waiting:
-        ready, _ = ray.wait(list(waiting), num_returns=1)
-        for reference in ready:
-            chunk = waiting.pop(reference)
-            (table, series, terrains, frames), seconds = ray.get(reference)
-            write_chunk(store.folder, chunk.key, series, terrains, frames)
-            finished(chunk, table, seconds)
-            stale = store.folder / "running" / chunk.key  # an earlier local run's checkpoint of this chunk
-            if stale.is_dir():
-                shutil.rmtree(stale)
-            progress.advance(len(chunk.scenarios), detail=f"chunk {chunk.key} written")
+    futures = submit(ray, chunks, (sweep.scene.source, base_overrides, sweep.spec), sweep.device, traverse_task)
+    for chunk, ((table, series, terrains, frames), seconds) in as_completed(ray, futures):
+        write_chunk(store.folder, chunk.key, series, terrains, frames)
+        finished(chunk, table, seconds)
+        stale = store.folder / "running" / chunk.key  # an earlier local run's checkpoint of this chunk
+        if stale.is_dir():
+            shutil.rmtree(stale)
+        progress.advance(len(chunk.scenarios), detail=f"chunk {chunk.key} written")
 
 
 def write_chunk(folder: Path, key: str, series: pd.DataFrame, terrains: dict, frames: dict) -> None:
