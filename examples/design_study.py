@@ -41,12 +41,10 @@ def design_study(layout: str, slope_deg: float = 10.0, small: bool = False) -> d
 
 
 def _figure(path: Path, studies, slope_deg: float) -> Path:
-    import matplotlib
+    from terrasim import io
+    from terrasim.plots.style import new_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(studies), figsize=(4.6 * len(studies), 4.0), squeeze=False, sharey=True)
+    fig, axes = new_figure(1, len(studies), size=(4.6 * len(studies), 4.0), squeeze=False, sharey=True)
     for ax, study in zip(axes[0], studies):
         levels = np.linspace(np.nanmin(study["T_Dmax"]), np.nanmax(study["T_Dmax"]), 12)
         shading = ax.contourf(study["eccentricity"], 1e3 * study["width"], study["T_Dmax"], levels=levels,
@@ -63,10 +61,7 @@ def _figure(path: Path, studies, slope_deg: float) -> Path:
         ax.set_xlabel("eccentricity e [-] (> 0: centre of gravity to the rear)")
         ax.legend(loc="lower left", fontsize=7)
     axes[0][0].set_ylabel("wheel width B [mm]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return io.save_figure(path, fig, dpi=120)
 
 
 if __name__ == "__main__":

@@ -57,12 +57,10 @@ def compare(small: bool = False, device: str = "cpu") -> dict:
 
 
 def _figure(path: Path, results: dict) -> Path:
-    import matplotlib
+    from terrasim import io
+    from terrasim.plots.style import new_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 3, figsize=(12.0, 3.6))
+    fig, axes = new_figure(1, 3, size=(12.0, 3.6))
     quantities = (("sinkage [mm]", 1e3), ("drawbar pull [N]", 1.0), ("torque [N m]", 1.0))
     styles = {"particles": dict(marker="o", ls="none", color="C3", label="MPM particles"),
               "grid": dict(marker="s", ls="none", color="C0", label="grid rig (Muro's law)"),
@@ -72,14 +70,10 @@ def _figure(path: Path, results: dict) -> Path:
             ax.plot(slips, scale * values[k], **styles[name])
         ax.set_xlabel("slip [-]")
         ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.suptitle(f"the paper's wheel at {LOAD:g} N: front soil's friction, c {COHESION / 1e3:g} kPa "
                  "(uncalibrated pair)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return io.save_figure(path, fig, dpi=120)
 
 
 if __name__ == "__main__":

@@ -40,12 +40,11 @@ def trafficability(small: bool = False, device: str = "cpu"):
 
 
 def _figure(path: Path, slopes_deg, effort, climbs, distance) -> Path:
-    import matplotlib
+    from terrasim import io
+    from terrasim.plots.style import new_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 3.2))
+    fig, ax = new_figure(size=(7, 3.2))
+    ax.grid(False)  # a heat map: its cells, not grid lines
     limit = np.nanmax(np.abs(effort))
     image = ax.imshow(effort, cmap="RdYlGn", vmin=-limit, vmax=limit, aspect="auto")
     for (row, column), value in np.ndenumerate(effort):
@@ -56,10 +55,7 @@ def _figure(path: Path, slopes_deg, effort, climbs, distance) -> Path:
     ax.set_xlabel("slope (deg)")
     fig.colorbar(image, label="mean tractive effort T_D (N)")
     ax.set_title(f"the paper's vehicle on loose sand, {distance:g} m each (batched traverses)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return io.save_figure(path, fig, dpi=110)
 
 
 if __name__ == "__main__":

@@ -39,12 +39,10 @@ def main(out: Path, small: bool = False) -> Path:
 
 
 def _figure(path: Path, slips, paper, model, measured, fit) -> Path:
-    import matplotlib
+    from terrasim import io
+    from terrasim.plots.style import new_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    fig, axes = new_figure(1, 2, size=(10, 3.8))
     for ax, name, label, scale in ((axes[0], "effective_force", "drawbar pull T (N)", 1.0),
                                    (axes[1], "sinkage", "sinkage (mm)", 1e3)):
         ax.plot(slips, scale * getattr(paper, name), label="Table 1's front soil (the paper)")
@@ -56,10 +54,7 @@ def _figure(path: Path, slips, paper, model, measured, fit) -> Path:
     text = ", ".join(f"{name} {getattr(fit['soil'], name):.4g} (start {getattr(fit['start'], name):.4g})"
                      for name in fit["parameters"])
     fig.suptitle(f"R 0.15 m, B 0.10 m, W 1470 N; fitted: {text}", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return io.save_figure(path, fig, dpi=110)
 
 
 if __name__ == "__main__":
