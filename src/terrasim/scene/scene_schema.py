@@ -251,9 +251,31 @@ class RunSpec(StrictModel):
     device: str = Field(default="cpu", description="cpu, cuda or cuda:N")
     samples: int = Field(default=4, ge=1, le=16, description="sub-cells per cell along x, against aliasing "
                          "(kernels/README.md)", json_schema_extra={"unit": "-"})
+    model: Literal["grid", "scm"] = Field(default="grid", description="grid: the quasi-static traverse on the soil "
+                                          "grid (Muro's law; an SCM soil's laws on Muro's rim); scm: Chrono SCM's own "
+                                          "contact, the vehicle time-stepped on its nodes (the [scm] table)")
     # Off: keep driving at the commanded slip and record the verdict each step (the paper's operating points)
     stop_when_immobilised: bool = Field(default=True, description="stop when the vehicle cannot climb (T_D < 0) or "
                                         "its brakes cannot hold it (T_B > 0); false: record T_D < 0 as a push needed")
+
+
+class ScmSpec(StrictModel):
+    """SCM's time-stepped traverse (``run.model = "scm"``): its step, its patch rule, the bodies' inertias, and K, R
+    for a Muro soil (an SCM soil keeps its own unless given)."""
+
+    time_step: float = Field(default=1e-3, gt=0.0, le=0.01, description="the time step (Chrono's SCM demos' 1 ms); "
+                             "below the heave and pitch stability limit, checked", json_schema_extra={"unit": "s"})
+    bekker_b: Literal["patch", "fixed"] = Field(default="patch", description="Bekker's b: each wheel's patch "
+                                                "(Chrono's 2 A / P of the nodes its rays hit) or its width")
+    wheel_inertia: float = Field(default=1.0, gt=0.0, le=1000.0, description="a towed wheel's spin inertia",
+                                 json_schema_extra={"unit": "kg m^2"})
+    pitch_inertia: float | None = Field(default=None, gt=0.0, description="the body's pitch inertia about G, one "
+                                        "track's (unset: its mass at the axles, m (D/2)^2)",
+                                        json_schema_extra={"unit": "kg m^2"})
+    elastic_K: float | None = Field(default=None, gt=0.0, description="SCM's elastic stiffness (unset: the soil's, "
+                                    "5e8 for a Muro soil)", json_schema_extra={"unit": "Pa/m"})
+    damping_R: float | None = Field(default=None, ge=0.0, description="SCM's damping (unset: the soil's, 3e4 for a "
+                                    "Muro soil)", json_schema_extra={"unit": "Pa s/m"})
 
 
 class RenderSpec(StrictModel):
@@ -281,6 +303,7 @@ class SceneFile(StrictModel):
     drive: DriveSpec
     run: RunSpec
     bulldozing: BulldozingSpec = Field(default_factory=BulldozingSpec)
+    scm: ScmSpec = Field(default_factory=ScmSpec)
     render: RenderSpec = Field(default_factory=RenderSpec)
     sweep: dict | None = Field(default=None, description="read by terrasim sweep, with its own schema "
                                "(terrasim.sweep.spec.SweepSpec)")

@@ -15,6 +15,7 @@ import numpy as np
 from terrasim import io
 from terrasim.errors import InputError
 from terrasim.simulation.batch import BatchCheckpoint
+from terrasim.simulation.scm_traverse import ScmCheckpoint
 from terrasim.simulation.traverse import Checkpoint
 
 NAME = "checkpoint.npz"
@@ -24,9 +25,12 @@ def exists(folder) -> bool:
     return (Path(folder) / NAME).is_file()
 
 
-def save(folder, digest: str, checkpoint: Checkpoint | BatchCheckpoint) -> None:
+def save(folder, digest: str, checkpoint: Checkpoint | BatchCheckpoint | ScmCheckpoint) -> None:
     if isinstance(checkpoint, BatchCheckpoint):
         _save_batch(folder, digest, checkpoint)
+        return
+    if isinstance(checkpoint, ScmCheckpoint):
+        _save_scm(folder, digest, checkpoint)
         return
     meta = {"digest": digest, "step": checkpoint.step, "rear_x": checkpoint.rear_x, "front_x": checkpoint.front_x,
             "inclination": checkpoint.inclination, "elapsed": checkpoint.elapsed,
@@ -52,6 +56,8 @@ def _read(path: Path, folder, digest: str) -> Checkpoint | BatchCheckpoint:
             raise InputError("--resume", str(folder), "a folder holding a run of the same scene and overrides")
         if meta.get("kind") == "batch":
             return _read_batch(data, meta, path)
+        if meta.get("kind") == "scm":
+            return _read_scm(data, meta)
         if "rut_written" not in meta:
             raise InputError("--resume", str(folder), "a checkpoint of this terrasim version (this one predates the "
                              f"continuous rut and cannot continue: delete {path} to start the run again)")
@@ -89,6 +95,22 @@ def _read_batch(data, meta, path: Path) -> BatchCheckpoint:
     return BatchCheckpoint(meta["step"], tables, state, data["outputs"], data["running"], data["steps"], failed,
                            frames, np.array(meta["status"], dtype=object), np.array(meta["reason"], dtype=object),
                            tuple(meta["counters"]))
+
+
+def _save_scm(folder, digest: str, checkpoint: ScmCheckpoint) -> None:
+    """SCM's time-stepped traverse: its body and nodes, rows and frames."""
+    frames = np.stack([h for *_, h in checkpoint.frames]) if checkpoint.frames else np.zeros((0, 1, 1))
+    meta = {"digest": digest, "kind": "scm", "step": checkpoint.step, "rows": checkpoint.rows,
+            "seconds": checkpoint.seconds, "frame_meta": [[t, r, f] for t, r, f, _ in checkpoint.frames]}
+    arrays = {f"state_{k}": v for k, v in checkpoint.state.items()}
+    io.write_npz(Path(folder) / NAME, meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8), frames=frames,
+                 body=checkpoint.body_state, **arrays)
+
+
+def _read_scm(data, meta) -> ScmCheckpoint:
+    frames = [(t, r, f, data["frames"][k]) for k, (t, r, f) in enumerate(meta["frame_meta"])]
+    state = {k.removeprefix("state_"): data[k] for k in data.files if k.startswith("state_")}
+    return ScmCheckpoint(meta["step"], data["body"], state, meta["rows"], frames, meta["seconds"])
 
 
 def written_summary(folder) -> dict | None:

@@ -1,0 +1,157 @@
+"""SCM's time-stepped vehicle traverse (``run.model = "scm"``, ``simulation/scm_traverse.py``): a wheel of the vehicle
+is the single-wheel rig's wheel, the body's balance, a towed wheel's zero torque, the rear wheel on the front's
+pressed soil, the slope's share of the pull, resume, the run's files, and the input it refuses."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from terrasim.errors import InputError
+from terrasim.scene.scene import load_scene
+from terrasim.simulation.scm_traverse import ScmTraverse, run_scm_traverse
+
+SCM = ['run.model="scm"', 'terrain.soil="muro1997-loose-scm"', "terrain.length=1.2"]
+# the pull and the wheels' horizontal forces on G's line: no load transfer but the torques'
+NO_TRANSFER = ["vehicle.pull_height=0.0", "vehicle.cg_height=0.0"]
+
+
+def _scene(name="muro1997-4wd", *overrides):
+    return load_scene(name, [*SCM, *overrides])
+
+
+def _steady(result, after: float):
+    series = result.timeseries
+    return series[series.distance_m > after].mean(numeric_only=True)
+
+
+def test_a_vehicle_wheel_is_the_rigs_wheel_at_its_load(front_soil):
+    """With no pull's load transfer and e = 0, the front wheel of the 4WD vehicle on level soil at slip 0.2 gives the
+    single-wheel rig's drawbar pull, torque and sinkage at the same load within 3 % (the body's heave and pitch, the
+    two wheels on one grid: the rig's wheel)."""
+    from terrasim.analytic.scm import scm_soil_under_law
+    from terrasim.simulation.scm_rig import ScmRig
+
+    scene = _scene("muro1997-4wd", "terrain.slope=0.0", "vehicle.eccentricity=0.0", "drive.slip=0.2",
+                   "run.distance=0.3", "terrain.cell_size=0.01", *NO_TRANSFER)
+    traverse = ScmTraverse(scene)
+    steady = _steady(run_scm_traverse(scene), 0.15)  # past the torques' load transfer settling
+    load = steady.front_load_N / 2
+    rig = ScmRig(scm_soil_under_law(scene.soils[0]), scene.vehicle.front_wheel, load=load, slips=(0.2,),
+                 cell_size=0.01, speed=traverse.speed).run(duration=0.3 / traverse.speed).steady.iloc[0]
+    assert steady.effort_front_N / 2 == pytest.approx(rig.drawbar_pull_N, rel=0.03)
+    assert steady.torque_front_Nm == pytest.approx(rig.torque_Nm, rel=0.03)
+    assert steady.sinkage_front_m == pytest.approx(rig.sinkage_m, rel=0.03)
+
+
+def test_level_and_without_pull_the_front_axle_carries_w_half_less_e():
+    """Muro's static split (docs/model.md §6.1): on level ground with the horizontal forces on G's line and little
+    torque (zero slip), the axles carry W (1/2 - e) and W (1/2 + e), together W, within 2 %."""
+    e = 1.0 / 6.0
+    scene = _scene("muro1997-4wd", "terrain.slope=0.0", f"vehicle.eccentricity={e}", "drive.slip=0.0",
+                   "run.distance=0.1", "terrain.cell_size=0.01", *NO_TRANSFER)
+    steady = _steady(run_scm_traverse(scene), 0.05)
+    weight = scene.vehicle.weight
+    assert steady.front_load_N + steady.rear_load_N == pytest.approx(weight, rel=0.01)
+    assert steady.front_load_N == pytest.approx(weight * (0.5 - e), rel=0.02)
+
+
+def test_on_a_slope_the_loads_carry_w_cos_beta_and_the_pull_loses_w_sin_beta():
+    """Driving up 8 degrees instead of level at the same slip: the axle loads sum to W cos beta (1 %), and the
+    effective effort T = 2 sum F_x - W sin beta falls by W sin beta within 10 % (the wheels' own pull changes only
+    with their normal loads, by the 1 - cos beta they lose)."""
+    efforts = {}
+    for degrees in (0.0, 8.0):
+        scene = _scene("muro1997-4wd", f"terrain.slope={math.radians(degrees)}", "vehicle.eccentricity=0.0",
+                       "drive.slip=0.2", "run.distance=0.1", "terrain.cell_size=0.01", *NO_TRANSFER)
+        steady = _steady(run_scm_traverse(scene), 0.05)
+        weight = scene.vehicle.weight
+        beta = math.radians(degrees)
+        assert steady.front_load_N + steady.rear_load_N == pytest.approx(weight * math.cos(beta), rel=0.01)
+        efforts[degrees] = steady.effective_effort_N
+    assert efforts[0.0] - efforts[8.0] == pytest.approx(weight * math.sin(math.radians(8.0)), rel=0.10)
+
+
+def test_a_towed_wheel_rolls_without_torque():
+    """RWD: the towed front wheel's spin settles where the soil's moment on it vanishes (backward Euler on its
+    spin): its mean torque under 2 % of the driven rear's, its slip within +-3 %, whatever its inertia (0.05 and
+    5 kg m^2 give the same spin within 1 %)."""
+    spins = {}
+    for inertia in (0.05, 5.0):
+        scene = _scene("muro1997-rwd", "terrain.slope=0.0", "vehicle.eccentricity=-0.1", "drive.slip=0.2",
+                       "run.distance=0.1", "terrain.cell_size=0.01", f"scm.wheel_inertia={inertia}", *NO_TRANSFER)
+        steady = _steady(run_scm_traverse(scene), 0.05)
+        assert abs(steady.torque_front_Nm) < 0.02 * abs(steady.torque_rear_Nm)
+        assert abs(steady.slip_front) < 0.03
+        spins[inertia] = steady.slip_front
+    assert 1.0 - spins[0.05] == pytest.approx(1.0 - spins[5.0], rel=0.01)
+
+
+def test_the_rear_wheel_meets_the_soil_the_front_pressed():
+    """On one node grid the rear wheel runs in the front's rut, over nodes that remember their plastic sinkage and
+    yield pressure (zero slip, e = 0, no pull's transfer: nearly equal loads): as a second pass on SCM's soil it
+    sinks further than the first, but by less than the first sank (the nodes reload elastically to their yield
+    pressure, then follow Bekker's curve from their total sinkage), and it rolls against less resistance (the
+    compaction is done)."""
+    scene = _scene("muro1997-4wd", "terrain.slope=0.0", "vehicle.eccentricity=0.0", "drive.slip=0.0",
+                   "run.distance=0.7", "terrain.length=1.6", "terrain.cell_size=0.01", *NO_TRANSFER)
+    steady = _steady(run_scm_traverse(scene), 0.6)  # the rear past the front's start-up rut
+    assert steady.rear_load_N == pytest.approx(steady.front_load_N, rel=0.1)
+    assert 0.1 * steady.sinkage_front_m < steady.sinkage_rear_m - steady.sinkage_front_m < steady.sinkage_front_m
+    assert steady.effort_rear_N > steady.effort_front_N + 0.1 * abs(steady.effort_front_N)
+
+
+def test_a_resumed_scm_run_is_the_run_never_stopped():
+    """A checkpoint taken mid-run and resumed gives the time series and terrain of the uninterrupted run."""
+    scene = _scene("muro1997-4wd", "run.distance=0.06", "terrain.cell_size=0.01")
+    whole = run_scm_traverse(scene)
+    saved = []
+    run_scm_traverse(scene, on_checkpoint=saved.append, checkpoint_every=2, should_stop=lambda: len(saved) >= 1)
+    resumed = run_scm_traverse(scene, resume=saved[0])
+    assert resumed.status == whole.status == "complete"
+    np.testing.assert_array_equal(resumed.timeseries.effective_effort_N, whole.timeseries.effective_effort_N)
+    np.testing.assert_array_equal(resumed.final_state["height"], whole.final_state["height"])
+
+
+def test_an_scm_run_writes_a_runs_files_and_renders(tmp_path):
+    """``terrasim run`` with run.model = scm: a complete run folder on the host (its summary names NumPy), the rut
+    below the initial surface where the wheels passed, and ``render``'s rut image."""
+    from terrasim.render.job import render_run
+    from terrasim.simulation.run import run_scene
+
+    out = tmp_path / "scm"
+    summary = run_scene("muro1997-4wd", out, overrides=[*SCM, "run.distance=0.05", "terrain.cell_size=0.01"],
+                        show_progress=False)
+    assert summary["complete"] and summary["backend"]["name"] == "numpy"
+    with np.load(out / "terrain_final.npz") as data:
+        assert data["rut_depth_m"].max() > 0.005 and data["rut_depth_m"].min() >= -1e-9
+    assert Path(render_run(out, products="image")["image"]).is_file()
+
+
+@pytest.mark.parametrize("override, field", [
+    ("scm.time_step=0.009", "scm.time_step"),
+    ("drive.soil_mode=\"paper\"", "drive.soil_mode"),
+    ("bulldozing.enabled=true", "bulldozing.enabled"),
+    ("scene=4wd-steepening-slope", "terrain.slope_profile"),
+    ("vehicle.cg_height=0.0", None),  # accepted
+])
+def test_what_scms_traverse_cannot_take_is_refused_naming_the_field(override, field):
+    """(Table 1's Muro soil, converted to SCM's parameters with K 5e8 and R 3e4.)"""
+    name, overrides = "muro1997-4wd", [override]
+    if override.startswith("scene="):
+        name, overrides = override.removeprefix("scene="), []
+    scene = load_scene(name, ['run.model="scm"', *overrides])
+    if field is None:
+        ScmTraverse(scene)
+        return
+    with pytest.raises(InputError) as error:
+        ScmTraverse(scene)
+    assert error.value.field == field
+
+
+def test_the_run_command_refuses_a_device_for_scms_traverse(capsys):
+    from terrasim.cli import main
+
+    assert main(["run", "muro1997-4wd", "--set", 'run.model="scm"', "--device", "cuda", "--out", "/tmp/x"]) == 2
+    assert "--device" in capsys.readouterr().err
