@@ -4,7 +4,8 @@ grids and slips 0, 0.1, 0.2, 0.3, with fixed b and patch b, beside the analytic 
 time per rig step (the four slips are worlds of one launch); then the time-stepped rig of SCM's own contact
 (``terrasim.simulation.scm_rig``, NumPy on the host): ms per 1 ms step of one wheel at each grid, and its steady
 values over 6 s of travel; and on each Warp or Taichi device: ms per step of one wheel, and wheel-steps per second
-of 4096 rigs at 2.5 mm on a GPU (16 on the CPU). Prints a table of physics and timing."""
+of 4096 rigs at 2.5 mm on a GPU (16 on the CPU); then SCM's vehicle traverse: ms per step of one vehicle, and
+vehicle-steps per second of a batch. Prints a table of physics and timing."""
 
 from __future__ import annotations
 
@@ -49,6 +50,50 @@ def run(quick: bool = False, names=("warp",), devices=("cpu",)) -> list[dict]:
     for name in names:
         for device in devices if name != "numpy" else ():
             rows += _time_stepped_on(get_backend(name, device), cells, quick)
+    rows += _vehicle_traverse([None] + [get_backend(name, device) for name in names if name != "numpy"
+                                        for device in devices], quick)
+    return rows
+
+
+def _vehicle_traverse(backends, quick: bool) -> list[dict]:
+    """SCM's time-stepped vehicle traverse (``simulation.scm_traverse``, the paper's 4WD and RWD vehicle at slip 0.2
+    on Table 1's front soil under SCM): ms per 1 ms step of one vehicle at 10 and 5 mm on the host (NumPy) and on
+    each device, after an untimed run that compiles; and vehicle-steps per second of a batch of vehicles at 5 mm
+    (16 on a CPU, 4096 on a GPU)."""
+    import time
+
+    from terrasim.scene.scene import load_scene
+    from terrasim.simulation.scm_traverse import ScmTraverse, run_scm_traverse
+
+    rows = []
+    for backend in backends:
+        name, device = ("numpy", "cpu") if backend is None else (backend.name, backend.device)
+        for layout in ("4WD", "RWD"):
+            for cell in (0.01, 0.005):
+                scene = load_scene("muro1997-4wd", ['run.model="scm"', "terrain.soil=muro1997-loose-scm",
+                                                    f'drive.layout="{layout}"', "drive.slip=0.2",
+                                                    f"terrain.cell_size={cell}", "run.distance=0.02",
+                                                    "terrain.length=1.0"])
+                if backend is not None:
+                    run_scm_traverse(scene, backend, max_steps=2)
+                result = run_scm_traverse(scene, backend)
+                steps = ScmTraverse(scene).full_count
+                rows.append({"suite": "scm-rig", "case": f"SCM vehicle traverse, {layout}, {1e3 * cell:g} mm",
+                             "backend": name, "device": device, "steps": steps,
+                             "ms per step": 1e3 * result.seconds / steps})
+            if backend is None:
+                continue
+            worlds = 16 if device == "cpu" or quick else 4096
+            batch = ScmTraverse(scene, backend=backend).device_batch(worlds)
+            batch.advance(50, 50)  # compiles and captures
+            backend.synchronize()
+            started = time.perf_counter()
+            batch.advance(200, 50)
+            backend.synchronize()
+            seconds = time.perf_counter() - started
+            rows.append({"suite": "scm-rig", "case": f"SCM vehicle traverse, {layout}, {worlds} vehicles, 5 mm",
+                         "backend": name, "device": device, "steps": 200, "ms per step": 1e3 * seconds / 200,
+                         "vehicle-steps per s": worlds * 200 / seconds})
     return rows
 
 

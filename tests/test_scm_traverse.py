@@ -115,7 +115,7 @@ def test_a_resumed_scm_run_is_the_run_never_stopped():
 
 
 def test_an_scm_run_writes_a_runs_files_and_renders(tmp_path):
-    """``terrasim run`` with run.model = scm: a complete run folder on the host (its summary names NumPy), the rut
+    """``terrasim run`` with run.model = scm: a complete run folder (on the scene's backend's device), the rut
     below the initial surface where the wheels passed, and ``render``'s rut image."""
     from terrasim.render.job import render_run
     from terrasim.simulation.run import run_scene
@@ -123,7 +123,7 @@ def test_an_scm_run_writes_a_runs_files_and_renders(tmp_path):
     out = tmp_path / "scm"
     summary = run_scene("muro1997-4wd", out, overrides=[*SCM, "run.distance=0.05", "terrain.cell_size=0.01"],
                         show_progress=False)
-    assert summary["complete"] and summary["backend"]["name"] == "numpy"
+    assert summary["complete"] and summary["backend"]["name"] == "warp"  # the scene's: its device steps it
     with np.load(out / "terrain_final.npz") as data:
         assert data["rut_depth_m"].max() > 0.005 and data["rut_depth_m"].min() >= -1e-9
     assert Path(render_run(out, products="image")["image"]).is_file()
@@ -150,8 +150,36 @@ def test_what_scms_traverse_cannot_take_is_refused_naming_the_field(override, fi
     assert error.value.field == field
 
 
-def test_the_run_command_refuses_a_device_for_scms_traverse(capsys):
-    from terrasim.cli import main
+@pytest.mark.parametrize("layout, slip", [("4WD", 0.2), ("RWD", 0.2), ("FWB", -0.1)])
+def test_the_device_traverse_gives_the_hosts_numbers(backend, layout, slip):
+    """Warp and Taichi step the same traverse on their device (float32; a towed wheel's spin by multisection, the
+    host's by bisection, both to 2^-16 of the bracket): every row's axle loads and efforts within 0.5 % of W of the
+    host's (float64), sinkages within 0.1 mm, the final terrain within 0.1 mm."""
+    if backend.name == "numpy":
+        pytest.skip("the host traverse is NumPy's")
+    scene = _scene("muro1997-4wd", f'drive.layout="{layout}"', f"drive.slip={slip}", "run.distance=0.05",
+                   "terrain.cell_size=0.01", "scm.wheel_inertia=0.2")
+    host, device = (run_scm_traverse(scene, b) for b in (None, backend))
+    assert device.status == host.status and len(device.timeseries) == len(host.timeseries)
+    weight = scene.vehicle.weight
+    for column in ("front_load_N", "rear_load_N", "effort_front_N", "effort_rear_N", "effective_effort_N"):
+        np.testing.assert_allclose(device.timeseries[column], host.timeseries[column], atol=0.005 * weight,
+                                   err_msg=column)
+    for column in ("sinkage_front_m", "sinkage_rear_m"):
+        np.testing.assert_allclose(device.timeseries[column], host.timeseries[column], atol=1e-4, err_msg=column)
+    np.testing.assert_allclose(device.final_state["height"], host.final_state["height"], atol=1e-4)
 
-    assert main(["run", "muro1997-4wd", "--set", 'run.model="scm"', "--device", "cuda", "--out", "/tmp/x"]) == 2
-    assert "--device" in capsys.readouterr().err
+
+def test_a_resumed_device_traverse_is_the_run_never_stopped():
+    """On a device (Warp's CPU) a checkpoint mid-run resumed gives the uninterrupted run's rows and terrain."""
+    from terrasim.kernels.registry import get_backend
+
+    backend = get_backend("warp", "cpu")
+    scene = _scene("muro1997-4wd", "run.distance=0.04", "terrain.cell_size=0.01")
+    whole = run_scm_traverse(scene, backend)
+    saved = []
+    run_scm_traverse(scene, backend, on_checkpoint=saved.append, checkpoint_every=2,
+                     should_stop=lambda: len(saved) >= 1)
+    resumed = run_scm_traverse(scene, backend, resume=saved[0])
+    np.testing.assert_array_equal(resumed.timeseries.effective_effort_N, whole.timeseries.effective_effort_N)
+    np.testing.assert_array_equal(resumed.final_state["height"], whole.final_state["height"])

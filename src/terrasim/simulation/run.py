@@ -34,27 +34,17 @@ def prepare_run(scene_path, overrides=None, backend_name=None, device=None, rend
     if device:
         overrides.append(f'run.device="{device}"')
     scene = load_scene(scene_path, overrides)
-    if scene.spec.run.model == "scm":
-        return scene, _scm_backend(scene, backend_name, device)
     # the registry's error names the option the user typed, or the scene's field
     with named_as({"backend": "--backend" if backend_name else "run.backend",
                    "device": "--device" if device else "run.device"}):
         backend = get_backend(scene.spec.run.backend, scene.spec.run.device)
-    _check_memory(scene, backend)
+    if scene.spec.run.model == "scm":
+        from terrasim.simulation.scm_traverse import ScmTraverse
+
+        ScmTraverse(scene)  # its own checks (the terrain it takes, the time step's stability), before any work
+    else:
+        _check_memory(scene, backend)
     return scene, backend
-
-
-def _scm_backend(scene, backend_name, device):
-    """SCM's time-stepped traverse steps on the host (NumPy), whatever the scene's grid backend; a device asked for
-    on the command line is refused (its rig steps on a device: ``terrasim rig --soil-law scm --device cuda``)."""
-    from terrasim.simulation.scm_traverse import ScmTraverse
-
-    for option, value, host in (("--backend", backend_name, "numpy"), ("--device", device, "cpu")):
-        if value and value != host:
-            raise InputError(option, value, f"{host} under run.model = scm (SCM's vehicle traverse steps on the host; "
-                             "its single-wheel rig steps on a device: terrasim rig --soil-law scm --device cuda)")
-    ScmTraverse(scene)  # its own checks (the terrain it takes, the time step's stability), before any work
-    return get_backend("numpy", "cpu")
 
 
 def _check_memory(scene, backend) -> None:

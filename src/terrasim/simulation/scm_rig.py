@@ -23,6 +23,7 @@ from terrasim.analytic.scm import ScmSoil, check_bekker_width
 from terrasim.errors import InputError, check_range
 from terrasim.kernels.backends.numpy_backend import OPS
 from terrasim.kernels.physics import scm_node as S
+from terrasim.kernels.physics import scm_rig_step as R
 from terrasim.kernels.physics.scm_rig_step import ROW_FIELDS
 
 GRAVITY = 9.81  # [m/s^2]
@@ -162,8 +163,10 @@ class ScmRig:
                       dt=self.dt, test_up=self.test_up, test_down=self.test_down,
                       fixed_b=float(self.bekker_b == "fixed"), cell_size=self.cell_size)
         values["slope_tan"], values["normal_x"], values["normal_z"] = self._bin()
+        values["x0"] = 0.0  # the bin's nodes from x = 0
         wheel = np.zeros((shape[0], D.WHEEL_COUNT))
         wheel[:, D.WHEEL_X], wheel[:, D.WHEEL_OMEGA] = 1.5 * self.radius, self.omega
+        wheel[:, R.WHEEL_VX], wheel[:, R.WHEEL_RADIUS], wheel[:, R.WHEEL_WIDTH] = self.speed, self.radius, self.width
         wheel[:, D.WHEEL_Z] = self.radius + 1.5 * self.radius * values["slope_tan"]
         window = 2 * int(np.ceil(self.radius / self.cell_size)) + 5
         started = time.perf_counter()

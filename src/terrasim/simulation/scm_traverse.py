@@ -7,6 +7,8 @@ wheels run on one node grid: the rear meets the soil the front has sunk and shea
 pressure). The speed: the wheels' peripheral speed R omega is the vehicle's ``speed`` (Table 2) and G travels at
 V = kappa R omega (eqs 3, 4); a towed wheel spins freely. Each time step is one force evaluation over the wheels'
 windows and one semi-implicit Euler step; a row of the time series is the mean over the steps of a cell's travel.
+NumPy steps it on the host; a Warp or Taichi backend on its device (``kernels/scm_shells.DeviceVehicles``), each
+row's steps one captured graph.
 
     traverse = ScmTraverse(scene)          # the scene's run.model = "scm", its [scm] table
     result = traverse.run(progress=...)    # a TraverseResult, as the grid's traverse gives
@@ -34,7 +36,7 @@ from terrasim.simulation.traverse import TraverseResult
 from terrasim.vehicle.geometry import Layout
 
 WINDOW_MARGIN = 2  # node columns a wheel's window reaches beyond its rim on each side
-TOWED_BISECTIONS = 16  # a towed wheel's spin to 2^-16 of its bracket a step
+TOWED_BISECTIONS = 16  # a towed wheel's spin to 2^-16 of its bracket a step (the device's 4 rounds of 16)
 
 
 def scm_vehicle_time_step_limit(mass: float, pitch_inertia: float, elastic_K: float, wheels, along) -> float:
@@ -54,8 +56,12 @@ class ScmTraverse:
     nodes' normals are the plane's), memory mode, no bulldozing (SCM's nodes keep their own imprint).
     """
 
-    def __init__(self, scene: Scene, *, max_steps: int | None = None):
+    def __init__(self, scene: Scene, *, max_steps: int | None = None, backend=None):
         self.scene = scene
+        # a Warp or Taichi backend steps it on its device (float32, ``kernels/scm_shells.DeviceVehicles``), built
+        # at the first step (after a resume has set the state); NumPy (or none) on the host (float64)
+        self.backend = backend if backend is not None and backend.name in ("warp", "taichi") else None
+        self.device = None
         spec, vehicle, options = scene.spec, scene.vehicle, scene.spec.scm
         _check_supported(scene)
         self.soil = scm_soil_under_law(scene.soils[0], options.elastic_K, options.damping_R)
@@ -73,12 +79,15 @@ class ScmTraverse:
         self.hitch_along, self.hitch_up = -vehicle.pull_offset + e * D, vehicle.pull_height - h
         self.pitch_inertia = options.pitch_inertia or self.mass * (0.5 * D) ** 2
         self.wheel_inertia = float(options.wheel_inertia)
+        self.mu = math.tan(math.radians(self.soil.Mohr_friction))
+        # a towed wheel's spin bracket: |M| <= R (1 + tan phi) |F_n|, the normal force bounded by 4 m g (landing)
+        radius = max(vehicle.front_wheel.radius, vehicle.rear_wheel.radius)
+        self.spin_reach = self.dt * radius * (1.0 + self.mu) * 4.0 * self.mass * GRAVITY / self.wheel_inertia
         self.wheels = (vehicle.front_wheel, vehicle.rear_wheel)
         self.towed = (0.0 if self.layout.front_powered else 1.0, 0.0 if self.layout.rear_powered else 1.0)
         self.slip = float(spec.drive.slip)
         self.peripheral = vehicle.speed  # R omega of a driven (braked) wheel [m/s]
         self.speed = float(laws.travel_ratio(self.slip)) * self.peripheral  # V of G, eqs 3, 4
-        self.mu = math.tan(math.radians(self.soil.Mohr_friction))
         limit = scm_vehicle_time_step_limit(self.mass, self.pitch_inertia, self.soil.elastic_K, self.wheels,
                                             (self.front_along, self.rear_along))
         if not 0.0 < self.dt < limit:
@@ -150,7 +159,7 @@ class ScmTraverse:
                 world(vx), world(vz), world(spin), world(one_over_b), self.dt, hit, bottom, state["level"][window],
                 state["sinkage_plastic"][window], state["sigma_yield"][window], state["shear_displacement"][window])
 
-        spin = self._towed_spin(nodes, np.asarray(omega, dtype=float), radius) if towed else omega
+        spin = self._towed_spin(nodes, np.asarray(omega, dtype=float)) if towed else np.asarray(omega, dtype=float)
         node = nodes(spin)
         for name, field in (("sinkage_plastic", S.NODE_SINKAGE_PLASTIC), ("sigma_yield", S.NODE_SIGMA_YIELD),
                             ("shear_displacement", S.NODE_SHEAR), ("level", S.NODE_LEVEL)):
@@ -159,20 +168,16 @@ class ScmTraverse:
                                                                       S.NODE_MOMENT_Y))
         if towed:  # the moment that turned it: where its spin sits on a jump of M (a node column's sliding turning
             my = self.wheel_inertia * (spin - omega) / self.dt  # over), the value between the jump's two sides
-        return fx, fz, my, 1.0 / np.maximum(one_over_b, 1e-12)
+        return fx, fz, my, 1.0 / np.maximum(one_over_b, 1e-12), spin
 
-    def _towed_spin(self, nodes, omega: np.ndarray, radius: float) -> np.ndarray:
+    def _towed_spin(self, nodes, omega: np.ndarray) -> np.ndarray:
         """A towed wheel's spin at the step's end, backward Euler: the root of I_w (w - omega) / dt - M(w), M the
         nodes' moment at spin w (decreasing in w: a faster rim slides back and the soil's shear holds it), by
-        bisection within omega +- dt R sum|F| / I_w (where |M| <= R sum|F| bounds the root). Explicit in the
-        soil's moment, a wheel chatters about its rolling speed once dt dM/dw exceeds its inertia (about 1 kg m^2
-        at 1 ms on Table 1's soil)."""
+        bisection within omega +- ``spin_reach`` (the device narrows the same bracket by multisection,
+        ``scm_vehicle_step``). Explicit in the soil's moment, a wheel chatters about its rolling speed once
+        dt |dM/dw| exceeds its inertia (docs/model.md §8.5)."""
         moment = lambda spin: np.asarray(nodes(spin)[S.NODE_MOMENT_Y]).sum(axis=(1, 2))  # noqa: E731
-        first = nodes(omega)
-        force = (np.abs(np.asarray(first[S.NODE_FORCE_X])) + np.abs(np.asarray(first[S.NODE_FORCE_Z]))).sum(
-            axis=(1, 2))
-        reach = 2.0 * self.dt * radius * force / self.wheel_inertia + 1e-9
-        low, high = omega - reach, omega + reach
+        low, high = omega - self.spin_reach, omega + self.spin_reach
         for _ in range(TOWED_BISECTIONS):
             middle = 0.5 * (low + high)
             above = self.wheel_inertia * (middle - omega) / self.dt > moment(middle)  # the root lies below middle
@@ -196,7 +201,7 @@ class ScmTraverse:
         forces = []
         for wheel, centre, spin, towed in zip(self.wheels, centres, spins, self.towed):
             forces.append(self._wheel_contact(wheel, centre, spin, towed))
-        (ffx, ffz, fmy, fb), (rfx, rfz, rmy, rb) = forces
+        (ffx, ffz, fmy, fb, front_spin), (rfx, rfz, rmy, rb, rear_spin) = forces
         new = self.body.body_step(
             self.mass, self.pitch_inertia, self.wheel_inertia, *self.gravity, self.front_along, self.up,
             self.rear_along, self.up, self.hitch_along, self.hitch_up, *self.towed, self.dt, self.speed,
@@ -204,8 +209,8 @@ class ScmTraverse:
         self.body_state = np.stack([np.broadcast_to(v, b.shape[1:]) for v in new[:len(V.BODY_FIELDS)]], axis=1)
         return dict(front_fx=ffx, front_fz=ffz, front_my=fmy, rear_fx=rfx, rear_fz=rfz, rear_my=rmy,
                     pull=np.asarray(new[-1]), front_b=fb, rear_b=rb, front_x=centres[0][0], front_z=centres[0][1],
-                    rear_x=centres[1][0], rear_z=centres[1][1], pitch=b[V.BODY_PITCH], omega_front=spins[0],
-                    omega_rear=spins[1])
+                    rear_x=centres[1][0], rear_z=centres[1][1], pitch=b[V.BODY_PITCH], omega_front=front_spin,
+                    omega_rear=rear_spin)
 
     # the run -------------------------------------------------------------------------------------------------------
     @property
@@ -217,7 +222,9 @@ class ScmTraverse:
         (complete, max-steps, immobilised, lift-off) sets ``status``."""
         if not self.frames:
             self._frame(0.0)
-        while self.step < self.count:
+        if self.backend is not None:
+            self._advance_on_device()
+        while self.backend is None and self.step < self.count:
             values = self._step()
             self.step += 1
             self.taken += 1
@@ -234,14 +241,76 @@ class ScmTraverse:
         if len(self.rows) % self.scene.spec.run.frame_every == 0 or self.done:
             self._frame(self.step * self.dt)
 
+    def _advance_on_device(self) -> None:
+        """The next row's steps on the device (captured as one graph, replayed for every full row), its means
+        read back."""
+        from terrasim.kernels.physics import scm_vehicle_step as VS
+
+        if self.device is None:
+            self.device = self._device_vehicles()
+        steps = min(self.row_every, self.count - self.step)
+        self.device.advance(steps, steps)
+        self.step += steps
+        data = self.device.read(state=False)
+        means = data["rows"][self.step // self.row_every - 1, 0] if steps == self.row_every else \
+            data["row_sums"][0] / steps
+        self.body_state = data["body"][:, :len(V.BODY_FIELDS)].astype(float)
+        self._row(self.step, dict(zip(VS.STEP_VALUES, (float(v) for v in means))))
+
+    def _device_vehicles(self, worlds: int = 1):
+        """The device's tables for this traverse from its present state: one world, or ``worlds`` copies of it (a
+        benchmark's batch)."""
+        from terrasim.kernels import scm_shells as D
+        from terrasim.kernels.physics import scm_rig_step as R
+        from terrasim.kernels.physics import scm_vehicle_step as VS
+
+        soil = self.soil
+        rig = dict(Kphi=soil.Bekker_Kphi, Kc=soil.Bekker_Kc, n=soil.Bekker_n, cohesion=soil.Mohr_cohesion, mu=self.mu,
+                   janosi=soil.Janosi_shear, elastic_K=soil.elastic_K, damping_R=soil.damping_R, dt=self.dt,
+                   test_up=S.TEST_HEIGHT_UP, test_down=S.TEST_HEIGHT_DOWN, fixed_b=float(self.bekker_b == "fixed"),
+                   cell_size=self.cell, normal_z=1.0, x0=float(self.xs[0]))
+        vehicle = dict(mass=self.mass, pitch_inertia=self.pitch_inertia, wheel_inertia=self.wheel_inertia,
+                       gravity_x=self.gravity[0], gravity_z=self.gravity[1], front_along=self.front_along,
+                       rear_along=self.rear_along, up=self.up, hitch_along=self.hitch_along, hitch_up=self.hitch_up,
+                       front_towed=self.towed[0], rear_towed=self.towed[1], dt=self.dt, speed=self.speed,
+                       row_every=float(self.row_every), spin_reach=self.spin_reach, track_y=self.track_y)
+        body = np.zeros((1, VS.BODY_COUNT))
+        body[:, :len(V.BODY_FIELDS)], body[:, VS.BODY_STEP] = self.body_state, float(self.step)
+        wheel = np.zeros((2, R.WHEEL_COUNT))
+        for q, spec in enumerate(self.wheels):
+            wheel[q, R.WHEEL_RADIUS], wheel[q, R.WHEEL_WIDTH] = spec.radius, spec.width
+        window = 2 * int(math.ceil(max(w.radius for w in self.wheels) / self.cell)) + 5
+        rows = int(math.ceil(self.full_count / self.row_every))
+        tile = lambda table: np.tile(table, (worlds,) + (1,) * (table.ndim - 1))  # noqa: E731
+        device = D.DeviceVehicles(self.backend, np.array([rig.get(name, 0.0) for name in R.RIG_FIELDS]),
+                                  tile(np.array([[vehicle[name] for name in VS.VEHICLE_FIELDS]])), tile(body),
+                                  tile(wheel), self.ys - self.track_y, tile(self.state["level"]), window, rows)
+        device.set_state({name: tile(value) for name, value in self.state.items()})
+        return device
+
+    def device_batch(self, worlds: int):
+        """``worlds`` copies of this traverse's vehicle on its backend's device (``DeviceVehicles``), each on its
+        own node grid: what a batch of vehicles costs a step (``python -m benchmarks scm-rig``)."""
+        if self.backend is None:
+            raise InputError("backend", "numpy", "warp or taichi (a batch of vehicles steps on a device)")
+        return self._device_vehicles(worlds)
+
+    def _host_state(self) -> dict:
+        """The nodes' state as host arrays (read back from the device where it steps there)."""
+        if self.device is not None:
+            self.state = {k: v.astype(float) for k, v in self.device.read(state=True)["state"].items()}
+        return self.state
+
     def checkpoint(self) -> ScmCheckpoint:
         """Everything needed to go on from here (host data)."""
+        self._host_state()
         return ScmCheckpoint(self.step, self.body_state.copy(), {k: v.copy() for k, v in self.state.items()},
                              list(self.rows), list(self.frames), time.perf_counter() - self._started + self._before)
 
     @classmethod
-    def resume(cls, scene: Scene, checkpoint: ScmCheckpoint, *, max_steps: int | None = None) -> ScmTraverse:
-        traverse = cls(scene, max_steps=max_steps)
+    def resume(cls, scene: Scene, checkpoint: ScmCheckpoint, *, max_steps: int | None = None,
+               backend=None) -> ScmTraverse:
+        traverse = cls(scene, max_steps=max_steps, backend=backend)
         traverse.step, traverse.body_state = checkpoint.step, np.array(checkpoint.body_state, dtype=float)
         traverse.state = {k: np.array(v, dtype=float) for k, v in checkpoint.state.items()}
         traverse.rows, traverse.frames, traverse._before = list(checkpoint.rows), list(checkpoint.frames), \
@@ -298,12 +367,12 @@ class ScmTraverse:
         b = self.body_state[0]
         rear_x = b[V.BODY_X] + self.body.body_offset(b[V.BODY_PITCH], self.rear_along, self.up)[0]
         front_x = b[V.BODY_X] + self.body.body_offset(b[V.BODY_PITCH], self.front_along, self.up)[0]
-        self.frames.append((time_s, float(rear_x), float(front_x), self.state["level"][0].copy()))
+        self.frames.append((time_s, float(rear_x), float(front_x), self._host_state()["level"][0].copy()))
 
     def result(self) -> TraverseResult:
         """Everything the run produced (host arrays), as the grid traverse's."""
         seconds = time.perf_counter() - self._started + self._before
-        state, level0 = {k: v[0] for k, v in self.state.items()}, self.level0[0]
+        state, level0 = {k: v[0] for k, v in self._host_state().items()}, self.level0[0]
         # the deepest the node was pressed: its plastic sinkage plus the elastic part at its yield pressure
         deepest = np.where(state["sigma_yield"] > 0.0, state["sinkage_plastic"] + state["sigma_yield"]
                            / self.soil.elastic_K, 0.0)
@@ -338,11 +407,12 @@ class ScmCheckpoint:
 def run_scm_traverse(scene: Scene, backend=None, *, progress=None, should_stop=None, max_steps: int | None = None,
                      resume: ScmCheckpoint | None = None, on_checkpoint=None, checkpoint_every: int = 25
                      ) -> TraverseResult:
-    """``run_traverse``'s contract for SCM's time-stepped traverse (the host's NumPy; ``backend`` is not used):
+    """``run_traverse``'s contract for SCM's time-stepped traverse (on ``backend``'s device for Warp and Taichi, on
+    the host for NumPy or none):
     ``progress(row, rows)`` after each row, ``should_stop()`` ends it early (``interrupted``), ``max_steps`` rows,
     ``on_checkpoint`` every ``checkpoint_every`` rows, ``resume`` from one to the same result."""
-    traverse = ScmTraverse(scene, max_steps=max_steps) if resume is None else \
-        ScmTraverse.resume(scene, resume, max_steps=max_steps)
+    traverse = ScmTraverse(scene, max_steps=max_steps, backend=backend) if resume is None else \
+        ScmTraverse.resume(scene, resume, max_steps=max_steps, backend=backend)
     rows = int(math.ceil(traverse.count / traverse.row_every))
     while not traverse.done:
         traverse.advance()
