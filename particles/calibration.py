@@ -8,7 +8,10 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+
 from terrasim.analytic.soil import Soil
+from terrasim.errors import check_range
 from terrasim.particles.material import SandMaterial
 from terrasim.particles.soil_tests import BekkerFit, PlateResult, compression_test, fit_bekker, plate_sinkage_test
 
@@ -73,4 +76,95 @@ def calibrate_grid_soil(start: Soil, material: SandMaterial, plate_widths=(0.05,
     return Calibration(soil, fit, plates, compressed.friction_angle, KEPT, notes)
 
 
-__all__ = ["calibrate_grid_soil", "Calibration"]
+@dataclasses.dataclass
+class SandCalibration:
+    """The inverse direction: the particle sand (``material``) whose plates bear ``target``'s Bekker pressure at
+    ``sinkage`` [m]; per plate width [m] the particles' pressure, the target's [Pa] and their ratio; the cohesions
+    tried [Pa] with the plates' mean log ratio; the compression test's friction angle [rad] against the sand's;
+    whether every plate came within ``tolerance``; the plate tests; notes."""
+
+    material: SandMaterial
+    target: Soil
+    sinkage: float
+    pressures: dict
+    tried: list
+    friction_angle: float
+    within: bool
+    tolerance: float
+    plates: list[PlateResult]
+    notes: list
+
+
+def bekker_pressure(soil: Soil, width: float, sinkage: float) -> float:
+    """Bekker's p = (k_c / b + k_phi) z^n of a grid soil on a plate of width b at sinkage z [Pa] (eq. 11's
+    loading law)."""
+    return (soil.k_c / width + soil.k_phi) * sinkage ** soil.n
+
+
+def calibrate_sand_to_soil(target: Soil, plate_widths=(0.08, 0.16), cell_size: float = 0.02, sinkage: float = 0.02,
+                           push: float = 0.04, speed: float = 0.2, young_modulus: float = 1.0e7,
+                           density: float = 1520.0, tolerance: float = 0.2, rounds: int = 5, backend: str = "warp",
+                           device: str = "cpu", progress=None) -> SandCalibration:
+    """The particle sand that stands for ``target`` (the inverse of ``calibrate_grid_soil``): its friction angle
+    atan(m_f) (checked by a plane-strain compression test), its cohesion chosen so that plates of ``plate_widths``
+    pushed to ``push`` bear, at ``sinkage``, ``target``'s Bekker pressure: the plates' mean log ratio to it is
+    brought to zero by the secant rule over the cohesion (the pressure a cohesive sand bears rises about linearly
+    with c, Prandtl's c N_c), from 0.05 and 0.15 of the target's mean pressure, at most ``rounds`` tries of every
+    plate. ``within``: every plate within ``tolerance`` of its target (the acceptance's 20 %)."""
+    check_range("sinkage", sinkage, low=cell_size, high=push)
+    friction = math.atan(target.friction)
+    targets = {float(b): bekker_pressure(target, float(b), sinkage) for b in plate_widths}
+    mean_target = math.exp(sum(math.log(p) for p in targets.values()) / len(targets))
+    tried, notes, runs = [], [], {}
+
+    def plates_at(cohesion: float) -> float:
+        material = SandMaterial(density=density, young_modulus=young_modulus, friction_angle=friction,
+                                cohesion=max(cohesion, 0.0))
+        runs[cohesion] = [plate_sinkage_test(material, plate_width=float(b), cell_size=cell_size, sinkage=push,
+                                             speed=speed, backend=backend, device=device) for b in plate_widths]
+        ratio = sum(math.log(max(_pressure_at(plate, sinkage), 1e-9) / targets[float(plate.width)])
+                    for plate in runs[cohesion]) / len(plate_widths)
+        tried.append((max(cohesion, 0.0), ratio))
+        if progress:
+            progress(len(tried), rounds + 1)
+        return ratio
+
+    a, b = 0.05 * mean_target, 0.15 * mean_target
+    fa, fb = plates_at(a), plates_at(b)
+    for _ in range(rounds - 2):
+        if abs(fb) < 0.02 or fb == fa:
+            break
+        a, fa, b = b, fb, max(b - fb * (b - a) / (fb - fa), 0.0)  # the secant's next cohesion
+        fb = plates_at(b)
+    best = min(tried, key=lambda pair: abs(pair[1]))[0]
+    material = SandMaterial(density=density, young_modulus=young_modulus, friction_angle=friction, cohesion=best)
+    plates = runs[best] if best in runs else runs[next(c for c in runs if max(c, 0.0) == best)]
+    pressures = {float(plate.width): (_pressure_at(plate, sinkage), targets[float(plate.width)],
+                                      _pressure_at(plate, sinkage) / targets[float(plate.width)]) for plate in plates}
+    within = all(abs(ratio - 1.0) <= tolerance for *_, ratio in pressures.values())
+    if not within:
+        ratios = ", ".join(f"{r:.2f}" for *_, r in pressures.values())
+        notes.append(f"the plates' pressures at {sinkage:g} m are {ratios} of the target's at the best cohesion "
+                     f"{best:.4g} Pa: a Mohr-Coulomb sand bears about one pressure on both plates, where Bekker's "
+                     "k_c / b wants the narrower one more")
+    compressed = compression_test("plane_strain", material, confinement=10.0e3, cell_size=cell_size,
+                                  axial_strain=min(0.2, max(0.04, 10.0 * 10.0e3 / young_modulus)), backend=backend,
+                                  device=device)
+    if progress:
+        progress(rounds + 1, rounds + 1)
+    return SandCalibration(material, target, sinkage, pressures, tried, compressed.friction_angle, within, tolerance,
+                           plates, notes)
+
+
+def _pressure_at(plate: PlateResult, sinkage: float) -> float:
+    """A plate's pressure at ``sinkage`` [Pa]: the mean of its record over one particle layer's travel about it
+    (half a cell: the plate's pressure ripples as it passes each layer of the lattice, two a cell), or the record
+    interpolated where no point lies that close."""
+    layer = 0.5 * float(plate.summary["cell_size"])
+    near = np.abs(np.asarray(plate.sinkage) - sinkage) <= 0.5 * layer
+    if near.any():
+        return float(np.asarray(plate.pressure)[near].mean())
+    return float(np.interp(sinkage, plate.sinkage, plate.pressure))
+
+
+__all__ = ["calibrate_grid_soil", "calibrate_sand_to_soil", "bekker_pressure", "Calibration", "SandCalibration"]
