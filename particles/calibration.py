@@ -106,11 +106,13 @@ def calibrate_sand_to_soil(target: Soil, plate_widths=(0.08, 0.16), cell_size: f
                            density: float = 1520.0, tolerance: float = 0.2, rounds: int = 5, backend: str = "warp",
                            device: str = "cpu", progress=None) -> SandCalibration:
     """The particle sand that stands for ``target`` (the inverse of ``calibrate_grid_soil``): its friction angle
-    atan(m_f) (checked by a plane-strain compression test), its cohesion chosen so that plates of ``plate_widths``
-    pushed to ``push`` bear, at ``sinkage``, ``target``'s Bekker pressure: the plates' mean log ratio to it is
-    brought to zero by the secant rule over the cohesion (the pressure a cohesive sand bears rises about linearly
-    with c, Prandtl's c N_c), from 0.05 and 0.15 of the target's mean pressure, at most ``rounds`` tries of every
-    plate. ``within``: every plate within ``tolerance`` of its target (the acceptance's 20 %)."""
+    atan(m_f) (checked by a plane-strain compression test), its cohesion [Pa] chosen so that plates of
+    ``plate_widths`` [m] pushed to ``push`` [m] at ``speed`` [m/s] on cells of ``cell_size`` [m] bear, at
+    ``sinkage`` [m], ``target``'s Bekker pressure: the plates' mean log ratio to it is brought to zero by the secant
+    rule over the cohesion (the pressure a cohesive sand bears rises about linearly with c, Prandtl's c N_c), from
+    0.05 and 0.15 of the target's mean pressure, at most ``rounds`` tries of every plate. The sand's
+    ``young_modulus`` [Pa] and ``density`` [kg/m^3] are given. ``within``: every plate within ``tolerance`` [-] of
+    its target (the acceptance's 20 %)."""
     check_range("sinkage", sinkage, low=cell_size, high=push)
     friction = math.atan(target.friction)
     targets = {float(b): bekker_pressure(target, float(b), sinkage) for b in plate_widths}

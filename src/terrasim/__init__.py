@@ -43,6 +43,7 @@ Particles (MPM sand)
     plate_sinkage_test(...)       the bevameter's plate pushed into the particle sand: pressure against sinkage
     fit_bekker(plates)            Bekker's k_c, k_phi, n (and their errors) from plates of two or more widths
     calibrate_grid_soil(...)      the grid soil the particle sand stands for (plates, compression test)
+    calibrate_sand_to_soil(...)   the particle sand that stands for a grid soil (its plates' pressure matched)
 Fitting and designing
     read_curves(path), identify(curves, start)    a soil fitted to measured wheel curves; soil_toml(soil) its file
     Problem, optimise(problem)                    a design (eccentricity, pull height, width) optimised
@@ -87,6 +88,7 @@ _PUBLIC = {
     "prepare_particle_wheel": "terrasim.particles.rig", "run_particle_wheel": "terrasim.particles.rig",
     "plate_sinkage_test": "terrasim.particles.soil_tests", "fit_bekker": "terrasim.particles.soil_tests",
     "calibrate_grid_soil": "terrasim.particles.calibration",
+    "calibrate_sand_to_soil": "terrasim.particles.calibration",
     "check_install": "terrasim.diagnostics", "show_start_up_output": "terrasim.kernels.start_up_output", "InputError": "terrasim.errors",
 }
 __all__ = sorted(_PUBLIC)

@@ -106,9 +106,8 @@ def _inverse(args: argparse.Namespace, start, widths) -> int:
     calibration.json)."""
     import pandas as pd
 
-    from terrasim import io
+    from terrasim import calibrate_sand_to_soil, io
     from terrasim.errors import named_as
-    from terrasim.particles.calibration import bekker_pressure, calibrate_sand_to_soil
     from terrasim.progress import Progress
 
     with named_as(OPTIONS), Progress("calibrate", total=6, units="tries", show=not args.quiet) as shown:
@@ -131,7 +130,7 @@ def _inverse(args: argparse.Namespace, start, widths) -> int:
     io.write_csv(args.out / "plates.csv", pd.concat([pd.DataFrame({"width_m": plate.width, "sinkage_m": plate.sinkage,
                                                                    "pressure_Pa": plate.pressure})
                                                      for plate in result.plates], ignore_index=True))
-    _figure(args.out / "calibration.png", result.plates, lambda b, z: bekker_pressure(start, b, z),
+    _figure(args.out / "calibration.png", result.plates, lambda b, z: (start.k_c / b + start.k_phi) * z ** start.n,
             f"particle sand of c {sand.cohesion / 1e3:.1f} kPa "
             f"against {start.name}'s Bekker law", matched_at=args.at)
     for b, (p, t, r) in result.pressures.items():
