@@ -388,7 +388,7 @@ class ScmTraverse:
             frames_rear_x=np.array(rears), frames_front_x=np.array(fronts), final_state=final,
             height_initial=self.scene.heights, soil_index=self.scene.soil_index, cell_size=cell, origin=(0.0, 0.0),
             status=self.status or "interrupted", reason=self.reason, volume=ledger.summary(), seconds=seconds,
-            steps_per_second=self.step / seconds if seconds > 0 else float("nan"))
+            steps_per_second=len(self.rows) / seconds if seconds > 0 else float("nan"))  # rows, as the grid's steps
 
 
 @dataclasses.dataclass
