@@ -15,10 +15,15 @@
 # 1 and 4; a wheel missing a part breaks the whole install) as .gpu-lean-1 (the small wheels of 1 and 2, none of
 # OpenCV, and Warp's part02), .gpu-lean-2 and -3 (Warp's part00 and part01), then run `NO_DOCTOR=1
 # TEST_BACKENDS=numpy,warp-cuda ... tests` (where test_doctor fails, rightly: Taichi is a required dependency) or
-# `roofline LIMIT warp`. Taichi alone (no Warp, no OpenCV) fits one carry: the small wheels of 1 and 2 with Taichi's of
-# 4 make a 61.7 MB .gpu-lean-taichi (stop 35; the one call that tried it found too little device time left to start).
+# `roofline LIMIT warp`. Taichi alone (no Warp, no OpenCV) fits one carry: .gpu-taichi (ignored), Taichi's wheel
+# unzipped and repacked as taichi.tar.xz (36 MB; the wheel itself is 56 MB) beside the small wheels of 1 and 2, 40 MB
+# in all, installed below when the tree holds it; then TEST_BACKENDS=numpy,taichi-cuda NO_DOCTOR=1 ... tests.
 set -u
 R=$PWD
+if [ -f "$R/.gpu-taichi/taichi.tar.xz" ] && ! ls /tmp/site >/dev/null 2>&1; then
+  mkdir -p /tmp/site && xz -dc "$R/.gpu-taichi/taichi.tar.xz" | tar -x -C /tmp/site \
+    && python3 -m pip install -q --no-index --no-deps --no-compile --target /tmp/site "$R"/.gpu-taichi/*.whl
+fi
 ls /tmp/site >/dev/null 2>&1 || (cd /tmp/gw && for f in *.part00; do cat "${f%.part00}".part* > "${f%.part00}"; done \
   && python3 -m pip install -q --no-index --no-deps --no-compile --target /tmp/site /tmp/gw/*.whl)
 export PYTHONPATH=/tmp/site
