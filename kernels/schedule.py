@@ -54,6 +54,7 @@ def _flag(field: str, value) -> None:
 def _section(schedule) -> None:
     _whole("section_candidates", schedule.section_candidates, 1)
     _whole("section_cells", schedule.section_cells, 1)
+    _whole("spin_candidates", schedule.spin_candidates, 1, 255)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,6 +115,8 @@ class WarpSchedule:
     """Most candidate axle heights a world of the on-device solve takes a round (1: bisection)."""
     section_cells: int = 1 << 17
     """Window cells of all candidates a round's launch may walk before candidates are dropped [cells]."""
+    spin_candidates: int = 15
+    """Spins an SCM towed wheel's round tries, its bracket narrowed to 2^-16 (1: bisection, 16 rounds; 15: 4)."""
 
     @classmethod
     def default_for(cls, device: str) -> WarpSchedule:
@@ -122,7 +125,8 @@ class WarpSchedule:
         if _is_cuda(device):
             return cls()
         return cls(block_dim_contact=1, block_dim_rut=1, block_dim_fused=1, block_dim_split=1, walk_contact="rows",
-                   walk_fused="rows", split_fused="never", section_candidates=1, capture_graphs=False)
+                   walk_fused="rows", split_fused="never", section_candidates=1, capture_graphs=False,
+                   spin_candidates=1)
 
     def __post_init__(self):
         for name in BLOCK_DIMS:
@@ -193,13 +197,15 @@ class TaichiSchedule:
     """Most candidate axle heights a world of the on-device solve takes a round (1: bisection)."""
     section_cells: int = 1 << 17
     """Window cells of all candidates a round's launch may walk before candidates are dropped [cells]."""
+    spin_candidates: int = 15
+    """Spins an SCM towed wheel's round tries, its bracket narrowed to 2^-16 (1: bisection, 16 rounds; 15: 4)."""
 
     @classmethod
     def default_for(cls, device: str) -> TaichiSchedule:
         """The measured defaults on CUDA; on the CPU one lane a row, the solve bisects, LLVM's math."""
         if _is_cuda(device):
             return cls()
-        return cls(lanes_fused=1, spread_threads=0, fast_math=(), section_candidates=1)
+        return cls(lanes_fused=1, spread_threads=0, fast_math=(), section_candidates=1, spin_candidates=3)
 
     def __post_init__(self):
         _whole("lanes_contact", self.lanes_contact, 1)

@@ -3,8 +3,8 @@ patch, its nodes, their sums; the single-wheel rig's body) and ``physics/scm_veh
 centres, a towed wheel's spin, its body), a thin shell each, no host round trip within a step:
 
 - the rig (``run_device_rig``): ``patch_rows``, ``patch``, ``nodes``, ``row_sums``, ``wheel_sums``, ``rig_body``;
-- the vehicle (``run_device_vehicle``): ``centres``, ``patch_rows``, ``patch``, ``SPIN_ROUNDS`` x (``spin_rows``,
-  ``spin_pick``), ``nodes``, ``row_sums``, ``wheel_sums``, ``vehicle_body``.
+- the vehicle (``DeviceVehicles``): ``centres``, ``patch_rows``, ``patch``, rounds of (``spin_rows``, ``spin_pick``)
+  (the schedule's ``spin_candidates`` a round), ``nodes``, ``row_sums``, ``wheel_sums``, ``vehicle_body``.
 
 Blocks of steps are captured once as a graph and replayed (``base.Graphs``): the step counts live on the device.
 """
@@ -405,7 +405,10 @@ class DeviceVehicles:
         self.forces = backend.zeros((wheels, self.rows_count * self.window, R.FORCE_COUNT))
         self.spans = backend.zeros((wheels, self.rows_count, 3))
         self.sums = backend.zeros((wheels, self.rows_count, R.FORCE_COUNT))
-        self.moments = backend.zeros((wheels, VS.SPIN_CANDIDATES, self.rows_count))
+        # a towed wheel's spin: the schedule's candidates a round, rounds to 2^-16 of the bracket
+        self.candidates = int(backend.schedule.spin_candidates)
+        self.rounds = VS.spin_rounds(self.candidates)
+        self.moments = backend.zeros((wheels, self.candidates, self.rows_count))
         self.row_sums = backend.zeros((self.worlds, len(VS.STEP_VALUES)))
         self.rows = backend.zeros((max(rows, 1), self.worlds, len(VS.STEP_VALUES)))
         self.graphs = Graphs(backend)
@@ -415,8 +418,8 @@ class DeviceVehicles:
         s["centres"](self.worlds, self.vehicle, self.body, self.wheel)
         s["patch_rows"]((wheels, rows_count), self.rig, self.ys, state[0], self.wheel, 2, window, self.spans)
         s["patch"](wheels, self.rig, self.ys, self.spans, self.wheel)
-        for _ in range(VS.SPIN_ROUNDS):
-            s["spin_rows"]((wheels, VS.SPIN_CANDIDATES, rows_count), self.vehicle, self.rig, self.ys, *state,
+        for _ in range(self.rounds):
+            s["spin_rows"]((wheels, self.candidates, rows_count), self.vehicle, self.rig, self.ys, *state,
                            self.wheel, window, self.moments)
             s["spin_pick"](wheels, self.vehicle, self.moments, self.wheel)
         s["nodes"]((wheels, rows_count, window), self.rig, self.ys, *state, self.wheel, 2, window, *state,

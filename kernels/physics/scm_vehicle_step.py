@@ -4,10 +4,10 @@ World w's front wheel is wheel 2 w, its rear 2 w + 1, both on the world's node g
 (``simulation.scm_traverse``) takes the same body step (``scm_vehicle``) and node law over whole arrays.
 
 A step: ``centres`` (a world: its wheels' centres, velocities and spins from the body); the wheels' patches; for a
-towed wheel ``SPIN_ROUNDS`` rounds of ``spin_rows`` (a wheel's node row at ``SPIN_CANDIDATES`` spins in its bracket)
-and ``spin_pick`` (the bracket narrowed to the first candidate past the root of I_w (w - omega) / dt = M(w));
-the nodes at the wheels' spins; their sums; ``body`` (a world: the body's step, its sums for the time series'
-row, the row's mean every ``row_every`` steps).
+towed wheel ``spin_rounds(C)`` rounds of ``spin_rows`` (a wheel's node row at C spins in its bracket, the
+schedule's ``spin_candidates``) and ``spin_pick`` (the bracket narrowed to the first candidate past the root of
+I_w (w - omega) / dt = M(w)); the nodes at the wheels' spins; their sums; ``body`` (a world: the body's step,
+its sums for the time series' row, the row's mean every ``row_every`` steps).
 
 Tables: ``vehicle`` (a row a world: ``VEHICLE_*``), ``body`` (a row a world: ``scm_vehicle.BODY_FIELDS`` then the
 step count), ``sums`` (a row a world: ``STEP_VALUES`` summed over the row's steps so far), ``rows`` (rows x worlds x
@@ -32,8 +32,15 @@ BODY_COUNT = BODY_STEP + 1
 # a step's values a row averages (the host traverse's too, in this order)
 STEP_VALUES = ("front_fx", "front_fz", "front_my", "rear_fx", "rear_fz", "rear_my", "pull", "front_b", "rear_b",
                "front_x", "front_z", "rear_x", "rear_z", "pitch", "omega_front", "omega_rear")
-SPIN_CANDIDATES = 15  # spins a round tries: 16 intervals, four rounds narrow a bracket to 2^-16 of it
-SPIN_ROUNDS = 4
+SPIN_RESOLUTION_BITS = 16  # a towed wheel's spin to 2^-16 of its bracket, whatever the candidates a round
+
+
+def spin_rounds(candidates: int) -> int:
+    """Rounds of ``candidates`` spins (candidates + 1 intervals each) that narrow a bracket to 2^-16 of it."""
+    rounds, intervals = 0, 1
+    while intervals < 1 << SPIN_RESOLUTION_BITS:
+        rounds, intervals = rounds + 1, intervals * (candidates + 1)
+    return rounds
 
 
 def make_scm_vehicle_step(ops) -> types.SimpleNamespace:
@@ -69,10 +76,10 @@ def make_scm_vehicle_step(ops) -> types.SimpleNamespace:
         return 0
 
     @ops.func
-    def candidate(q: int, c: int, wheel_in: ops.array2d_f) -> float:
-        """The c-th of a round's spins, evenly inside wheel q's bracket."""
+    def candidate(q: int, c: int, count: int, wheel_in: ops.array2d_f) -> float:
+        """The c-th of a round's ``count`` spins, evenly inside wheel q's bracket."""
         low = wheel_in[q, R.WHEEL_LOW]
-        return low + (wheel_in[q, R.WHEEL_HIGH] - low) * ops.real(c + 1) / float(SPIN_CANDIDATES + 1)
+        return low + (wheel_in[q, R.WHEEL_HIGH] - low) * ops.real(c + 1) / ops.real(count + 1)
 
     @ops.func
     def spin_rows(q: int, c: int, j: int, vehicle: ops.array2d_f, rig: ops.array1d_f, ys: ops.array1d_f,
@@ -81,7 +88,7 @@ def make_scm_vehicle_step(ops) -> types.SimpleNamespace:
         """Row j's moment on towed wheel q at its c-th spin (its nodes untouched); a driven wheel's rows loop over
         no node."""
         moment = float(0.0)
-        spin = candidate(q, c, wheel_in)
+        spin = candidate(q, c, moments_out.shape[1], wheel_in)
         for k in range(window * ops.floor_index(towed_of(q, vehicle) + 0.5)):
             i = window_column(q, k, rig, wheel_in, level_in.shape[2])
             moment += node_at(q, j, i, 2, rig, ys, level_in, plastic_in, yield_in, shear_in, wheel_in,
@@ -100,8 +107,8 @@ def make_scm_vehicle_step(ops) -> types.SimpleNamespace:
         low = wheel_out[q, R.WHEEL_LOW]
         high = wheel_out[q, R.WHEEL_HIGH]
         found = float(0.0)
-        for c in range(SPIN_CANDIDATES):
-            spin = candidate(q, c, wheel_out)
+        for c in range(moments_in.shape[1]):
+            spin = candidate(q, c, moments_in.shape[1], wheel_out)
             moment = float(0.0)
             for j in range(moments_in.shape[2]):
                 moment += moments_in[q, c, j]
@@ -186,5 +193,4 @@ def make_scm_vehicle_step(ops) -> types.SimpleNamespace:
                                  shared=shared)
 
 
-__all__ = ["make_scm_vehicle_step", "VEHICLE_FIELDS", "STEP_VALUES", "BODY_COUNT", "SPIN_CANDIDATES",
-           "SPIN_ROUNDS"]
+__all__ = ["make_scm_vehicle_step", "VEHICLE_FIELDS", "STEP_VALUES", "BODY_COUNT", "spin_rounds"]
