@@ -73,19 +73,27 @@ def test_on_a_slope_the_loads_carry_w_cos_beta_and_the_pull_loses_w_sin_beta():
     assert efforts[0.0] - efforts[8.0] == pytest.approx(weight * math.sin(math.radians(8.0)), rel=0.10)
 
 
-def test_a_towed_wheel_rolls_without_torque():
-    """RWD: the towed front wheel's spin settles where the soil's moment on it vanishes (backward Euler on its
-    spin): its mean torque under 2 % of the driven rear's, its slip within +-3 %, whatever its inertia (0.05 and
-    5 kg m^2 give the same spin within 1 %)."""
-    spins = {}
+def test_a_towed_wheel_rolls_where_the_rigs_torque_changes_sign(front_soil):
+    """RWD: the towed front wheel's spin (backward Euler on it) settles where the soil's moment on it vanishes: its
+    slip lies between two slips at which the single-wheel rig, at the towed wheel's load, needs a braking and a
+    driving torque (-3 % and +1 %); the same spin within 0.5 % whatever its inertia (0.05 and 5 kg m^2: the light
+    wheel's bracket, dt R (1 + tan phi) 4 m g / I_w, is 100 times wider, its 2^-16 of it 0.2 % of the spin)."""
+    from terrasim.analytic.scm import scm_soil_under_law
+    from terrasim.simulation.scm_rig import ScmRig
+
+    slips = {}
     for inertia in (0.05, 5.0):
         scene = _scene("muro1997-rwd", "terrain.slope=0.0", "vehicle.eccentricity=-0.1", "drive.slip=0.2",
                        "run.distance=0.1", "terrain.cell_size=0.01", f"scm.wheel_inertia={inertia}", *NO_TRANSFER)
+        traverse = ScmTraverse(scene)
         steady = _steady(run_scm_traverse(scene), 0.05)
-        assert abs(steady.torque_front_Nm) < 0.02 * abs(steady.torque_rear_Nm)
-        assert abs(steady.slip_front) < 0.03
-        spins[inertia] = steady.slip_front
-    assert 1.0 - spins[0.05] == pytest.approx(1.0 - spins[5.0], rel=0.01)
+        slips[inertia] = steady.slip_front
+    torque = ScmRig(scm_soil_under_law(scene.soils[0]), scene.vehicle.front_wheel, load=steady.front_load_N / 2,
+                    slips=(-0.03, 0.01), cell_size=0.01, speed=traverse.speed).run(duration=1.0).steady
+    braking, driving = torque.sort_values("slip").torque_Nm
+    assert braking < 0.0 < driving
+    assert -0.03 < slips[5.0] < 0.01
+    assert 1.0 - slips[0.05] == pytest.approx(1.0 - slips[5.0], rel=5e-3)
 
 
 def test_the_rear_wheel_meets_the_soil_the_front_pressed():
@@ -102,13 +110,17 @@ def test_the_rear_wheel_meets_the_soil_the_front_pressed():
     assert steady.effort_rear_N > steady.effort_front_N + 0.1 * abs(steady.effort_front_N)
 
 
-def test_a_resumed_scm_run_is_the_run_never_stopped():
-    """A checkpoint taken mid-run and resumed gives the time series and terrain of the uninterrupted run."""
+def test_a_resumed_scm_run_is_the_run_never_stopped(tmp_path):
+    """A checkpoint taken mid-run, written to its file and read back (``simulation.checkpoints``), resumed gives
+    the time series and terrain of the uninterrupted run."""
+    from terrasim.simulation import checkpoints
+
     scene = _scene("muro1997-4wd", "run.distance=0.06", "terrain.cell_size=0.01")
     whole = run_scm_traverse(scene)
     saved = []
     run_scm_traverse(scene, on_checkpoint=saved.append, checkpoint_every=2, should_stop=lambda: len(saved) >= 1)
-    resumed = run_scm_traverse(scene, resume=saved[0])
+    checkpoints.save(tmp_path, scene.digest(), saved[0])
+    resumed = run_scm_traverse(scene, resume=checkpoints.load(tmp_path, scene.digest()))
     assert resumed.status == whole.status == "complete"
     np.testing.assert_array_equal(resumed.timeseries.effective_effort_N, whole.timeseries.effective_effort_N)
     np.testing.assert_array_equal(resumed.final_state["height"], whole.final_state["height"])
@@ -134,6 +146,9 @@ def test_an_scm_run_writes_a_runs_files_and_renders(tmp_path):
     ("drive.soil_mode=\"paper\"", "drive.soil_mode"),
     ("bulldozing.enabled=true", "bulldozing.enabled"),
     ("scene=4wd-steepening-slope", "terrain.slope_profile"),
+    ("vehicle.inline={name='short', units='SI', weight=5880, wheelbase=0.27, wheels_per_axle=2, eccentricity=0.0, "
+     "cg_height=0.2, pull_offset=0.5, pull_height=0.35, speed=0.0707, front_wheel={radius=0.15, width=0.1}, "
+     "rear_wheel={radius=0.075, width=0.1}}", "vehicle.wheelbase"),  # the wheels' device windows would overlap
     ("vehicle.cg_height=0.0", None),  # accepted
 ])
 def test_what_scms_traverse_cannot_take_is_refused_naming_the_field(override, field):
@@ -150,11 +165,14 @@ def test_what_scms_traverse_cannot_take_is_refused_naming_the_field(override, fi
     assert error.value.field == field
 
 
-@pytest.mark.parametrize("layout, slip", [("4WD", 0.2), ("RWD", 0.2), ("FWB", -0.1)])
-def test_the_device_traverse_gives_the_hosts_numbers(backend, layout, slip):
-    """Warp and Taichi step the same traverse on their device (float32; a towed wheel's spin by multisection, the
-    host's by bisection, both to 2^-16 of the bracket): every row's axle loads and efforts within 0.5 % of W of the
-    host's (float64), sinkages within 0.1 mm, the final terrain within 0.1 mm."""
+@pytest.mark.parametrize("layout, slip, forces, lengths", [("4WD", 0.2, 1e-4, 1e-5), ("RWD", 0.2, 3e-3, 1e-4),
+                                                            ("FWB", -0.1, 3e-3, 1e-4)])
+def test_the_device_traverse_gives_the_hosts_numbers(backend, layout, slip, forces, lengths):
+    """Warp and Taichi step the same traverse on their device (float32) as the host (float64): every row's axle
+    loads and efforts within ``forces`` of W, the sinkages and the final terrain within ``lengths`` [m]. Both
+    wheels driven or braked, float32's rounding: measured 1e-5 W and 3e-7 m (4WD). With a towed wheel (its spin by
+    the schedule's candidates on the device, bisection on the host, both to 2^-16 of the bracket; a spin that sits
+    on a step of the soil's moment takes either side by a rounding): measured 1.4e-3 W and 5e-5 m."""
     if backend.name == "numpy":
         pytest.skip("the host traverse is NumPy's")
     scene = _scene("muro1997-4wd", f'drive.layout="{layout}"', f"drive.slip={slip}", "run.distance=0.05",
@@ -163,11 +181,11 @@ def test_the_device_traverse_gives_the_hosts_numbers(backend, layout, slip):
     assert device.status == host.status and len(device.timeseries) == len(host.timeseries)
     weight = scene.vehicle.weight
     for column in ("front_load_N", "rear_load_N", "effort_front_N", "effort_rear_N", "effective_effort_N"):
-        np.testing.assert_allclose(device.timeseries[column], host.timeseries[column], atol=0.005 * weight,
+        np.testing.assert_allclose(device.timeseries[column], host.timeseries[column], atol=forces * weight,
                                    err_msg=column)
     for column in ("sinkage_front_m", "sinkage_rear_m"):
-        np.testing.assert_allclose(device.timeseries[column], host.timeseries[column], atol=1e-4, err_msg=column)
-    np.testing.assert_allclose(device.final_state["height"], host.final_state["height"], atol=1e-4)
+        np.testing.assert_allclose(device.timeseries[column], host.timeseries[column], atol=lengths, err_msg=column)
+    np.testing.assert_allclose(device.final_state["height"], host.final_state["height"], atol=lengths)
 
 
 def test_a_resumed_device_traverse_is_the_run_never_stopped():

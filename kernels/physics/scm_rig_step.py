@@ -17,12 +17,11 @@ from terrasim.kernels.physics import scm_node as S
 
 ROW_FIELDS = ("time_s", "x_m", "sinkage_m", "drawbar_pull_N", "vertical_force_N", "torque_Nm", "bekker_b_m")
 # WHEEL_STEP: the steps taken, the row the next one writes (on the device: a captured step replays as it is);
-# WHEEL_FORCE: the sum of |F_x| + |F_z| over its nodes; WHEEL_LOW, _HIGH, _SPIN0: a towed wheel's spin bracket and
-# its spin at the step's start (``scm_vehicle_step``)
-WHEEL_FIELDS = ("x", "z", "vx", "vz", "omega", "one_over_b", "fx", "fz", "my", "step", "radius", "width", "force",
-                "low", "high", "spin0")
+# WHEEL_LOW, _HIGH, _SPIN0: a towed wheel's spin bracket and its spin at the step's start (``scm_vehicle_step``)
+WHEEL_FIELDS = ("x", "z", "vx", "vz", "omega", "one_over_b", "fx", "fz", "my", "step", "radius", "width", "low",
+                "high", "spin0")
 WHEEL_X, WHEEL_Z, WHEEL_VX, WHEEL_VZ, WHEEL_OMEGA, WHEEL_ONE_OVER_B, WHEEL_FX, WHEEL_FZ, WHEEL_MY, WHEEL_STEP, \
-    WHEEL_RADIUS, WHEEL_WIDTH, WHEEL_FORCE, WHEEL_LOW, WHEEL_HIGH, WHEEL_SPIN0 = range(len(WHEEL_FIELDS))
+    WHEEL_RADIUS, WHEEL_WIDTH, WHEEL_LOW, WHEEL_HIGH, WHEEL_SPIN0 = range(len(WHEEL_FIELDS))
 WHEEL_COUNT = len(WHEEL_FIELDS)
 # the bin's slope: its initial level rises by slope_tan along x, its normal (normal_x, normal_z) in the x-z plane;
 # x0: the first node column's x (a rig's bin: 0; a traverse's grid: half a cell)
@@ -32,7 +31,7 @@ RIG_FIELDS = ("Kphi", "Kc", "n", "cohesion", "mu", "janosi", "elastic_K", "dampi
 RIG_KPHI, RIG_KC, RIG_N, RIG_COHESION, RIG_MU, RIG_JANOSI, RIG_K, RIG_R, RIG_RADIUS, RIG_WIDTH, RIG_SPEED, RIG_LOAD, \
     RIG_MASS, RIG_DT, RIG_TEST_UP, RIG_TEST_DOWN, RIG_FIXED_B, RIG_CELL, RIG_SLOPE_TAN, RIG_NORMAL_X, \
     RIG_NORMAL_Z, RIG_X0 = range(len(RIG_FIELDS))
-FORCE_COUNT = 4  # a node's F_x, F_z, M_y and |F_x| + |F_z|
+FORCE_COUNT = 3  # a node's F_x, F_z, M_y
 FAR = 1e30  # [m] a span's start before any hit
 
 
@@ -125,7 +124,6 @@ def make_scm_rig_step(ops) -> types.SimpleNamespace:
         force_out[q, n, 0] = result[S.NODE_FORCE_X]
         force_out[q, n, 1] = result[S.NODE_FORCE_Z]
         force_out[q, n, 2] = result[S.NODE_MOMENT_Y]
-        force_out[q, n, 3] = ops.abs(result[S.NODE_FORCE_X]) + ops.abs(result[S.NODE_FORCE_Z])
         return 0
 
     @ops.func
@@ -134,34 +132,28 @@ def make_scm_rig_step(ops) -> types.SimpleNamespace:
         fx = float(0.0)
         fz = float(0.0)
         my = float(0.0)
-        size = float(0.0)
         for k in range(window):
             fx += force_in[q, j * window + k, 0]
             fz += force_in[q, j * window + k, 1]
             my += force_in[q, j * window + k, 2]
-            size += force_in[q, j * window + k, 3]
         sums_out[q, j, 0] = fx
         sums_out[q, j, 1] = fz
         sums_out[q, j, 2] = my
-        sums_out[q, j, 3] = size
         return 0
 
     @ops.func
     def wheel_sum(q: int, sums_in: ops.array3d_f, wheel_out: ops.array2d_f):
-        """Wheel q: its rows' sums in order, its F_x, F_z, M_y and sum |F|."""
+        """Wheel q: its rows' sums in order, its F_x, F_z and M_y."""
         fx = float(0.0)
         fz = float(0.0)
         my = float(0.0)
-        size = float(0.0)
         for j in range(sums_in.shape[1]):
             fx += sums_in[q, j, 0]
             fz += sums_in[q, j, 1]
             my += sums_in[q, j, 2]
-            size += sums_in[q, j, 3]
         wheel_out[q, WHEEL_FX] = fx
         wheel_out[q, WHEEL_FZ] = fz
         wheel_out[q, WHEEL_MY] = my
-        wheel_out[q, WHEEL_FORCE] = size
         return 0
 
     @ops.func

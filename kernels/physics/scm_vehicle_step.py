@@ -22,10 +22,10 @@ from terrasim.kernels.physics import scm_vehicle as V
 
 VEHICLE_FIELDS = ("mass", "pitch_inertia", "wheel_inertia", "gravity_x", "gravity_z", "front_along", "rear_along",
                   "up", "hitch_along", "hitch_up", "front_towed", "rear_towed", "dt", "speed", "row_every",
-                  "spin_reach", "track_y")
+                  "spin_reach", "x_start")
 VEHICLE_MASS, VEHICLE_PITCH_INERTIA, VEHICLE_WHEEL_INERTIA, VEHICLE_GX, VEHICLE_GZ, VEHICLE_FRONT_ALONG, \
     VEHICLE_REAR_ALONG, VEHICLE_UP, VEHICLE_HITCH_ALONG, VEHICLE_HITCH_UP, VEHICLE_FRONT_TOWED, VEHICLE_REAR_TOWED, \
-    VEHICLE_DT, VEHICLE_SPEED, VEHICLE_ROW_EVERY, VEHICLE_SPIN_REACH, VEHICLE_TRACK_Y = range(len(VEHICLE_FIELDS))
+    VEHICLE_DT, VEHICLE_SPEED, VEHICLE_ROW_EVERY, VEHICLE_SPIN_REACH, VEHICLE_X_START = range(len(VEHICLE_FIELDS))
 BODY_STEP = len(V.BODY_FIELDS)  # the body table's step count, after the state
 STEP_PULL = V.STEP_FIELDS.index("pull")  # a body step's pull, after its new state
 BODY_COUNT = BODY_STEP + 1
@@ -178,8 +178,10 @@ def make_scm_vehicle_step(ops) -> types.SimpleNamespace:
         add_to_row(w, 13, body_in[w, V.BODY_PITCH], ends, row, every, sums_in, sums_out, rows_out)
         add_to_row(w, 14, wheel_in[f, R.WHEEL_OMEGA], ends, row, every, sums_in, sums_out, rows_out)
         add_to_row(w, 15, wheel_in[r, R.WHEEL_OMEGA], ends, row, every, sums_in, sums_out, rows_out)
-        # the new state last: body_out may be body_in (a thread a world, in place)
-        body_out[w, V.BODY_X] = new[V.BODY_X]
+        # the new state last: body_out may be body_in (a thread a world, in place); G's x from the step count, not
+        # summed step by step in float32
+        body_out[w, V.BODY_X] = vehicle[w, VEHICLE_X_START] + vehicle[w, VEHICLE_SPEED] * vehicle[w, VEHICLE_DT] \
+            * ops.real(step)
         body_out[w, V.BODY_Z] = new[V.BODY_Z]
         body_out[w, V.BODY_PITCH] = new[V.BODY_PITCH]
         body_out[w, V.BODY_VZ] = new[V.BODY_VZ]

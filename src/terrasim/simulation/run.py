@@ -14,7 +14,7 @@ from terrasim.scene.scene import load_scene
 from terrasim.simulation import checkpoints
 from terrasim.simulation.outputs import write_run
 from terrasim.simulation.batch import batchable, run_batch_traverse
-from terrasim.simulation.scm_traverse import run_scm_traverse
+from terrasim.simulation.scm_traverse import ScmCheckpoint, run_scm_traverse
 from terrasim.simulation.traverse import run_traverse
 
 
@@ -121,7 +121,8 @@ def _pictures(summary: dict, out: Path, render, report: bool, show_progress: boo
 def _run_with_progress(scene, backend, stop, max_steps, show_progress, resume=None, save=None, every=25):
     from terrasim.progress import Progress
 
-    with Progress(scene.name, units="steps", show=show_progress, completed=resume.step if resume else 0) as progress:
+    done = 0 if resume is None else len(resume.rows) if isinstance(resume, ScmCheckpoint) else resume.step
+    with Progress(scene.name, units="steps", show=show_progress, completed=done) as progress:
 
         def report(step, count):
             progress.update(step + 1, total=count + 1)

@@ -111,7 +111,7 @@ class ScmTraverse:
         self.level0 = level0
         self.state = dict(level=level0.copy(), sinkage_plastic=np.zeros_like(level0),
                           sigma_yield=np.zeros_like(level0), shear_displacement=np.zeros_like(level0))
-        x_g = self.start - self.rear_along
+        x_g = self.x_start = self.start - self.rear_along  # G's x at the start; step k puts it at x_start + V dt k
         pitch = math.asin((vehicle.front_wheel.radius - vehicle.rear_wheel.radius) / D)
         z_g = vehicle.rear_wheel.radius - self.body.body_offset(pitch, self.rear_along, self.up)[1]
         omega = [self.peripheral / wheel.radius for wheel in self.wheels]
@@ -207,6 +207,7 @@ class ScmTraverse:
             self.rear_along, self.up, self.hitch_along, self.hitch_up, *self.towed, self.dt, self.speed,
             *(b[k] for k in range(len(V.BODY_FIELDS))), ffx, ffz, fmy, rfx, rfz, rmy)
         self.body_state = np.stack([np.broadcast_to(v, b.shape[1:]) for v in new[:len(V.BODY_FIELDS)]], axis=1)
+        self.body_state[:, V.BODY_X] = self.x_start + self.speed * self.dt * (self.step + 1)  # as the device's
         return dict(front_fx=ffx, front_fz=ffz, front_my=fmy, rear_fx=rfx, rear_fz=rfz, rear_my=rmy,
                     pull=np.asarray(new[-1]), front_b=fb, rear_b=rb, front_x=centres[0][0], front_z=centres[0][1],
                     rear_x=centres[1][0], rear_z=centres[1][1], pitch=b[V.BODY_PITCH], omega_front=front_spin,
@@ -237,7 +238,8 @@ class ScmTraverse:
         if self.step >= self.count and self.status is None:
             full = self.count == self.full_count
             self.status, self.reason = ("complete", "") if full else (
-                "max-steps", f"stopped at max_steps = {self.count}: {self.count} of {self.full_count} steps run")
+                "max-steps", f"stopped at max_steps = {len(self.rows)} rows: {self.count} of {self.full_count} "
+                "time steps run")
         if len(self.rows) % self.scene.spec.run.frame_every == 0 or self.done:
             self._frame(self.step * self.dt)
 
@@ -273,7 +275,7 @@ class ScmTraverse:
                        gravity_x=self.gravity[0], gravity_z=self.gravity[1], front_along=self.front_along,
                        rear_along=self.rear_along, up=self.up, hitch_along=self.hitch_along, hitch_up=self.hitch_up,
                        front_towed=self.towed[0], rear_towed=self.towed[1], dt=self.dt, speed=self.speed,
-                       row_every=float(self.row_every), spin_reach=self.spin_reach, track_y=self.track_y)
+                       row_every=float(self.row_every), spin_reach=self.spin_reach, x_start=self.x_start)
         body = np.zeros((1, VS.BODY_COUNT))
         body[:, :len(V.BODY_FIELDS)], body[:, VS.BODY_STEP] = self.body_state, float(self.step)
         wheel = np.zeros((2, R.WHEEL_COUNT))
@@ -322,7 +324,8 @@ class ScmTraverse:
 
     def _row(self, step: int, mean: dict) -> None:
         """A row of the time series: the means over the steps since the last (per axle: a wheel's times the
-        wheels on it), the verdict, and whether the run stops here."""
+        wheels on it), the verdict, and whether the run stops here. T_f + T_r is T_D only where the loads carry
+        W cos beta (steady rolling): while the body heaves they differ by (W_f + W_r) tan beta - W sin beta."""
         wheels, slope = self.per_axle, self.slope
         front, rear = self.scene.vehicle.front_wheel, self.scene.vehicle.rear_wheel
         front_load, rear_load = wheels * mean["front_fz"], wheels * mean["rear_fz"]
@@ -447,11 +450,18 @@ def _check_supported(scene: Scene) -> None:
         raise InputError("drive.schedule", "given", "a constant drive.slip under run.model = scm")
     if spec.bulldozing.enabled:
         raise InputError("bulldozing.enabled", True, "false under run.model = scm (SCM's nodes keep their imprint)")
-    vehicle = scene.vehicle
-    gap = vehicle.wheelbase - vehicle.front_wheel.radius - vehicle.rear_wheel.radius
-    if gap <= 2 * WINDOW_MARGIN * terrain.cell_size:
-        raise InputError("vehicle.wheelbase", vehicle.wheelbase, "above the wheels' radii and "
-                         f"{2 * WINDOW_MARGIN} cells (the wheels' node windows may not overlap)")
+    vehicle, cell = scene.vehicle, terrain.cell_size
+    # the device's windows (``scm_rig_step.window_start``): each the larger wheel's length, from two cells behind
+    # the rim, clamped at the grid's start; the rear's must end a cell (the pitch's sway) before the front's begins
+    radius = max(vehicle.front_wheel.radius, vehicle.rear_wheel.radius)
+    window = 2 * math.ceil(radius / cell) + 5
+    first = lambda x: max(math.floor((x - radius - 0.5 * cell) / cell) - 2, 0)  # noqa: E731
+    start = default_start(scene)
+    if first(start) + window + 1 > first(start + vehicle.wheelbase):
+        least = (first(start) + window + 3) * cell + radius + 0.5 * cell - start  # where first(front) clears it
+        raise InputError("vehicle.wheelbase", vehicle.wheelbase, f">= {least:.4g} m under run.model = scm at {cell:g}"
+                         " m cells from this start (the wheels' node windows, each the larger wheel's 2 R + 5 cells, "
+                         "may not overlap)")
 
 
 __all__ = ["ScmCheckpoint", "ScmTraverse", "run_scm_traverse", "scm_vehicle_time_step_limit"]
