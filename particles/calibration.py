@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from terrasim.analytic import laws
 from terrasim.analytic.soil import Soil
 from terrasim.errors import check_range
 from terrasim.particles.material import SandMaterial
@@ -95,12 +96,6 @@ class SandCalibration:
     notes: list
 
 
-def bekker_pressure(soil: Soil, width: float, sinkage: float) -> float:
-    """Bekker's p = (k_c / b + k_phi) z^n of a grid soil on a plate of width b at sinkage z [Pa] (eq. 11's
-    loading law)."""
-    return (soil.k_c / width + soil.k_phi) * sinkage ** soil.n
-
-
 def calibrate_sand_to_soil(target: Soil, plate_widths=(0.08, 0.16), cell_size: float = 0.02, sinkage: float = 0.02,
                            push: float = 0.04, speed: float = 0.2, young_modulus: float = 1.0e7,
                            density: float = 1520.0, tolerance: float = 0.2, rounds: int = 5, backend: str = "warp",
@@ -115,18 +110,20 @@ def calibrate_sand_to_soil(target: Soil, plate_widths=(0.08, 0.16), cell_size: f
     its target (the acceptance's 20 %)."""
     check_range("sinkage", sinkage, low=cell_size, high=push)
     friction = math.atan(target.friction)
-    targets = {float(b): bekker_pressure(target, float(b), sinkage) for b in plate_widths}
+    targets = {float(b): float(laws.pressure_loading(sinkage, target.loading_modulus(float(b)), target.n))
+               for b in plate_widths}  # eq. 11's loading law
     mean_target = math.exp(sum(math.log(p) for p in targets.values()) / len(targets))
     tried, notes, runs = [], [], {}
 
     def plates_at(cohesion: float) -> float:
+        cohesion = max(cohesion, 0.0)
         material = SandMaterial(density=density, young_modulus=young_modulus, friction_angle=friction,
-                                cohesion=max(cohesion, 0.0))
+                                cohesion=cohesion)
         runs[cohesion] = [plate_sinkage_test(material, plate_width=float(b), cell_size=cell_size, sinkage=push,
                                              speed=speed, backend=backend, device=device) for b in plate_widths]
         ratio = sum(math.log(max(_pressure_at(plate, sinkage), 1e-9) / targets[float(plate.width)])
                     for plate in runs[cohesion]) / len(plate_widths)
-        tried.append((max(cohesion, 0.0), ratio))
+        tried.append((cohesion, ratio))
         if progress:
             progress(len(tried), rounds + 1)
         return ratio
@@ -140,7 +137,7 @@ def calibrate_sand_to_soil(target: Soil, plate_widths=(0.08, 0.16), cell_size: f
         fb = plates_at(b)
     best = min(tried, key=lambda pair: abs(pair[1]))[0]
     material = SandMaterial(density=density, young_modulus=young_modulus, friction_angle=friction, cohesion=best)
-    plates = runs[best] if best in runs else runs[next(c for c in runs if max(c, 0.0) == best)]
+    plates = runs[best]
     pressures = {float(plate.width): (_pressure_at(plate, sinkage), targets[float(plate.width)],
                                       _pressure_at(plate, sinkage) / targets[float(plate.width)]) for plate in plates}
     within = all(abs(ratio - 1.0) <= tolerance for *_, ratio in pressures.values())
@@ -169,4 +166,4 @@ def _pressure_at(plate: PlateResult, sinkage: float) -> float:
     return float(np.interp(sinkage, plate.sinkage, plate.pressure))
 
 
-__all__ = ["calibrate_grid_soil", "calibrate_sand_to_soil", "bekker_pressure", "Calibration", "SandCalibration"]
+__all__ = ["calibrate_grid_soil", "calibrate_sand_to_soil", "Calibration", "SandCalibration"]

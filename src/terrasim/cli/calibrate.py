@@ -104,7 +104,6 @@ def run(args: argparse.Namespace) -> int:
 def _inverse(args: argparse.Namespace, start, widths) -> int:
     """The particle sand of ``start``: its files, and how close its plates came (printed, and in
     calibration.json)."""
-    import pandas as pd
 
     from terrasim import calibrate_sand_to_soil, io
     from terrasim.errors import named_as
@@ -127,10 +126,8 @@ def _inverse(args: argparse.Namespace, start, widths) -> int:
         "tried": [{"cohesion_Pa": c, "mean_log_ratio": f} for c, f in result.tried],
         "compression_friction_angle_deg": math.degrees(result.friction_angle), "within": result.within,
         "tolerance": result.tolerance, "notes": result.notes, "cell_size_m": args.cell_size})
-    io.write_csv(args.out / "plates.csv", pd.concat([pd.DataFrame({"width_m": plate.width, "sinkage_m": plate.sinkage,
-                                                                   "pressure_Pa": plate.pressure})
-                                                     for plate in result.plates], ignore_index=True))
-    _figure(args.out / "calibration.png", result.plates, lambda b, z: (start.k_c / b + start.k_phi) * z ** start.n,
+    _write_plates(args.out / "plates.csv", result.plates)
+    _figure(args.out / "calibration.png", result.plates, lambda b, z: start.loading_modulus(b) * z ** start.n,
             f"particle sand of c {sand.cohesion / 1e3:.1f} kPa "
             f"against {start.name}'s Bekker law", matched_at=args.at)
     for b, (p, t, r) in result.pressures.items():
@@ -147,7 +144,6 @@ def _inverse(args: argparse.Namespace, start, widths) -> int:
 
 def _write_tables(out: Path, result, start, material) -> None:
     """calibration.json, plates.csv and calibration.png: written whether or not a soil came of the fit."""
-    import pandas as pd
 
     from terrasim import io
 
@@ -159,11 +155,20 @@ def _write_tables(out: Path, result, start, material) -> None:
         "fit": vars(fit), "friction_angle_deg": math.degrees(result.friction_angle), "kept": list(result.kept),
         "notes": result.notes, "fitted": vars(result.soil) if result.soil else None,
         "cell_size_m": result.plates[0].summary["cell_size"]})
-    io.write_csv(out / "plates.csv", pd.concat([pd.DataFrame({"width_m": plate.width, "sinkage_m": plate.sinkage,
-                                                              "pressure_Pa": plate.pressure})
-                                                for plate in result.plates], ignore_index=True))
+    _write_plates(out / "plates.csv", result.plates)
     _figure(out / "calibration.png", result.plates, lambda b, z: (fit.k_c / b + fit.k_phi) * z ** fit.n,
             f"particle plate tests and Bekker's fit: n {fit.n:.2f}")
+
+
+def _write_plates(path: Path, plates) -> None:
+    """plates.csv: every plate's pressure against sinkage."""
+    import pandas as pd
+
+    from terrasim import io
+
+    io.write_csv(path, pd.concat([pd.DataFrame({"width_m": plate.width, "sinkage_m": plate.sinkage,
+                                                "pressure_Pa": plate.pressure}) for plate in plates],
+                                 ignore_index=True))
 
 
 def _figure(path: Path, plates, law, title: str, matched_at: float | None = None) -> None:
