@@ -413,6 +413,7 @@ class DeviceVehicles:
         self.rows = backend.zeros((max(rows, 1), self.worlds, len(VS.STEP_VALUES)))
         self.graphs = Graphs(backend)
         self.steps = int(round(float(np.asarray(body)[0, VS.BODY_STEP])))  # the steps the body has taken
+        self.row_every = int(round(float(np.asarray(vehicle)[0, VS.VEHICLE_FIELDS.index("row_every")])))
 
     def one_step(self) -> None:
         s, state, wheels, rows_count, window = self.s, self.state, 2 * self.worlds, self.rows_count, self.window
@@ -432,10 +433,10 @@ class DeviceVehicles:
 
     def advance(self, steps: int, block_steps: int) -> None:
         """``steps`` time steps, in captured blocks of ``block_steps``; never past what the rows table holds."""
-        every = int(round(float(self.backend.to_numpy(self.vehicle)[0, VS.VEHICLE_FIELDS.index("row_every")])))
-        room = (self.rows.shape[0] + 1) * every - 1  # the step that would write past the last row
+        room = (self.rows.shape[0] + 1) * self.row_every - 1  # the step that would write past the last row
         if self.steps + steps > room:
-            raise ValueError(f"{self.steps + steps} steps: the rows table holds {room} (rows of {every} steps)")
+            raise ValueError(f"{self.steps + steps} steps: the rows table holds {room} (rows of {self.row_every} "
+                             "steps)")
         _run_blocks(self.graphs, self.one_step, steps, block_steps)
         self.steps += steps
 

@@ -79,12 +79,15 @@ def test_a_node_sliding_at_constant_speed_builds_janosi_shear(speed):
 def test_patch_b_of_a_rectangle_is_chronos_hull_rule():
     """Chrono's b of a contact patch: 2 A / P of the convex hull of the nodes its rays hit; for a rectangle of
     nodes spanning l x w that is l w / (l + w)."""
-    rig = ScmRig(SOIL, load_vehicle().front_wheel, 1470.0, (0.0,), CELL)
+    from terrasim.simulation.scm_rig import host_one_over_b
+
+    law, wheel = S.make_scm_nodes(OPS), load_vehicle().front_wheel
     xs, ys = np.meshgrid(np.arange(31) * CELL, np.arange(11) * CELL)
     hit = np.ones((1, *xs.shape))
     length, width = 30 * CELL, 10 * CELL
-    assert 1.0 / rig._one_over_b(hit, xs[None], ys[None])[0] == pytest.approx(length * width / (length + width))
-    assert rig._one_over_b(np.zeros_like(hit), xs[None], ys[None])[0] == 0.0  # no patch: no Kc term (Chrono)
+    patch = lambda hits: host_one_over_b(law, hits, xs[None], ys[None], wheel.width, fixed=False)[0]  # noqa: E731
+    assert 1.0 / patch(hit) == pytest.approx(length * width / (length + width))
+    assert patch(np.zeros_like(hit)) == 0.0  # no patch: no Kc term (Chrono)
 
 
 def test_a_resting_wheel_is_carried_vertically_by_the_soil():

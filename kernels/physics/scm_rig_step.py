@@ -11,6 +11,7 @@ rows x columns), ``forces`` (a wheel's window, node by node), ``spans`` and ``su
 behind its rim (``window_start``); the grid is long enough that a window never passes its end.
 """
 
+import math
 import types
 
 from terrasim.kernels.physics import scm_node as S
@@ -33,6 +34,11 @@ RIG_KPHI, RIG_KC, RIG_N, RIG_COHESION, RIG_MU, RIG_JANOSI, RIG_K, RIG_R, RIG_RAD
     RIG_NORMAL_Z, RIG_X0 = range(len(RIG_FIELDS))
 FORCE_COUNT = 3  # a node's F_x, F_z, M_y
 FAR = 1e30  # [m] a span's start before any hit
+
+
+def window_columns(radius: float, cell_size: float) -> int:
+    """A wheel's window on the device: the node columns from two cells behind its rim to three ahead of it."""
+    return 2 * math.ceil(radius / cell_size) + 5
 
 
 def make_scm_rig_step(ops) -> types.SimpleNamespace:
@@ -190,4 +196,5 @@ def make_scm_rig_step(ops) -> types.SimpleNamespace:
                                  window_column=window_column)
 
 
-__all__ = ["make_scm_rig_step", "ROW_FIELDS", "RIG_FIELDS", "WHEEL_FIELDS", "WHEEL_COUNT", "FORCE_COUNT"]
+__all__ = ["make_scm_rig_step", "window_columns", "ROW_FIELDS", "RIG_FIELDS", "WHEEL_FIELDS", "WHEEL_COUNT",
+           "FORCE_COUNT"]

@@ -46,6 +46,46 @@ def stable_time_step(mass: float, elastic_K: float, radius: float, width: float)
     return 2.0 * math.sqrt(mass / (elastic_K * 2.0 * radius * width))
 
 
+# a node's remembered values: the state's name, its place in ``scm_node.node_contact``'s vector
+NODE_STATE = (("sinkage_plastic", S.NODE_SINKAGE_PLASTIC), ("sigma_yield", S.NODE_SIGMA_YIELD),
+              ("shear_displacement", S.NODE_SHEAR), ("level", S.NODE_LEVEL))
+
+
+def soil_values(soil: ScmSoil) -> dict:
+    """SCM's soil constants under the rig table's names (``RIG_FIELDS``), in ``node_contact``'s order; mu the
+    tangent of Mohr's friction angle."""
+    return dict(Kphi=soil.Bekker_Kphi, Kc=soil.Bekker_Kc, n=soil.Bekker_n, cohesion=soil.Mohr_cohesion,
+                mu=math.tan(math.radians(soil.Mohr_friction)), janosi=soil.Janosi_shear, elastic_K=soil.elastic_K,
+                damping_R=soil.damping_R)
+
+
+def host_nodes(law, soil: dict, x, cell: float, level_initial, normal_x, normal_z, centre_x, centre_z, velocity_x,
+               velocity_z, omega, one_over_b, dt: float, hit, bottom, state: dict, window) -> tuple:
+    """``node_contact`` over the host's window of nodes (``state``'s arrays at ``window``; ``soil`` is
+    ``soil_values``'): the law's vector, the state left as it was (``store_nodes`` keeps it)."""
+    return law.node_contact(x, cell, level_initial, normal_x, normal_z, *soil.values(), centre_x, centre_z,
+                            velocity_x, velocity_z, omega, one_over_b, dt, hit, bottom, state["level"][window],
+                            state["sinkage_plastic"][window], state["sigma_yield"][window],
+                            state["shear_displacement"][window])
+
+
+def store_nodes(state: dict, window, node) -> None:
+    """The nodes' new remembered values (``host_nodes``' vector) into ``state`` at ``window``."""
+    for name, field in NODE_STATE:
+        state[name][window] = node[field]
+
+
+def host_one_over_b(law, hit: np.ndarray, x: np.ndarray, y: np.ndarray, width: float, fixed: bool) -> np.ndarray:
+    """1 / b per world: the wheel width's (``fixed``), or Chrono's patch rule (``scm_node.patch_one_over_b``) over
+    the nodes hit."""
+    if fixed:
+        return np.full(hit.shape[0], 1.0 / width)
+    hits = hit > 0.5
+    low = lambda a: np.where(hits, a, np.inf).min(axis=(1, 2))  # noqa: E731
+    high = lambda a: np.where(hits, a, -np.inf).max(axis=(1, 2))  # noqa: E731
+    return law.patch_one_over_b(low(x), high(x), low(y), high(y))
+
+
 class ScmRig:
     """Wheels of one size on SCM soil, one world per slip, stepping together.
 
@@ -83,7 +123,6 @@ class ScmRig:
         self.omega = np.where(driving, self.speed / (self.radius * (1.0 - np.where(driving, self.slips, 0.0))),
                               self.speed * (1.0 + self.slips) / self.radius)  # eqs 3, 4
         self.law = S.make_scm_nodes(OPS)
-        self.mu = math.tan(math.radians(soil.Mohr_friction))
         if backend is not None and backend.name not in ("warp", "taichi"):
             raise InputError("backend", backend.name, "warp or taichi (SCM's rig on a device), or none for NumPy on "
                                                       "the host")
@@ -122,7 +161,7 @@ class ScmRig:
         steps = int(round(duration / self.dt))
         reach = int(np.ceil(radius / cell)) + 2
         rows, started = [], time.perf_counter()
-        soil = self.soil
+        soil = soil_values(self.soil)
         wx = lambda a: a[:, None, None]  # noqa: E731  a world's value over its nodes
         for step in range(steps):
             i0 = max(int(centre_x.min() / cell) - reach, 0)
@@ -130,16 +169,11 @@ class ScmRig:
             window = (slice(None), slice(None), slice(i0, i1))
             hit, bottom = self.law.ray_hit(x[window], y[window], state["level"][window], wx(centre_x), 0.0,
                                            wx(centre_z), radius, self.width, self.test_up, self.test_down)
-            one_over_b = self._one_over_b(hit, x[window], y[window])
-            node = self.law.node_contact(
-                x[window], cell, level0[window], normal_x, normal_z, soil.Bekker_Kphi, soil.Bekker_Kc, soil.Bekker_n,
-                soil.Mohr_cohesion, self.mu, soil.Janosi_shear, soil.elastic_K, soil.damping_R, wx(centre_x),
-                wx(centre_z), self.speed, wx(velocity_z), wx(self.omega), wx(one_over_b), self.dt, hit, bottom,
-                state["level"][window], state["sinkage_plastic"][window], state["sigma_yield"][window],
-                state["shear_displacement"][window])
-            for name, field in (("sinkage_plastic", S.NODE_SINKAGE_PLASTIC), ("sigma_yield", S.NODE_SIGMA_YIELD),
-                                ("shear_displacement", S.NODE_SHEAR), ("level", S.NODE_LEVEL)):
-                state[name][window] = node[field]
+            one_over_b = host_one_over_b(self.law, hit, x[window], y[window], self.width, self.bekker_b == "fixed")
+            node = host_nodes(self.law, soil, x[window], cell, level0[window], normal_x, normal_z, wx(centre_x),
+                              wx(centre_z), self.speed, wx(velocity_z), wx(self.omega), wx(one_over_b), self.dt, hit,
+                              bottom, state, window)
+            store_nodes(state, window, node)
             force_x, force_z, moment_y = (node[f].sum(axis=(1, 2)) for f in (S.NODE_FORCE_X, S.NODE_FORCE_Z,
                                                                              S.NODE_MOMENT_Y))
             velocity_z = velocity_z + self.dt * (force_z - self.load) / self.mass  # semi-implicit Euler
@@ -157,10 +191,8 @@ class ScmRig:
         from terrasim.kernels import scm_shells as D
 
         soil, steps = self.soil, int(round(duration / self.dt))
-        values = dict(Kphi=soil.Bekker_Kphi, Kc=soil.Bekker_Kc, n=soil.Bekker_n, cohesion=soil.Mohr_cohesion,
-                      mu=self.mu, janosi=soil.Janosi_shear, elastic_K=soil.elastic_K, damping_R=soil.damping_R,
-                      radius=self.radius, width=self.width, speed=self.speed, load=self.load, mass=self.mass,
-                      dt=self.dt, test_up=self.test_up, test_down=self.test_down,
+        values = dict(soil_values(soil), radius=self.radius, width=self.width, speed=self.speed, load=self.load,
+                      mass=self.mass, dt=self.dt, test_up=self.test_up, test_down=self.test_down,
                       fixed_b=float(self.bekker_b == "fixed"), cell_size=self.cell_size)
         values["slope_tan"], values["normal_x"], values["normal_z"] = self._bin()
         values["x0"] = 0.0  # the bin's nodes from x = 0
@@ -168,7 +200,7 @@ class ScmRig:
         wheel[:, D.WHEEL_X], wheel[:, D.WHEEL_OMEGA] = 1.5 * self.radius, self.omega
         wheel[:, R.WHEEL_VX], wheel[:, R.WHEEL_RADIUS], wheel[:, R.WHEEL_WIDTH] = self.speed, self.radius, self.width
         wheel[:, D.WHEEL_Z] = self.radius + 1.5 * self.radius * values["slope_tan"]
-        window = 2 * int(np.ceil(self.radius / self.cell_size)) + 5
+        window = R.window_columns(self.radius, self.cell_size)
         started = time.perf_counter()
         xs = np.arange(shape[2]) * self.cell_size
         rows = D.run_device_rig(self.backend, np.array([values[name] for name in D.RIG_FIELDS]), ys, shape, window,
@@ -186,15 +218,6 @@ class ScmRig:
         steady = table[table.time_s > (1.0 - STEADY_SHARE) * duration].groupby("slip", as_index=False).mean()
         return ScmRigResult(table, steady.drop(columns=["time_s", "x_m"]), steps, seconds)
 
-    def _one_over_b(self, hit: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """1 / b per world: the wheel width's, or the patch rule (``scm_node.patch_one_over_b``) over the nodes hit."""
-        if self.bekker_b == "fixed":
-            return np.full(len(self.slips), 1.0 / self.width)
-        hits = hit > 0.5
-        far = np.inf
-        low = lambda a: np.where(hits, a, far).min(axis=(1, 2))  # noqa: E731
-        high = lambda a: np.where(hits, a, -far).max(axis=(1, 2))  # noqa: E731
-        return self.law.patch_one_over_b(low(x), high(x), low(y), high(y))
 
-
-__all__ = ["ScmRig", "ScmRigResult", "stable_time_step", "DEFAULT_TIME_STEP"]
+__all__ = ["ScmRig", "ScmRigResult", "stable_time_step", "DEFAULT_TIME_STEP", "soil_values", "host_nodes",
+           "store_nodes", "host_one_over_b"]

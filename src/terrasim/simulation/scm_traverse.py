@@ -31,7 +31,8 @@ from terrasim.kernels.physics import scm_node as S
 from terrasim.kernels.physics import scm_vehicle as V
 from terrasim.scene.scene import Scene, default_start
 from terrasim.simulation.bulldozing import VolumeLedger
-from terrasim.simulation.scm_rig import GRAVITY
+from terrasim.kernels.physics import scm_rig_step as R
+from terrasim.simulation.scm_rig import GRAVITY, host_nodes, host_one_over_b, soil_values, store_nodes
 from terrasim.simulation.traverse import TraverseResult
 from terrasim.vehicle.geometry import Layout
 
@@ -79,10 +80,11 @@ class ScmTraverse:
         self.hitch_along, self.hitch_up = -vehicle.pull_offset + e * D, vehicle.pull_height - h
         self.pitch_inertia = options.pitch_inertia or self.mass * (0.5 * D) ** 2
         self.wheel_inertia = float(options.wheel_inertia)
-        self.mu = math.tan(math.radians(self.soil.Mohr_friction))
+        self.soil_values = soil_values(self.soil)
         # a towed wheel's spin bracket: |M| <= R (1 + tan phi) |F_n|, the normal force bounded by 4 m g (landing)
         radius = max(vehicle.front_wheel.radius, vehicle.rear_wheel.radius)
-        self.spin_reach = self.dt * radius * (1.0 + self.mu) * 4.0 * self.mass * GRAVITY / self.wheel_inertia
+        self.spin_reach = self.dt * radius * (1.0 + self.soil_values["mu"]) * 4.0 * self.mass * GRAVITY \
+            / self.wheel_inertia
         self.wheels = (vehicle.front_wheel, vehicle.rear_wheel)
         self.towed = (0.0 if self.layout.front_powered else 1.0, 0.0 if self.layout.rear_powered else 1.0)
         self.slip = float(spec.drive.slip)
@@ -149,21 +151,16 @@ class ScmTraverse:
         world = lambda a: np.broadcast_to(np.asarray(a, dtype=float), (worlds,))[:, None, None]  # noqa: E731
         hit, bottom = self.law.ray_hit(x, y, state["level"][window], world(cx), self.track_y, world(cz), radius,
                                        wheel.width, S.TEST_HEIGHT_UP, S.TEST_HEIGHT_DOWN)
-        one_over_b = self._one_over_b(hit, x, y, wheel.width)
-        soil = self.soil
+        one_over_b = host_one_over_b(self.law, hit, x, y, wheel.width, self.bekker_b == "fixed")
 
         def nodes(spin):
-            return self.law.node_contact(
-                x, cell, self.level0[window], 0.0, 1.0, soil.Bekker_Kphi, soil.Bekker_Kc, soil.Bekker_n,
-                soil.Mohr_cohesion, self.mu, soil.Janosi_shear, soil.elastic_K, soil.damping_R, world(cx), world(cz),
-                world(vx), world(vz), world(spin), world(one_over_b), self.dt, hit, bottom, state["level"][window],
-                state["sinkage_plastic"][window], state["sigma_yield"][window], state["shear_displacement"][window])
+            return host_nodes(self.law, self.soil_values, x, cell, self.level0[window], 0.0, 1.0, world(cx),
+                              world(cz), world(vx), world(vz), world(spin), world(one_over_b), self.dt, hit, bottom,
+                              state, window)
 
         spin = self._towed_spin(nodes, np.asarray(omega, dtype=float)) if towed else np.asarray(omega, dtype=float)
         node = nodes(spin)
-        for name, field in (("sinkage_plastic", S.NODE_SINKAGE_PLASTIC), ("sigma_yield", S.NODE_SIGMA_YIELD),
-                            ("shear_displacement", S.NODE_SHEAR), ("level", S.NODE_LEVEL)):
-            state[name][window] = node[field]
+        store_nodes(state, window, node)
         fx, fz, my = (np.asarray(node[f]).sum(axis=(1, 2)) for f in (S.NODE_FORCE_X, S.NODE_FORCE_Z,
                                                                       S.NODE_MOMENT_Y))
         if towed:  # the moment that turned it: where its spin sits on a jump of M (a node column's sliding turning
@@ -183,15 +180,6 @@ class ScmTraverse:
             above = self.wheel_inertia * (middle - omega) / self.dt > moment(middle)  # the root lies below middle
             low, high = np.where(above, low, middle), np.where(above, middle, high)
         return 0.5 * (low + high)
-
-    def _one_over_b(self, hit, x, y, width: float) -> np.ndarray:
-        """1 / b per world: the wheel width's, or Chrono's patch rule over the nodes hit (``scm_node``)."""
-        if self.bekker_b == "fixed":
-            return np.full(hit.shape[0], 1.0 / width)
-        hits = hit > 0.5
-        low = lambda a: np.where(hits, a, np.inf).min(axis=(1, 2))  # noqa: E731
-        high = lambda a: np.where(hits, a, -np.inf).max(axis=(1, 2))  # noqa: E731
-        return self.law.patch_one_over_b(low(x), high(x), low(y), high(y))
 
     def _step(self) -> dict:
         """One time step of every world: the wheels' contact, the body's step; the step's values."""
@@ -263,14 +251,10 @@ class ScmTraverse:
         """The device's tables for this traverse from its present state: one world, or ``worlds`` copies of it (a
         benchmark's batch)."""
         from terrasim.kernels import scm_shells as D
-        from terrasim.kernels.physics import scm_rig_step as R
         from terrasim.kernels.physics import scm_vehicle_step as VS
 
-        soil = self.soil
-        rig = dict(Kphi=soil.Bekker_Kphi, Kc=soil.Bekker_Kc, n=soil.Bekker_n, cohesion=soil.Mohr_cohesion, mu=self.mu,
-                   janosi=soil.Janosi_shear, elastic_K=soil.elastic_K, damping_R=soil.damping_R, dt=self.dt,
-                   test_up=S.TEST_HEIGHT_UP, test_down=S.TEST_HEIGHT_DOWN, fixed_b=float(self.bekker_b == "fixed"),
-                   cell_size=self.cell, normal_z=1.0, x0=float(self.xs[0]))
+        rig = dict(self.soil_values, dt=self.dt, test_up=S.TEST_HEIGHT_UP, test_down=S.TEST_HEIGHT_DOWN,
+                   fixed_b=float(self.bekker_b == "fixed"), cell_size=self.cell, normal_z=1.0, x0=float(self.xs[0]))
         vehicle = dict(mass=self.mass, pitch_inertia=self.pitch_inertia, wheel_inertia=self.wheel_inertia,
                        gravity_x=self.gravity[0], gravity_z=self.gravity[1], front_along=self.front_along,
                        rear_along=self.rear_along, up=self.up, hitch_along=self.hitch_along, hitch_up=self.hitch_up,
@@ -281,7 +265,7 @@ class ScmTraverse:
         wheel = np.zeros((2, R.WHEEL_COUNT))
         for q, spec in enumerate(self.wheels):
             wheel[q, R.WHEEL_RADIUS], wheel[q, R.WHEEL_WIDTH] = spec.radius, spec.width
-        window = 2 * int(math.ceil(max(w.radius for w in self.wheels) / self.cell)) + 5
+        window = R.window_columns(max(w.radius for w in self.wheels), self.cell)
         rows = int(math.ceil(self.full_count / self.row_every))
         tile = lambda table: np.tile(table, (worlds,) + (1,) * (table.ndim - 1))  # noqa: E731
         device = D.DeviceVehicles(self.backend, np.array([rig.get(name, 0.0) for name in R.RIG_FIELDS]),
@@ -454,8 +438,9 @@ def _check_supported(scene: Scene) -> None:
     # the device's windows (``scm_rig_step.window_start``): each the larger wheel's length, from two cells behind
     # the rim, clamped at the grid's start; the rear's must end a cell (the pitch's sway) before the front's begins
     radius = max(vehicle.front_wheel.radius, vehicle.rear_wheel.radius)
-    window = 2 * math.ceil(radius / cell) + 5
-    first = lambda x: max(math.floor((x - radius - 0.5 * cell) / cell) - 2, 0)  # noqa: E731
+    window = R.window_columns(radius, cell)
+    window_start = R.make_scm_rig_step(OPS).window_start
+    first = lambda x: int(window_start(x, radius, cell, 0.5 * cell))  # noqa: E731
     start = default_start(scene)
     if first(start) + window + 1 > first(start + vehicle.wheelbase):
         least = (first(start) + window + 3) * cell + radius + 0.5 * cell - start  # where first(front) clears it
