@@ -49,12 +49,13 @@ def make_scm_vehicle(ops) -> types.SimpleNamespace:
     def body_step(
         # Model: the body (mass [kg], pitch inertia [kg m^2], the towed wheels' spin inertia [kg m^2]), gravity in
         # the slope's frame [m/s^2], the front and rear centres' and the hitch's offsets from G [m], which wheels are
-        # towed (1) or spun at their slip (0), the time step [s]
+        # towed (1) or spun at their slip (0), the time step [s], G's speed [m/s] and its x at the start [m]
         mass: float, pitch_inertia: float, wheel_inertia: float, gravity_x: float, gravity_z: float,
         front_along: float, front_up: float, rear_along: float, rear_up: float, hitch_along: float, hitch_up: float,
-        front_towed: float, rear_towed: float, dt: float, speed: float,
-        # State in
-        x: float, z: float, pitch: float, velocity_z: float, pitch_rate: float, omega_front: float, omega_rear: float,
+        front_towed: float, rear_towed: float, dt: float, speed: float, x_start: float,
+        # State in (the steps taken with this one: G's x is x_start + V dt steps, never summed step by step)
+        steps: float, z: float, pitch: float, velocity_z: float, pitch_rate: float, omega_front: float,
+        omega_rear: float,
         # The soil's forces on each wheel (per wheel of the track) and its moment about the wheel's centre (+y)
         front_fx: float, front_fz: float, front_my: float, rear_fx: float, rear_fz: float, rear_my: float,
     ):
@@ -72,7 +73,7 @@ def make_scm_vehicle(ops) -> types.SimpleNamespace:
         new_pitch_rate = pitch_rate + dt * moment / pitch_inertia
         new_omega_front = omega_front + front_towed * dt * front_my / wheel_inertia
         new_omega_rear = omega_rear + rear_towed * dt * rear_my / wheel_inertia
-        return Step(x + dt * speed, z + dt * new_velocity_z, pitch + dt * new_pitch_rate, new_velocity_z,
+        return Step(x_start + speed * dt * steps, z + dt * new_velocity_z, pitch + dt * new_pitch_rate, new_velocity_z,
                     new_pitch_rate, new_omega_front, new_omega_rear, pull)
 
     return types.SimpleNamespace(body_offset=body_offset, wheel_centre=wheel_centre, body_step=body_step)

@@ -146,16 +146,16 @@ def make_scm_vehicle_step(ops) -> types.SimpleNamespace:
                                                                - wheel_in[f, R.WHEEL_SPIN0]), wheel_in[f, R.WHEEL_MY])
         rear_my = ops.where(rear_towed > 0.5, inertia_rate * (wheel_in[r, R.WHEEL_OMEGA]
                                                              - wheel_in[r, R.WHEEL_SPIN0]), wheel_in[r, R.WHEEL_MY])
+        step = ops.floor_index(body_in[w, BODY_STEP] + 0.5) + 1
         new = body_step(vehicle[w, VEHICLE_MASS], vehicle[w, VEHICLE_PITCH_INERTIA], vehicle[w, VEHICLE_WHEEL_INERTIA],
                         vehicle[w, VEHICLE_GX], vehicle[w, VEHICLE_GZ], vehicle[w, VEHICLE_FRONT_ALONG],
                         vehicle[w, VEHICLE_UP], vehicle[w, VEHICLE_REAR_ALONG], vehicle[w, VEHICLE_UP],
                         vehicle[w, VEHICLE_HITCH_ALONG], vehicle[w, VEHICLE_HITCH_UP], front_towed, rear_towed,
-                        vehicle[w, VEHICLE_DT], vehicle[w, VEHICLE_SPEED], body_in[w, V.BODY_X],
-                        body_in[w, V.BODY_Z], body_in[w, V.BODY_PITCH], body_in[w, V.BODY_VZ],
+                        vehicle[w, VEHICLE_DT], vehicle[w, VEHICLE_SPEED], vehicle[w, VEHICLE_X_START],
+                        ops.real(step), body_in[w, V.BODY_Z], body_in[w, V.BODY_PITCH], body_in[w, V.BODY_VZ],
                         body_in[w, V.BODY_PITCH_RATE], body_in[w, V.BODY_OMEGA_FRONT],
                         body_in[w, V.BODY_OMEGA_REAR], wheel_in[f, R.WHEEL_FX], wheel_in[f, R.WHEEL_FZ], front_my,
                         wheel_in[r, R.WHEEL_FX], wheel_in[r, R.WHEEL_FZ], rear_my)
-        step = ops.floor_index(body_in[w, BODY_STEP] + 0.5) + 1
         every = ops.floor_index(vehicle[w, VEHICLE_ROW_EVERY] + 0.5)
         row = step // every
         ends = ops.where(step - row * every == 0, 1.0, 0.0)
@@ -178,10 +178,8 @@ def make_scm_vehicle_step(ops) -> types.SimpleNamespace:
         add_to_row(w, 13, body_in[w, V.BODY_PITCH], ends, row, every, sums_in, sums_out, rows_out)
         add_to_row(w, 14, wheel_in[f, R.WHEEL_OMEGA], ends, row, every, sums_in, sums_out, rows_out)
         add_to_row(w, 15, wheel_in[r, R.WHEEL_OMEGA], ends, row, every, sums_in, sums_out, rows_out)
-        # the new state last: body_out may be body_in (a thread a world, in place); G's x from the step count, not
-        # summed step by step in float32
-        body_out[w, V.BODY_X] = vehicle[w, VEHICLE_X_START] + vehicle[w, VEHICLE_SPEED] * vehicle[w, VEHICLE_DT] \
-            * ops.real(step)
+        # the new state last: body_out may be body_in (a thread a world, in place)
+        body_out[w, V.BODY_X] = new[V.BODY_X]
         body_out[w, V.BODY_Z] = new[V.BODY_Z]
         body_out[w, V.BODY_PITCH] = new[V.BODY_PITCH]
         body_out[w, V.BODY_VZ] = new[V.BODY_VZ]

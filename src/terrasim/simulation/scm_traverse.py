@@ -192,10 +192,9 @@ class ScmTraverse:
         (ffx, ffz, fmy, fb, front_spin), (rfx, rfz, rmy, rb, rear_spin) = forces
         new = self.body.body_step(
             self.mass, self.pitch_inertia, self.wheel_inertia, *self.gravity, self.front_along, self.up,
-            self.rear_along, self.up, self.hitch_along, self.hitch_up, *self.towed, self.dt, self.speed,
-            *(b[k] for k in range(len(V.BODY_FIELDS))), ffx, ffz, fmy, rfx, rfz, rmy)
+            self.rear_along, self.up, self.hitch_along, self.hitch_up, *self.towed, self.dt, self.speed, self.x_start,
+            float(self.step + 1), *(b[k] for k in range(V.BODY_Z, len(V.BODY_FIELDS))), ffx, ffz, fmy, rfx, rfz, rmy)
         self.body_state = np.stack([np.broadcast_to(v, b.shape[1:]) for v in new[:len(V.BODY_FIELDS)]], axis=1)
-        self.body_state[:, V.BODY_X] = self.x_start + self.speed * self.dt * (self.step + 1)  # as the device's
         return dict(front_fx=ffx, front_fz=ffz, front_my=fmy, rear_fx=rfx, rear_fz=rfz, rear_my=rmy,
                     pull=np.asarray(new[-1]), front_b=fb, rear_b=rb, front_x=centres[0][0], front_z=centres[0][1],
                     rear_x=centres[1][0], rear_z=centres[1][1], pitch=b[V.BODY_PITCH], omega_front=front_spin,
