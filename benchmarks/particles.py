@@ -65,7 +65,10 @@ def _memory(backend) -> float | None:
     """The device's memory [bytes] for the fit check (None on the CPU: the host's is not checked)."""
     if not backend.device.startswith("cuda"):
         return None
-    import warp as wp
+    try:
+        import warp as wp
+    except ImportError:  # a device machine given Taichi alone: the fit is not checked
+        return None
 
     return float(wp.get_device(backend.device).total_memory)
 

@@ -26,12 +26,29 @@ def physical_memory() -> float:
         return 8.0 * 2**30
 
 
-def cuda_memory(ordinal: int = 0) -> float:
+def cuda_memory(ordinal: int = 0) -> float | None:
     """CUDA device ``ordinal``'s total memory [bytes], as Warp reads it from the driver (Taichi has no query; both
-    address the same devices)."""
-    import warp as wp
-
+    address the same devices); without Warp, from the driver itself; None where neither answers (not checked)."""
+    try:
+        import warp as wp
+    except ImportError:
+        return _driver_memory(ordinal)
     return float(wp.get_cuda_device(ordinal).total_memory)
+
+
+def _driver_memory(ordinal: int) -> float | None:
+    """``cuDeviceTotalMem`` of the CUDA driver API (libcuda), None where the driver is missing or fails."""
+    import ctypes
+
+    try:
+        driver = ctypes.CDLL("libcuda.so.1")
+    except OSError:
+        return None
+    device, total = ctypes.c_int(), ctypes.c_size_t()
+    if driver.cuInit(0) or driver.cuDeviceGet(ctypes.byref(device), ordinal) \
+            or driver.cuDeviceTotalMem_v2(ctypes.byref(total), device):
+        return None
+    return float(total.value)
 
 
 def check_fits_device(backend, field: str, value: object, cells: float, what: str) -> None:
