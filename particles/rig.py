@@ -205,24 +205,22 @@ def _advance(run: ParticleRun, duration: float, report, record: bool = False, de
         run.check_speeds()
         if deepest is not None:
             deepest[0] = max(deepest[0], rim_penetration(run.particles()["position"], run.bodies()[0]))
-        _check_floor(run)
+        check_floor(run)
         report(done / steps)
 
     return np.concatenate(parts) if parts else np.zeros((0, 1, L.RECORD_COUNT))
 
 
-def _check_floor(run: ParticleRun) -> None:
-    """A ``TerrasimError`` once the rim comes within two cells of the bin's floor: the sand has not carried the load
-    (for a cohesionless sand the wheel's bearing capacity, ~ gamma z N_q + gamma B N_gamma / 2, is ~13 kPa at
+def check_floor(run: ParticleRun) -> None:
+    """A ``TerrasimError`` once a wheel's rim comes within two cells of the bin's floor: the sand has not carried the
+    load (for a cohesionless sand the wheel's bearing capacity, ~ gamma z N_q + gamma B N_gamma / 2, is ~13 kPa at
     23.5 degrees against the ~120 kPa 1470 N on a 10 cm rim needs), and what follows is the floor's, not the soil's."""
-    body = run.bodies()[0]
-    if body[L.BODY_CONTACT] < 0.5:
-        return
-    rim = body[L.BODY_CENTRE_X + 2] - body[L.BODY_SIZE_X]
     floor = run.model.lattice.inner_low[2] + 2.0 * run.model.lattice.cell_size
-    if rim < floor:
-        raise TerrasimError(f"the wheel sank to the bin's floor (rim at {rim:.3f} m) at t = {run.time:.3f} s: the sand "
-                            "does not carry its load; give it cohesion, a lighter load or a deeper bin")
+    for body in run.bodies():
+        rim = body[L.BODY_CENTRE_X + 2] - body[L.BODY_SIZE_X]
+        if body[L.BODY_CONTACT] > 0.5 and rim < floor:
+            raise TerrasimError(f"the wheel sank to the bin's floor (rim at {rim:.3f} m) at t = {run.time:.3f} s: the "
+                                "sand does not carry its load; give it cohesion, a lighter load or a deeper bin")
 
 
 def _windows(records, window: float, surface: float, wheel: ParticleWheel, start_x: float, dt: float):

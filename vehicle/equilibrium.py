@@ -163,20 +163,25 @@ class _Evaluation:
         # eq 9 (4WD, FWD) uses T_f in the moment of the front axle force; eq 26 (RWD) uses -L_fcb.
         parallel_front = -wheels * front.compaction_resistance if solver.layout.value[0] == "R" else self.effort_front
 
-        theta = self.inclination
-        weight = vehicle.weight
-        lever = 0.5 * wheelbase - (eccentricity * wheelbase + vehicle.cg_height * np.tan(theta))
-        moment = (
-            front_load * wheelbase * np.cos(theta)
-            - parallel_front * wheelbase * np.sin(theta)
-            - weight * np.cos(slope) * lever * np.cos(theta)
-            + pull_height * self.effort * np.cos(theta)
-            - (vehicle.pull_offset - 0.5 * wheelbase) * self.effort * np.sin(theta)
-            + weight * np.sin(slope) * (vehicle.cg_height / np.cos(theta) + lever * np.sin(theta))
-        )  # eq 9 / eq 26
+        moment = axle_moment(vehicle, front_load, parallel_front, self.effort, self.inclination, slope, eccentricity,
+                             pull_height)
         wheels_ok = (front.status == WHEEL_STATUS_OK) & (rear.status == WHEEL_STATUS_OK)
         self.moment_residual = np.where(wheels_ok, moment, np.nan)
         self.wheels_ok = wheels_ok
+
+
+def axle_moment(vehicle: Vehicle, front_load, parallel_front, effort, theta, slope, eccentricity, pull_height):
+    """The moments about the rear axle's contact [N m] (eq 9; eq 26 where ``parallel_front`` is the towed front's
+    -L_fcb instead of its effort T_f): zero where W_f balances the vehicle at inclination ``theta`` with total
+    effort ``effort`` (T_D) at the hitch."""
+    wheelbase, weight = vehicle.wheelbase, vehicle.weight
+    lever = 0.5 * wheelbase - (eccentricity * wheelbase + vehicle.cg_height * np.tan(theta))
+    return (front_load * wheelbase * np.cos(theta)
+            - parallel_front * wheelbase * np.sin(theta)
+            - weight * np.cos(slope) * lever * np.cos(theta)
+            + pull_height * effort * np.cos(theta)
+            - (vehicle.pull_offset - 0.5 * wheelbase) * effort * np.sin(theta)
+            + weight * np.sin(slope) * (vehicle.cg_height / np.cos(theta) + lever * np.sin(theta)))  # eq 9 / eq 26
 
 
 def _whole_axle(solution) -> np.ndarray:

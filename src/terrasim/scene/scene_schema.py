@@ -251,9 +251,10 @@ class RunSpec(StrictModel):
     device: str = Field(default="cpu", description="cpu, cuda or cuda:N")
     samples: int = Field(default=4, ge=1, le=16, description="sub-cells per cell along x, against aliasing "
                          "(kernels/README.md)", json_schema_extra={"unit": "-"})
-    model: Literal["grid", "scm"] = Field(default="grid", description="grid: the quasi-static traverse on the soil "
-                                          "grid (Muro's law; an SCM soil's laws on Muro's rim); scm: Chrono SCM's own "
-                                          "contact, the vehicle time-stepped on its nodes (the [scm] table)")
+    model: Literal["grid", "scm", "particles"] = Field(
+        default="grid", description="grid: the quasi-static traverse on the soil grid (Muro's law; an SCM soil's laws "
+        "on Muro's rim); scm: Chrono SCM's own contact, the vehicle time-stepped on its nodes (the [scm] table); "
+        "particles: the wheels in the particle soil, MLS-MPM sand (the [particles] table)")
     # Off: keep driving at the commanded slip and record the verdict each step (the paper's operating points)
     stop_when_immobilised: bool = Field(default=True, description="stop when the vehicle cannot climb (T_D < 0) or "
                                         "its brakes cannot hold it (T_B > 0); false: record T_D < 0 as a push needed")
@@ -276,6 +277,36 @@ class ScmSpec(StrictModel):
                                     "5e8 for a Muro soil)", json_schema_extra={"unit": "Pa/m"})
     damping_R: float | None = Field(default=None, ge=0.0, description="SCM's damping (unset: the soil's, 3e4 for a "
                                     "Muro soil)", json_schema_extra={"unit": "Pa s/m"})
+
+
+class ParticleSpec(StrictModel):
+    """The particle soil's traverse (``run.model = "particles"``): the lattice, the sand (its friction angle the
+    soil's, atan m_f), the bin's cross-section, the rim's friction and the rows' time window."""
+
+    cell_size: float = Field(default=0.02, gt=0.0, le=0.1, description="the lattice spacing h, at most R / 4 (2 cm: "
+                             "a first look on a CPU; 5 mm on a GPU)", json_schema_extra={"unit": "m"})
+    particles_per_axis: int = Field(default=2, ge=1, le=4, description="particles a cell along each axis (2: 8 a "
+                                    "cell)", json_schema_extra={"unit": "-"})
+    cohesion: float | None = Field(default=None, ge=0.0, description="the sand's cohesion (unset: the soil's m_c; "
+                                   "terrasim calibrate --particles gives the one that bears Table 1's plates)",
+                                   json_schema_extra={"unit": "Pa"})
+    young_modulus: float = Field(default=1.0e7, gt=0.0, description="the sand's Young's modulus",
+                                 json_schema_extra={"unit": "Pa"})
+    poisson_ratio: float = Field(default=0.3, ge=0.0, lt=0.5, description="the sand's Poisson's ratio",
+                                 json_schema_extra={"unit": "-"})
+    density: float = Field(default=1520.0, gt=0.0, description="the sand's density (Table 1's front soil)",
+                           json_schema_extra={"unit": "kg/m^3"})
+    fit: Literal["plane_strain", "triaxial_compression"] = Field(
+        default="plane_strain", description="the stress path the Drucker-Prager cone matches Mohr-Coulomb's phi on")
+    rim_friction: float = Field(default=0.434, ge=0.0, description="Coulomb coefficient soil-rim (the front soil's "
+                                "m_f: a rough rim)", json_schema_extra={"unit": "-"})
+    bin_width: float = Field(default=0.2, gt=0.0, description="the bin's width across the track",
+                             json_schema_extra={"unit": "m"})
+    bin_depth: float = Field(default=0.12, gt=0.0, description="the sand's depth", json_schema_extra={"unit": "m"})
+    window: float = Field(default=0.05, gt=0.0, le=1.0, description="a row of the time series: the wheels' forces "
+                          "averaged over this time", json_schema_extra={"unit": "s"})
+    backend: Literal["warp", "taichi"] = Field(default="warp", description="the particle kernels' backend (on "
+                                               "run.device)")
 
 
 class RenderSpec(StrictModel):
@@ -304,6 +335,7 @@ class SceneFile(StrictModel):
     run: RunSpec
     bulldozing: BulldozingSpec = Field(default_factory=BulldozingSpec)
     scm: ScmSpec = Field(default_factory=ScmSpec)
+    particles: ParticleSpec = Field(default_factory=ParticleSpec)
     render: RenderSpec = Field(default_factory=RenderSpec)
     sweep: dict | None = Field(default=None, description="read by terrasim sweep, with its own schema "
                                "(terrasim.sweep.spec.SweepSpec)")

@@ -38,6 +38,13 @@ def write_run(folder: Path, scene, backend, result: TraverseResult, *, complete:
                  height_initial_m=result.height_initial, time_s=result.frames_time, rear_x_m=result.frames_rear_x,
                  front_x_m=result.frames_front_x, cell_size_m=result.cell_size, origin_m=np.array(result.origin))
     summary = summarise(scene, backend, result, complete=complete)
+    if result.particles is not None:
+        from terrasim.particles.picture import draw_slice
+
+        end = result.particles
+        draw_slice(folder / "particles.png", end["position"], end["velocity"], end["bodies"], end["cell_size"],
+                   title=f"{scene.name}: the particles of the track's mid-plane at the end ({result.status})")
+        summary["particles"] = {k: end[k] for k in ("particles", "particle_steps_per_s", "cell_size")}
     io.write_json(folder / "summary.json", summary)
     return summary
 

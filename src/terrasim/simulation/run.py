@@ -14,6 +14,7 @@ from terrasim.scene.scene import load_scene
 from terrasim.simulation import checkpoints
 from terrasim.simulation.outputs import write_run
 from terrasim.simulation.batch import batchable, run_batch_traverse
+from terrasim.simulation.particle_traverse import run_particle_traverse
 from terrasim.simulation.scm_traverse import ScmCheckpoint, run_scm_traverse
 from terrasim.simulation.traverse import run_traverse
 
@@ -42,6 +43,10 @@ def prepare_run(scene_path, overrides=None, backend_name=None, device=None, rend
         from terrasim.simulation.scm_traverse import ScmTraverse
 
         ScmTraverse(scene)  # its own checks (the terrain it takes, the time step's stability), before any work
+    elif scene.spec.run.model == "particles":
+        from terrasim.simulation.particle_traverse import ParticleTraverse
+
+        ParticleTraverse(scene)  # its checks: the terrain, the layout, the lattice, the bin, the device's memory
     else:
         _check_memory(scene, backend)
     return scene, backend
@@ -132,8 +137,8 @@ def _run_with_progress(scene, backend, stop, max_steps, show_progress, resume=No
         from terrasim.simulation.checkpoints import Checkpoint
 
         single = isinstance(resume, Checkpoint) or not batchable(scene)
-        engine = run_scm_traverse if scene.spec.run.model == "scm" else run_traverse if single else \
-            run_batch_traverse
+        engine = {"scm": run_scm_traverse, "particles": run_particle_traverse}.get(
+            scene.spec.run.model, run_traverse if single else run_batch_traverse)
         try:
             return engine(scene, backend, progress=report, should_stop=lambda: stop["requested"],
                           max_steps=max_steps, resume=resume, on_checkpoint=save, checkpoint_every=every)

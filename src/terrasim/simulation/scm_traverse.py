@@ -414,25 +414,34 @@ def run_scm_traverse(scene: Scene, backend=None, *, progress=None, should_stop=N
     return traverse.result()
 
 
-def _check_supported(scene: Scene) -> None:
-    """What SCM's traverse takes, refused otherwise naming the field."""
+def check_plane_terrain(scene: Scene, model: str) -> None:
+    """What a time-stepped traverse on its own soil (``run.model`` = ``model``: scm, particles) takes: one soil on
+    a level or constant-slope plane, memory mode, a constant slip, no bulldozing; refused otherwise naming the
+    field."""
     spec = scene.spec
     terrain = spec.terrain
     for field in ("slope_profile", "height_map", "roughness", "soil_variation"):
         if getattr(terrain, field) is not None:
-            raise InputError(f"terrain.{field}", "given", "none under run.model = scm (SCM's nodes take the plane's "
-                                                         "normal: a level or constant-slope terrain)")
+            raise InputError(f"terrain.{field}", "given", f"none under run.model = {model} (its soil lies on a "
+                                                         "plane: a level or constant-slope terrain)")
     for field in ("features", "patches"):
         if getattr(terrain, field):
             raise InputError(f"terrain.{field}", f"{len(getattr(terrain, field))} given", "none under run.model = "
-                             "scm (one soil on a flat surface)")
+                             f"{model} (one soil on a flat surface)")
     if spec.drive.soil_mode != "memory":
-        raise InputError("drive.soil_mode", spec.drive.soil_mode, "memory under run.model = scm (both wheels on "
-                                                                   "the one node grid)")
+        raise InputError("drive.soil_mode", spec.drive.soil_mode, f"memory under run.model = {model} (both wheels "
+                                                                   "on the one soil)")
     if spec.drive.schedule is not None:
-        raise InputError("drive.schedule", "given", "a constant drive.slip under run.model = scm")
+        raise InputError("drive.schedule", "given", f"a constant drive.slip under run.model = {model}")
     if spec.bulldozing.enabled:
-        raise InputError("bulldozing.enabled", True, "false under run.model = scm (SCM's nodes keep their imprint)")
+        raise InputError("bulldozing.enabled", True, f"false under run.model = {model} (its soil keeps or moves "
+                                                     "its own)")
+
+
+def _check_supported(scene: Scene) -> None:
+    """What SCM's traverse takes, refused otherwise naming the field."""
+    check_plane_terrain(scene, "scm")
+    terrain = scene.spec.terrain
     vehicle, cell = scene.vehicle, terrain.cell_size
     # the device's windows (``scm_rig_step.window_start``): each the larger wheel's length, from two cells behind
     # the rim, clamped at the grid's start; the rear's must end a cell (the pitch's sway) before the front's begins
@@ -448,4 +457,4 @@ def _check_supported(scene: Scene) -> None:
                          "may not overlap)")
 
 
-__all__ = ["ScmCheckpoint", "ScmTraverse", "run_scm_traverse", "scm_vehicle_time_step_limit"]
+__all__ = ["ScmCheckpoint", "ScmTraverse", "check_plane_terrain", "run_scm_traverse", "scm_vehicle_time_step_limit"]

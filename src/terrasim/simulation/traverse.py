@@ -68,6 +68,8 @@ class TraverseResult:
     volume: dict
     seconds: float
     steps_per_second: float
+    # a particle run's end: positions, velocities, the bodies' table, its lattice spacing (``particles.png``)
+    particles: dict | None = None
 
 
 @dataclasses.dataclass

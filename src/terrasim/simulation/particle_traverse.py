@@ -1,0 +1,282 @@
+"""The two-axle vehicle in the particle soil (MLS-MPM sand, ``terrasim.particles``): ``terrasim run`` with
+``run.model = "particles"``.
+
+One wheel track of the scene's vehicle in a bin of sand cut to its travel: the front and rear wheels are rigid
+cylinders (``particles/wheel.py``) one wheelbase apart on one track, so the rear meets the sand the front has pressed,
+sheared and pushed aside. Both wheels run at the drive's slip (4WD, 4WB: R omega the vehicle's peripheral speed, G at
+V = kappa R omega, eqs 3, 4), each free vertically under its share of its axle's load. The axle loads follow the
+wheels' measured forces row by row: W_f from the moment balance about the rear axle (eq 9, ``axle_moment``) with the
+row's efforts and the inclination the axles' heights give, W_r = W cos(beta) - W_f (eq 8); quasi-static load transfer,
+the chassis' pitch dynamics left out. A slope tilts gravity in the bin's frame (x up the slope).
+
+Phases as the single-wheel rig's (``particles/rig.py``): the sand settles (damped), both wheels are lowered under
+their static loads (ramped, damped), then driven for ``run.distance``; each row of the time series is the mean of a
+``particles.window`` of time. The rut surface is the top of the particles in each lattice column (frames through the
+drive, the final one), so ``render`` and ``report`` draw the run as a grid run's; ``particles.png`` is the particles
+of the track's mid-plane at the end, coloured by speed.
+
+    result = run_particle_traverse(scene)          # a TraverseResult
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pandas as pd
+
+from terrasim.analytic import laws
+from terrasim.errors import InputError, check_range
+from terrasim.particles import layout as L
+from terrasim.particles.backends import get_particle_backend
+from terrasim.particles.material import SandMaterial
+from terrasim.particles.model import GRAVITY, Lattice, ParticleModel, per_axis, seed_box
+from terrasim.particles.rig import CHUNK, check_floor
+from terrasim.particles.simulation import ParticleRun
+from terrasim.particles.time_step import free_fall_speed
+from terrasim.particles.wheel import ParticleWheel
+from terrasim.scene.scene import Scene
+from terrasim.simulation.bulldozing import VolumeLedger
+from terrasim.simulation.outputs import settled_distance
+from terrasim.simulation.scm_traverse import check_plane_terrain
+from terrasim.simulation.traverse import TraverseResult
+from terrasim.vehicle.equilibrium import axle_moment
+from terrasim.vehicle.geometry import Layout
+
+LOWER_TIME = 0.2  # s: both wheels' loads ramped over its first half, then held (the rig's)
+FRONT, REAR = 0, 1  # the bodies' rows
+
+
+class ParticleTraverse:
+    """The scene's vehicle in the particle soil; ``run()`` gives a ``TraverseResult``.
+
+    Supported scenes (else an ``InputError`` naming the field): one soil on a level or constant-slope terrain (its
+    friction angle atan m_f the sand's), memory mode, both axles at the drive's slip (4WD, 4WB), no bulldozing (the
+    particles bulldoze themselves)."""
+
+    def __init__(self, scene: Scene, *, max_steps: int | None = None):
+        self.scene = scene
+        spec, vehicle, options = scene.spec, scene.vehicle, scene.spec.particles
+        check_plane_terrain(scene, "particles")
+        self.layout = Layout(spec.drive.layout)
+        if self.layout.value not in ("4WD", "4WB"):
+            raise InputError("drive.layout", spec.drive.layout, "4WD or 4WB under run.model = particles (both wheels "
+                             "at the drive's slip: a towed wheel's free spin is not built in the particles)")
+        self.cell = check_range("particles.cell_size", options.cell_size, low=0.0, low_open=True,
+                                high=0.25 * min(vehicle.front_wheel.radius, vehicle.rear_wheel.radius))
+        soil = scene.soils[0]
+        cohesion = soil.cohesion if options.cohesion is None else options.cohesion
+        self.material = SandMaterial(density=options.density, young_modulus=options.young_modulus,
+                                     poisson_ratio=options.poisson_ratio, friction_angle=soil.friction_angle,
+                                     cohesion=cohesion, fit=options.fit)
+        self.slope = float(spec.terrain.slope_at(0.0))
+        self.per_axle = vehicle.wheels_per_axle
+        self.weight_normal = vehicle.weight * math.cos(self.slope)
+        self.slip = float(spec.drive.slip)
+        self.speed = float(laws.travel_ratio(self.slip)) * vehicle.speed  # V of G, eqs 3, 4
+        self.window, self.distance = float(options.window), float(spec.run.distance)
+        # the rig's wheel takes i = 1 - V / (R omega) for both signs; omega = the peripheral speed over R
+        rig_slip = 1.0 - self.speed / vehicle.speed
+        front_load = vehicle.weight * (0.5 - vehicle.eccentricity) * math.cos(self.slope)  # static, level: eq 9
+        self.front_load = front_load
+        self.wheels = [ParticleWheel(radius=w.radius, width=w.width, load=load / self.per_axle, speed=self.speed,
+                                     slip=rig_slip, friction=options.rim_friction)
+                       for w, load in ((vehicle.front_wheel, front_load),
+                                       (vehicle.rear_wheel, self.weight_normal - front_load))]
+        margin = 2.0 * self.cell
+        front, rear = vehicle.front_wheel, vehicle.rear_wheel
+        length = margin + rear.radius + vehicle.wheelbase + self.distance + 1.5 * front.radius + margin
+        self.bin_size = (length, check_range("particles.bin_width", options.bin_width, low=max(front.width, rear.width)
+                                             + 2.0 * margin), options.bin_depth)
+        for wheel in self.wheels:
+            wheel.check_stiffness(self.material)
+        check_range("particles.bin_depth", options.bin_depth, low=0.5 * max(front.radius, rear.radius))
+        headroom = 0.5 * max(front.radius, rear.radius)
+        lattice = Lattice.around(self.bin_size, self.cell, headroom=headroom)
+        speed_bound = max(2.0 * max(w.rim_speed for w in self.wheels),
+                          free_fall_speed(GRAVITY, options.bin_depth + headroom))
+        mode = math.pi * self.material.wave_speed / (2.0 * options.bin_depth)  # the column's first mode [rad/s]
+        parked = lambda w: w.body((0.0, 0.5 * self.bin_size[1], options.bin_depth + 2.0 * w.radius), self.cell,  # noqa: E731
+                                  rolling=False, load_share=0.0, contact=False)
+        gravity = (-GRAVITY * math.sin(self.slope), 0.0, -GRAVITY * math.cos(self.slope))  # x up the slope
+        self.model = ParticleModel(lattice, self.material, options.particles_per_axis, gravity=gravity,
+                                   damping=2.0 * mode, bodies=tuple(parked(w) for w in self.wheels),
+                                   speed_bound=speed_bound)
+        self.settle_time = 12.0 * options.bin_depth / self.material.wave_speed
+        self.rear_start = lattice.inner_low[0] + margin + rear.radius
+        self.steps_per_row = max(int(round(self.window / self.model.dt)), 1)
+        self.full_rows = int(math.ceil(self.distance / (self.speed * self.steps_per_row * self.model.dt) - 1e-9))
+        self.row_count = self.full_rows if max_steps is None else min(self.full_rows, int(max_steps))
+        self.backend = get_particle_backend(options.backend, spec.run.device)
+        self.position = seed_box(lattice.inner_low, lattice.inner_low + np.array(self.bin_size), self.cell,
+                                 options.particles_per_axis)
+        self.model.check_fits(self.position.shape[0], _device_memory(self.backend.device))
+
+    # the surface -----------------------------------------------------------------------------------------------------
+    def _columns(self) -> tuple[int, int]:
+        return int(round(self.bin_size[1] / self.cell)), int(round(self.bin_size[0] / self.cell))
+
+    def surface(self, position: np.ndarray) -> np.ndarray:
+        """The top of the sand over each lattice column of the bin (ny, nx) [m above the floor]: the highest particle
+        centre in it, plus half a particle's spacing (its own volume's top)."""
+        low = self.model.lattice.inner_low
+        ny, nx = self._columns()
+        i = np.clip(((position[:, 0] - low[0]) / self.cell).astype(int), 0, nx - 1)
+        j = np.clip(((position[:, 1] - low[1]) / self.cell).astype(int), 0, ny - 1)
+        top = np.full((ny, nx), 0.0)
+        np.maximum.at(top, (j, i), position[:, 2].astype(float) - low[2])
+        return top + 0.5 * self.cell / per_axis(self.model.particles_per_axis)[2]
+
+    # the run ---------------------------------------------------------------------------------------------------------
+    def run(self, progress=None, should_stop=None) -> TraverseResult:
+        started = time.perf_counter()
+        report = progress or (lambda row, rows: None)
+        stop = should_stop or (lambda: False)
+        run = ParticleRun(self.backend, self.model, self.position)
+        self._advance(run, self.settle_time)
+        settled = run.particles()["position"]
+        height_initial = self.surface(settled)
+        surface = float(np.median(height_initial)) + self.model.lattice.inner_low[2]
+        self.surface_z = surface
+        y = self.model.lattice.inner_low[1] + 0.5 * self.bin_size[1]
+        xs = (self.rear_start + self.scene.vehicle.wheelbase, self.rear_start)
+        for k, (wheel, x) in enumerate(zip(self.wheels, xs)):
+            run.set_body(k, **_fields(wheel.body((x, y, surface + wheel.radius), self.cell, rolling=False,
+                                                 load_share=0.0)))
+        ramp = 10
+        for chunk in range(ramp):
+            for k, wheel in enumerate(self.wheels):
+                run.set_body(k, load_z=-wheel.load * (chunk + 1) / ramp)
+            self._advance(run, 0.05 * LOWER_TIME)
+        self._advance(run, 0.5 * LOWER_TIME)
+        run.set_damping(0.0)
+        for k, wheel in enumerate(self.wheels):
+            run.set_body(k, velocity_x=wheel.speed, omega=wheel.omega)
+        rows, frames = [], [(0.0, xs[1], xs[0], height_initial)]
+        status, reason = "complete", ""
+        frame_every = self.scene.spec.run.frame_every
+        for row in range(self.row_count):
+            if stop():
+                status, reason = "interrupted", "stopped on request"
+                break
+            records = run.run(self.steps_per_row)
+            run.check_speeds()
+            check_floor(run)
+            values = self._row(row, records)
+            rows.append(values)
+            report(row, self.row_count)
+            if (row + 1) % frame_every == 0 or row + 1 == self.row_count:
+                frames.append((values["time_s"], values["rear_x_m"], values["front_x_m"],
+                               self.surface(run.particles()["position"])))
+            if values["status"] != "ok":
+                status, reason = values["status"], values["reason"]
+                break
+            self._transfer_load(run, values)
+        if status == "complete" and self.row_count < self.full_rows:
+            status, reason = "max-steps", f"stopped after {self.row_count} rows (max steps)"
+        end = run.particles()
+        final = self.surface(end["position"])
+        deepest = np.maximum.reduce([height_initial - f[3] for f in frames])
+        volume = VolumeLedger()
+        volume.close(height_initial, final, self.cell)
+        seconds = time.perf_counter() - started
+        ny, _ = self._columns()
+        times, rears, fronts, heights = zip(*frames)
+        return TraverseResult(
+            timeseries=pd.DataFrame(rows), frames_height=np.stack(heights), frames_time=np.array(times),
+            frames_rear_x=np.array(rears), frames_front_x=np.array(fronts),
+            final_state=dict(height=final, sinkage_max=np.maximum(deepest, 0.0), pressure_max=np.zeros_like(final),
+                             recovery=np.zeros_like(final), displaced=np.maximum(final - height_initial, 0.0)),
+            height_initial=height_initial, soil_index=np.zeros(final.shape, dtype=np.int32), cell_size=self.cell,
+            origin=(float(self.model.lattice.inner_low[0]), -0.5 * self.bin_size[1]), status=status, reason=reason,
+            volume=volume.summary(), seconds=seconds, steps_per_second=len(rows) / seconds if seconds > 0 else 0.0,
+            particles={"position": end["position"], "velocity": end["velocity"], "bodies": run.bodies(),
+                       "cell_size": self.cell, "particles": int(self.position.shape[0]),
+                       "particle_steps_per_s": self.position.shape[0] * run.state.steps / seconds})
+
+    def _advance(self, run: ParticleRun, duration: float) -> None:
+        steps, done = max(round(duration / self.model.dt), 1), 0
+        while done < steps:
+            count = min(CHUNK, steps - done)
+            run.run(count, record=False)
+            done += count
+            run.check_speeds()
+            check_floor(run)
+
+    def _row(self, row: int, records: np.ndarray) -> dict:
+        """A row of the time series from the window's records (steps, bodies, ``RECORD_FIELDS``)."""
+        vehicle, n = self.scene.vehicle, self.per_axle
+        mean = records.mean(axis=0)
+        fx, fz = mean[:, L.RECORD_FORCE_X], mean[:, L.RECORD_FORCE_X + 2]
+        torque = -mean[:, L.RECORD_TORQUE_X + 1]
+        x, z = mean[:, L.RECORD_CENTRE_X], mean[:, L.RECORD_CENTRE_X + 2]
+        radii = [w.radius for w in self.wheels]
+        sinkage = [self.surface_z - (z[k] - radii[k]) for k in (FRONT, REAR)]
+        theta = math.asin(max(-1.0, min(1.0, (z[FRONT] - z[REAR]) / vehicle.wheelbase)))
+        front_load, rear_load = self.front_load, self.weight_normal - self.front_load
+        tan_beta = math.tan(self.slope)
+        effort_front, effort_rear = n * fx[FRONT] - front_load * tan_beta, n * fx[REAR] - rear_load * tan_beta  # 5, 6
+        effort = effort_front + effort_rear  # eq 7
+        braking = self.layout.braking
+        verdict = ("holds" if effort <= 0.0 else "slides") if braking else ("climbs" if effort >= 0.0 else
+                                                                               "cannot-climb")
+        travelled = float(x[REAR] - self.rear_start)
+        status, reason = "ok", ""
+        steady = travelled >= settled_distance(self.scene)
+        if self.scene.spec.run.stop_when_immobilised and steady and (effort > 0.0 if braking else effort < 0.0):
+            status, reason = "immobilised", ("T_B > 0: the brakes cannot hold the vehicle" if braking else
+                                             "T_D < 0: the vehicle cannot climb this slope at the commanded slip")
+        return {
+            "step": row, "time_s": float(records[-1, 0, L.RECORD_TIME]), "distance_m": travelled,
+            "rear_x_m": float(x[REAR]), "front_x_m": float(x[FRONT]), "slope_rad": self.slope, "slip": self.slip,
+            "front_load_N": front_load, "rear_load_N": rear_load, "inclination_rad": theta,
+            "sinkage_front_m": sinkage[FRONT], "sinkage_rear_m": sinkage[REAR], "recovery_front_m": np.nan,
+            "recovery_rear_m": np.nan, "total_sinkage_m": sinkage[REAR], "slip_front": self.slip,
+            "slip_rear": self.slip, "torque_front_Nm": float(torque[FRONT]), "torque_rear_Nm": float(torque[REAR]),
+            "effort_front_N": effort_front, "effort_rear_N": effort_rear, "effective_effort_N": effort,
+            "pull_N": float(n * fx.sum()), "vertical_front_N": float(n * fz[FRONT]),
+            "vertical_rear_N": float(n * fz[REAR]), "status": status, "reason": reason, "verdict": verdict,
+            "axle_height_front_m": float(z[FRONT] - self.surface_z), "axle_height_rear_m": float(z[REAR] -
+                                                                                                self.surface_z)}
+
+    def _transfer_load(self, run: ParticleRun, row: dict) -> None:
+        """W_f for the next row: the root of eq 9 (linear in W_f at the row's wheel forces and inclination)."""
+        vehicle, n, tan_beta = self.scene.vehicle, self.per_axle, math.tan(self.slope)
+        pull_front = row["effort_front_N"] + row["front_load_N"] * tan_beta  # n F_x of the front wheels
+        moment = lambda w_f: axle_moment(vehicle, w_f, pull_front - w_f * tan_beta, row["effective_effort_N"],  # noqa: E731
+                                         row["inclination_rad"], self.slope, vehicle.eccentricity,
+                                         vehicle.pull_height)
+        at_zero, at_one = moment(0.0), moment(1.0)
+        front_load = float(-at_zero / (at_one - at_zero))
+        # an axle keeps a twentieth of the load at least: lift-off is a dynamic event the quasi-static split cannot
+        # follow (the row after says so through its load)
+        self.front_load = min(max(front_load, 0.05 * self.weight_normal), 0.95 * self.weight_normal)
+        for k, load in ((FRONT, self.front_load), (REAR, self.weight_normal - self.front_load)):
+            run.set_body(k, load_z=-load / n)
+
+
+def _fields(body) -> dict:
+    return {name: float(value) for name, value in zip(L.BODY_FIELDS, body.row())}
+
+
+def _device_memory(device: str) -> float | None:
+    if not device.startswith("cuda"):
+        return None
+    from terrasim.kernels.memory import cuda_memory
+
+    return cuda_memory(int(device.split(":")[1]) if ":" in device else 0)
+
+
+def run_particle_traverse(scene: Scene, backend=None, *, progress=None, should_stop=None,
+                          max_steps: int | None = None, resume=None, on_checkpoint=None,
+                          checkpoint_every: int = 25) -> TraverseResult:
+    """``run_traverse``'s contract for the particle soil (``backend``: the grid's, unused; the particles run on
+    ``particles.backend`` at ``run.device``): ``progress(row, rows)``, ``should_stop()``, ``max_steps`` rows. A run
+    is not checkpointed (its state is every particle's): ``resume`` is refused."""
+    if resume is not None:
+        raise InputError("--resume", "given", "a grid or SCM run (a particle run is not checkpointed)")
+    return ParticleTraverse(scene, max_steps=max_steps).run(progress=progress, should_stop=should_stop)
+
+
+__all__ = ["ParticleTraverse", "run_particle_traverse"]
