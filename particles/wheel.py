@@ -49,7 +49,7 @@ class ParticleWheel:
         check_range("wheel.width", self.width, low=0.0, low_open=True)
         check_range("wheel.load", self.load, low=0.0, low_open=True)
         check_range("wheel.speed", self.speed, low=0.0, high=10.0, low_open=True)
-        check_range("wheel.slip", self.slip, low=-1.0, high=1.0, low_open=True, high_open=True)
+        check_range("wheel.slip", self.slip, high=1.0, high_open=True)  # i -> -inf: a locked wheel (omega -> 0)
         check_range("wheel.friction", self.friction, low=0.0)
         check_range("wheel.band", self.band, low=0.0)
 

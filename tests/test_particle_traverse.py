@@ -1,7 +1,7 @@
 """``terrasim run`` with ``run.model = "particles"``: the paper's 4WD vehicle in the particle soil (MLS-MPM sand) on a
 short traverse at a coarse lattice (2 cm, about 24 000 particles, Warp's CPU): the run's files as a grid run's, each
-wheel carried by the sand under its axle's load, the load transfer of eq 9 under the drawbar pull, the rut the
-particles' surface shows, and what it refuses."""
+wheel carried by the sand under its axle's load, the load transfer of eq 9 under the drawbar pull (and its static
+split on a slope), the rut the particles' surface shows, and what it refuses."""
 
 import json
 
@@ -33,34 +33,51 @@ def test_a_particle_run_writes_a_runs_files_and_renders(level_run):
     final = np.load(out / "terrain_final.npz")
     assert frames["height_m"].shape[1:] == final["height_m"].shape == final["height_initial_m"].shape
     assert np.isfinite(series["effective_effort_N"]).all() and (series["status"] == "ok").all()
-    assert json.loads((out / "summary.json").read_text())["particles"]["cell_size"] == pytest.approx(0.02)
+    # the drive's time: rows a window apart from the first, the travel V t
+    assert series["distance_m"].iloc[-1] == pytest.approx(0.02, abs=0.005)
+    assert np.diff(series["time_s"]).min() > 0.0 and series["time_s"].iloc[0] < 0.1
+    # the track where render draws the wheels: the bin's middle on the scene's track line
+    y = final["origin_m"][1] + (np.arange(final["height_m"].shape[0]) + 0.5) * float(final["cell_size_m"])
+    track = json.loads((out / "summary.json").read_text())["track_y_m"]
+    assert y.min() < track < y.max() and abs(0.5 * (y.min() + y.max()) - track) < 1e-9
 
 
 def test_each_wheel_is_carried_by_the_sand_under_its_axle_load(level_run):
     """Free vertically, each wheel settles where the sand's vertical force equals its axle's load (force balance,
-    within 10 % over the last rows: the wheels still sink); the loads share W cos(beta) (eq 8)."""
+    within 5 % over the last rows)."""
     _, _, series = level_run
-    from terrasim.scene.scene import load_scene
-
-    weight = load_scene(SCENE, LEVEL).vehicle.weight
-    assert np.allclose(series["front_load_N"] + series["rear_load_N"], weight)
     last = series.iloc[-4:]
     for axle in ("front", "rear"):
-        assert last[f"vertical_{axle}_N"].mean() == pytest.approx(last[f"{axle}_load_N"].mean(), rel=0.10)
+        assert last[f"vertical_{axle}_N"].mean() == pytest.approx(last[f"{axle}_load_N"].mean(), rel=0.05)
         assert (series[f"sinkage_{axle}_m"] > 0.0).all()
 
 
-def test_the_drawbar_pull_at_the_hitch_unloads_the_front_axle(level_run):
-    """Eq 9: with T_D > 0 pulled at H = 0.35 m the front axle carries less than its static W (1/2 - e)."""
+def test_the_drawbar_pull_at_the_hitch_moves_load_to_the_rear_axle_by_eq_9(level_run):
+    """On level ground with the axles level (theta ~ 0), eq 9 gives W_f = W (1/2 - e) - H T_D / D: each row's front
+    load is that of the row before's pull, within 1 % of W."""
     _, _, series = level_run
     from terrasim.scene.scene import load_scene
 
     vehicle = load_scene(SCENE, LEVEL).vehicle
-    static = vehicle.weight * (0.5 - vehicle.eccentricity)
-    assert series["front_load_N"].iloc[0] == pytest.approx(static)
-    last = series.iloc[-4:]
-    assert (last["effective_effort_N"] > 0.0).all()
-    assert (last["front_load_N"] < 0.95 * static).all()
+    assert (series["effective_effort_N"] > 0.0).all()
+    expected = vehicle.weight * (0.5 - vehicle.eccentricity) - vehicle.pull_height * series["effective_effort_N"] \
+        / vehicle.wheelbase
+    assert np.abs(series["front_load_N"].iloc[1:].to_numpy() - expected.iloc[:-1].to_numpy()).max() \
+        < 0.01 * vehicle.weight
+
+
+def test_on_a_slope_the_static_front_load_loses_w_sin_beta_h_over_d():
+    """Before any pull, eq 9 on a slope beta: W_f = W cos(beta) (1/2 - e) - W sin(beta) h_g / D."""
+    from terrasim.scene.scene import load_scene
+    from terrasim.simulation.particle_traverse import ParticleTraverse
+
+    scene = load_scene(SCENE, LEVEL + ["terrain.slope=0.2"])
+    vehicle, beta = scene.vehicle, 0.2
+    expected = vehicle.weight * (np.cos(beta) * (0.5 - vehicle.eccentricity)
+                                 - np.sin(beta) * vehicle.cg_height / vehicle.wheelbase)
+    traverse = ParticleTraverse(scene)
+    assert traverse.front_load == pytest.approx(expected, rel=1e-9)
+    assert traverse.model.gravity[0] < 0.0  # climbing +x: gravity pulls back down the slope
 
 
 def test_the_particles_surface_shows_the_front_wheels_rut_and_nothing_ahead(level_run):
@@ -82,8 +99,17 @@ def test_the_particles_surface_shows_the_front_wheels_rut_and_nothing_ahead(leve
     ("terrain.roughness={kind=\"gaussian\", rms=0.005, correlation_length=0.1}", "terrain.roughness"),
     ("bulldozing.enabled=true", "bulldozing.enabled"),
     ("particles.bin_width=0.1", "particles.bin_width"),
+    ("particles.young_modulus=1e5", "particles.young_modulus"),
+    ("particles.cell_size=0.0002", "particles.cell_size"),  # billions of particles: more than the machine holds
 ])
 def test_what_the_particle_traverse_cannot_take_is_refused_naming_the_field(override, field):
     with pytest.raises(InputError) as error:
         prepare_run(SCENE, LEVEL + [override])
     assert error.value.field == field
+
+
+def test_a_braked_run_at_a_deep_skid_is_taken_and_resume_is_refused(tmp_path):
+    prepare_run("muro1997-4wb", LEVEL + ["drive.slip=-0.6"])  # the rig's own slip convention: 1 - 1/(1 + i) = -1.5
+    with pytest.raises(InputError) as error:
+        run_scene(SCENE, tmp_path / "run", overrides=LEVEL, show_progress=False, resume=True)
+    assert error.value.field == "--resume" and not (tmp_path / "run").exists()

@@ -41,7 +41,7 @@ def test_a_vehicle_wheel_is_the_rigs_wheel_at_its_load(front_soil):
     rig = ScmRig(scm_soil_under_law(scene.soils[0]), scene.vehicle.front_wheel, load=load, slips=(0.2,),
                  cell_size=0.01, speed=traverse.speed).run(duration=0.3 / traverse.speed).steady.iloc[0]
     assert steady.effort_front_N / 2 == pytest.approx(rig.drawbar_pull_N, rel=0.03)
-    assert steady.torque_front_Nm == pytest.approx(rig.torque_Nm, rel=0.03)
+    assert steady.torque_front_Nm / 2 == pytest.approx(rig.torque_Nm, rel=0.03)  # an axle of two wheels
     assert steady.sinkage_front_m == pytest.approx(rig.sinkage_m, rel=0.03)
 
 

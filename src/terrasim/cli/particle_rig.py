@@ -66,6 +66,8 @@ def run(args: argparse.Namespace) -> int:
     bin_size = _numbers("--bin", args.bin, "length,width,depth [m], e.g. 0.7,0.2,0.12")
     if not slips:
         raise InputError("--slip", args.slip, "at least one slip")
+    for slip in slips:
+        check_range("--slip", slip, low=-1.0, high=1.0, low_open=True, high_open=True)
     check_range("--dilatancy", args.dilatancy, low=0.0, high=math.degrees(soil.friction_angle))  # (degrees here)
     with named_as(OPTIONS):
         material = SandMaterial(density=args.density, young_modulus=args.young_modulus,

@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 
 from terrasim.analytic import laws
-from terrasim.errors import InputError, check_range
+from terrasim.errors import InputError, TerrasimError, check_range, named_as
 from terrasim.particles import layout as L
 from terrasim.particles.backends import get_particle_backend
 from terrasim.particles.material import SandMaterial
@@ -46,6 +46,13 @@ from terrasim.vehicle.geometry import Layout
 
 LOWER_TIME = 0.2  # s: both wheels' loads ramped over its first half, then held (the rig's)
 FRONT, REAR = 0, 1  # the bodies' rows
+# the particles' own names -> the scene's fields
+SCENE_FIELDS = {"material.young_modulus": "particles.young_modulus",
+                "material.poisson_ratio": "particles.poisson_ratio", "material.density": "particles.density",
+                "material.cohesion": "particles.cohesion",
+                "material.fit": "particles.fit", "material.friction_angle": "terrain.soil",
+                "wheel.friction": "particles.rim_friction", "wheel.slip": "drive.slip", "wheel.speed": "vehicle.speed",
+                "backend": "particles.backend", "device": "run.device", "particles": "particles.cell_size"}
 
 
 class ParticleTraverse:
@@ -56,6 +63,10 @@ class ParticleTraverse:
     particles bulldoze themselves)."""
 
     def __init__(self, scene: Scene, *, max_steps: int | None = None):
+        with named_as(SCENE_FIELDS):
+            self._build(scene, max_steps)
+
+    def _build(self, scene: Scene, max_steps: int | None) -> None:
         self.scene = scene
         spec, vehicle, options = scene.spec, scene.vehicle, scene.spec.particles
         check_plane_terrain(scene, "particles")
@@ -78,40 +89,55 @@ class ParticleTraverse:
         self.window, self.distance = float(options.window), float(spec.run.distance)
         # the rig's wheel takes i = 1 - V / (R omega) for both signs; omega = the peripheral speed over R
         rig_slip = 1.0 - self.speed / vehicle.speed
-        front_load = vehicle.weight * (0.5 - vehicle.eccentricity) * math.cos(self.slope)  # static, level: eq 9
-        self.front_load = front_load
+        self.front_load = self._front_load(0.0, 0.0, 0.0)  # before any pull: eq 9 with T_D = 0 on the slope
         self.wheels = [ParticleWheel(radius=w.radius, width=w.width, load=load / self.per_axle, speed=self.speed,
                                      slip=rig_slip, friction=options.rim_friction)
-                       for w, load in ((vehicle.front_wheel, front_load),
-                                       (vehicle.rear_wheel, self.weight_normal - front_load))]
+                       for w, load in ((vehicle.front_wheel, self.front_load),
+                                       (vehicle.rear_wheel, self.weight_normal - self.front_load))]
+        self.steps_per_row = None  # set with the model below
         margin = 2.0 * self.cell
         front, rear = vehicle.front_wheel, vehicle.rear_wheel
-        length = margin + rear.radius + vehicle.wheelbase + self.distance + 1.5 * front.radius + margin
-        self.bin_size = (length, check_range("particles.bin_width", options.bin_width, low=max(front.width, rear.width)
-                                             + 2.0 * margin), options.bin_depth)
+        # whole cells: the bin's walls on lattice nodes, its columns the lattice's
+        whole = lambda size: self.cell * math.ceil(size / self.cell - 1e-9)  # noqa: E731
+        width = check_range("particles.bin_width", options.bin_width, low=max(front.width, rear.width) + 2.0 * margin)
+        check_range("particles.bin_depth", options.bin_depth, low=0.5 * max(front.radius, rear.radius))
         for wheel in self.wheels:
             wheel.check_stiffness(self.material)
-        check_range("particles.bin_depth", options.bin_depth, low=0.5 * max(front.radius, rear.radius))
         headroom = 0.5 * max(front.radius, rear.radius)
-        lattice = Lattice.around(self.bin_size, self.cell, headroom=headroom)
         speed_bound = max(2.0 * max(w.rim_speed for w in self.wheels),
                           free_fall_speed(GRAVITY, options.bin_depth + headroom))
-        mode = math.pi * self.material.wave_speed / (2.0 * options.bin_depth)  # the column's first mode [rad/s]
-        parked = lambda w: w.body((0.0, 0.5 * self.bin_size[1], options.bin_depth + 2.0 * w.radius), self.cell,  # noqa: E731
-                                  rolling=False, load_share=0.0, contact=False)
         gravity = (-GRAVITY * math.sin(self.slope), 0.0, -GRAVITY * math.cos(self.slope))  # x up the slope
+        probe = Lattice.around((1.0, 1.0, 1.0), self.cell, headroom=headroom)
+        dt = ParticleModel(probe, self.material, options.particles_per_axis, speed_bound=speed_bound).dt
+        self.steps_per_row = max(int(round(self.window / dt)), 1)
+        row_travel = self.speed * self.steps_per_row * dt
+        self.full_rows = int(math.ceil(self.distance / row_travel - 1e-9))
+        self.row_count = self.full_rows if max_steps is None else min(self.full_rows, int(max_steps))
+        travel = self.full_rows * row_travel  # the rows may pass the distance by one row's travel
+        length = whole(margin + rear.radius + vehicle.wheelbase + travel + 1.5 * front.radius + margin)
+        self.bin_size = (length, whole(width), whole(options.bin_depth))
+        lattice = Lattice.around(self.bin_size, self.cell, headroom=headroom)
+        mode = math.pi * self.material.wave_speed / (2.0 * self.bin_size[2])  # the column's first mode [rad/s]
+        parked = lambda w: w.body((0.0, 0.5 * self.bin_size[1], self.bin_size[2] + 2.0 * w.radius), self.cell,  # noqa: E731
+                                  rolling=False, load_share=0.0, contact=False)
         self.model = ParticleModel(lattice, self.material, options.particles_per_axis, gravity=gravity,
                                    damping=2.0 * mode, bodies=tuple(parked(w) for w in self.wheels),
-                                   speed_bound=speed_bound)
-        self.settle_time = 12.0 * options.bin_depth / self.material.wave_speed
+                                   speed_bound=speed_bound, dt=dt)
+        self.settle_time = 12.0 * self.bin_size[2] / self.material.wave_speed
         self.rear_start = lattice.inner_low[0] + margin + rear.radius
-        self.steps_per_row = max(int(round(self.window / self.model.dt)), 1)
-        self.full_rows = int(math.ceil(self.distance / (self.speed * self.steps_per_row * self.model.dt) - 1e-9))
-        self.row_count = self.full_rows if max_steps is None else min(self.full_rows, int(max_steps))
         self.backend = get_particle_backend(options.backend, spec.run.device)
-        self.position = seed_box(lattice.inner_low, lattice.inner_low + np.array(self.bin_size), self.cell,
-                                 options.particles_per_axis)
-        self.model.check_fits(self.position.shape[0], _device_memory(self.backend.device))
+        spacing = np.array(self.bin_size) / (self.cell / np.array(per_axis(options.particles_per_axis), dtype=float))
+        count = int(np.prod(np.round(spacing)))  # what seed_box will make, checked before it is made
+        self.model.check_fits(count, _memory(self.backend.device))
+
+    def _front_load(self, pull_front: float, effort: float, theta: float) -> float:
+        """W_f: the root of eq 9 (linear in W_f) at the front axle's n F_x ``pull_front``, the total effort T_D and
+        the inclination ``theta``; the front's effort is n F_x - W_f tan(beta) (eq 5)."""
+        vehicle, tan_beta = self.scene.vehicle, math.tan(self.slope)
+        moment = lambda w_f: axle_moment(vehicle, w_f, pull_front - w_f * tan_beta, effort, theta,  # noqa: E731
+                                         self.slope, vehicle.eccentricity, vehicle.pull_height)
+        at_zero, at_one = moment(0.0), moment(1.0)
+        return float(-at_zero / (at_one - at_zero))
 
     # the surface -----------------------------------------------------------------------------------------------------
     def _columns(self) -> tuple[int, int]:
@@ -133,13 +159,16 @@ class ParticleTraverse:
         started = time.perf_counter()
         report = progress or (lambda row, rows: None)
         stop = should_stop or (lambda: False)
-        run = ParticleRun(self.backend, self.model, self.position)
+        options, low = self.scene.spec.particles, self.model.lattice.inner_low
+        position = seed_box(low, low + np.array(self.bin_size), self.cell, options.particles_per_axis)
+        run = ParticleRun(self.backend, self.model, position)
         self._advance(run, self.settle_time)
         settled = run.particles()["position"]
         height_initial = self.surface(settled)
-        surface = float(np.median(height_initial)) + self.model.lattice.inner_low[2]
-        self.surface_z = surface
-        y = self.model.lattice.inner_low[1] + 0.5 * self.bin_size[1]
+        # the rig's surface: the bin's depth plus the top layer's mean settlement
+        top = position[:, 2] > low[2] + self.bin_size[2] - self.cell / per_axis(options.particles_per_axis)[2]
+        self.surface_z = surface = low[2] + self.bin_size[2] + float((settled[top, 2] - position[top, 2]).mean())
+        y = low[1] + 0.5 * self.bin_size[1]
         xs = (self.rear_start + self.scene.vehicle.wheelbase, self.rear_start)
         for k, (wheel, x) in enumerate(zip(self.wheels, xs)):
             run.set_body(k, **_fields(wheel.body((x, y, surface + wheel.radius), self.cell, rolling=False,
@@ -153,6 +182,7 @@ class ParticleTraverse:
         run.set_damping(0.0)
         for k, wheel in enumerate(self.wheels):
             run.set_body(k, velocity_x=wheel.speed, omega=wheel.omega)
+        self.drive_start = run.time
         rows, frames = [], [(0.0, xs[1], xs[0], height_initial)]
         status, reason = "complete", ""
         frame_every = self.scene.spec.run.frame_every
@@ -160,19 +190,23 @@ class ParticleTraverse:
             if stop():
                 status, reason = "interrupted", "stopped on request"
                 break
-            records = run.run(self.steps_per_row)
-            run.check_speeds()
-            check_floor(run)
+            try:
+                records = run.run(self.steps_per_row)
+                run.check_speeds()
+                check_floor(run)
+            except TerrasimError as error:  # the physics ended it: the rows so far are kept
+                status, reason = "failed", str(error)
+                break
             values = self._row(row, records)
             rows.append(values)
             report(row, self.row_count)
-            if (row + 1) % frame_every == 0 or row + 1 == self.row_count:
+            status, reason = self._transfer_load(run, values)
+            last = status != "complete" or row + 1 == self.row_count
+            if (row + 1) % frame_every == 0 or last:
                 frames.append((values["time_s"], values["rear_x_m"], values["front_x_m"],
                                self.surface(run.particles()["position"])))
-            if values["status"] != "ok":
-                status, reason = values["status"], values["reason"]
+            if status != "complete":
                 break
-            self._transfer_load(run, values)
         if status == "complete" and self.row_count < self.full_rows:
             status, reason = "max-steps", f"stopped after {self.row_count} rows (max steps)"
         end = run.particles()
@@ -181,19 +215,23 @@ class ParticleTraverse:
         volume = VolumeLedger()
         volume.close(height_initial, final, self.cell)
         seconds = time.perf_counter() - started
-        ny, _ = self._columns()
         times, rears, fronts, heights = zip(*frames)
+        # the columns' y from the scene's track (its terrain's middle), as render and report place the wheels
+        origin_y = 0.5 * self.scene.spec.terrain.width - 0.5 * self.bin_size[1]
         return TraverseResult(
             timeseries=pd.DataFrame(rows), frames_height=np.stack(heights), frames_time=np.array(times),
             frames_rear_x=np.array(rears), frames_front_x=np.array(fronts),
-            final_state=dict(height=final, sinkage_max=np.maximum(deepest, 0.0), pressure_max=np.zeros_like(final),
-                             recovery=np.zeros_like(final), displaced=np.maximum(final - height_initial, 0.0)),
+            final_state=dict(height=final, sinkage_max=np.maximum(deepest, 0.0),
+                             pressure_max=np.full_like(final, np.nan), recovery=np.full_like(final, np.nan),
+                             displaced=np.maximum(final - height_initial, 0.0)),
             height_initial=height_initial, soil_index=np.zeros(final.shape, dtype=np.int32), cell_size=self.cell,
-            origin=(float(self.model.lattice.inner_low[0]), -0.5 * self.bin_size[1]), status=status, reason=reason,
-            volume=volume.summary(), seconds=seconds, steps_per_second=len(rows) / seconds if seconds > 0 else 0.0,
+            origin=(float(low[0]), origin_y), status=status, reason=reason, volume=volume.summary(),
+            seconds=seconds, steps_per_second=len(rows) / seconds if seconds > 0 else 0.0,
             particles={"position": end["position"], "velocity": end["velocity"], "bodies": run.bodies(),
-                       "cell_size": self.cell, "particles": int(self.position.shape[0]),
-                       "particle_steps_per_s": self.position.shape[0] * run.state.steps / seconds})
+                       "cell_size": self.cell, "particles": int(position.shape[0]),
+                       "particle_steps_per_s": position.shape[0] * run.state.steps / seconds,
+                       "backend": self.backend.name, "device": self.backend.device,
+                       "bin_m": list(self.bin_size)})
 
     def _advance(self, run: ParticleRun, duration: float) -> None:
         steps, done = max(round(duration / self.model.dt), 1), 0
@@ -209,7 +247,7 @@ class ParticleTraverse:
         vehicle, n = self.scene.vehicle, self.per_axle
         mean = records.mean(axis=0)
         fx, fz = mean[:, L.RECORD_FORCE_X], mean[:, L.RECORD_FORCE_X + 2]
-        torque = -mean[:, L.RECORD_TORQUE_X + 1]
+        torque = -n * mean[:, L.RECORD_TORQUE_X + 1]  # an axle's, as the grid's
         x, z = mean[:, L.RECORD_CENTRE_X], mean[:, L.RECORD_CENTRE_X + 2]
         radii = [w.radius for w in self.wheels]
         sinkage = [self.surface_z - (z[k] - radii[k]) for k in (FRONT, REAR)]
@@ -222,13 +260,8 @@ class ParticleTraverse:
         verdict = ("holds" if effort <= 0.0 else "slides") if braking else ("climbs" if effort >= 0.0 else
                                                                                "cannot-climb")
         travelled = float(x[REAR] - self.rear_start)
-        status, reason = "ok", ""
-        steady = travelled >= settled_distance(self.scene)
-        if self.scene.spec.run.stop_when_immobilised and steady and (effort > 0.0 if braking else effort < 0.0):
-            status, reason = "immobilised", ("T_B > 0: the brakes cannot hold the vehicle" if braking else
-                                             "T_D < 0: the vehicle cannot climb this slope at the commanded slip")
         return {
-            "step": row, "time_s": float(records[-1, 0, L.RECORD_TIME]), "distance_m": travelled,
+            "step": row, "time_s": float(records[-1, 0, L.RECORD_TIME]) - self.drive_start, "distance_m": travelled,
             "rear_x_m": float(x[REAR]), "front_x_m": float(x[FRONT]), "slope_rad": self.slope, "slip": self.slip,
             "front_load_N": front_load, "rear_load_N": rear_load, "inclination_rad": theta,
             "sinkage_front_m": sinkage[FRONT], "sinkage_rear_m": sinkage[REAR], "recovery_front_m": np.nan,
@@ -236,36 +269,45 @@ class ParticleTraverse:
             "slip_rear": self.slip, "torque_front_Nm": float(torque[FRONT]), "torque_rear_Nm": float(torque[REAR]),
             "effort_front_N": effort_front, "effort_rear_N": effort_rear, "effective_effort_N": effort,
             "pull_N": float(n * fx.sum()), "vertical_front_N": float(n * fz[FRONT]),
-            "vertical_rear_N": float(n * fz[REAR]), "status": status, "reason": reason, "verdict": verdict,
+            "vertical_rear_N": float(n * fz[REAR]), "status": "ok", "reason": "", "verdict": verdict,
             "axle_height_front_m": float(z[FRONT] - self.surface_z), "axle_height_rear_m": float(z[REAR] -
                                                                                                 self.surface_z)}
 
-    def _transfer_load(self, run: ParticleRun, row: dict) -> None:
-        """W_f for the next row: the root of eq 9 (linear in W_f at the row's wheel forces and inclination)."""
-        vehicle, n, tan_beta = self.scene.vehicle, self.per_axle, math.tan(self.slope)
+    def _transfer_load(self, run: ParticleRun, row: dict) -> tuple[str, str]:
+        """W_f for the next row (eq 9 at the row's forces), and how the run goes on: ``complete`` (it does),
+        ``lift-off`` (an axle would carry nothing) or ``immobilised`` (T_D < 0, or T_B > 0 braking, once the rear
+        runs in the front's steady rut, where the scene stops then)."""
+        n, tan_beta = self.per_axle, math.tan(self.slope)
         pull_front = row["effort_front_N"] + row["front_load_N"] * tan_beta  # n F_x of the front wheels
-        moment = lambda w_f: axle_moment(vehicle, w_f, pull_front - w_f * tan_beta, row["effective_effort_N"],  # noqa: E731
-                                         row["inclination_rad"], self.slope, vehicle.eccentricity,
-                                         vehicle.pull_height)
-        at_zero, at_one = moment(0.0), moment(1.0)
-        front_load = float(-at_zero / (at_one - at_zero))
-        # an axle keeps a twentieth of the load at least: lift-off is a dynamic event the quasi-static split cannot
-        # follow (the row after says so through its load)
-        self.front_load = min(max(front_load, 0.05 * self.weight_normal), 0.95 * self.weight_normal)
-        for k, load in ((FRONT, self.front_load), (REAR, self.weight_normal - self.front_load)):
+        front_load = self._front_load(pull_front, row["effective_effort_N"], row["inclination_rad"])
+        if not 0.0 < front_load < self.weight_normal:
+            axle = "front" if front_load <= 0.0 else "rear"
+            return "lift-off", (f"the {axle} axle lifts off (eq 9 gives W_f = {front_load:.0f} N of "
+                                f"{self.weight_normal:.0f})")
+        effort, braking = row["effective_effort_N"], self.layout.braking
+        steady = row["distance_m"] >= settled_distance(self.scene)
+        if self.scene.spec.run.stop_when_immobilised and steady and (effort > 0.0 if braking else effort < 0.0):
+            return "immobilised", ("T_B > 0: the brakes cannot hold the vehicle" if braking else
+                                   "T_D < 0: the vehicle cannot climb this slope at the commanded slip")
+        self.front_load = front_load
+        for k, load in ((FRONT, front_load), (REAR, self.weight_normal - front_load)):
             run.set_body(k, load_z=-load / n)
+        return "complete", ""
 
 
 def _fields(body) -> dict:
     return {name: float(value) for name, value in zip(L.BODY_FIELDS, body.row())}
 
 
-def _device_memory(device: str) -> float | None:
-    if not device.startswith("cuda"):
-        return None
-    from terrasim.kernels.memory import cuda_memory
+def _memory(device: str) -> float:
+    """The memory a run's particles may take: the GPU's on CUDA (where the driver answers), else the host's."""
+    from terrasim.kernels.memory import cuda_memory, physical_memory
 
-    return cuda_memory(int(device.split(":")[1]) if ":" in device else 0)
+    if device.startswith("cuda"):
+        memory = cuda_memory(int(device.split(":")[1]) if ":" in device else 0)
+        if memory is not None:
+            return memory
+    return physical_memory()
 
 
 def run_particle_traverse(scene: Scene, backend=None, *, progress=None, should_stop=None,
@@ -273,9 +315,7 @@ def run_particle_traverse(scene: Scene, backend=None, *, progress=None, should_s
                           checkpoint_every: int = 25) -> TraverseResult:
     """``run_traverse``'s contract for the particle soil (``backend``: the grid's, unused; the particles run on
     ``particles.backend`` at ``run.device``): ``progress(row, rows)``, ``should_stop()``, ``max_steps`` rows. A run
-    is not checkpointed (its state is every particle's): ``resume`` is refused."""
-    if resume is not None:
-        raise InputError("--resume", "given", "a grid or SCM run (a particle run is not checkpointed)")
+    is not checkpointed (its state is every particle's): ``terrasim run --resume`` is refused before it starts."""
     return ParticleTraverse(scene, max_steps=max_steps).run(progress=progress, should_stop=should_stop)
 
 

@@ -331,7 +331,7 @@ class ScmTraverse:
             "sinkage_rear_m": sinkage_rear, "recovery_front_m": np.nan, "recovery_rear_m": np.nan,
             "total_sinkage_m": sinkage_rear,
             "slip_front": slip(mean["omega_front"], front.radius), "slip_rear": slip(mean["omega_rear"], rear.radius),
-            "torque_front_Nm": -mean["front_my"], "torque_rear_Nm": -mean["rear_my"],
+            "torque_front_Nm": -wheels * mean["front_my"], "torque_rear_Nm": -wheels * mean["rear_my"],  # an axle's
             "effort_front_N": effort_front, "effort_rear_N": effort_rear, "effective_effort_N": effort,
             "pull_N": wheels * mean["pull"], "bekker_b_front_m": mean["front_b"], "bekker_b_rear_m": mean["rear_b"],
             "status": "ok", "reason": "", "verdict": verdict,
