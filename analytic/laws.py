@@ -136,6 +136,16 @@ def travel_ratio(slip):
     return np.where(slip >= 0.0, 1.0 - slip, 1.0 / (1.0 + np.minimum(slip, 0.0)))
 
 
+def slip_of_speeds(speed, peripheral):
+    """The signed slip of a wheel whose centre moves at V = ``speed`` and whose rim at R omega = ``peripheral``
+    (eqs 3, 4; ``travel_ratio``'s inverse): driving i = 1 - V / (R omega) where V <= R omega, else the skid
+    i_b = R omega / V - 1."""
+    speed, peripheral = np.asarray(speed, dtype=float), np.asarray(peripheral, dtype=float)
+    driving = speed <= peripheral
+    return np.where(driving, 1.0 - speed / np.where(driving, peripheral, 1.0),
+                    peripheral / np.where(driving, 1.0, speed) - 1.0)
+
+
 def slippage(angle, entry_angle, kappa, radius):
     """Slippage j(theta) of the rim against the soil (eqs 10 and 13) [m].
 

@@ -81,6 +81,7 @@ class RigidBody:
     free: tuple = (False, False, False)
     contact: bool = True
     band: float = 0.0  # m
+    spin_inertia: float | None = None  # kg m^2: omega free under the soil's moment about y (a towed wheel)
 
     def __post_init__(self):
         if self.shape not in SHAPES:
@@ -88,13 +89,16 @@ class RigidBody:
         check_range("body.friction", self.friction, low=0.0)
         check_range("body.mass", self.mass, low=0.0, low_open=True)
         check_range("body.band", self.band, low=0.0)
+        if self.spin_inertia is not None:
+            check_range("body.spin_inertia", self.spin_inertia, low=0.0, low_open=True)
 
     def row(self) -> np.ndarray:
         """The body's row of the bodies table (``layout.BODY_FIELDS``)."""
         size = tuple(self.size) + (0.0,) * (3 - len(self.size))
         return np.array([SHAPES[self.shape], *self.centre, *size, *self.velocity, self.omega, self.friction,
                          self.mass, *self.load, *(1.0 if f else 0.0 for f in self.free),
-                         1.0 if self.contact else 0.0, self.band], dtype=np.float64)
+                         1.0 if self.contact else 0.0, self.band, 0.0 if self.spin_inertia is None else 1.0,
+                         self.spin_inertia or 0.0], dtype=np.float64)
 
 
 # A body that touches nothing: the kernels loop over a table of at least one row.

@@ -69,14 +69,15 @@ class ParticleWheel:
         return abs(self.speed) + abs(self.omega) * self.radius
 
     def body(self, centre, cell_size: float, rolling: bool, load_share: float = 1.0,
-             contact: bool = True) -> RigidBody:
+             contact: bool = True, spin_inertia: float | None = None) -> RigidBody:
         """The wheel as a rigid body at ``centre`` on a lattice of ``cell_size``: at V and omega where ``rolling``,
-        else at rest in x; its load ``load_share`` of W (a ramp), free vertically."""
+        else at rest in x; its load ``load_share`` of W (a ramp), free vertically; its spin free under the soil's
+        moment where ``spin_inertia`` [kg m^2] is given (a towed wheel, from omega)."""
         speed, omega = (self.speed, self.omega) if rolling else (0.0, 0.0)
         return RigidBody("cylinder", tuple(centre), (self.radius, 0.5 * self.width, 0.0), velocity=(speed, 0.0, 0.0),
                          omega=omega, friction=self.friction, mass=self.mass,
                          load=(0.0, 0.0, -load_share * self.load), free=(False, False, True), contact=contact,
-                         band=self.band * cell_size)
+                         band=self.band * cell_size, spin_inertia=spin_inertia)
 
     def check_bin(self, bin_size, distance: float, margin: float) -> None:
         """An ``InputError`` where the bin cannot hold the wheel's travel: shorter than the footprint's 2R plus the

@@ -58,3 +58,11 @@ def test_eq_17_a_skid_beyond_the_entry_is_the_reverse_state_from_zero():
     slippage = np.array([-0.001, -0.01, -0.1])
     expected = -STRENGTH * (1.0 - np.exp(RATE * slippage))
     np.testing.assert_allclose(laws.shear_stress(slippage, 0.0, STRENGTH, RATE), expected, rtol=1e-12)
+
+
+def test_the_slip_of_a_wheels_speeds_inverts_the_travel_ratio():
+    """eqs 3, 4 both ways: V = kappa(i) R omega gives back i, driving and braking, and a wheel rolling at V = R omega
+    has none."""
+    slips = np.array([-0.9, -0.5, -0.2, -1e-6, 0.0, 1e-6, 0.1, 0.4, 0.9])
+    assert np.allclose(laws.slip_of_speeds(laws.travel_ratio(slips) * 0.47, 0.47), slips, rtol=1e-12, atol=1e-15)
+    assert float(laws.slip_of_speeds(0.0707, 0.0707)) == 0.0

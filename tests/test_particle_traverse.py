@@ -93,8 +93,22 @@ def test_the_particles_surface_shows_the_front_wheels_rut_and_nothing_ahead(leve
     assert np.abs(middle[ahead]).max() < 0.5 * cell  # the sand ahead untouched (a particle layer)
 
 
+def test_a_towed_front_wheel_turns_freely_lagging_its_rolling_speed_and_resists(tmp_path):
+    """RWD: the towed front wheel spins under the soil's moment alone, so its mean moment over a row is ~0 (against
+    the driven rear's); pushed through the sand it turns slower than it rolls (a skid, i < 0) and its axle resists
+    (T_f < 0) while the rear pulls (T_r > 0)."""
+    run_scene("muro1997-rwd", tmp_path, overrides=LEVEL[:2] + ["run.distance=0.012", "particles.cohesion=14850"],
+              show_progress=False)
+    series = pd.read_parquet(tmp_path / "timeseries.parquet")
+    last = series.iloc[-3:]
+    assert np.abs(last["torque_front_Nm"]).max() < 0.02 * last["torque_rear_Nm"].mean()
+    assert (-0.5 < last["slip_front"]).all() and (last["slip_front"] < 0.0).all()
+    assert (last["effort_front_N"] < 0.0).all()
+    assert (last["effort_rear_N"] > 0.0).all()
+
+
 @pytest.mark.parametrize("override, field", [
-    ("drive.layout=\"RWD\"", "drive.layout"),
+    ("particles.wheel_inertia=0", "particles.wheel_inertia"),
     ("particles.cell_size=0.05", "particles.cell_size"),
     ("terrain.roughness={kind=\"gaussian\", rms=0.005, correlation_length=0.1}", "terrain.roughness"),
     ("bulldozing.enabled=true", "bulldozing.enabled"),

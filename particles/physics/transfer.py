@@ -16,7 +16,10 @@ shell runs over particles, nodes, particles and the bodies:
    F <- (I + dt C) F, then the constitutive update (``constitutive.update``), which also gives the stress of the next
    scatter.                                                                                               (eq. M2)
 4. ``advance_bodies`` (one thread): each body's free axes move under the exchanged force and its load, in float64
-   (a wheel's centre moves by ~1e-8 m a step, below float32's resolution at 0.2 m); the step's record is written.
+   (a wheel's centre moves by ~1e-8 m a step, below float32's resolution at 0.2 m), a free spin under the exchanged
+   moment about y, I d(omega)/dt = T_y (explicit: the rim's nodes of mass m_band answer a change of omega with
+   T_y's change m_band R^2 d(omega) / dt, stable while m_band R^2 < 2 I: ~0.005 against a wheel's 1 kg m^2);
+   the step's record is written.
 """
 
 
@@ -173,6 +176,9 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
                         ops.wide(exchange[b, L.EXCHANGE_FORCE_X + a]) + bodies[b, L.BODY_LOAD_X + a]) \
                         / bodies[b, L.BODY_MASS]
                 bodies[b, L.BODY_CENTRE_X + a] = bodies[b, L.BODY_CENTRE_X + a] + dt * bodies[b, L.BODY_VELOCITY_X + a]
+            if bodies[b, L.BODY_FREE_SPIN] > 0.5:  # I d(omega)/dt = the soil's moment about y
+                bodies[b, L.BODY_OMEGA] = bodies[b, L.BODY_OMEGA] + dt * ops.wide(
+                    exchange[b, L.EXCHANGE_TORQUE_X + 1]) / bodies[b, L.BODY_SPIN_INERTIA]
             if record >= 0:
                 records[record, b, L.RECORD_TIME] = time
                 for a in range(3):
@@ -180,6 +186,7 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
                     records[record, b, L.RECORD_VELOCITY_X + a] = bodies[b, L.BODY_VELOCITY_X + a]
                     records[record, b, L.RECORD_FORCE_X + a] = ops.wide(exchange[b, L.EXCHANGE_FORCE_X + a])
                     records[record, b, L.RECORD_TORQUE_X + a] = ops.wide(exchange[b, L.EXCHANGE_TORQUE_X + a])
+                records[record, b, L.RECORD_OMEGA] = bodies[b, L.BODY_OMEGA]
             for a in range(6):
                 exchange[b, a] = 0.0
 

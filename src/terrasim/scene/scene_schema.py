@@ -305,6 +305,8 @@ class ParticleSpec(StrictModel):
     bin_depth: float = Field(default=0.12, gt=0.0, description="the sand's depth", json_schema_extra={"unit": "m"})
     window: float = Field(default=0.05, gt=0.0, le=1.0, description="a row of the time series: the wheels' forces "
                           "averaged over this time", json_schema_extra={"unit": "s"})
+    wheel_inertia: float = Field(default=1.0, gt=0.0, le=1000.0, description="a towed axle's spin inertia (its "
+                                 "wheels', shared between them)", json_schema_extra={"unit": "kg m^2"})
     backend: Literal["warp", "taichi"] = Field(default="warp", description="the particle kernels' backend (on "
                                                "run.device)")
 

@@ -3,8 +3,10 @@
 
 One wheel track of the scene's vehicle in a bin of sand cut to its travel: the front and rear wheels are rigid
 cylinders (``particles/wheel.py``) one wheelbase apart on one track, so the rear meets the sand the front has pressed,
-sheared and pushed aside. Both wheels run at the drive's slip (4WD, 4WB: R omega the vehicle's peripheral speed, G at
-V = kappa R omega, eqs 3, 4), each free vertically under its share of its axle's load. The axle loads follow the
+sheared and pushed aside. A powered (or braked) axle runs at the drive's slip (R omega the vehicle's peripheral
+speed, G at V = kappa R omega, eqs 3, 4); a towed axle's wheel (RWD, FWD, RWB, FWB) turns freely under the soil's
+moment (``particles.wheel_inertia``), its slip what it takes; each wheel free vertically under its share of its
+axle's load. The axle loads follow the
 wheels' measured forces row by row: W_f from the moment balance about the rear axle (eq 9, ``axle_moment``) with the
 row's efforts and the inclination the axles' heights give, W_r = W cos(beta) - W_f (eq 8); quasi-static load transfer,
 the chassis' pitch dynamics left out. A slope tilts gravity in the bin's frame (x up the slope).
@@ -27,7 +29,7 @@ import numpy as np
 import pandas as pd
 
 from terrasim.analytic import laws
-from terrasim.errors import InputError, TerrasimError, check_range, named_as
+from terrasim.errors import TerrasimError, check_range, named_as
 from terrasim.particles import layout as L
 from terrasim.particles.backends import get_particle_backend
 from terrasim.particles.material import SandMaterial
@@ -59,8 +61,8 @@ class ParticleTraverse:
     """The scene's vehicle in the particle soil; ``run()`` gives a ``TraverseResult``.
 
     Supported scenes (else an ``InputError`` naming the field): one soil on a level or constant-slope terrain (its
-    friction angle atan m_f the sand's), memory mode, both axles at the drive's slip (4WD, 4WB), no bulldozing (the
-    particles bulldoze themselves)."""
+    friction angle atan m_f the sand's), memory mode, a constant slip, no bulldozing (the particles bulldoze
+    themselves)."""
 
     def __init__(self, scene: Scene, *, max_steps: int | None = None):
         with named_as(SCENE_FIELDS):
@@ -71,9 +73,8 @@ class ParticleTraverse:
         spec, vehicle, options = scene.spec, scene.vehicle, scene.spec.particles
         check_plane_terrain(scene, "particles")
         self.layout = Layout(spec.drive.layout)
-        if self.layout.value not in ("4WD", "4WB"):
-            raise InputError("drive.layout", spec.drive.layout, "4WD or 4WB under run.model = particles (both wheels "
-                             "at the drive's slip: a towed wheel's free spin is not built in the particles)")
+        self.towed = (not self.layout.front_powered, not self.layout.rear_powered)
+        self.wheel_inertia = float(options.wheel_inertia)
         self.cell = check_range("particles.cell_size", options.cell_size, low=0.0, low_open=True,
                                 high=0.25 * min(vehicle.front_wheel.radius, vehicle.rear_wheel.radius))
         soil = scene.soils[0]
@@ -90,10 +91,12 @@ class ParticleTraverse:
         # the rig's wheel takes i = 1 - V / (R omega) for both signs; omega = the peripheral speed over R
         rig_slip = 1.0 - self.speed / vehicle.speed
         self.front_load = self._front_load(0.0, 0.0, 0.0)  # before any pull: eq 9 with T_D = 0 on the slope
+        # a towed wheel starts rolling without slip, then turns under the soil's moment
         self.wheels = [ParticleWheel(radius=w.radius, width=w.width, load=load / self.per_axle, speed=self.speed,
-                                     slip=rig_slip, friction=options.rim_friction)
-                       for w, load in ((vehicle.front_wheel, self.front_load),
-                                       (vehicle.rear_wheel, self.weight_normal - self.front_load))]
+                                     slip=0.0 if towed else rig_slip, friction=options.rim_friction)
+                       for w, load, towed in ((vehicle.front_wheel, self.front_load, self.towed[FRONT]),
+                                              (vehicle.rear_wheel, self.weight_normal - self.front_load,
+                                               self.towed[REAR]))]
         self.steps_per_row = None  # set with the model below
         margin = 2.0 * self.cell
         front, rear = vehicle.front_wheel, vehicle.rear_wheel
@@ -171,8 +174,9 @@ class ParticleTraverse:
         y = low[1] + 0.5 * self.bin_size[1]
         xs = (self.rear_start + self.scene.vehicle.wheelbase, self.rear_start)
         for k, (wheel, x) in enumerate(zip(self.wheels, xs)):
+            inertia = self.wheel_inertia / self.per_axle if self.towed[k] else None  # one wheel's of the axle's
             run.set_body(k, **_fields(wheel.body((x, y, surface + wheel.radius), self.cell, rolling=False,
-                                                 load_share=0.0)))
+                                                 load_share=0.0, spin_inertia=inertia)))
         ramp = 10
         for chunk in range(ramp):
             for k, wheel in enumerate(self.wheels):
@@ -260,13 +264,16 @@ class ParticleTraverse:
         verdict = ("holds" if effort <= 0.0 else "slides") if braking else ("climbs" if effort >= 0.0 else
                                                                                "cannot-climb")
         travelled = float(x[REAR] - self.rear_start)
+        omega = mean[:, L.RECORD_OMEGA]
+        slips = [float(laws.slip_of_speeds(self.speed, omega[k] * radii[k])) if self.towed[k] else self.slip
+                 for k in (FRONT, REAR)]
         return {
             "step": row, "time_s": float(records[-1, 0, L.RECORD_TIME]) - self.drive_start, "distance_m": travelled,
             "rear_x_m": float(x[REAR]), "front_x_m": float(x[FRONT]), "slope_rad": self.slope, "slip": self.slip,
             "front_load_N": front_load, "rear_load_N": rear_load, "inclination_rad": theta,
             "sinkage_front_m": sinkage[FRONT], "sinkage_rear_m": sinkage[REAR], "recovery_front_m": np.nan,
-            "recovery_rear_m": np.nan, "total_sinkage_m": sinkage[REAR], "slip_front": self.slip,
-            "slip_rear": self.slip, "torque_front_Nm": float(torque[FRONT]), "torque_rear_Nm": float(torque[REAR]),
+            "recovery_rear_m": np.nan, "total_sinkage_m": sinkage[REAR], "slip_front": slips[FRONT],
+            "slip_rear": slips[REAR], "torque_front_Nm": float(torque[FRONT]), "torque_rear_Nm": float(torque[REAR]),
             "effort_front_N": effort_front, "effort_rear_N": effort_rear, "effective_effort_N": effort,
             "pull_N": float(n * fx.sum()), "vertical_front_N": float(n * fz[FRONT]),
             "vertical_rear_N": float(n * fz[REAR]), "status": "ok", "reason": "", "verdict": verdict,

@@ -318,8 +318,7 @@ class ScmTraverse:
         surface = lambda x: float(np.interp(x, self.xs, self.level0[0, self.level0.shape[1] // 2]))  # noqa: E731
         sinkage_front = front.radius - (mean["front_z"] - surface(mean["front_x"]))
         sinkage_rear = rear.radius - (mean["rear_z"] - surface(mean["rear_x"]))
-        slip = lambda omega, radius: float(1.0 - self.speed / (radius * omega)) if self.speed <= radius * omega \
-            else float(radius * omega / self.speed - 1.0)  # noqa: E731  eqs 3, 4
+        slip = lambda omega, radius: float(laws.slip_of_speeds(self.speed, radius * omega))  # noqa: E731  eqs 3, 4
         braking = self.layout.braking
         verdict = ("holds" if effort <= 0.0 else "slides") if braking else ("climbs" if effort >= 0.0 else
                                                                                "cannot-climb")
