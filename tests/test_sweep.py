@@ -187,6 +187,7 @@ def test_a_failing_scenario_is_recorded_and_the_sweep_goes_on(tmp_path):
     ("sweep.axes.slip=[1.5]", "slip"),
     ("sweep.memory_limit_gb=1e-9", "sweep.chunk_size"),
     ("sweep.outputs=['thrust']", "thrust"),
+    ("run.model='scm'", "run.model"),
 ])
 def test_bad_sweeps_fail_before_any_work(tmp_path, capsys, override, field):
     out = tmp_path / "bad"

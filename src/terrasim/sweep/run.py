@@ -40,6 +40,9 @@ def plan(scene_path, overrides=None, *, device: str | None = None, chunk_size: i
     scene = load_scene(scene_path, overrides)
     if not scene.spec.sweep:
         raise InputError("sweep", "<missing>", "a [sweep] table in the scene (axes, models, outputs)")
+    if scene.spec.run.model != "grid":  # a sweep solves its own [sweep] models; it would run the grid's silently
+        raise InputError("run.model", scene.spec.run.model, "grid in a sweep (an SCM or particle traverse runs with "
+                         "terrasim run)")
     spec = validate(SweepSpec, scene.spec.sweep, source=scene.source, prefix="sweep")
     if chunk_size is not None:
         chunk_size = int(check_range("--chunk-size", chunk_size, low=1, high=1_000_000))
