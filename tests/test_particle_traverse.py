@@ -19,7 +19,7 @@ LEVEL = ["run.model=\"particles\"", "terrain.slope=0.0", "run.distance=0.02", "p
 @pytest.fixture(scope="module")
 def level_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("particle_run")
-    summary = run_scene(SCENE, out, overrides=LEVEL, show_progress=False, render="image")
+    summary = run_scene(SCENE, out, overrides=LEVEL, show_progress=False, render="image", report=True)
     return out, summary, pd.read_parquet(out / "timeseries.parquet")
 
 
@@ -29,6 +29,8 @@ def test_a_particle_run_writes_a_runs_files_and_renders(level_run):
     for name in ("timeseries.csv", "frames.npz", "terrain_final.npz", "summary.json", "particles.png"):
         assert (out / name).stat().st_size > 0, name
     assert summary["rendered"] and all(len(paths) for paths in summary["rendered"].values())
+    page = summary["report"].read_text(encoding="utf-8")
+    assert "particle bin (length, width, depth)" in page and "lattice spacing" in page  # the bin it ran, not the grid
     frames = np.load(out / "frames.npz")
     final = np.load(out / "terrain_final.npz")
     assert frames["height_m"].shape[1:] == final["height_m"].shape == final["height_initial_m"].shape

@@ -74,6 +74,11 @@ def _scene(summary: dict, run: dict) -> list[str]:
         ["frames saved", len(run["frames"]["time_s"]), ""],
         ["backend", f"{summary['backend']['name']} on {summary['backend']['device']}", ""],
     ]
+    particles = summary.get("particles")
+    if particles:  # a particle run's own bin and lattice, beside the scene's terrain it did not use
+        rows += [["particle bin (length, width, depth)", ", ".join(f"{v:g}" for v in particles["bin_m"]), "m"],
+                 ["lattice spacing", particles["cell_size"], "m"], ["particles", particles["particles"], ""],
+                 ["particle-steps per second", particles["particle_steps_per_s"], "1/s"]]
     return [html.table(["parameter", "value", "unit"], rows),
             html.collapsible(f"the scene as run ({Path(summary['scene']['source']).name}, with any --set applied)",
                              html.preformatted(_toml(content)))]
