@@ -106,11 +106,7 @@ class VehicleState:
     def verdict(self) -> np.ndarray:
         """Driving: ``climbs`` (T_D >= 0) or ``cannot-climb``; braking: ``holds`` (T_B <= 0) or ``slides`` (the brakes
         cannot hold the vehicle's own weight on the slope); empty where there is no equilibrium."""
-        if self.layout.braking:
-            words = np.where(self.effort <= 0.0, "holds", "slides")
-        else:
-            words = np.where(self.effort >= 0.0, "climbs", "cannot-climb")
-        return np.where(self.ok, words, "")
+        return np.where(self.ok, effort_verdict(self.effort, self.layout.braking), "")
 
 
 class _Evaluation:
@@ -168,6 +164,12 @@ class _Evaluation:
         wheels_ok = (front.status == WHEEL_STATUS_OK) & (rear.status == WHEEL_STATUS_OK)
         self.moment_residual = np.where(wheels_ok, moment, np.nan)
         self.wheels_ok = wheels_ok
+
+
+def effort_verdict(effort, braking: bool):
+    """Driving: ``climbs`` (T_D >= 0) or ``cannot-climb``; braking: ``holds`` (T_B <= 0) or ``slides``."""
+    return np.where(np.asarray(effort) <= 0.0, "holds", "slides") if braking else \
+        np.where(np.asarray(effort) >= 0.0, "climbs", "cannot-climb")
 
 
 def axle_moment(vehicle: Vehicle, front_load, parallel_front, effort, theta, slope, eccentricity, pull_height):

@@ -42,8 +42,8 @@ from terrasim.scene.scene import Scene
 from terrasim.simulation.bulldozing import VolumeLedger
 from terrasim.simulation.outputs import settled_distance
 from terrasim.simulation.scm_traverse import check_plane_terrain
-from terrasim.simulation.traverse import TraverseResult
-from terrasim.vehicle.equilibrium import axle_moment
+from terrasim.simulation.traverse import TraverseResult, immobilised_reason
+from terrasim.vehicle.equilibrium import axle_moment, effort_verdict
 from terrasim.vehicle.geometry import Layout
 
 LOWER_TIME = 0.2  # s: both wheels' loads ramped over its first half, then held (the rig's)
@@ -260,9 +260,7 @@ class ParticleTraverse:
         tan_beta = math.tan(self.slope)
         effort_front, effort_rear = n * fx[FRONT] - front_load * tan_beta, n * fx[REAR] - rear_load * tan_beta  # 5, 6
         effort = effort_front + effort_rear  # eq 7
-        braking = self.layout.braking
-        verdict = ("holds" if effort <= 0.0 else "slides") if braking else ("climbs" if effort >= 0.0 else
-                                                                               "cannot-climb")
+        verdict = str(effort_verdict(effort, self.layout.braking))
         travelled = float(x[REAR] - self.rear_start)
         omega = mean[:, L.RECORD_OMEGA]
         slips = [float(laws.slip_of_speeds(self.speed, omega[k] * radii[k])) if self.towed[k] else self.slip
@@ -291,11 +289,9 @@ class ParticleTraverse:
             axle = "front" if front_load <= 0.0 else "rear"
             return "lift-off", (f"the {axle} axle lifts off (eq 9 gives W_f = {front_load:.0f} N of "
                                 f"{self.weight_normal:.0f})")
-        effort, braking = row["effective_effort_N"], self.layout.braking
         steady = row["distance_m"] >= settled_distance(self.scene)
-        if self.scene.spec.run.stop_when_immobilised and steady and (effort > 0.0 if braking else effort < 0.0):
-            return "immobilised", ("T_B > 0: the brakes cannot hold the vehicle" if braking else
-                                   "T_D < 0: the vehicle cannot climb this slope at the commanded slip")
+        if self.scene.spec.run.stop_when_immobilised and steady and row["verdict"] in ("cannot-climb", "slides"):
+            return "immobilised", immobilised_reason(row["verdict"], self.slope)
         self.front_load = front_load
         for k, load in ((FRONT, front_load), (REAR, self.weight_normal - front_load)):
             run.set_body(k, load_z=-load / n)

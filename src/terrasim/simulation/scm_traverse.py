@@ -33,7 +33,9 @@ from terrasim.scene.scene import Scene, default_start
 from terrasim.simulation.bulldozing import VolumeLedger
 from terrasim.kernels.physics import scm_rig_step as R
 from terrasim.simulation.scm_rig import GRAVITY, host_nodes, host_one_over_b, soil_values, store_nodes
-from terrasim.simulation.traverse import TraverseResult
+from terrasim.simulation.outputs import settled_distance
+from terrasim.simulation.traverse import TraverseResult, immobilised_reason
+from terrasim.vehicle.equilibrium import effort_verdict
 from terrasim.vehicle.geometry import Layout
 
 WINDOW_MARGIN = 2  # node columns a wheel's window reaches beyond its rim on each side
@@ -320,8 +322,7 @@ class ScmTraverse:
         sinkage_rear = rear.radius - (mean["rear_z"] - surface(mean["rear_x"]))
         slip = lambda omega, radius: float(laws.slip_of_speeds(self.speed, radius * omega))  # noqa: E731  eqs 3, 4
         braking = self.layout.braking
-        verdict = ("holds" if effort <= 0.0 else "slides") if braking else ("climbs" if effort >= 0.0 else
-                                                                               "cannot-climb")
+        verdict = str(effort_verdict(effort, braking))
         travelled = mean["rear_x"] - self.start
         row = {
             "step": len(self.rows), "time_s": step * self.dt, "distance_m": travelled, "rear_x_m": mean["rear_x"],
@@ -342,11 +343,9 @@ class ScmTraverse:
             self.stop("lift-off", f"the {axle} wheels left the ground (no load on them over a cell's travel): the "
                       "pull's and the torques' moment exceeds the weight's")
             return
-        settled = 2.0 * self.scene.vehicle.wheelbase + rear.radius  # the rear in the front's steady rut
-        if verdict in ("cannot-climb", "slides") and travelled >= settled and \
-                self.scene.spec.run.stop_when_immobilised:
-            self.stop("immobilised", "T_B > 0: the brakes cannot hold the vehicle on this slope" if braking else
-                      "T_D < 0: the vehicle cannot climb this slope at the commanded slip")
+        if verdict in ("cannot-climb", "slides") and travelled >= settled_distance(self.scene) and \
+                self.scene.spec.run.stop_when_immobilised:  # the rear in the front's steady rut
+            self.stop("immobilised", immobilised_reason(verdict, slope))
 
     def _frame(self, time_s: float) -> None:
         b = self.body_state[0]

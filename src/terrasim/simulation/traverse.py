@@ -180,7 +180,7 @@ class Traverse:
         state.front_load_hint[0] = float(solved.front_load)
         verdict = str(solved.verdict[()])
         if verdict in ("cannot-climb", "slides") and self.scene.spec.run.stop_when_immobilised:
-            self.stop("immobilised", _immobilised_reason(verdict, slope))
+            self.stop("immobilised", immobilised_reason(verdict, slope))
         self._leave_ruts(front, rear, solved, step, rear_x, front_x)
         if step % self.scene.spec.run.frame_every == 0 or self.done or step == self.count:
             self._frame()
@@ -293,7 +293,7 @@ def run_traverse(scene: Scene, backend, *, progress=None, should_stop=None, max_
     return traverse.result()
 
 
-def _immobilised_reason(verdict: str, slope: float) -> str:
+def immobilised_reason(verdict: str, slope: float) -> str:
     """Why a vehicle is immobilised, in the words of where it is (a slope up or down, or level ground)."""
     if verdict == "slides":
         return "T_B > 0: the brakes cannot hold the vehicle on this slope"
