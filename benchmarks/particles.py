@@ -27,7 +27,7 @@ def case(backend_name: str, device: str, cell: float, per_cell: int, steps: int,
     from terrasim.particles.backends import get_particle_backend
     from terrasim.particles.material import SandMaterial
     from terrasim.particles.model import seed_box
-    from terrasim.particles.rig import _body_fields, prepare_particle_wheel
+    from terrasim.particles.rig import body_fields, prepare_particle_wheel
     from terrasim.particles.simulation import ParticleRun
     from terrasim.particles.wheel import ParticleWheel
 
@@ -40,7 +40,7 @@ def case(backend_name: str, device: str, cell: float, per_cell: int, steps: int,
     model.check_fits(position.shape[0], _memory(backend))
     run = ParticleRun(backend, model, position)
     surface = BIN[2]
-    run.set_body(0, **_body_fields(wheel.body((setup.margin + wheel.radius, 0.5 * BIN[1], surface + wheel.radius
+    run.set_body(0, **body_fields(wheel.body((setup.margin + wheel.radius, 0.5 * BIN[1], surface + wheel.radius
                                                 - 0.01), cell, rolling=True, load_share=1.0)))
     run.set_damping(0.0)
     started = time.perf_counter()
@@ -63,14 +63,9 @@ def case(backend_name: str, device: str, cell: float, per_cell: int, steps: int,
 
 def _memory(backend) -> float | None:
     """The device's memory [bytes] for the fit check (None on the CPU: the host's is not checked)."""
-    if not backend.device.startswith("cuda"):
-        return None
-    try:
-        import warp as wp
-    except ImportError:  # a device machine given Taichi alone: the fit is not checked
-        return None
+    from terrasim.kernels.memory import device_memory_of
 
-    return float(wp.get_device(backend.device).total_memory)
+    return device_memory_of(backend.device)
 
 
 def run(quick: bool = False, names=("warp", "taichi"), devices=("cpu",)) -> list[dict]:

@@ -36,6 +36,13 @@ def cuda_memory(ordinal: int = 0) -> float | None:
     return float(wp.get_cuda_device(ordinal).total_memory)
 
 
+def device_memory_of(device: str) -> float | None:
+    """The total memory [bytes] of ``device`` ("cuda", "cuda:N"), None for the CPU or where the GPU's is unknown."""
+    if not device.startswith("cuda"):
+        return None
+    return cuda_memory(int(device.split(":")[1]) if ":" in device else 0)
+
+
 def _driver_memory(ordinal: int) -> float | None:
     """``cuDeviceTotalMem`` of the CUDA driver API (libcuda), None where the driver is missing or fails."""
     import ctypes

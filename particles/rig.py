@@ -124,14 +124,13 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
     report = progress or (lambda phase, fraction: None)
 
     # 1. settle
-    _advance(run, settle_time, lambda fraction: report("settle", fraction))
+    advance(run, settle_time, lambda fraction: report("settle", fraction))
     settled = run.particles()["position"]
-    top = position[:, 2] > depth - cell_size / per_axis(particles_per_axis)[2]
-    surface = depth + float((settled[top, 2] - position[top, 2]).mean())
+    surface = settled_surface(position, settled, depth, cell_size, particles_per_axis)
 
     # 2. lower: load ramped over half the time, then held
     start_x = margin + wheel.radius
-    run.set_body(0, **_body_fields(wheel.body((start_x, 0.5 * width, surface + wheel.radius), cell_size,
+    run.set_body(0, **body_fields(wheel.body((start_x, 0.5 * width, surface + wheel.radius), cell_size,
                                               rolling=False, load_share=0.0, contact=contact)))
     records, deepest = [], [-np.inf]
     ramp_chunks = 10
@@ -142,13 +141,13 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
         run.check_speeds()
         deepest[0] = max(deepest[0], rim_penetration(run.particles()["position"], run.bodies()[0]))
         report("lower", 0.5 * (chunk + 1) / ramp_chunks)
-    records.append(("lower", _advance(run, 0.5 * lower_time, lambda fraction: report("lower", 0.5 + 0.5 * fraction),
+    records.append(("lower", advance(run, 0.5 * lower_time, lambda fraction: report("lower", 0.5 + 0.5 * fraction),
                                       record=True, deepest=deepest)))
 
     # 3. drive
     run.set_damping(0.0)
     run.set_body(0, velocity_x=wheel.speed, omega=wheel.omega)
-    records.append(("drive", _advance(run, distance / wheel.speed, lambda fraction: report("drive", fraction),
+    records.append(("drive", advance(run, distance / wheel.speed, lambda fraction: report("drive", fraction),
                                       record=True, deepest=deepest)))
     wall = time.perf_counter() - started
     end = run.particles()
@@ -175,9 +174,17 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
                                                         "initial": position, "wheel": run.bodies()[0]}, path)
 
 
-def _body_fields(body) -> dict:
+def body_fields(body) -> dict:
+    """A ``RigidBody`` as ``ParticleRun.set_body``'s fields."""
     row = body.row()
     return {name: float(row[index]) for index, name in enumerate(L.BODY_FIELDS)}
+
+
+def settled_surface(seeded: np.ndarray, settled: np.ndarray, depth: float, cell_size: float,
+                    particles_per_axis) -> float:
+    """The settled sand's surface [m]: the seeded depth plus the mean settlement of the top particle layer."""
+    top = seeded[:, 2] > depth - cell_size / per_axis(particles_per_axis)[2]
+    return depth + float((settled[top, 2] - seeded[top, 2]).mean())
 
 
 def rim_penetration(position: np.ndarray, wheel_row: np.ndarray) -> float:
@@ -191,9 +198,10 @@ def rim_penetration(position: np.ndarray, wheel_row: np.ndarray) -> float:
     return float(wheel_row[L.BODY_SIZE_X] - radial.min())
 
 
-def _advance(run: ParticleRun, duration: float, report, record: bool = False, deepest: list | None = None):
-    """Run for ``duration`` in chunks, checking the CFL bound and the wheel's clearance of the floor after each,
-    and keeping the deepest ``rim_penetration`` in ``deepest[0]``; the records where asked."""
+def advance(run: ParticleRun, duration: float, report=None, record: bool = False, deepest: list | None = None):
+    """Run for ``duration`` in chunks, checking the CFL bound and the wheels' clearance of the floor after each,
+    and keeping the deepest ``rim_penetration`` in ``deepest[0]``; ``report(fraction)`` after each; the records
+    where asked."""
     steps = max(round(duration / run.model.dt), 1)
     done, parts = 0, []
     while done < steps:
@@ -206,7 +214,8 @@ def _advance(run: ParticleRun, duration: float, report, record: bool = False, de
         if deepest is not None:
             deepest[0] = max(deepest[0], rim_penetration(run.particles()["position"], run.bodies()[0]))
         check_floor(run)
-        report(done / steps)
+        if report is not None:
+            report(done / steps)
 
     return np.concatenate(parts) if parts else np.zeros((0, 1, L.RECORD_COUNT))
 

@@ -34,7 +34,8 @@ from terrasim.particles import layout as L
 from terrasim.particles.backends import get_particle_backend
 from terrasim.particles.material import SandMaterial
 from terrasim.particles.model import GRAVITY, Lattice, ParticleModel, per_axis, seed_box
-from terrasim.particles.rig import CHUNK, check_floor
+from terrasim.kernels.memory import device_memory_of, physical_memory
+from terrasim.particles.rig import advance, body_fields, check_floor, settled_surface
 from terrasim.particles.simulation import ParticleRun
 from terrasim.particles.time_step import free_fall_speed
 from terrasim.particles.wheel import ParticleWheel
@@ -97,7 +98,6 @@ class ParticleTraverse:
                        for w, load, towed in ((vehicle.front_wheel, self.front_load, self.towed[FRONT]),
                                               (vehicle.rear_wheel, self.weight_normal - self.front_load,
                                                self.towed[REAR]))]
-        self.steps_per_row = None  # set with the model below
         margin = 2.0 * self.cell
         front, rear = vehicle.front_wheel, vehicle.rear_wheel
         # whole cells: the bin's walls on lattice nodes, its columns the lattice's
@@ -165,24 +165,24 @@ class ParticleTraverse:
         options, low = self.scene.spec.particles, self.model.lattice.inner_low
         position = seed_box(low, low + np.array(self.bin_size), self.cell, options.particles_per_axis)
         run = ParticleRun(self.backend, self.model, position)
-        self._advance(run, self.settle_time)
+        advance(run, self.settle_time)
         settled = run.particles()["position"]
         height_initial = self.surface(settled)
-        # the rig's surface: the bin's depth plus the top layer's mean settlement
-        top = position[:, 2] > low[2] + self.bin_size[2] - self.cell / per_axis(options.particles_per_axis)[2]
-        self.surface_z = surface = low[2] + self.bin_size[2] + float((settled[top, 2] - position[top, 2]).mean())
+        # the rig's surface (``Lattice.around`` puts the bin's floor at z = 0)
+        self.surface_z = surface = settled_surface(position, settled, self.bin_size[2], self.cell,
+                                                   options.particles_per_axis)
         y = low[1] + 0.5 * self.bin_size[1]
         xs = (self.rear_start + self.scene.vehicle.wheelbase, self.rear_start)
         for k, (wheel, x) in enumerate(zip(self.wheels, xs)):
             inertia = self.wheel_inertia / self.per_axle if self.towed[k] else None  # one wheel's of the axle's
-            run.set_body(k, **_fields(wheel.body((x, y, surface + wheel.radius), self.cell, rolling=False,
+            run.set_body(k, **body_fields(wheel.body((x, y, surface + wheel.radius), self.cell, rolling=False,
                                                  load_share=0.0, spin_inertia=inertia)))
         ramp = 10
         for chunk in range(ramp):
             for k, wheel in enumerate(self.wheels):
                 run.set_body(k, load_z=-wheel.load * (chunk + 1) / ramp)
-            self._advance(run, 0.05 * LOWER_TIME)
-        self._advance(run, 0.5 * LOWER_TIME)
+            advance(run, 0.05 * LOWER_TIME)
+        advance(run, 0.5 * LOWER_TIME)
         run.set_damping(0.0)
         for k, wheel in enumerate(self.wheels):
             run.set_body(k, velocity_x=wheel.speed, omega=wheel.omega)
@@ -237,15 +237,6 @@ class ParticleTraverse:
                        "backend": self.backend.name, "device": self.backend.device,
                        "bin_m": list(self.bin_size)})
 
-    def _advance(self, run: ParticleRun, duration: float) -> None:
-        steps, done = max(round(duration / self.model.dt), 1), 0
-        while done < steps:
-            count = min(CHUNK, steps - done)
-            run.run(count, record=False)
-            done += count
-            run.check_speeds()
-            check_floor(run)
-
     def _row(self, row: int, records: np.ndarray) -> dict:
         """A row of the time series from the window's records (steps, bodies, ``RECORD_FIELDS``)."""
         vehicle, n = self.scene.vehicle, self.per_axle
@@ -298,19 +289,10 @@ class ParticleTraverse:
         return "complete", ""
 
 
-def _fields(body) -> dict:
-    return {name: float(value) for name, value in zip(L.BODY_FIELDS, body.row())}
-
-
 def _memory(device: str) -> float:
-    """The memory a run's particles may take: the GPU's on CUDA (where the driver answers), else the host's."""
-    from terrasim.kernels.memory import cuda_memory, physical_memory
-
-    if device.startswith("cuda"):
-        memory = cuda_memory(int(device.split(":")[1]) if ":" in device else 0)
-        if memory is not None:
-            return memory
-    return physical_memory()
+    """The memory a run's particles may take: the GPU's on CUDA (where it is known), else the host's."""
+    memory = device_memory_of(device)
+    return physical_memory() if memory is None else memory
 
 
 def run_particle_traverse(scene: Scene, backend=None, *, progress=None, should_stop=None,
