@@ -104,7 +104,6 @@ def run(args: argparse.Namespace) -> int:
 def _inverse(args: argparse.Namespace, start, widths) -> int:
     """The particle sand of ``start``: its files, and how close its plates came (printed, and in
     calibration.json)."""
-
     from terrasim import calibrate_sand_to_soil, io
     from terrasim.errors import named_as
     from terrasim.progress import Progress
@@ -144,7 +143,6 @@ def _inverse(args: argparse.Namespace, start, widths) -> int:
 
 def _write_tables(out: Path, result, start, material) -> None:
     """calibration.json, plates.csv and calibration.png: written whether or not a soil came of the fit."""
-
     from terrasim import io
 
     fit = result.fit

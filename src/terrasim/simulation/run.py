@@ -14,8 +14,8 @@ from terrasim.scene.scene import load_scene
 from terrasim.simulation import checkpoints
 from terrasim.simulation.outputs import write_run
 from terrasim.simulation.batch import batchable, run_batch_traverse
-from terrasim.simulation.particle_traverse import run_particle_traverse
-from terrasim.simulation.scm_traverse import ScmCheckpoint, run_scm_traverse
+from terrasim.simulation.particle_traverse import ParticleTraverse, run_particle_traverse
+from terrasim.simulation.scm_traverse import ScmCheckpoint, ScmTraverse, run_scm_traverse
 from terrasim.simulation.traverse import run_traverse
 
 
@@ -40,12 +40,8 @@ def prepare_run(scene_path, overrides=None, backend_name=None, device=None, rend
                    "device": "--device" if device else "run.device"}):
         backend = get_backend(scene.spec.run.backend, scene.spec.run.device)
     if scene.spec.run.model == "scm":
-        from terrasim.simulation.scm_traverse import ScmTraverse
-
         ScmTraverse(scene)  # its own checks (the terrain it takes, the time step's stability), before any work
     elif scene.spec.run.model == "particles":
-        from terrasim.simulation.particle_traverse import ParticleTraverse
-
         ParticleTraverse(scene)  # its checks: the terrain, the layout, the lattice, the bin, the device's memory
     else:
         _check_memory(scene, backend)
