@@ -134,6 +134,29 @@ def test_dilatancy_adds_plastic_volume_until_its_limit(particles_backend):
     assert mobilised_friction(stresses[-1]) == pytest.approx(FRONT_SOIL_FRICTION, rel=2e-4)
 
 
+def test_an_elastic_state_held_for_many_steps_keeps_its_volume(particles_backend):
+    """F held (no motion) inside the cone for 3000 updates: its determinant, the particle's elastic volume, stays put.
+    Rebuilding F from the decomposition each step (F <- U U^T F, U orthogonal only to rounding: 1 + t^2 for a
+    rotation by t below float32's 1 + t^2 = 1) compounded into a volume drift of 1.3e-3 in these 3000 steps, which in
+    a wheel run moved the bed's surface and the sinkage by a millimetre."""
+    rng = np.random.default_rng(3)
+    count = 256
+    rotations = np.linalg.qr(rng.normal(size=(count, 3, 3)))[0]
+    stretches = 1.0 - rng.uniform(2e-4, 6e-4, size=(count, 3))  # compressed, a little deviatoric: inside the cone
+    start = np.einsum("nij,nj,nkj->nik", rotations, stretches, rotations)
+    material = SandMaterial(cohesion=5e3)
+    deformation = particles_backend.array(start, "mat3")
+    loose = particles_backend.array(np.zeros(count), "f")
+    dilation = particles_backend.array(np.zeros(count), "f")
+    stress = particles_backend.array(np.zeros((count, 3, 3)), "mat3")
+    before = np.linalg.det(particles_backend.to_numpy(deformation).astype(float))
+    for _ in range(3000):
+        particles_backend.update_points(deformation, loose, dilation, np.asarray(material.constants()), stress)
+    after = np.linalg.det(particles_backend.to_numpy(deformation).astype(float))
+    assert np.abs(particles_backend.to_numpy(dilation)).max() == 0.0  # elastic throughout
+    assert np.abs(after / before - 1.0).max() < 1e-6
+
+
 def test_the_cone_fits_match_mohr_coulomb_and_each_other():
     """eq. C2 and C3 at phi = 23.5 degrees; C3 with psi = phi is the textbook associated fit; the fits' ratio."""
     s = math.sin(FRONT_SOIL_FRICTION)

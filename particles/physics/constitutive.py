@@ -4,7 +4,8 @@ and the volume a particle gains when it loses contact (their "volume correction"
 
 A particle carries its elastic deformation gradient F (plastic flow is what the projection removes from it). The
 trial F = U diag(sigma) V^T gives the principal Hencky strains eps = log(sigma) (U and sigma from the eigen-
-decomposition of F F^T, ``decomposition``; the new F is U diag(sigma' / sigma) U^T F, V never needed) and
+decomposition of F F^T, ``decomposition``; the new F is U diag(sigma' / sigma) U^T F, written F + U diag(sigma' /
+sigma - 1) U^T F so that an elastic step leaves F's bits alone; V never needed) and
 
     tau_i = 2 mu eps_i + lambda tr(eps)                            (Kirchhoff stress, principal; eq. H1)
     f = 2 mu |dev eps| + alpha (3 lambda + 2 mu) tr(eps) - k       (= |dev tau| + alpha tr(tau) - k; eq. P1)
@@ -79,9 +80,10 @@ def make_constitutive(ops, layout, decomposition):
         taken = ops.min(loose, ops.max(-(strain[0] + strain[1] + strain[2]), 0.0))
         corrected = strain + (taken / 3.0) * Vec3(1.0, 1.0, 1.0)
         projected, released, dilation_after = return_mapping(corrected, dilation, material)
-        change = Vec3(ops.exp(projected[0] - strain[0]), ops.exp(projected[1] - strain[1]),
-                      ops.exp(projected[2] - strain[2]))  # sigma' / sigma
-        elastic = u @ diagonal(change) @ ops.transpose(u) @ trial
+        change = Vec3(ops.exp(projected[0] - strain[0]) - 1.0, ops.exp(projected[1] - strain[1]) - 1.0,
+                      ops.exp(projected[2] - strain[2]) - 1.0)  # sigma' / sigma - 1: 0 where the step is elastic
+        # F moves by the projection only: u u^T is I to rounding alone, and F <- u u^T F each step drifts its volume
+        elastic = trial + u @ diagonal(change) @ ops.transpose(u) @ trial
         stress = u @ diagonal(principal_stress(projected, material[L.MATERIAL_SHEAR_MODULUS],
                                                material[L.MATERIAL_LAME])) @ ops.transpose(u)
         return elastic, loose - taken + released, dilation_after, stress
