@@ -125,7 +125,7 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
 
     # 1. settle
     advance(run, settle_time, lambda fraction: report("settle", fraction))
-    settled = run.particles()["position"]
+    settled = run.positions()
     surface = settled_surface(position, settled, depth, cell_size, particles_per_axis)
 
     # 2. lower: load ramped over half the time, then held
@@ -139,7 +139,7 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
         run.set_body(0, load_z=-wheel.load * (chunk + 1) / ramp_chunks)
         records.append(("lower", run.run(ramp_steps)))
         run.check_speeds()
-        deepest[0] = max(deepest[0], rim_penetration(run.particles()["position"], run.bodies()[0]))
+        deepest[0] = max(deepest[0], rim_penetration(run.positions(), run.bodies()[0]))
         report("lower", 0.5 * (chunk + 1) / ramp_chunks)
     records.append(("lower", advance(run, 0.5 * lower_time, lambda fraction: report("lower", 0.5 + 0.5 * fraction),
                                       record=True, deepest=deepest)))
@@ -212,7 +212,7 @@ def advance(run: ParticleRun, duration: float, report=None, record: bool = False
         done += count
         run.check_speeds()
         if deepest is not None:
-            deepest[0] = max(deepest[0], rim_penetration(run.particles()["position"], run.bodies()[0]))
+            deepest[0] = max(deepest[0], rim_penetration(run.positions(), run.bodies()[0]))
         check_floor(run)
         if report is not None:
             report(done / steps)

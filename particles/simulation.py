@@ -55,6 +55,10 @@ class ParticleRun:
         names = ("position", "velocity", "affine", "deformation", "stress", "loose", "dilation")
         return {name: self.backend.to_numpy(getattr(p, name)) for name in names}
 
+    def positions(self) -> np.ndarray:
+        """A host copy of the particles' positions (n, 3) [m]: the one array the checks between chunks read."""
+        return self.backend.to_numpy(self.state.particles.position)
+
     def grid_mass(self) -> np.ndarray:
         """The nodes' mass of the last step's scatter (nx, ny, nz) [kg]."""
         return self.backend.to_numpy(self.state.grid.mass)

@@ -173,7 +173,7 @@ def angle_of_repose(material: SandMaterial | None = None, cell_size: float = 0.0
     for done in range(0, steps, 500):
         run.run(min(500, steps - done), record=False)
         run.check_speeds()
-    end = run.particles()["position"].astype(float)
+    end = run.positions().astype(float)
     profile = _surface(end, h)
     top = profile[:, 1].max()
     on_slope = (profile[:, 1] > 0.2 * top) & (profile[:, 1] < 0.8 * top)
@@ -237,7 +237,7 @@ def plate_sinkage_test(material: SandMaterial | None = None, plate_width: float 
     settle_steps = max(round(12.0 * depth / material.wave_speed / model.dt), 1)
     for done in range(0, settle_steps, CHUNK_STEPS):
         run.run(min(CHUNK_STEPS, settle_steps - done), record=False)
-    settled = run.particles()["position"]
+    settled = run.positions()
     top = position[:, 2] > low[2] + depth - 0.5 * h
     surface = low[2] + depth + float((settled[top, 2] - position[top, 2]).mean())
     gap = 0.5 * h

@@ -76,9 +76,9 @@ def run(args: argparse.Namespace) -> int:
                                 dilatancy_angle=math.radians(args.dilatancy), fit=args.fit)
         wheels = [ParticleWheel(load=args.load, speed=args.speed, slip=slip, friction=args.rim_friction)
                   for slip in slips]
-        for wheel in wheels:  # every check before any work and before the folder exists
-            prepare_particle_wheel(wheel, material, args.cell_size, bin_size, args.distance, window=args.window,
-                                   backend=args.backend, device=args.device)
+        setups = [prepare_particle_wheel(wheel, material, args.cell_size, bin_size, args.distance, window=args.window,
+                                         backend=args.backend, device=args.device)
+                  for wheel in wheels]  # every check before any work and before the folder exists
 
     import pandas as pd
 
@@ -89,9 +89,11 @@ def run(args: argparse.Namespace) -> int:
     with Progress("particle-rig", total=100 * len(wheels), units="%", show=not args.quiet,
                   transient=True) as shown:
         for k, wheel in enumerate(wheels):
-            def report(phase, fraction, k=k):
-                share = {"settle": (0.0, 0.05), "lower": (0.05, 0.25), "drive": (0.25, 1.0)}[phase]
-                shown.update(round(100 * (k + share[0] + fraction * (share[1] - share[0]))), detail=phase)
+            shares = _phase_shares(setups[k])
+
+            def report(phase, fraction, k=k, shares=shares):
+                start, end = shares[phase]
+                shown.update(round(100 * (k + start + fraction * (end - start))), detail=phase)
 
             with named_as(OPTIONS):
                 result = run_particle_wheel(wheel, material, args.cell_size, bin_size, args.distance,
@@ -111,6 +113,16 @@ def run(args: argparse.Namespace) -> int:
         "runs": summaries})
     _print(steady, summaries)
     return 0
+
+
+def _phase_shares(setup) -> dict:
+    """Each phase's (start, end) share of one run's bar, by its simulated time (the steps are of one length)."""
+    times = {"settle": setup.settle_time, "lower": setup.lower_time, "drive": setup.distance / setup.wheel.speed}
+    total, start, shares = sum(times.values()), 0.0, {}
+    for phase, seconds in times.items():
+        shares[phase] = (start, start + seconds / total)
+        start += seconds / total
+    return shares
 
 
 def _numbers(option: str, text: str, accepted: str) -> list[float]:

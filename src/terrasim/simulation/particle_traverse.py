@@ -166,7 +166,7 @@ class ParticleTraverse:
         position = seed_box(low, low + np.array(self.bin_size), self.cell, options.particles_per_axis)
         run = ParticleRun(self.backend, self.model, position)
         advance(run, self.settle_time)
-        settled = run.particles()["position"]
+        settled = run.positions()
         height_initial = self.surface(settled)
         # the rig's surface (``Lattice.around`` puts the bin's floor at z = 0)
         self.surface_z = surface = settled_surface(position, settled, self.bin_size[2], self.cell,
@@ -208,7 +208,7 @@ class ParticleTraverse:
             last = status != "complete" or row + 1 == self.row_count
             if (row + 1) % frame_every == 0 or last:
                 frames.append((values["time_s"], values["rear_x_m"], values["front_x_m"],
-                               self.surface(run.particles()["position"])))
+                               self.surface(run.positions())))
             if status != "complete":
                 break
         if status == "complete" and self.row_count < self.full_rows:
