@@ -12,7 +12,7 @@ Forces are the soil's on the wheel from the momentum its nodes exchange each ste
 drawbar pull F_x (forward positive), the driving torque -T_y (T the soil's moment about the axle), vertical force
 F_z. Sinkage is the settled surface's height less the rim's lowest point. After every chunk of steps the run checks
 the particles' speed against the CFL bound, the rim's clearance of the floor, and how deep the deepest particle centre
-lies inside the rim (``summary["deepest_inside_rim"]``, negative: none inside). Each output row is the mean over a
+lies inside the wheel, below its nearest face (``summary["deepest_inside_rim"]``, negative: none inside). Each output row is the mean over a
 ``window`` of time (stated in the table), steps weighted equally; ``steady`` is the mean over the last half of the
 travel.
 """
@@ -188,14 +188,17 @@ def settled_surface(seeded: np.ndarray, settled: np.ndarray, depth: float, cell_
 
 
 def rim_penetration(position: np.ndarray, wheel_row: np.ndarray) -> float:
-    """How deep the deepest particle centre lies inside the rim (within the wheel's width) [m]; negative: the
-    nearest one's distance outside."""
+    """How deep the deepest particle centre lies inside the wheel [m]: its distance to the nearest face, the rim or a
+    side (a centre in the rim's corner, just inside both, is as deep as its nearer face); negative: the nearest
+    centre's distance outside the rim, of those within the wheel's width."""
     centre = wheel_row[L.BODY_CENTRE_X:L.BODY_CENTRE_X + 3]
-    beside = np.abs(position[:, 1] - centre[1]) < wheel_row[L.BODY_SIZE_X + 1]
+    half_width = wheel_row[L.BODY_SIZE_X + 1]
+    across = np.abs(position[:, 1] - centre[1])
+    beside = across < half_width
     if not beside.any():
         return -np.inf
     radial = np.hypot(position[beside, 0] - centre[0], position[beside, 2] - centre[2])
-    return float(wheel_row[L.BODY_SIZE_X] - radial.min())
+    return float(np.minimum(wheel_row[L.BODY_SIZE_X] - radial, half_width - across[beside]).max())
 
 
 def advance(run: ParticleRun, duration: float, report=None, record: bool = False, deepest: list | None = None):

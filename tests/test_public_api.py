@@ -166,6 +166,24 @@ def test_the_particles_example_drives_the_same_wheel_in_both_soils(tmp_path):
     assert example["_figure"](tmp_path / "compare.png", results).stat().st_size > 10_000
 
 
+def test_the_calibrated_comparison_sets_the_shipped_gpu_runs_beside_the_grid_wheel(tmp_path):
+    """examples/calibrated_particles_vs_grid.py on the H100 runs shipped in docs/data (1 cm, Warp): each slip's grid
+    point is the grid rig's own, and docs/model.md's claim holds: driving (0.1-0.4) the particle wheel's pull is
+    within 0.05 W and its torque within 15 % of the grid's, its sinkage a quarter of it (no compaction: a cone
+    without a cap)."""
+    example = runpy.run_path(str(ROOT / "examples" / "calibrated_particles_vs_grid.py"))
+    figure = example["main"]([ROOT / "docs" / "data" / "calibrated_particles" / "warp_1cm"], "front", tmp_path)
+    assert figure.stat().st_size > 10_000
+    import pandas as pd
+
+    table = pd.read_csv(tmp_path / "comparison.csv")
+    driven = table[table["slip"] > 0.0]
+    assert len(driven) == 4 and (driven["pull_diff_W"].abs() < 0.05).all()
+    assert (driven["torque_diff"].abs() < 0.15).all() and driven["sinkage_diff"].between(-0.8, -0.6).all()
+    pulls = (driven["pull_N"] - driven["grid_pull_N"]) / 1470.0
+    assert np.allclose(pulls, driven["pull_diff_W"])
+
+
 def test_a_scene_takes_its_overrides_as_a_dict_of_python_values():
     """``load_scene(name, {"terrain.slope": np.radians(5)})``: NumPy's scalars (whose repr, np.float64(...), is no
     TOML value) are taken as numbers, and the scene is the one the ``--set`` text gives; a bad value names its key."""
