@@ -37,6 +37,7 @@ BODY_FIELDS = (
     "band",              # nodes closer than this outside the surface are held too [m]
     "free_spin",         # 1: omega turns under the soil's moment about y (a towed wheel), 0: prescribed
     "spin_inertia",      # moment of inertia about y where free_spin [kg m^2]
+    "clearance",         # a particle centre closer than this to the surface (or inside) is moved out to it [m]
 )
 EXCHANGE_FIELDS = ("force_x", "force_y", "force_z", "torque_x", "torque_y", "torque_z")
 RECORD_FIELDS = ("time", "centre_x", "centre_y", "centre_z", "velocity_x", "velocity_y", "velocity_z",
@@ -59,7 +60,7 @@ MATERIAL_SHEAR_MODULUS, MATERIAL_LAME, MATERIAL_FRICTION_SLOPE, MATERIAL_APEX = 
 MATERIAL_DILATANCY_SLOPE, MATERIAL_DILATION_LIMIT = 4, 5
 BODY_SHAPE, BODY_CENTRE_X, BODY_SIZE_X, BODY_VELOCITY_X, BODY_OMEGA, BODY_FRICTION = 0, 1, 4, 7, 10, 11
 BODY_MASS, BODY_LOAD_X, BODY_FREE_X, BODY_CONTACT, BODY_BAND = 12, 13, 16, 19, 20
-BODY_FREE_SPIN, BODY_SPIN_INERTIA = 21, 22
+BODY_FREE_SPIN, BODY_SPIN_INERTIA, BODY_CLEARANCE = 21, 22, 23
 EXCHANGE_FORCE_X, EXCHANGE_TORQUE_X = 0, 3
 RECORD_TIME, RECORD_CENTRE_X, RECORD_VELOCITY_X, RECORD_FORCE_X, RECORD_TORQUE_X, RECORD_OMEGA = 0, 1, 4, 7, 10, 13
 

@@ -82,6 +82,7 @@ class RigidBody:
     contact: bool = True
     band: float = 0.0  # m
     spin_inertia: float | None = None  # kg m^2: omega free under the soil's moment about y (a towed wheel)
+    clearance: float = 0.0  # m: particle centres are kept this far outside the surface (0: not guarded)
 
     def __post_init__(self):
         if self.shape not in SHAPES:
@@ -89,6 +90,7 @@ class RigidBody:
         check_range("body.friction", self.friction, low=0.0)
         check_range("body.mass", self.mass, low=0.0, low_open=True)
         check_range("body.band", self.band, low=0.0)
+        check_range("body.clearance", self.clearance, low=0.0)
         if self.spin_inertia is not None:
             check_range("body.spin_inertia", self.spin_inertia, low=0.0, low_open=True)
 
@@ -98,7 +100,7 @@ class RigidBody:
         return np.array([SHAPES[self.shape], *self.centre, *size, *self.velocity, self.omega, self.friction,
                          self.mass, *self.load, *(1.0 if f else 0.0 for f in self.free),
                          1.0 if self.contact else 0.0, self.band, 0.0 if self.spin_inertia is None else 1.0,
-                         self.spin_inertia or 0.0], dtype=np.float64)
+                         self.spin_inertia or 0.0, self.clearance], dtype=np.float64)
 
 
 # A body that touches nothing: the kernels loop over a table of at least one row.

@@ -12,9 +12,9 @@ Forces are the soil's on the wheel from the momentum its nodes exchange each ste
 drawbar pull F_x (forward positive), the driving torque -T_y (T the soil's moment about the axle), vertical force
 F_z. Sinkage is the settled surface's height less the rim's lowest point. After every chunk of steps the run checks
 the particles' speed against the CFL bound, the rim's clearance of the floor, and how deep the deepest particle centre
-lies inside the wheel, below its nearest face (``summary["deepest_inside_rim"]``, negative: none inside). Each output row is the mean over a
-``window`` of time (stated in the table), steps weighted equally; ``steady`` is the mean over the last half of the
-travel.
+lies inside the wheel, below its nearest face (``summary["deepest_inside_rim"]``, negative: none inside). Each
+output row is the mean over a ``window`` of time (stated in the table), steps weighted equally; ``steady`` is the
+mean over the last half of the travel.
 """
 
 from __future__ import annotations

@@ -43,7 +43,7 @@ class ParticleRun:
             backend.scatter(state.particles, self._step, state.grid)
             backend.node(state.grid, self._step, state.bodies)
             backend.advance_bodies(n if record else -1, (state.steps + 1) * dt, self._step, state.bodies)
-            backend.gather(state.particles, self._step, self._material, state.grid)
+            backend.gather(state.particles, self._step, self._material, state.grid, state.bodies)
             state.steps += 1
         if not record:
             return np.zeros((0, self.model.body_table().shape[0], L.RECORD_COUNT))

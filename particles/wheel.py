@@ -13,7 +13,9 @@ band of 0.5 h, 0.10 h; 0.6 h, 0.05 h (one centre, while the load was ramped); 0.
 drive, the nearest 0.09 h outside (tests/test_particles_wheel.py); 1 h left a gap of 0.5 h. A particle's own volume
 reaches a quarter cell either side of its centre (8 a cell), so at 0.7 h the sand's edge sits about at the rim. The
 band's choice moves the sinkage by a fraction of a cell (0.6 -> 0.7 h: 1.5 mm at h = 2 cm), which a finer lattice
-shrinks.
+shrinks. At finer lattices the band alone let centres in at the rim's edges and behind its bottom (0.21 h at 1 cm,
+an H100; 0.18 h on a CPU): the wheel's ``clearance`` (0.25 h, a particle's half spacing at 8 a cell) guards the
+particles too, moving a centre that comes closer out along the rim's normal (eq. B2, ``physics/transfer.py``).
 """
 
 from __future__ import annotations
@@ -33,8 +35,8 @@ RIM_FRICTION = 0.434
 @dataclasses.dataclass(frozen=True)
 class ParticleWheel:
     """The rigid wheel in the particles: radius and width [m], its load [N] (its weight: free vertically under it),
-    forward speed [m/s] and slip [-] (omega from them, eq. R1), the soil-rim Coulomb friction [-], and the band of
-    grid nodes outside the rim held to its motion [cells]."""
+    forward speed [m/s] and slip [-] (omega from them, eq. R1), the soil-rim Coulomb friction [-], the band of
+    grid nodes outside the rim held to its motion [cells] and the clearance particle centres keep from it [cells]."""
 
     radius: float = 0.15  # m
     width: float = 0.10  # m
@@ -43,6 +45,7 @@ class ParticleWheel:
     slip: float = 0.2
     friction: float = RIM_FRICTION
     band: float = 0.7  # cells: nodes this far outside the rim are held too
+    clearance: float = 0.25  # cells: a particle's half spacing at 8 a cell, so its volume's edge stays at the rim
 
     def __post_init__(self):
         check_range("wheel.radius", self.radius, low=0.0, low_open=True)
@@ -52,6 +55,7 @@ class ParticleWheel:
         check_range("wheel.slip", self.slip, high=1.0, high_open=True)  # i -> -inf: a locked wheel (omega -> 0)
         check_range("wheel.friction", self.friction, low=0.0)
         check_range("wheel.band", self.band, low=0.0)
+        check_range("wheel.clearance", self.clearance, low=0.0, high=self.band)
 
     @property
     def omega(self) -> float:
@@ -77,7 +81,8 @@ class ParticleWheel:
         return RigidBody("cylinder", tuple(centre), (self.radius, 0.5 * self.width, 0.0), velocity=(speed, 0.0, 0.0),
                          omega=omega, friction=self.friction, mass=self.mass,
                          load=(0.0, 0.0, -load_share * self.load), free=(False, False, True), contact=contact,
-                         band=self.band * cell_size, spin_inertia=spin_inertia)
+                         band=self.band * cell_size, spin_inertia=spin_inertia,
+                         clearance=self.clearance * cell_size if contact else 0.0)
 
     def check_bin(self, bin_size, distance: float, margin: float) -> None:
         """An ``InputError`` where the bin cannot hold the wheel's travel: shorter than the footprint's 2R plus the

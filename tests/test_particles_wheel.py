@@ -37,6 +37,45 @@ def test_with_the_boundary_off_the_particles_fill_the_wheel():
     assert result.summary["deepest_inside_rim"] > 0.25 * WHEEL.radius
 
 
+@pytest.mark.parametrize("backend", ["warp", "taichi"])
+def test_the_clearance_moves_centres_out_of_the_rim_and_keeps_mass_and_momentum(backend):
+    """eq. B2: particle centres seeded inside a resting wheel and within its clearance end one step at the clearance
+    or beyond, each moved along the rim's normal (no closer than it came); their velocities and the grid's mass are
+    M2's; with the clearance 0 (the grid's band alone) centres stay inside."""
+    import numpy as np
+
+    from terrasim.particles.model import Lattice, ParticleModel, RigidBody
+    from terrasim.particles.rig import rim_penetration
+    from terrasim.particles.simulation import ParticleRun
+
+    from .conftest import particle_backend
+
+    cell, radius, half_width = 0.02, 0.1, 0.05
+    lattice = Lattice.around((0.4, 0.2, 0.3), cell, headroom=0.0)
+    centre = lattice.inner_low + np.array([0.2, 0.1, 0.15])
+    rng = np.random.default_rng(4)
+    angle = rng.uniform(0.0, 2.0 * np.pi, 400)
+    radial = radius + rng.uniform(-0.3, 0.2, 400) * cell  # inside the rim to just outside its clearance
+    across = rng.uniform(-0.9, 0.9, 400) * half_width
+    position = np.stack([centre[0] + radial * np.sin(angle), centre[1] + across, centre[2] - radial * np.cos(angle)],
+                        axis=1).astype(np.float32)
+    ends = {}
+    for clearance in (0.0, 0.25 * cell):
+        wheel = RigidBody("cylinder", tuple(centre), (radius, half_width, 0.0), band=0.7 * cell, clearance=clearance)
+        model = ParticleModel(lattice, SandMaterial(young_modulus=1.0e6), speed_bound=0.0, gravity=(0.0, 0.0, 0.0),
+                              bodies=(wheel,))
+        run = ParticleRun(particle_backend(backend), model, position)
+        run.run(1, record=False)
+        ends[clearance] = (run.positions().astype(float), run.particles()["velocity"].astype(float),
+                           run.grid_mass().astype(float).sum(), run.bodies()[0])
+    guarded, free = ends[0.25 * cell], ends[0.0]
+    assert rim_penetration(free[0], free[3]) > 0.2 * cell  # the band alone leaves the seeded centres inside
+    assert rim_penetration(guarded[0], guarded[3]) <= -0.25 * cell * (1.0 - 1e-4)
+    moved = np.linalg.norm(guarded[0] - free[0], axis=1)
+    assert moved.max() <= 0.55 * cell and moved.max() > 0.4 * cell  # out to the clearance along the normal, no more
+    assert np.array_equal(guarded[1], free[1]) and guarded[2] == pytest.approx(free[2], rel=1e-7)
+
+
 def test_the_sand_carries_the_load_and_the_wheel_drives(rolled):
     """Over the drive the soil's vertical force on the wheel averages its load (the wheel's vertical acceleration
     averages to nothing), the driven wheel needs a positive torque, and it sinks but stays above the floor."""

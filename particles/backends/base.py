@@ -85,8 +85,8 @@ class ParticleBackend(abc.ABC):
         """Step 4 (one thread); ``record`` < 0 writes no record."""
 
     @abc.abstractmethod
-    def gather(self, particles, step: np.ndarray, material: np.ndarray, grid) -> None:
-        """Step 3 for every particle."""
+    def gather(self, particles, step: np.ndarray, material: np.ndarray, grid, bodies) -> None:
+        """Step 3 for every particle (the bodies' clearances guard their new positions)."""
 
     @abc.abstractmethod
     def update_points(self, deformation, loose, dilation, material: np.ndarray, stress) -> None:

@@ -167,10 +167,11 @@ def _kernels(serial_scatter: bool):
     @ti.kernel
     def gather(position: o.particles_vec3, velocity: o.particles_vec3, affine: o.particles_mat3,
                deformation: o.particles_mat3, stress: o.particles_mat3, loose: o.particles_f,
-               dilation: o.particles_f, step: Step, material: Material, grid_velocity: o.grid_vec3):
+               dilation: o.particles_f, step: Step, material: Material, grid_velocity: o.grid_vec3,
+               bodies: o.table_d):
         for p in range(position.shape[0]):
             transfer.gather(p, position, velocity, affine, deformation, stress, loose, dilation, step, material,
-                            grid_velocity)
+                            grid_velocity, bodies)
 
     @ti.kernel
     def clear(grid_momentum: o.grid_vec3, grid_mass: o.grid_f):
@@ -244,10 +245,10 @@ class TaichiParticles(ParticleBackend):
         self._k.advance(int(record), float(time), self._k.Step(*step), bodies.table, bodies.exchange,
                         bodies.records)
 
-    def gather(self, particles, step, material, grid):
+    def gather(self, particles, step, material, grid, bodies):
         self._k.gather(particles.position, particles.velocity, particles.affine, particles.deformation,
                        particles.stress, particles.loose, particles.dilation, self._k.Step(*step),
-                       self._k.Material(*material), grid.momentum)
+                       self._k.Material(*material), grid.momentum, bodies.table)
 
     def update_points(self, deformation, loose, dilation, material, stress):
         self._k.update_points(deformation, loose, dilation, self._k.Material(*material), stress)

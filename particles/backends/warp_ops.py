@@ -126,10 +126,11 @@ def _kernels():
     @wp.kernel(module="unique", enable_backward=False)
     def gather(position: o.particles_vec3, velocity: o.particles_vec3, affine: o.particles_mat3,
                deformation: o.particles_mat3, stress: o.particles_mat3, loose: o.particles_f,
-               dilation: o.particles_f, step: Step, material: Material, grid_velocity: o.grid_vec3):
+               dilation: o.particles_f, step: Step, material: Material, grid_velocity: o.grid_vec3,
+               bodies: o.table_d):
         p = wp.tid()
         transfer.gather(p, position, velocity, affine, deformation, stress, loose, dilation, step, material,
-                        grid_velocity)
+                        grid_velocity, bodies)
 
     @wp.kernel(module="unique", enable_backward=False)
     def update_points(deformation: o.particles_mat3, loose: o.particles_f, dilation: o.particles_f,
@@ -190,11 +191,11 @@ class WarpParticles(ParticleBackend):
         self._launch(self._k.advance, 1, [int(record), wp.float64(time), self._k.Step(*step), bodies.table,
                                           bodies.exchange, bodies.records])
 
-    def gather(self, particles, step, material, grid):
+    def gather(self, particles, step, material, grid, bodies):
         self._launch(self._k.gather, particles.count,
                      [particles.position, particles.velocity, particles.affine, particles.deformation,
                       particles.stress, particles.loose, particles.dilation, self._k.Step(*step),
-                      self._k.Material(*material), grid.momentum])
+                      self._k.Material(*material), grid.momentum, bodies.table])
 
     def update_points(self, deformation, loose, dilation, material, stress):
         self._launch(self._k.update_points, deformation.shape[0],

@@ -9,7 +9,8 @@ from terrasim.particles.physics.weights import make_weights
 
 
 def make_physics(ops):
-    """Every body of the step compiled for ``ops``: ``weights``, ``decomposition``, ``constitutive``, ``boundary``, ``transfer``."""
+    """Every body of the step compiled for ``ops``: ``weights``, ``decomposition``, ``constitutive``, ``boundary``,
+    ``transfer``."""
     weights = make_weights(ops)
     decomposition = make_decomposition(ops)
     constitutive = make_constitutive(ops, layout, decomposition)

@@ -15,6 +15,9 @@ shell runs over particles, nodes, particles and the bodies:
 3. ``gather`` (grid to particle): v_p = sum w v_i, C = (4 / h^2) sum w v_i d^T, x += dt v_p,
    F <- (I + dt C) F, then the constitutive update (``constitutive.update``), which also gives the stress of the next
    scatter.                                                                                               (eq. M2)
+   A body's ``clearance`` c guards its surface at the particles too: a new position closer than c (or inside) is
+   moved out along the normal to distance c, its velocity and F left as M2 made them (mass and momentum unchanged);
+   the nodes' boundary (B1) carries the body's force.                                                     (eq. B2)
 4. ``advance_bodies`` (one thread): each body's free axes move under the exchanged force and its load, in float64
    (a wheel's centre moves by ~1e-8 m a step, below float32's resolution at 0.2 m), a free spin under the exchanged
    moment about y, I d(omega)/dt = T_y (explicit: the rim's nodes of mass m_band answer a change of omega with
@@ -55,10 +58,8 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
                     ops.atomic_add_scalar(grid_mass, i + a, j + b, k + c, weight * mass)
 
     @ops.func
-    def body_contact(b: int, x: Vec3, v: Vec3, mass: float, dt: float, bodies: ops.table_d,
-                     exchange: ops.table_f) -> Vec3:
-        """Body b's boundary at a node at x of velocity v and mass m: the velocity it leaves (eq. B1) and, added to
-        the body's exchange, the force and moment the node puts on the body."""
+    def body_distance(b: int, x: Vec3, bodies: ops.table_d):
+        """x from body b's centre, its signed distance to the body's surface and the outward normal there."""
         centre = Vec3(ops.narrow(bodies[b, L.BODY_CENTRE_X]), ops.narrow(bodies[b, L.BODY_CENTRE_X + 1]),
                       ops.narrow(bodies[b, L.BODY_CENTRE_X + 2]))
         size = Vec3(ops.narrow(bodies[b, L.BODY_SIZE_X]), ops.narrow(bodies[b, L.BODY_SIZE_X + 1]),
@@ -70,6 +71,14 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
             distance, normal = boundary.cylinder_distance(r, size[0], size[1])
         else:
             distance, normal = boundary.box_distance(r, size)
+        return r, distance, normal
+
+    @ops.func
+    def body_contact(b: int, x: Vec3, v: Vec3, mass: float, dt: float, bodies: ops.table_d,
+                     exchange: ops.table_f) -> Vec3:
+        """Body b's boundary at a node at x of velocity v and mass m: the velocity it leaves (eq. B1) and, added to
+        the body's exchange, the force and moment the node puts on the body."""
+        r, distance, normal = body_distance(b, x, bodies)
         held = v
         if distance < ops.narrow(bodies[b, L.BODY_BAND]):
             body_velocity = boundary.rigid_velocity(
@@ -125,10 +134,23 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
         return v
 
     @ops.func
+    def cleared(x: Vec3, bodies: ops.table_d) -> Vec3:
+        """x moved out along the surface's normal to each guarded body's clearance where it lies closer (eq. B2)."""
+        kept = x
+        for b in range(bodies.shape[0]):
+            clearance = ops.narrow(bodies[b, L.BODY_CLEARANCE])
+            if bodies[b, L.BODY_CONTACT] > 0.5 and clearance > 0.0:
+                r, distance, normal = body_distance(b, kept, bodies)
+                if distance < clearance:
+                    kept = kept + (clearance - distance) * normal
+        return kept
+
+    @ops.func
     def gather(p: int, position: ops.particles_vec3, velocity: ops.particles_vec3, affine: ops.particles_mat3,
                deformation: ops.particles_mat3, stress: ops.particles_mat3, loose: ops.particles_f,
-               dilation: ops.particles_f, step: Step, material: Material, grid_velocity: ops.grid_vec3):
-        """eq. M2 for particle p, and its constitutive update."""
+               dilation: ops.particles_f, step: Step, material: Material, grid_velocity: ops.grid_vec3,
+               bodies: ops.table_d):
+        """eq. M2 for particle p (its new position kept clear of the bodies, eq. B2), and its constitutive update."""
         dt = step[L.STEP_DT]
         h = step[L.STEP_CELL_SIZE]
         origin = origin_of(step)
@@ -146,7 +168,7 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
                     v += weight * node_velocity
                     spread += weight * ops.outer(node_velocity, weights.offset(a, b, c, f, h))
         gradient = (4.0 / (h * h)) * spread
-        moved = position[p] + dt * v
+        moved = cleared(position[p] + dt * v, bodies)
         # a particle stays where its stencil lies on the lattice (the walls keep it there; this guards the memory)
         lo = 1.0 * h
         position[p] = Vec3(
@@ -191,4 +213,4 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
                 exchange[b, a] = 0.0
 
     return ops.namespace(scatter=scatter, node=node, gather=gather, advance_bodies=advance_bodies,
-                         body_contact=body_contact, walls=walls)
+                         body_contact=body_contact, body_distance=body_distance, cleared=cleared, walls=walls)
