@@ -12,6 +12,7 @@ examples/data/calibrated_particles.
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +31,9 @@ def main(particle_dirs: list[Path], soil_name: str, out: Path) -> Path:
     runs = [_particle_run(folder) for folder in particle_dirs]
     loads = {run["load"] for run in runs}
     if len(loads) != 1:
-        raise SystemExit(f"the particle runs carry different loads {sorted(loads)}: compare one load at a time")
+        print(f"--particles: the runs carry different loads {sorted(loads)} N: compare one load at a time",
+              file=sys.stderr)
+        raise SystemExit(2)
     load = loads.pop()
     slips = sorted({float(s) for run in runs for s in run["steady"]["slip"]})
     curve = np.union1d(np.round(np.linspace(-0.3, 0.45, 16), 3), slips)
@@ -42,6 +45,11 @@ def main(particle_dirs: list[Path], soil_name: str, out: Path) -> Path:
 
 
 def _particle_run(folder: Path) -> dict:
+    missing = [name for name in ("summary.json", "steady.csv") if not (folder / name).is_file()]
+    if missing:
+        print(f"--particles {folder}: no {' or '.join(missing)} there (a terrasim particle-rig --out folder holds "
+              "both)", file=sys.stderr)
+        raise SystemExit(2)
     summary = json.loads((folder / "summary.json").read_text())
     first = summary["runs"][0]
     return {"label": f"{first['backend']} {first['device']}, {1e3 * first['cell_size']:g} mm",
