@@ -4,8 +4,12 @@ through it, at the given lattice spacings and particles per cell. Each case is c
 bin, the wheel in contact), then ``steps`` steps are timed between two synchronisations; also the time one slip point
 of 2 s simulated would take at that rate (the issue's target: < 5 minutes at 5 mm).
 
+With ``--rig DISTANCE`` each case also runs the whole rig job in the same bin (``run_particle_wheel``: settle,
+lower, drive DISTANCE, with the host's checks between chunks and the records), its particle-steps per second beside
+the step's own, and their ratio: what a user's run gets of the kernels' rate.
+
 Usage: python -m benchmarks.particles [--backends warp,taichi] [--devices cpu|cuda:0] [--cells 0.005,0.0025]
-       [--per-cell 8,4] [--steps 200] [--cohesion 10000]
+       [--per-cell 8,4] [--steps 200] [--cohesion 10000] [--rig 0.02]
        python -m benchmarks particles [--quick]   (the suite table: 2 cm and 1 cm cells, 8 a cell)
 Taichi holds one device per process: run cpu and cuda in separate calls.
 """
@@ -61,6 +65,20 @@ def case(backend_name: str, device: str, cell: float, per_cell: int, steps: int,
             "wheel in contact: F_z [N]": float(records[:, 0, L.RECORD_FORCE_X + 2].mean())}
 
 
+def rig_case(row: dict, distance: float, cohesion: float) -> dict:
+    """``row`` (a ``case``) with the whole rig run's rate over ``distance`` in the same bin and lattice."""
+    from terrasim.particles.material import SandMaterial
+    from terrasim.particles.rig import run_particle_wheel
+    from terrasim.particles.wheel import ParticleWheel
+
+    result = run_particle_wheel(ParticleWheel(slip=0.2), SandMaterial(cohesion=cohesion), row["cell [mm]"] / 1e3,
+                                BIN, distance, particles_per_axis=PER_CELL[row["per cell"]],
+                                backend=row["backend"], device=row["device"])
+    rate = result.summary["particle_steps_per_s"]
+    return {**row, "rig run [s]": result.summary["wall_time_s"], "rig particle-steps/s": rate,
+            "rig / step": rate / row["particle-steps/s"]}
+
+
 def _memory(backend) -> float | None:
     """The device's memory [bytes] for the fit check (None on the CPU: the host's is not checked)."""
     from terrasim.kernels.memory import device_memory_of
@@ -87,6 +105,8 @@ def main(argv=None) -> int:
     parser.add_argument("--per-cell", default="8,4", help="particles a cell: " + ", ".join(map(str, PER_CELL)))
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--cohesion", type=float, default=10.0e3, help="[Pa] (carries the 1470 N wheel)")
+    parser.add_argument("--rig", type=float, default=None, metavar="DISTANCE",
+                        help="also time the whole rig run over DISTANCE [m] in the same bin")
     args = parser.parse_args(argv)
     from benchmarks.__main__ import print_table
 
@@ -99,6 +119,11 @@ def main(argv=None) -> int:
                     print(f"{name} {device} h = {1e3 * cell:g} mm, {per_cell} a cell: {row['particles']} particles, "
                           f"{row['ms/step']:.2f} ms a step, {row['particle-steps/s']:.3g} particle-steps/s, "
                           f"2 s slip point in {row['2 s slip point [min]']:.1f} min", flush=True)
+                    if args.rig is not None:
+                        row = rig_case(row, args.rig, args.cohesion)
+                        print(f"  the rig run over {args.rig:g} m: {row['rig run [s]']:.1f} s, "
+                              f"{row['rig particle-steps/s']:.3g} particle-steps/s ({row['rig / step']:.2f} of the "
+                              "step's)", flush=True)
                     rows.append(row)
     print_table(rows)
     return 0
