@@ -183,3 +183,11 @@ def seed_box(low, high, cell_size: float, count=2, jitter: float = 0.5, seed: in
     rng = np.random.default_rng(seed)
     grid += (rng.random(grid.shape) - 0.5) * jitter * spacing
     return grid.astype(np.float32)
+
+
+def settled_surface(seeded: np.ndarray, settled: np.ndarray, depth: float, cell_size: float,
+                    particles_per_axis) -> float:
+    """The settled sand's surface [m]: the seeded depth (``Lattice.around`` puts the bin's floor at z = 0) plus the
+    mean settlement of the top particle layer (its seeded centres within a particle spacing of the top)."""
+    top = seeded[:, 2] > depth - cell_size / per_axis(particles_per_axis)[2]
+    return depth + float((settled[top, 2] - seeded[top, 2]).mean())

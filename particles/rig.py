@@ -30,7 +30,7 @@ from terrasim.errors import InputError, TerrasimError, check_range
 from terrasim.particles import layout as L
 from terrasim.particles.backends import get_particle_backend
 from terrasim.particles.material import SandMaterial
-from terrasim.particles.model import GRAVITY, Lattice, ParticleModel, per_axis, seed_box
+from terrasim.particles.model import GRAVITY, Lattice, ParticleModel, seed_box, settled_surface
 from terrasim.particles.simulation import ParticleRun
 from terrasim.particles.time_step import free_fall_speed
 from terrasim.particles.wheel import ParticleWheel
@@ -178,13 +178,6 @@ def body_fields(body) -> dict:
     """A ``RigidBody`` as ``ParticleRun.set_body``'s fields."""
     row = body.row()
     return {name: float(row[index]) for index, name in enumerate(L.BODY_FIELDS)}
-
-
-def settled_surface(seeded: np.ndarray, settled: np.ndarray, depth: float, cell_size: float,
-                    particles_per_axis) -> float:
-    """The settled sand's surface [m]: the seeded depth plus the mean settlement of the top particle layer."""
-    top = seeded[:, 2] > depth - cell_size / per_axis(particles_per_axis)[2]
-    return depth + float((settled[top, 2] - seeded[top, 2]).mean())
 
 
 def rim_penetration(position: np.ndarray, wheel_row: np.ndarray) -> float:

@@ -36,7 +36,7 @@ from terrasim.errors import InputError, check_range
 from terrasim.particles import layout as L
 from terrasim.particles.backends import get_particle_backend
 from terrasim.particles.material import SandMaterial
-from terrasim.particles.model import GRAVITY, Lattice, ParticleModel, RigidBody, seed_box
+from terrasim.particles.model import GRAVITY, Lattice, ParticleModel, RigidBody, seed_box, settled_surface
 from terrasim.particles.simulation import ParticleRun
 
 KINDS = ("triaxial", "plane_strain")
@@ -237,9 +237,7 @@ def plate_sinkage_test(material: SandMaterial | None = None, plate_width: float 
     settle_steps = max(round(12.0 * depth / material.wave_speed / model.dt), 1)
     for done in range(0, settle_steps, CHUNK_STEPS):
         run.run(min(CHUNK_STEPS, settle_steps - done), record=False)
-    settled = run.positions()
-    top = position[:, 2] > low[2] + depth - 0.5 * h
-    surface = low[2] + depth + float((settled[top, 2] - position[top, 2]).mean())
+    surface = settled_surface(position, run.positions(), depth, h, 2)
     gap = 0.5 * h
     run.set_damping(0.0)
     run.set_body(0, centre_z=surface + gap + BIG, velocity_z=-speed, contact=1.0, band=0.5 * h)

@@ -35,7 +35,8 @@ from terrasim.particles.backends import get_particle_backend
 from terrasim.particles.material import SandMaterial
 from terrasim.particles.model import GRAVITY, Lattice, ParticleModel, per_axis, seed_box
 from terrasim.kernels.memory import device_memory_of, physical_memory
-from terrasim.particles.rig import advance, body_fields, check_floor, settled_surface
+from terrasim.particles.model import settled_surface
+from terrasim.particles.rig import advance, body_fields, check_floor
 from terrasim.particles.simulation import ParticleRun
 from terrasim.particles.time_step import free_fall_speed
 from terrasim.particles.wheel import ParticleWheel
