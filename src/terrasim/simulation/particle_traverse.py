@@ -30,12 +30,11 @@ import pandas as pd
 
 from terrasim.analytic import laws
 from terrasim.errors import TerrasimError, check_range, named_as
+from terrasim.kernels.memory import device_memory_of, physical_memory
 from terrasim.particles import layout as L
 from terrasim.particles.backends import get_particle_backend
 from terrasim.particles.material import SandMaterial
-from terrasim.particles.model import GRAVITY, Lattice, ParticleModel, per_axis, seed_box
-from terrasim.kernels.memory import device_memory_of, physical_memory
-from terrasim.particles.model import settled_surface
+from terrasim.particles.model import GRAVITY, Lattice, ParticleModel, per_axis, seed_box, settled_surface
 from terrasim.particles.rig import advance, body_fields, check_floor
 from terrasim.particles.simulation import ParticleRun
 from terrasim.particles.time_step import free_fall_speed
