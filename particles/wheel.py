@@ -6,16 +6,13 @@ constant forward speed V and the angular speed the slip sets,
 its vertical motion free under its load: a rigid body of mass W / g with W = the load (its weight), integrated in
 time from the force the soil's nodes exchange with it (``physics/transfer.py``). Its contact is the grid boundary
 rule (``physics/boundary.py``, Coulomb with the soil-wheel friction ``friction``) on the nodes inside the rim and
-within ``band`` cells outside it. The band keeps the particles out: the stencil's outer nodes carry soil flowing
-round the rim into it. Measured at h = 2 cm (R = 7.5 h), slip 0.2, the deepest particle centre inside the rim:
-with the nodes inside the rim alone, 1.02 h (101 centres inside after 0.3 s of driving, 500 N, c = 5 kPa); with a
-band of 0.5 h, 0.10 h; 0.6 h, 0.05 h (one centre, while the load was ramped); 0.7 h, none over the whole lowering and
-drive, the nearest 0.09 h outside (tests/test_particles_wheel.py); 1 h left a gap of 0.5 h. A particle's own volume
-reaches a quarter cell either side of its centre (8 a cell), so at 0.7 h the sand's edge sits about at the rim. The
-band's choice moves the sinkage by a fraction of a cell (0.6 -> 0.7 h: 1.5 mm at h = 2 cm), which a finer lattice
-shrinks. At finer lattices the band alone let centres in at the rim's edges and behind its bottom (0.21 h at 1 cm,
-an H100; 0.18 h on a CPU): the wheel's ``clearance`` (0.25 h, a particle's half spacing at 8 a cell) guards the
-particles too, moving a centre that comes closer out along the rim's normal (eq. B2, ``physics/transfer.py``).
+within ``band`` cells outside it; the wheel's ``clearance`` (0.25 h, a particle's half spacing at 8 a cell) keeps the
+particle centres out, moving a centre that comes closer out along the rim's normal (eq. B2, ``physics/transfer.py``),
+so a particle's volume ends at the rim. The band sets where the sand stops: the wider it is, the farther out the
+sand's edge sits, and the wheel rides as one larger than R by a fraction of a cell. The band is 0.35 h: the one of
+0.25, 0.35, 0.5 and 0.7 h whose sinkage changed least between the 2 cm and 1 cm lattices (one H100, slip 0.2, bin
+0.6 x 0.3 x 0.15 m, 0.1 m of travel: 9.67 and 9.70 mm; 0.5 h: 6.75 and 8.10; 0.7 h: 2.93 and 6.04; at 0.25 h the
+clearance alone holds the sand and the sinkage fell from 17.0 to 12.2 mm); docs/model.md §10.5 has the table.
 """
 
 from __future__ import annotations
@@ -44,7 +41,7 @@ class ParticleWheel:
     speed: float = PAPER_SPEED  # m/s
     slip: float = 0.2
     friction: float = RIM_FRICTION
-    band: float = 0.7  # cells: nodes this far outside the rim are held too
+    band: float = 0.35  # cells: nodes this far outside the rim are held too (docs/model.md §10.5)
     clearance: float = 0.25  # cells: a particle's half spacing at 8 a cell, so its volume's edge stays at the rim
 
     def __post_init__(self):
