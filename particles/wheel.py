@@ -51,8 +51,8 @@ class ParticleWheel:
         check_range("wheel.speed", self.speed, low=0.0, high=10.0, low_open=True)
         check_range("wheel.slip", self.slip, high=1.0, high_open=True)  # i -> -inf: a locked wheel (omega -> 0)
         check_range("wheel.friction", self.friction, low=0.0)
-        check_range("wheel.band", self.band, low=0.0)
-        check_range("wheel.clearance", self.clearance, low=0.0, high=self.band)
+        check_range("wheel.clearance", self.clearance, low=0.0)
+        check_range("wheel.band", self.band, low=self.clearance)  # the nodes must reach the particles' clearance
 
     @property
     def omega(self) -> float:

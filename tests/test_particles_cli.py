@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from terrasim.cli import main
+from terrasim.particles.wheel import ParticleWheel
 
 COARSE = ["--cell-size", "0.02", "--bin", "0.42,0.18,0.08", "--distance", "0.04", "--load", "500",
           "--cohesion", "5000", "--speed", "0.2", "--quiet"]
@@ -23,6 +24,7 @@ COARSE = ["--cell-size", "0.02", "--bin", "0.42,0.18,0.08", "--distance", "0.04"
     (["--backend", "numpy"], "--backend = 'numpy': accepted one of warp, taichi"),
     (["--fit", "cubic"], "invalid choice: 'cubic'"),
     (["--dilatancy", "40"], "--dilatancy = 40.0: accepted a number in [0, 23.4608]"),
+    (["--band", "0.1"], "--band = 0.1: accepted a number >= 0.25"),  # below the particles' clearance
 ])
 def test_bad_input_is_refused_before_any_work(tmp_path, capsys, options, words):
     out = tmp_path / "rig"
@@ -55,6 +57,7 @@ def test_a_coarse_run_writes_the_rig_outputs(tmp_path, capsys):
     assert steady["vertical_force"].iloc[0] == pytest.approx(500.0, rel=0.15)  # the sand carries the wheel
     summary = json.loads((out / "summary.json").read_text())
     assert summary["runs"][0]["deepest_inside_rim"] <= 0.0 and summary["material"]["cohesion"] == 5000.0
+    assert summary["wheel"]["band"] == ParticleWheel().band and summary["wheel"]["load"] == 500.0  # its contact
     assert (out / "slip_0.png").stat().st_size > 10_000
 
 

@@ -14,6 +14,7 @@ coloured by speed).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 from pathlib import Path
 
@@ -22,7 +23,7 @@ from terrasim.progress import add_arguments as add_progress_arguments
 # prepare_particle_wheel's argument -> the option that gives it
 OPTIONS = {"cell_size": "--cell-size", "distance": "--distance", "window": "--window", "bin.length": "--bin (length)",
            "bin.width": "--bin (width)", "bin.depth": "--bin (depth)", "bin": "--bin", "wheel.load": "--load",
-           "wheel.speed": "--speed", "wheel.slip": "--slip", "wheel.friction": "--rim-friction",
+           "wheel.speed": "--speed", "wheel.slip": "--slip", "wheel.friction": "--rim-friction", "wheel.band": "--band",
            "material.young_modulus": "--young-modulus", "material.poisson_ratio": "--poisson-ratio",
            "material.cohesion": "--cohesion", "material.dilatancy_angle": "--dilatancy", "material.fit": "--fit",
            "material.density": "--density", "material.friction_angle": "--soil", "backend": "--backend",
@@ -42,6 +43,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--load", type=float, default=1470.0, help="load on the wheel [N] (its weight)")
     parser.add_argument("--speed", type=float, default=0.0707, help="travel speed [m/s] (Table 2's 7.07 cm/s)")
     parser.add_argument("--rim-friction", type=float, default=0.434, help="Coulomb coefficient soil-rim")
+    parser.add_argument("--band", type=float, default=None,
+                        help="grid nodes this far outside the rim are held to it [cells] (default 0.35: docs/model.md "
+                             "10.5 measures the choice)")
     parser.add_argument("--cell-size", type=float, default=0.02, help="lattice spacing [m]")
     parser.add_argument("--bin", default="0.7,0.2,0.12", help="bin length,width,depth [m]")
     parser.add_argument("--distance", type=float, default=0.2, help="travel [m]")
@@ -74,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
                                 poisson_ratio=args.poisson_ratio, friction_angle=soil.friction_angle,
                                 cohesion=soil.cohesion if args.cohesion is None else args.cohesion,
                                 dilatancy_angle=math.radians(args.dilatancy), fit=args.fit)
-        wheels = [ParticleWheel(load=args.load, speed=args.speed, slip=slip, friction=args.rim_friction)
+        contact = {} if args.band is None else {"band": args.band}
+        wheels = [ParticleWheel(load=args.load, speed=args.speed, slip=slip, friction=args.rim_friction, **contact)
                   for slip in slips]
         setups = [prepare_particle_wheel(wheel, material, args.cell_size, bin_size, args.distance, window=args.window,
                                          backend=args.backend, device=args.device)
@@ -110,6 +115,7 @@ def run(args: argparse.Namespace) -> int:
                                         "friction_angle_deg": math.degrees(material.friction_angle),
                                         "cohesion": material.cohesion, "fit": material.fit,
                                         "dilatancy_deg": args.dilatancy},
+        "wheel": {name: value for name, value in dataclasses.asdict(wheels[0]).items() if name != "slip"},
         "runs": summaries})
     _print(steady, summaries)
     return 0
