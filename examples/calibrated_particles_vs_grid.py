@@ -6,7 +6,7 @@ within 0.05 W, torque within 15 %) in a table and a figure, the bounds drawn as 
 
     python examples/calibrated_particles_vs_grid.py --particles DIR [DIR ...] [--soil front] [--out DIR]
 
-The runs of docs/model.md §10.3 (an H100, Warp and Taichi, 1 cm and 5 mm cells) are in
+The runs of docs/model.md §10.3 (Warp on an H100, Taichi on an H200; 1 cm and 5 mm cells) are in
 examples/data/calibrated_particles.
 """
 

@@ -167,10 +167,10 @@ def test_the_particles_example_drives_the_same_wheel_in_both_soils(tmp_path):
 
 
 def test_the_calibrated_comparison_sets_the_shipped_gpu_runs_beside_the_grid_wheel(tmp_path):
-    """examples/calibrated_particles_vs_grid.py on the H100 runs shipped in examples/data (1 cm, Warp): each slip's grid
-    point is the grid rig's own, and docs/model.md's claim holds: driving (0.1-0.4) the particle wheel's pull is
-    0.04-0.065 W under the grid's (the issue's 0.05 W met at 0.4 alone), its torque under it by less than 20 %, its
-    sinkage about half of it (no compaction: a cone without a cap)."""
+    """examples/calibrated_particles_vs_grid.py on the GPU runs shipped in examples/data (1 cm, Warp on an H100): each
+    slip's grid point is the grid rig's own, and docs/model.md's claim holds: driving (0.1-0.4) the particle wheel's
+    pull is 0.04-0.065 W under the grid's (the issue's 0.05 W met at 0.4 alone), its torque under it by less than
+    20 %, its sinkage about half of it (no compaction: a cone without a cap)."""
     example = runpy.run_path(str(ROOT / "examples" / "calibrated_particles_vs_grid.py"))
     figure = example["main"]([ROOT / "examples" / "data" / "calibrated_particles" / "warp_1cm"], "front", tmp_path)
     assert figure.stat().st_size > 10_000
