@@ -193,3 +193,29 @@ def test_a_scene_takes_its_overrides_as_a_dict_of_python_values():
     assert by_dict.spec == by_text.spec and by_dict.digest() == by_text.digest()
     with pytest.raises(terrasim.InputError, match="terrain.slope"):
         terrasim.load_scene("muro1997-4wd", {"terrain.slope": "steep"})
+
+
+def test_the_travel_example_shows_the_coarse_lattices_digging_in(tmp_path, capsys):
+    """examples/particle_rig_travel.py on the shipped slip-0.2 runs, docs/model.md §10.5's claims: over 0.03-0.07 m of
+    travel the 2 cm, 1 cm and 5 mm wheels sink alike (each halving within 5 %); over 0.2-0.35 m the 2 cm and 1 cm
+    wheels have dug in (over 15 % deeper than early on), the 5 mm wheel has not (within 5 %); a folder without the
+    slip asked for is refused naming it (exit 2)."""
+    example = runpy.run_path(str(ROOT / "examples" / "particle_rig_travel.py"))
+    data = ROOT / "examples" / "data" / "calibrated_particles"
+    names = ["warp_2cm", "warp_1cm", "warp_5mm", "taichi_2cm_long", "taichi_1cm_long", "warp_5mm_long"]
+    figure = example["main"]([data / name for name in names], 0.2, [(0.03, 0.07), (0.2, 0.35)], tmp_path)
+    assert figure.stat().st_size > 10_000
+    import pandas as pd
+
+    table = pd.read_csv(tmp_path / "windows.csv")
+    early = table[table["from_m"] == 0.03].set_index("run")["sinkage"]
+    late = table[table["from_m"] == 0.2].set_index("run")["sinkage"]
+    by = {name: next(label for label in early.index if label.startswith(name + " ")) for name in names}
+    lattices = [early[by[name]] for name in names[:3]]
+    assert all(abs(finer / coarser - 1.0) < 0.05 for coarser, finer in zip(lattices, lattices[1:]))
+    assert late[by["taichi_2cm_long"]] > 1.15 * early[by["taichi_2cm_long"]]
+    assert late[by["taichi_1cm_long"]] > 1.15 * early[by["taichi_1cm_long"]]
+    assert late[by["warp_5mm_long"]] == pytest.approx(early[by["warp_5mm_long"]], rel=0.05)
+    with pytest.raises(SystemExit) as refused:
+        example["main"]([data / "warp_2cm"], 0.3, [(0.03, 0.07)], tmp_path / "no")
+    assert refused.value.code == 2 and "warp_2cm ran slips [0.2]" in capsys.readouterr().err
