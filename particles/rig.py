@@ -132,15 +132,9 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
     start_x = margin + wheel.radius
     run.set_body(0, **body_fields(wheel.body((start_x, 0.5 * width, surface + wheel.radius), cell_size,
                                               rolling=False, load_share=0.0, contact=contact)))
-    records, deepest = [], [-np.inf]
-    ramp_chunks = 10
-    ramp_steps = max(round(0.5 * lower_time / model.dt / ramp_chunks), 1)
-    for chunk in range(ramp_chunks):
-        run.set_body(0, load_z=-wheel.load * (chunk + 1) / ramp_chunks)
-        records.append(("lower", run.run(ramp_steps)))
-        run.check_speeds()
-        deepest[0] = max(deepest[0], rim_penetration(run.positions(), run.bodies()[0]))
-        report("lower", 0.5 * (chunk + 1) / ramp_chunks)
+    deepest = [-np.inf]
+    records = [("lower", ramp_loads(run, [wheel.load], 0.5 * lower_time, lambda share: report("lower", 0.5 * share),
+                                    record=True, deepest=deepest))]
     records.append(("lower", advance(run, 0.5 * lower_time, lambda fraction: report("lower", 0.5 + 0.5 * fraction),
                                       record=True, deepest=deepest)))
 
@@ -214,6 +208,21 @@ def advance(run: ParticleRun, duration: float, report=None, record: bool = False
             report(done / steps)
 
     return np.concatenate(parts) if parts else np.zeros((0, 1, L.RECORD_COUNT))
+
+
+def ramp_loads(run: ParticleRun, loads, duration: float, report=None, record: bool = False,
+               deepest: list | None = None, chunks: int = 10):
+    """Raise body k's load to ``loads[k]`` [N] in ``chunks`` equal steps over ``duration`` [s], each step's time run
+    as ``advance`` runs it (its checks, ``deepest``); ``report(share)`` after each step; the records where asked."""
+    parts = []
+    for chunk in range(chunks):
+        share = (chunk + 1) / chunks
+        for k, load in enumerate(loads):
+            run.set_body(k, load_z=-load * share)
+        parts.append(advance(run, duration / chunks, record=record, deepest=deepest))
+        if report is not None:
+            report(share)
+    return np.concatenate(parts)
 
 
 def check_floor(run: ParticleRun) -> None:

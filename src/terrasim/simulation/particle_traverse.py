@@ -35,7 +35,7 @@ from terrasim.particles import layout as L
 from terrasim.particles.backends import get_particle_backend
 from terrasim.particles.material import SandMaterial
 from terrasim.particles.model import GRAVITY, Lattice, ParticleModel, per_axis, seed_box, settled_surface
-from terrasim.particles.rig import advance, body_fields, check_floor
+from terrasim.particles.rig import advance, body_fields, check_floor, ramp_loads
 from terrasim.particles.simulation import ParticleRun
 from terrasim.particles.time_step import free_fall_speed
 from terrasim.particles.wheel import ParticleWheel
@@ -177,11 +177,7 @@ class ParticleTraverse:
             inertia = self.wheel_inertia / self.per_axle if self.towed[k] else None  # one wheel's of the axle's
             run.set_body(k, **body_fields(wheel.body((x, y, surface + wheel.radius), self.cell, rolling=False,
                                                  load_share=0.0, spin_inertia=inertia)))
-        ramp = 10
-        for chunk in range(ramp):
-            for k, wheel in enumerate(self.wheels):
-                run.set_body(k, load_z=-wheel.load * (chunk + 1) / ramp)
-            advance(run, 0.05 * LOWER_TIME)
+        ramp_loads(run, [wheel.load for wheel in self.wheels], 0.5 * LOWER_TIME)
         advance(run, 0.5 * LOWER_TIME)
         run.set_damping(0.0)
         for k, wheel in enumerate(self.wheels):
