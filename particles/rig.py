@@ -174,24 +174,10 @@ def body_fields(body) -> dict:
     return {name: float(row[index]) for index, name in enumerate(L.BODY_FIELDS)}
 
 
-def rim_penetration(position: np.ndarray, wheel_row: np.ndarray) -> float:
-    """How deep the deepest particle centre lies inside the wheel [m]: its distance to the nearest face, the rim or a
-    side (a centre in the rim's corner, just inside both, is as deep as its nearer face); negative: the nearest
-    centre's distance outside the rim, of those within the wheel's width."""
-    centre = wheel_row[L.BODY_CENTRE_X:L.BODY_CENTRE_X + 3]
-    half_width = wheel_row[L.BODY_SIZE_X + 1]
-    across = np.abs(position[:, 1] - centre[1])
-    beside = across < half_width
-    if not beside.any():
-        return -np.inf
-    radial = np.hypot(position[beside, 0] - centre[0], position[beside, 2] - centre[2])
-    return float(np.minimum(wheel_row[L.BODY_SIZE_X] - radial, half_width - across[beside]).max())
-
-
 def advance(run: ParticleRun, duration: float, report=None, record: bool = False, deepest: list | None = None):
     """Run for ``duration`` in chunks, checking the CFL bound and the wheels' clearance of the floor after each,
-    and keeping the deepest ``rim_penetration`` in ``deepest[0]``; ``report(fraction)`` after each; the records
-    where asked."""
+    and keeping in ``deepest[0]`` how deep the deepest particle centre came inside the wheel (body 0, below its
+    nearest face, ``ParticleRun.inspect``); ``report(fraction)`` after each; the records where asked."""
     steps = max(round(duration / run.model.dt), 1)
     done, parts = 0, []
     while done < steps:
@@ -200,9 +186,10 @@ def advance(run: ParticleRun, duration: float, report=None, record: bool = False
         if record:
             parts.append(part)
         done += count
-        run.check_speeds()
+        seen = run.inspect()
+        run.check_speeds(seen)
         if deepest is not None:
-            deepest[0] = max(deepest[0], rim_penetration(run.positions(), run.bodies()[0]))
+            deepest[0] = max(deepest[0], float(seen.deepest[0]))
         check_floor(run)
         if report is not None:
             report(done / steps)

@@ -3,11 +3,23 @@ between chunks."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from terrasim.errors import BackendUnavailableError, TerrasimError
 from terrasim.particles import layout as L
 from terrasim.particles.state import new_state
+
+
+@dataclasses.dataclass(frozen=True)
+class Inspection:
+    """The guards a run checks between chunks: the particles' largest speed [m/s] and, per body, how deep the
+    deepest particle centre lies inside it [m] (a cylinder's: among the centres within its width, negative where
+    none is inside: the nearest one's distance outside; -inf for a box)."""
+
+    fastest: float
+    deepest: np.ndarray
 
 
 class ParticleRun:
@@ -78,10 +90,18 @@ class ParticleRun:
         """The grid's velocity damping rate from the next step on [1/s] (0: none)."""
         self._step[L.STEP_DAMPING] = float(rate)
 
-    def check_speeds(self) -> float:
-        """The particles' largest speed now; a ``TerrasimError`` where it is above the model's ``speed_bound`` (the
-        CFL limit it chose the step with no longer holds)."""
-        speed = float(np.sqrt((self.backend.to_numpy(self.state.particles.velocity) ** 2).sum(axis=1)).max())
+    def inspect(self) -> Inspection:
+        """The guards now, reduced on the device (``transfer.inspect``): a few numbers come back, not the particles."""
+        checks = self.state.bodies.checks
+        self.backend.assign(checks, np.full((1 + self.model.body_table().shape[0], 1), -np.inf))
+        self.backend.inspect(self.state.particles, self.state.bodies)
+        values = self.backend.to_numpy(checks)[:, 0].astype(np.float64)
+        return Inspection(float(np.sqrt(max(values[0], 0.0))), values[1:])
+
+    def check_speeds(self, inspection: Inspection | None = None) -> float:
+        """The particles' largest speed now (``inspection``'s where given); a ``TerrasimError`` where it is above
+        the model's ``speed_bound`` (the CFL limit it chose the step with no longer holds)."""
+        speed = (inspection or self.inspect()).fastest
         self.fastest = max(self.fastest, speed)
         if self.model.speed_bound > 0.0 and speed > self.model.speed_bound:
             raise TerrasimError(f"a particle moved at {speed:.3g} m/s, above the {self.model.speed_bound:.3g} m/s "

@@ -36,12 +36,14 @@ class GridArrays:
 
 @dataclasses.dataclass
 class BodyArrays:
-    """The bodies' table (float64, ``layout.BODY_FIELDS``), the force and moment each got this step, and the
-    records of a chunk of steps (steps, bodies, ``layout.RECORD_FIELDS``)."""
+    """The bodies' table (float64, ``layout.BODY_FIELDS``), the force and moment each got this step, the records
+    of a chunk of steps (steps, bodies, ``layout.RECORD_FIELDS``) and the guards' reductions (1 + bodies, 1:
+    the largest speed squared, then each body's deepest particle centre inside it)."""
 
     table: object
     exchange: object
     records: object
+    checks: object
 
 
 @dataclasses.dataclass
@@ -67,5 +69,6 @@ def new_state(backend, model, position: np.ndarray, velocity: np.ndarray | None 
     grid = GridArrays(shape, backend.array(np.zeros(shape + (3,)), "grid_vec3"), backend.array(np.zeros(shape), "f"))
     table = model.body_table()
     bodies = BodyArrays(backend.array(table, "d"), backend.array(np.zeros((table.shape[0], L.EXCHANGE_COUNT)), "f"),
-                        backend.array(np.zeros((max(records, 1), table.shape[0], L.RECORD_COUNT)), "d"))
+                        backend.array(np.zeros((max(records, 1), table.shape[0], L.RECORD_COUNT)), "d"),
+                        backend.array(np.zeros((1 + table.shape[0], 1)), "f"))
     return ParticleState(particles, grid, bodies)

@@ -26,6 +26,8 @@ def level_run(tmp_path_factory):
 def test_a_particle_run_writes_a_runs_files_and_renders(level_run):
     out, summary, series = level_run
     assert summary["complete"] and summary["particles"]["particles"] > 10_000
+    cell = summary["particles"]["cell_size"]  # eq. B2 at both rims: every centre a clearance (0.25 h) outside
+    assert all(depth <= -0.25 * cell * (1.0 - 1e-3) for depth in summary["particles"]["deepest_inside_rim_m"])
     for name in ("timeseries.csv", "frames.npz", "terrain_final.npz", "summary.json", "particles.png"):
         assert (out / name).stat().st_size > 0, name
     assert summary["rendered"] and all(len(paths) for paths in summary["rendered"].values())

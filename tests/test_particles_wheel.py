@@ -45,7 +45,6 @@ def test_the_clearance_moves_centres_out_of_the_rim_and_keeps_mass_and_momentum(
     import numpy as np
 
     from terrasim.particles.model import Lattice, ParticleModel, RigidBody
-    from terrasim.particles.rig import rim_penetration
     from terrasim.particles.simulation import ParticleRun
 
     from .conftest import particle_backend
@@ -67,10 +66,13 @@ def test_the_clearance_moves_centres_out_of_the_rim_and_keeps_mass_and_momentum(
         run = ParticleRun(particle_backend(backend), model, position)
         run.run(1, record=False)
         ends[clearance] = (run.positions().astype(float), run.particles()["velocity"].astype(float),
-                           run.grid_mass().astype(float).sum(), run.bodies()[0])
+                           run.grid_mass().astype(float).sum(), run.inspect().deepest[0])
     guarded, free = ends[0.25 * cell], ends[0.0]
-    assert rim_penetration(free[0], free[3]) > 0.2 * cell  # the band alone leaves the seeded centres inside
-    assert rim_penetration(guarded[0], guarded[3]) <= -0.25 * cell * (1.0 - 1e-4)
+    assert free[3] > 0.2 * cell  # the band alone leaves the seeded centres inside
+    assert guarded[3] <= -0.25 * cell * (1.0 - 1e-4)
+    beside = np.abs(guarded[0][:, 1] - centre[1]) < half_width  # the device's depth, on the host: the rim's face
+    radial = np.hypot(guarded[0][beside, 0] - centre[0], guarded[0][beside, 2] - centre[2])
+    assert guarded[3] == pytest.approx((radius - radial).max(), abs=1e-6)
     moved = np.linalg.norm(guarded[0] - free[0], axis=1)
     assert moved.max() <= 0.55 * cell and moved.max() > 0.4 * cell  # out to the clearance along the normal, no more
     assert np.array_equal(guarded[1], free[1]) and guarded[2] == pytest.approx(free[2], rel=1e-7)

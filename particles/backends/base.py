@@ -14,7 +14,7 @@ The ``ops`` contract (each backend binds these names):
   matrices and vectors and ``+``, ``-``, ``*`` by a scalar work on both, natively. (No SVD: the libraries' differ in
   accuracy by 10x and more; ``physics/decomposition.py`` is the one both run.);
 - atomics: ``atomic_add_vec3(grid, i, j, k, value)``, ``atomic_add_scalar(grid, i, j, k, value)`` (node (i, j, k) of
-  a lattice array), ``atomic_add_table(table, row, column, value)`` (a float32 table);
+  a lattice array), ``atomic_add_table(table, row, column, value)`` and ``atomic_max_table`` (a float32 table);
 - array annotations: ``particles_vec3``, ``particles_mat3``, ``particles_f`` (one entry a particle), ``grid_vec3``,
   ``grid_f`` (a lattice: nodes along x, y, z), ``table_f`` (float32, 2-D), ``table_d`` (float64, 2-D), ``records_d``
   (float64, 3-D).
@@ -87,6 +87,11 @@ class ParticleBackend(abc.ABC):
     @abc.abstractmethod
     def gather(self, particles, step: np.ndarray, material: np.ndarray, grid, bodies) -> None:
         """Step 3 for every particle (the bodies' clearances guard their new positions)."""
+
+    @abc.abstractmethod
+    def inspect(self, particles, bodies) -> None:
+        """The guards' reductions (``transfer.inspect``) for every particle into ``bodies.checks``, which the caller
+        has filled with -inf."""
 
     @abc.abstractmethod
     def update_points(self, deformation, loose, dilation, material: np.ndarray, stress) -> None:

@@ -99,6 +99,11 @@ def _atomic_add_2d(table: ti.template(), row, column, value):
     ti.atomic_add(table[row, column], value)
 
 
+@ti.func
+def _atomic_max_2d(table: ti.template(), row, column, value):
+    ti.atomic_max(table[row, column], value)
+
+
 OPS = types.SimpleNamespace(
     func=ti.func,
     namespace=types.SimpleNamespace,
@@ -125,6 +130,7 @@ OPS = types.SimpleNamespace(
     atomic_add_vec3=_atomic_add_3d,
     atomic_add_scalar=_atomic_add_3d,
     atomic_add_table=_atomic_add_2d,
+    atomic_max_table=_atomic_max_2d,
     particles_vec3=ti.types.ndarray(dtype=Vec3, ndim=1),
     particles_mat3=ti.types.ndarray(dtype=Mat3, ndim=1),
     particles_f=ti.types.ndarray(dtype=ti.f32, ndim=1),
@@ -180,6 +186,11 @@ def _kernels(serial_scatter: bool):
             grid_mass[i, j, k] = 0.0
 
     @ti.kernel
+    def inspect(position: o.particles_vec3, velocity: o.particles_vec3, bodies: o.table_d, checks: o.table_f):
+        for p in range(position.shape[0]):
+            transfer.inspect(p, position, velocity, bodies, checks)
+
+    @ti.kernel
     def update_points(deformation: o.particles_mat3, loose: o.particles_f, dilation: o.particles_f,
                       material: Material, stress: o.particles_mat3):
         for p in range(deformation.shape[0]):
@@ -191,7 +202,8 @@ def _kernels(serial_scatter: bool):
             stress[p] = tau
 
     return types.SimpleNamespace(scatter=scatter, node=node, advance=advance, gather=gather, clear=clear,
-                                 update_points=update_points, Step=Step, Material=Material, physics=physics)
+                                 inspect=inspect, update_points=update_points, Step=Step, Material=Material,
+                                 physics=physics)
 
 
 class TaichiParticles(ParticleBackend):
@@ -202,6 +214,16 @@ class TaichiParticles(ParticleBackend):
         self.device = device
         self._k = _kernels(serial_scatter=not device.startswith("cuda"))
         self.physics = self._k.physics
+        self._made = {}  # "Step" / "Material" -> (the host values' bytes, the vector made of them)
+
+    def _constants(self, kind, values):
+        """The step's or the sand's constants as the kernels' vector, made again only when they change (a launch's
+        arguments are built in Python every step)."""
+        key = values.tobytes()
+        made = self._made.get(kind)
+        if made is None or made[0] != key:
+            made = self._made[kind] = (key, getattr(self._k, kind)(*values))
+        return made[1]
 
     def array(self, values, kind):
         values = np.ascontiguousarray(values, dtype=np.float64 if kind == "d" else np.float32)
@@ -236,19 +258,22 @@ class TaichiParticles(ParticleBackend):
 
     def scatter(self, particles, step, grid):
         self._k.scatter(particles.position, particles.velocity, particles.affine, particles.stress,
-                        self._k.Step(*step), grid.momentum, grid.mass)
+                        self._constants("Step", step), grid.momentum, grid.mass)
 
     def node(self, grid, step, bodies):
-        self._k.node(grid.momentum, grid.mass, self._k.Step(*step), bodies.table, bodies.exchange)
+        self._k.node(grid.momentum, grid.mass, self._constants("Step", step), bodies.table, bodies.exchange)
 
     def advance_bodies(self, record, time, step, bodies):
-        self._k.advance(int(record), float(time), self._k.Step(*step), bodies.table, bodies.exchange,
+        self._k.advance(int(record), float(time), self._constants("Step", step), bodies.table, bodies.exchange,
                         bodies.records)
 
     def gather(self, particles, step, material, grid, bodies):
         self._k.gather(particles.position, particles.velocity, particles.affine, particles.deformation,
-                       particles.stress, particles.loose, particles.dilation, self._k.Step(*step),
-                       self._k.Material(*material), grid.momentum, bodies.table)
+                       particles.stress, particles.loose, particles.dilation, self._constants("Step", step),
+                       self._constants("Material", material), grid.momentum, bodies.table)
+
+    def inspect(self, particles, bodies):
+        self._k.inspect(particles.position, particles.velocity, bodies.table, bodies.checks)
 
     def update_points(self, deformation, loose, dilation, material, stress):
-        self._k.update_points(deformation, loose, dilation, self._k.Material(*material), stress)
+        self._k.update_points(deformation, loose, dilation, self._constants("Material", material), stress)

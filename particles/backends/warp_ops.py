@@ -59,6 +59,11 @@ def _atomic_add_table(table: wp.array2d(dtype=float), row: int, column: int, val
     wp.atomic_add(table, row, column, value)
 
 
+@wp.func
+def _atomic_max_table(table: wp.array2d(dtype=float), row: int, column: int, value: float):
+    wp.atomic_max(table, row, column, value)
+
+
 OPS = types.SimpleNamespace(
     func=wp.func,
     namespace=types.SimpleNamespace,
@@ -85,6 +90,7 @@ OPS = types.SimpleNamespace(
     atomic_add_vec3=_atomic_add_vec3,
     atomic_add_scalar=_atomic_add_scalar,
     atomic_add_table=_atomic_add_table,
+    atomic_max_table=_atomic_max_table,
     particles_vec3=wp.array(dtype=wp.vec3),
     particles_mat3=wp.array(dtype=wp.mat33),
     particles_f=wp.array(dtype=wp.float32),
@@ -133,6 +139,10 @@ def _kernels():
                         grid_velocity, bodies)
 
     @wp.kernel(module="unique", enable_backward=False)
+    def inspect(position: o.particles_vec3, velocity: o.particles_vec3, bodies: o.table_d, checks: o.table_f):
+        transfer.inspect(wp.tid(), position, velocity, bodies, checks)
+
+    @wp.kernel(module="unique", enable_backward=False)
     def update_points(deformation: o.particles_mat3, loose: o.particles_f, dilation: o.particles_f,
                       material: Material, stress: o.particles_mat3):
         p = wp.tid()
@@ -143,7 +153,7 @@ def _kernels():
         dilation[p] = dilation_after
         stress[p] = tau
 
-    return types.SimpleNamespace(scatter=scatter, node=node, advance=advance, gather=gather,
+    return types.SimpleNamespace(scatter=scatter, node=node, advance=advance, gather=gather, inspect=inspect,
                                  update_points=update_points, Step=Step, Material=Material, physics=physics)
 
 
@@ -156,6 +166,16 @@ class WarpParticles(ParticleBackend):
         self._wp_device = wp.get_device(device)
         self._k = _kernels()
         self.physics = self._k.physics
+        self._made = {}  # "Step" / "Material" -> (the host values' bytes, the vector made of them)
+
+    def _constants(self, kind, values):
+        """The step's or the sand's constants as the kernels' vector, made again only when they change (a launch's
+        arguments are built in Python every step)."""
+        key = values.tobytes()
+        made = self._made.get(kind)
+        if made is None or made[0] != key:
+            made = self._made[kind] = (key, getattr(self._k, kind)(*values))
+        return made[1]
 
     def array(self, values, kind):
         values = np.ascontiguousarray(values, dtype=np.float64 if kind == "d" else np.float32)
@@ -180,23 +200,27 @@ class WarpParticles(ParticleBackend):
 
     def scatter(self, particles, step, grid):
         self._launch(self._k.scatter, particles.count,
-                     [particles.position, particles.velocity, particles.affine, particles.stress, self._k.Step(*step),
-                      grid.momentum, grid.mass])
+                     [particles.position, particles.velocity, particles.affine, particles.stress,
+                      self._constants("Step", step), grid.momentum, grid.mass])
 
     def node(self, grid, step, bodies):
-        self._launch(self._k.node, grid.shape, [grid.momentum, grid.mass, self._k.Step(*step), bodies.table,
+        self._launch(self._k.node, grid.shape, [grid.momentum, grid.mass, self._constants("Step", step), bodies.table,
                                                  bodies.exchange])
 
     def advance_bodies(self, record, time, step, bodies):
-        self._launch(self._k.advance, 1, [int(record), wp.float64(time), self._k.Step(*step), bodies.table,
+        self._launch(self._k.advance, 1, [int(record), wp.float64(time), self._constants("Step", step), bodies.table,
                                           bodies.exchange, bodies.records])
 
     def gather(self, particles, step, material, grid, bodies):
         self._launch(self._k.gather, particles.count,
                      [particles.position, particles.velocity, particles.affine, particles.deformation,
-                      particles.stress, particles.loose, particles.dilation, self._k.Step(*step),
-                      self._k.Material(*material), grid.momentum, bodies.table])
+                      particles.stress, particles.loose, particles.dilation, self._constants("Step", step),
+                      self._constants("Material", material), grid.momentum, bodies.table])
+
+    def inspect(self, particles, bodies):
+        self._launch(self._k.inspect, particles.count, [particles.position, particles.velocity, bodies.table,
+                                                         bodies.checks])
 
     def update_points(self, deformation, loose, dilation, material, stress):
         self._launch(self._k.update_points, deformation.shape[0],
-                     [deformation, loose, dilation, self._k.Material(*material), stress])
+                     [deformation, loose, dilation, self._constants("Material", material), stress])

@@ -23,6 +23,11 @@ shell runs over particles, nodes, particles and the bodies:
    moment about y, I d(omega)/dt = T_y (explicit: the rim's nodes of mass m_band answer a change of omega with
    T_y's change m_band R^2 d(omega) / dt, stable while m_band R^2 < 2 I: ~0.005 against a wheel's 1 kg m^2);
    the step's record is written.
+
+``inspect`` (between chunks of steps, not a part of the step) reduces the run's guards on the device: the
+particles' largest speed squared (the time step's CFL bound) and, for each cylinder, how deep the deepest particle
+centre lies inside it (its signed distance's negative, over the centres within the wheel's width), so that a chunk's
+checks read back a few numbers, not every particle.
 """
 
 
@@ -212,5 +217,19 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
             for a in range(6):
                 exchange[b, a] = 0.0
 
+    @ops.func
+    def inspect(p: int, position: ops.particles_vec3, velocity: ops.particles_vec3, bodies: ops.table_d,
+                checks: ops.table_f):
+        """Particle p's part of the guards: its speed squared into ``checks[0, 0]``, and its centre's depth inside
+        each cylinder b (where it lies within the cylinder's width) into ``checks[1 + b, 0]``, both by atomic max."""
+        v = velocity[p]
+        ops.atomic_max_table(checks, 0, 0, ops.dot(v, v))
+        for b in range(bodies.shape[0]):
+            if bodies[b, L.BODY_SHAPE] < 0.5:
+                r, distance, normal = body_distance(b, position[p], bodies)
+                if ops.abs(r[1]) < ops.narrow(bodies[b, L.BODY_SIZE_X + 1]):
+                    ops.atomic_max_table(checks, 1 + b, 0, -distance)
+
     return ops.namespace(scatter=scatter, node=node, gather=gather, advance_bodies=advance_bodies,
-                         body_contact=body_contact, body_distance=body_distance, cleared=cleared, walls=walls)
+                         body_contact=body_contact, body_distance=body_distance, cleared=cleared, walls=walls,
+                         inspect=inspect)

@@ -79,6 +79,9 @@ def _scene(summary: dict, run: dict) -> list[str]:
         rows += [["particle bin (length, width, depth)", ", ".join(f"{v:g}" for v in particles["bin_m"]), "m"],
                  ["lattice spacing", particles["cell_size"], "m"], ["particles", particles["particles"], ""],
                  ["particle-steps per second", particles["particle_steps_per_s"], "1/s"]]
+        inside = [v for v in particles.get("deepest_inside_rim_m") or () if v is not None]
+        if inside:  # eq. B2's guard: negative, every centre stayed outside the rims
+            rows.append(["deepest particle centre inside a rim (negative: outside)", max(inside), "m"])
     return [html.table(["parameter", "value", "unit"], rows),
             html.collapsible(f"the scene as run ({Path(summary['scene']['source']).name}, with any --set applied)",
                              html.preformatted(_toml(content)))]

@@ -44,7 +44,8 @@ def write_run(folder: Path, scene, backend, result: TraverseResult, *, complete:
         end = result.particles
         draw_slice(folder / "particles.png", end["position"], end["velocity"], end["bodies"], end["cell_size"],
                    title=f"{scene.name}: the particles of the track's mid-plane at the end ({result.status})")
-        summary["particles"] = {k: end[k] for k in ("particles", "particle_steps_per_s", "cell_size", "bin_m")}
+        summary["particles"] = {k: end[k] for k in ("particles", "particle_steps_per_s", "cell_size", "bin_m",
+                                                          "deepest_inside_rim_m")}
         summary["backend"] = {"name": end["backend"], "device": end["device"]}  # the particles', not the grid's
     io.write_json(folder / "summary.json", summary)
     return summary

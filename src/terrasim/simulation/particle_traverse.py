@@ -186,13 +186,16 @@ class ParticleTraverse:
         rows, frames = [], [(0.0, xs[1], xs[0], height_initial)]
         status, reason = "complete", ""
         frame_every = self.scene.spec.run.frame_every
+        inside = np.full(len(self.wheels), -np.inf)  # each rim's deepest particle centre inside it [m]
         for row in range(self.row_count):
             if stop():
                 status, reason = "interrupted", "stopped on request"
                 break
             try:
                 records = run.run(self.steps_per_row)
-                run.check_speeds()
+                seen = run.inspect()
+                run.check_speeds(seen)
+                inside = np.maximum(inside, seen.deepest)
                 check_floor(run)
             except TerrasimError as error:  # the physics ended it: the rows so far are kept
                 status, reason = "failed", str(error)
@@ -231,7 +234,8 @@ class ParticleTraverse:
                        "cell_size": self.cell, "particles": int(position.shape[0]),
                        "particle_steps_per_s": position.shape[0] * run.state.steps / seconds,
                        "backend": self.backend.name, "device": self.backend.device,
-                       "bin_m": list(self.bin_size)})
+                       "bin_m": list(self.bin_size),
+                       "deepest_inside_rim_m": [float(v) if np.isfinite(v) else None for v in inside]})
 
     def _row(self, row: int, records: np.ndarray) -> dict:
         """A row of the time series from the window's records (steps, bodies, ``RECORD_FIELDS``)."""
