@@ -43,6 +43,12 @@ EXCHANGE_FIELDS = ("force_x", "force_y", "force_z", "torque_x", "torque_y", "tor
 RECORD_FIELDS = ("time", "centre_x", "centre_y", "centre_z", "velocity_x", "velocity_y", "velocity_z",
                  "force_x", "force_y", "force_z", "torque_x", "torque_y", "torque_z", "omega")
 
+# A cylinder's rim, for the stresses along it: the nodes' forces on the rim face summed in RIM_BINS bins of the
+# angle about the axle from the downward vertical, forward positive (theta in [-pi, pi)), each bin's normal
+# (pressure, inward) and shear (against the rim's turning) parts.
+RIM_BINS = 72
+RIM_NORMAL, RIM_SHEAR = 0, 1
+
 BODY_CYLINDER = 0.0
 BODY_BOX = 1.0
 

@@ -43,12 +43,14 @@ CHUNK = 200  # steps between host read-backs (the CFL check, progress)
 class ParticleWheelResult:
     """``table``: one row per window (phase, time [s], travel [m], sinkage [m], drawbar_pull [N], torque [N m],
     vertical_force [N], steps); ``steady``: the drive's last-half means; ``summary``: the run's numbers;
-    ``particles``: positions and velocities at the end; ``picture``: the slice's PNG where asked."""
+    ``particles``: positions and velocities at the end; ``rim``: the stresses along the rim over the same last half
+    (``rim_stresses``); ``picture``: the slice's PNG where asked."""
 
     table: pd.DataFrame
     steady: dict
     summary: dict
     particles: dict
+    rim: pd.DataFrame = None
     picture: object = None
 
 
@@ -138,11 +140,18 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
     records.append(("lower", advance(run, 0.5 * lower_time, lambda fraction: report("lower", 0.5 + 0.5 * fraction),
                                       record=True, deepest=deepest)))
 
-    # 3. drive
+    # 3. drive, in halves: the rim's stresses are summed over the second
     run.set_damping(0.0)
     run.set_body(0, velocity_x=wheel.speed, omega=wheel.omega)
-    records.append(("drive", advance(run, distance / wheel.speed, lambda fraction: report("drive", fraction),
+    drive_steps = max(round(distance / wheel.speed / model.dt), 1)
+    first = drive_steps // 2
+    records.append(("drive", advance(run, first * model.dt, lambda fraction: report("drive", 0.5 * fraction),
                                       record=True, deepest=deepest)))
+    run.reset_rims()
+    records.append(("drive", advance(run, (drive_steps - first) * model.dt,
+                                      lambda fraction: report("drive", 0.5 + 0.5 * fraction), record=True,
+                                      deepest=deepest)))
+    rim = rim_stresses(run.rim_forces()[0], wheel)
     wall = time.perf_counter() - started
     end = run.particles()
 
@@ -157,7 +166,7 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
                "particle_steps_per_s": position.shape[0] * run.state.steps / wall, "surface": surface,
                "window_s": window, "fastest_particle": run.fastest, "speed_bound": speed_bound,
                "omega": wheel.omega, "slip": wheel.slip, "load": wheel.load,
-               "deepest_inside_rim": deepest[0]}
+               "deepest_inside_rim": deepest[0], "rim": rim_resultants(rim, wheel)}
     path = None
     if picture is not None:
         from terrasim.particles.picture import draw_slice
@@ -165,7 +174,31 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
         path = draw_slice(picture, end["position"], end["velocity"], run.bodies()[0], cell_size,
                           title=f"slip {wheel.slip:g}, t = {run.time:.2f} s, slice |y - y_wheel| < h")
     return ParticleWheelResult(table, steady, summary, {"position": end["position"], "velocity": end["velocity"],
-                                                        "initial": position, "wheel": run.bodies()[0]}, path)
+                                                        "initial": position, "wheel": run.bodies()[0]}, rim, path)
+
+
+def rim_stresses(forces: np.ndarray, wheel: ParticleWheel) -> pd.DataFrame:
+    """The mean stresses along the rim from its bins' mean forces (``RIM_BINS``, 2: normal, shear) [N]: each bin's
+    force over its arc's area R d(theta) B; theta [rad] the bin's middle, from the bottom, forward positive."""
+    step = 2.0 * math.pi / L.RIM_BINS
+    area = wheel.radius * step * wheel.width
+    return pd.DataFrame({"angle": -math.pi + step * (np.arange(L.RIM_BINS) + 0.5),
+                         "normal_stress": forces[:, L.RIM_NORMAL] / area,
+                         "shear_stress": forces[:, L.RIM_SHEAR] / area})
+
+
+def rim_resultants(rim: pd.DataFrame, wheel: ParticleWheel) -> dict:
+    """What the rim's stresses add up to [N, N m], as the grid's wheel splits its forces: the shear's forward part
+    (the thrust, the integral of tau cos(theta)), the normal stress's backward part (the integral of sigma
+    sin(theta), the rolling resistance), their difference (the drawbar pull the rim face carries), the vertical
+    force (sigma cos(theta) + tau sin(theta)) and the torque (R times the shear's integral)."""
+    area = wheel.radius * (2.0 * math.pi / L.RIM_BINS) * wheel.width
+    sigma, tau, theta = (rim[name].to_numpy() for name in ("normal_stress", "shear_stress", "angle"))
+    thrust = float((tau * np.cos(theta)).sum() * area)
+    resistance = float((sigma * np.sin(theta)).sum() * area)
+    return {"thrust": thrust, "normal_resistance": resistance, "drawbar_pull": thrust - resistance,
+            "vertical_force": float((sigma * np.cos(theta) + tau * np.sin(theta)).sum() * area),
+            "torque": float(wheel.radius * tau.sum() * area)}
 
 
 def body_fields(body) -> dict:

@@ -33,6 +33,7 @@ class ParticleRun:
         self._material = np.asarray(model.material.constants(), dtype=np.float64)
         self._capacity = 1
         self.fastest = 0.0  # the largest particle speed seen at a chunk's end [m/s]
+        self.rim_steps = 0  # recorded steps in the rims' sums since ``reset_rims``
 
     @property
     def time(self) -> float:
@@ -57,9 +58,21 @@ class ParticleRun:
             backend.advance_bodies(n if record else -1, (state.steps + 1) * dt, self._step, state.bodies)
             backend.gather(state.particles, self._step, self._material, state.grid, state.bodies)
             state.steps += 1
+        self.rim_steps += steps if record else 0
         if not record:
             return np.zeros((0, self.model.body_table().shape[0], L.RECORD_COUNT))
         return self.backend.to_numpy(state.bodies.records)[:steps].copy()
+
+    def rim_forces(self) -> np.ndarray:
+        """Each body's rim forces by angle, summed over the recorded steps since ``reset_rims`` and divided by
+        their count: (bodies, ``layout.RIM_BINS``, 2: normal, shear) [N], the mean force on each bin's arc."""
+        sums = self.backend.to_numpy(self.state.bodies.rim_sum).reshape(-1, L.RIM_BINS, 2)
+        return sums / max(self.rim_steps, 1)
+
+    def reset_rims(self) -> None:
+        """Start the rims' sums again (a window's start)."""
+        self.backend.zero(self.state.bodies.rim_sum)
+        self.rim_steps = 0
 
     def particles(self) -> dict:
         """Host copies of the particle arrays (position, velocity, affine, deformation, stress, loose, dilation)."""

@@ -37,13 +37,16 @@ class GridArrays:
 @dataclasses.dataclass
 class BodyArrays:
     """The bodies' table (float64, ``layout.BODY_FIELDS``), the force and moment each got this step, the records
-    of a chunk of steps (steps, bodies, ``layout.RECORD_FIELDS``) and the guards' reductions (1 + bodies, 1:
-    the largest speed squared, then each body's deepest particle centre inside it)."""
+    of a chunk of steps (steps, bodies, ``layout.RECORD_FIELDS``), the guards' reductions (1 + bodies, 1:
+    the largest speed squared, then each body's deepest particle centre inside it), and a cylinder's rim forces by
+    angle (bodies, 2 ``layout.RIM_BINS``: this step's, float32, and their sum over the recorded steps, float64)."""
 
     table: object
     exchange: object
     records: object
     checks: object
+    rim: object
+    rim_sum: object
 
 
 @dataclasses.dataclass
@@ -70,5 +73,7 @@ def new_state(backend, model, position: np.ndarray, velocity: np.ndarray | None 
     table = model.body_table()
     bodies = BodyArrays(backend.array(table, "d"), backend.array(np.zeros((table.shape[0], L.EXCHANGE_COUNT)), "f"),
                         backend.array(np.zeros((max(records, 1), table.shape[0], L.RECORD_COUNT)), "d"),
-                        backend.array(np.zeros((1 + table.shape[0], 1)), "f"))
+                        backend.array(np.zeros((1 + table.shape[0], 1)), "f"),
+                        backend.array(np.zeros((table.shape[0], 2 * L.RIM_BINS)), "f"),
+                        backend.array(np.zeros((table.shape[0], 2 * L.RIM_BINS)), "d"))
     return ParticleState(particles, grid, bodies)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -59,6 +60,11 @@ def test_a_coarse_run_writes_the_rig_outputs(tmp_path, capsys):
     assert summary["runs"][0]["deepest_inside_rim"] <= 0.0 and summary["material"]["cohesion"] == 5000.0
     assert summary["wheel"]["band"] == ParticleWheel().band and summary["wheel"]["load"] == 500.0  # its contact
     assert (out / "slip_0.png").stat().st_size > 10_000
+    rim = pd.read_csv(out / "rim_stress.csv")  # the rim carries the load: its pressure's vertical part is W's
+    area = ParticleWheel().radius * (rim["angle"].iloc[1] - rim["angle"].iloc[0]) * ParticleWheel().width
+    vertical = ((rim["normal_stress"] * np.cos(rim["angle"]) + rim["shear_stress"] * np.sin(rim["angle"])) * area).sum()
+    assert vertical == pytest.approx(summary["runs"][0]["rim"]["vertical_force"])
+    assert vertical == pytest.approx(steady["vertical_force"].iloc[0], rel=0.02)
 
 
 def test_the_rig_with_the_particle_model_is_the_particle_rig(tmp_path, monkeypatch):

@@ -111,3 +111,21 @@ def test_the_slip_sets_omega():
         assert 1.0 - wheel.speed / (wheel.omega * wheel.radius) == pytest.approx(slip)
     with pytest.raises(InputError):
         ParticleWheel(slip=1.0)
+
+
+def test_the_rims_stresses_add_up_to_the_wheels_forces_and_peak_ahead_of_its_bottom(rolled):
+    """The rim's normal and shear stresses by angle (over the drive's last half) integrate to the wheel's vertical
+    force and torque (the rim face carries the load: the sides and corners little at this sinkage), the shear
+    resists the driven rim's turning, and the pressure peaks ahead of the bottom, none beyond a quarter turn."""
+    import numpy as np
+
+    rim, resultant = rolled.rim, rolled.summary["rim"]
+    assert resultant["vertical_force"] == pytest.approx(rolled.steady["vertical_force"], rel=0.01)
+    assert resultant["torque"] == pytest.approx(rolled.steady["torque"], rel=0.04)
+    assert resultant["drawbar_pull"] == pytest.approx(rolled.steady["drawbar_pull"], abs=0.01 * WHEEL.load)
+    assert resultant["drawbar_pull"] == pytest.approx(resultant["thrust"] - resultant["normal_resistance"])
+    assert resultant["thrust"] > 0.0 and resultant["normal_resistance"] > 0.0
+    peak = rim["angle"].iloc[int(rim["normal_stress"].to_numpy().argmax())]
+    assert 0.0 < peak < 0.5
+    far = np.abs(rim["angle"]) > 0.5 * np.pi
+    assert np.abs(rim.loc[far, "normal_stress"]).max() < 1e-3 * rim["normal_stress"].max()

@@ -9,7 +9,8 @@ The ``ops`` contract (each backend binds these names):
 - types: ``vec3_type`` and ``mat3_type`` (float32; ``Mat3`` built from its nine entries, row by row),
   ``vector_type(n)`` (a float32 vector of n: the step's and the sand's constants), ``float64`` (a scalar type);
 - scalar math: ``where(cond, a, b)`` (also of vectors), ``min``, ``max``, ``abs``, ``sqrt``, ``exp``, ``log``,
-  ``floor_int(x)`` (an int), ``real(i)`` (an int as float32), ``wide(x)`` / ``narrow(x)`` (float32 <-> float64);
+  ``atan2(y, x)``, ``floor_int(x)`` (an int), ``real(i)`` (an int as float32), ``wide(x)`` / ``narrow(x)``
+  (float32 <-> float64);
 - vector and matrix math: ``dot``, ``length``, ``cross``, ``outer(a, b)`` (a b^T), ``transpose``; ``@`` multiplies
   matrices and vectors and ``+``, ``-``, ``*`` by a scalar work on both, natively. (No SVD: the libraries' differ in
   accuracy by 10x and more; ``physics/decomposition.py`` is the one both run.);

@@ -117,6 +117,7 @@ OPS = types.SimpleNamespace(
     abs=ti.abs,
     sqrt=ti.sqrt,
     exp=ti.exp,
+    atan2=ti.atan2,
     log=ti.log,
     floor_int=_floor_int,
     real=_real,
@@ -159,16 +160,17 @@ def _kernels(serial_scatter: bool):
             transfer.scatter(p, position, velocity, affine, stress, step, grid_momentum, grid_mass)
 
     @ti.kernel
-    def node(grid_momentum: o.grid_vec3, grid_mass: o.grid_f, step: Step, bodies: o.table_d, exchange: o.table_f):
+    def node(grid_momentum: o.grid_vec3, grid_mass: o.grid_f, step: Step, bodies: o.table_d, exchange: o.table_f,
+             rim: o.table_f):
         for i, j, k in ti.ndrange(grid_mass.shape[0], grid_mass.shape[1], grid_mass.shape[2]):
-            grid_momentum[i, j, k] = transfer.node(i, j, k, grid_momentum, grid_mass, step, bodies, exchange)
+            grid_momentum[i, j, k] = transfer.node(i, j, k, grid_momentum, grid_mass, step, bodies, exchange, rim)
 
     @ti.kernel
     def advance(record: ti.i32, time: ti.f64, step: Step, bodies: o.table_d, exchange: o.table_f,
-                records: o.records_d):
+                records: o.records_d, rim: o.table_f, rim_sum: o.table_d):
         ti.loop_config(serialize=True)
         for _ in range(1):
-            transfer.advance_bodies(record, time, step, bodies, exchange, records)
+            transfer.advance_bodies(record, time, step, bodies, exchange, records, rim, rim_sum)
 
     @ti.kernel
     def gather(position: o.particles_vec3, velocity: o.particles_vec3, affine: o.particles_mat3,
@@ -261,11 +263,12 @@ class TaichiParticles(ParticleBackend):
                         self._constants("Step", step), grid.momentum, grid.mass)
 
     def node(self, grid, step, bodies):
-        self._k.node(grid.momentum, grid.mass, self._constants("Step", step), bodies.table, bodies.exchange)
+        self._k.node(grid.momentum, grid.mass, self._constants("Step", step), bodies.table, bodies.exchange,
+                     bodies.rim)
 
     def advance_bodies(self, record, time, step, bodies):
         self._k.advance(int(record), float(time), self._constants("Step", step), bodies.table, bodies.exchange,
-                        bodies.records)
+                        bodies.records, bodies.rim, bodies.rim_sum)
 
     def gather(self, particles, step, material, grid, bodies):
         self._k.gather(particles.position, particles.velocity, particles.affine, particles.deformation,

@@ -77,6 +77,7 @@ OPS = types.SimpleNamespace(
     abs=wp.abs,
     sqrt=wp.sqrt,
     exp=wp.exp,
+    atan2=wp.atan2,
     log=wp.log,
     floor_int=_floor_int,
     real=_real,
@@ -120,14 +121,15 @@ def _kernels():
         transfer.scatter(p, position, velocity, affine, stress, step, grid_momentum, grid_mass)
 
     @wp.kernel(module="unique", enable_backward=False)
-    def node(grid_momentum: o.grid_vec3, grid_mass: o.grid_f, step: Step, bodies: o.table_d, exchange: o.table_f):
+    def node(grid_momentum: o.grid_vec3, grid_mass: o.grid_f, step: Step, bodies: o.table_d, exchange: o.table_f,
+             rim: o.table_f):
         i, j, k = wp.tid()
-        grid_momentum[i, j, k] = transfer.node(i, j, k, grid_momentum, grid_mass, step, bodies, exchange)
+        grid_momentum[i, j, k] = transfer.node(i, j, k, grid_momentum, grid_mass, step, bodies, exchange, rim)
 
     @wp.kernel(module="unique", enable_backward=False)
     def advance(record: int, time: wp.float64, step: Step, bodies: o.table_d, exchange: o.table_f,
-                records: o.records_d):
-        transfer.advance_bodies(record, time, step, bodies, exchange, records)
+                records: o.records_d, rim: o.table_f, rim_sum: o.table_d):
+        transfer.advance_bodies(record, time, step, bodies, exchange, records, rim, rim_sum)
 
     @wp.kernel(module="unique", enable_backward=False)
     def gather(position: o.particles_vec3, velocity: o.particles_vec3, affine: o.particles_mat3,
@@ -205,11 +207,11 @@ class WarpParticles(ParticleBackend):
 
     def node(self, grid, step, bodies):
         self._launch(self._k.node, grid.shape, [grid.momentum, grid.mass, self._constants("Step", step), bodies.table,
-                                                 bodies.exchange])
+                                                 bodies.exchange, bodies.rim])
 
     def advance_bodies(self, record, time, step, bodies):
         self._launch(self._k.advance, 1, [int(record), wp.float64(time), self._constants("Step", step), bodies.table,
-                                          bodies.exchange, bodies.records])
+                                          bodies.exchange, bodies.records, bodies.rim, bodies.rim_sum])
 
     def gather(self, particles, step, material, grid, bodies):
         self._launch(self._k.gather, particles.count,

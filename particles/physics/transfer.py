@@ -11,7 +11,8 @@ shell runs over particles, nodes, particles and the bodies:
 2. ``node`` (grid update): v_i = (m v)_i / m_i + dt g, damped by 1 / (1 + dt zeta) where a virtual soil test asks
    for it, then each rigid body's boundary (``boundary.collide``, eq. B1) and the bin's walls. The impulse a body
    gives a node is added to the body's exchange: force -m_i (v_after - v_before) / dt and its moment about the
-   body's centre.
+   body's centre; on a cylinder's rim face also, by the node's angle about the axle, its normal and shear parts
+   (``layout.RIM_BINS``), which step 4 sums over the recorded steps: the stresses along the rim.
 3. ``gather`` (grid to particle): v_p = sum w v_i, C = (4 / h^2) sum w v_i d^T, x += dt v_p,
    F <- (I + dt C) F, then the constitutive update (``constitutive.update``), which also gives the stress of the next
    scatter.                                                                                               (eq. M2)
@@ -31,11 +32,15 @@ checks read back a few numbers, not every particle.
 """
 
 
+PI = 3.141592653589793
+
+
 def make_transfer(ops, layout, weights, constitutive, boundary):
     L = layout
     Vec3, Mat3 = ops.vec3_type, ops.mat3_type
     Step = ops.vector_type(L.STEP_COUNT)
     Material = ops.vector_type(L.MATERIAL_COUNT)
+    BINS_PER_RADIAN = L.RIM_BINS / (2.0 * PI)
 
     @ops.func
     def origin_of(step: Step) -> Vec3:
@@ -79,10 +84,23 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
         return r, distance, normal
 
     @ops.func
+    def rim_part(b: int, r: Vec3, normal: Vec3, force: Vec3, rim: ops.table_f):
+        """A node's force on cylinder b's rim face (not its sides) at r from the axle, added to its angle's bin of
+        ``rim``: the normal part -F.n (a pressure) and the shear part -F.e_s, e_s the rim surface's direction of
+        motion as it turns forward (e_y x r / |r|: a driving rim's thrust is positive; R times it is the torque)."""
+        if ops.abs(normal[1]) < 0.5:
+            radial = ops.max(ops.sqrt(r[0] * r[0] + r[2] * r[2]), 1e-12)
+            angle = ops.atan2(r[0], -r[2])
+            k = ops.min(ops.max(ops.floor_int((angle + PI) * BINS_PER_RADIAN), 0), L.RIM_BINS - 1)
+            surface = Vec3(r[2] / radial, 0.0, -r[0] / radial)
+            ops.atomic_add_table(rim, b, 2 * k + L.RIM_NORMAL, -ops.dot(force, normal))
+            ops.atomic_add_table(rim, b, 2 * k + L.RIM_SHEAR, -ops.dot(force, surface))
+
+    @ops.func
     def body_contact(b: int, x: Vec3, v: Vec3, mass: float, dt: float, bodies: ops.table_d,
-                     exchange: ops.table_f) -> Vec3:
+                     exchange: ops.table_f, rim: ops.table_f) -> Vec3:
         """Body b's boundary at a node at x of velocity v and mass m: the velocity it leaves (eq. B1) and, added to
-        the body's exchange, the force and moment the node puts on the body."""
+        the body's exchange, the force and moment the node puts on the body (and to ``rim``, a cylinder's)."""
         r, distance, normal = body_distance(b, x, bodies)
         held = v
         if distance < ops.narrow(bodies[b, L.BODY_BAND]):
@@ -98,6 +116,8 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
             ops.atomic_add_table(exchange, b, L.EXCHANGE_TORQUE_X, moment[0])
             ops.atomic_add_table(exchange, b, L.EXCHANGE_TORQUE_X + 1, moment[1])
             ops.atomic_add_table(exchange, b, L.EXCHANGE_TORQUE_X + 2, moment[2])
+            if bodies[b, L.BODY_SHAPE] < 0.5:
+                rim_part(b, r, normal, force, rim)
         return held
 
     @ops.func
@@ -122,7 +142,7 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
 
     @ops.func
     def node(i: int, j: int, k: int, grid_momentum: ops.grid_vec3, grid_mass: ops.grid_f, step: Step,
-             bodies: ops.table_d, exchange: ops.table_f) -> Vec3:
+             bodies: ops.table_d, exchange: ops.table_f, rim: ops.table_f) -> Vec3:
         """The velocity node (i, j, k) gives back to the particles (step 2)."""
         mass = grid_mass[i, j, k]
         v = Vec3(0.0, 0.0, 0.0)
@@ -134,7 +154,7 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
             x = origin_of(step) + Vec3(ops.real(i) * h, ops.real(j) * h, ops.real(k) * h)
             for b in range(bodies.shape[0]):
                 if bodies[b, L.BODY_CONTACT] > 0.5:
-                    v = body_contact(b, x, v, mass, dt, bodies, exchange)
+                    v = body_contact(b, x, v, mass, dt, bodies, exchange, rim)
             v = walls(v, i, j, k, grid_mass.shape[0], grid_mass.shape[1], grid_mass.shape[2], step)
         return v
 
@@ -192,9 +212,10 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
 
     @ops.func
     def advance_bodies(record: int, time: ops.float64, step: Step, bodies: ops.table_d, exchange: ops.table_f,
-                       records: ops.records_d):
+                       records: ops.records_d, rim: ops.table_f, rim_sum: ops.table_d):
         """Step 4: the free axes of each body under the exchanged force and its load (semi-implicit Euler, float64),
-        the prescribed ones at their velocity; the step's record; the exchange cleared for the next step."""
+        the prescribed ones at their velocity; the step's record and its rim forces added to ``rim_sum``; the
+        exchange and the rim cleared for the next step."""
         dt = ops.wide(step[L.STEP_DT])
         for b in range(bodies.shape[0]):
             for a in range(3):
@@ -214,8 +235,12 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
                     records[record, b, L.RECORD_FORCE_X + a] = ops.wide(exchange[b, L.EXCHANGE_FORCE_X + a])
                     records[record, b, L.RECORD_TORQUE_X + a] = ops.wide(exchange[b, L.EXCHANGE_TORQUE_X + a])
                 records[record, b, L.RECORD_OMEGA] = bodies[b, L.BODY_OMEGA]
+                for c in range(2 * L.RIM_BINS):
+                    rim_sum[b, c] = rim_sum[b, c] + ops.wide(rim[b, c])
             for a in range(6):
                 exchange[b, a] = 0.0
+            for c in range(2 * L.RIM_BINS):
+                rim[b, c] = 0.0
 
     @ops.func
     def inspect(p: int, position: ops.particles_vec3, velocity: ops.particles_vec3, bodies: ops.table_d,
@@ -231,5 +256,6 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
                     ops.atomic_max_table(checks, 1 + b, 0, -distance)
 
     return ops.namespace(scatter=scatter, node=node, gather=gather, advance_bodies=advance_bodies,
-                         body_contact=body_contact, body_distance=body_distance, cleared=cleared, walls=walls,
+                         body_contact=body_contact, body_distance=body_distance, rim_part=rim_part, cleared=cleared,
+                         walls=walls,
                          inspect=inspect)

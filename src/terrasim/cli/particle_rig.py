@@ -7,8 +7,9 @@ Usage: terrasim particle-rig --slip 0.2 [--soil front --cohesion 10000 --young-m
        [--backend warp|taichi --device cpu|cuda:0] --out DIR
 The sand takes the soil's friction angle (atan m_f) and, unless --cohesion is given, its cohesion m_c. Writes
 DIR/particle_rig.csv (the means over each --window of time, every slip), DIR/steady.csv (the means over the last
-half of the travel), DIR/summary.json and DIR/slip_<i>.png (the particles of the wheel's mid-plane at the end,
-coloured by speed).
+half of the travel), DIR/rim_stress.csv (the normal and shear stresses along the rim by angle over that half, every
+slip; their resultants in summary.json), DIR/summary.json and DIR/slip_<i>.png (the particles of the wheel's
+mid-plane at the end, coloured by speed).
 """
 
 from __future__ import annotations
@@ -90,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     from terrasim.progress import Progress
 
     args.out.mkdir(parents=True, exist_ok=True)
-    tables, steady, summaries = [], [], []
+    tables, steady, summaries, rims = [], [], [], []
     with Progress("particle-rig", total=100 * len(wheels), units="%", show=not args.quiet,
                   transient=True) as shown:
         for k, wheel in enumerate(wheels):
@@ -106,9 +107,11 @@ def run(args: argparse.Namespace) -> int:
                                             picture=args.out / f"slip_{k}.png", progress=report)
             tables.append(result.table.assign(slip=wheel.slip))
             steady.append({"slip": wheel.slip, **result.steady})
+            rims.append(result.rim.assign(slip=wheel.slip))
             summaries.append(result.summary)
     io.write_csv(args.out / "particle_rig.csv", pd.concat(tables, ignore_index=True))
     io.write_csv(args.out / "steady.csv", pd.DataFrame(steady))
+    io.write_csv(args.out / "rim_stress.csv", pd.concat(rims, ignore_index=True))
     io.write_json(args.out / "summary.json", {
         "soil": soil.name, "material": {"density": material.density, "young_modulus": material.young_modulus,
                                         "poisson_ratio": material.poisson_ratio,
