@@ -95,7 +95,7 @@ def _figure(path: Path, runs: list[dict], soil, soil_name: str) -> Path:
     import matplotlib.pyplot as plt
 
     slips = sorted({float(s) for run in runs for s in run["rim"]["slip"]})
-    fig, axes = plt.subplots(1, len(slips), figsize=(4.2 * len(slips), 4.2), sharey=True, squeeze=False)
+    fig, axes = plt.subplots(1, len(slips), figsize=(3.6 * len(slips), 4.6), sharey=True, squeeze=False)
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for ax, slip in zip(axes[0], slips):
         run0 = runs[0]
@@ -117,10 +117,14 @@ def _figure(path: Path, runs: list[dict], soil, soil_name: str) -> Path:
         ax.set_xlabel("theta from the bottom, forward + [deg]")
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("stress on the rim [kPa]")
-    axes[0][-1].legend(fontsize=7, loc="upper left")
+    handles = {}
+    for ax in axes[0]:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(label, handle)
+    fig.legend(list(handles.values()), list(handles), loc="lower center", ncol=min(len(handles), 4), fontsize=8)
     fig.suptitle(f"the rim's stresses: the particle wheel (last half of its travel)\nand Muro's on the {soil_name} "
                  f"soil, {runs[0]['load']:g} N, R {runs[0]['wheel']['radius']:g} m", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0.0, 0.05 + 0.035 * ((len(handles) - 1) // 4), 1.0, 1.0))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     print(f"wrote {path}")

@@ -129,3 +129,16 @@ def test_the_rims_stresses_add_up_to_the_wheels_forces_and_peak_ahead_of_its_bot
     assert 0.0 < peak < 0.5
     far = np.abs(rim["angle"]) > 0.5 * np.pi
     assert np.abs(rim.loc[far, "normal_stress"]).max() < 1e-3 * rim["normal_stress"].max()
+
+
+def test_the_backends_give_one_rim(rolled):
+    """The same run on Taichi's CPU: the rim's stresses (R2) bin by bin within 1e-4 of the peak pressure (the two
+    CPU backends add in different orders), their resultants within 0.02 N."""
+    import numpy as np
+
+    other = short_run(backend="taichi")
+    peak = rolled.rim["normal_stress"].max()
+    for name in ("normal_stress", "shear_stress"):
+        assert np.abs(other.rim[name] - rolled.rim[name]).max() < 1e-4 * peak
+    for name, value in rolled.summary["rim"].items():
+        assert other.summary["rim"][name] == pytest.approx(value, abs=0.02), name

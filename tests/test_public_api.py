@@ -167,7 +167,7 @@ def test_the_particles_example_drives_the_same_wheel_in_both_soils(tmp_path):
 
 
 def test_the_calibrated_comparison_sets_the_shipped_gpu_runs_beside_the_grid_wheel(tmp_path):
-    """examples/calibrated_particles_vs_grid.py on the GPU runs shipped in examples/data (1 cm, Warp on an H100): each
+    """examples/calibrated_particles_vs_grid.py on the GPU runs shipped in examples/data (1 cm, Warp on a GPU): each
     slip's grid point is the grid rig's own, and docs/model.md's claim holds: driving (0.1-0.4) the particle wheel's
     pull is 0.04-0.065 W under the grid's (the issue's 0.05 W met at 0.4 alone), its torque under it by less than
     20 %, its sinkage about half of it (no compaction: a cone without a cap)."""
@@ -182,6 +182,31 @@ def test_the_calibrated_comparison_sets_the_shipped_gpu_runs_beside_the_grid_whe
     assert driven["torque_diff"].between(-0.2, 0.0).all() and driven["sinkage_diff"].between(-0.6, -0.45).all()
     pulls = (driven["pull_N"] - driven["grid_pull_N"]) / 1470.0
     assert np.allclose(pulls, driven["pull_diff_W"])
+
+
+def test_the_rim_stresses_put_the_pulls_shortfall_in_the_thrust_at_low_slip(tmp_path):
+    """examples/particle_rim_stresses.py on the shipped 1 cm runs (R2), docs/model.md §10.3's claims: the particle
+    rim's integrals give its pull (within 0.01 W of the steady one); at 0.1 and 0.2 the thrust carries 85 % or more
+    of the pull's shortfall; the particle rim's mean tau/sigma is below Muro's at every driving slip, the gap
+    narrowing as the slip grows; at 0.3 and 0.4 the particles' resistance exceeds Muro's by over 30 N (their heap
+    ahead of the rim)."""
+    import pandas as pd
+
+    example = runpy.run_path(str(ROOT / "examples" / "particle_rim_stresses.py"))
+    folder = ROOT / "examples" / "data" / "calibrated_particles" / "warp_1cm"
+    figure = example["main"]([folder], "front", tmp_path)
+    assert figure.stat().st_size > 10_000
+    split = pd.read_csv(tmp_path / "rim_split.csv").set_index("slip")
+    steady = pd.read_csv(folder / "steady.csv").set_index("slip")
+    assert np.allclose(split["particles pull [N]"], steady.loc[split.index, "drawbar_pull"], atol=0.01 * 1470.0)
+    driven = split[split.index > 0.0]
+    shortfall = driven["particles pull [N]"] - driven["Muro pull [N]"]
+    from_thrust = driven["particles thrust [N]"] - driven["Muro thrust [N]"]
+    assert (shortfall < 0.0).all() and (from_thrust.loc[[0.1, 0.2]] / shortfall.loc[[0.1, 0.2]] >= 0.85).all()
+    gap = driven["Muro mean tau/sigma"] - driven["particles mean tau/sigma"]
+    assert (gap > 0.0).all() and (np.diff(gap.to_numpy()) < 0.0).all()
+    extra = driven["particles resistance [N]"] - driven["Muro resistance [N]"]
+    assert (extra.loc[[0.3, 0.4]] > 30.0).all()
 
 
 def test_a_scene_takes_its_overrides_as_a_dict_of_python_values():

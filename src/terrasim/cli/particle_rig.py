@@ -41,12 +41,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dilatancy", type=float, default=0.0, help="dilatancy angle [degrees]")
     parser.add_argument("--fit", default="plane_strain", choices=["plane_strain", "triaxial_compression"],
                         help="the stress path the Drucker-Prager cone matches Mohr-Coulomb's phi on")
-    parser.add_argument("--load", type=float, default=1470.0, help="load on the wheel [N] (its weight)")
-    parser.add_argument("--speed", type=float, default=0.0707, help="travel speed [m/s] (Table 2's 7.07 cm/s)")
-    parser.add_argument("--rim-friction", type=float, default=0.434, help="Coulomb coefficient soil-rim")
+    from terrasim.particles.wheel import ParticleWheel
+
+    parser.add_argument("--load", type=float, default=ParticleWheel.load, help="load on the wheel [N] (its weight)")
+    parser.add_argument("--speed", type=float, default=ParticleWheel.speed,
+                        help="travel speed [m/s] (Table 2's 7.07 cm/s)")
+    parser.add_argument("--rim-friction", type=float, default=ParticleWheel.friction,
+                        help="Coulomb coefficient soil-rim (the front soil's m_f)")
     parser.add_argument("--band", type=float, default=None,
-                        help="grid nodes this far outside the rim are held to it [cells] (default 0.35: docs/model.md "
-                             "10.5 measures the choice)")
+                        help="grid nodes this far outside the rim are held to it [cells] (default "
+                             f"{ParticleWheel.band}: docs/model.md 10.5 measures the choice)")
     parser.add_argument("--cell-size", type=float, default=0.02, help="lattice spacing [m]")
     parser.add_argument("--bin", default="0.7,0.2,0.12", help="bin length,width,depth [m]")
     parser.add_argument("--distance", type=float, default=0.2, help="travel [m]")
