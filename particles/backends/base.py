@@ -99,6 +99,16 @@ class ParticleBackend(abc.ABC):
         """The constitutive update alone on arrays of trial F (in place: F, loose, dilation; stress written): the
         material-point tests of the return mapping."""
 
+    def _constants(self, kind: str, values: np.ndarray):
+        """The step's or the sand's constants (``kind`` "Step" or "Material") as the backend's kernel vector
+        (``self._k.Step``), made again only when they change (a launch's arguments are built in Python each step)."""
+        made_all = self.__dict__.setdefault("_made", {})
+        key = values.tobytes()
+        made = made_all.get(kind)
+        if made is None or made[0] != key:
+            made = made_all[kind] = (key, getattr(self._k, kind)(*values))
+        return made[1]
+
     def describe(self) -> str:
         return f"{self.name} on {self.device} (float32)"
 

@@ -216,16 +216,6 @@ class TaichiParticles(ParticleBackend):
         self.device = device
         self._k = _kernels(serial_scatter=not device.startswith("cuda"))
         self.physics = self._k.physics
-        self._made = {}  # "Step" / "Material" -> (the host values' bytes, the vector made of them)
-
-    def _constants(self, kind, values):
-        """The step's or the sand's constants as the kernels' vector, made again only when they change (a launch's
-        arguments are built in Python every step)."""
-        key = values.tobytes()
-        made = self._made.get(kind)
-        if made is None or made[0] != key:
-            made = self._made[kind] = (key, getattr(self._k, kind)(*values))
-        return made[1]
 
     def array(self, values, kind):
         values = np.ascontiguousarray(values, dtype=np.float64 if kind == "d" else np.float32)
