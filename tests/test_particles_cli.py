@@ -148,3 +148,25 @@ def test_calibrate_refuses_bad_input_before_any_work(tmp_path, capsys, options, 
     assert main(["calibrate", "--particles", "front", "--cell-size", "0.02", "--out", str(out), "--quiet",
                  *options]) == 2
     assert words in capsys.readouterr().err and not out.exists()
+
+
+def test_a_resumed_rig_runs_only_the_slips_its_folder_lacks(tmp_path, capsys):
+    """Each slip is written as it ends; ``--resume`` keeps the slips the folder holds (their rows as they were) and
+    runs the rest; a folder of other settings is refused naming --resume and the setting (exit 2, no work)."""
+    out = tmp_path / "rig"
+    assert main(["particle-rig", "--slip", "0.2", "--out", str(out)] + COARSE) == 0
+    first = pd.read_csv(out / "particle_rig.csv")
+    assert main(["particle-rig", "--slip", "0.2,0.1", "--out", str(out), "--resume"] + COARSE) == 0
+    assert "1 of the 2 slips" in capsys.readouterr().out
+    steady = pd.read_csv(out / "steady.csv")
+    assert list(steady["slip"]) == [0.2, 0.1]
+    table = pd.read_csv(out / "particle_rig.csv")
+    pd.testing.assert_frame_equal(table[table["slip"] == 0.2].reset_index(drop=True), first)
+    summary = json.loads((out / "summary.json").read_text())
+    assert [run["slip"] for run in summary["runs"]] == [0.2, 0.1] and (out / "slip_1.png").is_file()
+    assert set(pd.read_csv(out / "rim_stress.csv")["slip"]) == {0.1, 0.2}
+    other = [item if item != "5000" else "6000" for item in COARSE]
+    assert main(["particle-rig", "--slip", "0.3", "--out", str(out), "--resume"] + other) == 2
+    error = capsys.readouterr().err
+    assert "--resume" in error and "material.cohesion = 5000.0" in error
+    assert len(pd.read_csv(out / "steady.csv")) == 2

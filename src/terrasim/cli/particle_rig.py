@@ -4,12 +4,13 @@ travel, one run per slip. A first look: on the CPU keep the cell coarse (2 cm) a
 
 Usage: terrasim particle-rig --slip 0.2 [--soil front --cohesion 10000 --young-modulus 1e7 --fit plane_strain]
        [--load 1470 --speed 0.0707 --rim-friction 0.434] [--cell-size 0.02 --bin 0.7,0.2,0.12 --distance 0.2]
-       [--backend warp|taichi --device cpu|cuda:0] --out DIR
+       [--backend warp|taichi --device cpu|cuda:0] --out DIR [--resume]
 The sand takes the soil's friction angle (atan m_f) and, unless --cohesion is given, its cohesion m_c. Writes
 DIR/particle_rig.csv (the means over each --window of time, every slip), DIR/steady.csv (the means over the last
-half of the travel), DIR/rim_stress.csv (the normal and shear stresses along the rim by angle over that half, every
+half of the travel; each slip's rows written as it ends, so that --resume runs only the slips a folder lacks),
+DIR/rim_stress.csv (the normal and shear stresses along the rim by angle over that half, every
 slip; their resultants in summary.json), DIR/summary.json and DIR/slip_<i>.png (the particles of the wheel's
-mid-plane at the end, coloured by speed).
+mid-plane at the end, coloured by speed; i the run's place in summary.json's runs).
 """
 
 from __future__ import annotations
@@ -55,6 +56,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bin", default="0.7,0.2,0.12", help="bin length,width,depth [m]")
     parser.add_argument("--distance", type=float, default=0.2, help="travel [m]")
     parser.add_argument("--window", type=float, default=0.05, help="averaging window of the forces [s]")
+    parser.add_argument("--resume", action="store_true",
+                        help="keep the slips the --out folder holds already (of the same settings), run the others")
     add_run_arguments(parser)
 
 
@@ -67,7 +70,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from terrasim import ParticleWheel, SandMaterial, io, load_soil, prepare_particle_wheel, run_particle_wheel
+    from terrasim import ParticleWheel, SandMaterial, load_soil, prepare_particle_wheel, run_particle_wheel
     from terrasim.errors import InputError, check_range, named_as
 
     soil = load_soil(args.soil, field="--soil")
@@ -90,42 +93,89 @@ def run(args: argparse.Namespace) -> int:
                                          backend=args.backend, device=args.device)
                   for wheel in wheels]  # every check before any work and before the folder exists
 
-    import pandas as pd
-
     from terrasim.progress import Progress
 
+    identity = {"soil": soil.name, "material": {"density": material.density, "young_modulus": material.young_modulus,
+                                                "poisson_ratio": material.poisson_ratio,
+                                                "friction_angle_deg": math.degrees(material.friction_angle),
+                                                "cohesion": material.cohesion, "fit": material.fit,
+                                                "dilatancy_deg": args.dilatancy},
+                "wheel": {name: value for name, value in dataclasses.asdict(wheels[0]).items() if name != "slip"},
+                "rig": {"cell_size": args.cell_size, "bin": list(bin_size), "distance": args.distance,
+                        "window": args.window}}
+    done = _resumed(args.out, identity) if args.resume else {"tables": [], "steady": [], "rims": [], "runs": []}
+    todo = [k for k, wheel in enumerate(wheels)
+            if not any(math.isclose(wheel.slip, row["slip"]) for row in done["steady"])]
+    if args.resume and len(todo) < len(wheels):
+        print(f"--resume: {len(wheels) - len(todo)} of the {len(wheels)} slips are in {args.out} already")
     args.out.mkdir(parents=True, exist_ok=True)
-    tables, steady, summaries, rims = [], [], [], []
-    with Progress("particle-rig", total=100 * len(wheels), units="%", show=not args.quiet,
+    tables, steady, summaries, rims = done["tables"], done["steady"], done["runs"], done["rims"]
+    with Progress("particle-rig", total=100 * max(len(todo), 1), units="%", show=not args.quiet,
                   transient=True) as shown:
-        for k, wheel in enumerate(wheels):
+        for position, k in enumerate(todo):
+            wheel = wheels[k]
             shares = _phase_shares(setups[k])
 
-            def report(phase, fraction, k=k, shares=shares):
+            def report(phase, fraction, position=position, shares=shares):
                 start, end = shares[phase]
-                shown.update(round(100 * (k + start + fraction * (end - start))), detail=phase)
+                shown.update(round(100 * (position + start + fraction * (end - start))), detail=phase)
 
             with named_as(OPTIONS):
                 result = run_particle_wheel(wheel, material, args.cell_size, bin_size, args.distance,
                                             window=args.window, backend=args.backend, device=args.device,
-                                            picture=args.out / f"slip_{k}.png", progress=report)
+                                            picture=args.out / f"slip_{len(summaries)}.png", progress=report)
             tables.append(result.table.assign(slip=wheel.slip))
             steady.append({"slip": wheel.slip, **result.steady})
             rims.append(result.rim.assign(slip=wheel.slip))
             summaries.append(result.summary)
-    io.write_csv(args.out / "particle_rig.csv", pd.concat(tables, ignore_index=True))
-    io.write_csv(args.out / "steady.csv", pd.DataFrame(steady))
-    io.write_csv(args.out / "rim_stress.csv", pd.concat(rims, ignore_index=True))
-    io.write_json(args.out / "summary.json", {
-        "soil": soil.name, "material": {"density": material.density, "young_modulus": material.young_modulus,
-                                        "poisson_ratio": material.poisson_ratio,
-                                        "friction_angle_deg": math.degrees(material.friction_angle),
-                                        "cohesion": material.cohesion, "fit": material.fit,
-                                        "dilatancy_deg": args.dilatancy},
-        "wheel": {name: value for name, value in dataclasses.asdict(wheels[0]).items() if name != "slip"},
-        "runs": summaries})
+            _write(args.out, identity, tables, steady, rims, summaries)  # each slip kept as it ends
     _print(steady, summaries)
     return 0
+
+
+def _write(out: Path, identity: dict, tables, steady, rims, summaries) -> None:
+    """The folder's files for the slips run so far (each written atomically, summary.json last)."""
+    import pandas as pd
+
+    from terrasim import io
+
+    io.write_csv(out / "particle_rig.csv", pd.concat(tables, ignore_index=True))
+    io.write_csv(out / "steady.csv", pd.DataFrame(steady))
+    io.write_csv(out / "rim_stress.csv", pd.concat(rims, ignore_index=True))
+    io.write_json(out / "summary.json", {**identity, "runs": summaries})
+
+
+def _resumed(out: Path, identity: dict) -> dict:
+    """What ``out`` holds of this run (its tables, steady rows, rim tables and run summaries), for --resume: nothing
+    where it holds no run; an ``InputError`` on --resume where its run had other settings (naming the first)."""
+    import json
+
+    import pandas as pd
+
+    from terrasim import io
+    from terrasim.errors import InputError
+
+    names = ("summary.json", "particle_rig.csv", "steady.csv", "rim_stress.csv")
+    if not (out / "summary.json").is_file():
+        return {"tables": [], "steady": [], "rims": [], "runs": []}
+    missing = [name for name in names if not (out / name).is_file()]
+    if missing:
+        raise InputError("--resume", str(out), f"a particle-rig folder with {', '.join(names)} (no {missing[0]})")
+    held = io.read_checked(out / "summary.json", lambda path: json.loads(path.read_text()), "--resume",
+                           "a particle-rig summary")
+    wanted = json.loads(json.dumps(identity))
+    for key, value in wanted.items():
+        for name in value if isinstance(value, dict) else (None,):
+            old = held.get(key) if name is None else (held.get(key) or {}).get(name)
+            new = value if name is None else value[name]
+            if old != new:
+                label = key if name is None else f"{key}.{name}"
+                raise InputError("--resume", str(out), f"a folder of this run's settings: it holds {label} = {old!r}, "
+                                                       f"this run asks {new!r}")
+    read = lambda name: io.read_checked(out / name, pd.read_csv, "--resume", "a particle-rig table")  # noqa: E731
+    table, rim = read("particle_rig.csv"), read("rim_stress.csv")
+    return {"tables": [table], "rims": [rim], "steady": read("steady.csv").to_dict("records"),
+            "runs": list(held["runs"])}
 
 
 def _phase_shares(setup) -> dict:
