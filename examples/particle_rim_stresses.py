@@ -46,7 +46,7 @@ def _run(folder: Path) -> dict:
     summary = json.loads((folder / "summary.json").read_text())
     first = summary["runs"][0]
     rim = pd.read_csv(folder / "rim_stress.csv")
-    return {"label": f"{first['backend']} {first['device']}, {1e3 * first['cell_size']:g} mm",
+    return {"label": f"{folder.name} ({first['backend']}, {1e3 * first['cell_size']:g} mm)",
             "wheel": summary["wheel"], "load": first["load"], "cell_size": first["cell_size"],
             "rim": rim, "shown": _merged(rim, summary["wheel"]["radius"], first["cell_size"])}
 

@@ -156,10 +156,12 @@ def test_a_resumed_rig_runs_only_the_slips_its_folder_lacks(tmp_path, capsys):
     out = tmp_path / "rig"
     assert main(["particle-rig", "--slip", "0.2", "--out", str(out)] + COARSE) == 0
     first = pd.read_csv(out / "particle_rig.csv")
+    cut = pd.read_csv(out / "steady.csv")  # a slip cut off after its steady row, before summary.json: not kept
+    pd.concat([cut, cut.assign(slip=0.1, drawbar_pull=-1.0)]).to_csv(out / "steady.csv", index=False)
     assert main(["particle-rig", "--slip", "0.2,0.1", "--out", str(out), "--resume"] + COARSE) == 0
     assert "1 of the 2 slips" in capsys.readouterr().out
     steady = pd.read_csv(out / "steady.csv")
-    assert list(steady["slip"]) == [0.2, 0.1]
+    assert list(steady["slip"]) == [0.2, 0.1] and steady["drawbar_pull"].iloc[1] > 0.0
     table = pd.read_csv(out / "particle_rig.csv")
     pd.testing.assert_frame_equal(table[table["slip"] == 0.2].reset_index(drop=True), first)
     summary = json.loads((out / "summary.json").read_text())
@@ -170,3 +172,7 @@ def test_a_resumed_rig_runs_only_the_slips_its_folder_lacks(tmp_path, capsys):
     error = capsys.readouterr().err
     assert "--resume" in error and "material.cohesion = 5000.0" in error
     assert len(pd.read_csv(out / "steady.csv")) == 2
+    older = {key: value for key, value in summary.items() if key != "rig"}  # a folder from before the settings
+    (out / "summary.json").write_text(json.dumps(older))
+    assert main(["particle-rig", "--slip", "0.3", "--out", str(out), "--resume"] + COARSE) == 2
+    assert "records its rig settings" in capsys.readouterr().err

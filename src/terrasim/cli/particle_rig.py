@@ -42,7 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dilatancy", type=float, default=0.0, help="dilatancy angle [degrees]")
     parser.add_argument("--fit", default="plane_strain", choices=["plane_strain", "triaxial_compression"],
                         help="the stress path the Drucker-Prager cone matches Mohr-Coulomb's phi on")
-    from terrasim.particles.wheel import ParticleWheel
+    from terrasim import ParticleWheel
 
     parser.add_argument("--load", type=float, default=ParticleWheel.load, help="load on the wheel [N] (its weight)")
     parser.add_argument("--speed", type=float, default=ParticleWheel.speed,
@@ -102,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
                                                 "dilatancy_deg": args.dilatancy},
                 "wheel": {name: value for name, value in dataclasses.asdict(wheels[0]).items() if name != "slip"},
                 "rig": {"cell_size": args.cell_size, "bin": list(bin_size), "distance": args.distance,
-                        "window": args.window}}
+                        "window": args.window, "backend": args.backend}}
     done = _resumed(args.out, identity) if args.resume else {"tables": [], "steady": [], "rims": [], "runs": []}
     todo = [k for k, wheel in enumerate(wheels)
             if not any(math.isclose(wheel.slip, row["slip"]) for row in done["steady"])]
@@ -146,8 +146,9 @@ def _write(out: Path, identity: dict, tables, steady, rims, summaries) -> None:
 
 
 def _resumed(out: Path, identity: dict) -> dict:
-    """What ``out`` holds of this run (its tables, steady rows, rim tables and run summaries), for --resume: nothing
-    where it holds no run; an ``InputError`` on --resume where its run had other settings (naming the first)."""
+    """What ``out`` holds of this run (its tables, steady rows, rim tables and run summaries: the slips summary.json
+    lists, a slip cut off before it was written there dropped), for --resume: nothing where it holds no run; an
+    ``InputError`` on --resume where its run had other settings (naming the first)."""
     import json
 
     import pandas as pd
@@ -163,19 +164,26 @@ def _resumed(out: Path, identity: dict) -> dict:
         raise InputError("--resume", str(out), f"a particle-rig folder with {', '.join(names)} (no {missing[0]})")
     held = io.read_checked(out / "summary.json", lambda path: json.loads(path.read_text()), "--resume",
                            "a particle-rig summary")
+    if not isinstance(held, dict) or not isinstance(held.get("runs"), list):
+        raise InputError("--resume", str(out), "a particle-rig folder (its summary.json lists the runs)")
+    if not isinstance(held.get("rig"), dict):
+        raise InputError("--resume", str(out), "a folder that records its rig settings (this one was made before "
+                                               "321a54b): run it again without --resume, or into a new folder")
     wanted = json.loads(json.dumps(identity))
     for key, value in wanted.items():
         for name in value if isinstance(value, dict) else (None,):
-            old = held.get(key) if name is None else (held.get(key) or {}).get(name)
+            kept = held.get(key)
+            old = kept if name is None else (kept.get(name) if isinstance(kept, dict) else None)
             new = value if name is None else value[name]
             if old != new:
                 label = key if name is None else f"{key}.{name}"
                 raise InputError("--resume", str(out), f"a folder of this run's settings: it holds {label} = {old!r}, "
                                                        f"this run asks {new!r}")
     read = lambda name: io.read_checked(out / name, pd.read_csv, "--resume", "a particle-rig table")  # noqa: E731
-    table, rim = read("particle_rig.csv"), read("rim_stress.csv")
-    return {"tables": [table], "rims": [rim], "steady": read("steady.csv").to_dict("records"),
-            "runs": list(held["runs"])}
+    slips = [float(run["slip"]) for run in held["runs"]]  # summary.json is written last: its runs are complete
+    kept = lambda frame: frame[[any(math.isclose(s, slip) for slip in slips) for s in frame["slip"]]]  # noqa: E731
+    table, rim, steady = (kept(read(name)) for name in ("particle_rig.csv", "rim_stress.csv", "steady.csv"))
+    return {"tables": [table], "rims": [rim], "steady": steady.to_dict("records"), "runs": list(held["runs"])}
 
 
 def _phase_shares(setup) -> dict:
