@@ -4,11 +4,13 @@ between chunks."""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
 from terrasim.errors import BackendUnavailableError, TerrasimError
 from terrasim.particles import layout as L
+from terrasim.particles.physics.transfer import BLOWN_UP
 from terrasim.particles.state import new_state
 
 
@@ -115,6 +117,9 @@ class ParticleRun:
         """The particles' largest speed now (``inspection``'s where given); a ``TerrasimError`` where it is above
         the model's ``speed_bound`` (the CFL limit it chose the step with no longer holds)."""
         speed = (inspection or self.inspect()).fastest
+        if speed >= math.sqrt(BLOWN_UP):
+            raise TerrasimError(f"a particle's velocity became NaN or infinite by t = {self.time:.4g} s (the run blew "
+                                "up: a time step above its limit, or a force the sand cannot take)")
         self.fastest = max(self.fastest, speed)
         if self.model.speed_bound > 0.0 and speed > self.model.speed_bound:
             raise TerrasimError(f"a particle moved at {speed:.3g} m/s, above the {self.model.speed_bound:.3g} m/s "

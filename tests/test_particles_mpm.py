@@ -71,6 +71,27 @@ def test_the_grid_holds_the_particles_mass_and_momentum():
     assert np.abs(particles["affine"]).max() > 0.1 and np.abs(particles["stress"]).max() > 10.0  # not trivial
 
 
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+@pytest.mark.parametrize("backend", ["warp", "taichi"])
+def test_a_blown_up_particle_stops_the_run_saying_so(backend, bad):
+    """The guards' largest speed is a max, which passes over a NaN: a particle whose velocity is NaN (or infinite)
+    is flagged, and ``check_speeds`` stops the run naming it, with the speed bound off (0) as with it on."""
+    from terrasim.errors import TerrasimError
+
+    lattice = Lattice.around((0.1, 0.04, 0.06), CELL, headroom=0.02)
+    position = seed_box(lattice.inner_low + 0.01, lattice.inner_low + np.array([0.06, 0.03, 0.05]), CELL, seed=2)
+    velocity = np.zeros(position.shape, dtype=np.float32)
+    for bound in (0.0, 2.0):
+        model = ParticleModel(lattice, SandMaterial(young_modulus=1.0e6), speed_bound=bound, gravity=(0.0, 0.0, 0.0))
+        run = ParticleRun(particle_backend(backend), model, position, velocity=velocity)
+        assert run.check_speeds() == 0.0
+        velocity[len(velocity) // 2, 2] = bad
+        run = ParticleRun(particle_backend(backend), model, position, velocity=velocity)
+        with pytest.raises(TerrasimError, match="NaN or infinite"):
+            run.check_speeds()
+        velocity[:] = 0.0
+
+
 def test_mass_is_conserved_and_no_particle_is_lost_in_a_collapse():
     run, position = column(height=0.08, width=0.04, damping=0.0, material=SandMaterial(young_modulus=1.0e6))
     run.run(300, record=False)

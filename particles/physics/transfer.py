@@ -33,6 +33,7 @@ checks read back a few numbers, not every particle.
 
 
 PI = 3.141592653589793
+BLOWN_UP = 1.0e30  # [m^2/s^2]: the guards' speed squared of a particle whose velocity is NaN or infinite
 
 
 def make_transfer(ops, layout, weights, constitutive, boundary):
@@ -245,10 +246,12 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
     @ops.func
     def inspect(p: int, position: ops.particles_vec3, velocity: ops.particles_vec3, bodies: ops.table_d,
                 checks: ops.table_f):
-        """Particle p's part of the guards: its speed squared into ``checks[0, 0]``, and its centre's depth inside
-        each cylinder b (where it lies within the cylinder's width) into ``checks[1 + b, 0]``, both by atomic max."""
+        """Particle p's part of the guards: its speed squared into ``checks[0, 0]`` (``BLOWN_UP`` where it is NaN
+        or infinite, which a max would pass over), and its centre's depth inside each cylinder b (where it lies
+        within the cylinder's width) into ``checks[1 + b, 0]``, both by atomic max."""
         v = velocity[p]
-        ops.atomic_max_table(checks, 0, 0, ops.dot(v, v))
+        squared = ops.dot(v, v)
+        ops.atomic_max_table(checks, 0, 0, ops.where(squared < BLOWN_UP, squared, BLOWN_UP))  # NaN, inf: the flag
         for b in range(bodies.shape[0]):
             if bodies[b, L.BODY_SHAPE] < 0.5:
                 r, distance, normal = body_distance(b, position[p], bodies)
