@@ -14,6 +14,7 @@ STEP_FIELDS = (
     "damping",           # grid velocity damping rate [1/s] (0: none; the virtual soil tests' quasi-static loading)
     "wall_nodes",        # nodes of each face of the lattice that are bin wall (as a float)
     "friction_x_low", "friction_x_high", "friction_y_low", "friction_y_high", "friction_z_low", "friction_z_high",
+    "mirror_y_low",      # 1: the y-low face is a mirror plane (eq. B3: a half bin by symmetry), 0: a wall
 )
 MATERIAL_FIELDS = (
     "shear_modulus",     # mu [Pa]
@@ -62,6 +63,7 @@ RECORD_COUNT = len(RECORD_FIELDS)
 # The columns the physics reads by name (checked against the tuples above at import).
 STEP_DT, STEP_CELL_SIZE, STEP_ORIGIN_X, STEP_GRAVITY_X = 0, 1, 2, 5
 STEP_PARTICLE_MASS, STEP_PARTICLE_VOLUME, STEP_DAMPING, STEP_WALL_NODES, STEP_FRICTION_X_LOW = 8, 9, 10, 11, 12
+STEP_MIRROR_Y_LOW = 18
 MATERIAL_SHEAR_MODULUS, MATERIAL_LAME, MATERIAL_FRICTION_SLOPE, MATERIAL_APEX = 0, 1, 2, 3
 MATERIAL_DILATANCY_SLOPE, MATERIAL_DILATION_LIMIT = 4, 5
 BODY_SHAPE, BODY_CENTRE_X, BODY_SIZE_X, BODY_VELOCITY_X, BODY_OMEGA, BODY_FRICTION = 0, 1, 4, 7, 10, 11

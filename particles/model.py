@@ -120,6 +120,7 @@ class ParticleModel:
     bodies: tuple = ()
     speed_bound: float = 1.0  # m/s: the fastest a particle is expected to move (CFL, time_step)
     dt: float | None = None
+    mirror_y_low: bool = False  # the y-low face a mirror plane (eq. B3), not a wall: a half bin by symmetry
 
     def __post_init__(self):
         counts = per_axis(self.particles_per_axis)
@@ -150,8 +151,8 @@ class ParticleModel:
         """The step's constants (``layout.STEP_FIELDS``)."""
         lattice = self.lattice
         return np.array([self.dt, lattice.cell_size, *lattice.origin, *self.gravity, self.particle_mass,
-                         self.particle_volume, self.damping, float(lattice.wall_nodes), *self.wall_friction],
-                        dtype=np.float64)
+                         self.particle_volume, self.damping, float(lattice.wall_nodes), *self.wall_friction,
+                         float(self.mirror_y_low)], dtype=np.float64)
 
     def body_table(self) -> np.ndarray:
         return np.stack([body.row() for body in (self.bodies or (NO_BODY,))])

@@ -67,16 +67,30 @@ class ParticleWheelSetup:
     lower_time: float
     window: float
     margin: float
+    half: bool = False
+
+    @property
+    def share(self) -> float:
+        """The part of the wheel and the bin the lattice holds: 1, or 1/2 in a half bin (eq. B3 at the wheel's
+        mid-plane); the exchanged forces are this share of the whole wheel's."""
+        return 0.5 if self.half else 1.0
+
+    @property
+    def modelled_width(self) -> float:
+        """The width of sand the lattice holds [m]: the bin's, or half of it."""
+        return self.share * self.bin_size[1]
 
 
 def prepare_particle_wheel(wheel: ParticleWheel | None = None, material: SandMaterial | None = None,
                            cell_size: float = 0.02, bin_size=(0.7, 0.2, 0.12), distance: float = 0.2,
                            particles_per_axis=2, settle_time: float | None = None, lower_time: float = 0.2,
                            window: float = WINDOW, backend: str | None = None,
-                           device: str = "cpu") -> ParticleWheelSetup:
+                           device: str = "cpu", half: bool = False) -> ParticleWheelSetup:
     """Every check of a wheel run (an ``InputError`` naming the field, before any work; the particle ``backend``
     on ``device`` too, where given) and its model: the lattice's ``cell_size`` [m], the bin's ``bin_size`` (length,
-    width, depth [m]), the travel ``distance`` [m], the settling and lowering times and the force ``window`` [s]."""
+    width, depth [m]), the travel ``distance`` [m], the settling and lowering times and the force ``window`` [s];
+    ``half``: the bin's half on one side of the wheel's mid-plane, a mirror plane there (eq. B3): half the particles
+    for the same wheel, whose forces are twice the half's."""
     if backend is not None:
         get_particle_backend(backend, device)
     wheel = wheel or ParticleWheel()
@@ -92,35 +106,39 @@ def prepare_particle_wheel(wheel: ParticleWheel | None = None, material: SandMat
     wheel.check_stiffness(material)
     length, width, depth = (float(v) for v in bin_size)
     headroom = 0.5 * wheel.radius
-    lattice = Lattice.around((length, width, depth), cell_size, headroom=headroom)
+    lattice = Lattice.around((length, (0.5 if half else 1.0) * width, depth), cell_size, headroom=headroom)
     speed_bound = max(2.0 * wheel.rim_speed, free_fall_speed(GRAVITY, depth + headroom))
     mode = math.pi * material.wave_speed / (2.0 * depth)  # the settling column's first mode [rad/s]
     model = ParticleModel(lattice, material, particles_per_axis, damping=2.0 * mode, bodies=(wheel.body(
-        (0.0, 0.5 * width, depth + 2.0 * wheel.radius), cell_size, rolling=False, load_share=0.0, contact=False),),
-        speed_bound=speed_bound)
+        (0.0, 0.0 if half else 0.5 * width, depth + 2.0 * wheel.radius), cell_size, rolling=False, load_share=0.0,
+        contact=False),), speed_bound=speed_bound, mirror_y_low=half)
     settle_time = 12.0 * depth / material.wave_speed if settle_time is None else check_range(
         "settle_time", settle_time, low=0.0, low_open=True)
     return ParticleWheelSetup(wheel, material, model, (length, width, depth), distance, settle_time, lower_time,
-                              window, margin)
+                              window, margin, half)
 
 
 def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMaterial | None = None,
                        cell_size: float = 0.02, bin_size=(0.7, 0.2, 0.12), distance: float = 0.2,
                        particles_per_axis=2, settle_time: float | None = None, lower_time: float = 0.2,
                        window: float = WINDOW, backend: str = "warp", device: str = "cpu", seed: int = 0,
-                       picture=None, contact: bool = True, progress=None) -> ParticleWheelResult:
+                       picture=None, contact: bool = True, progress=None, half: bool = False) -> ParticleWheelResult:
     """Sinkage, drawbar pull and torque of ``wheel`` driven over a bin of ``material`` (``bin_size`` = length,
     width, depth [m]; the wheel starts a margin of two cells and R from the x-low wall). ``picture``: a PNG path
     for the slice through the wheel's mid-plane at the end. ``contact`` False lets the wheel pass through the sand
-    (the test of the boundary). ``progress(phase, fraction)`` is called between chunks."""
+    (the test of the boundary). ``progress(phase, fraction)`` is called between chunks. ``half``: the bin's half
+    beside the wheel's mid-plane, a mirror plane there (eq. B3); the forces, torque and rim stresses reported are
+    the whole wheel's (twice the half's)."""
     setup = prepare_particle_wheel(wheel, material, cell_size, bin_size, distance, particles_per_axis, settle_time,
-                                   lower_time, window)
+                                   lower_time, window, half=half)
     wheel, material, model = setup.wheel, setup.material, setup.model
     length, width, depth = setup.bin_size
     settle_time, margin, lattice = setup.settle_time, setup.margin, model.lattice
     speed_bound = model.speed_bound
-    position = seed_box(lattice.inner_low, lattice.inner_low + np.array([length, width, depth]), cell_size,
-                        particles_per_axis, seed=seed)
+    position = seed_box(lattice.inner_low, lattice.inner_low + np.array([length, setup.modelled_width, depth]),
+                        cell_size, particles_per_axis, seed=seed)
+    part = dataclasses.replace(wheel, load=setup.share * wheel.load)  # the share of the wheel the lattice holds
+    centre_y = 0.0 if half else 0.5 * width
     run = ParticleRun(get_particle_backend(backend, device), model, position)
     started = time.perf_counter()
     report = progress or (lambda phase, fraction: None)
@@ -132,10 +150,10 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
 
     # 2. lower: load ramped over half the time, then held
     start_x = margin + wheel.radius
-    run.set_body(0, **body_fields(wheel.body((start_x, 0.5 * width, surface + wheel.radius), cell_size,
-                                              rolling=False, load_share=0.0, contact=contact)))
+    run.set_body(0, **body_fields(part.body((start_x, centre_y, surface + wheel.radius), cell_size, rolling=False,
+                                            load_share=0.0, contact=contact)))
     deepest = [-np.inf]
-    records = [("lower", ramp_loads(run, [wheel.load], 0.5 * lower_time, lambda share: report("lower", 0.5 * share),
+    records = [("lower", ramp_loads(run, [part.load], 0.5 * lower_time, lambda share: report("lower", 0.5 * share),
                                     record=True, deepest=deepest))]
     records.append(("lower", advance(run, 0.5 * lower_time, lambda fraction: report("lower", 0.5 + 0.5 * fraction),
                                       record=True, deepest=deepest)))
@@ -145,17 +163,18 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
     run.set_body(0, velocity_x=wheel.speed, omega=wheel.omega)
     drive_steps = max(round(distance / wheel.speed / model.dt), 1)
     first = drive_steps // 2
-    records.append(("drive", advance(run, first * model.dt, lambda fraction: report("drive", 0.5 * fraction),
-                                      record=True, deepest=deepest)))
+    if first:
+        records.append(("drive", advance(run, first * model.dt, lambda fraction: report("drive", 0.5 * fraction),
+                                          record=True, deepest=deepest)))
     run.reset_rims()
     records.append(("drive", advance(run, (drive_steps - first) * model.dt,
                                       lambda fraction: report("drive", 0.5 + 0.5 * fraction), record=True,
                                       deepest=deepest)))
-    rim = rim_stresses(run.rim_forces()[0], wheel)
+    rim = rim_stresses(run.rim_forces()[0] / setup.share, wheel)
     wall = time.perf_counter() - started
     end = run.particles()
 
-    table = _windows(records, window, surface, wheel, start_x, model.dt)
+    table = _windows(records, window, surface, wheel, start_x, model.dt, 1.0 / setup.share)
     drive = table[table["phase"] == "drive"]
     last_half = drive[drive["travel"] >= 0.5 * distance]
     steady = {name: float(last_half[name].mean()) for name in ("sinkage", "drawbar_pull", "torque",
@@ -166,7 +185,7 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
                "particle_steps_per_s": position.shape[0] * run.state.steps / wall, "surface": surface,
                "window_s": window, "fastest_particle": run.fastest, "speed_bound": speed_bound,
                "omega": wheel.omega, "slip": wheel.slip, "load": wheel.load,
-               "deepest_inside_rim": deepest[0], "rim": rim_resultants(rim, wheel)}
+               "deepest_inside_rim": deepest[0], "rim": rim_resultants(rim, wheel), "half": half}
     path = None
     if picture is not None:
         from terrasim.particles.picture import draw_slice
@@ -257,8 +276,10 @@ def check_floor(run: ParticleRun) -> None:
                                 "sand does not carry its load; give it cohesion, a lighter load or a deeper bin")
 
 
-def _windows(records, window: float, surface: float, wheel: ParticleWheel, start_x: float, dt: float):
-    """Per-window means of the wheel's records (body 0), each phase on its own."""
+def _windows(records, window: float, surface: float, wheel: ParticleWheel, start_x: float, dt: float,
+             whole: float = 1.0):
+    """Per-window means of the wheel's records (body 0), each phase on its own; the forces and torque times
+    ``whole`` (2 in a half bin: the whole wheel's)."""
     rows = []
     for phase in ("lower", "drive"):
         parts = [r[:, 0, :] for name, r in records if name == phase and len(r)]
@@ -273,9 +294,9 @@ def _windows(records, window: float, surface: float, wheel: ParticleWheel, start
                 "phase": phase, "time": float(chosen[:, L.RECORD_TIME].mean()),
                 "travel": float(chosen[:, L.RECORD_CENTRE_X].mean() - start_x),
                 "sinkage": float(surface - (chosen[:, L.RECORD_CENTRE_X + 2].mean() - wheel.radius)),
-                "drawbar_pull": float(chosen[:, L.RECORD_FORCE_X].mean()),
-                "torque": float(-chosen[:, L.RECORD_TORQUE_X + 1].mean()),
-                "vertical_force": float(chosen[:, L.RECORD_FORCE_X + 2].mean()),
+                "drawbar_pull": whole * float(chosen[:, L.RECORD_FORCE_X].mean()),
+                "torque": -whole * float(chosen[:, L.RECORD_TORQUE_X + 1].mean()),
+                "vertical_force": whole * float(chosen[:, L.RECORD_FORCE_X + 2].mean()),
                 "steps": len(chosen)})
     if not rows:
         raise InputError("distance", 0.0, "a travel of at least one step")

@@ -176,3 +176,16 @@ def test_a_resumed_rig_runs_only_the_slips_its_folder_lacks(tmp_path, capsys):
     (out / "summary.json").write_text(json.dumps(older))
     assert main(["particle-rig", "--slip", "0.3", "--out", str(out), "--resume"] + COARSE) == 2
     assert "records its rig settings" in capsys.readouterr().err
+
+
+def test_a_half_bin_rig_reports_the_whole_wheel(tmp_path):
+    """``--half`` (eq. B3): half the particles of the same bin, the forces the whole wheel's (its vertical force the
+    load), recorded in the summary and in the settings a resume checks."""
+    whole, half = tmp_path / "whole", tmp_path / "half"
+    assert main(["particle-rig", "--slip", "0.2", "--out", str(whole)] + COARSE) == 0
+    assert main(["particle-rig", "--slip", "0.2", "--half", "--out", str(half)] + COARSE) == 0
+    runs = [json.loads((folder / "summary.json").read_text()) for folder in (whole, half)]
+    assert runs[1]["runs"][0]["half"] and runs[1]["rig"]["half"] and not runs[0]["rig"]["half"]
+    assert 2 * runs[1]["runs"][0]["particles"] == pytest.approx(runs[0]["runs"][0]["particles"], rel=0.12)
+    steady = pd.read_csv(half / "steady.csv")
+    assert steady["vertical_force"].iloc[0] == pytest.approx(500.0, rel=0.15)

@@ -142,3 +142,38 @@ def test_the_backends_give_one_rim(rolled):
         assert np.abs(other.rim[name] - rolled.rim[name]).max() < 1e-4 * peak
     for name, value in rolled.summary["rim"].items():
         assert other.summary["rim"][name] == pytest.approx(value, abs=0.02), name
+
+
+def test_a_half_bin_by_symmetry_gives_the_whole_bins_wheel(monkeypatch):
+    """eq. B3: the bin's half beside the wheel's mid-plane (half the particles, a mirror plane there) against the
+    whole bin seeded as the half and its mirror image (a symmetric bed; the lattice's node plane on the wheel's
+    mid-plane in both): the wheel's sinkage within 1 %, its vertical force and torque within 1 %, its pull within
+    0.005 W (a whole bed's flow stays symmetric only to float32's rounding, which the slip's instability grows).
+    Without the mirror images the half sank 7 % less (a wall's rule at the plane) or 13 % more (images within 1.5 h
+    only: the node beyond the plane, which the nearest particles read, missed the rest)."""
+    import numpy as np
+
+    from terrasim.particles import rig
+
+    width = 0.20  # 10 cells: the mid-plane on a node plane, as the half's mirror plane is
+    seeded = rig.seed_box
+
+    def symmetric(low, high, cell_size, count=2, seed=0):
+        middle = low[1] + 0.5 * width
+        half = seeded(low, np.array([high[0], middle, high[2]]), cell_size, count, seed=seed)
+        if high[1] - low[1] < 0.75 * width:  # the half bin's own seeding
+            return half
+        image = half.copy()
+        image[:, 1] = 2.0 * middle - half[:, 1]
+        return np.concatenate([half, image]).astype(np.float32)
+
+    monkeypatch.setattr(rig, "seed_box", symmetric)
+    options = dict(cell_size=CELL, bin_size=(0.42, width, 0.08), distance=0.04, lower_time=0.06)
+    whole = rig.run_particle_wheel(WHEEL, SOIL, **options)
+    half = rig.run_particle_wheel(WHEEL, SOIL, half=True, **options)
+    assert half.summary["particles"] * 2 == whole.summary["particles"] and half.summary["half"]
+    assert half.steady["sinkage"] == pytest.approx(whole.steady["sinkage"], rel=0.01)
+    assert half.steady["vertical_force"] == pytest.approx(whole.steady["vertical_force"], rel=0.01)
+    assert half.steady["torque"] == pytest.approx(whole.steady["torque"], rel=0.01)
+    assert half.steady["drawbar_pull"] == pytest.approx(whole.steady["drawbar_pull"], abs=0.005 * WHEEL.load)
+    assert half.summary["rim"]["vertical_force"] == pytest.approx(whole.summary["rim"]["vertical_force"], rel=0.01)

@@ -5,6 +5,9 @@ simulation", section 8, written here in the body's frame):
 
     v_rel = v - v_body,  v_n = v_rel . n;   if v_n < 0:  v_rel <- max(|v_t| + mu v_n, 0) v_t / |v_t|         (eq. B1)
 
+A mirror plane of normal n (the half of a bin that is symmetric about it) holds the normal part both ways, the
+tangential part free:  v <- v - (v . n) n                                                                  (eq. B3)
+
 The impulse the rule gives a node of mass m is m (v_after - v_before); the body feels its opposite. Surfaces are
 signed distances with outward normals: a cylinder about y (the wheel) and an axis-aligned box (a platen).
 """
@@ -67,5 +70,10 @@ def make_boundary(ops):
         """eq. B1 against a fixed bin wall."""
         return collide(v, Vec3(0.0, 0.0, 0.0), normal, friction)
 
+    @ops.func
+    def mirror(v: Vec3, normal: Vec3) -> Vec3:
+        """eq. B3."""
+        return v - ops.dot(v, normal) * normal
+
     return ops.namespace(collide=collide, rigid_velocity=rigid_velocity, cylinder_distance=cylinder_distance,
-                         box_distance=box_distance, wall=wall)
+                         box_distance=box_distance, wall=wall, mirror=mirror)

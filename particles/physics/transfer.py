@@ -48,18 +48,19 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
         return Vec3(step[L.STEP_ORIGIN_X], step[L.STEP_ORIGIN_X + 1], step[L.STEP_ORIGIN_X + 2])
 
     @ops.func
-    def scatter(p: int, position: ops.particles_vec3, velocity: ops.particles_vec3, affine: ops.particles_mat3,
-                stress: ops.particles_mat3, step: Step, grid_momentum: ops.grid_vec3, grid_mass: ops.grid_f):
-        """eq. M1 for particle p."""
-        dt = step[L.STEP_DT]
+    def mirror_plane(step: Step) -> float:
+        """The y of the y-low face, the mirror plane where the step makes it one (eq. B3)."""
+        return step[L.STEP_ORIGIN_X + 1] + (step[L.STEP_WALL_NODES] - 1.0) * step[L.STEP_CELL_SIZE]
+
+    @ops.func
+    def scatter_point(x: Vec3, momentum: Vec3, moment: Mat3, mass: float, step: Step, grid_momentum: ops.grid_vec3,
+                      grid_mass: ops.grid_f):
+        """eq. M1's sums for a point at x of ``momentum`` (m v) and ``moment`` (m C - dt V0 (4 / h^2) tau)."""
         h = step[L.STEP_CELL_SIZE]
-        mass = step[L.STEP_PARTICLE_MASS]
-        i, j, k, f = weights.stencil(position[p], origin_of(step), 1.0 / h)
+        i, j, k, f = weights.stencil(x, origin_of(step), 1.0 / h)
         wx = weights.axis_weights(f[0])
         wy = weights.axis_weights(f[1])
         wz = weights.axis_weights(f[2])
-        moment = mass * affine[p] - (dt * step[L.STEP_PARTICLE_VOLUME] * 4.0 / (h * h)) * stress[p]
-        momentum = mass * velocity[p]
         for a in range(3):
             for b in range(3):
                 for c in range(3):
@@ -67,6 +68,28 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
                     ops.atomic_add_vec3(grid_momentum, i + a, j + b, k + c,
                                         weight * (momentum + moment @ weights.offset(a, b, c, f, h)))
                     ops.atomic_add_scalar(grid_mass, i + a, j + b, k + c, weight * mass)
+
+    @ops.func
+    def scatter(p: int, position: ops.particles_vec3, velocity: ops.particles_vec3, affine: ops.particles_mat3,
+                stress: ops.particles_mat3, step: Step, grid_momentum: ops.grid_vec3, grid_mass: ops.grid_f):
+        """eq. M1 for particle p; where the y-low face is a mirror plane (eq. B3) and p lies within 2.5 h of it, its
+        mirror image too (y, v_y and the yx, yz terms of C and tau negated), so that the nodes this side's particles
+        read (down to one beyond the plane: a particle within h / 2 of it reads that one) hold what the whole,
+        symmetric bed would give them."""
+        dt = step[L.STEP_DT]
+        h = step[L.STEP_CELL_SIZE]
+        mass = step[L.STEP_PARTICLE_MASS]
+        moment = mass * affine[p] - (dt * step[L.STEP_PARTICLE_VOLUME] * 4.0 / (h * h)) * stress[p]
+        momentum = mass * velocity[p]
+        x = position[p]
+        scatter_point(x, momentum, moment, mass, step, grid_momentum, grid_mass)
+        if step[L.STEP_MIRROR_Y_LOW] > 0.5:
+            plane = mirror_plane(step)
+            if x[1] - plane < 2.5 * h:
+                m = moment
+                scatter_point(Vec3(x[0], 2.0 * plane - x[1], x[2]), Vec3(momentum[0], -momentum[1], momentum[2]),
+                              Mat3(m[0, 0], -m[0, 1], m[0, 2], -m[1, 0], m[1, 1], -m[1, 2], m[2, 0], -m[2, 1],
+                                   m[2, 2]), mass, step, grid_momentum, grid_mass)
 
     @ops.func
     def body_distance(b: int, x: Vec3, bodies: ops.table_d):
@@ -98,10 +121,11 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
             ops.atomic_add_table(rim, b, 2 * k + L.RIM_SHEAR, -ops.dot(force, surface))
 
     @ops.func
-    def body_contact(b: int, x: Vec3, v: Vec3, mass: float, dt: float, bodies: ops.table_d,
+    def body_contact(b: int, x: Vec3, v: Vec3, mass: float, dt: float, own: float, bodies: ops.table_d,
                      exchange: ops.table_f, rim: ops.table_f) -> Vec3:
         """Body b's boundary at a node at x of velocity v and mass m: the velocity it leaves (eq. B1) and, added to
-        the body's exchange, the force and moment the node puts on the body (and to ``rim``, a cylinder's)."""
+        the body's exchange, ``own`` of the force and moment the node puts on the body (and to ``rim``, a
+        cylinder's): 1, or by a mirror plane 1/2 on it and 0 beyond it (the mirror image's side)."""
         r, distance, normal = body_distance(b, x, bodies)
         held = v
         if distance < ops.narrow(bodies[b, L.BODY_BAND]):
@@ -109,7 +133,7 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
                 r, Vec3(ops.narrow(bodies[b, L.BODY_VELOCITY_X]), ops.narrow(bodies[b, L.BODY_VELOCITY_X + 1]),
                         ops.narrow(bodies[b, L.BODY_VELOCITY_X + 2])), ops.narrow(bodies[b, L.BODY_OMEGA]))
             held = boundary.collide(v, body_velocity, normal, ops.narrow(bodies[b, L.BODY_FRICTION]))
-            force = (mass / dt) * (v - held)
+            force = (own * mass / dt) * (v - held)
             moment = ops.cross(r, force)
             ops.atomic_add_table(exchange, b, L.EXCHANGE_FORCE_X, force[0])
             ops.atomic_add_table(exchange, b, L.EXCHANGE_FORCE_X + 1, force[1])
@@ -123,7 +147,8 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
 
     @ops.func
     def walls(v: Vec3, i: int, j: int, k: int, nx: int, ny: int, nz: int, step: Step) -> Vec3:
-        """The bin's six walls, ``wall_nodes`` nodes thick, each with its friction (eq. B1)."""
+        """The bin's six walls, ``wall_nodes`` nodes thick, each with its friction (eq. B1); the y-low face a mirror
+        plane where the step says so (eq. B3)."""
         n = int(step[L.STEP_WALL_NODES] + 0.5)
         mu = L.STEP_FRICTION_X_LOW
         held = v
@@ -131,7 +156,10 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
             held = boundary.wall(held, Vec3(1.0, 0.0, 0.0), step[mu])
         if i >= nx - n:
             held = boundary.wall(held, Vec3(-1.0, 0.0, 0.0), step[mu + 1])
-        if j < n:
+        if step[L.STEP_MIRROR_Y_LOW] > 0.5:  # the nodes beyond the plane hold the mirror image's: left free
+            if j == n - 1:
+                held = boundary.mirror(held, Vec3(0.0, 1.0, 0.0))
+        elif j < n:
             held = boundary.wall(held, Vec3(0.0, 1.0, 0.0), step[mu + 2])
         if j >= ny - n:
             held = boundary.wall(held, Vec3(0.0, -1.0, 0.0), step[mu + 3])
@@ -153,9 +181,13 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
             gravity = Vec3(step[L.STEP_GRAVITY_X], step[L.STEP_GRAVITY_X + 1], step[L.STEP_GRAVITY_X + 2])
             v = (grid_momentum[i, j, k] * (1.0 / mass) + dt * gravity) * (1.0 / (1.0 + dt * step[L.STEP_DAMPING]))
             x = origin_of(step) + Vec3(ops.real(i) * h, ops.real(j) * h, ops.real(k) * h)
+            own = 1.0
+            if step[L.STEP_MIRROR_Y_LOW] > 0.5:
+                face = int(step[L.STEP_WALL_NODES] + 0.5) - 1
+                own = ops.where(j > face, 1.0, ops.where(j == face, 0.5, 0.0))
             for b in range(bodies.shape[0]):
                 if bodies[b, L.BODY_CONTACT] > 0.5:
-                    v = body_contact(b, x, v, mass, dt, bodies, exchange, rim)
+                    v = body_contact(b, x, v, mass, dt, own, bodies, exchange, rim)
             v = walls(v, i, j, k, grid_mass.shape[0], grid_mass.shape[1], grid_mass.shape[2], step)
         return v
 
@@ -197,9 +229,12 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
         moved = cleared(position[p] + dt * v, bodies)
         # a particle stays where its stencil lies on the lattice (the walls keep it there; this guards the memory)
         lo = 1.0 * h
+        low_y = origin[1] + lo
+        if step[L.STEP_MIRROR_Y_LOW] > 0.5:  # a mirror plane: this side's particles stay on it
+            low_y = mirror_plane(step)
         position[p] = Vec3(
             ops.min(ops.max(moved[0], origin[0] + lo), origin[0] + ops.real(grid_velocity.shape[0] - 2) * h),
-            ops.min(ops.max(moved[1], origin[1] + lo), origin[1] + ops.real(grid_velocity.shape[1] - 2) * h),
+            ops.min(ops.max(moved[1], low_y), origin[1] + ops.real(grid_velocity.shape[1] - 2) * h),
             ops.min(ops.max(moved[2], origin[2] + lo), origin[2] + ops.real(grid_velocity.shape[2] - 2) * h))
         velocity[p] = v
         affine[p] = gradient

@@ -4,7 +4,7 @@ travel, one run per slip. A first look: on the CPU keep the cell coarse (2 cm) a
 
 Usage: terrasim particle-rig --slip 0.2 [--soil front --cohesion 10000 --young-modulus 1e7 --fit plane_strain]
        [--load 1470 --speed 0.0707 --rim-friction 0.434] [--cell-size 0.02 --bin 0.7,0.2,0.12 --distance 0.2]
-       [--backend warp|taichi --device cpu|cuda:0] --out DIR [--resume]
+       [--backend warp|taichi --device cpu|cuda:0] [--half] --out DIR [--resume]
 The sand takes the soil's friction angle (atan m_f) and, unless --cohesion is given, its cohesion m_c. Writes
 DIR/particle_rig.csv (the means over each --window of time, every slip), DIR/steady.csv (the means over the last
 half of the travel; each slip's rows written as it ends, so that --resume runs only the slips a folder lacks),
@@ -56,6 +56,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bin", default="0.7,0.2,0.12", help="bin length,width,depth [m]")
     parser.add_argument("--distance", type=float, default=0.2, help="travel [m]")
     parser.add_argument("--window", type=float, default=0.05, help="averaging window of the forces [s]")
+    parser.add_argument("--half", action="store_true",
+                        help="model the bin's half beside the wheel's mid-plane, a mirror plane there (eq. B3): half "
+                             "the particles; the forces reported are the whole wheel's")
     parser.add_argument("--resume", action="store_true",
                         help="keep the slips the --out folder holds already (of the same settings), run the others")
     add_run_arguments(parser)
@@ -90,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
         wheels = [ParticleWheel(load=args.load, speed=args.speed, slip=slip, friction=args.rim_friction, **contact)
                   for slip in slips]
         setups = [prepare_particle_wheel(wheel, material, args.cell_size, bin_size, args.distance, window=args.window,
-                                         backend=args.backend, device=args.device)
+                                         backend=args.backend, device=args.device, half=args.half)
                   for wheel in wheels]  # every check before any work and before the folder exists
 
     from terrasim.progress import Progress
@@ -102,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
                                                 "dilatancy_deg": args.dilatancy},
                 "wheel": {name: value for name, value in dataclasses.asdict(wheels[0]).items() if name != "slip"},
                 "rig": {"cell_size": args.cell_size, "bin": list(bin_size), "distance": args.distance,
-                        "window": args.window, "backend": args.backend}}
+                        "window": args.window, "backend": args.backend, "half": args.half}}
     done = _resumed(args.out, identity) if args.resume else {"tables": [], "steady": [], "rims": [], "runs": []}
     todo = [k for k, wheel in enumerate(wheels)
             if not any(math.isclose(wheel.slip, row["slip"]) for row in done["steady"])]
@@ -123,7 +126,8 @@ def run(args: argparse.Namespace) -> int:
             with named_as(OPTIONS):
                 result = run_particle_wheel(wheel, material, args.cell_size, bin_size, args.distance,
                                             window=args.window, backend=args.backend, device=args.device,
-                                            picture=args.out / f"slip_{len(summaries)}.png", progress=report)
+                                            picture=args.out / f"slip_{len(summaries)}.png", progress=report,
+                                            half=args.half)
             tables.append(result.table.assign(slip=wheel.slip))
             steady.append({"slip": wheel.slip, **result.steady})
             rims.append(result.rim.assign(slip=wheel.slip))
