@@ -103,6 +103,10 @@ def prepare_particle_wheel(wheel: ParticleWheel | None = None, material: SandMat
         raise InputError("bin", tuple(bin_size), "three sizes: length, width, depth [m]")
     margin = 2.0 * cell_size
     wheel.check_bin(bin_size, distance, margin)
+    if half and abs(bin_size[1] / (2.0 * cell_size) - round(bin_size[1] / (2.0 * cell_size))) > 1e-6:
+        raise InputError("bin.width", float(bin_size[1]), f"a whole number of cells each side of the wheel's mid-plane "
+                         f"in a half bin: a multiple of 2 h = {2.0 * cell_size:g} m (the lattice's wall would stand "
+                         "off the sand)")
     wheel.check_stiffness(material)
     length, width, depth = (float(v) for v in bin_size)
     headroom = 0.5 * wheel.radius
@@ -138,7 +142,7 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
     position = seed_box(lattice.inner_low, lattice.inner_low + np.array([length, setup.modelled_width, depth]),
                         cell_size, particles_per_axis, seed=seed)
     part = dataclasses.replace(wheel, load=setup.share * wheel.load)  # the share of the wheel the lattice holds
-    centre_y = 0.0 if half else 0.5 * width
+    centre_y = lattice.inner_low[1] + (0.0 if half else 0.5 * width)  # a half bin's mirror plane: its y-low face
     run = ParticleRun(get_particle_backend(backend, device), model, position)
     started = time.perf_counter()
     report = progress or (lambda phase, fraction: None)

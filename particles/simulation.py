@@ -117,7 +117,7 @@ class ParticleRun:
         """The particles' largest speed now (``inspection``'s where given); a ``TerrasimError`` where it is above
         the model's ``speed_bound`` (the CFL limit it chose the step with no longer holds)."""
         speed = (inspection or self.inspect()).fastest
-        if speed >= math.sqrt(BLOWN_UP):
+        if speed >= math.sqrt(0.5 * BLOWN_UP):  # (the flag is float32's 1e30, which rounds either way)
             raise TerrasimError(f"a particle's velocity became NaN or infinite by t = {self.time:.4g} s (the run blew "
                                 "up: a time step above its limit, or a force the sand cannot take)")
         self.fastest = max(self.fastest, speed)

@@ -178,14 +178,18 @@ def test_a_resumed_rig_runs_only_the_slips_its_folder_lacks(tmp_path, capsys):
     assert "records its rig settings" in capsys.readouterr().err
 
 
-def test_a_half_bin_rig_reports_the_whole_wheel(tmp_path):
+def test_a_half_bin_rig_reports_the_whole_wheel(tmp_path, capsys):
     """``--half`` (eq. B3): half the particles of the same bin, the forces the whole wheel's (its vertical force the
-    load), recorded in the summary and in the settings a resume checks."""
+    load), recorded in the summary and in the settings a resume checks; a width of no whole number of cells each
+    side of the mid-plane is refused naming it (exit 2)."""
     whole, half = tmp_path / "whole", tmp_path / "half"
-    assert main(["particle-rig", "--slip", "0.2", "--out", str(whole)] + COARSE) == 0
-    assert main(["particle-rig", "--slip", "0.2", "--half", "--out", str(half)] + COARSE) == 0
+    assert main(["particle-rig", "--slip", "0.2", "--half", "--out", str(half)] + COARSE) == 2  # 0.18 m: 4.5 cells
+    assert "--bin (width) = 0.18: accepted a whole number of cells each side" in capsys.readouterr().err
+    even = [item if item != "0.42,0.18,0.08" else "0.42,0.20,0.08" for item in COARSE]
+    assert main(["particle-rig", "--slip", "0.2", "--out", str(whole)] + even) == 0
+    assert main(["particle-rig", "--slip", "0.2", "--half", "--out", str(half)] + even) == 0
     runs = [json.loads((folder / "summary.json").read_text()) for folder in (whole, half)]
     assert runs[1]["runs"][0]["half"] and runs[1]["rig"]["half"] and not runs[0]["rig"]["half"]
-    assert 2 * runs[1]["runs"][0]["particles"] == pytest.approx(runs[0]["runs"][0]["particles"], rel=0.12)
+    assert 2 * runs[1]["runs"][0]["particles"] == runs[0]["runs"][0]["particles"]
     steady = pd.read_csv(half / "steady.csv")
     assert steady["vertical_force"].iloc[0] == pytest.approx(500.0, rel=0.15)

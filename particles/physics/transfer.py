@@ -53,9 +53,10 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
         return step[L.STEP_ORIGIN_X + 1] + (step[L.STEP_WALL_NODES] - 1.0) * step[L.STEP_CELL_SIZE]
 
     @ops.func
-    def scatter_point(x: Vec3, momentum: Vec3, moment: Mat3, mass: float, step: Step, grid_momentum: ops.grid_vec3,
-                      grid_mass: ops.grid_f):
-        """eq. M1's sums for a point at x of ``momentum`` (m v) and ``moment`` (m C - dt V0 (4 / h^2) tau)."""
+    def scatter_point(x: Vec3, momentum: Vec3, moment: Mat3, mass: float, lowest: int, step: Step,
+                      grid_momentum: ops.grid_vec3, grid_mass: ops.grid_f):
+        """eq. M1's sums for a point at x of ``momentum`` (m v) and ``moment`` (m C - dt V0 (4 / h^2) tau), to the
+        nodes of y index ``lowest`` and up (a mirror image's stencil reaches past the lattice's first node)."""
         h = step[L.STEP_CELL_SIZE]
         i, j, k, f = weights.stencil(x, origin_of(step), 1.0 / h)
         wx = weights.axis_weights(f[0])
@@ -63,33 +64,35 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
         wz = weights.axis_weights(f[2])
         for a in range(3):
             for b in range(3):
-                for c in range(3):
-                    weight = weights.pick(wx, a) * weights.pick(wy, b) * weights.pick(wz, c)
-                    ops.atomic_add_vec3(grid_momentum, i + a, j + b, k + c,
-                                        weight * (momentum + moment @ weights.offset(a, b, c, f, h)))
-                    ops.atomic_add_scalar(grid_mass, i + a, j + b, k + c, weight * mass)
+                if j + b >= lowest:
+                    for c in range(3):
+                        weight = weights.pick(wx, a) * weights.pick(wy, b) * weights.pick(wz, c)
+                        ops.atomic_add_vec3(grid_momentum, i + a, j + b, k + c,
+                                            weight * (momentum + moment @ weights.offset(a, b, c, f, h)))
+                        ops.atomic_add_scalar(grid_mass, i + a, j + b, k + c, weight * mass)
 
     @ops.func
     def scatter(p: int, position: ops.particles_vec3, velocity: ops.particles_vec3, affine: ops.particles_mat3,
                 stress: ops.particles_mat3, step: Step, grid_momentum: ops.grid_vec3, grid_mass: ops.grid_f):
         """eq. M1 for particle p; where the y-low face is a mirror plane (eq. B3) and p lies within 2.5 h of it, its
-        mirror image too (y, v_y and the yx, yz terms of C and tau negated), so that the nodes this side's particles
-        read (down to one beyond the plane: a particle within h / 2 of it reads that one) hold what the whole,
-        symmetric bed would give them."""
+        mirror image too (y, v_y and the yx, yz terms of C and tau negated), to the nodes down to one beyond the
+        plane: those this side's particles read (a particle within h / 2 of the plane reads that one) hold what the
+        whole, symmetric bed would give them."""
         dt = step[L.STEP_DT]
         h = step[L.STEP_CELL_SIZE]
         mass = step[L.STEP_PARTICLE_MASS]
         moment = mass * affine[p] - (dt * step[L.STEP_PARTICLE_VOLUME] * 4.0 / (h * h)) * stress[p]
         momentum = mass * velocity[p]
         x = position[p]
-        scatter_point(x, momentum, moment, mass, step, grid_momentum, grid_mass)
+        scatter_point(x, momentum, moment, mass, 0, step, grid_momentum, grid_mass)
         if step[L.STEP_MIRROR_Y_LOW] > 0.5:
             plane = mirror_plane(step)
             if x[1] - plane < 2.5 * h:
                 m = moment
                 scatter_point(Vec3(x[0], 2.0 * plane - x[1], x[2]), Vec3(momentum[0], -momentum[1], momentum[2]),
                               Mat3(m[0, 0], -m[0, 1], m[0, 2], -m[1, 0], m[1, 1], -m[1, 2], m[2, 0], -m[2, 1],
-                                   m[2, 2]), mass, step, grid_momentum, grid_mass)
+                                   m[2, 2]), mass, int(step[L.STEP_WALL_NODES] + 0.5) - 2, step, grid_momentum,
+                              grid_mass)
 
     @ops.func
     def body_distance(b: int, x: Vec3, bodies: ops.table_d):

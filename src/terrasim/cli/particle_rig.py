@@ -149,6 +149,10 @@ def _write(out: Path, identity: dict, tables, steady, rims, summaries) -> None:
     io.write_json(out / "summary.json", {**identity, "runs": summaries})
 
 
+# settings recorded from a later commit on, and what a folder without them ran with
+LATER_SETTINGS = {"rig.half": False}
+
+
 def _resumed(out: Path, identity: dict) -> dict:
     """What ``out`` holds of this run (its tables, steady rows, rim tables and run summaries: the slips summary.json
     lists, a slip cut off before it was written there dropped), for --resume: nothing where it holds no run; an
@@ -177,7 +181,8 @@ def _resumed(out: Path, identity: dict) -> dict:
     for key, value in wanted.items():
         for name in value if isinstance(value, dict) else (None,):
             kept = held.get(key)
-            old = kept if name is None else (kept.get(name) if isinstance(kept, dict) else None)
+            old = kept if name is None else (kept.get(name, LATER_SETTINGS.get(f"{key}.{name}"))
+                                             if isinstance(kept, dict) else None)
             new = value if name is None else value[name]
             if old != new:
                 label = key if name is None else f"{key}.{name}"
