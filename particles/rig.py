@@ -156,7 +156,7 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
     start_x = margin + wheel.radius
     run.set_body(0, **body_fields(part.body((start_x, centre_y, surface + wheel.radius), cell_size, rolling=False,
                                             load_share=0.0, contact=contact)))
-    deepest = [-np.inf]
+    deepest = np.full(1, -np.inf)  # the wheel's (body 0)
     records = [("lower", ramp_loads(run, [part.load], 0.5 * lower_time, lambda share: report("lower", 0.5 * share),
                                     record=True, deepest=deepest))]
     records.append(("lower", advance(run, 0.5 * lower_time, lambda fraction: report("lower", 0.5 + 0.5 * fraction),
@@ -189,7 +189,7 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
                "particle_steps_per_s": position.shape[0] * run.state.steps / wall, "surface": surface,
                "window_s": window, "fastest_particle": run.fastest, "speed_bound": speed_bound,
                "omega": wheel.omega, "slip": wheel.slip, "load": wheel.load,
-               "deepest_inside_rim": deepest[0], "rim": rim_resultants(rim, wheel), "half": half}
+               "deepest_inside_rim": float(deepest[0]), "rim": rim_resultants(rim, wheel), "half": half}
     path = None
     if picture is not None:
         from terrasim.particles.picture import draw_slice
@@ -200,11 +200,16 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
                                                         "initial": position, "wheel": run.bodies()[0]}, rim, path)
 
 
+def rim_bin_area(wheel: ParticleWheel) -> float:
+    """The rim's area in one of its ``RIM_BINS`` bins of angle, R d(theta) B [m^2]."""
+    return wheel.radius * (2.0 * math.pi / L.RIM_BINS) * wheel.width
+
+
 def rim_stresses(forces: np.ndarray, wheel: ParticleWheel) -> pd.DataFrame:
     """The mean stresses along the rim from its bins' mean forces (``RIM_BINS``, 2: normal, shear) [N]: each bin's
     force over its arc's area R d(theta) B; theta [rad] the bin's middle, from the bottom, forward positive."""
     step = 2.0 * math.pi / L.RIM_BINS
-    area = wheel.radius * step * wheel.width
+    area = rim_bin_area(wheel)
     return pd.DataFrame({"angle": -math.pi + step * (np.arange(L.RIM_BINS) + 0.5),
                          "normal_stress": forces[:, L.RIM_NORMAL] / area,
                          "shear_stress": forces[:, L.RIM_SHEAR] / area})
@@ -215,7 +220,7 @@ def rim_resultants(rim: pd.DataFrame, wheel: ParticleWheel) -> dict:
     (the thrust, the integral of tau cos(theta)), the normal stress's backward part (the integral of sigma
     sin(theta), the rolling resistance), their difference (the drawbar pull the rim face carries), the vertical
     force (sigma cos(theta) + tau sin(theta)) and the torque (R times the shear's integral)."""
-    area = wheel.radius * (2.0 * math.pi / L.RIM_BINS) * wheel.width
+    area = rim_bin_area(wheel)
     sigma, tau, theta = (rim[name].to_numpy() for name in ("normal_stress", "shear_stress", "angle"))
     thrust = float((tau * np.cos(theta)).sum() * area)
     resistance = float((sigma * np.sin(theta)).sum() * area)
@@ -230,10 +235,11 @@ def body_fields(body) -> dict:
     return {name: float(row[index]) for index, name in enumerate(L.BODY_FIELDS)}
 
 
-def advance(run: ParticleRun, duration: float, report=None, record: bool = False, deepest: list | None = None):
-    """Run for ``duration`` in chunks, checking the CFL bound and the wheels' clearance of the floor after each,
-    and keeping in ``deepest[0]`` how deep the deepest particle centre came inside the wheel (body 0, below its
-    nearest face, ``ParticleRun.inspect``); ``report(fraction)`` after each; the records where asked."""
+def advance(run: ParticleRun, duration: float, report=None, record: bool = False,
+            deepest: np.ndarray | None = None):
+    """Run for ``duration`` in chunks, each followed by ``check_chunk`` (the CFL bound, the wheels' clearance of the
+    floor, and in ``deepest`` how deep the deepest particle centre came inside each body, below its nearest face);
+    ``report(fraction)`` after each; the records where asked."""
     steps = max(round(duration / run.model.dt), 1)
     done, parts = 0, []
     while done < steps:
@@ -242,11 +248,7 @@ def advance(run: ParticleRun, duration: float, report=None, record: bool = False
         if record:
             parts.append(part)
         done += count
-        seen = run.inspect()
-        run.check_speeds(seen)
-        if deepest is not None:
-            deepest[0] = max(deepest[0], float(seen.deepest[0]))
-        check_floor(run)
+        check_chunk(run, deepest)
         if report is not None:
             report(done / steps)
 
@@ -254,7 +256,7 @@ def advance(run: ParticleRun, duration: float, report=None, record: bool = False
 
 
 def ramp_loads(run: ParticleRun, loads, duration: float, report=None, record: bool = False,
-               deepest: list | None = None, chunks: int = 10):
+               deepest: np.ndarray | None = None, chunks: int = 10):
     """Raise body k's load to ``loads[k]`` [N] in ``chunks`` equal steps over ``duration`` [s], each step's time run
     as ``advance`` runs it (its checks, ``deepest``); ``report(share)`` after each step; the records where asked."""
     parts = []
@@ -266,6 +268,17 @@ def ramp_loads(run: ParticleRun, loads, duration: float, report=None, record: bo
         if report is not None:
             report(share)
     return np.concatenate(parts)
+
+
+def check_chunk(run: ParticleRun, deepest: np.ndarray | None = None) -> None:
+    """The checks after a chunk of steps: the guards reduced on the device (``ParticleRun.inspect``), the CFL bound
+    on their speed and the wheels' clearance of the floor (a ``TerrasimError`` where either fails); each body's
+    deepest particle centre inside it kept in ``deepest`` (one a body, in place) before the floor is checked."""
+    seen = run.inspect()
+    run.check_speeds(seen)
+    if deepest is not None:
+        np.maximum(deepest, seen.deepest, out=deepest)
+    check_floor(run)
 
 
 def check_floor(run: ParticleRun) -> None:

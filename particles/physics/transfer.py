@@ -48,6 +48,11 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
         return Vec3(step[L.STEP_ORIGIN_X], step[L.STEP_ORIGIN_X + 1], step[L.STEP_ORIGIN_X + 2])
 
     @ops.func
+    def mirror_face(step: Step) -> int:
+        """The y index of the y-low face's node: the mirror plane's, where the step makes it one (eq. B3)."""
+        return int(step[L.STEP_WALL_NODES] + 0.5) - 1
+
+    @ops.func
     def mirror_plane(step: Step) -> float:
         """The y of the y-low face, the mirror plane where the step makes it one (eq. B3)."""
         return step[L.STEP_ORIGIN_X + 1] + (step[L.STEP_WALL_NODES] - 1.0) * step[L.STEP_CELL_SIZE]
@@ -91,8 +96,7 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
                 m = moment
                 scatter_point(Vec3(x[0], 2.0 * plane - x[1], x[2]), Vec3(momentum[0], -momentum[1], momentum[2]),
                               Mat3(m[0, 0], -m[0, 1], m[0, 2], -m[1, 0], m[1, 1], -m[1, 2], m[2, 0], -m[2, 1],
-                                   m[2, 2]), mass, int(step[L.STEP_WALL_NODES] + 0.5) - 2, step, grid_momentum,
-                              grid_mass)
+                                   m[2, 2]), mass, mirror_face(step) - 1, step, grid_momentum, grid_mass)
 
     @ops.func
     def body_distance(b: int, x: Vec3, bodies: ops.table_d):
@@ -186,7 +190,7 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
             x = origin_of(step) + Vec3(ops.real(i) * h, ops.real(j) * h, ops.real(k) * h)
             own = 1.0
             if step[L.STEP_MIRROR_Y_LOW] > 0.5:
-                face = int(step[L.STEP_WALL_NODES] + 0.5) - 1
+                face = mirror_face(step)
                 own = ops.where(j > face, 1.0, ops.where(j == face, 0.5, 0.0))
             for b in range(bodies.shape[0]):
                 if bodies[b, L.BODY_CONTACT] > 0.5:

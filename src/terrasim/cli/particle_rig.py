@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
                 "wheel": {name: value for name, value in dataclasses.asdict(wheels[0]).items() if name != "slip"},
                 "rig": {"cell_size": args.cell_size, "bin": list(bin_size), "distance": args.distance,
                         "window": args.window, "backend": args.backend, "half": args.half}}
-    done = _resumed(args.out, identity) if args.resume else {"tables": [], "steady": [], "rims": [], "runs": []}
+    done = _resumed(args.out, identity) if args.resume else _nothing_run()
     todo = [k for k, wheel in enumerate(wheels)
             if not any(math.isclose(wheel.slip, row["slip"]) for row in done["steady"])]
     if args.resume and len(todo) < len(wheels):
@@ -149,6 +149,11 @@ def _write(out: Path, identity: dict, tables, steady, rims, summaries) -> None:
     io.write_json(out / "summary.json", {**identity, "runs": summaries})
 
 
+def _nothing_run() -> dict:
+    """A folder's runs where it holds none: no tables, steady rows, rim tables or run summaries."""
+    return {"tables": [], "steady": [], "rims": [], "runs": []}
+
+
 # settings recorded from a later commit on, and what a folder without them ran with
 LATER_SETTINGS = {"rig.half": False}
 
@@ -166,7 +171,7 @@ def _resumed(out: Path, identity: dict) -> dict:
 
     names = ("summary.json", "particle_rig.csv", "steady.csv", "rim_stress.csv")
     if not (out / "summary.json").is_file():
-        return {"tables": [], "steady": [], "rims": [], "runs": []}
+        return _nothing_run()
     missing = [name for name in names if not (out / name).is_file()]
     if missing:
         raise InputError("--resume", str(out), f"a particle-rig folder with {', '.join(names)} (no {missing[0]})")

@@ -35,7 +35,7 @@ from terrasim.particles import layout as L
 from terrasim.particles.backends import get_particle_backend
 from terrasim.particles.material import SandMaterial
 from terrasim.particles.model import GRAVITY, Lattice, ParticleModel, per_axis, seed_box, settled_surface
-from terrasim.particles.rig import advance, body_fields, check_floor, ramp_loads
+from terrasim.particles.rig import advance, body_fields, check_chunk, ramp_loads
 from terrasim.particles.simulation import ParticleRun
 from terrasim.particles.time_step import free_fall_speed
 from terrasim.particles.wheel import ParticleWheel
@@ -193,10 +193,7 @@ class ParticleTraverse:
                 break
             try:
                 records = run.run(self.steps_per_row)
-                seen = run.inspect()
-                run.check_speeds(seen)
-                inside = np.maximum(inside, seen.deepest)
-                check_floor(run)
+                check_chunk(run, inside)
             except TerrasimError as error:  # the physics ended it: the rows so far are kept
                 status, reason = "failed", str(error)
                 break
