@@ -189,7 +189,8 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
                "particle_steps_per_s": position.shape[0] * run.state.steps / wall, "surface": surface,
                "window_s": window, "fastest_particle": run.fastest, "speed_bound": speed_bound,
                "omega": wheel.omega, "slip": wheel.slip, "load": wheel.load,
-               "deepest_inside_rim": float(deepest[0]), "rim": rim_resultants(rim, wheel), "half": half}
+               "deepest_inside_rim": float(deepest[0]), "rim": rim_resultants(rim, wheel), "half": half,
+               "seed": seed}
     path = None
     if picture is not None:
         from terrasim.particles.picture import draw_slice

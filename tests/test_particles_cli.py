@@ -26,6 +26,7 @@ COARSE = ["--cell-size", "0.02", "--bin", "0.42,0.18,0.08", "--distance", "0.04"
     (["--fit", "cubic"], "invalid choice: 'cubic'"),
     (["--dilatancy", "40"], "--dilatancy = 40.0: accepted a number in [0, 23.4608]"),
     (["--band", "0.1"], "--band = 0.1: accepted a number >= 0.25"),  # below the particles' clearance
+    (["--seed", "-1"], "--seed = -1: accepted a number in [0, "),
 ])
 def test_bad_input_is_refused_before_any_work(tmp_path, capsys, options, words):
     out = tmp_path / "rig"
@@ -172,6 +173,8 @@ def test_a_resumed_rig_runs_only_the_slips_its_folder_lacks(tmp_path, capsys):
     error = capsys.readouterr().err
     assert "--resume" in error and "material.cohesion = 5000.0" in error
     assert len(pd.read_csv(out / "steady.csv")) == 2
+    assert main(["particle-rig", "--slip", "0.3", "--out", str(out), "--resume", "--seed", "3"] + COARSE) == 2
+    assert "rig.seed = 0, this run asks 3" in capsys.readouterr().err
     older = {key: value for key, value in summary.items() if key != "rig"}  # a folder from before the settings
     (out / "summary.json").write_text(json.dumps(older))
     assert main(["particle-rig", "--slip", "0.3", "--out", str(out), "--resume"] + COARSE) == 2

@@ -4,7 +4,7 @@ travel, one run per slip. A first look: on the CPU keep the cell coarse (2 cm) a
 
 Usage: terrasim particle-rig --slip 0.2 [--soil front --cohesion 10000 --young-modulus 1e7 --fit plane_strain]
        [--load 1470 --speed 0.0707 --rim-friction 0.434] [--cell-size 0.02 --bin 0.7,0.2,0.12 --distance 0.2]
-       [--backend warp|taichi --device cpu|cuda:0] [--half] --out DIR [--resume]
+       [--backend warp|taichi --device cpu|cuda:0] [--half] [--seed 0] --out DIR [--resume]
 The sand takes the soil's friction angle (atan m_f) and, unless --cohesion is given, its cohesion m_c. Writes
 DIR/particle_rig.csv (the means over each --window of time, every slip), DIR/steady.csv (the means over the last
 half of the travel; each slip's rows written as it ends, so that --resume runs only the slips a folder lacks),
@@ -59,6 +59,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--half", action="store_true",
                         help="model the bin's half beside the wheel's mid-plane, a mirror plane there (eq. B3): half "
                              "the particles; the forces reported are the whole wheel's")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="the particles' jitter in their cells (an integer >= 0): another seed, another packing of "
+                             "the same sand, for the spread of a run")
     parser.add_argument("--resume", action="store_true",
                         help="keep the slips the --out folder holds already (of the same settings), run the others")
     add_run_arguments(parser)
@@ -83,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--slip", args.slip, "at least one slip")
     for slip in slips:
         check_range("--slip", slip, low=-1.0, high=1.0, low_open=True, high_open=True)
+    check_range("--seed", args.seed, low=0, high=2**32 - 1)
     check_range("--dilatancy", args.dilatancy, low=0.0, high=math.degrees(soil.friction_angle))  # (degrees here)
     with named_as(OPTIONS):
         material = SandMaterial(density=args.density, young_modulus=args.young_modulus,
@@ -105,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
                                                 "dilatancy_deg": args.dilatancy},
                 "wheel": {name: value for name, value in dataclasses.asdict(wheels[0]).items() if name != "slip"},
                 "rig": {"cell_size": args.cell_size, "bin": list(bin_size), "distance": args.distance,
-                        "window": args.window, "backend": args.backend, "half": args.half}}
+                        "window": args.window, "backend": args.backend, "half": args.half,
+                        "seed": args.seed}}
     done = _resumed(args.out, identity) if args.resume else _nothing_run()
     todo = [k for k, wheel in enumerate(wheels)
             if not any(math.isclose(wheel.slip, row["slip"]) for row in done["steady"])]
@@ -127,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
                 result = run_particle_wheel(wheel, material, args.cell_size, bin_size, args.distance,
                                             window=args.window, backend=args.backend, device=args.device,
                                             picture=args.out / f"slip_{len(summaries)}.png", progress=report,
-                                            half=args.half)
+                                            half=args.half, seed=args.seed)
             tables.append(result.table.assign(slip=wheel.slip))
             steady.append({"slip": wheel.slip, **result.steady})
             rims.append(result.rim.assign(slip=wheel.slip))
@@ -155,7 +160,7 @@ def _nothing_run() -> dict:
 
 
 # settings recorded from a later commit on, and what a folder without them ran with
-LATER_SETTINGS = {"rig.half": False}
+LATER_SETTINGS = {"rig.half": False, "rig.seed": 0}
 
 
 def _resumed(out: Path, identity: dict) -> dict:
