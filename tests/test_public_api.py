@@ -244,3 +244,39 @@ def test_the_travel_example_shows_the_coarse_lattices_digging_in(tmp_path, capsy
     with pytest.raises(SystemExit) as refused:
         example["main"]([data / "warp_2cm"], 0.3, [(0.03, 0.07)], tmp_path / "no")
     assert refused.value.code == 2 and "warp_2cm ran slips [0.2]" in capsys.readouterr().err
+
+
+def test_the_bin_study_example_shows_two_states_and_the_bin_within_3_percent_of_each(tmp_path, capsys):
+    """examples/particle_bin_study.py on the shipped bin study, docs/model.md §10.5's claims: the 5 mm runs' last
+    halves fall in two states (each within 1.5 % of sinkage and 2 % of pull, 4 % of sinkage and 8 % of pull apart), the
+    bin (0.21 -> 0.27 m deep, 0.8 -> 1.1 m long) moves a state's means by under 3 %, and one bin holds both states;
+    every 1 cm wheel still sinks over the last quarter of its travel; a folder without rig settings is refused
+    naming it (exit 2)."""
+    import pandas as pd
+
+    example = runpy.run_path(str(ROOT / "examples" / "particle_bin_study.py"))
+    data = ROOT / "examples" / "data" / "calibrated_particles"
+    folders = sorted((data / "bin_study").iterdir())
+    figure = example["main"](folders, 0.2, tmp_path)
+    assert figure.stat().st_size > 10_000
+    runs = pd.read_csv(tmp_path / "runs.csv")
+    fine = runs[runs["cell_mm"] == 5]
+    middle = 0.5 * (fine["sinkage"].min() + fine["sinkage"].max())
+    states = [fine[fine["sinkage"] < middle], fine[fine["sinkage"] >= middle]]
+    for state in states:
+        assert state["sinkage"].max() < 1.015 * state["sinkage"].min()
+        assert state["drawbar_pull"].max() < 1.02 * state["drawbar_pull"].min()
+        means = state.groupby("bin")[["sinkage", "drawbar_pull", "torque"]].mean()
+        assert ((means.max() / means.min() - 1.0) < 0.03).all()  # the bin, within a state
+    low, high = (state[["sinkage", "drawbar_pull"]].mean() for state in states)
+    assert high["sinkage"] > 1.04 * low["sinkage"] and high["drawbar_pull"] < 0.92 * low["drawbar_pull"]
+    assert set(states[0]["bin"]) & set(states[1]["bin"])  # one bin, both states: not the bin's doing
+    for run in runs[runs["cell_mm"] == 10]["run"]:
+        rows = pd.read_csv(data / "bin_study" / run / "particle_rig.csv")
+        drive = rows[rows["phase"] == "drive"]
+        late, end = (drive[drive["travel"].between(low, high)]["sinkage"].mean()
+                     for low, high in ((0.1, 0.12), (0.13, 0.15)))
+        assert end > late + 2e-4  # still digging: 0.2 mm deeper within 0.03 m
+    with pytest.raises(SystemExit) as refused:
+        example["main"]([data / "warp_5mm"], 0.2, tmp_path / "no")
+    assert refused.value.code == 2 and "records no rig settings" in capsys.readouterr().err
