@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 
 import numpy as np
 import pandas as pd
@@ -29,6 +28,7 @@ import pandas as pd
 from terrasim.errors import InputError, TerrasimError, check_range
 from terrasim.particles import layout as L
 from terrasim.particles.backends import get_particle_backend
+from terrasim.particles.keeper import RunKeeper
 from terrasim.particles.material import SandMaterial
 from terrasim.particles.model import GRAVITY, Lattice, ParticleModel, seed_box, settled_surface
 from terrasim.particles.simulation import ParticleRun
@@ -126,13 +126,15 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
                        cell_size: float = 0.02, bin_size=(0.7, 0.2, 0.12), distance: float = 0.2,
                        particles_per_axis=2, settle_time: float | None = None, lower_time: float = 0.2,
                        window: float = WINDOW, backend: str = "warp", device: str = "cpu", seed: int = 0,
-                       picture=None, contact: bool = True, progress=None, half: bool = False) -> ParticleWheelResult:
+                       picture=None, contact: bool = True, progress=None, half: bool = False,
+                       keeper: RunKeeper | None = None) -> ParticleWheelResult:
     """Sinkage, drawbar pull and torque of ``wheel`` driven over a bin of ``material`` (``bin_size`` = length,
     width, depth [m]; the wheel starts a margin of two cells and R from the x-low wall). ``picture``: a PNG path
     for the slice through the wheel's mid-plane at the end. ``contact`` False lets the wheel pass through the sand
     (the test of the boundary). ``progress(phase, fraction)`` is called between chunks. ``half``: the bin's half
     beside the wheel's mid-plane, a mirror plane there (eq. B3); the forces, torque and rim stresses reported are
-    the whole wheel's (twice the half's)."""
+    the whole wheel's (twice the half's). ``keeper``: where the run is saved as it goes and resumed from
+    (``RunKeeper``; default: in memory only)."""
     setup = prepare_particle_wheel(wheel, material, cell_size, bin_size, distance, particles_per_axis, settle_time,
                                    lower_time, window, half=half)
     wheel, material, model = setup.wheel, setup.material, setup.model
@@ -144,23 +146,23 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
     part = dataclasses.replace(wheel, load=setup.share * wheel.load)  # the share of the wheel the lattice holds
     centre_y = lattice.inner_low[1] + (0.0 if half else 0.5 * width)  # a half bin's mirror plane: its y-low face
     run = ParticleRun(get_particle_backend(backend, device), model, position)
-    started = time.perf_counter()
+    keeper = keeper or RunKeeper()
+    keeper.start()
     report = progress or (lambda phase, fraction: None)
 
     # 1. settle
-    advance(run, settle_time, lambda fraction: report("settle", fraction))
-    settled = run.positions()
-    surface = settled_surface(position, settled, depth, cell_size, particles_per_axis)
+    advance(run, settle_time, lambda fraction: report("settle", fraction), keeper=keeper)
+    surface = keeper.value("surface", lambda: settled_surface(position, run.positions(), depth, cell_size,
+                                                               particles_per_axis))
 
     # 2. lower: load ramped over half the time, then held
     start_x = margin + wheel.radius
     run.set_body(0, **body_fields(part.body((start_x, centre_y, surface + wheel.radius), cell_size, rolling=False,
                                             load_share=0.0, contact=contact)))
     deepest = np.full(1, -np.inf)  # the wheel's (body 0)
-    records = [("lower", ramp_loads(run, [part.load], 0.5 * lower_time, lambda share: report("lower", 0.5 * share),
-                                    record=True, deepest=deepest))]
-    records.append(("lower", advance(run, 0.5 * lower_time, lambda fraction: report("lower", 0.5 + 0.5 * fraction),
-                                      record=True, deepest=deepest)))
+    kept = {"record": True, "deepest": deepest, "keeper": keeper}
+    ramp_loads(run, [part.load], 0.5 * lower_time, lambda share: report("lower", 0.5 * share), phase="lower", **kept)
+    advance(run, 0.5 * lower_time, lambda fraction: report("lower", 0.5 + 0.5 * fraction), phase="lower", **kept)
 
     # 3. drive, in halves: the rim's stresses are summed over the second
     run.set_damping(0.0)
@@ -168,14 +170,12 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
     drive_steps = max(round(distance / wheel.speed / model.dt), 1)
     first = drive_steps // 2
     if first:
-        records.append(("drive", advance(run, first * model.dt, lambda fraction: report("drive", 0.5 * fraction),
-                                          record=True, deepest=deepest)))
+        advance(run, first * model.dt, lambda fraction: report("drive", 0.5 * fraction), phase="drive", **kept)
     run.reset_rims()
-    records.append(("drive", advance(run, (drive_steps - first) * model.dt,
-                                      lambda fraction: report("drive", 0.5 + 0.5 * fraction), record=True,
-                                      deepest=deepest)))
+    advance(run, (drive_steps - first) * model.dt, lambda fraction: report("drive", 0.5 + 0.5 * fraction),
+            phase="drive", **kept)
     rim = rim_stresses(run.rim_forces()[0] / setup.share, wheel)
-    wall = time.perf_counter() - started
+    records, wall = keeper.records, keeper.elapsed
     end = run.particles()
 
     table = _windows(records, window, surface, wheel, start_x, model.dt, 1.0 / setup.share)
@@ -237,19 +237,23 @@ def body_fields(body) -> dict:
 
 
 def advance(run: ParticleRun, duration: float, report=None, record: bool = False,
-            deepest: np.ndarray | None = None):
+            deepest: np.ndarray | None = None, keeper: RunKeeper | None = None, phase: str = "drive"):
     """Run for ``duration`` in chunks, each followed by ``check_chunk`` (the CFL bound, the wheels' clearance of the
     floor, and in ``deepest`` how deep the deepest particle centre came inside each body, below its nearest face);
-    ``report(fraction)`` after each; the records where asked."""
+    ``report(fraction)`` after each; the records where asked: returned, or with a ``keeper`` kept there under
+    ``phase`` (and the chunks it saved skipped, the run saved as it goes)."""
     steps = max(round(duration / run.model.dt), 1)
     done, parts = 0, []
     while done < steps:
         count = min(CHUNK, steps - done)
-        part = run.run(count, record=record)
-        if record:
-            parts.append(part)
         done += count
-        check_chunk(run, deepest)
+        if keeper is None or not keeper.skips(run, count, deepest):
+            part = run.run(count, record=record)
+            check_chunk(run, deepest)
+            if keeper is not None:
+                keeper.add(run, phase if record else None, part, deepest)
+            elif record:
+                parts.append(part)
         if report is not None:
             report(done / steps)
 
@@ -257,15 +261,17 @@ def advance(run: ParticleRun, duration: float, report=None, record: bool = False
 
 
 def ramp_loads(run: ParticleRun, loads, duration: float, report=None, record: bool = False,
-               deepest: np.ndarray | None = None, chunks: int = 10):
+               deepest: np.ndarray | None = None, chunks: int = 10, keeper: RunKeeper | None = None,
+               phase: str = "lower"):
     """Raise body k's load to ``loads[k]`` [N] in ``chunks`` equal steps over ``duration`` [s], each step's time run
-    as ``advance`` runs it (its checks, ``deepest``); ``report(share)`` after each step; the records where asked."""
+    as ``advance`` runs it (its checks, ``deepest``, ``keeper``); ``report(share)`` after each step; the records
+    where asked (returned where there is no keeper)."""
     parts = []
     for chunk in range(chunks):
         share = (chunk + 1) / chunks
         for k, load in enumerate(loads):
             run.set_body(k, load_z=-load * share)
-        parts.append(advance(run, duration / chunks, record=record, deepest=deepest))
+        parts.append(advance(run, duration / chunks, record=record, deepest=deepest, keeper=keeper, phase=phase))
         if report is not None:
             report(share)
     return np.concatenate(parts)

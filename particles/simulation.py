@@ -82,6 +82,27 @@ class ParticleRun:
         names = ("position", "velocity", "affine", "deformation", "stress", "loose", "dilation")
         return {name: self.backend.to_numpy(getattr(p, name)) for name in names}
 
+    def snapshot(self) -> dict:
+        """Host copies of what the run goes on from (the particle arrays, the bodies' table, the rims' sums, the
+        step's vector) and its counters: ``restore`` takes it back. The lattice's arrays are each step's scratch."""
+        state = self.state
+        saved = {f"particles.{name}": value for name, value in self.particles().items()}
+        saved.update({"bodies.table": self.bodies(), "bodies.rim_sum": self.backend.to_numpy(state.bodies.rim_sum),
+                      "step": self._step.copy(), "steps": np.int64(state.steps), "rim_steps": np.int64(self.rim_steps),
+                      "fastest": np.float64(self.fastest)})
+        return saved
+
+    def restore(self, saved: dict) -> None:
+        """The run as ``snapshot`` saved it (of this model and particle count)."""
+        state = self.state
+        for name in ("position", "velocity", "affine", "deformation", "stress", "loose", "dilation"):
+            self.backend.assign(getattr(state.particles, name), saved[f"particles.{name}"])
+        self.backend.assign(state.bodies.table, saved["bodies.table"])
+        self.backend.assign(state.bodies.rim_sum, saved["bodies.rim_sum"])
+        self._step = np.array(saved["step"], dtype=self._step.dtype)
+        state.steps, self.rim_steps = int(saved["steps"]), int(saved["rim_steps"])
+        self.fastest = float(saved["fastest"])
+
     def positions(self) -> np.ndarray:
         """A host copy of the particles' positions (n, 3) [m]: the one array the checks between chunks read."""
         return self.backend.to_numpy(self.state.particles.position)

@@ -181,6 +181,47 @@ def test_a_resumed_rig_runs_only_the_slips_its_folder_lacks(tmp_path, capsys):
     assert "records its rig settings" in capsys.readouterr().err
 
 
+def test_a_slip_cut_off_goes_on_from_its_checkpoint_and_ends_as_the_uncut_run(tmp_path, capsys, monkeypatch):
+    """A slip interrupted in its drive (``--checkpoint-every 0``: saved after each chunk; cut just after the chunk
+    before the rims' sums start again, so the resumed run must restore before it replays that reset) leaves its
+    checkpoint;
+    ``--resume`` goes on from it (it says from which step) and writes the rows of a run never cut, exactly (Warp on
+    the CPU: the same steps in the same order); the checkpoint goes when the slip ends; one of other settings is
+    refused naming --resume and what differs (exit 2)."""
+    from terrasim.particles import rig
+    from terrasim.particles.simulation import ParticleRun
+
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    resets = []  # the step the rims' sums start again at: the drive's half
+    reset = ParticleRun.reset_rims
+    monkeypatch.setattr(ParticleRun, "reset_rims", lambda run: (resets.append(run.state.steps), reset(run)))
+    assert main(["particle-rig", "--slip", "0.2", "--out", str(whole)] + COARSE) == 0
+    last_saved = resets[0]  # the last save before a host action (the reset): where a replay must restore
+    checked = rig.check_chunk
+
+    def interrupt(run, deepest=None):
+        if run.state.steps > last_saved:
+            raise KeyboardInterrupt
+        checked(run, deepest)
+
+    monkeypatch.setattr(rig, "check_chunk", interrupt)
+    assert main(["particle-rig", "--slip", "0.2", "--out", str(cut), "--checkpoint-every", "0"] + COARSE) == 1
+    assert (cut / "checkpoint_slip0.2.npz").is_file() and not (cut / "steady.csv").exists()
+    capsys.readouterr()
+    monkeypatch.setattr(rig, "check_chunk", checked)
+    other = [item if item != "5000" else "6000" for item in COARSE]
+    assert main(["particle-rig", "--slip", "0.2", "--out", str(cut), "--resume"] + other) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert main(["particle-rig", "--slip", "0.2", "--out", str(cut), "--resume"] + COARSE) == 0
+    assert f"goes on from its checkpoint (step {last_saved})" in capsys.readouterr().out
+    assert not (cut / "checkpoint_slip0.2.npz").exists()
+    for name in ("particle_rig.csv", "steady.csv", "rim_stress.csv"):
+        pd.testing.assert_frame_equal(pd.read_csv(cut / name), pd.read_csv(whole / name))
+    runs = [json.loads((folder / "summary.json").read_text())["runs"][0] for folder in (whole, cut)]
+    assert runs[1]["steps"] == runs[0]["steps"] and runs[1]["deepest_inside_rim"] == runs[0]["deepest_inside_rim"]
+    assert runs[1]["fastest_particle"] == runs[0]["fastest_particle"]
+
+
 def test_a_half_bin_rig_reports_the_whole_wheel(tmp_path, capsys):
     """``--half`` (eq. B3): half the particles of the same bin, the forces the whole wheel's (its vertical force the
     load), recorded in the summary and in the settings a resume checks; a width of no whole number of cells each

@@ -92,6 +92,30 @@ def test_a_blown_up_particle_stops_the_run_saying_so(backend, bad):
         velocity[:] = 0.0
 
 
+@pytest.mark.parametrize("backend", ["warp", "taichi"])
+def test_a_restored_snapshot_goes_on_as_the_run_it_was_taken_from(backend):
+    """``ParticleRun.snapshot`` / ``restore`` (a rig's checkpoint): a fresh run of the same model given the snapshot
+    of a column thrown onto the floor takes the next steps as the original does, particles and counters, within
+    float32's reduction order (Taichi's CPU threads add in any order: 1e-5 m, Warp's CPU in one: exactly)."""
+    STEPS = 200  # noqa: N806
+    still, position = column(height=0.08, width=0.03, damping=0.0, backend=backend)
+    thrown = np.tile(np.array([[0.3, 0.0, -0.5]], dtype=np.float32), (len(position), 1))  # onto the floor
+    run = ParticleRun(still.backend, still.model, position, velocity=thrown)
+    run.run(STEPS, record=False)
+    saved = run.snapshot()
+    run.run(STEPS, record=False)
+    again = ParticleRun(run.backend, run.model, position)
+    again.restore(saved)
+    assert again.state.steps == STEPS and again.fastest == run.fastest
+    again.run(STEPS, record=False)
+    bound = 0.0 if backend == "warp" else 1e-5
+    for name, value in run.particles().items():
+        assert np.abs(again.particles()[name] - value).max() <= bound * max(1.0, np.abs(value).max()), name
+    assert again.state.steps == run.state.steps == 2 * STEPS
+    moved = np.abs(run.positions() - saved["particles.position"]).max()
+    assert moved > 1e-4  # the column moved between the snapshot and the end: the check is not of a still state
+
+
 def test_mass_is_conserved_and_no_particle_is_lost_in_a_collapse():
     run, position = column(height=0.08, width=0.04, damping=0.0, material=SandMaterial(young_modulus=1.0e6))
     run.run(300, record=False)

@@ -213,7 +213,10 @@ def remove_partials(folder: str | Path) -> None:
         leftover.unlink(missing_ok=True)
 
 
-def write_npz(path: str | Path, **arrays) -> Path:
+def write_npz(path: str | Path, compress: bool = True, **arrays) -> Path:
+    """``arrays`` as one .npz, atomically; ``compress`` False for state that compresses little (float32 particles)
+    and is written often."""
     import numpy as np
 
-    return write_atomic(path, lambda temporary: np.savez_compressed(open(temporary, "wb"), **arrays))
+    save = np.savez_compressed if compress else np.savez
+    return write_atomic(path, lambda temporary: save(open(temporary, "wb"), **arrays))

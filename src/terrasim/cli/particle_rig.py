@@ -10,7 +10,8 @@ DIR/particle_rig.csv (the means over each --window of time, every slip), DIR/ste
 half of the travel; each slip's rows written as it ends, so that --resume runs only the slips a folder lacks),
 DIR/rim_stress.csv (the normal and shear stresses along the rim by angle over that half, every
 slip; their resultants in summary.json), DIR/summary.json and DIR/slip_<i>.png (the particles of the wheel's
-mid-plane at the end, coloured by speed; i the run's place in summary.json's runs).
+mid-plane at the end, coloured by speed; i the run's place in summary.json's runs). A running slip is saved every
+--checkpoint-every seconds (DIR/checkpoint_slip<slip>.npz, gone when the slip ends): --resume goes on from it.
 """
 
 from __future__ import annotations
@@ -63,7 +64,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the particles' jitter in their cells (an integer >= 0): another seed, another packing of "
                              "the same sand, for the spread of a run")
     parser.add_argument("--resume", action="store_true",
-                        help="keep the slips the --out folder holds already (of the same settings), run the others")
+                        help="keep the slips the --out folder holds already (of the same settings), run the others, "
+                             "a slip cut off going on from its checkpoint")
+    parser.add_argument("--checkpoint-every", type=float, default=300.0,
+                        help="save a running slip every so many seconds of wall time [s] "
+                             "(DIR/checkpoint_slip<slip>.npz, removed when the slip ends; 0: after every chunk)")
     add_run_arguments(parser)
 
 
@@ -87,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
     for slip in slips:
         check_range("--slip", slip, low=-1.0, high=1.0, low_open=True, high_open=True)
     check_range("--seed", args.seed, low=0, high=2**32 - 1)
+    check_range("--checkpoint-every", args.checkpoint_every, low=0.0)
     check_range("--dilatancy", args.dilatancy, low=0.0, high=math.degrees(soil.friction_angle))  # (degrees here)
     with named_as(OPTIONS):
         material = SandMaterial(density=args.density, young_modulus=args.young_modulus,
@@ -100,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
                                          backend=args.backend, device=args.device, half=args.half)
                   for wheel in wheels]  # every check before any work and before the folder exists
 
+    from terrasim.particles.keeper import RunKeeper
     from terrasim.progress import Progress
 
     identity = {"soil": soil.name, "material": {"density": material.density, "young_modulus": material.young_modulus,
@@ -116,6 +123,9 @@ def run(args: argparse.Namespace) -> int:
             if not any(math.isclose(wheel.slip, row["slip"]) for row in done["steady"])]
     if args.resume and len(todo) < len(wheels):
         print(f"--resume: {len(wheels) - len(todo)} of the {len(wheels)} slips are in {args.out} already")
+    keepers = {k: RunKeeper(args.out / f"checkpoint_slip{wheels[k].slip:g}.npz", args.checkpoint_every,
+                            {**identity, "slip": wheels[k].slip}, resume=args.resume)
+               for k in todo}  # a slip cut off has one, of these settings (refused before any work if not)
     args.out.mkdir(parents=True, exist_ok=True)
     tables, steady, summaries, rims = done["tables"], done["steady"], done["runs"], done["rims"]
     with Progress("particle-rig", total=100 * max(len(todo), 1), units="%", show=not args.quiet,
@@ -128,16 +138,20 @@ def run(args: argparse.Namespace) -> int:
                 start, end = shares[phase]
                 shown.update(round(100 * (position + start + fraction * (end - start))), detail=phase)
 
+            keeper = keepers.pop(k)
+            if keeper.resumed_at:
+                print(f"--resume: slip {wheel.slip:g} goes on from its checkpoint (step {keeper.resumed_at})")
             with named_as(OPTIONS):
                 result = run_particle_wheel(wheel, material, args.cell_size, bin_size, args.distance,
                                             window=args.window, backend=args.backend, device=args.device,
                                             picture=args.out / f"slip_{len(summaries)}.png", progress=report,
-                                            half=args.half, seed=args.seed)
+                                            half=args.half, seed=args.seed, keeper=keeper)
             tables.append(result.table.assign(slip=wheel.slip))
             steady.append({"slip": wheel.slip, **result.steady})
             rims.append(result.rim.assign(slip=wheel.slip))
             summaries.append(result.summary)
             _write(args.out, identity, tables, steady, rims, summaries)  # each slip kept as it ends
+            keeper.discard()
     _print(steady, summaries)
     return 0
 
