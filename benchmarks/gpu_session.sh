@@ -2,7 +2,7 @@
 # One GPU session on the lent device machine (see README "GPU"): install the carried wheels, then run the part named
 # by $1 (tests [limit] [paths under the repo], bench [limit], roofline [limit] [backends] [tag] [schedule], baseline
 # DIR [limit] [backends], aba DIR [limit] [backends],
-# no-fast-math [limit], walks, fused-split [limits], profile [limit], kernel-times TREE
+# no-fast-math [limit], walks, fused-split [limits], profile [limit], rigs LIMIT BACKEND JOBS, kernel-times TREE
 # [SETTINGS...], source [limit] [kernels], variants LIMIT SCHEDULES..., recorded-launches [limit], contact-share
 # [limit] [backends] or extra [limits]) with its output under $OUT. Each step has its own time limit so a call
 # returns its files. A variant is a schedule, ``field=value,...`` (``python -m benchmarks --help`` lists the fields).
@@ -239,6 +239,23 @@ for m in ('cv2', 'pydantic', 'scipy', 'pandas', 'pyarrow', 'matplotlib', 'trimes
     timeout "${2:-120}" python3 -m benchmarks contact-share --devices cuda:0 --backends "${3:-warp}" \
       --out "$OUT/contact_share" > "$OUT/contact_share.txt" 2>&1
     (cd "$R" && PYTHONPATH=$R python3 -m benchmarks.summarise "$OUT/contact_share") ;;
+  rigs)
+    # particle-rig runs side by side on the card, each going on from its checkpoint where an earlier call (on the
+    # same warm machine) left one: rigs LIMIT BACKEND JOB...; JOB = name/slips/cell/bin[/travel[/flags, + for a
+    # space]], e.g. r25/0.2/0.0025/0.6,0.2,0.21/0.15/--half. The folders' files less the checkpoints come back in
+    # $OUT/rigs.tar; call again with the same jobs until each log says its slips are done
+    export PYTHONPATH=/tmp/site
+    limit=$2; backend=$3; shift 3; mkdir -p /tmp/rigs
+    for job in "$@"; do
+      IFS=/ read -r name slips cell bin travel flags <<< "$job"
+      timeout -k 10 "$limit" python3 -m terrasim particle-rig --cohesion 14850 --backend "$backend" --device cuda:0 \
+        --distance "${travel:-0.15}" --slip="$slips" --cell-size "$cell" --bin "$bin" --out "/tmp/rigs/$name" \
+        --resume --checkpoint-every 120 --progress-every 60 ${flags//+/ } >> "/tmp/rigs/$name.log" 2>&1 &
+    done
+    wait
+    tar -cf "$OUT/rigs.tar" -C /tmp --exclude "checkpoint_*.npz" rigs
+    nvidia-smi --query-gpu=name --format=csv,noheader
+    for log in /tmp/rigs/*.log; do echo "== $log"; grep -v "^Warp\|Module\|^\[Taichi\]" "$log" | tail -4; done ;;
   extra)
     export PYTHONPATH=/tmp/site:$R
     timeout "${2:-150}" python3 -m benchmarks scm-rig --devices cuda:0 --backends warp --out "$OUT/scm" \
