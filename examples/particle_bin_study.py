@@ -5,7 +5,7 @@ figure: each run's sinkage along its travel (left) and its last-half pull agains
     python examples/particle_bin_study.py --runs DIR [DIR ...] [--slip 0.2] [--out DIR]
 
 On examples/data/calibrated_particles/bin_study (docs/model.md §10.5) it shows the 5 mm wheel settling into one of two
-states from about 0.08 m of travel, whichever the bin, and the 1 cm wheel still sinking at the end of every run.
+states from 0.04-0.06 m of travel, whichever the bin, and the 1 cm wheel still sinking at the end of every run.
 """
 
 import argparse

@@ -5,7 +5,9 @@ deterministic on one backend and device up to the atomic adds' order; the lattic
 
 The run is replayed in its own order: its phases' host actions (the body set down, the load ramped, the damping
 off) are taken again and their chunks of steps skipped up to the saved step, where the saved state replaces the
-run's; values a phase computed from the particles (the settled surface) come from the file.
+run's; values a phase computed from the particles (the settled surface) come from the file. A file is taken only
+for the run that wrote it: the caller's settings (``identity``) and the run's own plan (its time step, particle
+count, phases, chunk, backend and device: ``start``) must both match.
 """
 
 from __future__ import annotations
@@ -17,14 +19,15 @@ from pathlib import Path
 import numpy as np
 
 from terrasim import io
-from terrasim.errors import InputError, TerrasimError
+from terrasim.errors import InputError
+from terrasim.particles.simulation import SNAPSHOT
 
 
 class RunKeeper:
-    """The records of a run by chunk (``records``: (phase, records) pairs, in order), its computed values, and
+    """The records of one run by chunk (``records``: (phase, records) pairs, in order), its computed values, and
     where asked its checkpoint: ``path`` (None: kept in memory only), saved every ``every`` s of wall time;
-    ``identity`` (JSON-able: the run's settings) must match a file's to resume from it; ``resume`` reads ``path``
-    where it exists."""
+    ``identity`` (JSON-able: the run's settings) must match a file's to resume from it; ``resume`` takes ``path``
+    where it exists (its settings checked now, its arrays read when the run starts)."""
 
     def __init__(self, path: Path | None = None, every: float = 300.0, identity: dict | None = None,
                  resume: bool = False):
@@ -33,24 +36,34 @@ class RunKeeper:
         self.records: list[tuple[str, np.ndarray]] = []
         self.values: dict[str, float] = {}
         self.elapsed_before = 0.0  # wall seconds the saved part of the run took
-        self._saved = None
+        self.plan: dict | None = None
+        self._meta = None  # the file's, where the run resumes from it
+        self._saved = None  # its arrays, from ``start`` to the restore
         if resume and self.path is not None and self.path.is_file():
-            self._saved = io.read_checked(self.path, self._read, "--resume", "a particle rig checkpoint")
-        self.start()
-
-    def start(self) -> None:
-        """The run's wall clock starts (and the time to the next save)."""
+            self._meta = io.read_checked(self.path, self._read_meta, "--resume", "a particle rig checkpoint")
         self._started = self._last = time.perf_counter()
 
     @property
     def resumed_at(self) -> int:
         """The saved step the run fast-forwards to (0: none)."""
-        return int(self._saved["run"]["steps"]) if self._saved is not None else 0
+        return int(self._meta["steps"]) if self._meta is not None else 0
 
     @property
     def elapsed(self) -> float:
         """The run's wall time [s], its saved part included."""
         return self.elapsed_before + time.perf_counter() - self._started
+
+    def start(self, plan: dict) -> None:
+        """The run begins (its wall clock, the time to the next save); ``plan``: what fixes its steps (JSON-able),
+        which a file resumed from must share (an ``InputError`` on --resume naming what differs). A keeper serves
+        one run."""
+        if self.plan is not None:
+            raise ValueError("a RunKeeper serves one run: make another for the next")
+        self.plan = json.loads(json.dumps(plan))
+        if self._meta is not None:
+            _refuse_other(self.path, "run", self._meta["plan"], self.plan)
+            self._saved = io.read_checked(self.path, self._read_arrays, "--resume", "a particle rig checkpoint")
+        self._started = self._last = time.perf_counter()
 
     def skips(self, run, count: int, deepest: np.ndarray | None) -> bool:
         """True where the next ``count`` steps end at or before the saved step: the run's counter moves on, no step
@@ -60,8 +73,9 @@ class RunKeeper:
             return False
         target = self.resumed_at
         if run.state.steps + count > target:
-            raise TerrasimError(f"the checkpoint {self.path} was saved at step {target}, inside one of this run's "
-                                f"chunks (at {run.state.steps} + {count}): delete it to start the run again")
+            raise InputError("--resume", str(self.path), f"a checkpoint saved between this run's chunks (it was "
+                             f"saved at step {target}, the run's chunk goes from {run.state.steps} to "
+                             f"{run.state.steps + count}): delete it to start the run again")
         run.state.steps += count
         if run.state.steps == target:
             run.restore(self._saved["run"])
@@ -69,6 +83,12 @@ class RunKeeper:
                 deepest[:] = self._saved["deepest"]
             self._saved = None
         return True
+
+    def finish(self) -> None:
+        """The run's steps are done: an ``InputError`` where it never reached the saved step."""
+        if self._saved is not None:
+            raise InputError("--resume", str(self.path), f"a checkpoint this run reaches (saved at step "
+                             f"{self.resumed_at}: delete it to start the run again)")
 
     def value(self, name: str, compute) -> float:
         """``compute()``'s value, computed once a run (a resumed run takes the saved one)."""
@@ -85,10 +105,9 @@ class RunKeeper:
             self.save(run, deepest)
 
     def save(self, run, deepest: np.ndarray | None) -> None:
-        phases = [phase for phase, _ in self.records]
-        meta = {"identity": self.identity, "values": self.values, "phases": phases,
-                "lengths": [len(part) for _, part in self.records], "elapsed": self.elapsed,
-                "particles": int(run.state.particles.count)}
+        meta = {"identity": self.identity, "plan": self.plan, "values": self.values, "steps": int(run.state.steps),
+                "phases": [phase for phase, _ in self.records], "lengths": [len(part) for _, part in self.records],
+                "elapsed": self.elapsed}
         parts = [part for _, part in self.records]
         stacked = np.concatenate(parts) if parts else np.zeros((0, 1, 1))
         saved = {f"run.{name}": value for name, value in run.snapshot().items()}
@@ -98,23 +117,48 @@ class RunKeeper:
         self._last = time.perf_counter()
 
     def discard(self) -> None:
-        """The run is complete: its checkpoint goes."""
+        """The run is complete (or is not to be resumed): its checkpoint goes."""
         if self.path is not None:
             self.path.unlink(missing_ok=True)
 
-    def _read(self, path: Path) -> dict:
+    def _read_meta(self, path: Path) -> dict:
         with np.load(path) as data:
             meta = json.loads(bytes(data["meta"]).decode())
-            if meta["identity"] != self.identity:
-                differs = sorted(key for key in set(meta["identity"]) | set(self.identity)
-                                 if meta["identity"].get(key) != self.identity.get(key))
-                raise InputError("--resume", str(path), f"a checkpoint of this run's settings (it differs in "
-                                 f"{', '.join(differs)}; delete it to start the run again)")
-            run = {name[len("run."):]: data[name] for name in data.files if name.startswith("run.")}
+            missing = [name for name in ("records", "deepest", *(f"run.{key}" for key in SNAPSHOT))
+                       if name not in data.files]
+        if missing:
+            raise InputError("--resume", str(path), f"a particle rig checkpoint of this terrasim version (it lacks "
+                             f"{missing[0]}): delete it to start the run again")
+        _refuse_other(path, "settings", meta["identity"], self.identity)
+        return meta
+
+    def _read_arrays(self, path: Path) -> dict:
+        meta = self._meta
+        with np.load(path) as data:
+            run = {key: data[f"run.{key}"] for key in SNAPSHOT}
             records, deepest = data["records"], data["deepest"]
-        if int(run["particles.position"].shape[0]) != meta["particles"]:
-            raise InputError("--resume", str(path), "a checkpoint whose particle arrays are whole")
         bounds = np.cumsum([0] + meta["lengths"])
         self.records = [(phase, records[low:high]) for phase, low, high in zip(meta["phases"], bounds, bounds[1:])]
         self.values, self.elapsed_before = dict(meta["values"]), float(meta["elapsed"])
         return {"run": run, "deepest": deepest}
+
+
+def _refuse_other(path: Path, what: str, held: dict, wanted: dict) -> None:
+    """An ``InputError`` on --resume where a checkpoint's ``held`` settings or plan differ from this run's, naming
+    the first few that do (``material.cohesion``)."""
+    held, wanted = _flat(held), _flat(wanted)
+    differs = sorted(key for key in set(held) | set(wanted) if held.get(key) != wanted.get(key))
+    if differs:
+        shown = ", ".join(f"{key} = {held.get(key)!r} there, {wanted.get(key)!r} here" for key in differs[:3])
+        raise InputError("--resume", str(path), f"a checkpoint of this run's {what} (it differs in {shown}; delete "
+                         "it to start the run again)")
+
+
+def _flat(tree: dict, prefix: str = "") -> dict:
+    flat = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            flat.update(_flat(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat

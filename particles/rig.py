@@ -37,6 +37,7 @@ from terrasim.particles.wheel import ParticleWheel
 
 WINDOW = 0.05  # s: the forces' averaging window
 CHUNK = 200  # steps between host read-backs (the CFL check, progress)
+RAMP_CHUNKS = 10  # the load's steps while the wheel is lowered
 
 
 @dataclasses.dataclass
@@ -147,7 +148,10 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
     centre_y = lattice.inner_low[1] + (0.0 if half else 0.5 * width)  # a half bin's mirror plane: its y-low face
     run = ParticleRun(get_particle_backend(backend, device), model, position)
     keeper = keeper or RunKeeper()
-    keeper.start()
+    keeper.start({"backend": run.backend.name, "device": run.backend.device, "particles": int(position.shape[0]),
+                  "dt": model.dt, "settle_time": settle_time, "lower_time": lower_time, "distance": distance,
+                  "speed": wheel.speed, "chunk": CHUNK, "ramp_chunks": RAMP_CHUNKS, "seed": seed,
+                  "half": half})  # what fixes the steps
     report = progress or (lambda phase, fraction: None)
 
     # 1. settle
@@ -174,6 +178,7 @@ def run_particle_wheel(wheel: ParticleWheel | None = None, material: SandMateria
     run.reset_rims()
     advance(run, (drive_steps - first) * model.dt, lambda fraction: report("drive", 0.5 + 0.5 * fraction),
             phase="drive", **kept)
+    keeper.finish()
     rim = rim_stresses(run.rim_forces()[0] / setup.share, wheel)
     records, wall = keeper.records, keeper.elapsed
     end = run.particles()
@@ -237,11 +242,13 @@ def body_fields(body) -> dict:
 
 
 def advance(run: ParticleRun, duration: float, report=None, record: bool = False,
-            deepest: np.ndarray | None = None, keeper: RunKeeper | None = None, phase: str = "drive"):
+            deepest: np.ndarray | None = None, keeper: RunKeeper | None = None, phase: str | None = None):
     """Run for ``duration`` in chunks, each followed by ``check_chunk`` (the CFL bound, the wheels' clearance of the
     floor, and in ``deepest`` how deep the deepest particle centre came inside each body, below its nearest face);
     ``report(fraction)`` after each; the records where asked: returned, or with a ``keeper`` kept there under
     ``phase`` (and the chunks it saved skipped, the run saved as it goes)."""
+    if keeper is not None and record and phase is None:
+        raise ValueError("a keeper keeps recorded steps under a phase: name it")
     steps = max(round(duration / run.model.dt), 1)
     done, parts = 0, []
     while done < steps:
@@ -261,8 +268,8 @@ def advance(run: ParticleRun, duration: float, report=None, record: bool = False
 
 
 def ramp_loads(run: ParticleRun, loads, duration: float, report=None, record: bool = False,
-               deepest: np.ndarray | None = None, chunks: int = 10, keeper: RunKeeper | None = None,
-               phase: str = "lower"):
+               deepest: np.ndarray | None = None, chunks: int = RAMP_CHUNKS, keeper: RunKeeper | None = None,
+               phase: str | None = None):
     """Raise body k's load to ``loads[k]`` [N] in ``chunks`` equal steps over ``duration`` [s], each step's time run
     as ``advance`` runs it (its checks, ``deepest``, ``keeper``); ``report(share)`` after each step; the records
     where asked (returned where there is no keeper)."""

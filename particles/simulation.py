@@ -13,6 +13,11 @@ from terrasim.particles import layout as L
 from terrasim.particles.physics.transfer import BLOWN_UP
 from terrasim.particles.state import new_state
 
+PARTICLE_ARRAYS = ("position", "velocity", "affine", "deformation", "stress", "loose", "dilation")
+# what ``ParticleRun.snapshot`` holds: the particle arrays, the bodies' table and rims' sums, the step, counters
+SNAPSHOT = tuple(f"particles.{name}" for name in PARTICLE_ARRAYS) + ("bodies.table", "bodies.rim_sum", "step", "steps",
+                                                                    "rim_steps", "fastest")
+
 
 @dataclasses.dataclass(frozen=True)
 class Inspection:
@@ -79,12 +84,12 @@ class ParticleRun:
     def particles(self) -> dict:
         """Host copies of the particle arrays (position, velocity, affine, deformation, stress, loose, dilation)."""
         p = self.state.particles
-        names = ("position", "velocity", "affine", "deformation", "stress", "loose", "dilation")
-        return {name: self.backend.to_numpy(getattr(p, name)) for name in names}
+        return {name: self.backend.to_numpy(getattr(p, name)) for name in PARTICLE_ARRAYS}
 
     def snapshot(self) -> dict:
-        """Host copies of what the run goes on from (the particle arrays, the bodies' table, the rims' sums, the
-        step's vector) and its counters: ``restore`` takes it back. The lattice's arrays are each step's scratch."""
+        """Host copies of what the run goes on from (``SNAPSHOT``: the particle arrays, the bodies' table, the rims'
+        sums, the step's vector) and its counters: ``restore`` takes it back. The lattice's arrays, the exchange, the
+        records and the guards' reductions are each step's or chunk's scratch."""
         state = self.state
         saved = {f"particles.{name}": value for name, value in self.particles().items()}
         saved.update({"bodies.table": self.bodies(), "bodies.rim_sum": self.backend.to_numpy(state.bodies.rim_sum),
@@ -95,7 +100,7 @@ class ParticleRun:
     def restore(self, saved: dict) -> None:
         """The run as ``snapshot`` saved it (of this model and particle count)."""
         state = self.state
-        for name in ("position", "velocity", "affine", "deformation", "stress", "loose", "dilation"):
+        for name in PARTICLE_ARRAYS:
             self.backend.assign(getattr(state.particles, name), saved[f"particles.{name}"])
         self.backend.assign(state.bodies.table, saved["bodies.table"])
         self.backend.assign(state.bodies.rim_sum, saved["bodies.rim_sum"])

@@ -184,18 +184,24 @@ def test_a_resumed_rig_runs_only_the_slips_its_folder_lacks(tmp_path, capsys):
 def test_a_slip_cut_off_goes_on_from_its_checkpoint_and_ends_as_the_uncut_run(tmp_path, capsys, monkeypatch):
     """A slip interrupted in its drive (``--checkpoint-every 0``: saved after each chunk; cut just after the chunk
     before the rims' sums start again, so the resumed run must restore before it replays that reset) leaves its
-    checkpoint;
-    ``--resume`` goes on from it (it says from which step) and writes the rows of a run never cut, exactly (Warp on
-    the CPU: the same steps in the same order); the checkpoint goes when the slip ends; one of other settings is
-    refused naming --resume and what differs (exit 2)."""
+    checkpoint; ``--resume`` goes on from it (it says from which step) and writes the rows of a run never cut,
+    exactly (Warp on the CPU: the same steps in the same order); the checkpoint goes when the slip ends. Refused,
+    naming what differs: a checkpoint of other settings (exit 2), one of another plan of steps (a library run of
+    another travel). A plain run removes a checkpoint it finds."""
+    from terrasim import SandMaterial, run_particle_wheel
+    from terrasim.errors import InputError
     from terrasim.particles import rig
+    from terrasim.particles.keeper import RunKeeper
     from terrasim.particles.simulation import ParticleRun
 
     whole, cut = tmp_path / "whole", tmp_path / "cut"
     resets = []  # the step the rims' sums start again at: the drive's half
     reset = ParticleRun.reset_rims
     monkeypatch.setattr(ParticleRun, "reset_rims", lambda run: (resets.append(run.state.steps), reset(run)))
+    whole.mkdir()
+    (whole / "checkpoint_slip0.2.npz").write_text("another run's")  # a plain run starts afresh: it goes
     assert main(["particle-rig", "--slip", "0.2", "--out", str(whole)] + COARSE) == 0
+    assert not (whole / "checkpoint_slip0.2.npz").exists()
     last_saved = resets[0]  # the last save before a host action (the reset): where a replay must restore
     checked = rig.check_chunk
 
@@ -211,7 +217,14 @@ def test_a_slip_cut_off_goes_on_from_its_checkpoint_and_ends_as_the_uncut_run(tm
     monkeypatch.setattr(rig, "check_chunk", checked)
     other = [item if item != "5000" else "6000" for item in COARSE]
     assert main(["particle-rig", "--slip", "0.2", "--out", str(cut), "--resume"] + other) == 2
-    assert "--resume" in capsys.readouterr().err
+    assert "--resume" in (error := capsys.readouterr().err) and "differs in material.cohesion = 5000.0 there" in error
+    saved = cut / "checkpoint_slip0.2.npz"
+    with np.load(saved) as data:  # its settings as the CLI wrote them: a library run of another travel
+        settings = json.loads(bytes(data["meta"]).decode())["identity"]
+    shorter = RunKeeper(saved, 0.0, settings, resume=True)
+    with pytest.raises(InputError, match="differs in distance = 0.04 there, 0.02 here"):  # the run's own plan
+        run_particle_wheel(ParticleWheel(load=500.0, speed=0.2, slip=0.2), SandMaterial(cohesion=5000.0), 0.02,
+                           (0.42, 0.18, 0.08), 0.02, keeper=shorter)
     assert main(["particle-rig", "--slip", "0.2", "--out", str(cut), "--resume"] + COARSE) == 0
     assert f"goes on from its checkpoint (step {last_saved})" in capsys.readouterr().out
     assert not (cut / "checkpoint_slip0.2.npz").exists()

@@ -14,7 +14,7 @@ from terrasim.errors import InputError
 from terrasim.particles.backends import get_particle_backend
 from terrasim.particles.material import SandMaterial
 from terrasim.particles.model import Lattice, ParticleModel, seed_box
-from terrasim.particles.simulation import ParticleRun
+from terrasim.particles.simulation import SNAPSHOT, ParticleRun
 from terrasim.particles.time_step import WAVE_COURANT, wave_limit
 
 from .conftest import particle_backend, taichi_running_on
@@ -102,11 +102,13 @@ def test_a_restored_snapshot_goes_on_as_the_run_it_was_taken_from(backend):
     thrown = np.tile(np.array([[0.3, 0.0, -0.5]], dtype=np.float32), (len(position), 1))  # onto the floor
     run = ParticleRun(still.backend, still.model, position, velocity=thrown)
     run.run(STEPS, record=False)
+    run.check_speeds()  # the largest speed seen: a counter the snapshot carries
     saved = run.snapshot()
+    assert set(saved) == set(SNAPSHOT) and run.fastest > 0.0
     run.run(STEPS, record=False)
     again = ParticleRun(run.backend, run.model, position)
     again.restore(saved)
-    assert again.state.steps == STEPS and again.fastest == run.fastest
+    assert again.state.steps == STEPS and again.fastest == float(saved["fastest"])
     again.run(STEPS, record=False)
     bound = 0.0 if backend == "warp" else 1e-5
     for name, value in run.particles().items():

@@ -274,8 +274,8 @@ def test_the_bin_study_example_shows_two_states_and_the_bin_within_3_percent_of_
     for run in runs[runs["cell_mm"] == 10]["run"]:
         rows = pd.read_csv(data / "bin_study" / run / "particle_rig.csv")
         drive = rows[rows["phase"] == "drive"]
-        late, end = (drive[drive["travel"].between(low, high)]["sinkage"].mean()
-                     for low, high in ((0.1, 0.12), (0.13, 0.15)))
+        late, end = (drive[drive["travel"].between(start, stop)]["sinkage"].mean()
+                     for start, stop in ((0.1, 0.12), (0.13, 0.15)))
         assert end > late + 2e-4  # still digging: 0.2 mm deeper within 0.03 m
     with pytest.raises(SystemExit) as refused:
         example["main"]([data / "warp_5mm"], 0.2, tmp_path / "no")

@@ -11,7 +11,8 @@ half of the travel; each slip's rows written as it ends, so that --resume runs o
 DIR/rim_stress.csv (the normal and shear stresses along the rim by angle over that half, every
 slip; their resultants in summary.json), DIR/summary.json and DIR/slip_<i>.png (the particles of the wheel's
 mid-plane at the end, coloured by speed; i the run's place in summary.json's runs). A running slip is saved every
---checkpoint-every seconds (DIR/checkpoint_slip<slip>.npz, gone when the slip ends): --resume goes on from it.
+--checkpoint-every seconds (DIR/checkpoint_slip<slip>.npz, gone when the slip ends): --resume goes on from it, a
+run without --resume removes it.
 """
 
 from __future__ import annotations
@@ -123,9 +124,12 @@ def run(args: argparse.Namespace) -> int:
             if not any(math.isclose(wheel.slip, row["slip"]) for row in done["steady"])]
     if args.resume and len(todo) < len(wheels):
         print(f"--resume: {len(wheels) - len(todo)} of the {len(wheels)} slips are in {args.out} already")
-    keepers = {k: RunKeeper(args.out / f"checkpoint_slip{wheels[k].slip:g}.npz", args.checkpoint_every,
-                            {**identity, "slip": wheels[k].slip}, resume=args.resume)
-               for k in todo}  # a slip cut off has one, of these settings (refused before any work if not)
+    keepers = {k: RunKeeper(_checkpoint(args.out, wheel.slip), args.checkpoint_every,
+                            {**identity, "slip": wheel.slip}, resume=args.resume)
+               for k, wheel in enumerate(wheels)}  # a slip cut off has one, of these settings (refused now if not)
+    for k, keeper in keepers.items():
+        if not (args.resume and k in todo):  # a slip done, or a plain run's: nothing goes on from it
+            keeper.discard()
     args.out.mkdir(parents=True, exist_ok=True)
     tables, steady, summaries, rims = done["tables"], done["steady"], done["runs"], done["rims"]
     with Progress("particle-rig", total=100 * max(len(todo), 1), units="%", show=not args.quiet,
@@ -154,6 +158,11 @@ def run(args: argparse.Namespace) -> int:
             keeper.discard()
     _print(steady, summaries)
     return 0
+
+
+def _checkpoint(out: Path, slip: float) -> Path:
+    """A running slip's checkpoint file (the slip as Python writes it back: one name a float)."""
+    return out / f"checkpoint_slip{float(slip)!r}.npz"
 
 
 def _write(out: Path, identity: dict, tables, steady, rims, summaries) -> None:
