@@ -188,10 +188,9 @@ def test_a_slip_cut_off_goes_on_from_its_checkpoint_and_ends_as_the_uncut_run(tm
     exactly (Warp on the CPU: the same steps in the same order); the checkpoint goes when the slip ends. Refused,
     naming what differs: a checkpoint of other settings (exit 2), one of another plan of steps (a library run of
     another travel). A plain run removes a checkpoint it finds."""
-    from terrasim import SandMaterial, run_particle_wheel
+    from terrasim import RunKeeper, SandMaterial, run_particle_wheel
     from terrasim.errors import InputError
     from terrasim.particles import rig
-    from terrasim.particles.keeper import RunKeeper
     from terrasim.particles.simulation import ParticleRun
 
     whole, cut = tmp_path / "whole", tmp_path / "cut"

@@ -107,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
                                          backend=args.backend, device=args.device, half=args.half)
                   for wheel in wheels]  # every check before any work and before the folder exists
 
-    from terrasim.particles.keeper import RunKeeper
+    from terrasim import RunKeeper
     from terrasim.progress import Progress
 
     identity = {"soil": soil.name, "material": {"density": material.density, "young_modulus": material.young_modulus,
