@@ -126,8 +126,37 @@ def test_what_the_particle_traverse_cannot_take_is_refused_naming_the_field(over
     assert error.value.field == field
 
 
-def test_a_braked_run_at_a_deep_skid_is_taken_and_resume_is_refused(tmp_path):
+def test_a_braked_run_at_a_deep_skid_is_taken():
     prepare_run("muro1997-4wb", LEVEL + ["drive.slip=-0.6"])  # the rig's own slip convention: 1 - 1/(1 + i) = -1.5
-    with pytest.raises(InputError) as error:
-        run_scene(SCENE, tmp_path / "run", overrides=LEVEL, show_progress=False, resume=True)
-    assert error.value.field == "--resume" and not (tmp_path / "run").exists()
+
+
+def test_a_run_cut_off_resumes_from_its_checkpoint_to_the_uncut_run(level_run, tmp_path, monkeypatch):
+    """A particle run interrupted mid-drive (in its third row) leaves its checkpoint (every particle's state, the
+    rows and frames: every 2 rows here); a plain run does not overwrite the unfinished one; ``--resume`` goes on from
+    it (here to the fourth row, ``max_steps``) and writes the uncut run's rows, exactly (Warp on the CPU), and removes
+    the checkpoint."""
+    from terrasim.simulation import checkpoints
+    from terrasim.simulation.particle_traverse import ParticleTraverse
+
+    _, _, series = level_run
+    folder, row_of = tmp_path / "cut", ParticleTraverse._row
+
+    def cut(self, row, records):
+        if row == 2:
+            raise KeyboardInterrupt
+        return row_of(self, row, records)
+
+    monkeypatch.setattr(ParticleTraverse, "_row", cut)
+    with pytest.raises(KeyboardInterrupt):
+        run_scene(SCENE, folder, overrides=LEVEL, show_progress=False, checkpoint_every=2)
+    monkeypatch.setattr(ParticleTraverse, "_row", row_of)
+    assert checkpoints.exists(folder)
+    with pytest.raises(InputError, match="--resume"):
+        run_scene(SCENE, folder, overrides=LEVEL, show_progress=False)
+    monkeypatch.setattr(ParticleTraverse, "_set_down", lambda *_: pytest.fail("a resumed run settles again"))
+    summary = run_scene(SCENE, folder, overrides=LEVEL, show_progress=False, resume=True, checkpoint_every=2,
+                        max_steps=4)
+    assert summary["complete"] and not checkpoints.exists(folder)
+    resumed = pd.read_parquet(folder / "timeseries.parquet")
+    assert len(resumed) == 4
+    pd.testing.assert_frame_equal(resumed, series.iloc[:4])

@@ -15,6 +15,7 @@ import numpy as np
 from terrasim import io
 from terrasim.errors import InputError
 from terrasim.simulation.batch import BatchCheckpoint
+from terrasim.simulation.particle_traverse import ParticleCheckpoint
 from terrasim.simulation.scm_traverse import ScmCheckpoint
 from terrasim.simulation.traverse import Checkpoint
 
@@ -25,7 +26,10 @@ def exists(folder) -> bool:
     return (Path(folder) / NAME).is_file()
 
 
-def save(folder, digest: str, checkpoint: Checkpoint | BatchCheckpoint | ScmCheckpoint) -> None:
+def save(folder, digest: str, checkpoint: Checkpoint | BatchCheckpoint | ScmCheckpoint | ParticleCheckpoint) -> None:
+    if isinstance(checkpoint, ParticleCheckpoint):
+        _save_particles(folder, digest, checkpoint)
+        return
     if isinstance(checkpoint, BatchCheckpoint):
         _save_batch(folder, digest, checkpoint)
         return
@@ -58,6 +62,8 @@ def _read(path: Path, folder, digest: str) -> Checkpoint | BatchCheckpoint:
             return _read_batch(data, meta, path)
         if meta.get("kind") == "scm":
             return _read_scm(data, meta)
+        if meta.get("kind") == "particles":
+            return _read_particles(data, meta, path)
         if "rut_written" not in meta:
             raise InputError("--resume", str(folder), "a checkpoint of this terrasim version (this one predates the "
                              f"continuous rut and cannot continue: delete {path} to start the run again)")
@@ -111,6 +117,31 @@ def _read_scm(data, meta) -> ScmCheckpoint:
     frames = [(t, r, f, data["frames"][k]) for k, (t, r, f) in enumerate(meta["frame_meta"])]
     state = {k.removeprefix("state_"): data[k] for k in data.files if k.startswith("state_")}
     return ScmCheckpoint(meta["step"], data["body"], state, meta["rows"], frames, meta["seconds"])
+
+
+def _save_particles(folder, digest: str, checkpoint: ParticleCheckpoint) -> None:
+    """The particle traverse's: every particle's state (uncompressed: float32 compresses little), rows and frames."""
+    frames = np.stack([h for *_, h in checkpoint.frames])
+    meta = {"digest": digest, "kind": "particles", "step": checkpoint.step, "rows": checkpoint.rows,
+            "seconds": checkpoint.seconds, "frame_meta": [[t, r, f] for t, r, f, _ in checkpoint.frames],
+            "surface_z": checkpoint.surface_z, "drive_start": checkpoint.drive_start,
+            "front_load": checkpoint.front_load}
+    arrays = {f"run_{k}": v for k, v in checkpoint.snapshot.items()}
+    io.write_npz(Path(folder) / NAME, compress=False, meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8),
+                 frames=frames, height_initial=checkpoint.height_initial, inside=checkpoint.inside, **arrays)
+
+
+def _read_particles(data, meta, path: Path) -> ParticleCheckpoint:
+    from terrasim.particles.simulation import SNAPSHOT
+
+    missing = [key for key in SNAPSHOT if f"run_{key}" not in data.files]
+    if missing:
+        raise InputError("--resume", str(path.parent), "a checkpoint of this terrasim version (this one lacks "
+                         f"{missing[0]}: delete {path} to start the run again)")
+    frames = [(t, r, f, data["frames"][k]) for k, (t, r, f) in enumerate(meta["frame_meta"])]
+    return ParticleCheckpoint(meta["step"], {key: data[f"run_{key}"] for key in SNAPSHOT}, meta["rows"], frames,
+                              data["height_initial"], meta["surface_z"], meta["drive_start"], meta["front_load"],
+                              data["inside"], meta["seconds"])
 
 
 def written_summary(folder) -> dict | None:

@@ -22,6 +22,7 @@ of the track's mid-plane at the end, coloured by speed.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -48,6 +49,25 @@ from terrasim.vehicle.equilibrium import axle_moment, effort_verdict
 from terrasim.vehicle.geometry import Layout
 
 LOWER_TIME = 0.2  # s: both wheels' loads ramped over its first half, then held (the rig's)
+
+
+@dataclasses.dataclass
+class ParticleCheckpoint:
+    """A particle traverse after ``step`` rows of its drive: the run's ``snapshot`` (``ParticleRun.snapshot``), the
+    rows and frames so far, and what the drive's setup computed (the initial surface, the settled surface's height,
+    the drive's start, the front axle's load for the next row, each rim's deepest centre), its wall ``seconds``."""
+
+    step: int
+    snapshot: dict
+    rows: list
+    frames: list  # (time, rear_x, front_x, height)
+    height_initial: np.ndarray
+    surface_z: float
+    drive_start: float
+    front_load: float
+    inside: np.ndarray
+    seconds: float
+
 FRONT, REAR = 0, 1  # the bodies' rows
 # the particles' own names -> the scene's fields
 SCENE_FIELDS = {"material.young_modulus": "particles.young_modulus",
@@ -158,36 +178,29 @@ class ParticleTraverse:
         return top + 0.5 * self.cell / per_axis(self.model.particles_per_axis)[2]
 
     # the run ---------------------------------------------------------------------------------------------------------
-    def run(self, progress=None, should_stop=None) -> TraverseResult:
-        started = time.perf_counter()
+    def run(self, progress=None, should_stop=None, resume: ParticleCheckpoint | None = None, on_checkpoint=None,
+            checkpoint_every: int = 25) -> TraverseResult:
+        """The traverse (``progress(row, rows)`` after each row, ``should_stop()`` before each); from ``resume``,
+        where given, on from its row; ``on_checkpoint(ParticleCheckpoint)`` every ``checkpoint_every`` rows."""
+        started = time.perf_counter() - (resume.seconds if resume is not None else 0.0)
         report = progress or (lambda row, rows: None)
         stop = should_stop or (lambda: False)
         options, low = self.scene.spec.particles, self.model.lattice.inner_low
         position = seed_box(low, low + np.array(self.bin_size), self.cell, options.particles_per_axis)
         run = ParticleRun(self.backend, self.model, position)
-        advance(run, self.settle_time)
-        settled = run.positions()
-        height_initial = self.surface(settled)
-        # the rig's surface (``Lattice.around`` puts the bin's floor at z = 0)
-        self.surface_z = surface = settled_surface(position, settled, self.bin_size[2], self.cell,
-                                                   options.particles_per_axis)
-        y = low[1] + 0.5 * self.bin_size[1]
-        xs = (self.rear_start + self.scene.vehicle.wheelbase, self.rear_start)
-        for k, (wheel, x) in enumerate(zip(self.wheels, xs)):
-            inertia = self.wheel_inertia / self.per_axle if self.towed[k] else None  # one wheel's of the axle's
-            run.set_body(k, **body_fields(wheel.body((x, y, surface + wheel.radius), self.cell, rolling=False,
-                                                 load_share=0.0, spin_inertia=inertia)))
-        ramp_loads(run, [wheel.load for wheel in self.wheels], 0.5 * LOWER_TIME)
-        advance(run, 0.5 * LOWER_TIME)
-        run.set_damping(0.0)
-        for k, wheel in enumerate(self.wheels):
-            run.set_body(k, velocity_x=wheel.speed, omega=wheel.omega)
-        self.drive_start = run.time
-        rows, frames = [], [(0.0, xs[1], xs[0], height_initial)]
+        if resume is None:
+            height_initial = self._set_down(run, position)
+            rows, frames = [], [(0.0, self.rear_start, self.rear_start + self.scene.vehicle.wheelbase,
+                                 height_initial)]
+            inside = np.full(len(self.wheels), -np.inf)  # each rim's deepest particle centre inside it [m]
+        else:
+            run.restore(resume.snapshot)
+            height_initial, self.surface_z = resume.height_initial, resume.surface_z
+            self.drive_start, self.front_load = resume.drive_start, resume.front_load
+            rows, frames, inside = list(resume.rows), list(resume.frames), np.array(resume.inside, dtype=float)
         status, reason = "complete", ""
         frame_every = self.scene.spec.run.frame_every
-        inside = np.full(len(self.wheels), -np.inf)  # each rim's deepest particle centre inside it [m]
-        for row in range(self.row_count):
+        for row in range(len(rows), self.row_count):
             if stop():
                 status, reason = "interrupted", "stopped on request"
                 break
@@ -207,6 +220,40 @@ class ParticleTraverse:
                                self.surface(run.positions())))
             if status != "complete":
                 break
+            if on_checkpoint is not None and not last and (row + 1) % checkpoint_every == 0:
+                on_checkpoint(ParticleCheckpoint(row + 1, run.snapshot(), list(rows), list(frames), height_initial,
+                                                 self.surface_z, self.drive_start, self.front_load, inside.copy(),
+                                                 time.perf_counter() - started))
+        return self._result(run, position, rows, frames, height_initial, inside, status, reason, started)
+
+    def _set_down(self, run: ParticleRun, position: np.ndarray):
+        """The sand settled, both wheels lowered onto it under their static loads and set driving; the settled
+        sand's surface over each column."""
+        options = self.scene.spec.particles
+        low = self.model.lattice.inner_low
+        advance(run, self.settle_time)
+        settled = run.positions()
+        height_initial = self.surface(settled)
+        # the rig's surface (``Lattice.around`` puts the bin's floor at z = 0)
+        self.surface_z = surface = settled_surface(position, settled, self.bin_size[2], self.cell,
+                                                   options.particles_per_axis)
+        y = low[1] + 0.5 * self.bin_size[1]
+        xs = (self.rear_start + self.scene.vehicle.wheelbase, self.rear_start)
+        for k, (wheel, x) in enumerate(zip(self.wheels, xs)):
+            inertia = self.wheel_inertia / self.per_axle if self.towed[k] else None  # one wheel's of the axle's
+            run.set_body(k, **body_fields(wheel.body((x, y, surface + wheel.radius), self.cell, rolling=False,
+                                                 load_share=0.0, spin_inertia=inertia)))
+        ramp_loads(run, [wheel.load for wheel in self.wheels], 0.5 * LOWER_TIME)
+        advance(run, 0.5 * LOWER_TIME)
+        run.set_damping(0.0)
+        for k, wheel in enumerate(self.wheels):
+            run.set_body(k, velocity_x=wheel.speed, omega=wheel.omega)
+        self.drive_start = run.time
+        return height_initial
+
+    def _result(self, run, position, rows, frames, height_initial, inside, status, reason, started):
+        """The traverse's result from its rows and frames, the particles at the end."""
+        low = self.model.lattice.inner_low
         if status == "complete" and self.row_count < self.full_rows:
             status, reason = "max-steps", f"stopped after {self.row_count} rows (max steps)"
         end = run.particles()
@@ -293,12 +340,15 @@ def _memory(device: str) -> float:
 
 
 def run_particle_traverse(scene: Scene, backend=None, *, progress=None, should_stop=None,
-                          max_steps: int | None = None, resume=None, on_checkpoint=None,
+                          max_steps: int | None = None, resume: ParticleCheckpoint | None = None, on_checkpoint=None,
                           checkpoint_every: int = 25) -> TraverseResult:
     """``run_traverse``'s contract for the particle soil (``backend``: the grid's, unused; the particles run on
-    ``particles.backend`` at ``run.device``): ``progress(row, rows)``, ``should_stop()``, ``max_steps`` rows. A run
-    is not checkpointed (its state is every particle's): ``terrasim run --resume`` is refused before it starts."""
-    return ParticleTraverse(scene, max_steps=max_steps).run(progress=progress, should_stop=should_stop)
+    ``particles.backend`` at ``run.device``): ``progress(row, rows)``, ``should_stop()``, ``max_steps`` rows,
+    ``on_checkpoint(ParticleCheckpoint)`` every ``checkpoint_every`` rows (every particle's state: ~140 bytes a
+    particle), ``resume`` from one."""
+    return ParticleTraverse(scene, max_steps=max_steps).run(progress=progress, should_stop=should_stop, resume=resume,
+                                                            on_checkpoint=on_checkpoint,
+                                                            checkpoint_every=checkpoint_every)
 
 
-__all__ = ["ParticleTraverse", "run_particle_traverse"]
+__all__ = ["ParticleCheckpoint", "ParticleTraverse", "run_particle_traverse"]

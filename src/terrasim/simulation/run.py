@@ -71,8 +71,6 @@ def run_scene(scene_path, out: Path, *, overrides=None, backend_name=None, devic
     ``checkpoint_every`` steps; ``resume`` continues from it to the result an uninterrupted run gives.
     """
     scene, backend = prepare_run(scene_path, overrides, backend_name, device, render)
-    if resume and scene.spec.run.model == "particles":
-        raise InputError("--resume", True, "a grid or SCM run (a particle run is not checkpointed: run it again)")
     out = Path(out)
     stop = {"requested": False}
 
