@@ -3,6 +3,7 @@ short traverse at a coarse lattice (2 cm, about 24 000 particles, Warp's CPU): t
 wheel carried by the sand under its axle's load, the load transfer of eq 9 under the drawbar pull (and its static
 split on a slope), the rut the particles' surface shows, and what it refuses."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -138,7 +139,7 @@ def test_a_run_cut_off_resumes_from_its_checkpoint_to_the_uncut_run(level_run, t
     from terrasim.simulation import checkpoints
     from terrasim.simulation.particle_traverse import ParticleTraverse
 
-    _, _, series = level_run
+    out, _, series = level_run
     folder, row_of = tmp_path / "cut", ParticleTraverse._row
 
     def cut(self, row, records):
@@ -160,3 +161,25 @@ def test_a_run_cut_off_resumes_from_its_checkpoint_to_the_uncut_run(level_run, t
     resumed = pd.read_parquet(folder / "timeseries.parquet")
     assert len(resumed) == 4
     pd.testing.assert_frame_equal(resumed, series.iloc[:4])
+    uncut, again = np.load(out / "frames.npz"), np.load(folder / "frames.npz")
+    assert len(again["time_s"]) == 2  # the settled sand's (carried by the checkpoint: no settling here) and the end's
+    np.testing.assert_array_equal(again["height_m"][0], uncut["height_m"][0])
+
+
+def test_a_checkpoint_of_other_steps_is_refused_naming_what_differs():
+    """A checkpoint whose plan (particle count, time step, steps a row, bin, bodies, backend, device) is not this
+    run's, written by another version of the same scene, is an ``InputError`` on --resume naming the field, as is
+    one holding more rows than ``--max-steps`` asks for."""
+    from terrasim.simulation.particle_traverse import ParticleCheckpoint, ParticleTraverse
+
+    scene, _ = prepare_run(SCENE, LEVEL)
+    traverse = ParticleTraverse(scene, max_steps=3)
+    plan = traverse.plan(1000)
+    saved = ParticleCheckpoint(2, {}, [], [], np.zeros((1, 1)), 0.1, 0.3, 1000.0, np.zeros(2), 1.0,
+                               dict(plan, dt=2.0 * plan["dt"]))
+    with pytest.raises(InputError, match="it holds dt = ") as error:
+        traverse._check_resume(saved, 1000)
+    assert error.value.field == "--resume"
+    with pytest.raises(InputError, match=">= 4, the rows its checkpoint holds") as error:
+        traverse._check_resume(dataclasses.replace(saved, step=4, plan=plan), 1000)
+    assert error.value.field == "--max-steps"

@@ -29,7 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (smoke runs)")
     add_progress_arguments(parser)
     parser.add_argument("--resume", action="store_true", help="continue an interrupted run from its checkpoint")
-    parser.add_argument("--checkpoint-every", type=int, default=25, help="steps between checkpoints")
+    parser.add_argument("--checkpoint-every", type=int, default=25,
+                        help="steps between checkpoints (rows of a particle run)")
     parser.add_argument("--render", default=None, metavar="WHAT",
                         help="render after the run: image,profiles,video,mesh,view3d (or all) into DIR/render")
     parser.add_argument("--report", action="store_true", help="write DIR/report.html after the run (terrasim report)")

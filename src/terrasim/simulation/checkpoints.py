@@ -1,8 +1,9 @@
 """Checkpoints of a traverse: everything needed to continue it, in one atomically written file beside the outputs.
 
 A run killed at any moment leaves the last complete checkpoint (or none); ``terrasim run --resume`` continues from
-it and reaches the same final result as a run that was never stopped (the traverse is deterministic, and the one
-piece of solver state carried between steps, the front axle load it starts from, is in the checkpoint).
+it and reaches the same final result as a run that was never stopped (the traverse is deterministic, and the solver
+state carried between steps is in the checkpoint: the grid traverse's front axle load it starts from, the batch's
+tables, SCM's body and nodes, the particle traverse's every particle and its drive's setup).
 """
 
 from __future__ import annotations
@@ -125,7 +126,7 @@ def _save_particles(folder, digest: str, checkpoint: ParticleCheckpoint) -> None
     meta = {"digest": digest, "kind": "particles", "step": checkpoint.step, "rows": checkpoint.rows,
             "seconds": checkpoint.seconds, "frame_meta": [[t, r, f] for t, r, f, _ in checkpoint.frames],
             "surface_z": checkpoint.surface_z, "drive_start": checkpoint.drive_start,
-            "front_load": checkpoint.front_load}
+            "front_load": checkpoint.front_load, "plan": checkpoint.plan}
     arrays = {f"run_{k}": v for k, v in checkpoint.snapshot.items()}
     io.write_npz(Path(folder) / NAME, compress=False, meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8),
                  frames=frames, height_initial=checkpoint.height_initial, inside=checkpoint.inside, **arrays)
@@ -138,10 +139,11 @@ def _read_particles(data, meta, path: Path) -> ParticleCheckpoint:
     if missing:
         raise InputError("--resume", str(path.parent), "a checkpoint of this terrasim version (this one lacks "
                          f"{missing[0]}: delete {path} to start the run again)")
-    frames = [(t, r, f, data["frames"][k]) for k, (t, r, f) in enumerate(meta["frame_meta"])]
+    heights = data["frames"]
+    frames = [(t, r, f, heights[k]) for k, (t, r, f) in enumerate(meta["frame_meta"])]
     return ParticleCheckpoint(meta["step"], {key: data[f"run_{key}"] for key in SNAPSHOT}, meta["rows"], frames,
                               data["height_initial"], meta["surface_z"], meta["drive_start"], meta["front_load"],
-                              data["inside"], meta["seconds"])
+                              data["inside"], meta["seconds"], meta.get("plan", {}))
 
 
 def written_summary(folder) -> dict | None:

@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 
 from terrasim.analytic import laws
-from terrasim.errors import TerrasimError, check_range, named_as
+from terrasim.errors import InputError, TerrasimError, check_range, named_as
 from terrasim.kernels.memory import device_memory_of, physical_memory
 from terrasim.particles import layout as L
 from terrasim.particles.backends import get_particle_backend
@@ -67,6 +67,7 @@ class ParticleCheckpoint:
     front_load: float
     inside: np.ndarray
     seconds: float
+    plan: dict  # what fixes the run's steps (``ParticleTraverse.plan``): a resume must share it
 
 FRONT, REAR = 0, 1  # the bodies' rows
 # the particles' own names -> the scene's fields
@@ -188,6 +189,8 @@ class ParticleTraverse:
         options, low = self.scene.spec.particles, self.model.lattice.inner_low
         position = seed_box(low, low + np.array(self.bin_size), self.cell, options.particles_per_axis)
         run = ParticleRun(self.backend, self.model, position)
+        if resume is not None:
+            self._check_resume(resume, int(position.shape[0]))
         if resume is None:
             height_initial = self._set_down(run, position)
             rows, frames = [], [(0.0, self.rear_start, self.rear_start + self.scene.vehicle.wheelbase,
@@ -223,8 +226,27 @@ class ParticleTraverse:
             if on_checkpoint is not None and not last and (row + 1) % checkpoint_every == 0:
                 on_checkpoint(ParticleCheckpoint(row + 1, run.snapshot(), list(rows), list(frames), height_initial,
                                                  self.surface_z, self.drive_start, self.front_load, inside.copy(),
-                                                 time.perf_counter() - started))
+                                                 time.perf_counter() - started, self.plan(int(position.shape[0]))))
         return self._result(run, position, rows, frames, height_initial, inside, status, reason, started)
+
+    def plan(self, particles: int) -> dict:
+        """What fixes the run's steps and arrays (a checkpoint's must match to be resumed): the particle count, the
+        time step, the steps a row, the bin, the bodies, the backend and its device."""
+        return {"particles": particles, "dt": self.model.dt, "steps_per_row": self.steps_per_row,
+                "bin": [float(v) for v in self.bin_size], "bodies": len(self.wheels), "backend": self.backend.name,
+                "device": self.backend.device}
+
+    def _check_resume(self, resume: ParticleCheckpoint, particles: int) -> None:
+        """An ``InputError`` where ``resume`` is not a checkpoint this run can go on from."""
+        here = self.plan(particles)
+        differs = [key for key in here if resume.plan.get(key) != here[key]]
+        if differs:
+            key = differs[0]
+            raise InputError("--resume", key, f"a checkpoint of this run's steps (it holds {key} = "
+                             f"{resume.plan.get(key)!r}, this run has {here[key]!r}: written by another terrasim "
+                             "version; delete the folder's checkpoint.npz to start again)")
+        if resume.step > self.row_count:
+            raise InputError("--max-steps", self.row_count, f">= {resume.step}, the rows its checkpoint holds")
 
     def _set_down(self, run: ParticleRun, position: np.ndarray):
         """The sand settled, both wheels lowered onto it under their static loads and set driving; the settled
