@@ -6,10 +6,12 @@ of 2 s simulated would take at that rate (the issue's target: < 5 minutes at 5 m
 
 With ``--rig DISTANCE`` each case also runs the whole rig job in the same bin (``run_particle_wheel``: settle,
 lower, drive DISTANCE, with the host's checks between chunks and the records), its particle-steps per second beside
-the step's own, and their ratio: what a user's run gets of the kernels' rate.
+the step's own, and their ratio: what a user's run gets of the kernels' rate. With ``--checkpoint`` each case also
+writes its state after the timed steps as a rig's checkpoint (``RunKeeper.save``: uncompressed) and the same arrays
+through zlib, their seconds and sizes side by side.
 
 Usage: python -m benchmarks.particles [--backends warp,taichi] [--devices cpu|cuda:0] [--cells 0.005,0.0025]
-       [--per-cell 8,4] [--steps 200] [--cohesion 10000] [--rig 0.02]
+       [--per-cell 8,4] [--steps 200] [--cohesion 10000] [--rig 0.02] [--checkpoint]
        python -m benchmarks particles [--quick]   (the suite table: 2 cm and 1 cm cells, 8 a cell)
 Taichi holds one device per process: run cpu and cuda in separate calls.
 """
@@ -26,7 +28,8 @@ PER_CELL = {8: 2, 1: 1, 27: 3, 4: (2, 2, 1)}  # particles a cell -> particles al
 SIMULATED = 2.0  # s: one slip point of the paper's wheel, the issue's target
 
 
-def case(backend_name: str, device: str, cell: float, per_cell: int, steps: int, cohesion: float) -> dict:
+def case(backend_name: str, device: str, cell: float, per_cell: int, steps: int, cohesion: float,
+         checkpoint: bool = False) -> dict:
     from terrasim.particles import layout as L
     from terrasim.particles.backends import get_particle_backend
     from terrasim.particles.material import SandMaterial
@@ -57,12 +60,35 @@ def case(backend_name: str, device: str, cell: float, per_cell: int, steps: int,
     seconds = time.perf_counter() - started
     rate = position.shape[0] * steps / seconds
     slip_point = SIMULATED / model.dt * seconds / steps
+    saved = checkpoint_times(run) if checkpoint else {}
     return {"suite": "particles", "backend": backend_name, "device": device, "cell [mm]": 1e3 * cell,
             "per cell": per_cell, "particles": int(position.shape[0]), "nodes": int(np.prod(lattice.shape)),
             "dt [us]": 1e6 * model.dt, "steps": steps, "ms/step": 1e3 * seconds / steps,
             "particle-steps/s": rate, "2 s slip point [min]": slip_point / 60.0,
             "compile+warm-up [s]": warm_up,
-            "wheel in contact: F_z [N]": float(records[:, 0, L.RECORD_FORCE_X + 2].mean())}
+            "wheel in contact: F_z [N]": float(records[:, 0, L.RECORD_FORCE_X + 2].mean()), **saved}
+
+
+def checkpoint_times(run) -> dict:
+    """Seconds and megabytes of ``run``'s state written as a rig's checkpoint (uncompressed) and through zlib."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    from terrasim import RunKeeper, io
+
+    with tempfile.TemporaryDirectory() as folder:
+        keeper = RunKeeper(Path(folder) / "checkpoint.npz", 0.0)
+        keeper.start({})
+        started = time.perf_counter()
+        keeper.save(run, None)
+        plain = time.perf_counter() - started
+        arrays = {name.replace(".", "_"): value for name, value in run.snapshot().items()}
+        started = time.perf_counter()
+        io.write_npz(Path(folder) / "zlib.npz", **arrays)
+        zipped = time.perf_counter() - started
+        sizes = [os.path.getsize(Path(folder) / name) / 1e6 for name in ("checkpoint.npz", "zlib.npz")]
+    return {"checkpoint [s]": plain, "checkpoint [MB]": sizes[0], "zlib [s]": zipped, "zlib [MB]": sizes[1]}
 
 
 def rig_case(row: dict, distance: float, cohesion: float) -> dict:
@@ -107,6 +133,8 @@ def main(argv=None) -> int:
     parser.add_argument("--cohesion", type=float, default=10.0e3, help="[Pa] (carries the 1470 N wheel)")
     parser.add_argument("--rig", type=float, default=None, metavar="DISTANCE",
                         help="also time the whole rig run over DISTANCE [m] in the same bin")
+    parser.add_argument("--checkpoint", action="store_true",
+                        help="also time the state's checkpoint, uncompressed beside zlib")
     args = parser.parse_args(argv)
     from benchmarks.__main__ import print_table
 
@@ -115,7 +143,7 @@ def main(argv=None) -> int:
         for device in args.devices.split(","):
             for cell in (float(c) for c in args.cells.split(",")):
                 for per_cell in (int(p) for p in args.per_cell.split(",")):
-                    row = case(name, device, cell, per_cell, args.steps, args.cohesion)
+                    row = case(name, device, cell, per_cell, args.steps, args.cohesion, args.checkpoint)
                     print(f"{name} {device} h = {1e3 * cell:g} mm, {per_cell} a cell: {row['particles']} particles, "
                           f"{row['ms/step']:.2f} ms a step, {row['particle-steps/s']:.3g} particle-steps/s, "
                           f"2 s slip point in {row['2 s slip point [min]']:.1f} min", flush=True)
