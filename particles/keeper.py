@@ -146,19 +146,8 @@ class RunKeeper:
 def _refuse_other(path: Path, what: str, held: dict, wanted: dict) -> None:
     """An ``InputError`` on --resume where a checkpoint's ``held`` settings or plan differ from this run's, naming
     the first few that do (``material.cohesion``)."""
-    held, wanted = _flat(held), _flat(wanted)
-    differs = sorted(key for key in set(held) | set(wanted) if held.get(key) != wanted.get(key))
+    differs = sorted(io.differing_settings(held, wanted, both_ways=True), key=lambda difference: difference[0])
     if differs:
-        shown = ", ".join(f"{key} = {held.get(key)!r} there, {wanted.get(key)!r} here" for key in differs[:3])
+        shown = ", ".join(f"{name} = {old!r} there, {new!r} here" for name, old, new in differs[:3])
         raise InputError("--resume", str(path), f"a checkpoint of this run's {what} (it differs in {shown}; delete "
                          "it to start the run again)")
-
-
-def _flat(tree: dict, prefix: str = "") -> dict:
-    flat = {}
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            flat.update(_flat(value, f"{prefix}{key}."))
-        else:
-            flat[f"{prefix}{key}"] = value
-    return flat

@@ -202,6 +202,28 @@ def read_checked(path: str | Path, reader: Callable, field: str, what: str):
                          "Delete it to recompute") from None
 
 
+def differing_settings(held: dict, wanted: dict, defaults: dict | None = None,
+                       both_ways: bool = False) -> list[tuple[str, object, object]]:
+    """The settings of ``wanted`` (nested dicts, named ``key.name``; JSON's values: tuples as lists) that ``held``
+    (what a folder or checkpoint recorded) does not share, in ``wanted``'s order, as (name, held's, wanted's); a
+    name ``held`` lacks takes ``defaults``' value (settings recorded only from a later version on), else None.
+    ``both_ways``: the names only ``held`` has count too (wanted's value None), after the others."""
+    held, wanted, defaults = _flat(held), _flat(json.loads(json.dumps(wanted))), defaults or {}
+    differs = [(name, held.get(name, defaults.get(name)), value) for name, value in wanted.items()
+               if held.get(name, defaults.get(name)) != value]
+    return differs + ([(name, value, None) for name, value in held.items() if name not in wanted] if both_ways else [])
+
+
+def _flat(tree: dict, prefix: str = "") -> dict:
+    flat = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            flat.update(_flat(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
 def read_json(path: str | Path, field: str, what: str):
     """A JSON file, by ``read_checked``."""
     return read_checked(path, lambda p: json.loads(Path(p).read_text()), field, what)

@@ -210,17 +210,11 @@ def _resumed(out: Path, identity: dict) -> dict:
     if not isinstance(held.get("rig"), dict):
         raise InputError("--resume", str(out), "a folder that records its rig settings (this one was made before "
                                                "321a54b): run it again without --resume, or into a new folder")
-    wanted = json.loads(json.dumps(identity))
-    for key, value in wanted.items():
-        for name in value if isinstance(value, dict) else (None,):
-            kept = held.get(key)
-            old = kept if name is None else (kept.get(name, LATER_SETTINGS.get(f"{key}.{name}"))
-                                             if isinstance(kept, dict) else None)
-            new = value if name is None else value[name]
-            if old != new:
-                label = key if name is None else f"{key}.{name}"
-                raise InputError("--resume", str(out), f"a folder of this run's settings: it holds {label} = {old!r}, "
-                                                       f"this run asks {new!r}")
+    differs = io.differing_settings(held, identity, LATER_SETTINGS)
+    if differs:
+        label, old, new = differs[0]
+        raise InputError("--resume", str(out), f"a folder of this run's settings: it holds {label} = {old!r}, "
+                                               f"this run asks {new!r}")
     read = lambda name: io.read_checked(out / name, pd.read_csv, "--resume", "a particle-rig table")  # noqa: E731
     slips = [float(run["slip"]) for run in held["runs"]]  # summary.json is written last: its runs are complete
     kept = lambda frame: frame[[any(math.isclose(s, slip) for slip in slips) for s in frame["slip"]]]  # noqa: E731
