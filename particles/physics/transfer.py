@@ -55,7 +55,7 @@ def make_transfer(ops, layout, weights, constitutive, boundary):
     @ops.func
     def mirror_plane(step: Step) -> float:
         """The y of the y-low face, the mirror plane where the step makes it one (eq. B3)."""
-        return step[L.STEP_ORIGIN_X + 1] + (step[L.STEP_WALL_NODES] - 1.0) * step[L.STEP_CELL_SIZE]
+        return step[L.STEP_ORIGIN_X + 1] + ops.real(mirror_face(step)) * step[L.STEP_CELL_SIZE]
 
     @ops.func
     def scatter_point(x: Vec3, momentum: Vec3, moment: Mat3, mass: float, lowest: int, step: Step,
