@@ -29,6 +29,7 @@ import time
 import numpy as np
 import pandas as pd
 
+from terrasim import io
 from terrasim.analytic import laws
 from terrasim.errors import InputError, TerrasimError, check_range, named_as
 from terrasim.kernels.memory import device_memory_of, physical_memory
@@ -49,6 +50,14 @@ from terrasim.vehicle.equilibrium import axle_moment, effort_verdict
 from terrasim.vehicle.geometry import Layout
 
 LOWER_TIME = 0.2  # s: both wheels' loads ramped over its first half, then held (the rig's)
+FRONT, REAR = 0, 1  # the bodies' rows
+# the particles' own names -> the scene's fields
+SCENE_FIELDS = {"material.young_modulus": "particles.young_modulus",
+                "material.poisson_ratio": "particles.poisson_ratio", "material.density": "particles.density",
+                "material.cohesion": "particles.cohesion",
+                "material.fit": "particles.fit", "material.friction_angle": "terrain.soil",
+                "wheel.friction": "particles.rim_friction", "wheel.slip": "drive.slip", "wheel.speed": "vehicle.speed",
+                "backend": "particles.backend", "device": "run.device", "particles": "particles.cell_size"}
 
 
 @dataclasses.dataclass
@@ -68,15 +77,6 @@ class ParticleCheckpoint:
     inside: np.ndarray
     seconds: float
     plan: dict  # what fixes the run's steps (``ParticleTraverse.plan``): a resume must share it
-
-FRONT, REAR = 0, 1  # the bodies' rows
-# the particles' own names -> the scene's fields
-SCENE_FIELDS = {"material.young_modulus": "particles.young_modulus",
-                "material.poisson_ratio": "particles.poisson_ratio", "material.density": "particles.density",
-                "material.cohesion": "particles.cohesion",
-                "material.fit": "particles.fit", "material.friction_angle": "terrain.soil",
-                "wheel.friction": "particles.rim_friction", "wheel.slip": "drive.slip", "wheel.speed": "vehicle.speed",
-                "backend": "particles.backend", "device": "run.device", "particles": "particles.cell_size"}
 
 
 class ParticleTraverse:
@@ -189,14 +189,13 @@ class ParticleTraverse:
         options, low = self.scene.spec.particles, self.model.lattice.inner_low
         position = seed_box(low, low + np.array(self.bin_size), self.cell, options.particles_per_axis)
         run = ParticleRun(self.backend, self.model, position)
-        if resume is not None:
-            self._check_resume(resume, int(position.shape[0]))
         if resume is None:
             height_initial = self._set_down(run, position)
             rows, frames = [], [(0.0, self.rear_start, self.rear_start + self.scene.vehicle.wheelbase,
                                  height_initial)]
             inside = np.full(len(self.wheels), -np.inf)  # each rim's deepest particle centre inside it [m]
         else:
+            self._check_resume(resume, int(position.shape[0]))
             run.restore(resume.snapshot)
             height_initial, self.surface_z = resume.height_initial, resume.surface_z
             self.drive_start, self.front_load = resume.drive_start, resume.front_load
@@ -238,13 +237,12 @@ class ParticleTraverse:
 
     def _check_resume(self, resume: ParticleCheckpoint, particles: int) -> None:
         """An ``InputError`` where ``resume`` is not a checkpoint this run can go on from."""
-        here = self.plan(particles)
-        differs = [key for key in here if resume.plan.get(key) != here[key]]
+        differs = io.differing_settings(resume.plan, self.plan(particles))
         if differs:
-            key = differs[0]
-            raise InputError("--resume", key, f"a checkpoint of this run's steps (it holds {key} = "
-                             f"{resume.plan.get(key)!r}, this run has {here[key]!r}: written by another terrasim "
-                             "version; delete the folder's checkpoint.npz to start again)")
+            key, held, here = differs[0]
+            raise InputError("--resume", key, f"a checkpoint of this run's steps (it holds {key} = {held!r}, this run "
+                             f"has {here!r}: written by another terrasim version; delete the folder's checkpoint.npz "
+                             "to start again)")
         if resume.step > self.row_count:
             raise InputError("--max-steps", self.row_count, f">= {resume.step}, the rows its checkpoint holds")
 
