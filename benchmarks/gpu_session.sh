@@ -243,12 +243,13 @@ for m in ('cv2', 'pydantic', 'scipy', 'pandas', 'pyarrow', 'matplotlib', 'trimes
     # particle-rig runs side by side on the card, each going on from its checkpoint where an earlier call (on the
     # same warm machine) left one: rigs LIMIT BACKEND JOB...; JOB = name/slips/cell/bin[/travel[/flags, + for a
     # space]], e.g. r25/0.2/0.0025/0.6,0.2,0.21/0.15/--half. The folders' files less the checkpoints come back in
-    # $OUT/rigs.tar; call again with the same jobs until each log says its slips are done
+    # $OUT/rigs.tar; call again with the same jobs until each log says its slips are done (timeout's SIGTERM: each
+    # saves at its chunk's end, 60 s before the KILL)
     export PYTHONPATH=/tmp/site
     limit=$2; backend=$3; shift 3; mkdir -p /tmp/rigs
     for job in "$@"; do
       IFS=/ read -r name slips cell bin travel flags <<< "$job"
-      timeout -k 10 "$limit" python3 -m terrasim particle-rig --cohesion 14850 --backend "$backend" --device cuda:0 \
+      timeout -k 60 "$limit" python3 -m terrasim particle-rig --cohesion 14850 --backend "$backend" --device cuda:0 \
         --distance "${travel:-0.15}" --slip="$slips" --cell-size "$cell" --bin "$bin" --out "/tmp/rigs/$name" \
         --resume --checkpoint-every 120 --progress-every 60 ${flags//+/ } >> "/tmp/rigs/$name.log" 2>&1 &
     done

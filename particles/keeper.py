@@ -7,7 +7,8 @@ The run is replayed in its own order: its phases' host actions (the body set dow
 off) are taken again and their chunks of steps skipped up to the saved step, where the saved state replaces the
 run's; values a phase computed from the particles (the settled surface) come from the file. A file is taken only
 for the run that wrote it: the caller's settings (``identity``) and the run's own plan (its time step, particle
-count, phases, chunk, backend and device: ``start``) must both match.
+count, phases, chunk, backend and device: ``start``) must both match. A run asked to stop (``should_stop``: a
+signal, a time limit) is saved at its chunk's end and ends with ``RunStopped``.
 """
 
 from __future__ import annotations
@@ -23,15 +24,27 @@ from terrasim.errors import InputError
 from terrasim.particles.simulation import SNAPSHOT
 
 
+class RunStopped(Exception):
+    """A run asked to stop, saved at the end of its chunk: ``path`` (None: a keeper without a file, nothing
+    saved) goes on with ``resume``; ``steps``: the step it was saved at."""
+
+    def __init__(self, path: Path | None, steps: int):
+        self.path, self.steps = path, steps
+        saved = f"saved at step {steps} in {path}" if path is not None else f"at step {steps}, not saved"
+        super().__init__(f"the run stopped on request, {saved}")
+
+
 class RunKeeper:
     """The records of one run by chunk (``records``: (phase, records) pairs, in order), its computed values, and
     where asked its checkpoint: ``path`` (None: kept in memory only), saved every ``every`` s of wall time;
     ``identity`` (JSON-able: the run's settings) must match a file's to resume from it; ``resume`` takes ``path``
-    where it exists (its settings checked now, its arrays read when the run starts)."""
+    where it exists (its settings checked now, its arrays read when the run starts); ``should_stop()``, asked at
+    each chunk's end, true: the run is saved there and ``RunStopped`` raised."""
 
     def __init__(self, path: Path | None = None, every: float = 300.0, identity: dict | None = None,
-                 resume: bool = False):
+                 resume: bool = False, should_stop=None):
         self.path, self.every = (Path(path) if path is not None else None), float(every)
+        self.should_stop = should_stop or (lambda: False)
         self.identity = json.loads(json.dumps(identity or {}))
         self.records: list[tuple[str, np.ndarray]] = []
         self.values: dict[str, float] = {}
@@ -98,11 +111,14 @@ class RunKeeper:
 
     def add(self, run, phase: str | None, records: np.ndarray, deepest: np.ndarray | None) -> None:
         """A chunk's end: its records kept under ``phase`` (None: not recorded); the run saved where ``every`` has
-        passed since the last save."""
+        passed since the last save, or where the run is asked to stop (then ``RunStopped``)."""
         if phase is not None:
             self.records.append((phase, records))
-        if self.path is not None and time.perf_counter() - self._last >= self.every:
+        stop = self.should_stop()
+        if self.path is not None and (stop or time.perf_counter() - self._last >= self.every):
             self.save(run, deepest)
+        if stop:
+            raise RunStopped(self.path, int(run.state.steps))
 
     def save(self, run, deepest: np.ndarray | None) -> None:
         meta = {"identity": self.identity, "plan": self.plan, "values": self.values, "steps": int(run.state.steps),

@@ -4,6 +4,8 @@ coarse run writes its tables, summary and picture and prints the steady values."
 from __future__ import annotations
 
 import json
+import os
+import signal
 
 import numpy as np
 import pandas as pd
@@ -182,9 +184,10 @@ def test_a_resumed_rig_runs_only_the_slips_its_folder_lacks(tmp_path, capsys):
 
 
 def test_a_slip_cut_off_goes_on_from_its_checkpoint_and_ends_as_the_uncut_run(tmp_path, capsys, monkeypatch):
-    """A slip interrupted in its drive (``--checkpoint-every 0``: saved after each chunk; cut just after the chunk
-    before the rims' sums start again, so the resumed run must restore before it replays that reset) leaves its
-    checkpoint; ``--resume`` goes on from it (it says from which step) and writes the rows of a run never cut,
+    """A slip sent SIGTERM in its drive (in the chunk before the rims' sums start again, so the resumed run must
+    restore before it replays that reset) saves its checkpoint at that chunk's end (no periodic save comes first)
+    and stops (exit 143, saying where it saved); ``--resume`` goes on from it (it says from which step) and writes
+    the rows of a run never cut,
     exactly (Warp on the CPU: the same steps in the same order); the checkpoint goes when the slip ends. Refused,
     naming what differs: a checkpoint of other settings (exit 2), one of another plan of steps (a library run of
     another travel). A plain run removes a checkpoint it finds."""
@@ -204,15 +207,17 @@ def test_a_slip_cut_off_goes_on_from_its_checkpoint_and_ends_as_the_uncut_run(tm
     last_saved = resets[0]  # the last save before a host action (the reset): where a replay must restore
     checked = rig.check_chunk
 
-    def interrupt(run, deepest=None):
-        if run.state.steps > last_saved:
-            raise KeyboardInterrupt
+    def terminate(run, deepest=None):
         checked(run, deepest)
+        if run.state.steps == last_saved:
+            os.kill(os.getpid(), signal.SIGTERM)
 
-    monkeypatch.setattr(rig, "check_chunk", interrupt)
-    assert main(["particle-rig", "--slip", "0.2", "--out", str(cut), "--checkpoint-every", "0"] + COARSE) == 1
+    monkeypatch.setattr(rig, "check_chunk", terminate)
+    handler = signal.getsignal(signal.SIGTERM)
+    assert main(["particle-rig", "--slip", "0.2", "--out", str(cut), "--checkpoint-every", "1e9"] + COARSE) == 143
     assert (cut / "checkpoint_slip0.2.npz").is_file() and not (cut / "steady.csv").exists()
-    capsys.readouterr()
+    assert f"stopped by SIGTERM at step {last_saved} of slip 0.2" in capsys.readouterr().out
+    assert signal.getsignal(signal.SIGTERM) is handler  # the one before put back
     monkeypatch.setattr(rig, "check_chunk", checked)
     other = [item if item != "5000" else "6000" for item in COARSE]
     assert main(["particle-rig", "--slip", "0.2", "--out", str(cut), "--resume"] + other) == 2

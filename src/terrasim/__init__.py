@@ -41,6 +41,7 @@ Particles (MPM sand)
     prepare_particle_wheel(...)   every check of a particle wheel run, and its model
     run_particle_wheel(...)       a particle wheel run: sinkage, drawbar pull and torque
     RunKeeper                     a particle wheel run's checkpoint: saved as it goes, resumed from
+    RunStopped                    a kept run stopped on request (should_stop), saved at its chunk's end
     plate_sinkage_test(...)       the bevameter's plate pushed into the particle sand: pressure against sinkage
     fit_bekker(plates)            Bekker's k_c, k_phi, n (and their errors) from plates of two or more widths
     calibrate_grid_soil(...)      the grid soil the particle sand stands for (plates, compression test)
@@ -87,7 +88,7 @@ _PUBLIC = {
     "render_run": "terrasim.render.job", "run_paper": "terrasim.paper.run",
     "SandMaterial": "terrasim.particles.material", "ParticleWheel": "terrasim.particles.wheel",
     "prepare_particle_wheel": "terrasim.particles.rig", "run_particle_wheel": "terrasim.particles.rig",
-    "RunKeeper": "terrasim.particles.keeper",
+    "RunKeeper": "terrasim.particles.keeper", "RunStopped": "terrasim.particles.keeper",
     "plate_sinkage_test": "terrasim.particles.soil_tests", "fit_bekker": "terrasim.particles.soil_tests",
     "calibrate_grid_soil": "terrasim.particles.calibration",
     "calibrate_sand_to_soil": "terrasim.particles.calibration",

@@ -12,14 +12,17 @@ DIR/rim_stress.csv (the normal and shear stresses along the rim by angle over th
 slip; their resultants in summary.json), DIR/summary.json and DIR/slip_<i>.png (the particles of the wheel's
 mid-plane at the end, coloured by speed; i the run's place in summary.json's runs). A running slip is saved every
 --checkpoint-every seconds (DIR/checkpoint_slip<slip>.npz, gone when the slip ends): --resume goes on from it, a
-run without --resume removes it.
+run without --resume removes it. SIGTERM (a batch system's time limit, `timeout`) or Ctrl-C saves the running slip at
+its chunk's end and stops (exit 128 + the signal: 143, 130); a second Ctrl-C stops at once.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import math
+import signal
 from pathlib import Path
 
 from terrasim.progress import add_arguments as add_progress_arguments
@@ -107,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
                                          backend=args.backend, device=args.device, half=args.half)
                   for wheel in wheels]  # every check before any work and before the folder exists
 
-    from terrasim import RunKeeper
+    from terrasim import RunKeeper, RunStopped
     from terrasim.progress import Progress
 
     identity = {"soil": soil.name, "material": {"density": material.density, "young_modulus": material.young_modulus,
@@ -124,40 +127,68 @@ def run(args: argparse.Namespace) -> int:
             if not any(math.isclose(wheel.slip, row["slip"]) for row in done["steady"])]
     if args.resume and len(todo) < len(wheels):
         print(f"--resume: {len(wheels) - len(todo)} of the {len(wheels)} slips are in {args.out} already")
+    stop = {}  # the signal that asked the run to stop
     keepers = {k: RunKeeper(_checkpoint(args.out, wheel.slip), args.checkpoint_every,
-                            {**identity, "slip": wheel.slip}, resume=args.resume)
+                            {**identity, "slip": wheel.slip}, resume=args.resume,
+                            should_stop=lambda: "signal" in stop)
                for k, wheel in enumerate(wheels)}  # a slip cut off has one, of these settings (refused now if not)
     for k, keeper in keepers.items():
         if not (args.resume and k in todo):  # a slip done, or a plain run's: nothing goes on from it
             keeper.discard()
     args.out.mkdir(parents=True, exist_ok=True)
     tables, steady, summaries, rims = done["tables"], done["steady"], done["runs"], done["rims"]
-    with Progress("particle-rig", total=100 * max(len(todo), 1), units="%", show=not args.quiet,
-                  transient=True) as shown:
-        for position, k in enumerate(todo):
-            wheel = wheels[k]
-            shares = _phase_shares(setups[k])
+    try:
+        with _stop_on_signals(stop), Progress("particle-rig", total=100 * max(len(todo), 1), units="%",
+                                              show=not args.quiet, transient=True) as shown:
+            for position, k in enumerate(todo):
+                wheel = wheels[k]
+                shares = _phase_shares(setups[k])
 
-            def report(phase, fraction, position=position, shares=shares):
-                start, end = shares[phase]
-                shown.update(round(100 * (position + start + fraction * (end - start))), detail=phase)
+                def report(phase, fraction, position=position, shares=shares):
+                    start, end = shares[phase]
+                    shown.update(round(100 * (position + start + fraction * (end - start))), detail=phase)
 
-            keeper = keepers.pop(k)
-            if keeper.resumed_at:
-                print(f"--resume: slip {wheel.slip:g} goes on from its checkpoint (step {keeper.resumed_at})")
-            with named_as(OPTIONS):
-                result = run_particle_wheel(wheel, material, args.cell_size, bin_size, args.distance,
-                                            window=args.window, backend=args.backend, device=args.device,
-                                            picture=args.out / f"slip_{len(summaries)}.png", progress=report,
-                                            half=args.half, seed=args.seed, keeper=keeper)
-            tables.append(result.table.assign(slip=wheel.slip))
-            steady.append({"slip": wheel.slip, **result.steady})
-            rims.append(result.rim.assign(slip=wheel.slip))
-            summaries.append(result.summary)
-            _write(args.out, identity, tables, steady, rims, summaries)  # each slip kept as it ends
-            keeper.discard()
+                keeper = keepers.pop(k)
+                if keeper.resumed_at:
+                    print(f"--resume: slip {wheel.slip:g} goes on from its checkpoint (step {keeper.resumed_at})")
+                stop["slip"] = wheel.slip
+                with named_as(OPTIONS):
+                    result = run_particle_wheel(wheel, material, args.cell_size, bin_size, args.distance,
+                                                window=args.window, backend=args.backend, device=args.device,
+                                                picture=args.out / f"slip_{len(summaries)}.png", progress=report,
+                                                half=args.half, seed=args.seed, keeper=keeper)
+                tables.append(result.table.assign(slip=wheel.slip))
+                steady.append({"slip": wheel.slip, **result.steady})
+                rims.append(result.rim.assign(slip=wheel.slip))
+                summaries.append(result.summary)
+                _write(args.out, identity, tables, steady, rims, summaries)  # each slip kept as it ends
+                keeper.discard()
+    except RunStopped as stopped:  # the progress shown ends "stopped"
+        print(f"particle-rig: stopped by {signal.Signals(stop['signal']).name} at step {stopped.steps} of slip "
+              f"{stop['slip']:g}, saved in {stopped.path}; the same command with --resume goes on from there")
+        return 128 + stop["signal"]
     _print(steady, summaries)
     return 0
+
+
+@contextlib.contextmanager
+def _stop_on_signals(stop: dict):
+    """SIGTERM and SIGINT while the block runs: ``stop["signal"]`` set (the run saves at its chunk's end and
+    stops); a second SIGINT raises KeyboardInterrupt at once. The handlers before are put back after."""
+
+    def request(signum, frame):
+        if "signal" in stop and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        stop.setdefault("signal", signum)
+        print(f"particle-rig: {signal.Signals(signum).name}: saving at the chunk's end, then stopping"
+              + (" (Ctrl-C again: at once, unsaved)" if signum == signal.SIGINT else ""), flush=True)
+
+    previous = {signum: signal.signal(signum, request) for signum in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 def _checkpoint(out: Path, slip: float) -> Path:
