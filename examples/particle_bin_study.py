@@ -4,8 +4,10 @@ figure: each run's sinkage along its travel (left) and its last-half pull agains
 
     python examples/particle_bin_study.py --runs DIR [DIR ...] [--slip 0.2] [--out DIR]
 
-On examples/data/calibrated_particles/bin_study (docs/model.md §10.5) it shows the 5 mm wheel settling into one of two
-states from 0.04-0.06 m of travel, whichever the bin, and the 1 cm wheel still sinking at the end of every run.
+On examples/data/calibrated_particles/bin_study (docs/model.md §10.5) it shows the 5 mm wheel in the 0.3 m wide bins
+settling into one of two states from 0.04-0.06 m of travel, whichever the bin's length and depth, the 0.2 m wide bins
+(the frictionless side walls 0.05 m from the tyre) sinking it deeper, the 2.5 mm wheel within 5 % of the 5 mm wheels
+of its bin, and the 1 cm wheel still sinking at the end of every run.
 """
 
 import argparse
@@ -18,6 +20,8 @@ import pandas as pd
 from terrasim import io
 
 MEANS = ("sinkage", "drawbar_pull", "torque")
+# a lattice's cell [mm] -> its line, filled marker, marker edge (None: the bin's colour) and line width in the figure
+LATTICE_STYLE = {2.5: ("-.", True, "k", 1.8), 5.0: ("-", True, None, 1.0), 10.0: (":", False, None, 1.0)}
 
 
 def main(run_dirs: list[Path], slip: float, out: Path) -> Path:
@@ -77,16 +81,16 @@ def _figure(path: Path, runs: list[dict], slip: float) -> Path:
     bins = sorted({run["bin"] for run in runs})
     markers = dict(zip(bins, "osD^v<>p"))
     for run in runs:
-        fine = run["cell_mm"] < 7.5
         colour = f"C{bins.index(run['bin'])}"
-        along.plot(run["drive"]["travel"], 1e3 * run["drive"]["sinkage"], "-" if fine else ":", color=colour,
-                   lw=1.0)
+        line, fill, edge, width = LATTICE_STYLE[min(LATTICE_STYLE, key=lambda cell: abs(cell - run["cell_mm"]))]
+        along.plot(run["drive"]["travel"], 1e3 * run["drive"]["sinkage"], line, color=colour, lw=width)
         scatter.plot(1e3 * run["sinkage"], run["drawbar_pull"], markers[run["bin"]], color=colour,
-                     mfc=colour if fine else "none", ms=7)
+                     mfc=colour if fill else "none", mec=edge or colour, ms=7)
     for bin_size in bins:
         scatter.plot([], [], markers[bin_size], color=f"C{bins.index(bin_size)}", label=f"bin {bin_size} m")
-    scatter.plot([], [], "ko", label="5 mm (filled; solid lines)")
-    scatter.plot([], [], "ko", mfc="none", label="1 cm (open; dotted lines)")
+    scatter.plot([], [], "ko", mfc="0.6", mec="k", label="2.5 mm (black edge; dash-dot lines)")
+    scatter.plot([], [], "o", color="0.6", label="5 mm (filled; solid lines)")
+    scatter.plot([], [], "o", color="0.6", mfc="none", label="1 cm (open; dotted lines)")
     along.set_xlabel("travel [m]")
     along.set_ylabel("sinkage [mm]")
     along.set_title("each run's sinkage along its travel", fontsize=9)

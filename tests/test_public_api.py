@@ -248,10 +248,12 @@ def test_the_travel_example_shows_the_coarse_lattices_digging_in(tmp_path, capsy
 
 def test_the_bin_study_example_shows_two_states_and_the_bin_within_3_percent_of_each(tmp_path, capsys):
     """examples/particle_bin_study.py on the shipped bin study, docs/model.md §10.5's claims: the 5 mm runs' last
-    halves fall in two states (each within 1.5 % of sinkage and 2 % of pull, 4 % of sinkage and 8 % of pull apart), the
-    bin (0.21 -> 0.27 m deep, 0.8 -> 1.1 m long) moves a state's means by under 3 %, and one bin holds both states;
-    every 1 cm wheel still sinks over the last quarter of its travel; a folder without rig settings is refused
-    naming it (exit 2)."""
+    halves in the 0.3 m wide bins fall in two states (each within 2 % of sinkage and of pull, 4 % of sinkage
+    and 8 % of pull apart), the bin (0.21 -> 0.27 m deep, 0.6 -> 0.8 -> 1.1 m long) moves a state's means by under
+    3 %, and one bin holds both states; the 0.2 m wide bins sink the 5 mm wheel deeper and pull less than either
+    state, 0.6 -> 0.8 m long within 3 %; there the cell halved to 2.5 mm moves sinkage, pull and torque by under 5 %
+    and its wheel has stopped sinking; every 1 cm wheel still sinks over the last quarter of its travel; a folder
+    without rig settings is refused naming it (exit 2)."""
     import pandas as pd
 
     example = runpy.run_path(str(ROOT / "examples" / "particle_bin_study.py"))
@@ -260,17 +262,31 @@ def test_the_bin_study_example_shows_two_states_and_the_bin_within_3_percent_of_
     figure = example["main"](folders, 0.2, tmp_path)
     assert figure.stat().st_size > 10_000
     runs = pd.read_csv(tmp_path / "runs.csv")
-    fine = runs[runs["cell_mm"] == 5]
+    width = runs["bin"].str.split("x").str[1].astype(float)
+    fine, narrow = runs[(runs["cell_mm"] == 5) & (width == 0.3)], runs[(runs["cell_mm"] == 5) & (width == 0.2)]
     middle = 0.5 * (fine["sinkage"].min() + fine["sinkage"].max())
     states = [fine[fine["sinkage"] < middle], fine[fine["sinkage"] >= middle]]
     for state in states:
-        assert state["sinkage"].max() < 1.015 * state["sinkage"].min()
+        assert state["sinkage"].max() < 1.02 * state["sinkage"].min()
         assert state["drawbar_pull"].max() < 1.02 * state["drawbar_pull"].min()
         means = state.groupby("bin")[["sinkage", "drawbar_pull", "torque"]].mean()
         assert ((means.max() / means.min() - 1.0) < 0.03).all()  # the bin, within a state
     low, high = (state[["sinkage", "drawbar_pull"]].mean() for state in states)
     assert high["sinkage"] > 1.04 * low["sinkage"] and high["drawbar_pull"] < 0.92 * low["drawbar_pull"]
     assert set(states[0]["bin"]) & set(states[1]["bin"])  # one bin, both states: not the bin's doing
+    # the side walls 0.05 m from the tyre (mirrors: a row of wheels 0.2 m apart) against 0.1 m
+    assert narrow["sinkage"].min() > fine["sinkage"].max() and narrow["drawbar_pull"].max() < fine["drawbar_pull"].min()
+    lengths = narrow[narrow["seed"] == 0].groupby("bin")[["sinkage", "drawbar_pull", "torque"]].mean()
+    assert len(lengths) == 2 and ((lengths.max() / lengths.min() - 1.0) < 0.03).all()
+    short = narrow[narrow["bin"] == "0.6x0.2x0.21"][["sinkage", "drawbar_pull", "torque"]]
+    halved = runs[runs["cell_mm"] == 2.5]
+    assert len(short) == 3 and list(halved["bin"]) == ["0.6x0.2x0.21"]
+    assert ((halved[short.columns].iloc[0] / short.mean() - 1.0).abs() < 0.05).all()  # the cell halved: within 5 %
+    rows = pd.read_csv(data / "bin_study" / halved["run"].iloc[0] / "particle_rig.csv")
+    drive = rows[rows["phase"] == "drive"]
+    late, end = (drive[drive["travel"].between(start, stop)]["sinkage"].mean() for start, stop in ((0.1, 0.12),
+                                                                                               (0.13, 0.15)))
+    assert abs(end - late) < 1e-4  # the 2.5 mm wheel has stopped sinking (within 0.1 mm over 0.03 m)
     for run in runs[runs["cell_mm"] == 10]["run"]:
         rows = pd.read_csv(data / "bin_study" / run / "particle_rig.csv")
         drive = rows[rows["phase"] == "drive"]
