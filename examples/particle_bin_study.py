@@ -22,6 +22,8 @@ from terrasim import io
 MEANS = ("sinkage", "drawbar_pull", "torque")
 # a lattice's cell [mm] -> its line, filled marker, marker edge (None: the bin's colour) and line width in the figure
 LATTICE_STYLE = {2.5: ("-.", True, "k", 1.8), 5.0: ("-", True, None, 1.0), 10.0: (":", False, None, 1.0)}
+OTHER_LATTICE = ("--", False, "k", 1.0)  # any other cell: dashed, open, black edge
+LINE_NAMES = {"-.": "dash-dot", "-": "solid", ":": "dotted", "--": "dashed"}
 
 
 def main(run_dirs: list[Path], slip: float, out: Path) -> Path:
@@ -79,18 +81,19 @@ def _figure(path: Path, runs: list[dict], slip: float) -> Path:
 
     fig, (along, scatter) = new_figure(1, 2, size=(12.5, 4.4))
     bins = sorted({run["bin"] for run in runs})
-    markers = dict(zip(bins, "osD^v<>p"))
+    markers = {bin_size: "osD^v<>pXh*P"[k % 12] for k, bin_size in enumerate(bins)}
     for run in runs:
         colour = f"C{bins.index(run['bin'])}"
-        line, fill, edge, width = LATTICE_STYLE[min(LATTICE_STYLE, key=lambda cell: abs(cell - run["cell_mm"]))]
+        line, fill, edge, width = LATTICE_STYLE.get(run["cell_mm"], OTHER_LATTICE)
         along.plot(run["drive"]["travel"], 1e3 * run["drive"]["sinkage"], line, color=colour, lw=width)
         scatter.plot(1e3 * run["sinkage"], run["drawbar_pull"], markers[run["bin"]], color=colour,
                      mfc=colour if fill else "none", mec=edge or colour, ms=7)
     for bin_size in bins:
         scatter.plot([], [], markers[bin_size], color=f"C{bins.index(bin_size)}", label=f"bin {bin_size} m")
-    scatter.plot([], [], "ko", mfc="0.6", mec="k", label="2.5 mm (black edge; dash-dot lines)")
-    scatter.plot([], [], "o", color="0.6", label="5 mm (filled; solid lines)")
-    scatter.plot([], [], "o", color="0.6", mfc="none", label="1 cm (open; dotted lines)")
+    for cell in sorted({run["cell_mm"] for run in runs}):
+        line, fill, edge, _ = LATTICE_STYLE.get(cell, OTHER_LATTICE)
+        scatter.plot([], [], "o", color="0.6", mfc="0.6" if fill else "none", mec=edge or "0.6",
+                     label=f"{cell:g} mm ({LINE_NAMES[line]} lines)")
     along.set_xlabel("travel [m]")
     along.set_ylabel("sinkage [mm]")
     along.set_title("each run's sinkage along its travel", fontsize=9)

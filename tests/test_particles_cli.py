@@ -153,12 +153,19 @@ def test_calibrate_refuses_bad_input_before_any_work(tmp_path, capsys, options, 
     assert words in capsys.readouterr().err and not out.exists()
 
 
-def test_a_resumed_rig_runs_only_the_slips_its_folder_lacks(tmp_path, capsys):
-    """Each slip is written as it ends; ``--resume`` keeps the slips the folder holds (their rows as they were) and
-    runs the rest; a folder of other settings is refused naming --resume and the setting (exit 2, no work)."""
-    out = tmp_path / "rig"
-    assert main(["particle-rig", "--slip", "0.2", "--out", str(out)] + COARSE) == 0
+def test_a_resumed_rig_runs_only_the_slips_its_folder_lacks(tmp_path, capsys, monkeypatch):
+    """Each slip is written as it ends (SIGTERM while the first is written: the next is not begun, exit 143);
+    ``--resume`` keeps the slips the folder holds (their rows as they were) and runs the rest; a folder of other
+    settings is refused naming --resume and the setting (exit 2, no work)."""
+    from terrasim.cli import particle_rig
+
+    out, write = tmp_path / "rig", particle_rig._write
+    monkeypatch.setattr(particle_rig, "_write", lambda *args: (write(*args), os.kill(os.getpid(), signal.SIGTERM)))
+    assert main(["particle-rig", "--slip", "0.2,0.1", "--out", str(out)] + COARSE) == 143
+    assert "stopped by SIGTERM before slip 0.1 began" in capsys.readouterr().out
+    monkeypatch.setattr(particle_rig, "_write", write)
     first = pd.read_csv(out / "particle_rig.csv")
+    assert set(first["slip"]) == {0.2} and not list(out.glob("checkpoint_*"))
     cut = pd.read_csv(out / "steady.csv")  # a slip cut off after its steady row, before summary.json: not kept
     pd.concat([cut, cut.assign(slip=0.1, drawbar_pull=-1.0)]).to_csv(out / "steady.csv", index=False)
     assert main(["particle-rig", "--slip", "0.2,0.1", "--out", str(out), "--resume"] + COARSE) == 0
@@ -237,6 +244,40 @@ def test_a_slip_cut_off_goes_on_from_its_checkpoint_and_ends_as_the_uncut_run(tm
     runs = [json.loads((folder / "summary.json").read_text())["runs"][0] for folder in (whole, cut)]
     assert runs[1]["steps"] == runs[0]["steps"] and runs[1]["deepest_inside_rim"] == runs[0]["deepest_inside_rim"]
     assert runs[1]["fastest_particle"] == runs[0]["fastest_particle"]
+
+
+def test_a_keeper_saves_every_so_often_and_where_asked_to_stop(tmp_path):
+    """``RunKeeper.add`` at a chunk's end saves where ``every`` s have passed since the last save (0: each chunk; a
+    day: not within a run) and where ``should_stop()`` is true, then raises ``RunStopped`` naming the step and the
+    file (which a resume takes from that step); a keeper without a file raises it with nothing saved."""
+    from types import SimpleNamespace
+
+    from terrasim import RunKeeper, RunStopped
+    from terrasim.particles.simulation import SNAPSHOT
+
+    run = SimpleNamespace(state=SimpleNamespace(steps=200), snapshot=lambda: {key: np.zeros(2) for key in SNAPSHOT})
+    chunk, settings = np.zeros((1, 1, 1)), {"slip": 0.2}
+    rarely, often = tmp_path / "rarely.npz", tmp_path / "often.npz"
+    for path, every in ((rarely, 86400.0), (often, 0.0)):
+        keeper = RunKeeper(path, every, settings)
+        keeper.start({"dt": 1e-5})
+        keeper.add(run, "drive", chunk, None)
+    assert not rarely.exists() and RunKeeper(often, 0.0, settings, resume=True).resumed_at == 200
+    asked = []
+    keeper = RunKeeper(rarely, 86400.0, settings, should_stop=lambda: bool(asked))
+    keeper.start({"dt": 1e-5})
+    keeper.add(run, "drive", chunk, None)
+    asked.append(True)
+    run.state.steps = 400
+    with pytest.raises(RunStopped) as stopped:
+        keeper.add(run, "drive", chunk, None)
+    assert (stopped.value.path, stopped.value.steps) == (rarely, 400)
+    assert RunKeeper(rarely, 0.0, settings, resume=True).resumed_at == 400
+    unkept = RunKeeper(should_stop=lambda: True)
+    unkept.start({"dt": 1e-5})
+    with pytest.raises(RunStopped, match="not saved") as stopped:
+        unkept.add(run, None, chunk, None)
+    assert stopped.value.path is None
 
 
 def test_a_half_bin_rig_reports_the_whole_wheel(tmp_path, capsys):

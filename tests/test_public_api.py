@@ -248,7 +248,8 @@ def test_the_travel_example_shows_the_coarse_lattices_digging_in(tmp_path, capsy
 
 def test_the_bin_study_example_shows_two_states_and_the_bin_within_3_percent_of_each(tmp_path, capsys):
     """examples/particle_bin_study.py on the shipped bin study, docs/model.md §10.5's claims: the 5 mm runs' last
-    halves in the 0.3 m wide bins fall in two states (each within 2 % of sinkage and of pull, 4 % of sinkage
+    halves in the 0.3 m wide bins fall in two states (each within 2 % of sinkage and of pull, the spread its runs
+    show: 1.9 % and 1.3 %; 4 % of sinkage
     and 8 % of pull apart), the bin (0.21 -> 0.27 m deep, 0.6 -> 0.8 -> 1.1 m long) moves a state's means by under
     3 %, and one bin holds both states; the 0.2 m wide bins sink the 5 mm wheel deeper and pull less than either
     state, 0.6 -> 0.8 m long within 3 %; there the cell halved to 2.5 mm moves sinkage, pull and torque by under 5 %

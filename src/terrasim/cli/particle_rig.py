@@ -13,7 +13,8 @@ slip; their resultants in summary.json), DIR/summary.json and DIR/slip_<i>.png (
 mid-plane at the end, coloured by speed; i the run's place in summary.json's runs). A running slip is saved every
 --checkpoint-every seconds (DIR/checkpoint_slip<slip>.npz, gone when the slip ends): --resume goes on from it, a
 run without --resume removes it. SIGTERM (a batch system's time limit, `timeout`) or Ctrl-C saves the running slip at
-its chunk's end and stops (exit 128 + the signal: 143, 130); a second Ctrl-C stops at once.
+its chunk's end and stops (exit 128 + the signal: 143, 130; between slips it stops before the next); a second Ctrl-C
+stops at once, unsaved (exit 1).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import argparse
 import contextlib
 import dataclasses
 import math
+import os
 import signal
 from pathlib import Path
 
@@ -142,6 +144,9 @@ def run(args: argparse.Namespace) -> int:
                                               show=not args.quiet, transient=True) as shown:
             for position, k in enumerate(todo):
                 wheel = wheels[k]
+                stop["slip"] = wheel.slip
+                if "signal" in stop:  # asked between slips: the next one is not begun
+                    raise RunStopped(None, 0)
                 shares = _phase_shares(setups[k])
 
                 def report(phase, fraction, position=position, shares=shares):
@@ -151,7 +156,6 @@ def run(args: argparse.Namespace) -> int:
                 keeper = keepers.pop(k)
                 if keeper.resumed_at:
                     print(f"--resume: slip {wheel.slip:g} goes on from its checkpoint (step {keeper.resumed_at})")
-                stop["slip"] = wheel.slip
                 with named_as(OPTIONS):
                     result = run_particle_wheel(wheel, material, args.cell_size, bin_size, args.distance,
                                                 window=args.window, backend=args.backend, device=args.device,
@@ -164,26 +168,33 @@ def run(args: argparse.Namespace) -> int:
                 _write(args.out, identity, tables, steady, rims, summaries)  # each slip kept as it ends
                 keeper.discard()
     except RunStopped as stopped:  # the progress shown ends "stopped"
-        print(f"particle-rig: stopped by {signal.Signals(stop['signal']).name} at step {stopped.steps} of slip "
-              f"{stop['slip']:g}, saved in {stopped.path}; the same command with --resume goes on from there")
+        where = (f"at step {stopped.steps} of slip {stop['slip']:g}, saved in {stopped.path}" if stopped.path
+                 else f"before slip {stop['slip']:g} began (the slips before it are in {args.out})")
+        print(f"particle-rig: stopped by {signal.Signals(stop['signal']).name} {where}; the same command with "
+              "--resume goes on from there")
         return 128 + stop["signal"]
+    if "signal" in stop:
+        print(f"particle-rig: {signal.Signals(stop['signal']).name} came after the last chunk: the run is complete")
     _print(steady, summaries)
     return 0
 
 
 @contextlib.contextmanager
 def _stop_on_signals(stop: dict):
-    """SIGTERM and SIGINT while the block runs: ``stop["signal"]`` set (the run saves at its chunk's end and
-    stops); a second SIGINT raises KeyboardInterrupt at once. The handlers before are put back after."""
+    """SIGTERM and SIGINT while the block runs: ``stop["signal"]`` set (the run saves at its chunk's end and stops,
+    or stops before its next slip); a second SIGINT raises KeyboardInterrupt at once. A signal the caller ignores
+    (SIGINT for a job started with ``&`` by a script) stays ignored; the handlers before are put back after."""
 
     def request(signum, frame):
         if "signal" in stop and signum == signal.SIGINT:
             raise KeyboardInterrupt
         stop.setdefault("signal", signum)
-        print(f"particle-rig: {signal.Signals(signum).name}: saving at the chunk's end, then stopping"
-              + (" (Ctrl-C again: at once, unsaved)" if signum == signal.SIGINT else ""), flush=True)
+        # os.write, not print: a signal that lands inside a write to the same stream must not write into it
+        os.write(2, (f"particle-rig: {signal.Signals(signum).name}: stopping at the chunk's end (saved there)"
+                     + (", Ctrl-C again: at once, unsaved" if signum == signal.SIGINT else "") + "\n").encode())
 
-    previous = {signum: signal.signal(signum, request) for signum in (signal.SIGTERM, signal.SIGINT)}
+    previous = {signum: signal.signal(signum, request) for signum in (signal.SIGTERM, signal.SIGINT)
+                if signal.getsignal(signum) is not signal.SIG_IGN}
     try:
         yield
     finally:
