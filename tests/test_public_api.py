@@ -97,7 +97,7 @@ def test_the_trafficability_example_ranks_the_layouts_as_the_paper_does():
 
 
 # the public modules beside ``__all__`` (named in help(terrasim) and the API page)
-PUBLIC_MODULES = {"terrasim.errors", "terrasim.io", "terrasim.progress", "terrasim.plots.style",
+PUBLIC_MODULES = {"terrasim.errors", "terrasim.io", "terrasim.progress", "terrasim.stopping", "terrasim.plots.style",
                   "terrasim.render.fields"}
 
 

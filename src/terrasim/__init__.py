@@ -58,6 +58,7 @@ Errors
 
 Public modules beside these names: ``terrasim.errors`` (InputError, check_range, named_as), ``terrasim.io``
 (atomic writes of tables, JSON, text and figures), ``terrasim.progress`` (Progress, the progress line),
+``terrasim.stopping`` (stop_on_signals: SIGTERM or Ctrl-C asks a long run to stop at its next safe point),
 ``terrasim.plots.style`` (new_figure, the figures' style) and ``terrasim.render.fields`` (the fields and
 colormaps a render takes). Importing this package imports neither Warp nor Taichi; the kernel backends load them
 when first asked for. Python use: ``docs`` and ``examples/`` show a first session.

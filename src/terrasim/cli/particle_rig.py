@@ -20,10 +20,8 @@ stops at once, unsaved (exit 1).
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import math
-import os
 import signal
 from pathlib import Path
 
@@ -114,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
 
     from terrasim import RunKeeper, RunStopped
     from terrasim.progress import Progress
+    from terrasim.stopping import stop_on_signals
 
     identity = {"soil": soil.name, "material": {"density": material.density, "young_modulus": material.young_modulus,
                                                 "poisson_ratio": material.poisson_ratio,
@@ -140,11 +139,12 @@ def run(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     tables, steady, summaries, rims = done["tables"], done["steady"], done["runs"], done["rims"]
     try:
-        with _stop_on_signals(stop), Progress("particle-rig", total=100 * max(len(todo), 1), units="%",
-                                              show=not args.quiet, transient=True) as shown:
+        notice = "particle-rig: {name}: stopping at the chunk's end (saved there)"
+        with stop_on_signals(stop, (signal.SIGTERM, signal.SIGINT), notice), \
+                Progress("particle-rig", total=100 * max(len(todo), 1), units="%", show=not args.quiet,
+                         transient=True) as shown:
             for position, k in enumerate(todo):
                 wheel = wheels[k]
-                stop["slip"] = wheel.slip
                 if "signal" in stop:  # asked between slips: the next one is not begun
                     raise RunStopped(None, 0)
                 shares = _phase_shares(setups[k])
@@ -168,8 +168,8 @@ def run(args: argparse.Namespace) -> int:
                 _write(args.out, identity, tables, steady, rims, summaries)  # each slip kept as it ends
                 keeper.discard()
     except RunStopped as stopped:  # the progress shown ends "stopped"
-        where = (f"at step {stopped.steps} of slip {stop['slip']:g}, saved in {stopped.path}" if stopped.path
-                 else f"before slip {stop['slip']:g} began (the slips before it are in {args.out})")
+        where = (f"at step {stopped.steps} of slip {wheel.slip:g}, saved in {stopped.path}" if stopped.path
+                 else f"before slip {wheel.slip:g} began (the slips before it are in {args.out})")
         print(f"particle-rig: stopped by {signal.Signals(stop['signal']).name} {where}; the same command with "
               "--resume goes on from there")
         return 128 + stop["signal"]
@@ -177,29 +177,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"particle-rig: {signal.Signals(stop['signal']).name} came after the last chunk: the run is complete")
     _print(steady, summaries)
     return 0
-
-
-@contextlib.contextmanager
-def _stop_on_signals(stop: dict):
-    """SIGTERM and SIGINT while the block runs: ``stop["signal"]`` set (the run saves at its chunk's end and stops,
-    or stops before its next slip); a second SIGINT raises KeyboardInterrupt at once. A signal the caller ignores
-    (SIGINT for a job started with ``&`` by a script) stays ignored; the handlers before are put back after."""
-
-    def request(signum, frame):
-        if "signal" in stop and signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        stop.setdefault("signal", signum)
-        # os.write, not print: a signal that lands inside a write to the same stream must not write into it
-        os.write(2, (f"particle-rig: {signal.Signals(signum).name}: stopping at the chunk's end (saved there)"
-                     + (", Ctrl-C again: at once, unsaved" if signum == signal.SIGINT else "") + "\n").encode())
-
-    previous = {signum: signal.signal(signum, request) for signum in (signal.SIGTERM, signal.SIGINT)
-                if signal.getsignal(signum) is not signal.SIG_IGN}
-    try:
-        yield
-    finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
 
 
 def _checkpoint(out: Path, slip: float) -> Path:

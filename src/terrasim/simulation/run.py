@@ -17,6 +17,7 @@ from terrasim.simulation.batch import batchable, run_batch_traverse
 from terrasim.simulation.particle_traverse import ParticleTraverse, run_particle_traverse
 from terrasim.simulation.scm_traverse import ScmCheckpoint, ScmTraverse, run_scm_traverse
 from terrasim.simulation.traverse import run_traverse
+from terrasim.stopping import stop_on_signals
 
 
 def prepare_run(scene_path, overrides=None, backend_name=None, device=None, render=None):
@@ -72,13 +73,8 @@ def run_scene(scene_path, out: Path, *, overrides=None, backend_name=None, devic
     """
     scene, backend = prepare_run(scene_path, overrides, backend_name, device, render)
     out = Path(out)
-    stop = {"requested": False}
-
-    def request_stop(signum, frame):
-        stop["requested"] = True
-
-    previous = signal.signal(signal.SIGTERM, request_stop)
-    try:
+    stop = {}  # "signal": what asked the run to stop
+    with stop_on_signals(stop):
         with io.OutputLock(out):
             io.check_folder_kind(out, "run")
             io.remove_partials(out)
@@ -100,8 +96,6 @@ def run_scene(scene_path, out: Path, *, overrides=None, backend_name=None, devic
             summary = write_run(out, scene, backend, result, complete=complete)
             if complete:
                 checkpoints.remove(out)
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     return _pictures(summary, out, render, report, show_progress)
 
 
@@ -136,8 +130,8 @@ def _run_with_progress(scene, backend, stop, max_steps, show_progress, resume=No
         engine = {"scm": run_scm_traverse, "particles": run_particle_traverse}.get(
             scene.spec.run.model, run_traverse if single else run_batch_traverse)
         try:
-            return engine(scene, backend, progress=report, should_stop=lambda: stop["requested"],
+            return engine(scene, backend, progress=report, should_stop=lambda: "signal" in stop,
                           max_steps=max_steps, resume=resume, on_checkpoint=save, checkpoint_every=every)
         except KeyboardInterrupt:
-            stop["requested"] = True
+            stop.setdefault("signal", signal.SIGINT)
             raise
